@@ -1,0 +1,247 @@
+//! What any brick offers, whatever it is made of: the [`Backend`] trait (read a motor
+//! port, set an output, reset the tacho count, read the battery, stop everything), the
+//! NXT's own vocabulary for outputs (ports, mode bits, regulation modes, run states, with
+//! the firmware's numeric values), and the implementations. Today that is [`sim`], the
+//! simulated NXT motor that is the default backend; the USB and Bluetooth bricks implement
+//! the same trait, so every experiment runs on any of them unchanged.
+
+pub mod sim;
+
+use std::fmt;
+use std::str::FromStr;
+
+use serde::{Deserialize, Serialize};
+
+/// An output port of the NXT brick. The numeric value is the firmware's port number
+/// (A = 0, B = 1, C = 2).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+pub enum Port {
+    A = 0,
+    B = 1,
+    C = 2,
+}
+
+impl Port {
+    /// All three output ports, in order.
+    pub const ALL: [Port; 3] = [Port::A, Port::B, Port::C];
+
+    /// The firmware's port number (A = 0, B = 1, C = 2).
+    pub fn index(self) -> usize {
+        self as usize
+    }
+
+    /// The port's letter, as printed on the brick.
+    pub fn letter(self) -> char {
+        match self {
+            Port::A => 'A',
+            Port::B => 'B',
+            Port::C => 'C',
+        }
+    }
+}
+
+impl fmt::Display for Port {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}", self.letter())
+    }
+}
+
+/// The text was not the name of an output port.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("'{0}' is not an output port: use A, B or C")]
+pub struct ParsePortError(pub String);
+
+impl FromStr for Port {
+    type Err = ParsePortError;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s.trim().to_ascii_uppercase().as_str() {
+            "A" | "0" => Ok(Port::A),
+            "B" | "1" => Ok(Port::B),
+            "C" | "2" => Ok(Port::C),
+            _ => Err(ParsePortError(s.to_string())),
+        }
+    }
+}
+
+/// The output mode bits of SETOUTPUTSTATE (firmware values).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct ModeBits(pub u8);
+
+impl ModeBits {
+    /// Power the motor (PWM applied).
+    pub const MOTORON: ModeBits = ModeBits(0x01);
+    /// Short the windings between PWM pulses (electronic brake).
+    pub const BRAKE: ModeBits = ModeBits(0x02);
+    /// Enable the firmware regulation selected by [`RegulationMode`].
+    pub const REGULATED: ModeBits = ModeBits(0x04);
+
+    /// Whether every bit of `other` is set here.
+    pub fn contains(self, other: ModeBits) -> bool {
+        self.0 & other.0 == other.0
+    }
+}
+
+impl std::ops::BitOr for ModeBits {
+    type Output = ModeBits;
+    fn bitor(self, rhs: ModeBits) -> ModeBits {
+        ModeBits(self.0 | rhs.0)
+    }
+}
+
+/// The firmware's regulation modes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum RegulationMode {
+    /// No regulation: the power is applied as PWM directly.
+    #[default]
+    Idle = 0,
+    /// The firmware's speed regulator (101 ms period, integer PID).
+    MotorSpeed = 1,
+    /// Two motors kept in step by the firmware.
+    MotorSync = 2,
+}
+
+/// The firmware's run states.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum RunState {
+    /// Output off.
+    #[default]
+    Idle = 0x00,
+    RampUp = 0x10,
+    Running = 0x20,
+    RampDown = 0x40,
+}
+
+/// An output setting: what SETOUTPUTSTATE carries (without turn ratio and tacho limit,
+/// which nxtscope always sends as 0).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct OutputCommand {
+    /// Power set-point in whole percent, -100..=100. Unregulated it is the PWM duty;
+    /// with speed regulation it is the speed set-point.
+    pub power_pct: i8,
+    pub mode: ModeBits,
+    pub regulation: RegulationMode,
+    pub run_state: RunState,
+}
+
+impl OutputCommand {
+    /// "Motor off, coast": power 0, mode 0, run state idle.
+    pub const COAST: OutputCommand = OutputCommand {
+        power_pct: 0,
+        mode: ModeBits(0),
+        regulation: RegulationMode::Idle,
+        run_state: RunState::Idle,
+    };
+
+    /// Unregulated PWM (what ROBOTC's `motor[port] = p` with `mtrNoReg` does):
+    /// MOTORON|BRAKE, regulation idle, running. `power_pct` is clamped to ±100.
+    pub fn pwm(power_pct: i32) -> OutputCommand {
+        OutputCommand {
+            power_pct: power_pct.clamp(-100, 100) as i8,
+            mode: ModeBits::MOTORON | ModeBits::BRAKE,
+            regulation: RegulationMode::Idle,
+            run_state: RunState::Running,
+        }
+    }
+
+    /// The firmware's speed regulation at set-point `speed_pct` (clamped to ±100).
+    pub fn speed_regulated(speed_pct: i32) -> OutputCommand {
+        OutputCommand {
+            power_pct: speed_pct.clamp(-100, 100) as i8,
+            mode: ModeBits::MOTORON | ModeBits::BRAKE | ModeBits::REGULATED,
+            regulation: RegulationMode::MotorSpeed,
+            run_state: RunState::Running,
+        }
+    }
+}
+
+/// What GETOUTPUTSTATE and the IO map tell about one port.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct PortState {
+    /// TachoCount: whole degrees since the last reset.
+    pub tacho_deg: i32,
+    /// ActualSpeed: the PWM duty the firmware really applies, -100..=100.
+    pub actual_pwm_pct: i8,
+    /// The output setting in force.
+    pub command: OutputCommand,
+    /// 1 when the firmware regulator saturated in its last period.
+    pub overloaded: bool,
+}
+
+/// A short description of a backend, for headers, summaries and sidecars.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct BackendInfo {
+    /// "sim", "usb", "serial:/dev/rfcomm0", ...
+    pub name: String,
+    /// The simulator's motor profile, if any.
+    pub profile: Option<String>,
+}
+
+/// Errors a brick can give.
+#[derive(Debug, thiserror::Error)]
+pub enum BackendError {
+    /// The backend cannot do this (e.g. hold a wheel on a real brick: use your hand).
+    #[error("{0}")]
+    Unsupported(String),
+    /// A value outside what the brick accepts.
+    #[error("{what} is out of range: {detail}")]
+    OutOfRange { what: &'static str, detail: String },
+    /// The link to the brick failed.
+    #[error("link to the brick failed: {0}")]
+    Link(String),
+}
+
+/// A brick with motors: the one interface the engine and the experiments see.
+///
+/// Implementations: [`sim::SimBrick`] (default). Time on a real brick passes by itself;
+/// a simulated brick is moved forward by [`Backend::advance_to`], which the engine calls
+/// at each tick with the tick's time (virtual or wall clock).
+pub trait Backend: Send {
+    /// Name and profile, for headers and sidecars.
+    fn info(&self) -> BackendInfo;
+
+    /// Bring the brick's physics up to time `t_s` (seconds since the run started).
+    /// Real bricks ignore this; the simulator integrates to `t_s`.
+    fn advance_to(&mut self, _t_s: f64) -> Result<(), BackendError> {
+        Ok(())
+    }
+
+    /// Read one port: tacho count, applied PWM, output setting.
+    fn read_port(&mut self, port: Port) -> Result<PortState, BackendError>;
+
+    /// Set one output (SETOUTPUTSTATE).
+    fn set_output(&mut self, port: Port, command: &OutputCommand) -> Result<(), BackendError>;
+
+    /// Reset the tacho count of a port to 0 (RESETMOTORPOSITION).
+    fn reset_tacho(&mut self, port: Port) -> Result<(), BackendError>;
+
+    /// The battery voltage, in volts.
+    fn battery_v(&mut self) -> Result<f64, BackendError>;
+
+    /// Hold the wheel of `port` (a load on the motor) or let it go. Only the simulator can
+    /// do this; on a brick, hold the wheel by hand.
+    fn set_hold(&mut self, _port: Port, _held: bool) -> Result<(), BackendError> {
+        Err(BackendError::Unsupported(
+            "this backend cannot hold the wheel: hold it by hand".to_string(),
+        ))
+    }
+
+    /// Whether the wheel of `port` is held now (only the simulator knows).
+    fn is_held(&self, _port: Port) -> bool {
+        false
+    }
+
+    /// Stop every motor: power 0, coast, run state idle. Called on every way out of a run.
+    fn stop_all(&mut self) -> Result<(), BackendError> {
+        let mut first_err = None;
+        for port in Port::ALL {
+            if let Err(e) = self.set_output(port, &OutputCommand::COAST) {
+                first_err.get_or_insert(e);
+            }
+        }
+        match first_err {
+            Some(e) => Err(e),
+            None => Ok(()),
+        }
+    }
+}

@@ -1,0 +1,439 @@
+//! The fixed-rate loop. The engine owns time: at each tick it brings the backend to the
+//! tick's time, reads the experiment's ports, runs the experiment, sets the outputs it
+//! asks for, and hands one [`Sample`] per port to every sink (the datalog writer, a
+//! channel to a UI). With the [`Clock::Virtual`] clock a run goes as fast as the CPU
+//! allows and is deterministic; with [`Clock::Real`] the loop holds its period against
+//! the wall clock in the thread that runs it (nothing else runs there, so drawing can
+//! never delay it). It keeps timing statistics of the real periods, and stops every motor
+//! on every way out of a run: the end, a stop request, and any error.
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::{SyncSender, TrySendError};
+use std::time::{Duration, Instant};
+
+use serde::Serialize;
+
+use crate::backend::{Backend, BackendError, OutputCommand, Port};
+use crate::datalog::{DatalogError, DatalogWriter, Sample};
+use crate::experiment::{Actuation, Experiment, ExperimentError, Flow, Reading, Tick};
+
+/// The default control period of both labs, in seconds (20 ms).
+pub const DEFAULT_PERIOD_S: f64 = 0.020;
+
+/// How often a real brick's battery is read, in seconds.
+const BATTERY_EVERY_S: f64 = 1.0;
+
+/// Which clock paces the loop.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Clock {
+    /// Simulated time: tick k is at k·period, as fast as the CPU allows.
+    Virtual,
+    /// The wall clock: tick k starts at start + k·period.
+    Real,
+}
+
+/// How to run.
+#[derive(Debug, Clone)]
+pub struct EngineConfig {
+    /// The control period, in seconds.
+    pub period_s: f64,
+    /// How long to run, in seconds; the last tick is at `duration_s`.
+    pub duration_s: f64,
+    pub clock: Clock,
+    /// Set from anywhere (a signal handler, a UI) to end the run at the next tick.
+    pub stop: Arc<AtomicBool>,
+}
+
+impl EngineConfig {
+    /// A virtual-time run at `period_s` for `duration_s`.
+    pub fn new(period_s: f64, duration_s: f64, clock: Clock) -> EngineConfig {
+        EngineConfig {
+            period_s,
+            duration_s,
+            clock,
+            stop: Arc::new(AtomicBool::new(false)),
+        }
+    }
+}
+
+/// Why a run failed.
+#[derive(Debug, thiserror::Error)]
+pub enum EngineError {
+    #[error("the control period must be a positive number of seconds, not {0}")]
+    BadPeriod(f64),
+    #[error("the duration must be a positive number of seconds, not {0}")]
+    BadDuration(f64),
+    #[error("brick error at t = {t_s:.3} s: {source}")]
+    Backend {
+        t_s: f64,
+        #[source]
+        source: BackendError,
+    },
+    #[error("experiment error at t = {t_s:.3} s: {source}")]
+    Experiment {
+        t_s: f64,
+        #[source]
+        source: ExperimentError,
+    },
+    #[error("datalog error at t = {t_s:.3} s: {source}")]
+    Datalog {
+        t_s: f64,
+        #[source]
+        source: DatalogError,
+    },
+    #[error("the experiment drives port {0}, which it did not declare")]
+    UndeclaredPort(Port),
+}
+
+/// Where samples go. Sinks must not block the loop.
+pub trait SampleSink {
+    fn push(&mut self, sample: &Sample) -> Result<(), DatalogError>;
+    fn flush(&mut self) -> Result<(), DatalogError> {
+        Ok(())
+    }
+}
+
+impl<W: std::io::Write> SampleSink for DatalogWriter<W> {
+    fn push(&mut self, sample: &Sample) -> Result<(), DatalogError> {
+        self.write(sample)
+    }
+    fn flush(&mut self) -> Result<(), DatalogError> {
+        DatalogWriter::flush(self)
+    }
+}
+
+/// Keeps every sample in memory (tests, benchmarks, and the TUI's own history).
+#[derive(Debug, Default, Clone)]
+pub struct MemorySink(pub Vec<Sample>);
+
+impl SampleSink for MemorySink {
+    fn push(&mut self, sample: &Sample) -> Result<(), DatalogError> {
+        self.0.push(sample.clone());
+        Ok(())
+    }
+}
+
+/// Sends samples to a UI over a bounded channel; when the UI lags, samples are dropped
+/// (and counted) rather than the loop waiting.
+#[derive(Debug)]
+pub struct ChannelSink {
+    tx: SyncSender<Sample>,
+    /// Samples dropped because the channel was full.
+    pub dropped: u64,
+}
+
+impl ChannelSink {
+    pub fn new(tx: SyncSender<Sample>) -> ChannelSink {
+        ChannelSink { tx, dropped: 0 }
+    }
+}
+
+impl SampleSink for ChannelSink {
+    fn push(&mut self, sample: &Sample) -> Result<(), DatalogError> {
+        match self.tx.try_send(sample.clone()) {
+            Ok(()) | Err(TrySendError::Disconnected(_)) => {}
+            Err(TrySendError::Full(_)) => self.dropped += 1,
+        }
+        Ok(())
+    }
+}
+
+/// Loop timing: the period median and the spread of |period − nominal|.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct LoopStats {
+    pub period_ms_p50: f64,
+    pub period_err_ms_p99: f64,
+    pub period_err_ms_max: f64,
+}
+
+/// Nearest-rank percentile of sorted values (`q` in 0..=1).
+fn percentile_sorted(sorted: &[f64], q: f64) -> f64 {
+    if sorted.is_empty() {
+        return 0.0;
+    }
+    let rank = (q * sorted.len() as f64).ceil() as usize;
+    sorted[rank.clamp(1, sorted.len()) - 1]
+}
+
+/// Timing statistics of the periods between tick starts, in seconds.
+pub fn loop_stats(periods_s: &[f64], nominal_s: f64) -> LoopStats {
+    let mut p: Vec<f64> = periods_s.to_vec();
+    p.sort_by(f64::total_cmp);
+    let mut e: Vec<f64> = periods_s.iter().map(|x| (x - nominal_s).abs()).collect();
+    e.sort_by(f64::total_cmp);
+    LoopStats {
+        period_ms_p50: if p.is_empty() {
+            nominal_s * 1e3
+        } else {
+            percentile_sorted(&p, 0.5) * 1e3
+        },
+        period_err_ms_p99: percentile_sorted(&e, 0.99) * 1e3,
+        period_err_ms_max: e.last().copied().unwrap_or(0.0) * 1e3,
+    }
+}
+
+/// What a finished run reports.
+#[derive(Debug, Clone)]
+pub struct RunReport {
+    /// Rows handed to the sinks (one per port per tick).
+    pub samples: u64,
+    pub ticks: u64,
+    pub loop_stats: LoopStats,
+    /// The time of the last tick, in seconds.
+    pub end_s: f64,
+    /// Whether the run ended early on a stop request.
+    pub stopped: bool,
+    /// The experiment's results.
+    pub results: serde_json::Value,
+    /// The last reading of each port.
+    pub last: Vec<Reading>,
+}
+
+/// Per-port bookkeeping between ticks.
+#[derive(Debug, Clone)]
+struct PortTrack {
+    port: Port,
+    prev_tacho: Option<i32>,
+    sent: Option<OutputCommand>,
+    last: Option<Actuation>,
+}
+
+/// Sleep until `deadline`: the OS sleep to just before it, then a short spin, so that the
+/// wake-up is precise without burning a core.
+fn sleep_until(deadline: Instant) {
+    const SPIN: Duration = Duration::from_micros(300);
+    loop {
+        let now = Instant::now();
+        if now >= deadline {
+            return;
+        }
+        let left = deadline - now;
+        if left > SPIN {
+            std::thread::sleep(left - SPIN);
+        } else {
+            std::hint::spin_loop();
+            std::thread::yield_now();
+        }
+    }
+}
+
+/// Run `experiment` on `backend` until the duration ends, the experiment is done, or a
+/// stop is requested. Every way out, error or not, stops all motors first and flushes
+/// the sinks, so a datalog keeps every sample up to the end or the fault.
+pub fn run(
+    backend: &mut dyn Backend,
+    experiment: &mut dyn Experiment,
+    config: &EngineConfig,
+    sinks: &mut [&mut dyn SampleSink],
+) -> Result<RunReport, EngineError> {
+    let result = run_inner(backend, experiment, config, sinks);
+    // Motors stop on every way out; a failure to stop is reported if nothing else failed.
+    let stopped = backend.stop_all();
+    let mut flushed = Ok(());
+    for s in sinks.iter_mut() {
+        if let Err(e) = s.flush() {
+            flushed = Err(e);
+        }
+    }
+    let report = result?;
+    stopped.map_err(|source| EngineError::Backend {
+        t_s: report.end_s,
+        source,
+    })?;
+    flushed.map_err(|source| EngineError::Datalog {
+        t_s: report.end_s,
+        source,
+    })?;
+    Ok(report)
+}
+
+fn run_inner(
+    backend: &mut dyn Backend,
+    experiment: &mut dyn Experiment,
+    config: &EngineConfig,
+    sinks: &mut [&mut dyn SampleSink],
+) -> Result<RunReport, EngineError> {
+    let period_s = config.period_s;
+    if !(period_s.is_finite() && period_s > 0.0) {
+        return Err(EngineError::BadPeriod(period_s));
+    }
+    if !(config.duration_s.is_finite() && config.duration_s > 0.0) {
+        return Err(EngineError::BadDuration(config.duration_s));
+    }
+    let n_ticks = (config.duration_s / period_s).round() as u64;
+    let backend_err = |t_s: f64| move |source| EngineError::Backend { t_s, source };
+
+    let mut tracks: Vec<PortTrack> = experiment
+        .ports()
+        .into_iter()
+        .map(|port| PortTrack {
+            port,
+            prev_tacho: None,
+            sent: None,
+            last: None,
+        })
+        .collect();
+    for t in &tracks {
+        backend.reset_tacho(t.port).map_err(backend_err(0.0))?;
+    }
+
+    let mut readings: Vec<Reading> = Vec::with_capacity(tracks.len());
+    let mut actuations: Vec<Actuation> = Vec::with_capacity(tracks.len());
+    let mut periods_s: Vec<f64> = Vec::with_capacity(n_ticks as usize);
+    let mut battery_v = backend.battery_v().map_err(backend_err(0.0))?;
+    let mut battery_at_s = 0.0;
+    let mut samples = 0u64;
+    let mut stopped = false;
+    let mut end_s = 0.0;
+    let start = Instant::now();
+    let mut prev_tick: Option<(Instant, f64)> = None;
+
+    for k in 0..=n_ticks {
+        if config.stop.load(Ordering::Relaxed) {
+            stopped = true;
+            break;
+        }
+        let nominal_t_s = k as f64 * period_s;
+        // When is this tick, and how long since the last one?
+        let (t_s, now) = match config.clock {
+            Clock::Virtual => (nominal_t_s, None),
+            Clock::Real => {
+                sleep_until(start + Duration::from_secs_f64(nominal_t_s));
+                let now = Instant::now();
+                ((now - start).as_secs_f64(), Some(now))
+            }
+        };
+        let dt_s = match prev_tick {
+            Some((prev_instant, prev_t)) => match now {
+                Some(now) => (now - prev_instant).as_secs_f64(),
+                None => t_s - prev_t,
+            },
+            None => period_s,
+        };
+        if prev_tick.is_some() {
+            periods_s.push(dt_s);
+        }
+        prev_tick = Some((now.unwrap_or(start), t_s));
+        end_s = t_s;
+
+        backend.advance_to(t_s).map_err(backend_err(t_s))?;
+        if t_s - battery_at_s >= BATTERY_EVERY_S {
+            battery_v = backend.battery_v().map_err(backend_err(t_s))?;
+            battery_at_s = t_s;
+        }
+        readings.clear();
+        for track in tracks.iter_mut() {
+            let st = backend.read_port(track.port).map_err(backend_err(t_s))?;
+            let speed_dps = match track.prev_tacho {
+                Some(prev) if k > 0 => f64::from(st.tacho_deg - prev) / dt_s,
+                _ => 0.0,
+            };
+            track.prev_tacho = Some(st.tacho_deg);
+            readings.push(Reading {
+                port: track.port,
+                angle_deg: f64::from(st.tacho_deg),
+                speed_dps,
+                actual_pwm_pct: f64::from(st.actual_pwm_pct),
+                battery_v,
+                held: backend.is_held(track.port),
+            });
+        }
+
+        actuations.clear();
+        let flow = experiment
+            .tick(
+                &Tick {
+                    t_s,
+                    dt_s,
+                    readings: &readings,
+                },
+                &mut actuations,
+            )
+            .map_err(|source| EngineError::Experiment { t_s, source })?;
+
+        for a in actuations.drain(..) {
+            let track = tracks
+                .iter_mut()
+                .find(|t| t.port == a.port)
+                .ok_or(EngineError::UndeclaredPort(a.port))?;
+            // Send only what changed: on a real brick every telegram costs link time.
+            if track.sent != Some(a.command) {
+                backend
+                    .set_output(a.port, &a.command)
+                    .map_err(backend_err(t_s))?;
+                track.sent = Some(a.command);
+            }
+            track.last = Some(a);
+        }
+
+        for (track, r) in tracks.iter_mut().zip(&readings) {
+            let last = track.last.as_ref();
+            let gains = last.and_then(|a| a.gains);
+            let sample = Sample {
+                t_s,
+                port: track.port,
+                setpoint_deg: last.and_then(|a| a.setpoint_deg),
+                setpoint_dps: last.and_then(|a| a.setpoint_dps),
+                angle_deg: r.angle_deg,
+                speed_dps: r.speed_dps,
+                pwm_pct: track.sent.map_or(0.0, |c| f64::from(c.power_pct)),
+                actual_pwm_pct: r.actual_pwm_pct,
+                battery_v: r.battery_v,
+                kp: gains.map(|g| g.kp),
+                ki: gains.map(|g| g.ki),
+                kd: gains.map(|g| g.kd),
+                hold: r.held,
+                event: last.map_or("", |a| a.event).to_string(),
+            };
+            // An event belongs to the tick it happened in.
+            if let Some(a) = track.last.as_mut() {
+                a.event = "";
+            }
+            for sink in sinks.iter_mut() {
+                sink.push(&sample)
+                    .map_err(|source| EngineError::Datalog { t_s, source })?;
+            }
+            samples += 1;
+        }
+
+        if flow == Flow::Done {
+            break;
+        }
+    }
+
+    let loop_stats = match config.clock {
+        // Virtual time keeps the nominal period exactly.
+        Clock::Virtual => LoopStats {
+            period_ms_p50: period_s * 1e3,
+            period_err_ms_p99: 0.0,
+            period_err_ms_max: 0.0,
+        },
+        Clock::Real => loop_stats(&periods_s, period_s),
+    };
+    Ok(RunReport {
+        samples,
+        ticks: periods_s.len() as u64 + 1,
+        loop_stats,
+        end_s,
+        stopped,
+        results: experiment.results(),
+        last: readings,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn percentiles_nearest_rank() {
+        let v: Vec<f64> = (1..=100).map(f64::from).collect();
+        assert_eq!(percentile_sorted(&v, 0.5), 50.0);
+        assert_eq!(percentile_sorted(&v, 0.99), 99.0);
+        assert_eq!(percentile_sorted(&v, 1.0), 100.0);
+        let s = loop_stats(&[0.020, 0.021, 0.019, 0.0205], 0.020);
+        assert!((s.period_ms_p50 - 20.0).abs() < 1e-9);
+        assert!((s.period_err_ms_max - 1.0).abs() < 1e-9);
+    }
+}

@@ -1,0 +1,113 @@
+//! The lab procedures as state machines. An experiment never sees a clock, a terminal or
+//! a brick: at each tick the engine hands it the time and the measurement of its ports
+//! ([`Tick`]), and it answers with the outputs to set ([`Actuation`]) and whether it is
+//! done. It also says what its parameters were and what it found ([`Experiment::params`],
+//! [`Experiment::results`]), which go into the run's JSON sidecar and the CLI's summary.
+//! The same experiment therefore runs headless, in the TUI, in virtual time and on a
+//! real brick.
+
+mod position;
+mod speed_reg;
+mod step;
+
+pub use position::PositionExperiment;
+pub use speed_reg::SpeedRegExperiment;
+pub use step::StepExperiment;
+
+use crate::backend::{OutputCommand, Port};
+use crate::control::pid::{PidError, PidGains};
+
+/// One port's measurement at a tick.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Reading {
+    pub port: Port,
+    /// Encoder angle since the run started, in degrees.
+    pub angle_deg: f64,
+    /// Speed over the last tick, Δθ/Δt, in deg/s (0 at the first tick).
+    pub speed_dps: f64,
+    /// The PWM the firmware applies now (ActualSpeed), in %.
+    pub actual_pwm_pct: f64,
+    /// Battery voltage, in volts.
+    pub battery_v: f64,
+    /// Whether the wheel is held (known only on the simulator).
+    pub held: bool,
+}
+
+/// What the engine hands an experiment at each tick.
+#[derive(Debug, Clone, Copy)]
+pub struct Tick<'a> {
+    /// Time since the run started, in seconds.
+    pub t_s: f64,
+    /// Time since the previous tick, in seconds (the nominal period at the first tick).
+    pub dt_s: f64,
+    /// One reading per port of [`Experiment::ports`], in that order.
+    pub readings: &'a [Reading],
+}
+
+impl Tick<'_> {
+    /// The reading of `port`, if the experiment drives it.
+    pub fn reading(&self, port: Port) -> Option<&Reading> {
+        self.readings.iter().find(|r| r.port == port)
+    }
+}
+
+/// An output to set, with what the datalog should record about it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Actuation {
+    pub port: Port,
+    pub command: OutputCommand,
+    /// Position set-point in force, in degrees.
+    pub setpoint_deg: Option<f64>,
+    /// Speed set-point in force, in deg/s.
+    pub setpoint_dps: Option<f64>,
+    /// PID gains in force.
+    pub gains: Option<PidGains>,
+    /// A marker for the datalog's `event` column ("" for none).
+    pub event: &'static str,
+}
+
+impl Actuation {
+    /// An actuation with nothing to annotate.
+    pub fn new(port: Port, command: OutputCommand) -> Actuation {
+        Actuation {
+            port,
+            command,
+            setpoint_deg: None,
+            setpoint_dps: None,
+            gains: None,
+            event: "",
+        }
+    }
+}
+
+/// Whether the experiment wants more ticks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Flow {
+    Continue,
+    Done,
+}
+
+/// Errors an experiment can hit while it runs.
+#[derive(Debug, thiserror::Error)]
+pub enum ExperimentError {
+    #[error("the engine gave no reading for port {0}")]
+    MissingReading(Port),
+    #[error("PID: {0}")]
+    Pid(#[from] PidError),
+    #[error("bad parameter {name}: {why}")]
+    BadParameter { name: &'static str, why: String },
+}
+
+/// A lab procedure.
+pub trait Experiment: Send {
+    /// Short name, used in log file names: "step", "speed-reg", "position".
+    fn name(&self) -> &'static str;
+    /// The ports it reads and drives.
+    fn ports(&self) -> Vec<Port>;
+    /// One tick: push the outputs to set into `out`.
+    fn tick(&mut self, tick: &Tick<'_>, out: &mut Vec<Actuation>) -> Result<Flow, ExperimentError>;
+    /// The parameters it was started with, for the sidecar.
+    fn params(&self) -> serde_json::Value;
+    /// What it found so far, for the sidecar and the summary.
+    fn results(&self) -> serde_json::Value;
+}

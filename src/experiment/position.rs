@@ -1,0 +1,107 @@
+//! Lab 2 (paper 000 §III): the host-side position PID. At t = 0 the set-point steps to
+//! `setpoint_deg`; every tick the PID turns the encoder angle into a whole-percent PWM.
+
+use serde_json::json;
+
+use super::{Actuation, Experiment, ExperimentError, Flow, Tick};
+use crate::backend::{OutputCommand, Port};
+use crate::control::pid::{Pid, PidConfig, PidGains};
+
+/// Position control of one motor by the host's PID.
+#[derive(Debug)]
+pub struct PositionExperiment {
+    port: Port,
+    setpoint_deg: f64,
+    pid: Pid,
+    started: bool,
+    last_angle_deg: Option<f64>,
+    trace: Vec<(f64, f64)>,
+}
+
+impl PositionExperiment {
+    /// A step to `setpoint_deg` on `port`, under the PID `config`.
+    pub fn new(
+        port: Port,
+        setpoint_deg: f64,
+        config: PidConfig,
+    ) -> Result<PositionExperiment, ExperimentError> {
+        if !setpoint_deg.is_finite() {
+            return Err(ExperimentError::BadParameter {
+                name: "setpoint",
+                why: format!("{setpoint_deg} is not a finite angle in degrees"),
+            });
+        }
+        Ok(PositionExperiment {
+            port,
+            setpoint_deg,
+            pid: Pid::new(config)?,
+            started: false,
+            last_angle_deg: None,
+            trace: Vec::new(),
+        })
+    }
+
+    /// The gains in force.
+    pub fn gains(&self) -> PidGains {
+        self.pid.gains()
+    }
+
+    /// Change the gains mid-run, without a bump in the output.
+    pub fn set_gains(&mut self, gains: PidGains) -> Result<(), ExperimentError> {
+        Ok(self.pid.set_gains(gains)?)
+    }
+
+    /// The (time s, angle deg) trace so far.
+    pub fn trace(&self) -> &[(f64, f64)] {
+        &self.trace
+    }
+}
+
+impl Experiment for PositionExperiment {
+    fn name(&self) -> &'static str {
+        "position"
+    }
+
+    fn ports(&self) -> Vec<Port> {
+        vec![self.port]
+    }
+
+    fn tick(&mut self, tick: &Tick<'_>, out: &mut Vec<Actuation>) -> Result<Flow, ExperimentError> {
+        let r = tick
+            .reading(self.port)
+            .ok_or(ExperimentError::MissingReading(self.port))?;
+        self.last_angle_deg = Some(r.angle_deg);
+        self.trace.push((tick.t_s, r.angle_deg));
+        let u_pct = self.pid.update(self.setpoint_deg, r.angle_deg, tick.dt_s)?;
+        // The brick takes whole percent: round to nearest.
+        let mut a = Actuation::new(self.port, OutputCommand::pwm(u_pct.round() as i32));
+        a.setpoint_deg = Some(self.setpoint_deg);
+        a.gains = Some(self.pid.gains());
+        if !self.started {
+            self.started = true;
+            a.event = "step";
+        }
+        out.push(a);
+        Ok(Flow::Continue)
+    }
+
+    fn params(&self) -> serde_json::Value {
+        let c = self.pid.config();
+        json!({
+            "port": self.port,
+            "setpoint_deg": self.setpoint_deg,
+            "gains": c.gains,
+            "derivative_on": format!("{:?}", c.derivative_on).to_lowercase(),
+            "derivative_filter_s": c.derivative_filter_s,
+            "output_limits_pct": [c.out_min_pct, c.out_max_pct],
+        })
+    }
+
+    fn results(&self) -> serde_json::Value {
+        json!({
+            "setpoint_deg": self.setpoint_deg,
+            "final_deg": self.last_angle_deg,
+            "final_error_deg": self.last_angle_deg.map(|a| self.setpoint_deg - a),
+        })
+    }
+}

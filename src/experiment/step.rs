@@ -1,0 +1,81 @@
+//! Paper 000 §IV (lab 3's data): an open-loop step of constant PWM, the motor free.
+
+use serde_json::json;
+
+use super::{Actuation, Experiment, ExperimentError, Flow, Tick};
+use crate::backend::{OutputCommand, Port};
+
+/// Open-loop step: `power_pct` from t = 0 for as long as the run lasts.
+#[derive(Debug, Clone)]
+pub struct StepExperiment {
+    port: Port,
+    power_pct: i8,
+    started: bool,
+    /// Angle at the last tick with t ≤ 2 s, with its time (paper 000 reads θ(2 s)).
+    at_2s: Option<(f64, f64)>,
+    last: Option<(f64, f64, f64)>,
+}
+
+impl StepExperiment {
+    /// A step of `power_pct` (−100..=100) on `port`.
+    pub fn new(port: Port, power_pct: i32) -> Result<StepExperiment, ExperimentError> {
+        if !(-100..=100).contains(&power_pct) {
+            return Err(ExperimentError::BadParameter {
+                name: "power",
+                why: format!("{power_pct} % is outside -100..100"),
+            });
+        }
+        Ok(StepExperiment {
+            port,
+            power_pct: power_pct as i8,
+            started: false,
+            at_2s: None,
+            last: None,
+        })
+    }
+}
+
+impl Experiment for StepExperiment {
+    fn name(&self) -> &'static str {
+        "step"
+    }
+
+    fn ports(&self) -> Vec<Port> {
+        vec![self.port]
+    }
+
+    fn tick(&mut self, tick: &Tick<'_>, out: &mut Vec<Actuation>) -> Result<Flow, ExperimentError> {
+        let r = tick
+            .reading(self.port)
+            .ok_or(ExperimentError::MissingReading(self.port))?;
+        if tick.t_s <= 2.0 + 1e-9 {
+            self.at_2s = Some((tick.t_s, r.angle_deg));
+        }
+        self.last = Some((tick.t_s, r.angle_deg, r.speed_dps));
+        if !self.started {
+            self.started = true;
+            let mut a = Actuation::new(self.port, OutputCommand::pwm(i32::from(self.power_pct)));
+            a.event = "step";
+            out.push(a);
+        }
+        Ok(Flow::Continue)
+    }
+
+    fn params(&self) -> serde_json::Value {
+        json!({ "port": self.port, "power_pct": self.power_pct })
+    }
+
+    fn results(&self) -> serde_json::Value {
+        let mut v = json!({});
+        if let Some((t, a)) = self.at_2s {
+            v["t_2s_s"] = json!(t);
+            v["theta_2s_deg"] = json!(a);
+            v["theta_2s_rad"] = json!(a.to_radians());
+        }
+        if let Some((_, a, w)) = self.last {
+            v["final_deg"] = json!(a);
+            v["final_speed_dps"] = json!(w);
+        }
+        v
+    }
+}
