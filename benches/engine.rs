@@ -18,9 +18,13 @@ fn position_run(noise_and_friction: bool) -> u64 {
         ..SimConfig::default()
     })
     .expect("valid simulator config");
-    let gains = PidGains { kp: 1.0, ki: 0.2, kd: 0.02 };
-    let mut exp = PositionExperiment::new(Port::A, 500.0, PidConfig::new(gains))
-        .expect("valid experiment");
+    let gains = PidGains {
+        kp: 1.0,
+        ki: 0.2,
+        kd: 0.02,
+    };
+    let mut exp =
+        PositionExperiment::new(Port::A, 500.0, PidConfig::new(gains)).expect("valid experiment");
     let mut writer = DatalogWriter::new(std::io::sink(), "bench.csv").expect("header");
     let config = EngineConfig::new(0.020, 10.0, Clock::Virtual);
     let report = {
@@ -32,7 +36,9 @@ fn position_run(noise_and_friction: bool) -> u64 {
 
 fn bench_engine(c: &mut Criterion) {
     let mut g = c.benchmark_group("engine");
-    g.bench_function("position_10s_virtual_csv", |b| b.iter(|| position_run(false)));
+    g.bench_function("position_10s_virtual_csv", |b| {
+        b.iter(|| position_run(false))
+    });
     g.bench_function("position_10s_virtual_csv_noise_friction", |b| {
         b.iter(|| position_run(true))
     });

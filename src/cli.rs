@@ -17,7 +17,7 @@ use crate::backend::sim::{
 use crate::backend::{Backend, Port};
 use crate::control::pid::{DerivativeOn, PidConfig, PidError, PidGains};
 use crate::datalog::{self, DatalogError, DatalogWriter, Sidecar};
-use crate::engine::{self, Clock, EngineConfig, EngineError, RunReport, SampleSink};
+use crate::engine::{self, Clock, EngineConfig, EngineError, RunReport, SampleSink, ThreadedSink};
 use crate::experiment::{
     Experiment, ExperimentError, PositionExperiment, SpeedRegExperiment, StepExperiment,
 };
@@ -169,6 +169,8 @@ pub enum CliError {
     Json(#[from] serde_json::Error),
     #[error("--{name}: {why}")]
     BadArg { name: &'static str, why: String },
+    #[error("cannot start the datalog thread: {0}")]
+    Thread(std::io::Error),
     #[error("cannot install the signal handler: {0}")]
     Signal(std::io::Error),
 }
@@ -234,10 +236,12 @@ fn run_experiment(cmd: RunCommand, stdout: &mut dyn Write) -> Result<(), CliErro
     };
     let mut brick = SimBrick::new(sim_config)?;
 
-    let (csv_path, mut writer) = match &c.out {
+    let (csv_path, writer) = match &c.out {
         Some(path) => (path.clone(), DatalogWriter::create(path)?),
         None => datalog::create_timestamped(&c.logs, experiment.name())?,
     };
+    // The datalog is written on a thread of its own, so a slow disk never delays a tick.
+    let mut log = ThreadedSink::spawn(writer).map_err(CliError::Thread)?;
 
     let stop = Arc::new(AtomicBool::new(false));
     // Ctrl-C, SIGTERM and SIGHUP (a dropped SSH session) end the run at the next tick;
@@ -260,11 +264,19 @@ fn run_experiment(cmd: RunCommand, stdout: &mut dyn Write) -> Result<(), CliErro
         stop,
     };
     let outcome = {
-        let mut sinks: [&mut dyn SampleSink; 1] = [&mut writer];
+        let mut sinks: [&mut dyn SampleSink; 1] = [&mut log];
         engine::run(&mut brick, experiment.as_mut(), &engine_config, &mut sinks)
     };
-    let rows = writer.rows();
-    drop(writer);
+    let (writer, log_result) = log.finish();
+    let rows = writer.as_ref().map_or(0, DatalogWriter::rows);
+    // A datalog failure that the engine did not see yet (the last rows) fails the run.
+    let outcome = match (outcome, log_result) {
+        (Ok(report), Err(source)) => Err(EngineError::Datalog {
+            t_s: report.end_s,
+            source,
+        }),
+        (outcome, _) => outcome,
+    };
 
     // The sidecar is written whatever happened, so a failed run keeps its metadata.
     let info = brick.info();

@@ -9,7 +9,9 @@
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::mpsc::{SyncSender, TrySendError};
+use std::sync::mpsc::{self, SyncSender, TrySendError};
+use std::sync::{Mutex, PoisonError};
+use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use serde::Serialize;
@@ -136,6 +138,115 @@ impl SampleSink for ChannelSink {
             Err(TrySendError::Full(_)) => self.dropped += 1,
         }
         Ok(())
+    }
+}
+
+/// Runs another sink (typically the datalog writer) on a thread of its own, fed by an
+/// unbounded channel, so that a slow disk never delays the loop: on this kind of machine
+/// a flush of the CSV buffer has been seen to take 2.7 ms, most of a tick's slack. An
+/// error of the inner sink is reported at the next [`push`](SampleSink::push) or
+/// [`flush`](SampleSink::flush), and by [`finish`](ThreadedSink::finish).
+pub struct ThreadedSink<S: SampleSink + Send + 'static> {
+    tx: Option<mpsc::Sender<SinkMsg>>,
+    worker: Option<JoinHandle<S>>,
+    error: std::sync::Arc<Mutex<Option<DatalogError>>>,
+}
+
+enum SinkMsg {
+    Sample(Box<Sample>),
+    Flush,
+}
+
+impl<S: SampleSink + Send + 'static> ThreadedSink<S> {
+    /// Start the worker thread that owns `inner`.
+    pub fn spawn(mut inner: S) -> std::io::Result<ThreadedSink<S>> {
+        let (tx, rx) = mpsc::channel::<SinkMsg>();
+        let error = Arc::new(Mutex::new(None));
+        let worker_error = Arc::clone(&error);
+        let worker = std::thread::Builder::new()
+            .name("nxtscope-log".to_string())
+            .spawn(move || {
+                let mut failed = false;
+                for msg in rx {
+                    if failed {
+                        continue;
+                    }
+                    let r = match msg {
+                        SinkMsg::Sample(s) => inner.push(&s),
+                        SinkMsg::Flush => inner.flush(),
+                    };
+                    if let Err(e) = r {
+                        failed = true;
+                        *worker_error.lock().unwrap_or_else(PoisonError::into_inner) = Some(e);
+                    }
+                }
+                // The engine is done: whatever was received is written out.
+                if !failed && let Err(e) = inner.flush() {
+                    *worker_error.lock().unwrap_or_else(PoisonError::into_inner) = Some(e);
+                }
+                inner
+            })?;
+        Ok(ThreadedSink {
+            tx: Some(tx),
+            worker: Some(worker),
+            error,
+        })
+    }
+
+    fn take_error(&self) -> Result<(), DatalogError> {
+        match self
+            .error
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner)
+            .take()
+        {
+            Some(e) => Err(e),
+            None => Ok(()),
+        }
+    }
+
+    /// Wait until every sample sent so far is handled, and give back the inner sink with
+    /// the first error it hit, if any.
+    pub fn finish(mut self) -> (Option<S>, Result<(), DatalogError>) {
+        drop(self.tx.take());
+        let inner = self.worker.take().and_then(|w| w.join().ok());
+        let result = if inner.is_none() {
+            Err(DatalogError::Io {
+                path: std::path::PathBuf::from("<datalog thread>"),
+                source: std::io::Error::other("the datalog thread panicked"),
+            })
+        } else {
+            self.take_error()
+        };
+        (inner, result)
+    }
+}
+
+impl<S: SampleSink + Send + 'static> SampleSink for ThreadedSink<S> {
+    fn push(&mut self, sample: &Sample) -> Result<(), DatalogError> {
+        self.take_error()?;
+        if let Some(tx) = &self.tx {
+            // A send fails only if the worker is gone; finish() reports why.
+            let _ = tx.send(SinkMsg::Sample(Box::new(sample.clone())));
+        }
+        Ok(())
+    }
+
+    fn flush(&mut self) -> Result<(), DatalogError> {
+        self.take_error()?;
+        if let Some(tx) = &self.tx {
+            let _ = tx.send(SinkMsg::Flush);
+        }
+        Ok(())
+    }
+}
+
+impl<S: SampleSink + Send + 'static> Drop for ThreadedSink<S> {
+    fn drop(&mut self) {
+        drop(self.tx.take());
+        if let Some(w) = self.worker.take() {
+            let _ = w.join();
+        }
     }
 }
 
@@ -425,6 +536,66 @@ fn run_inner(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn sample(t_s: f64) -> Sample {
+        Sample {
+            t_s,
+            port: Port::A,
+            setpoint_deg: None,
+            setpoint_dps: None,
+            angle_deg: t_s * 10.0,
+            speed_dps: 0.0,
+            pwm_pct: 0.0,
+            actual_pwm_pct: 0.0,
+            battery_v: 8.28,
+            kp: None,
+            ki: None,
+            kd: None,
+            hold: false,
+            event: String::new(),
+        }
+    }
+
+    #[test]
+    fn threaded_sink_delivers_every_sample_in_order() {
+        let mut sink = ThreadedSink::spawn(MemorySink::default()).unwrap();
+        for k in 0..1000 {
+            sink.push(&sample(f64::from(k))).unwrap();
+        }
+        sink.flush().unwrap();
+        let (inner, result) = sink.finish();
+        result.unwrap();
+        let got = inner.unwrap().0;
+        assert_eq!(got.len(), 1000);
+        assert!(got.iter().enumerate().all(|(k, s)| s.t_s == k as f64));
+    }
+
+    #[test]
+    fn threaded_sink_reports_the_inner_error() {
+        // NaN is refused by the datalog writer; the error comes back on a later call.
+        let w = DatalogWriter::new(Vec::new(), "x.csv").unwrap();
+        let mut sink = ThreadedSink::spawn(w).unwrap();
+        sink.push(&sample(0.0)).unwrap();
+        sink.push(&sample(f64::NAN)).unwrap();
+        let (inner, result) = sink.finish();
+        let e = result.unwrap_err().to_string();
+        assert!(e.contains("x.csv") && e.contains("t_s"), "{e}");
+        // The row before the fault is kept.
+        let bytes = inner.unwrap().finish().unwrap();
+        assert_eq!(String::from_utf8(bytes).unwrap().lines().count(), 2);
+    }
+
+    #[test]
+    fn channel_sink_never_blocks_and_counts_drops() {
+        let (tx, rx) = std::sync::mpsc::sync_channel(3);
+        let mut sink = ChannelSink::new(tx);
+        for k in 0..5 {
+            sink.push(&sample(f64::from(k))).unwrap();
+        }
+        assert_eq!(sink.dropped, 2);
+        let got: Vec<f64> = rx.try_iter().map(|s| s.t_s).collect();
+        assert_eq!(got, vec![0.0, 1.0, 2.0]);
+    }
 
     #[test]
     fn percentiles_nearest_rank() {

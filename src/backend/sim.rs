@@ -652,13 +652,17 @@ mod tests {
     #[test]
     fn firmware_regulator_clamps_and_flags_overload() {
         let mut r = FirmwareRegulator::default();
-        // Wheel blocked: the error grows until it is clamped at 32000/96 = 333.
-        let mut last = (0, false);
-        for _ in 0..20 {
-            last = r.regulate(0, 50);
-        }
+        // Wheel blocked: the error grows until it is clamped at 32000/96 = 333 (the
+        // firmware divides by the raw RegP). While it grows, D pushes the sum past 100 and
+        // the output is flagged overloaded; once clamped, P = I = 100 and D = 0 give
+        // exactly (100 + 100 + 0)/2 = 100, which the firmware does not flag.
+        let outs: Vec<(i8, bool)> = (0..20).map(|_| r.regulate(0, 50)).collect();
         assert_eq!(r.old_err, 333);
-        assert_eq!(last, (100, true));
+        // err 50: (100 + 12 + 50)/2 = 81; err 100: acc (36 + 100)/4 = 34, (100 + 34 + 50)/2
+        // = 92; err 150: acc (102 + 150)/4 = 63, (100 + 63 + 50)/2 = 106 -> 100, overloaded.
+        assert_eq!(&outs[..3], &[(81, false), (92, false), (100, true)]);
+        assert_eq!(outs[19], (100, false));
+        assert!(outs[2..].iter().all(|o| o.0 == 100));
     }
 
     #[test]

@@ -1,0 +1,156 @@
+//! The engine's ways out: a brick that fails mid-run and a stop request both leave the
+//! motors stopped and the datalog with every sample up to the end.
+
+use std::sync::atomic::Ordering;
+
+use nxtscope::backend::sim::{SimBrick, SimConfig};
+use nxtscope::backend::{
+    Backend, BackendError, BackendInfo, OutputCommand, Port, PortState, RunState,
+};
+use nxtscope::control::pid::{PidConfig, PidGains};
+use nxtscope::datalog::{self, DatalogWriter};
+use nxtscope::engine::{self, Clock, EngineConfig, EngineError, MemorySink, SampleSink};
+use nxtscope::experiment::{PositionExperiment, StepExperiment};
+
+/// A simulated brick whose link fails from `fail_at_s` on, and that remembers the last
+/// command of each port even after the failure (as a real brick's outputs would be).
+struct FlakyBrick {
+    sim: SimBrick,
+    fail_at_s: f64,
+    now_s: f64,
+    stop_calls: u32,
+}
+
+impl Backend for FlakyBrick {
+    fn info(&self) -> BackendInfo {
+        self.sim.info()
+    }
+    fn advance_to(&mut self, t_s: f64) -> Result<(), BackendError> {
+        self.now_s = t_s;
+        self.sim.advance_to(t_s)
+    }
+    fn read_port(&mut self, port: Port) -> Result<PortState, BackendError> {
+        if self.now_s >= self.fail_at_s {
+            return Err(BackendError::Link(
+                "reply timed out after 1000 ms".to_string(),
+            ));
+        }
+        self.sim.read_port(port)
+    }
+    fn set_output(&mut self, port: Port, command: &OutputCommand) -> Result<(), BackendError> {
+        self.sim.set_output(port, command)
+    }
+    fn reset_tacho(&mut self, port: Port) -> Result<(), BackendError> {
+        self.sim.reset_tacho(port)
+    }
+    fn battery_v(&mut self) -> Result<f64, BackendError> {
+        self.sim.battery_v()
+    }
+    fn stop_all(&mut self) -> Result<(), BackendError> {
+        self.stop_calls += 1;
+        self.sim.stop_all()
+    }
+}
+
+fn position() -> PositionExperiment {
+    let gains = PidGains {
+        kp: 1.0,
+        ki: 0.0,
+        kd: 0.0,
+    };
+    PositionExperiment::new(Port::A, 500.0, PidConfig::new(gains)).unwrap()
+}
+
+#[test]
+fn a_brick_error_mid_run_stops_the_motors_and_keeps_the_log() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("fault.csv");
+    let mut brick = FlakyBrick {
+        sim: SimBrick::new(SimConfig::default()).unwrap(),
+        fail_at_s: 1.0,
+        now_s: 0.0,
+        stop_calls: 0,
+    };
+    let mut writer = DatalogWriter::create(&path).unwrap();
+    let mut exp = position();
+    let config = EngineConfig::new(0.02, 10.0, Clock::Virtual);
+    let err = {
+        let mut sinks: [&mut dyn SampleSink; 1] = [&mut writer];
+        engine::run(&mut brick, &mut exp, &config, &mut sinks).unwrap_err()
+    };
+    assert!(matches!(err, EngineError::Backend { .. }));
+    let msg = err.to_string();
+    assert!(
+        msg.contains("t = 1.000 s") && msg.contains("timed out"),
+        "{msg}"
+    );
+    assert_eq!(brick.stop_calls, 1);
+    let st = brick.sim.read_port(Port::A).unwrap();
+    assert_eq!(st.command, OutputCommand::COAST);
+    assert_eq!(st.command.run_state, RunState::Idle);
+    drop(writer);
+    // Ticks 0.00 .. 0.98 s were recorded: 50 rows, none lost.
+    let rows = datalog::read_log(&path).unwrap();
+    assert_eq!(rows.len(), 50);
+    assert!((rows[49].t_s - 0.98).abs() < 1e-9);
+}
+
+#[test]
+fn a_stop_request_ends_the_run_with_the_motors_stopped() {
+    let mut brick = SimBrick::new(SimConfig::default()).unwrap();
+    let mut exp = StepExperiment::new(Port::A, 100).unwrap();
+    let config = EngineConfig::new(0.02, 10.0, Clock::Virtual);
+    config.stop.store(true, Ordering::Relaxed);
+    let mut mem = MemorySink::default();
+    let report = {
+        let mut sinks: [&mut dyn SampleSink; 1] = [&mut mem];
+        engine::run(&mut brick, &mut exp, &config, &mut sinks).unwrap()
+    };
+    assert!(report.stopped);
+    assert_eq!(report.samples, 0);
+    assert_eq!(
+        brick.read_port(Port::A).unwrap().command,
+        OutputCommand::COAST
+    );
+}
+
+#[test]
+fn after_a_normal_end_the_motor_coasts_to_a_stop() {
+    let mut brick = SimBrick::new(SimConfig::default()).unwrap();
+    let mut exp = StepExperiment::new(Port::A, 100).unwrap();
+    let config = EngineConfig::new(0.02, 1.0, Clock::Virtual);
+    let mut mem = MemorySink::default();
+    {
+        let mut sinks: [&mut dyn SampleSink; 1] = [&mut mem];
+        engine::run(&mut brick, &mut exp, &config, &mut sinks).unwrap();
+    }
+    assert_eq!(mem.0.len(), 51);
+    let st = brick.read_port(Port::A).unwrap();
+    assert_eq!(st.command, OutputCommand::COAST);
+    // With 0 V the motor decelerates; half a second later it is at rest.
+    brick.advance_to(1.5).unwrap();
+    assert!(brick.true_speed_dps(Port::A).abs() < 1.0);
+    // ActualSpeed steps toward 0 by 1 per ms when idle: from 100 to 0 within 100 ms.
+    assert_eq!(brick.read_port(Port::A).unwrap().actual_pwm_pct, 0);
+}
+
+#[test]
+fn real_clock_holds_the_period_on_average() {
+    // Not a timing assertion on a shared machine: the run's own clock must tick 26 times
+    // over 0.5 s and report a median period near 20 ms.
+    let mut brick = SimBrick::new(SimConfig::default()).unwrap();
+    let mut exp = position();
+    let config = EngineConfig::new(0.02, 0.5, Clock::Real);
+    let mut mem = MemorySink::default();
+    let report = {
+        let mut sinks: [&mut dyn SampleSink; 1] = [&mut mem];
+        engine::run(&mut brick, &mut exp, &config, &mut sinks).unwrap()
+    };
+    assert_eq!(report.ticks, 26);
+    assert!(report.end_s >= 0.5);
+    assert!(
+        (report.loop_stats.period_ms_p50 - 20.0).abs() < 5.0,
+        "{:?}",
+        report.loop_stats
+    );
+}
