@@ -1,0 +1,2 @@
+//! Benchmarks of control::ident (being written).
+fn main() {}

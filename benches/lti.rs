@@ -1,0 +1,2 @@
+//! Benchmarks of control::lti (being written).
+fn main() {}
