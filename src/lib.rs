@@ -17,3 +17,4 @@ pub mod control;
 pub mod datalog;
 pub mod engine;
 pub mod experiment;
+pub mod import;

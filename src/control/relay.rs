@@ -1,1 +1,571 @@
-//! (being written)
+//! Finding the ultimate gain Ku and period Tu of a loop, two ways, as pure state machines
+//! and analyses (no clock, no I/O): the relay feedback test of Åström and Hägglund
+//! ([`RelayTuner`]), and the analysis of a P-only loop's oscillation that the papers'
+//! manual Ziegler–Nichols method relies on ([`analyse_oscillation`]): the ratio of
+//! successive peak amplitudes, which is below 1 for a damped loop, 1 at the ultimate
+//! gain, and above 1 past it.
+
+use serde::Serialize;
+
+/// Settings of a relay test.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct RelayConfig {
+    /// Relay amplitude d, in % PWM (bounded to 1..=100; 40 by default).
+    pub amplitude_pct: f64,
+    /// Relay bias u0, in % PWM (0 for a motor's position: the plant integrates).
+    pub bias_pct: f64,
+    /// Hysteresis ε, in degrees: the relay switches when the error passes ±ε.
+    pub hysteresis_deg: f64,
+    /// Give up when the angle leaves the set-point by more than this, in degrees.
+    pub excursion_limit_deg: f64,
+    /// Cycles ignored at the start (the transient from rest).
+    pub ignore_cycles: usize,
+    /// Give up after this many peaks without convergence.
+    pub max_peaks: usize,
+    /// Successive amplitudes must agree within this fraction (0.05 = 5 %).
+    pub tolerance: f64,
+    /// Give up if the relay has not switched for this long, in seconds.
+    pub switch_timeout_s: f64,
+    /// Switch between samples: find when the error crossed (or will cross) the threshold
+    /// by linear interpolation, and switch half a sample later, inside the sample
+    /// interval as a duty-averaged output. A relay that can switch only at samples adds
+    /// a random delay of up to one sample, which at 20 ms and a 0.19 s cycle forces the
+    /// cycle to a whole number of samples and drags Tu and Ku far from the sampled loop's
+    /// (0.24 s and −31 % on model (6)); the half-sample delay is the one a zero-order hold
+    /// puts into the P-only sampled loop whose ultimate point the test is after.
+    pub interpolate: bool,
+}
+
+impl Default for RelayConfig {
+    fn default() -> Self {
+        RelayConfig {
+            amplitude_pct: 40.0,
+            bias_pct: 0.0,
+            hysteresis_deg: 0.0,
+            excursion_limit_deg: 90.0,
+            ignore_cycles: 2,
+            max_peaks: 20,
+            tolerance: 0.05,
+            switch_timeout_s: 5.0,
+            interpolate: true,
+        }
+    }
+}
+
+/// A bad relay setting.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum RelayConfigError {
+    #[error("relay amplitude {0} % must be in 1..=100")]
+    Amplitude(f64),
+    #[error("relay bias {bias} % plus amplitude {amplitude} % leaves -100..100")]
+    Bias { bias: f64, amplitude: f64 },
+    #[error("hysteresis {0}° must be finite and not negative")]
+    Hysteresis(f64),
+    #[error("excursion limit {0}° must be positive and larger than the hysteresis")]
+    Excursion(f64),
+    #[error("tolerance {0} must be in (0, 1)")]
+    Tolerance(f64),
+    #[error("at least {min} peaks are needed to judge convergence, max_peaks is {got}")]
+    MaxPeaks { min: usize, got: usize },
+    #[error("switch time-out {0} s must be positive")]
+    Timeout(f64),
+}
+
+impl RelayConfig {
+    /// Check every setting.
+    pub fn validate(&self) -> Result<(), RelayConfigError> {
+        let d = self.amplitude_pct;
+        if !(d.is_finite() && (1.0..=100.0).contains(&d)) {
+            return Err(RelayConfigError::Amplitude(d));
+        }
+        if !(self.bias_pct.is_finite() && (self.bias_pct.abs() + d) <= 100.0) {
+            return Err(RelayConfigError::Bias {
+                bias: self.bias_pct,
+                amplitude: d,
+            });
+        }
+        if !(self.hysteresis_deg.is_finite() && self.hysteresis_deg >= 0.0) {
+            return Err(RelayConfigError::Hysteresis(self.hysteresis_deg));
+        }
+        if !(self.excursion_limit_deg.is_finite() && self.excursion_limit_deg > self.hysteresis_deg)
+        {
+            return Err(RelayConfigError::Excursion(self.excursion_limit_deg));
+        }
+        if !(self.tolerance > 0.0 && self.tolerance < 1.0) {
+            return Err(RelayConfigError::Tolerance(self.tolerance));
+        }
+        let min = 2 * self.ignore_cycles + MIN_PEAKS;
+        if self.max_peaks < min {
+            return Err(RelayConfigError::MaxPeaks {
+                min,
+                got: self.max_peaks,
+            });
+        }
+        if !(self.switch_timeout_s.is_finite() && self.switch_timeout_s > 0.0) {
+            return Err(RelayConfigError::Timeout(self.switch_timeout_s));
+        }
+        Ok(())
+    }
+}
+
+/// Peaks needed after the ignored ones: 5 peaks give 4 half-period amplitudes (the last
+/// three span 1.5 cycles) and two full periods of each kind.
+const MIN_PEAKS: usize = 5;
+
+/// A maximum or a minimum of the measured angle.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Peak {
+    pub t_s: f64,
+    pub angle_deg: f64,
+    pub is_max: bool,
+}
+
+/// What a converged relay test found.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RelayResult {
+    /// Ultimate gain Ku = 4d/(π a), in % per degree.
+    pub ku_pct_per_deg: f64,
+    /// Ultimate period Tu, in seconds (mean of the periods used).
+    pub tu_s: f64,
+    /// Limit-cycle amplitude a (half of peak-to-peak), in degrees.
+    pub amplitude_deg: f64,
+    /// Relay amplitude d, in %.
+    pub relay_pct: f64,
+    /// Every peak seen, the ignored ones included.
+    pub peaks: Vec<Peak>,
+    /// How many of them the estimate used.
+    pub peaks_used: usize,
+}
+
+/// Why a relay test gave up.
+#[derive(Debug, Clone, PartialEq, thiserror::Error, Serialize)]
+pub enum RelayFailure {
+    #[error(
+        "the angle left the set-point by {excursion_deg:.1}° (limit {limit_deg}°) at t = {t_s:.2} s: lower the relay amplitude"
+    )]
+    Excursion {
+        t_s: f64,
+        excursion_deg: f64,
+        limit_deg: f64,
+    },
+    #[error(
+        "no steady limit cycle after {peaks} peaks: the last amplitudes were {last_amplitudes_deg:?}°"
+    )]
+    NoConvergence {
+        peaks: usize,
+        last_amplitudes_deg: Vec<f64>,
+    },
+    #[error(
+        "the relay has not switched for {waited_s:.1} s: the loop does not oscillate (is the motor connected and free?)"
+    )]
+    NoOscillation { waited_s: f64 },
+}
+
+/// Where a relay test stands after a sample.
+#[derive(Debug, Clone, PartialEq)]
+pub enum RelayStatus {
+    Running,
+    Converged(RelayResult),
+    Failed(RelayFailure),
+}
+
+/// The relay test as a state machine: feed it the angle each tick, apply what it returns.
+///
+/// Åström–Hägglund relay feedback around the set-point: `u = u0 + d` while the error
+/// `e = r − y` is above `+ε`, `u0 − d` below `−ε`, unchanged in between. The maximum of the
+/// angle is tracked while the relay is low and the minimum while it is high; each switch
+/// closes one peak. After `ignore_cycles` cycles, the test has converged when the last
+/// three half-period amplitudes `|p_k − p_{k−1}|/2` (1.5 cycles) agree within the
+/// tolerance of their mean; then `a` is their mean, `Tu` the mean of the periods between
+/// same-kind peaks among the used ones (at least two), and `Ku = 4d/(π a)` — with `a` half
+/// of peak-to-peak, never the full peak-to-peak.
+#[derive(Debug, Clone)]
+pub struct RelayTuner {
+    config: RelayConfig,
+    setpoint_deg: f64,
+    high: Option<bool>,
+    prev: Option<(f64, f64)>,
+    last_switch_s: Option<f64>,
+    extreme: Option<(f64, f64)>,
+    peaks: Vec<Peak>,
+    done: Option<RelayStatus>,
+}
+
+impl RelayTuner {
+    /// A relay test around `setpoint_deg`.
+    pub fn new(config: RelayConfig, setpoint_deg: f64) -> Result<RelayTuner, RelayConfigError> {
+        config.validate()?;
+        Ok(RelayTuner {
+            config,
+            setpoint_deg,
+            high: None,
+            prev: None,
+            last_switch_s: None,
+            extreme: None,
+            peaks: Vec::new(),
+            done: None,
+        })
+    }
+
+    /// The settings.
+    pub fn config(&self) -> &RelayConfig {
+        &self.config
+    }
+
+    /// The peaks so far.
+    pub fn peaks(&self) -> &[Peak] {
+        &self.peaks
+    }
+
+    /// One sample of the angle at `t_s`: returns the relay output in % for the coming
+    /// sample interval, and the status. Once converged or failed, the output is the bias
+    /// and the status stays.
+    pub fn update(&mut self, t_s: f64, angle_deg: f64) -> (f64, RelayStatus) {
+        if let Some(done) = &self.done {
+            return (self.config.bias_pct, done.clone());
+        }
+        let c = self.config;
+        let e = self.setpoint_deg - angle_deg;
+        if e.abs() > c.excursion_limit_deg {
+            return self.finish(RelayStatus::Failed(RelayFailure::Excursion {
+                t_s,
+                excursion_deg: e.abs(),
+                limit_deg: c.excursion_limit_deg,
+            }));
+        }
+        let prev = self.prev.replace((t_s, e));
+        let Some(high) = self.high else {
+            // First sample: start on the side the error asks for.
+            self.high = Some(e >= 0.0);
+            self.last_switch_s = Some(t_s);
+            self.extreme = Some((t_s, angle_deg));
+            return (self.output(e >= 0.0, e >= 0.0, 1.0), RelayStatus::Running);
+        };
+        // The relay leaves `high` when e falls below -ε, and leaves low when e rises above +ε.
+        let thr = if high {
+            -c.hysteresis_deg
+        } else {
+            c.hysteresis_deg
+        };
+        let passed = |x: f64| if high { x < thr } else { x > thr };
+        // When does e pass the threshold: in the last interval (interpolated), or in the
+        // next one (extrapolated)? `None`: not within one sample.
+        let crossing_s = match prev {
+            Some((tp, ep)) if c.interpolate && t_s > tp => {
+                let dt = t_s - tp;
+                if passed(e) && !passed(ep) {
+                    Some(tp + dt * (ep - thr) / (ep - e))
+                } else if !passed(e) && e != ep {
+                    let t_c = t_s + dt * (thr - e) / (e - ep);
+                    (t_c > t_s && t_c < t_s + dt).then_some(t_c)
+                } else if passed(e) {
+                    Some(t_s)
+                } else {
+                    None
+                }
+            }
+            _ => passed(e).then_some(t_s),
+        };
+        let dt = prev.map_or(0.0, |(tp, _)| t_s - tp);
+        // The switch happens half a sample after the crossing (a ZOH's delay), inside the
+        // coming interval as a duty-averaged output, or now if that moment has passed.
+        let (switch, g) = match crossing_s {
+            Some(t_c) if c.interpolate && dt > 0.0 => {
+                let t_sw = t_c + 0.5 * dt;
+                if t_sw <= t_s {
+                    (true, 0.0)
+                } else if t_sw < t_s + dt {
+                    (true, (t_sw - t_s) / dt)
+                } else {
+                    (false, 1.0)
+                }
+            }
+            Some(_) => (true, 0.0),
+            None => (false, 1.0),
+        };
+        let start = self.last_switch_s.unwrap_or(t_s);
+        // Track the half-cycle's extreme: while low the angle overshoots upward (maximum),
+        // while high downward (minimum).
+        let better = |y: f64, best: f64| if high { y < best } else { y > best };
+        match self.extreme {
+            Some((_, best)) if !better(angle_deg, best) => {}
+            _ => self.extreme = Some((t_s, angle_deg)),
+        }
+        if switch {
+            // The relay switches: the half-cycle's extreme is a peak.
+            if let Some((pt, py)) = self.extreme.take() {
+                self.peaks.push(Peak {
+                    t_s: pt,
+                    angle_deg: py,
+                    is_max: high,
+                });
+            }
+            self.extreme = Some((t_s, angle_deg));
+            self.last_switch_s = Some(t_s);
+            self.high = Some(!high);
+            if let Some(status) = self.judge() {
+                return self.finish(status);
+            }
+        } else if t_s - start > c.switch_timeout_s {
+            return self.finish(RelayStatus::Failed(RelayFailure::NoOscillation {
+                waited_s: t_s - start,
+            }));
+        }
+        (
+            self.output(high, !switch || g >= 1.0, g),
+            RelayStatus::Running,
+        )
+    }
+
+    /// The output over the coming interval: a fraction `g` of it on the old side
+    /// (`was_high`), the rest on the new one; `stays` means no switch at all.
+    fn output(&self, was_high: bool, stays: bool, g: f64) -> f64 {
+        let c = self.config;
+        let side = |h: bool| if h { c.amplitude_pct } else { -c.amplitude_pct };
+        let u = if stays {
+            side(was_high)
+        } else {
+            g * side(was_high) + (1.0 - g) * side(!was_high)
+        };
+        c.bias_pct + u
+    }
+
+    fn finish(&mut self, status: RelayStatus) -> (f64, RelayStatus) {
+        self.done = Some(status.clone());
+        (self.config.bias_pct, status)
+    }
+
+    /// Convergence test after a new peak.
+    fn judge(&self) -> Option<RelayStatus> {
+        let c = self.config;
+        let skip = 2 * c.ignore_cycles;
+        let used = self.peaks.get(skip..).unwrap_or(&[]);
+        let amps: Vec<f64> = used
+            .windows(2)
+            .map(|w| (w[1].angle_deg - w[0].angle_deg).abs() / 2.0)
+            .collect();
+        if used.len() >= MIN_PEAKS {
+            let last3 = &amps[amps.len() - 3..];
+            let mean = last3.iter().sum::<f64>() / 3.0;
+            let spread = last3.iter().fold(f64::MIN, |m, &a| m.max(a))
+                - last3.iter().fold(f64::MAX, |m, &a| m.min(a));
+            if mean > 0.0 && spread <= c.tolerance * mean {
+                let periods: Vec<f64> = used.windows(3).map(|w| w[2].t_s - w[0].t_s).collect();
+                let tu_s = periods.iter().sum::<f64>() / periods.len() as f64;
+                return Some(RelayStatus::Converged(RelayResult {
+                    ku_pct_per_deg: 4.0 * c.amplitude_pct / (std::f64::consts::PI * mean),
+                    tu_s,
+                    amplitude_deg: mean,
+                    relay_pct: c.amplitude_pct,
+                    peaks: self.peaks.clone(),
+                    peaks_used: used.len(),
+                }));
+            }
+        }
+        if self.peaks.len() >= c.max_peaks {
+            let n = amps.len().saturating_sub(3);
+            return Some(RelayStatus::Failed(RelayFailure::NoConvergence {
+                peaks: self.peaks.len(),
+                last_amplitudes_deg: amps[n..].to_vec(),
+            }));
+        }
+        None
+    }
+}
+
+/// A P-only loop's oscillation, judged from its error trace.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Oscillation {
+    /// Geometric mean of the ratio of successive peak amplitudes (half-waves); 1 means
+    /// sustained oscillation, below 1 damped, above 1 growing.
+    pub ratio: f64,
+    /// Oscillation period, in seconds: twice the mean spacing of successive peaks.
+    pub period_s: f64,
+    /// The peaks used: (time s, |error| deg).
+    pub peaks: Vec<(f64, f64)>,
+}
+
+/// Analyse the error `e = r − y` of a P-only loop after a set-point step.
+///
+/// The trace is cut into half-waves at the sign changes of `e`; each half-wave's peak is
+/// its largest `|e|`. Peaks below `min_peak_deg` (the encoder's resolution) end the
+/// analysis, and the first peak is skipped (it holds the step itself). The ratio is
+/// `exp(slope)` of a least-squares line through `ln|peak|` against the peak index, the
+/// geometric mean of successive ratios, which averages out the encoder's 1° steps far
+/// better than the ratio of two peaks. Returns `None` with fewer than three peaks (a
+/// loop this damped is well below its ultimate gain).
+pub fn analyse_oscillation(t_s: &[f64], e_deg: &[f64], min_peak_deg: f64) -> Option<Oscillation> {
+    let mut peaks: Vec<(f64, f64)> = Vec::new();
+    let mut best: Option<(f64, f64)> = None;
+    let mut sign = 0.0f64;
+    for (&t, &e) in t_s.iter().zip(e_deg) {
+        let s = if e > 0.0 {
+            1.0
+        } else if e < 0.0 {
+            -1.0
+        } else {
+            0.0
+        };
+        if s != 0.0 && s != sign {
+            if let Some(p) = best.take() {
+                peaks.push(p);
+            }
+            sign = s;
+        }
+        if s != 0.0 && best.is_none_or(|(_, b)| e.abs() > b) {
+            best = Some((t, e.abs()));
+        }
+    }
+    // The last half-wave is still open: its peak may not have come yet.
+    let peaks: Vec<(f64, f64)> = peaks
+        .into_iter()
+        .skip(1)
+        .take_while(|&(_, a)| a >= min_peak_deg)
+        .collect();
+    if peaks.len() < 3 {
+        return None;
+    }
+    let n = peaks.len() as f64;
+    let xs: Vec<f64> = (0..peaks.len()).map(|i| i as f64).collect();
+    let ys: Vec<f64> = peaks.iter().map(|&(_, a)| a.ln()).collect();
+    let mx = xs.iter().sum::<f64>() / n;
+    let my = ys.iter().sum::<f64>() / n;
+    let sxy: f64 = xs.iter().zip(&ys).map(|(x, y)| (x - mx) * (y - my)).sum();
+    let sxx: f64 = xs.iter().map(|x| (x - mx) * (x - mx)).sum();
+    let slope = sxy / sxx;
+    let span = peaks[peaks.len() - 1].0 - peaks[0].0;
+    Some(Oscillation {
+        ratio: slope.exp(),
+        period_s: 2.0 * span / (n - 1.0),
+        peaks,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A sine of amplitude `a` and period `tu` around the set-point 0, sampled at 20 ms.
+    fn feed_sine(tuner: &mut RelayTuner, a: f64, tu: f64, until_s: f64) -> RelayStatus {
+        let mut status = RelayStatus::Running;
+        let mut k = 0;
+        loop {
+            let t = k as f64 * 0.02;
+            if t > until_s {
+                return status;
+            }
+            // The plant lags the relay by a quarter period: a sine in phase with -sin.
+            let y = a * (2.0 * std::f64::consts::PI * t / tu).sin();
+            let (_, s) = tuner.update(t, y);
+            status = s;
+            if status != RelayStatus::Running {
+                return status;
+            }
+            k += 1;
+        }
+    }
+
+    #[test]
+    fn relay_on_a_steady_sine_gives_ku_from_half_peak_to_peak() {
+        let mut r = RelayTuner::new(RelayConfig::default(), 0.0).unwrap();
+        // a = 10°, Tu = 0.16 s (8 samples, so that the peaks fall on samples):
+        // Ku = 4·40/(π·10) = 5.0930 %/deg.
+        let status = feed_sine(&mut r, 10.0, 0.16, 10.0);
+        let RelayStatus::Converged(res) = status else {
+            panic!("{status:?}")
+        };
+        assert!(
+            (res.amplitude_deg - 10.0).abs() < 1e-9,
+            "{}",
+            res.amplitude_deg
+        );
+        assert!((res.ku_pct_per_deg - 5.092958).abs() < 1e-5);
+        assert!((res.tu_s - 0.16).abs() < 1e-9, "{}", res.tu_s);
+        // Two cycles ignored (4 peaks), then 5 used.
+        assert_eq!(res.peaks_used, 5);
+        assert_eq!(res.peaks.len(), 9);
+    }
+
+    #[test]
+    fn relay_gives_up_on_a_growing_oscillation() {
+        let mut r = RelayTuner::new(RelayConfig::default(), 0.0).unwrap();
+        let mut status = RelayStatus::Running;
+        for k in 0..5000 {
+            let t = k as f64 * 0.02;
+            // Amplitude grows 20 % per cycle, from 1°.
+            let y = 1.2f64.powf(t / 0.2) * (2.0 * std::f64::consts::PI * t / 0.2).sin();
+            status = r.update(t, y).1;
+            if status != RelayStatus::Running {
+                break;
+            }
+        }
+        match status {
+            RelayStatus::Failed(RelayFailure::NoConvergence { peaks, .. }) => assert_eq!(peaks, 20),
+            RelayStatus::Failed(RelayFailure::Excursion { limit_deg, .. }) => {
+                assert_eq!(limit_deg, 90.0)
+            }
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn relay_reports_excursion_and_no_oscillation() {
+        let mut r = RelayTuner::new(RelayConfig::default(), 0.0).unwrap();
+        let (u, s) = r.update(0.0, 120.0);
+        assert_eq!(u, 0.0);
+        let RelayStatus::Failed(f) = s else { panic!() };
+        assert!(f.to_string().contains("120.0°"), "{f}");
+
+        let mut r = RelayTuner::new(RelayConfig::default(), 50.0).unwrap();
+        let mut last = RelayStatus::Running;
+        for k in 0..400 {
+            // A motor that never moves: the relay stays high.
+            last = r.update(k as f64 * 0.02, 0.0).1;
+            if last != RelayStatus::Running {
+                break;
+            }
+        }
+        let RelayStatus::Failed(f) = last else {
+            panic!()
+        };
+        assert!(matches!(f, RelayFailure::NoOscillation { .. }));
+        assert!(f.to_string().contains("does not oscillate"));
+    }
+
+    #[test]
+    fn relay_settings_are_checked() {
+        let bad = RelayConfig {
+            amplitude_pct: 0.0,
+            ..RelayConfig::default()
+        };
+        assert_eq!(bad.validate(), Err(RelayConfigError::Amplitude(0.0)));
+        let bad = RelayConfig {
+            amplitude_pct: 80.0,
+            bias_pct: 30.0,
+            ..RelayConfig::default()
+        };
+        assert!(bad.validate().is_err());
+    }
+
+    #[test]
+    fn oscillation_ratio_of_a_damped_and_a_sustained_wave() {
+        let t: Vec<f64> = (0..500).map(|k| k as f64 * 0.01).collect();
+        // Half-wave ratio 0.8: amplitude × 0.8 every half period of 0.5 s.
+        let damped: Vec<f64> = t
+            .iter()
+            .map(|&t| 20.0 * 0.8f64.powf(t / 0.25) * (2.0 * std::f64::consts::PI * t / 0.5).cos())
+            .collect();
+        let o = analyse_oscillation(&t, &damped, 0.5).unwrap();
+        assert!((o.ratio - 0.8).abs() < 0.02, "{}", o.ratio);
+        assert!((o.period_s - 0.5).abs() < 0.02, "{}", o.period_s);
+        let sustained: Vec<f64> = t
+            .iter()
+            .map(|&t| 20.0 * (2.0 * std::f64::consts::PI * t / 0.5).cos())
+            .collect();
+        let o = analyse_oscillation(&t, &sustained, 0.5).unwrap();
+        assert!((o.ratio - 1.0).abs() < 1e-3, "{}", o.ratio);
+        // A heavily damped response has too few peaks to judge.
+        let dead: Vec<f64> = t.iter().map(|&t| 20.0 * (-5.0 * t).exp()).collect();
+        assert!(analyse_oscillation(&t, &dead, 0.5).is_none());
+    }
+}

@@ -6,13 +6,19 @@
 //! The same experiment therefore runs headless, in the TUI, in virtual time and on a
 //! real brick.
 
+mod cross_coupled;
 mod position;
+mod relay;
 mod speed_reg;
 mod step;
+mod zn_search;
 
+pub use cross_coupled::{CrossCoupledConfig, CrossCoupledExperiment, SpeedDifference};
 pub use position::PositionExperiment;
+pub use relay::RelayExperiment;
 pub use speed_reg::SpeedRegExperiment;
 pub use step::StepExperiment;
+pub use zn_search::{Level, Verdict, ZnSearchConfig, ZnSearchExperiment};
 
 use crate::backend::{OutputCommand, Port};
 use crate::control::pid::{PidError, PidGains};
@@ -94,6 +100,10 @@ pub enum ExperimentError {
     MissingReading(Port),
     #[error("PID: {0}")]
     Pid(#[from] PidError),
+    #[error("relay test failed: {0}")]
+    Relay(#[from] crate::control::relay::RelayFailure),
+    #[error("oscillation search failed: {0}")]
+    Search(String),
     #[error("bad parameter {name}: {why}")]
     BadParameter { name: &'static str, why: String },
 }

@@ -10,6 +10,7 @@ use crate::control::pid::{Pid, PidConfig, PidGains};
 /// Position control of one motor by the host's PID.
 #[derive(Debug)]
 pub struct PositionExperiment {
+    name: &'static str,
     port: Port,
     setpoint_deg: f64,
     pid: Pid,
@@ -32,6 +33,7 @@ impl PositionExperiment {
             });
         }
         Ok(PositionExperiment {
+            name: "position",
             port,
             setpoint_deg,
             pid: Pid::new(config)?,
@@ -39,6 +41,12 @@ impl PositionExperiment {
             last_angle_deg: None,
             trace: Vec::new(),
         })
+    }
+
+    /// The same loop under another name (for log file names): "validate", ...
+    pub fn with_name(mut self, name: &'static str) -> PositionExperiment {
+        self.name = name;
+        self
     }
 
     /// The gains in force.
@@ -59,7 +67,7 @@ impl PositionExperiment {
 
 impl Experiment for PositionExperiment {
     fn name(&self) -> &'static str {
-        "position"
+        self.name
     }
 
     fn ports(&self) -> Vec<Port> {

@@ -8,6 +8,7 @@ use crate::backend::{OutputCommand, Port};
 /// Open-loop step: `power_pct` from t = 0 for as long as the run lasts.
 #[derive(Debug, Clone)]
 pub struct StepExperiment {
+    name: &'static str,
     port: Port,
     power_pct: i8,
     started: bool,
@@ -26,6 +27,7 @@ impl StepExperiment {
             });
         }
         Ok(StepExperiment {
+            name: "step",
             port,
             power_pct: power_pct as i8,
             started: false,
@@ -35,9 +37,17 @@ impl StepExperiment {
     }
 }
 
+impl StepExperiment {
+    /// The same step under another name (for log file names): "identify", ...
+    pub fn with_name(mut self, name: &'static str) -> StepExperiment {
+        self.name = name;
+        self
+    }
+}
+
 impl Experiment for StepExperiment {
     fn name(&self) -> &'static str {
-        "step"
+        self.name
     }
 
     fn ports(&self) -> Vec<Port> {

@@ -1,0 +1,110 @@
+//! Lab 2's automatic tuning: the Åström–Hägglund relay test on the position loop. The
+//! relay drives the motor around the set-point until the limit cycle is steady; the
+//! result is Ku, Tu and the table of tuning rules.
+
+use serde_json::json;
+
+use super::{Actuation, Experiment, ExperimentError, Flow, Tick};
+use crate::backend::{OutputCommand, Port};
+use crate::control::relay::{RelayConfig, RelayResult, RelayStatus, RelayTuner};
+use crate::control::tuning;
+
+/// The relay test as an experiment.
+#[derive(Debug, Clone)]
+pub struct RelayExperiment {
+    port: Port,
+    setpoint_deg: f64,
+    tuner: RelayTuner,
+    started: bool,
+    result: Option<RelayResult>,
+}
+
+impl RelayExperiment {
+    /// A relay test on `port` around `setpoint_deg` (degrees from where the motor is).
+    pub fn new(
+        port: Port,
+        setpoint_deg: f64,
+        config: RelayConfig,
+    ) -> Result<RelayExperiment, ExperimentError> {
+        let tuner =
+            RelayTuner::new(config, setpoint_deg).map_err(|e| ExperimentError::BadParameter {
+                name: "relay",
+                why: e.to_string(),
+            })?;
+        Ok(RelayExperiment {
+            port,
+            setpoint_deg,
+            tuner,
+            started: false,
+            result: None,
+        })
+    }
+
+    /// The result, once converged.
+    pub fn result(&self) -> Option<&RelayResult> {
+        self.result.as_ref()
+    }
+
+    /// The tuner, for progress displays (peaks so far).
+    pub fn tuner(&self) -> &RelayTuner {
+        &self.tuner
+    }
+}
+
+impl Experiment for RelayExperiment {
+    fn name(&self) -> &'static str {
+        "relay"
+    }
+
+    fn ports(&self) -> Vec<Port> {
+        vec![self.port]
+    }
+
+    fn tick(&mut self, tick: &Tick<'_>, out: &mut Vec<Actuation>) -> Result<Flow, ExperimentError> {
+        let r = tick
+            .reading(self.port)
+            .ok_or(ExperimentError::MissingReading(self.port))?;
+        let (u, status) = self.tuner.update(tick.t_s, r.angle_deg);
+        let mut a = Actuation::new(self.port, OutputCommand::pwm(u.round() as i32));
+        a.setpoint_deg = Some(self.setpoint_deg);
+        if !self.started {
+            self.started = true;
+            a.event = "relay";
+        }
+        let flow = match status {
+            RelayStatus::Running => Flow::Continue,
+            RelayStatus::Converged(res) => {
+                a.command = OutputCommand::COAST;
+                a.event = "converged";
+                self.result = Some(res);
+                Flow::Done
+            }
+            RelayStatus::Failed(f) => return Err(ExperimentError::Relay(f)),
+        };
+        out.push(a);
+        Ok(flow)
+    }
+
+    fn params(&self) -> serde_json::Value {
+        json!({
+            "port": self.port,
+            "setpoint_deg": self.setpoint_deg,
+            "relay": self.tuner.config(),
+        })
+    }
+
+    fn results(&self) -> serde_json::Value {
+        match &self.result {
+            Some(res) => json!({
+                "ku_pct_per_deg": res.ku_pct_per_deg,
+                "tu_s": res.tu_s,
+                "amplitude_deg": res.amplitude_deg,
+                "relay_pct": res.relay_pct,
+                "peaks": res.peaks.len(),
+                "peaks_used": res.peaks_used,
+                "rules": tuning::rules(res.ku_pct_per_deg, res.tu_s).ok(),
+            }),
+            None => json!({ "peaks": self.tuner.peaks().len() }),
+        }
+    }
+}
