@@ -1,1 +1,1077 @@
-//! (being written)
+//! Model-based PID design (lab 4): from a discrete plant model `G(z)` and a step-response
+//! specification to the parallel gains of the host's [`Pid`](crate::control::pid::Pid)
+//! and the discrete controller `C(z)` exactly as that loop runs it.
+//!
+//! - [`pid_tf`]: the transfer function of the host PID's recurrences;
+//! - [`design_pid`] / [`design_pid_with`]: loop shaping at a gain crossover, refined by
+//!   simulating the discrete closed loop (see [`design_pid_with`] for the method);
+//! - [`closed_loop_step`]: the unity-feedback unit step of `C·G`;
+//! - [`pct_per_deg_to_v_per_rad`] and the gain conversions between the loop's %/deg and
+//!   a rad/V model's V/rad.
+//!
+//! Step metrics are python-control `step_info` definitions
+//! ([`crate::control::metrics::step_info`]); margins are python-control
+//! `stability_margins` ([`crate::control::lti::margins`]).
+
+use serde::{Deserialize, Serialize};
+
+use crate::control::lti::{LtiError, Margins, Tf, margins};
+use crate::control::metrics::{StepInfo, StepInfoOptions, step_info};
+use crate::control::pid::PidGains;
+
+/// Why a design or a conversion was refused.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum DesignError {
+    /// The plant was continuous; the design works on the sampled loop.
+    #[error(
+        "the plant must be a discrete-time model G(z) (discretise it with c2d_zoh at the \
+         loop's sample time first); got a continuous one"
+    )]
+    ContinuousPlant,
+    /// The plant is identically zero.
+    #[error("the plant model is zero: no controller can move its output")]
+    ZeroPlant,
+    /// A field of the [`DesignTarget`] or [`DesignOptions`] was out of range.
+    #[error("design {field} must be {requirement}, got {value}")]
+    BadTarget {
+        /// The field, with its unit.
+        field: &'static str,
+        /// The rejected value.
+        value: f64,
+        /// What it must be.
+        requirement: &'static str,
+    },
+    /// The rise time asked for is shorter than the sampled loop can produce.
+    #[error(
+        "rise time {max_rise_time_s} s is below what the {ts_s} s loop can do: a sampled \
+         10-90 % rise needs at least two sample periods ({min_s} s)"
+    )]
+    RiseBelowSampling {
+        /// The requested maximum rise time, s.
+        max_rise_time_s: f64,
+        /// The plant's sample time, s.
+        ts_s: f64,
+        /// Two sample periods, s.
+        min_s: f64,
+    },
+    /// No candidate met the whole specification.
+    #[error("no design met {spec}: best was {best}")]
+    SpecNotMet {
+        /// The specification, e.g. "overshoot ≤ 0 % with rise ≤ 0.05 s".
+        spec: String,
+        /// The closest candidate, e.g. "rise 0.06 s, overshoot 2.1 % (PD, ωc = …)".
+        best: String,
+    },
+    /// A battery voltage for a unit conversion was not finite and positive.
+    #[error("battery voltage must be finite and > 0 V, got {0} V")]
+    BadBattery(f64),
+    /// A converted gain was not finite.
+    #[error("converted gain {name} is {value}, not finite")]
+    NonFiniteGain {
+        /// "kp", "ki" or "kd".
+        name: &'static str,
+        /// The value.
+        value: f64,
+    },
+    /// An LTI routine refused its input.
+    #[error(transparent)]
+    Lti(#[from] LtiError),
+}
+
+/// The step-response specification of the unity-feedback closed loop (unit step).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct DesignTarget {
+    /// Largest acceptable 10–90 % rise time, s (python-control `step_info` `RiseTime`).
+    pub max_rise_time_s: f64,
+    /// Largest acceptable overshoot, % of the final value (0 = no overshoot).
+    pub max_overshoot_pct: f64,
+    /// Largest acceptable 2 % settling time, s, if any.
+    pub max_settling_time_s: Option<f64>,
+}
+
+/// Choices of [`design_pid_with`] beyond the specification.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct DesignOptions {
+    /// The derivative filter time constant `Tf` the loop will run with, s (the host PID's
+    /// `derivative_filter_s`; default 0, unfiltered). Must be finite and ≥ 0.
+    pub derivative_filter_s: f64,
+    /// Insist on integral action even when the plant has an integrator (default false:
+    /// a PD, `ki = 0`, may then be chosen, since the plant's integrator already gives zero
+    /// steady-state error for a step and an extra integrator forces overshoot).
+    pub require_integral: bool,
+}
+
+impl Default for DesignOptions {
+    fn default() -> Self {
+        DesignOptions {
+            derivative_filter_s: 0.0,
+            require_integral: false,
+        }
+    }
+}
+
+/// The result of [`design_pid`].
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Design {
+    /// Parallel gains in the plant model's units: for a rad/V model, kp in V/rad, ki in
+    /// V/(rad·s), kd in V·s/rad. Convert with [`Design::gains_pct_per_deg`].
+    pub gains_model_units: PidGains,
+    /// The derivative filter time constant the design assumes, s.
+    pub derivative_filter_s: f64,
+    /// `C(z)` in model units, exactly the host PID's recurrences ([`pid_tf`]).
+    pub controller: Tf,
+    /// Metrics of the simulated closed-loop unit step (python-control `step_info`, final
+    /// value = the closed loop's DC gain).
+    pub predicted: StepInfo,
+    /// Margins of the loop `C·G` (python-control `stability_margins`).
+    pub margins: Margins,
+    /// The design crossover frequency ωc, rad/s (where |L| = 1 was imposed).
+    pub crossover_rad_s: f64,
+    /// The phase margin imposed at ωc, degrees.
+    pub target_phase_margin_deg: f64,
+    /// A one-line description of the method and the chosen parameters.
+    pub method: String,
+}
+
+impl Design {
+    /// The gains converted to the loop's %/deg units for a model in rad/V, at battery
+    /// voltage `battery_v` (see [`pct_per_deg_to_v_per_rad`]).
+    ///
+    /// Errors: [`DesignError::BadBattery`].
+    pub fn gains_pct_per_deg(&self, battery_v: f64) -> Result<PidGains, DesignError> {
+        gains_v_per_rad_to_pct_per_deg(self.gains_model_units, battery_v)
+    }
+}
+
+/// The factor from the loop's %/deg to a rad/V model's V/rad:
+/// `1 %/deg = (battery_v/100 V/%)·(180/π deg/rad) V/rad`, so
+/// `C_model(z) = C_%/deg(z) · battery_v/100 · 180/π`. For 8.28 V: 4.744 V/rad per %/deg.
+/// The caller must pass a finite positive voltage (the checked conversions
+/// [`gains_pct_per_deg_to_v_per_rad`] and [`gains_v_per_rad_to_pct_per_deg`] do that).
+pub fn pct_per_deg_to_v_per_rad(battery_v: f64) -> f64 {
+    battery_v / 100.0 * 180.0 / std::f64::consts::PI
+}
+
+fn scale_gains(g: PidGains, k: f64) -> Result<PidGains, DesignError> {
+    let out = PidGains {
+        kp: g.kp * k,
+        ki: g.ki * k,
+        kd: g.kd * k,
+    };
+    for (name, value) in [("kp", out.kp), ("ki", out.ki), ("kd", out.kd)] {
+        if !value.is_finite() {
+            return Err(DesignError::NonFiniteGain { name, value });
+        }
+    }
+    Ok(out)
+}
+
+fn check_battery(battery_v: f64) -> Result<(), DesignError> {
+    if battery_v.is_finite() && battery_v > 0.0 {
+        Ok(())
+    } else {
+        Err(DesignError::BadBattery(battery_v))
+    }
+}
+
+/// Gains in %/deg (what the loop runs) to V/rad (a rad/V model's units): multiply each by
+/// [`pct_per_deg_to_v_per_rad`]`(battery_v)`.
+///
+/// Errors: [`DesignError::BadBattery`], [`DesignError::NonFiniteGain`].
+pub fn gains_pct_per_deg_to_v_per_rad(
+    gains: PidGains,
+    battery_v: f64,
+) -> Result<PidGains, DesignError> {
+    check_battery(battery_v)?;
+    scale_gains(gains, pct_per_deg_to_v_per_rad(battery_v))
+}
+
+/// Gains in V/rad to the loop's %/deg: divide each by
+/// [`pct_per_deg_to_v_per_rad`]`(battery_v)`.
+///
+/// Errors: [`DesignError::BadBattery`], [`DesignError::NonFiniteGain`].
+pub fn gains_v_per_rad_to_pct_per_deg(
+    gains: PidGains,
+    battery_v: f64,
+) -> Result<PidGains, DesignError> {
+    check_battery(battery_v)?;
+    scale_gains(gains, 1.0 / pct_per_deg_to_v_per_rad(battery_v))
+}
+
+/// The transfer function from error to output of the host PID
+/// ([`crate::control::pid::Pid`]) run every `ts_s` with derivative filter `tf_s`:
+/// `P = kp·e`, `I ← I + ki·e·Ts` (backward rectangle), `D ← (Tf·D + kd·(e − e_prev))/(Tf + Ts)`,
+/// `u = P + I + D`, i.e.
+///
+/// `C(z) = kp + ki·Ts·z/(z − 1) + kd·(z − 1)/((Tf + Ts)·z − Tf)`
+///
+/// as one [`Tf`] in `z` (descending, `den[0] = 1`). With `p = Tf/(Tf + Ts)` the
+/// denominator is `(z − 1)(z − p)`; absent terms are left out rather than cancelled
+/// numerically, so a PI has denominator `z − 1`, a PD `z − p`, a P `1`.
+///
+/// It describes the recurrences from zero state. The host PID's first update after
+/// `new`/`reset` has no previous error and sets `D = 0`; that equals this model whenever
+/// the first error is 0 (e.g. the loop runs before the set-point step); a set-point step
+/// on the very first update skips the derivative kick `kd·e₀/(Tf + Ts)` the model has.
+/// Output limits and anti-windup are not modelled.
+///
+/// Errors: [`LtiError::BadSampleTime`]; [`LtiError::BadArgument`] for a non-finite
+/// gain or `tf_s` not finite and ≥ 0.
+pub fn pid_tf(gains: PidGains, ts_s: f64, tf_s: f64) -> Result<Tf, LtiError> {
+    if !(ts_s.is_finite() && ts_s > 0.0) {
+        return Err(LtiError::BadSampleTime { value: ts_s });
+    }
+    if !(tf_s.is_finite() && tf_s >= 0.0) {
+        return Err(LtiError::BadArgument {
+            name: "derivative filter time constant tf_s (s)",
+            value: tf_s,
+            requirement: "finite and >= 0",
+        });
+    }
+    for (name, value) in [("kp", gains.kp), ("ki", gains.ki), ("kd", gains.kd)] {
+        if !value.is_finite() {
+            return Err(LtiError::BadArgument {
+                name,
+                value,
+                requirement: "finite",
+            });
+        }
+    }
+    let PidGains { kp, ki, kd } = gains;
+    let a = tf_s + ts_s;
+    let p = tf_s / a;
+    let kit = ki * ts_s;
+    let kda = kd / a;
+    let (num, den) = match (ki != 0.0, kd != 0.0) {
+        (false, false) => (vec![kp], vec![1.0]),
+        (true, false) => (vec![kp + kit, -kp], vec![1.0, -1.0]),
+        (false, true) => (vec![kp + kda, -kp * p - kda], vec![1.0, -p]),
+        (true, true) => (
+            vec![
+                kp + kit + kda,
+                -kp * (1.0 + p) - kit * p - 2.0 * kda,
+                kp * p + kda,
+            ],
+            vec![1.0, -(1.0 + p), p],
+        ),
+    };
+    Tf::new_discrete(num, den, ts_s)
+}
+
+/// Unit-step response of the unity negative feedback loop `T = C·G/(1 + C·G)` from rest,
+/// `(t, y)`. Discrete systems (the normal case) are simulated at their sample time up to
+/// `t_final_s`; continuous ones exactly (ZOH of the step) on 1000 intervals.
+///
+/// Errors: [`LtiError::SampleTimeMismatch`] unless plant and controller share their time
+/// base, [`LtiError::IllPosedFeedback`], and those of [`Tf::step_response`].
+pub fn closed_loop_step(
+    plant: &Tf,
+    controller: &Tf,
+    t_final_s: f64,
+) -> Result<(Vec<f64>, Vec<f64>), LtiError> {
+    let t = controller.series(plant)?.feedback_unity()?;
+    t.step_response(t_final_s, t_final_s / 1000.0)
+}
+
+/// One evaluated design candidate.
+#[derive(Debug, Clone)]
+struct Candidate {
+    gains: PidGains,
+    controller: Tf,
+    info: Option<StepInfo>,
+    stable: bool,
+    wc: f64,
+    pm: f64,
+    alpha: f64,
+}
+
+impl Candidate {
+    fn kind(&self) -> &'static str {
+        match (self.gains.ki != 0.0, self.gains.kd != 0.0) {
+            (true, true) => "PID",
+            (true, false) => "PI",
+            (false, true) => "PD",
+            (false, false) => "P",
+        }
+    }
+
+    fn describe(&self) -> String {
+        let head = match self.info {
+            Some(i) => {
+                let settle = match i.settling_time_s {
+                    Some(s) => format!("{s:.3} s"),
+                    None => "not settled".into(),
+                };
+                format!(
+                    "rise {:.3} s, overshoot {:.2} %, settling {settle}",
+                    i.rise_time_s, i.overshoot_pct
+                )
+            }
+            None if self.stable => "a response that never reached 90 %".into(),
+            None => "an unstable closed loop".into(),
+        };
+        format!(
+            "{head} ({}, ωc = {:.3} rad/s, φm = {:.1}°)",
+            self.kind(),
+            self.wc,
+            self.pm
+        )
+    }
+}
+
+/// What the search is held to.
+struct Spec {
+    target: DesignTarget,
+    ts_s: f64,
+    tf_s: f64,
+    t_sim_s: f64,
+}
+
+impl Spec {
+    fn meets(&self, info: &StepInfo) -> bool {
+        let t = &self.target;
+        info.rise_time_s <= t.max_rise_time_s * (1.0 + 1e-9)
+            && info.overshoot_pct <= t.max_overshoot_pct + 1e-9
+            && match t.max_settling_time_s {
+                None => true,
+                Some(max) => info
+                    .settling_time_s
+                    .is_some_and(|s| s <= max * (1.0 + 1e-9)),
+            }
+    }
+
+    /// How far a candidate is from the spec (0 when it meets it), for "best was …".
+    fn violation(&self, c: &Candidate) -> f64 {
+        let Some(info) = c.info.filter(|_| c.stable) else {
+            return f64::INFINITY;
+        };
+        let t = &self.target;
+        let rise = (info.rise_time_s / t.max_rise_time_s - 1.0).max(0.0);
+        let os =
+            ((info.overshoot_pct - t.max_overshoot_pct) / t.max_overshoot_pct.max(1.0)).max(0.0);
+        let settle = match (t.max_settling_time_s, info.settling_time_s) {
+            (None, _) => 0.0,
+            (Some(_), None) => 10.0,
+            (Some(m), Some(s)) => (s / m - 1.0).max(0.0),
+        };
+        rise + os + settle
+    }
+
+    fn describe(&self) -> String {
+        let t = &self.target;
+        let mut s = format!(
+            "overshoot ≤ {} % with rise ≤ {} s",
+            t.max_overshoot_pct, t.max_rise_time_s
+        );
+        if let Some(m) = t.max_settling_time_s {
+            s.push_str(&format!(" and settling ≤ {m} s"));
+        }
+        s
+    }
+}
+
+/// Gains putting `|L| = 1` and `∠L = −180° + φm` at `ωc` with `Ti = α/ωc` (`α = ∞`: no
+/// integral) in the standard form `C = kp·(1 + I(z)/Ti + Td·D(z))`, `I(z) = Ts·z/(z−1)`,
+/// `D(z) = (z − 1)/((Tf + Ts)z − Tf)`: the phase condition is linear in `Td`, so
+/// `Td = −Im(r·w)/Im(r·D)` with `w = 1 + I/Ti`, `r = e^{−jφ_C}`, `φ_C = −180° + φm − ∠G`;
+/// then `kp = 1/|G·(w + Td·D)|`. `None` if no `Td ≥ 0` reaches that phase.
+fn shape_gains(plant: &Tf, spec: &Spec, wc: f64, pm_deg: f64, alpha: f64) -> Option<PidGains> {
+    let (ts, tf) = (spec.ts_s, spec.tf_s);
+    let z = nalgebra::Complex::from_polar(1.0, wc * ts);
+    let g = plant.freq_response(wc);
+    if !(g.re.is_finite() && g.im.is_finite()) || g.norm() == 0.0 {
+        return None;
+    }
+    let integ = z * ts / (z - 1.0);
+    let deriv = (z - 1.0) / (z * (tf + ts) - tf);
+    let w = if alpha.is_finite() {
+        integ * (wc / alpha) + 1.0
+    } else {
+        nalgebra::Complex::new(1.0, 0.0)
+    };
+    let phi_c = (-180.0 + pm_deg).to_radians() - g.arg();
+    let r = nalgebra::Complex::from_polar(1.0, -phi_c);
+    let denom = (r * deriv).im;
+    if denom.abs() < 1e-300 {
+        return None;
+    }
+    let td = -(r * w).im / denom;
+    if !(td.is_finite() && td >= 0.0) {
+        return None;
+    }
+    let c0 = w + deriv * td;
+    if (r * c0).re <= 0.0 {
+        return None;
+    }
+    let kp = 1.0 / (g.norm() * c0.norm());
+    let gains = PidGains {
+        kp,
+        ki: if alpha.is_finite() {
+            kp * wc / alpha
+        } else {
+            0.0
+        },
+        kd: kp * td,
+    };
+    (gains.kp.is_finite() && gains.ki.is_finite() && gains.kd.is_finite() && kp > 0.0)
+        .then_some(gains)
+}
+
+fn evaluate(plant: &Tf, spec: &Spec, wc: f64, pm: f64, alpha: f64) -> Option<Candidate> {
+    let gains = shape_gains(plant, spec, wc, pm, alpha)?;
+    let controller = pid_tf(gains, spec.ts_s, spec.tf_s).ok()?;
+    let cl = controller.series(plant).ok()?.feedback_unity().ok()?;
+    let stable = cl.is_stable().ok()?;
+    let mut info = None;
+    if stable {
+        let fv = cl.dc_gain();
+        if fv.is_finite() && (fv - 1.0).abs() <= 1e-3 {
+            let (t, y) = cl.step_response(spec.t_sim_s, spec.ts_s).ok()?;
+            let opts = StepInfoOptions {
+                final_value: Some(fv),
+                ..StepInfoOptions::default()
+            };
+            info = step_info(&t, &y, &opts).ok();
+        }
+    }
+    Some(Candidate {
+        gains,
+        controller,
+        info,
+        stable,
+        wc,
+        pm,
+        alpha,
+    })
+}
+
+/// [`design_pid_with`] with the default [`DesignOptions`] (no derivative filter; PD
+/// allowed for an integrating plant).
+pub fn design_pid(plant: &Tf, target: &DesignTarget) -> Result<Design, DesignError> {
+    design_pid_with(plant, target, &DesignOptions::default())
+}
+
+/// PID design for a discrete plant `G(z)` (in its own units, e.g. rad/V from
+/// [`Tf::c2d_zoh`] of a rad/V model at the loop's sample time) by loop shaping at a gain
+/// crossover, checked and refined by simulating the sampled closed loop.
+///
+/// Method:
+///
+/// 1. **Shaping.** For a crossover `ωc` and a phase margin `φm`, the controller is the
+///    host's PID in standard form `C = kp·(1 + I(z)/Ti + Td·D(z))` with `I(z) = Ts·z/(z−1)`
+///    and `D(z) = (z−1)/((Tf+Ts)z − Tf)` (exactly [`pid_tf`]), the integral zero placed
+///    at `Ti = α/ωc`, and `Td`, `kp` solved in closed form from the two conditions
+///    `∠L(e^{jωcTs}) = −180° + φm` and `|L(e^{jωcTs})| = 1` (the phase is linear in `Td`).
+///    `α = ∞` (a PD, `ki = 0`) is allowed when the plant has an integrator (a pole at
+///    `z = 1`) unless [`DesignOptions::require_integral`]; otherwise α ∈ {40, 20, 10, 5}
+///    (plus 3 and 2 for a plant without integrator, which needs the I term for zero
+///    steady-state error).
+/// 2. **Search.** `ωc` over 30 log-spaced values in `[0.5, 15]/max_rise` (capped at
+///    `0.6·π/Ts`, i.e. below the Nyquist frequency) × `φm` ∈ {30°, 35°, …, 90°} × α.
+///    Each candidate's closed loop `CG/(1+CG)` must be stable (all poles `|z| < 1`) and
+///    have final value (its DC gain) 1 within 1e-3; its unit step is simulated for
+///    `max(5 s, 10·max_rise, 2·max_settling)` and measured with python-control
+///    `step_info` (final value = DC gain). A candidate is feasible when rise,
+///    overshoot (and settling, if given) meet the target. Among feasible ones the largest
+///    imposed `φm` wins, then the least overshoot, then the lowest `ωc` (the gentlest
+///    controller); PD beats PID only through those criteria.
+/// 3. **Refinement.** `φm` is bisected (6 steps) between the winner's and the next grid
+///    value, at the winner's `ωc` and α, keeping the largest feasible one.
+/// 4. **Check.** The loop's margins (python-control `stability_margins`) must be positive
+///    (GM > 1 or infinite, PM > 0); otherwise the next-ranked candidate is taken.
+///
+/// The model is linear: output limits (±100 %) and anti-windup are not simulated, so a
+/// large step in the real loop can saturate; the first-update rule of the host PID is
+/// discussed at [`pid_tf`].
+///
+/// Errors: [`DesignError::ContinuousPlant`], [`DesignError::ZeroPlant`],
+/// [`DesignError::BadTarget`] (rise not finite and > 0, overshoot not finite and ≥ 0,
+/// settling not finite and > 0, filter not finite and ≥ 0),
+/// [`DesignError::RiseBelowSampling`] (rise below two sample periods),
+/// [`DesignError::SpecNotMet`] naming the spec and the closest candidate.
+pub fn design_pid_with(
+    plant: &Tf,
+    target: &DesignTarget,
+    options: &DesignOptions,
+) -> Result<Design, DesignError> {
+    let ts = plant.ts_s().ok_or(DesignError::ContinuousPlant)?;
+    if plant.num().iter().all(|&c| c == 0.0) {
+        return Err(DesignError::ZeroPlant);
+    }
+    let bad = |field, value, requirement| {
+        Err(DesignError::BadTarget {
+            field,
+            value,
+            requirement,
+        })
+    };
+    let tr = target.max_rise_time_s;
+    if !(tr.is_finite() && tr > 0.0) {
+        return bad("max_rise_time_s (s)", tr, "finite and > 0");
+    }
+    let os = target.max_overshoot_pct;
+    if !(os.is_finite() && os >= 0.0) {
+        return bad("max_overshoot_pct (%)", os, "finite and >= 0");
+    }
+    if let Some(st) = target.max_settling_time_s
+        && !(st.is_finite() && st > 0.0)
+    {
+        return bad("max_settling_time_s (s)", st, "finite and > 0");
+    }
+    let tf = options.derivative_filter_s;
+    if !(tf.is_finite() && tf >= 0.0) {
+        return bad("derivative_filter_s (s)", tf, "finite and >= 0");
+    }
+    if tr < 2.0 * ts {
+        return Err(DesignError::RiseBelowSampling {
+            max_rise_time_s: tr,
+            ts_s: ts,
+            min_s: 2.0 * ts,
+        });
+    }
+
+    let t_sim_s = 5f64
+        .max(10.0 * tr)
+        .max(2.0 * target.max_settling_time_s.unwrap_or(0.0));
+    let spec = Spec {
+        target: *target,
+        ts_s: ts,
+        tf_s: tf,
+        t_sim_s,
+    };
+
+    let integrating = plant.dc_gain().is_infinite();
+    let mut alphas = Vec::new();
+    if integrating && !options.require_integral {
+        alphas.push(f64::INFINITY);
+    }
+    alphas.extend([40.0, 20.0, 10.0, 5.0]);
+    if !integrating {
+        alphas.extend([3.0, 2.0]);
+    }
+    let w_hi = (15.0 / tr).min(0.6 * std::f64::consts::PI / ts);
+    let w_lo = (0.5 / tr).min(w_hi / 10.0);
+    let n_w = 30;
+    let wcs: Vec<f64> = (0..n_w)
+        .map(|i| w_lo * (w_hi / w_lo).powf(i as f64 / (n_w - 1) as f64))
+        .collect();
+    let pms: Vec<f64> = (0..13).map(|i| 30.0 + 5.0 * i as f64).collect();
+
+    let mut feasible: Vec<Candidate> = Vec::new();
+    let mut best_bad: Option<(f64, Candidate)> = None;
+    let mut simulated = 0usize;
+    for &alpha in &alphas {
+        for &pm in &pms {
+            for &wc in &wcs {
+                let Some(c) = evaluate(plant, &spec, wc, pm, alpha) else {
+                    continue;
+                };
+                simulated += 1;
+                if c.stable && c.info.as_ref().is_some_and(|i| spec.meets(i)) {
+                    feasible.push(c);
+                } else {
+                    let v = spec.violation(&c);
+                    if best_bad.as_ref().is_none_or(|(bv, _)| v < *bv) {
+                        best_bad = Some((v, c));
+                    }
+                }
+            }
+        }
+    }
+    let key = |c: &Candidate| {
+        let os = c.info.map_or(f64::INFINITY, |i| i.overshoot_pct);
+        (-(c.pm * 100.0).round(), (os * 100.0).round(), c.wc)
+    };
+    feasible.sort_by(|a, b| {
+        let (ka, kb) = (key(a), key(b));
+        ka.0.total_cmp(&kb.0)
+            .then(ka.1.total_cmp(&kb.1))
+            .then(ka.2.total_cmp(&kb.2))
+    });
+
+    for (rank, cand) in feasible.iter().enumerate() {
+        let mut chosen = cand.clone();
+        // Refinement: the largest feasible φm below the next grid value (first choice only).
+        if rank == 0 && chosen.pm < 90.0 {
+            let (mut lo, mut hi) = (chosen.pm, chosen.pm + 5.0);
+            for _ in 0..6 {
+                let mid = 0.5 * (lo + hi);
+                match evaluate(plant, &spec, chosen.wc, mid, chosen.alpha) {
+                    Some(c) if c.stable && c.info.as_ref().is_some_and(|i| spec.meets(i)) => {
+                        lo = mid;
+                        chosen = c;
+                    }
+                    _ => hi = mid,
+                }
+                simulated += 1;
+            }
+        }
+        let loop_tf = chosen.controller.series(plant)?;
+        let m = margins(&loop_tf)?;
+        let gm_ok = m.gain_margin.is_none_or(|g| g > 1.0);
+        let pm_ok = m.phase_margin_deg.is_some_and(|p| p > 0.0);
+        let Some(info) = chosen.info else { continue };
+        if !(gm_ok && pm_ok) {
+            continue;
+        }
+        let ti = if chosen.alpha.is_finite() {
+            format!("Ti = {}/ωc", chosen.alpha)
+        } else {
+            "no integral (the plant integrates)".to_string()
+        };
+        let method = format!(
+            "loop shaping at the gain crossover (|L| = 1, ∠L = −180° + φm at ωc), standard-form \
+             {} with {ti}, Td and kp solved from the phase and magnitude conditions; \
+             ωc = {:.3} rad/s, φm = {:.2}°, Tf = {} s; chosen by simulating {simulated} \
+             closed-loop unit steps over {} s at Ts = {} s",
+            chosen.kind(),
+            chosen.wc,
+            chosen.pm,
+            tf,
+            t_sim_s,
+            ts
+        );
+        return Ok(Design {
+            gains_model_units: chosen.gains,
+            derivative_filter_s: tf,
+            controller: chosen.controller.clone(),
+            predicted: info,
+            margins: m,
+            crossover_rad_s: chosen.wc,
+            target_phase_margin_deg: chosen.pm,
+            method,
+        });
+    }
+    let best = match best_bad {
+        Some((_, c)) => c.describe(),
+        None if feasible.is_empty() => "nothing: no candidate could be shaped".into(),
+        None => "candidates meeting the step spec, but none with positive margins".into(),
+    };
+    Err(DesignError::SpecNotMet {
+        spec: spec.describe(),
+        best,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::control::pid::{Pid, PidConfig};
+
+    const TS: f64 = 0.02;
+
+    /// Paper 000 eq. (7): model (6) under ZOH at 20 ms, rad/V.
+    fn plant() -> Tf {
+        Tf::new([3920.0], [1.0, 90.0, 2025.0, 0.0])
+            .unwrap()
+            .c2d_zoh(TS)
+            .unwrap()
+    }
+
+    /// Run the host PID on an error sequence (setpoint = e, measurement = 0).
+    fn simulate_pid(gains: PidGains, tf_s: f64, e: &[f64]) -> Vec<f64> {
+        let mut cfg = PidConfig::new(gains);
+        cfg.derivative_filter_s = tf_s;
+        let mut pid = Pid::new(cfg).unwrap();
+        e.iter()
+            .map(|&ek| {
+                let u = pid.update(ek, 0.0, TS).unwrap();
+                assert!(!pid.terms().saturated, "test signal saturates");
+                u
+            })
+            .collect()
+    }
+
+    #[test]
+    fn pid_tf_matches_the_host_recurrences() {
+        // e starts at 0, so the host's "no D on the first update" agrees with zero state.
+        let e: Vec<f64> = (0..200)
+            .map(|k| {
+                let t = k as f64 * TS;
+                if k == 0 {
+                    0.0
+                } else {
+                    1.0 + 0.5 * (3.0 * t).sin() - 0.3 * (11.0 * t).cos()
+                }
+            })
+            .collect();
+        let cases = [
+            (
+                PidGains {
+                    kp: 1.2,
+                    ki: 0.8,
+                    kd: 0.05,
+                },
+                0.0,
+            ),
+            (
+                PidGains {
+                    kp: 1.2,
+                    ki: 0.8,
+                    kd: 0.05,
+                },
+                0.01,
+            ),
+            (
+                PidGains {
+                    kp: 0.7,
+                    ki: 0.0,
+                    kd: 0.03,
+                },
+                0.0,
+            ),
+            (
+                PidGains {
+                    kp: 0.7,
+                    ki: 0.0,
+                    kd: 0.03,
+                },
+                0.05,
+            ),
+            (
+                PidGains {
+                    kp: 0.7,
+                    ki: 2.0,
+                    kd: 0.0,
+                },
+                0.0,
+            ),
+            (
+                PidGains {
+                    kp: 0.7,
+                    ki: 0.0,
+                    kd: 0.0,
+                },
+                0.0,
+            ),
+            (
+                PidGains {
+                    kp: 0.0,
+                    ki: 1.5,
+                    kd: 0.0,
+                },
+                0.0,
+            ),
+        ];
+        for (g, tf_s) in cases {
+            let c = pid_tf(g, TS, tf_s).unwrap();
+            assert_eq!(c.ts_s(), Some(TS));
+            assert_eq!(c.den()[0], 1.0);
+            let u_tf = c.forced_response(&e).unwrap();
+            let u_pid = simulate_pid(g, tf_s, &e);
+            for (k, (a, b)) in u_tf.iter().zip(&u_pid).enumerate() {
+                assert!((a - b).abs() < 1e-11, "{g:?} Tf={tf_s} k={k}: {a} vs {b}");
+            }
+        }
+        // Structure: PI has den z − 1, PD z − p, P 1, PID (z − 1)(z − p).
+        let g = PidGains {
+            kp: 1.0,
+            ki: 1.0,
+            kd: 0.0,
+        };
+        assert_eq!(pid_tf(g, TS, 0.0).unwrap().den(), &[1.0, -1.0]);
+        let g = PidGains {
+            kp: 1.0,
+            ki: 0.0,
+            kd: 1.0,
+        };
+        assert_eq!(pid_tf(g, TS, 0.0).unwrap().den(), &[1.0, 0.0]);
+        let g = PidGains {
+            kp: 2.0,
+            ki: 0.0,
+            kd: 0.0,
+        };
+        assert_eq!(pid_tf(g, TS, 0.0).unwrap().den(), &[1.0]);
+        let g = PidGains {
+            kp: 1.0,
+            ki: 1.0,
+            kd: 1.0,
+        };
+        assert_eq!(pid_tf(g, TS, 0.0).unwrap().den(), &[1.0, -1.0, 0.0]);
+        // Errors.
+        assert_eq!(
+            pid_tf(g, 0.0, 0.0).unwrap_err(),
+            LtiError::BadSampleTime { value: 0.0 }
+        );
+        assert!(matches!(
+            pid_tf(g, TS, -1.0),
+            Err(LtiError::BadArgument { .. })
+        ));
+        let nan = PidGains {
+            kp: f64::NAN,
+            ki: 0.0,
+            kd: 0.0,
+        };
+        assert!(matches!(
+            pid_tf(nan, TS, 0.0),
+            Err(LtiError::BadArgument { name: "kp", .. })
+        ));
+    }
+
+    #[test]
+    fn unit_conversion() {
+        // 8.28 V: 1 %/deg = 0.0828 V/% · 57.2958 deg/rad = 4.74409 V/rad.
+        let k = pct_per_deg_to_v_per_rad(8.28);
+        assert!((k - 0.0828 * 180.0 / std::f64::consts::PI).abs() < 1e-12);
+        assert!((k - 4.744_09).abs() < 1e-5);
+        let g = PidGains {
+            kp: 1.0,
+            ki: 0.5,
+            kd: 0.02,
+        };
+        let v = gains_pct_per_deg_to_v_per_rad(g, 8.28).unwrap();
+        assert!((v.kp - k).abs() < 1e-12 && (v.ki - 0.5 * k).abs() < 1e-12);
+        let back = gains_v_per_rad_to_pct_per_deg(v, 8.28).unwrap();
+        assert!((back.kd - 0.02).abs() < 1e-15);
+        assert_eq!(
+            gains_v_per_rad_to_pct_per_deg(g, 0.0).unwrap_err(),
+            DesignError::BadBattery(0.0)
+        );
+        assert!(gains_pct_per_deg_to_v_per_rad(g, f64::NAN).is_err());
+    }
+
+    /// Lab 4: paper 000's model at 20 ms, rise ≤ 0.2 s, overshoot ≤ 1 %. Re-simulated here
+    /// independently from the returned gains (pid_tf · G, unity feedback).
+    ///
+    /// We get a PD (the plant integrates, so no I is needed and none is added):
+    /// kp = 5.124 V/rad, ki = 0, kd = 0.4039 V·s/rad (1.080 %/deg and 0.0851 %·s/deg at
+    /// 8.28 V), at ωc = 14.52 rad/s with φm = 90°; predicted rise 0.20 s (10 samples, on
+    /// the limit: the grid's next lower ωc gives 0.22 s), overshoot 0 %, settling 0.50 s;
+    /// margins GM = 3.29 at 57.5 rad/s, PM = 90.0° at 14.52 rad/s.
+    #[test]
+    fn lab4_design_meets_the_spec() {
+        let g = plant();
+        let target = DesignTarget {
+            max_rise_time_s: 0.2,
+            max_overshoot_pct: 1.0,
+            max_settling_time_s: None,
+        };
+        let d = design_pid(&g, &target).unwrap();
+        let pct = d.gains_pct_per_deg(8.28).unwrap();
+        assert!((pct.kp - d.gains_model_units.kp / pct_per_deg_to_v_per_rad(8.28)).abs() < 1e-12);
+
+        let c = pid_tf(d.gains_model_units, TS, d.derivative_filter_s).unwrap();
+        assert_eq!(c, d.controller);
+        let (t, y) = closed_loop_step(&g, &c, 5.0).unwrap();
+        assert_eq!(t.len(), 251);
+        let cl = c.series(&g).unwrap().feedback_unity().unwrap();
+        // Stable: all closed-loop poles inside the unit circle.
+        let rmax = cl
+            .poles()
+            .unwrap()
+            .iter()
+            .map(|p| p.norm())
+            .fold(0.0, f64::max);
+        assert!(rmax < 1.0, "closed-loop pole radius {rmax}");
+        // Zero steady-state error.
+        assert!((cl.dc_gain() - 1.0).abs() < 1e-9);
+        assert!((y[y.len() - 1] - 1.0).abs() < 1e-3, "{}", y[y.len() - 1]);
+        let info = step_info(
+            &t,
+            &y,
+            &StepInfoOptions {
+                final_value: Some(1.0),
+                ..StepInfoOptions::default()
+            },
+        )
+        .unwrap();
+        assert!(info.rise_time_s <= 0.2 + 1e-9, "{info:?}");
+        assert!(info.overshoot_pct <= 1.0, "{info:?}");
+        assert!(info.steady_state_error.abs() < 1e-3);
+        // The prediction is this response.
+        assert!((d.predicted.rise_time_s - info.rise_time_s).abs() < 1e-12);
+        assert!((d.predicted.overshoot_pct - info.overshoot_pct).abs() < 1e-9);
+        // Positive margins.
+        let m = margins(&c.series(&g).unwrap()).unwrap();
+        assert_eq!(m, d.margins);
+        assert!(m.gain_margin.is_none_or(|gm| gm > 1.0), "{m:?}");
+        assert!(m.phase_margin_deg.unwrap() > 0.0, "{m:?}");
+        // The imposed crossover holds.
+        let l = c.series(&g).unwrap().freq_response(d.crossover_rad_s);
+        assert!((l.norm() - 1.0).abs() < 1e-9);
+        let pm = l.arg().to_degrees().rem_euclid(360.0) - 180.0;
+        assert!((pm - d.target_phase_margin_deg).abs() < 1e-6);
+        // Serialisable for the CLI.
+        let json = serde_json::to_string(&d).unwrap();
+        assert!(json.contains("gains_model_units"));
+    }
+
+    #[test]
+    fn design_with_integral_and_settling() {
+        let g = plant();
+        let target = DesignTarget {
+            max_rise_time_s: 0.3,
+            max_overshoot_pct: 5.0,
+            max_settling_time_s: Some(1.5),
+        };
+        let opts = DesignOptions {
+            derivative_filter_s: 0.01,
+            require_integral: true,
+        };
+        let d = design_pid_with(&g, &target, &opts).unwrap();
+        assert!(d.gains_model_units.ki > 0.0);
+        let (t, y) = closed_loop_step(&g, &d.controller, 10.0).unwrap();
+        let info = step_info(
+            &t,
+            &y,
+            &StepInfoOptions {
+                final_value: Some(1.0),
+                ..StepInfoOptions::default()
+            },
+        )
+        .unwrap();
+        assert!(info.rise_time_s <= 0.3 + 1e-9, "{info:?}");
+        assert!(info.overshoot_pct <= 5.0, "{info:?}");
+        assert!(info.settling_time_s.unwrap() <= 1.5, "{info:?}");
+    }
+
+    #[test]
+    fn impossible_and_bad_specs_are_errors() {
+        let g = plant();
+        let t = |tr, os| DesignTarget {
+            max_rise_time_s: tr,
+            max_overshoot_pct: os,
+            max_settling_time_s: None,
+        };
+        let e = design_pid(&g, &t(0.01, 1.0)).unwrap_err();
+        assert!(matches!(e, DesignError::RiseBelowSampling { .. }), "{e}");
+        let msg = e.to_string();
+        assert!(
+            msg.contains("rise time 0.01 s") && msg.contains("0.02 s loop"),
+            "{msg}"
+        );
+
+        // Even rise ≤ 0.04 s (two samples) can be met by a linear PD (with a large kick),
+        // but not together with settling ≤ 0.05 s.
+        let e = design_pid(
+            &g,
+            &DesignTarget {
+                max_settling_time_s: Some(0.05),
+                ..t(0.2, 0.0)
+            },
+        )
+        .unwrap_err();
+        let msg = e.to_string();
+        assert!(matches!(e, DesignError::SpecNotMet { .. }), "{msg}");
+        assert!(
+            msg.starts_with(
+                "no design met overshoot ≤ 0 % with rise ≤ 0.2 s and settling ≤ 0.05 s: \
+                 best was rise"
+            ),
+            "{msg}"
+        );
+
+        let cont = Tf::new([3920.0], [1.0, 90.0, 2025.0, 0.0]).unwrap();
+        assert_eq!(
+            design_pid(&cont, &t(0.2, 1.0)).unwrap_err(),
+            DesignError::ContinuousPlant
+        );
+        for (tr, os) in [
+            (0.0, 1.0),
+            (f64::NAN, 1.0),
+            (0.2, -1.0),
+            (0.2, f64::INFINITY),
+        ] {
+            assert!(
+                matches!(
+                    design_pid(&g, &t(tr, os)),
+                    Err(DesignError::BadTarget { .. })
+                ),
+                "{tr} {os}"
+            );
+        }
+        let e = design_pid(
+            &g,
+            &DesignTarget {
+                max_settling_time_s: Some(-1.0),
+                ..t(0.2, 1.0)
+            },
+        )
+        .unwrap_err();
+        assert!(e.to_string().contains("max_settling_time_s"), "{e}");
+        let e = design_pid_with(
+            &g,
+            &t(0.2, 1.0),
+            &DesignOptions {
+                derivative_filter_s: -0.1,
+                require_integral: false,
+            },
+        )
+        .unwrap_err();
+        assert!(e.to_string().contains("derivative_filter_s"), "{e}");
+        let zero = Tf::new_discrete([0.0], [1.0, -1.0], TS).unwrap();
+        assert_eq!(
+            design_pid(&zero, &t(0.2, 1.0)).unwrap_err(),
+            DesignError::ZeroPlant
+        );
+    }
+
+    /// A plant without integrator, G(z) = 0.1/(z − 0.9) (a 20 ms sampled first-order lag
+    /// with DC gain 1): the design must add integral action for zero steady-state error.
+    #[test]
+    fn non_integrating_plant_gets_integral_action() {
+        let g = Tf::new_discrete([0.1], [1.0, -0.9], TS).unwrap();
+        let target = DesignTarget {
+            max_rise_time_s: 0.1,
+            max_overshoot_pct: 2.0,
+            max_settling_time_s: None,
+        };
+        let d = design_pid(&g, &target).unwrap();
+        assert!(d.gains_model_units.ki > 0.0, "{d:?}");
+        let (t, y) = closed_loop_step(&g, &d.controller, 5.0).unwrap();
+        let info = step_info(
+            &t,
+            &y,
+            &StepInfoOptions {
+                final_value: Some(1.0),
+                ..StepInfoOptions::default()
+            },
+        )
+        .unwrap();
+        assert!(
+            info.rise_time_s <= 0.1 + 1e-9 && info.overshoot_pct <= 2.0,
+            "{info:?}"
+        );
+        assert!((y[y.len() - 1] - 1.0).abs() < 1e-3);
+    }
+
+    #[test]
+    fn closed_loop_step_errors() {
+        let c = pid_tf(
+            PidGains {
+                kp: 1.0,
+                ki: 0.0,
+                kd: 0.0,
+            },
+            0.01,
+            0.0,
+        )
+        .unwrap();
+        assert!(matches!(
+            closed_loop_step(&plant(), &c, 1.0),
+            Err(LtiError::SampleTimeMismatch { .. })
+        ));
+        let c = pid_tf(
+            PidGains {
+                kp: 1.0,
+                ki: 0.0,
+                kd: 0.0,
+            },
+            TS,
+            0.0,
+        )
+        .unwrap();
+        assert!(matches!(
+            closed_loop_step(&plant(), &c, -1.0),
+            Err(LtiError::BadArgument { .. })
+        ));
+        // P control with kp = 1 on the paper's discrete model: the paper's fig. 6 loop
+        // (sampled), no overshoot, rise ≈ 1.0 s.
+        let (t, y) = closed_loop_step(&plant(), &c, 10.0).unwrap();
+        let info = step_info(&t, &y, &StepInfoOptions::default()).unwrap();
+        assert!(
+            info.overshoot_pct == 0.0 && (info.rise_time_s - 1.03).abs() < 0.05,
+            "{info:?}"
+        );
+    }
+}

@@ -1,0 +1,421 @@
+//! The command line: clap's definitions of every command and option ([`Cli`]), and the
+//! code that turns them into runs (backend + experiment + engine + datalog, in
+//! [`run`](mod@run)) or offline computations (tuning rules, discretisation, design,
+//! identification of a saved log, in [`offline`]), printing the result as one JSON
+//! object (`--json`) or a short readable summary. Errors come back typed as
+//! [`CliError`]; only `main` turns them into a message and an exit code.
+
+mod offline;
+mod run;
+
+use std::io::Write;
+use std::path::PathBuf;
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+
+use crate::backend::Port;
+use crate::backend::sim::{HoldInterval, MotorProfile, PAPER_BATTERY_V, SimError};
+use crate::control::pid::PidError;
+use crate::datalog::DatalogError;
+use crate::engine::EngineError;
+use crate::experiment::ExperimentError;
+use crate::import::{AngleUnit, ImportError, TimeUnit};
+
+/// nxtscope: a terminal oscilloscope and PID tuner for LEGO Mindstorms NXT motors.
+///
+/// Runs the labs of the two NXT control papers on a simulated motor (the default) and
+/// writes every run as a CSV datalog with a JSON sidecar in `logs/`.
+#[derive(Debug, Parser)]
+#[command(name = "nxtscope", version, arg_required_else_help = true)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Run a lab experiment headless and write its datalog.
+    #[command(subcommand)]
+    Run(RunCommand),
+    /// Ziegler–Nichols / Tyreus–Luyben tuning rules from Ku and Tu.
+    Tune {
+        /// Ultimate gain, in % per degree.
+        #[arg(long)]
+        ku: f64,
+        /// Ultimate period, in seconds.
+        #[arg(long)]
+        tu: f64,
+        #[arg(long)]
+        json: bool,
+    },
+    /// Discretise a continuous transfer function with a zero-order hold (MATLAB c2d).
+    C2d {
+        #[command(flatten)]
+        model: ModelArgs,
+        #[arg(long)]
+        json: bool,
+    },
+    /// Design a PID for a model to a step-response spec (lab 4).
+    Design {
+        #[command(flatten)]
+        model: ModelArgs,
+        #[command(flatten)]
+        spec: DesignSpecArgs,
+        /// Battery voltage, in volts, to convert the model's V/rad into the loop's %/deg.
+        #[arg(long, default_value_t = PAPER_BATTERY_V)]
+        battery: f64,
+        #[arg(long)]
+        json: bool,
+    },
+    /// Identify the motor model from a saved step log (nxtscope's or another tool's CSV).
+    Identify(IdentifyFileArgs),
+}
+
+/// A continuous transfer function and a sample period.
+#[derive(Debug, Clone, Args)]
+pub struct ModelArgs {
+    /// Numerator coefficients, descending powers of s, comma-separated (rad/V models).
+    #[arg(
+        long,
+        value_delimiter = ',',
+        allow_negative_numbers = true,
+        default_value = "3920"
+    )]
+    pub num: Vec<f64>,
+    /// Denominator coefficients, descending powers of s, comma-separated.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        allow_negative_numbers = true,
+        default_value = "1,90,2025,0"
+    )]
+    pub den: Vec<f64>,
+    /// Sample period, in seconds.
+    #[arg(long, default_value_t = 0.02, allow_negative_numbers = true)]
+    pub ts: f64,
+}
+
+/// A closed-loop step-response spec.
+#[derive(Debug, Clone, Args)]
+pub struct DesignSpecArgs {
+    /// Largest rise time (10–90 %), in seconds.
+    #[arg(long, default_value_t = 0.2, allow_negative_numbers = true)]
+    pub rise: f64,
+    /// Largest overshoot, in %.
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
+    pub overshoot: f64,
+    /// Largest settling time (2 % band), in seconds.
+    #[arg(long, allow_negative_numbers = true)]
+    pub settling: Option<f64>,
+}
+
+/// The fit's damping ratio.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ZetaArg {
+    /// ζ = 1, as paper 000 assumes.
+    Fixed,
+    /// ζ fitted too.
+    Free,
+}
+
+#[derive(Debug, Clone, Args)]
+pub struct IdentifyFileArgs {
+    /// The CSV file: an nxtscope datalog, or another tool's with --time-col and --angle-col.
+    pub file: PathBuf,
+    /// Damping ratio of the position model.
+    #[arg(long, value_enum, default_value_t = ZetaArg::Fixed)]
+    pub zeta: ZetaArg,
+    /// Time column of a foreign CSV.
+    #[arg(long)]
+    pub time_col: Option<String>,
+    /// Angle column of a foreign CSV.
+    #[arg(long)]
+    pub angle_col: Option<String>,
+    /// PWM of the step, in % (foreign CSV; nxtscope logs record it).
+    #[arg(long)]
+    pub power: Option<f64>,
+    /// Battery voltage during the step, in volts (foreign CSV).
+    #[arg(long)]
+    pub battery: Option<f64>,
+    /// Unit of the time column.
+    #[arg(long, value_enum, default_value_t = TimeUnit::S)]
+    pub time_unit: TimeUnit,
+    /// Unit of the angle column.
+    #[arg(long, value_enum, default_value_t = AngleUnit::Deg)]
+    pub angle_unit: AngleUnit,
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum RunCommand {
+    /// Open-loop step (paper 000 §IV): constant PWM, e.g. `--power 100` for 10 s.
+    Step {
+        /// PWM of the step, in % (-100..100).
+        #[arg(long, default_value_t = 100, allow_negative_numbers = true)]
+        power: i32,
+        #[command(flatten)]
+        common: CommonRunArgs,
+    },
+    /// Lab 1: the firmware's speed regulation, e.g. `--speed 50 --hold 3..3.5`.
+    SpeedReg {
+        /// Speed set-point, in % (counts per 101 ms regulation period, -100..100).
+        #[arg(long, default_value_t = 50, allow_negative_numbers = true)]
+        speed: i32,
+        #[command(flatten)]
+        common: CommonRunArgs,
+    },
+    /// Lab 2: the host-side position PID at 20 ms with a set-point step.
+    Position {
+        #[command(flatten)]
+        pid: PidArgs,
+        /// Set-point of the step at t = 0, in degrees.
+        #[arg(long, default_value_t = 500.0, allow_negative_numbers = true)]
+        setpoint: f64,
+        #[command(flatten)]
+        spec: SpecArgs,
+        #[command(flatten)]
+        common: CommonRunArgs,
+    },
+    /// Lab 2: relay test (Åström–Hägglund) for Ku and Tu, with the tuning rules.
+    Relay {
+        /// Relay amplitude d, in % (1..100).
+        #[arg(long, default_value_t = 40.0)]
+        amplitude: f64,
+        /// Relay hysteresis ε, in degrees.
+        #[arg(long, default_value_t = 0.0)]
+        hysteresis: f64,
+        /// Set-point the relay works around, in degrees from the start.
+        #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+        setpoint: f64,
+        /// Give up when the angle leaves the set-point by more, in degrees.
+        #[arg(long, default_value_t = 90.0)]
+        excursion: f64,
+        #[command(flatten)]
+        common: CommonRunArgs,
+    },
+    /// Lab 2: the Z-N oscillation search (raise Kp until sustained oscillation).
+    ZnSearch {
+        /// First gain tried, in % per degree.
+        #[arg(long, default_value_t = 0.5)]
+        kp_start: f64,
+        /// Factor between levels.
+        #[arg(long, default_value_t = 1.3)]
+        factor: f64,
+        /// Set-point step that excites each level, in degrees.
+        #[arg(long, default_value_t = 15.0)]
+        step: f64,
+        /// Time each level is watched, in seconds.
+        #[arg(long, default_value_t = 3.0)]
+        level: f64,
+        #[command(flatten)]
+        common: CommonRunArgs,
+    },
+    /// Lab 3: open-loop step and fit of the integrator + second-order position model.
+    Identify {
+        /// PWM of the step, in %.
+        #[arg(long, default_value_t = 100, allow_negative_numbers = true)]
+        power: i32,
+        /// Damping ratio of the model.
+        #[arg(long, value_enum, default_value_t = ZetaArg::Fixed)]
+        zeta: ZetaArg,
+        #[command(flatten)]
+        common: CommonRunArgs,
+    },
+    /// Paper 001: 90 % step for 1 s and fit of the first-order speed model.
+    SpeedIdentify {
+        /// Power of the step, in %.
+        #[arg(long, default_value_t = 90, allow_negative_numbers = true)]
+        power: i32,
+        #[command(flatten)]
+        common: CommonRunArgs,
+    },
+    /// Lab 4: run PID gains on the motor and compare with the model's prediction.
+    Validate {
+        #[command(flatten)]
+        pid: PidArgs,
+        /// Set-point of the step, in degrees.
+        #[arg(long, default_value_t = 500.0, allow_negative_numbers = true)]
+        setpoint: f64,
+        #[command(flatten)]
+        model: ModelArgs,
+        #[command(flatten)]
+        common: CommonRunArgs,
+    },
+    /// Paper 001: motors B and C at the same power, independent then cross-coupled.
+    CrossCoupled {
+        /// Power of both motors, in %.
+        #[arg(long, default_value_t = 90.0, allow_negative_numbers = true)]
+        power: f64,
+        /// Cross-coupling gain of the left motor (B), in % per degree.
+        #[arg(long, default_value_t = 1.0)]
+        kl: f64,
+        /// Cross-coupling gain of the right motor (C), in % per degree.
+        #[arg(long, default_value_t = 1.0)]
+        kr: f64,
+        /// Rest between the two runs, in seconds.
+        #[arg(long, default_value_t = 1.0)]
+        rest: f64,
+        #[command(flatten)]
+        common: CommonRunArgs,
+    },
+}
+
+/// PID gains and options.
+#[derive(Debug, Clone, Args)]
+pub struct PidArgs {
+    /// Proportional gain, in % per degree.
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
+    pub kp: f64,
+    /// Integral gain, in % per (degree·second).
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub ki: f64,
+    /// Derivative gain, in %·s per degree.
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub kd: f64,
+    /// Take the derivative of the measurement instead of the error (no kick on a
+    /// set-point step).
+    #[arg(long)]
+    pub d_on_measurement: bool,
+    /// Time constant of the derivative's first-order filter, in seconds (0 = none).
+    #[arg(long, default_value_t = 0.0)]
+    pub d_filter: f64,
+}
+
+/// A design spec to check a position step against.
+#[derive(Debug, Clone, Args)]
+pub struct SpecArgs {
+    /// Largest overshoot, in %.
+    #[arg(long)]
+    pub max_overshoot: Option<f64>,
+    /// Largest settling time, in seconds.
+    #[arg(long)]
+    pub max_settling: Option<f64>,
+    /// Largest rise time, in seconds.
+    #[arg(long)]
+    pub max_rise: Option<f64>,
+    /// Settling band, as a fraction of the step (0.02 = 2 %).
+    #[arg(long, default_value_t = 0.02)]
+    pub band: f64,
+}
+
+/// The motor profiles of the simulator.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ProfileName {
+    /// Paper 000's position model (6), 3920/(s(s²+90s+2025)) rad/V.
+    Paper000,
+    /// Paper 001's speed model (8): 90 % → 133 rpm, τ = 0.084 s.
+    Paper001,
+}
+
+impl ProfileName {
+    pub fn profile(self) -> MotorProfile {
+        match self {
+            ProfileName::Paper000 => MotorProfile::paper000(),
+            ProfileName::Paper001 => MotorProfile::paper001(),
+        }
+    }
+}
+
+/// Options every `run` command takes.
+#[derive(Debug, Clone, Args)]
+pub struct CommonRunArgs {
+    /// Length of the run, in seconds (default: the lab's; for cross-coupled, each run's).
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// The datalog to write (never overwritten); default: a timestamped file in --logs.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Folder for timestamped datalogs.
+    #[arg(long, default_value = "logs")]
+    pub logs: PathBuf,
+    /// Print one JSON object on stdout instead of a readable summary.
+    #[arg(long)]
+    pub json: bool,
+    /// Seed of the simulator's noise: the same seed gives the same datalog.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Motor profile of the simulator.
+    #[arg(long, value_enum, default_value_t = ProfileName::Paper000)]
+    pub profile: ProfileName,
+    /// Control period, in milliseconds.
+    #[arg(long, default_value_t = 20.0)]
+    pub period_ms: f64,
+    /// Pace the loop by the wall clock instead of running in virtual time.
+    #[arg(long)]
+    pub realtime: bool,
+    /// Output port of the motor.
+    #[arg(long, default_value = "A")]
+    pub port: Port,
+    /// Battery voltage of the simulated brick, in volts.
+    #[arg(long, default_value_t = PAPER_BATTERY_V)]
+    pub battery: f64,
+    /// Simulate the motors' Coulomb friction.
+    #[arg(long)]
+    pub friction: bool,
+    /// Standard deviation of the encoder noise, in degrees.
+    #[arg(long, default_value_t = 0.0)]
+    pub noise_deg: f64,
+    /// Hold the wheel during START..END seconds (repeatable), e.g. `--hold 3..3.5`.
+    #[arg(long, value_parser = parse_hold)]
+    pub hold: Vec<HoldInterval>,
+}
+
+fn parse_hold(s: &str) -> Result<HoldInterval, String> {
+    s.parse::<HoldInterval>().map_err(|e| e.to_string())
+}
+
+/// Everything that can go wrong in a command.
+#[derive(Debug, thiserror::Error)]
+pub enum CliError {
+    #[error(transparent)]
+    Sim(#[from] SimError),
+    #[error(transparent)]
+    Engine(#[from] EngineError),
+    #[error(transparent)]
+    Datalog(#[from] DatalogError),
+    #[error(transparent)]
+    Import(#[from] ImportError),
+    #[error(transparent)]
+    Experiment(#[from] ExperimentError),
+    #[error(transparent)]
+    Pid(#[from] PidError),
+    #[error(transparent)]
+    Tuning(#[from] crate::control::tuning::TuningError),
+    #[error(transparent)]
+    Lti(#[from] crate::control::lti::LtiError),
+    #[error(transparent)]
+    Design(#[from] crate::control::design::DesignError),
+    #[error(transparent)]
+    Ident(#[from] crate::control::ident::IdentError),
+    #[error(transparent)]
+    Metrics(#[from] crate::control::metrics::MetricsError),
+    #[error("cannot write to stdout: {0}")]
+    Stdout(#[from] std::io::Error),
+    #[error("cannot encode JSON: {0}")]
+    Json(#[from] serde_json::Error),
+    #[error("--{name}: {why}")]
+    BadArg { name: &'static str, why: String },
+    #[error("{0}")]
+    BadInput(String),
+    #[error("cannot start the datalog thread: {0}")]
+    Thread(std::io::Error),
+    #[error("cannot install the signal handler: {0}")]
+    Signal(std::io::Error),
+}
+
+/// Run the parsed command line, writing the report to `stdout`.
+pub fn run(cli: Cli, stdout: &mut dyn Write) -> Result<(), CliError> {
+    match cli.command {
+        Command::Run(cmd) => run::run_experiment(cmd, stdout),
+        Command::Tune { ku, tu, json } => offline::tune(ku, tu, json, stdout),
+        Command::C2d { model, json } => offline::c2d(&model, json, stdout),
+        Command::Design {
+            model,
+            spec,
+            battery,
+            json,
+        } => offline::design(&model, &spec, battery, json, stdout),
+        Command::Identify(args) => offline::identify_file(&args, stdout),
+    }
+}

@@ -1,0 +1,295 @@
+//! The commands that need no brick: tuning rules from Ku and Tu, ZOH discretisation,
+//! model-based PID design, and identification of a saved step log (nxtscope's own or
+//! another tool's, through a column mapping).
+
+use std::io::Write;
+
+use serde_json::json;
+
+use super::{CliError, DesignSpecArgs, IdentifyFileArgs, ModelArgs, ZetaArg};
+use crate::backend::sim::PAPER_BATTERY_V;
+use crate::control::design::{self, DesignTarget};
+use crate::control::ident::{self, Zeta};
+use crate::control::lti::Tf;
+use crate::control::tuning;
+use crate::datalog;
+use crate::import;
+
+fn emit(out: &mut dyn Write, v: &serde_json::Value) -> Result<(), CliError> {
+    serde_json::to_writer(&mut *out, v)?;
+    writeln!(out)?;
+    Ok(())
+}
+
+/// `nxtscope tune --ku X --tu Y`.
+pub(super) fn tune(ku: f64, tu: f64, json: bool, out: &mut dyn Write) -> Result<(), CliError> {
+    let rows = tuning::rules(ku, tu)?;
+    if json {
+        return emit(
+            out,
+            &json!({ "ku_pct_per_deg": ku, "tu_s": tu, "rules": rows }),
+        );
+    }
+    writeln!(
+        out,
+        "Ku = {ku} %/deg, Tu = {tu} s (gains in %/deg, %/(deg s), % s/deg)"
+    )?;
+    writeln!(
+        out,
+        "  {:<18} {:>8} {:>9} {:>8} {:>8} {:>8}",
+        "rule", "Kp", "Ki", "Kd", "Ti [s]", "Td [s]"
+    )?;
+    let o = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.4}"));
+    for r in &rows {
+        writeln!(
+            out,
+            "  {:<18} {:>8.4} {:>9.4} {:>8.5} {:>8} {:>8}",
+            r.rule,
+            r.kp,
+            r.ki,
+            r.kd,
+            o(r.ti_s),
+            o(r.td_s)
+        )?;
+    }
+    writeln!(
+        out,
+        "  (paper 000's tables print Ti and Td under K_I and K_D: they are times; Ki = Kp/Ti, Kd = Kp*Td)"
+    )?;
+    Ok(())
+}
+
+fn discrete(model: &ModelArgs) -> Result<Tf, CliError> {
+    Ok(Tf::new(model.num.clone(), model.den.clone())?.c2d_zoh(model.ts)?)
+}
+
+/// `nxtscope c2d --num … --den … --ts …`.
+pub(super) fn c2d(model: &ModelArgs, json: bool, out: &mut dyn Write) -> Result<(), CliError> {
+    let d = discrete(model)?;
+    if json {
+        return emit(
+            out,
+            &json!({ "num": d.num(), "den": d.den(), "ts_s": model.ts }),
+        );
+    }
+    let poly = |c: &[f64]| -> String {
+        let n = c.len();
+        c.iter()
+            .enumerate()
+            .map(|(i, x)| match n - 1 - i {
+                0 => format!("{x:+.8}"),
+                1 => format!("{x:+.8} z"),
+                p => format!("{x:+.8} z^{p}"),
+            })
+            .collect::<Vec<_>>()
+            .join(" ")
+    };
+    writeln!(out, "ZOH at Ts = {} s:", model.ts)?;
+    writeln!(out, "  num: {}", poly(d.num()))?;
+    writeln!(out, "  den: {}", poly(d.den()))?;
+    Ok(())
+}
+
+/// `nxtscope design --num … --den … --ts … --rise … --overshoot …`.
+pub(super) fn design(
+    model: &ModelArgs,
+    spec: &DesignSpecArgs,
+    battery_v: f64,
+    json: bool,
+    out: &mut dyn Write,
+) -> Result<(), CliError> {
+    if !(battery_v.is_finite() && battery_v > 0.0) {
+        return Err(CliError::BadArg {
+            name: "battery",
+            why: format!("{battery_v} V must be a positive voltage"),
+        });
+    }
+    let plant = discrete(model)?;
+    let target = DesignTarget {
+        max_rise_time_s: spec.rise,
+        max_overshoot_pct: spec.overshoot,
+        max_settling_time_s: spec.settling,
+    };
+    let d = design::design_pid(&plant, &target)?;
+    let k = design::pct_per_deg_to_v_per_rad(battery_v);
+    let g = d.gains_model_units;
+    let (kp, ki, kd) = (g.kp / k, g.ki / k, g.kd / k);
+    let v = json!({
+        "kp": kp,
+        "ki": ki,
+        "kd": kd,
+        "units": "kp %/deg, ki %/(deg s), kd % s/deg",
+        "gains_model_units": g,
+        "battery_v": battery_v,
+        "controller": { "num": d.controller.num(), "den": d.controller.den(), "ts_s": model.ts },
+        "plant": { "num": plant.num(), "den": plant.den(), "ts_s": model.ts },
+        "predicted": d.predicted,
+        "margins": d.margins,
+        "crossover_rad_s": d.crossover_rad_s,
+        "target_phase_margin_deg": d.target_phase_margin_deg,
+        "method": d.method,
+    });
+    if json {
+        return emit(out, &v);
+    }
+    writeln!(
+        out,
+        "PID for the ZOH model at Ts = {} s, spec rise <= {} s, overshoot <= {} %{}",
+        model.ts,
+        spec.rise,
+        spec.overshoot,
+        spec.settling
+            .map_or(String::new(), |s| format!(", settling <= {s} s"))
+    )?;
+    writeln!(
+        out,
+        "  Kp = {kp:.4} %/deg, Ki = {ki:.4} %/(deg s), Kd = {kd:.5} % s/deg   (at {battery_v} V)"
+    )?;
+    writeln!(
+        out,
+        "     = {:.4} V/rad, {:.4} V/(rad s), {:.5} V s/rad",
+        g.kp, g.ki, g.kd
+    )?;
+    let p = &v["predicted"];
+    let m = &v["margins"];
+    let f = |x: &serde_json::Value, p: usize| {
+        x.as_f64().map_or("-".to_string(), |x| format!("{x:.p$}"))
+    };
+    writeln!(
+        out,
+        "  predicted unit step: rise {} s, overshoot {} %, settling {} s",
+        f(&p["rise_time_s"], 3),
+        f(&p["overshoot_pct"], 2),
+        f(&p["settling_time_s"], 3)
+    )?;
+    writeln!(
+        out,
+        "  margins: GM {} at {} rad/s, PM {} deg at {} rad/s",
+        f(&m["gain_margin"], 3),
+        f(&m["phase_crossover_rad_s"], 3),
+        f(&m["phase_margin_deg"], 2),
+        f(&m["gain_crossover_rad_s"], 3)
+    )?;
+    writeln!(out, "  method: {}", d.method)?;
+    writeln!(
+        out,
+        "  validate on the motor: nxtscope run validate --kp {kp:.4} --ki {ki:.4} --kd {kd:.5}"
+    )?;
+    Ok(())
+}
+
+/// `nxtscope identify FILE`.
+pub(super) fn identify_file(a: &IdentifyFileArgs, out: &mut dyn Write) -> Result<(), CliError> {
+    let zeta = match a.zeta {
+        ZetaArg::Fixed => Zeta::Fixed1,
+        ZetaArg::Free => Zeta::Free,
+    };
+    let foreign = a.time_col.is_some() || a.angle_col.is_some();
+    let (t, angle, power_pct, battery_v, source) = if foreign {
+        let (Some(tc), Some(ac)) = (&a.time_col, &a.angle_col) else {
+            return Err(CliError::BadInput(
+                "a foreign CSV needs both --time-col and --angle-col".to_string(),
+            ));
+        };
+        let power_pct = a.power.ok_or_else(|| {
+            CliError::BadInput(format!(
+                "{}: give the step's PWM with --power (another tool's log does not record it)",
+                a.file.display()
+            ))
+        })?;
+        let cols = import::read_columns(&a.file, &[tc.as_str(), ac.as_str()])?;
+        let t0 = cols[0][0];
+        let y0 = cols[1][0];
+        let t: Vec<f64> = cols[0]
+            .iter()
+            .map(|x| (x - t0) * a.time_unit.to_s())
+            .collect();
+        let y: Vec<f64> = cols[1]
+            .iter()
+            .map(|x| (x - y0) * a.angle_unit.to_deg())
+            .collect();
+        let battery_v = a.battery.unwrap_or(PAPER_BATTERY_V);
+        let source = json!({
+            "file": a.file.display().to_string(),
+            "format": "foreign",
+            "rows": t.len(),
+            "time_col": tc, "angle_col": ac,
+            "time_unit": a.time_unit, "angle_unit": a.angle_unit,
+            "battery_assumed": a.battery.is_none(),
+        });
+        (t, y, power_pct, battery_v, source)
+    } else {
+        let samples = datalog::read_log(&a.file).map_err(|e| {
+            CliError::BadInput(format!(
+                "{e}\n  (for another tool's CSV, name its columns with --time-col and --angle-col)"
+            ))
+        })?;
+        let port = samples.first().map(|s| s.port).ok_or_else(|| {
+            CliError::BadInput(format!("{}: the log has no rows", a.file.display()))
+        })?;
+        let rows: Vec<_> = samples.iter().filter(|s| s.port == port).collect();
+        let start = rows.iter().position(|s| s.pwm_pct != 0.0).ok_or_else(|| {
+            CliError::BadInput(format!(
+                "{}: no step in the log: the PWM is 0 throughout",
+                a.file.display()
+            ))
+        })?;
+        let power_pct = a.power.unwrap_or(rows[start].pwm_pct);
+        let step: Vec<_> = rows[start..]
+            .iter()
+            .take_while(|s| s.pwm_pct == rows[start].pwm_pct)
+            .collect();
+        let (t0, y0) = (step[0].t_s, step[0].angle_deg);
+        let t: Vec<f64> = step.iter().map(|s| s.t_s - t0).collect();
+        let y: Vec<f64> = step.iter().map(|s| s.angle_deg - y0).collect();
+        let battery_v = a
+            .battery
+            .unwrap_or(step.iter().map(|s| s.battery_v).sum::<f64>() / step.len() as f64);
+        let source = json!({
+            "file": a.file.display().to_string(),
+            "format": "nxtscope",
+            "port": port,
+            "rows": t.len(),
+            "step_at_s": t0,
+        });
+        (t, y, power_pct, battery_v, source)
+    };
+    let fit = ident::fit_position_step(&t, &angle, power_pct, battery_v, zeta)?;
+    let v = json!({
+        "model": fit.model,
+        "initial_k_rad_per_s_per_v": fit.initial_k_rad_per_s_per_v,
+        "iterations": fit.iterations,
+        "power_pct": power_pct,
+        "battery_v": battery_v,
+        "source": source,
+        "residual_deg": fit.residual_deg,
+    });
+    if a.json {
+        return emit(out, &v);
+    }
+    let m = &fit.model;
+    writeln!(
+        out,
+        "{}: {} samples of a {power_pct} % step at {battery_v} V",
+        a.file.display(),
+        t.len()
+    )?;
+    writeln!(
+        out,
+        "  model: theta/V = K wn^2/(s(s^2 + 2 zeta wn s + wn^2)), K = {:.4} rad/s/V = {:.3} deg/s/%, wn = {:.2} rad/s, zeta = {:.3}",
+        m.k_rad_per_s_per_v, m.k_dps_per_pct, m.wn_rad_per_s, m.zeta
+    )?;
+    let (num, den) = m.num_den_rad_per_v();
+    writeln!(
+        out,
+        "  = {:.1} / (s^3 + {:.2} s^2 + {:.1} s)",
+        num[0], den[1], den[2]
+    )?;
+    let worst = fit.residual_deg.iter().fold(0.0f64, |w, r| w.max(r.abs()));
+    writeln!(
+        out,
+        "  fit RMSE {:.3} deg, worst residual {worst:.2} deg; the paper's first estimate K = theta/(t V) = {:.4}",
+        m.rmse_deg, fit.initial_k_rad_per_s_per_v
+    )?;
+    Ok(())
+}

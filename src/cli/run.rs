@@ -1,0 +1,700 @@
+//! `nxtscope run …`: build the simulated brick and the experiment, run the engine with
+//! the datalog on its own thread, analyse the run (step metrics, fits, prediction), write
+//! the sidecar whatever happened, and print the summary.
+
+use std::io::Write;
+use std::path::Path;
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
+
+use serde_json::json;
+
+use super::{CliError, CommonRunArgs, ModelArgs, PidArgs, RunCommand, SpecArgs, ZetaArg};
+use crate::backend::sim::{SimBrick, SimConfig};
+use crate::backend::{Backend, Port};
+use crate::control::design;
+use crate::control::ident::{self, Zeta};
+use crate::control::lti::Tf;
+use crate::control::metrics::{self, DesignSpec};
+use crate::control::pid::{DerivativeOn, PidConfig, PidGains};
+use crate::control::relay::RelayConfig;
+use crate::datalog::{self, DatalogWriter, Sample, Sidecar};
+use crate::engine::{
+    self, Clock, EngineConfig, EngineError, MemorySink, RunReport, SampleSink, ThreadedSink,
+};
+use crate::experiment::{
+    CrossCoupledConfig, CrossCoupledExperiment, Experiment, PositionExperiment, RelayExperiment,
+    SpeedRegExperiment, StepExperiment, ZnSearchConfig, ZnSearchExperiment,
+};
+
+/// What to compute from the samples once the run is over.
+enum Analysis {
+    None,
+    /// Relay and oscillation search must have found Ku.
+    NeedsKu,
+    Position {
+        setpoint_deg: f64,
+        spec: SpecArgs,
+    },
+    Identify {
+        power_pct: f64,
+        zeta: Zeta,
+    },
+    SpeedIdentify {
+        power_pct: f64,
+    },
+    Validate {
+        setpoint_deg: f64,
+        gains: PidGains,
+        d_filter_s: f64,
+        model: ModelArgs,
+    },
+}
+
+fn pid_config(p: &PidArgs) -> PidConfig {
+    let mut config = PidConfig::new(PidGains {
+        kp: p.kp,
+        ki: p.ki,
+        kd: p.kd,
+    });
+    config.derivative_on = if p.d_on_measurement {
+        DerivativeOn::Measurement
+    } else {
+        DerivativeOn::Error
+    };
+    config.derivative_filter_s = p.d_filter;
+    config
+}
+
+type Plan = (Box<dyn Experiment>, CommonRunArgs, f64, Analysis);
+
+fn plan(cmd: RunCommand) -> Result<Plan, CliError> {
+    Ok(match cmd {
+        RunCommand::Step { power, common } => {
+            let d = common.duration.unwrap_or(10.0);
+            (
+                Box::new(StepExperiment::new(common.port, power)?),
+                common,
+                d,
+                Analysis::None,
+            )
+        }
+        RunCommand::SpeedReg { speed, common } => {
+            let d = common.duration.unwrap_or(10.0);
+            let e = SpeedRegExperiment::new(common.port, speed)?;
+            (Box::new(e), common, d, Analysis::None)
+        }
+        RunCommand::Position {
+            pid,
+            setpoint,
+            spec,
+            common,
+        } => {
+            let d = common.duration.unwrap_or(10.0);
+            let e = PositionExperiment::new(common.port, setpoint, pid_config(&pid))?;
+            let a = Analysis::Position {
+                setpoint_deg: setpoint,
+                spec,
+            };
+            (Box::new(e), common, d, a)
+        }
+        RunCommand::Relay {
+            amplitude,
+            hysteresis,
+            setpoint,
+            excursion,
+            common,
+        } => {
+            let config = RelayConfig {
+                amplitude_pct: amplitude,
+                hysteresis_deg: hysteresis,
+                excursion_limit_deg: excursion,
+                ..RelayConfig::default()
+            };
+            let d = common.duration.unwrap_or(30.0);
+            let e = RelayExperiment::new(common.port, setpoint, config)?;
+            (Box::new(e), common, d, Analysis::NeedsKu)
+        }
+        RunCommand::ZnSearch {
+            kp_start,
+            factor,
+            step,
+            level,
+            common,
+        } => {
+            let config = ZnSearchConfig {
+                kp_start,
+                factor,
+                step_deg: step,
+                level_s: level,
+                excursion_deg: (4.0 * step).max(step + 1.0),
+                ..ZnSearchConfig::default()
+            };
+            let d = common.duration.unwrap_or(300.0);
+            let e = ZnSearchExperiment::new(common.port, config)?;
+            (Box::new(e), common, d, Analysis::NeedsKu)
+        }
+        RunCommand::Identify {
+            power,
+            zeta,
+            common,
+        } => {
+            let d = common.duration.unwrap_or(10.0);
+            let e = StepExperiment::new(common.port, power)?.with_name("identify");
+            let zeta = match zeta {
+                ZetaArg::Fixed => Zeta::Fixed1,
+                ZetaArg::Free => Zeta::Free,
+            };
+            let a = Analysis::Identify {
+                power_pct: f64::from(power),
+                zeta,
+            };
+            (Box::new(e), common, d, a)
+        }
+        RunCommand::SpeedIdentify { power, common } => {
+            let d = common.duration.unwrap_or(1.0);
+            let e = StepExperiment::new(common.port, power)?.with_name("speed-identify");
+            let a = Analysis::SpeedIdentify {
+                power_pct: f64::from(power),
+            };
+            (Box::new(e), common, d, a)
+        }
+        RunCommand::Validate {
+            pid,
+            setpoint,
+            model,
+            common,
+        } => {
+            let d = common.duration.unwrap_or(10.0);
+            let config = pid_config(&pid);
+            let e = PositionExperiment::new(common.port, setpoint, config)?.with_name("validate");
+            let a = Analysis::Validate {
+                setpoint_deg: setpoint,
+                gains: config.gains,
+                d_filter_s: pid.d_filter,
+                model,
+            };
+            (Box::new(e), common, d, a)
+        }
+        RunCommand::CrossCoupled {
+            power,
+            kl,
+            kr,
+            rest,
+            common,
+        } => {
+            let config = CrossCoupledConfig {
+                power_pct: power,
+                run_s: common.duration.unwrap_or(1.5),
+                rest_s: rest,
+                k_l_pct_per_deg: kl,
+                k_r_pct_per_deg: kr,
+                ..CrossCoupledConfig::default()
+            };
+            let e = CrossCoupledExperiment::new(config)?;
+            let d = e.total_s();
+            (Box::new(e), common, d, Analysis::None)
+        }
+    })
+}
+
+pub(super) fn run_experiment(cmd: RunCommand, stdout: &mut dyn Write) -> Result<(), CliError> {
+    let (mut experiment, common, duration_s, analysis) = plan(cmd)?;
+    let c = &common;
+    if !(c.period_ms.is_finite() && c.period_ms >= 1.0) {
+        return Err(CliError::BadArg {
+            name: "period-ms",
+            why: format!("{} ms: the period must be at least 1 ms", c.period_ms),
+        });
+    }
+    if !(duration_s.is_finite() && duration_s > 0.0) {
+        return Err(CliError::BadArg {
+            name: "duration",
+            why: format!("{duration_s} s: the duration must be positive"),
+        });
+    }
+    let sim_config = SimConfig {
+        profile: c.profile.profile(),
+        battery_v: c.battery,
+        friction: c.friction,
+        noise_deg: c.noise_deg,
+        seed: c.seed,
+        holds: c.hold.iter().map(|h| (c.port, *h)).collect(),
+    };
+    let mut brick = SimBrick::new(sim_config)?;
+    // Check what the analysis needs before anything runs or any file is made.
+    let prediction = match &analysis {
+        Analysis::Validate {
+            setpoint_deg,
+            gains,
+            d_filter_s,
+            model,
+        } => Some(predict(
+            model,
+            *gains,
+            *d_filter_s,
+            c,
+            *setpoint_deg,
+            duration_s,
+        )?),
+        _ => None,
+    };
+
+    let (csv_path, writer) = match &c.out {
+        Some(path) => (path.clone(), DatalogWriter::create(path)?),
+        None => datalog::create_timestamped(&c.logs, experiment.name())?,
+    };
+    // The datalog is written on a thread of its own, so a slow disk never delays a tick.
+    let mut log = ThreadedSink::spawn(writer).map_err(CliError::Thread)?;
+    let mut memory = MemorySink::default();
+
+    let stop = Arc::new(AtomicBool::new(false));
+    // Ctrl-C, SIGTERM and SIGHUP (a dropped SSH session) end the run at the next tick;
+    // the engine then stops the motors and flushes the datalog.
+    for sig in [
+        signal_hook::consts::SIGINT,
+        signal_hook::consts::SIGTERM,
+        signal_hook::consts::SIGHUP,
+    ] {
+        signal_hook::flag::register(sig, Arc::clone(&stop)).map_err(CliError::Signal)?;
+    }
+    let engine_config = EngineConfig {
+        period_s: c.period_ms / 1000.0,
+        duration_s,
+        clock: if c.realtime {
+            Clock::Real
+        } else {
+            Clock::Virtual
+        },
+        stop,
+    };
+    let outcome = {
+        let mut sinks: [&mut dyn SampleSink; 2] = [&mut log, &mut memory];
+        engine::run(&mut brick, experiment.as_mut(), &engine_config, &mut sinks)
+    };
+    let (writer, log_result) = log.finish();
+    let rows = writer.as_ref().map_or(0, DatalogWriter::rows);
+    // A datalog failure that the engine did not see yet (the last rows) fails the run.
+    let outcome = match (outcome, log_result) {
+        (Ok(report), Err(source)) => Err(EngineError::Datalog {
+            t_s: report.end_s,
+            source,
+        }),
+        (outcome, _) => outcome,
+    };
+
+    let info = brick.info();
+    let mut sidecar = Sidecar::new(
+        experiment.name(),
+        info.name.clone(),
+        c.period_ms,
+        c.realtime,
+    );
+    sidecar.profile = info.profile.clone();
+    sidecar.seed = Some(c.seed);
+    sidecar.ports = experiment.ports();
+    sidecar.params = experiment.params();
+    sidecar.params["duration_s"] = json!(duration_s);
+    sidecar.params["battery_v"] = json!(c.battery);
+    sidecar.params["friction"] = json!(c.friction);
+    sidecar.params["noise_deg"] = json!(c.noise_deg);
+    sidecar.params["hold_s"] = json!(
+        c.hold
+            .iter()
+            .map(|h| [h.start_s, h.end_s])
+            .collect::<Vec<_>>()
+    );
+    let sidecar_path = datalog::sidecar_path(&csv_path);
+
+    // Analyse; a failure here is reported like a failed run, after the sidecar.
+    let analysed = outcome.map_err(CliError::from).and_then(|report| {
+        let extra = analyse(&analysis, &memory.0, c.port, &report, prediction.as_ref())?;
+        Ok((report, extra))
+    });
+    match &analysed {
+        Ok((report, extra)) => {
+            sidecar.results = report.results.clone();
+            merge(&mut sidecar.results, extra);
+            sidecar.results["loop"] = json!(report.loop_stats);
+            sidecar.results["samples"] = json!(report.samples);
+            sidecar.results["stopped_early"] = json!(report.stopped);
+        }
+        Err(e) => {
+            sidecar.results = json!({ "error": e.to_string(), "samples": rows });
+            merge(&mut sidecar.results, &experiment.results());
+        }
+    }
+    datalog::write_sidecar(&sidecar_path, &sidecar)?;
+    let (report, extra) = analysed?;
+
+    let mut summary = summary_json(experiment.name(), &csv_path, &sidecar_path, &report, c);
+    merge(&mut summary, &extra);
+    if c.json {
+        serde_json::to_writer(&mut *stdout, &summary)?;
+        writeln!(stdout)?;
+    } else {
+        write_readable(stdout, experiment.name(), &summary, &report, c)?;
+    }
+    Ok(())
+}
+
+/// Copy the keys of `from` (an object) into `into` (an object).
+fn merge(into: &mut serde_json::Value, from: &serde_json::Value) {
+    if let (Some(obj), Some(src)) = (into.as_object_mut(), from.as_object()) {
+        for (k, v) in src {
+            obj.insert(k.clone(), v.clone());
+        }
+    }
+}
+
+/// The linear model's prediction of a validation run: the closed loop of the ZOH model
+/// at the loop period with the PID exactly as the loop runs it, for a step of
+/// `setpoint_deg`, as (t s, angle deg).
+fn predict(
+    model: &ModelArgs,
+    gains: PidGains,
+    d_filter_s: f64,
+    c: &CommonRunArgs,
+    setpoint_deg: f64,
+    duration_s: f64,
+) -> Result<(Vec<f64>, Vec<f64>), CliError> {
+    let ts_s = c.period_ms / 1000.0;
+    let plant = Tf::new(model.num.clone(), model.den.clone())?.c2d_zoh(ts_s)?;
+    let k = design::pct_per_deg_to_v_per_rad(c.battery);
+    let model_gains = PidGains {
+        kp: gains.kp * k,
+        ki: gains.ki * k,
+        kd: gains.kd * k,
+    };
+    let controller = design::pid_tf(model_gains, ts_s, d_filter_s)?;
+    let (t, y) = design::closed_loop_step(&plant, &controller, duration_s)?;
+    Ok((t, y.into_iter().map(|y| y * setpoint_deg).collect()))
+}
+
+/// The samples of one port, as (t, angle, pwm).
+fn port_trace(samples: &[Sample], port: Port) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+    let mut t = Vec::new();
+    let mut a = Vec::new();
+    let mut u = Vec::new();
+    for s in samples.iter().filter(|s| s.port == port) {
+        t.push(s.t_s);
+        a.push(s.angle_deg);
+        u.push(s.pwm_pct);
+    }
+    (t, a, u)
+}
+
+fn analyse(
+    analysis: &Analysis,
+    samples: &[Sample],
+    port: Port,
+    report: &RunReport,
+    prediction: Option<&(Vec<f64>, Vec<f64>)>,
+) -> Result<serde_json::Value, CliError> {
+    let (t, angle, pwm) = port_trace(samples, port);
+    let battery_v = samples.first().map_or(0.0, |s| s.battery_v);
+    Ok(match analysis {
+        Analysis::None => json!({}),
+        Analysis::NeedsKu => {
+            if report.results.get("ku_pct_per_deg").is_none() {
+                return Err(CliError::BadInput(format!(
+                    "no Ku was found within {:.1} s: give it more time with --duration",
+                    report.end_s
+                )));
+            }
+            json!({})
+        }
+        Analysis::Position { setpoint_deg, spec } => {
+            let m = metrics::step_metrics(&t, &angle, 0.0, 0.0, *setpoint_deg, spec.band)?;
+            let mut v = json!({ "step": m });
+            let ds = DesignSpec {
+                max_overshoot_pct: spec.max_overshoot,
+                max_settling_time_s: spec.max_settling,
+                max_rise_time_s: spec.max_rise,
+            };
+            if ds.max_overshoot_pct.is_some()
+                || ds.max_settling_time_s.is_some()
+                || ds.max_rise_time_s.is_some()
+            {
+                ds.validate()?;
+                v["spec"] = json!(ds.check(&m));
+                v["spec_pass"] = json!(ds.passes(&m));
+            }
+            v
+        }
+        Analysis::Identify { power_pct, zeta } => {
+            let fit = ident::fit_position_step(&t, &angle, *power_pct, battery_v, *zeta)?;
+            json!({
+                "model": fit.model,
+                "initial_k_rad_per_s_per_v": fit.initial_k_rad_per_s_per_v,
+                "iterations": fit.iterations,
+                "residual_deg": fit.residual_deg,
+            })
+        }
+        Analysis::SpeedIdentify { power_pct } => {
+            let fit = ident::fit_speed_step(&t, &angle, *power_pct)?;
+            json!({
+                "model": fit.least_squares,
+                "point_632": fit.point_632,
+                "note": ident::PAPER_001_NOTE,
+            })
+        }
+        Analysis::Validate { setpoint_deg, .. } => {
+            let measured = metrics::step_metrics(&t, &angle, 0.0, 0.0, *setpoint_deg, 0.02)?;
+            let (pt, py) = prediction
+                .ok_or_else(|| CliError::BadInput("validation without a prediction".to_string()))?;
+            let predicted = metrics::step_metrics(pt, py, 0.0, 0.0, *setpoint_deg, 0.02)?;
+            let dt = t.get(1).map_or(0.0, |t1| t1 - t[0]);
+            let saturated_s = pwm.iter().filter(|u| u.abs() >= 100.0).count() as f64 * dt;
+            let note = if saturated_s > 0.0 {
+                format!(
+                    "the PWM was saturated at ±100 % for {saturated_s:.2} s: the linear model \
+                     does not saturate, so the measured step is slower than predicted"
+                )
+            } else {
+                "the PWM never saturated: the linear model applies, up to the whole-percent \
+                 PWM and the 1° encoder"
+                    .to_string()
+            };
+            json!({
+                "predicted": predicted,
+                "measured": measured,
+                "saturated_s": saturated_s,
+                "note": note,
+            })
+        }
+    })
+}
+
+/// The run's JSON summary: `out`, `samples`, `loop`, and the experiment's results at the
+/// top level (`final_deg`, ...).
+fn summary_json(
+    name: &str,
+    csv: &Path,
+    sidecar: &Path,
+    report: &RunReport,
+    c: &CommonRunArgs,
+) -> serde_json::Value {
+    let mut v = json!({
+        "experiment": name,
+        "out": csv.display().to_string(),
+        "sidecar": sidecar.display().to_string(),
+        "samples": report.samples,
+        "loop": report.loop_stats,
+        "backend": "sim",
+        "profile": c.profile.profile().name,
+        "seed": c.seed,
+        "port": c.port,
+        "period_ms": c.period_ms,
+        "duration_s": report.end_s,
+        "realtime": c.realtime,
+        "stopped_early": report.stopped,
+    });
+    merge(&mut v, &report.results);
+    v
+}
+
+fn num(v: &serde_json::Value, key: &str) -> Option<f64> {
+    v.get(key).and_then(serde_json::Value::as_f64)
+}
+
+fn fmt_opt(v: Option<f64>, prec: usize) -> String {
+    v.map_or("-".to_string(), |x| format!("{x:.prec$}"))
+}
+
+fn write_readable(
+    out: &mut dyn Write,
+    name: &str,
+    s: &serde_json::Value,
+    report: &RunReport,
+    c: &CommonRunArgs,
+) -> Result<(), CliError> {
+    let clock = if c.realtime {
+        "wall clock"
+    } else {
+        "virtual time"
+    };
+    writeln!(
+        out,
+        "{name} on sim ({}), {} ms loop, {:.3} s of {clock}{}",
+        c.profile.profile().name,
+        c.period_ms,
+        report.end_s,
+        if report.stopped {
+            " (stopped early)"
+        } else {
+            ""
+        }
+    )?;
+    writeln!(
+        out,
+        "  {} samples -> {}",
+        report.samples,
+        s["out"].as_str().unwrap_or_default()
+    )?;
+    let l = report.loop_stats;
+    writeln!(
+        out,
+        "  loop: period p50 {:.3} ms, |error| p99 {:.3} ms, max {:.3} ms",
+        l.period_ms_p50, l.period_err_ms_p99, l.period_err_ms_max
+    )?;
+    let step = |out: &mut dyn Write, label: &str, m: &serde_json::Value| -> std::io::Result<()> {
+        writeln!(
+            out,
+            "  {label}rise {} s, settling {} s, overshoot {} %, peak {} deg at {} s, error {} deg",
+            fmt_opt(num(m, "rise_time_s"), 3),
+            fmt_opt(num(m, "settling_time_s"), 3),
+            fmt_opt(num(m, "overshoot_pct"), 2),
+            fmt_opt(num(m, "peak_deg"), 1),
+            fmt_opt(num(m, "peak_time_s"), 3),
+            fmt_opt(num(m, "steady_state_error_deg"), 1),
+        )
+    };
+    match name {
+        "identify" => {
+            let m = &s["model"];
+            writeln!(
+                out,
+                "  model: K = {} rad/s/V = {} deg/s/%, wn = {} rad/s, zeta = {}; fit RMSE {} deg",
+                fmt_opt(num(m, "k_rad_per_s_per_v"), 4),
+                fmt_opt(num(m, "k_dps_per_pct"), 3),
+                fmt_opt(num(m, "wn_rad_per_s"), 2),
+                fmt_opt(num(m, "zeta"), 3),
+                fmt_opt(num(m, "rmse_deg"), 3),
+            )?;
+            writeln!(
+                out,
+                "  paper's first estimate K = theta/(t V) = {} rad/s/V",
+                fmt_opt(num(s, "initial_k_rad_per_s_per_v"), 4)
+            )?;
+        }
+        "speed-identify" => {
+            for (label, m) in [
+                ("least squares", &s["model"]),
+                ("63.2 % point", &s["point_632"]),
+            ] {
+                writeln!(
+                    out,
+                    "  {label}: steady {} rpm, K = {} rpm/%, tau = {} s",
+                    fmt_opt(num(m, "steady_rpm"), 1),
+                    fmt_opt(num(m, "k_rpm_per_pct"), 3),
+                    fmt_opt(num(m, "tau_s"), 4),
+                )?;
+            }
+            writeln!(out, "  note: {}", s["note"].as_str().unwrap_or_default())?;
+        }
+        "step" => {
+            writeln!(
+                out,
+                "  angle at 2 s: {} deg = {} rad",
+                fmt_opt(num(s, "theta_2s_deg"), 0),
+                fmt_opt(num(s, "theta_2s_rad"), 2)
+            )?;
+            writeln!(
+                out,
+                "  final angle {} deg, speed {} deg/s",
+                fmt_opt(num(s, "final_deg"), 0),
+                fmt_opt(num(s, "final_speed_dps"), 0)
+            )?;
+        }
+        "speed-reg" => {
+            writeln!(
+                out,
+                "  set-point {} deg/s",
+                fmt_opt(num(s, "setpoint_dps"), 1)
+            )?;
+            writeln!(
+                out,
+                "  wheel free: mean speed {} deg/s at mean PWM {} %",
+                fmt_opt(num(s, "free_mean_speed_dps"), 1),
+                fmt_opt(num(s, "free_mean_pwm_pct"), 1)
+            )?;
+            writeln!(
+                out,
+                "  wheel held: mean speed {} deg/s, PWM up to {} %",
+                fmt_opt(num(s, "held_mean_speed_dps"), 1),
+                fmt_opt(num(s, "held_max_pwm_pct"), 1)
+            )?;
+        }
+        "relay" | "zn-search" => {
+            writeln!(
+                out,
+                "  Ku = {} %/deg, Tu = {} s{}",
+                fmt_opt(num(s, "ku_pct_per_deg"), 3),
+                fmt_opt(num(s, "tu_s"), 4),
+                num(s, "amplitude_deg").map_or(String::new(), |a| format!(", a = {a:.2} deg"))
+            )?;
+            if let Some(levels) = s["levels"].as_array() {
+                for l in levels {
+                    writeln!(
+                        out,
+                        "    Kp {:>7}  ratio {:>6}  {}",
+                        fmt_opt(num(l, "kp"), 3),
+                        fmt_opt(num(l, "ratio"), 3),
+                        l["verdict"].as_str().unwrap_or_default()
+                    )?;
+                }
+            }
+            if let Some(rules) = s["rules"].as_array() {
+                writeln!(out, "  {:<18} {:>8} {:>9} {:>8}", "rule", "Kp", "Ki", "Kd")?;
+                for r in rules {
+                    writeln!(
+                        out,
+                        "  {:<18} {:>8} {:>9} {:>8}",
+                        r["rule"].as_str().unwrap_or_default(),
+                        fmt_opt(num(r, "kp"), 3),
+                        fmt_opt(num(r, "ki"), 3),
+                        fmt_opt(num(r, "kd"), 4)
+                    )?;
+                }
+            }
+        }
+        "cross-coupled" => {
+            for key in ["without", "with"] {
+                let m = &s[key];
+                writeln!(
+                    out,
+                    "  {key:<7} coupling: E rms {} deg/s, max {} deg/s, final count difference {} deg",
+                    fmt_opt(num(m, "e_rms_dps"), 2),
+                    fmt_opt(num(m, "e_max_dps"), 1),
+                    fmt_opt(num(m, "final_diff_deg"), 0)
+                )?;
+            }
+        }
+        "validate" => {
+            step(out, "predicted: ", &s["predicted"])?;
+            step(out, "measured:  ", &s["measured"])?;
+            writeln!(out, "  note: {}", s["note"].as_str().unwrap_or_default())?;
+        }
+        _ => {
+            writeln!(
+                out,
+                "  final angle {} deg (set-point {} deg)",
+                fmt_opt(num(s, "final_deg"), 0),
+                fmt_opt(num(s, "setpoint_deg"), 0)
+            )?;
+            if s.get("step").is_some() {
+                step(out, "", &s["step"])?;
+            }
+            if let Some(checks) = s["spec"].as_array() {
+                for ch in checks {
+                    writeln!(
+                        out,
+                        "  {} {:<9} {} {} (limit {}, margin {})",
+                        if ch["pass"].as_bool() == Some(true) {
+                            "✓"
+                        } else {
+                            "✗"
+                        },
+                        ch["item"].as_str().unwrap_or_default(),
+                        fmt_opt(num(ch, "value"), 3),
+                        ch["unit"].as_str().unwrap_or_default(),
+                        fmt_opt(num(ch, "limit"), 3),
+                        fmt_opt(num(ch, "margin"), 3),
+                    )?;
+                }
+            }
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,355 @@
+//! The control core through the command line, with the JSON keys the TUI and the lab
+//! reports rely on, and the papers' numbers (reference/control.md).
+
+mod common;
+
+use common::{arg, run_err, run_json};
+
+fn f(v: &serde_json::Value) -> f64 {
+    v.as_f64().unwrap_or_else(|| panic!("not a number: {v}"))
+}
+
+fn within(got: f64, want: f64, rel: f64) -> bool {
+    (got - want).abs() <= rel * want.abs()
+}
+
+#[test]
+fn tune_prints_every_rule_with_parallel_gains() {
+    let v = run_json(&["tune", "--ku", "5.44", "--tu", "0.194"]);
+    let rules = v["rules"].as_array().unwrap();
+    assert_eq!(rules.len(), 12);
+    let zn = rules.iter().find(|r| r["rule"] == "Z-N PID").unwrap();
+    // Kp = 0.6·5.44 = 3.264; Ti = 0.097 s → Ki = 33.649; Td = 0.02425 s → Kd = 0.079152.
+    assert!(within(f(&zn["kp"]), 3.264, 1e-9));
+    assert!(within(f(&zn["ki"]), 33.649485, 1e-6));
+    assert!(within(f(&zn["kd"]), 0.079152, 1e-6));
+    assert!(within(f(&zn["ti_s"]), 0.097, 1e-9));
+    assert!(within(f(&zn["td_s"]), 0.02425, 1e-9));
+    let msg = run_err(&["tune", "--ku", "0", "--tu", "0.194"]);
+    assert!(msg.to_lowercase().contains("ku"), "{msg}");
+}
+
+#[test]
+fn c2d_pins_paper_000_eq_7() {
+    let v = run_json(&[
+        "c2d",
+        "--num",
+        "3920",
+        "--den",
+        "1,90,2025,0",
+        "--ts",
+        "0.02",
+    ]);
+    let num: Vec<f64> = v["num"].as_array().unwrap().iter().map(f).collect();
+    let den: Vec<f64> = v["den"].as_array().unwrap().iter().map(f).collect();
+    let want_num = [0.00340065, 0.00885098, 0.00138260];
+    let want_den = [1.0, -1.81313932, 0.97843821, -0.16529889];
+    let num = &num[num.len() - 3..];
+    for (g, w) in num.iter().zip(want_num) {
+        assert!((g - w).abs() <= 5e-9, "num {num:?}");
+    }
+    assert_eq!(den.len(), 4);
+    for (g, w) in den.iter().zip(want_den) {
+        assert!((g - w).abs() <= 5e-9, "den {den:?}");
+    }
+    assert_eq!(v["ts_s"], 0.02);
+    let msg = run_err(&["c2d", "--ts", "0"]);
+    assert!(
+        msg.to_lowercase().contains("ts") || msg.contains("sample"),
+        "{msg}"
+    );
+    let msg = run_err(&["c2d", "--num", "1,0,0", "--den", "1,1"]);
+    assert!(msg.contains("proper"), "{msg}");
+}
+
+#[test]
+fn position_run_reports_step_metrics_and_the_spec() {
+    let dir = tempfile::tempdir().unwrap();
+    let v = run_json(&[
+        "run",
+        "position",
+        "--kp",
+        "1",
+        "--ki",
+        "0",
+        "--kd",
+        "0.02",
+        "--max-overshoot",
+        "5",
+        "--max-settling",
+        "1",
+        "--out",
+        &arg(dir.path(), "p.csv"),
+    ]);
+    let step = &v["step"];
+    for key in [
+        "rise_time_s",
+        "settling_time_s",
+        "overshoot_pct",
+        "peak_deg",
+        "peak_time_s",
+        "steady_state_error_deg",
+    ] {
+        assert!(step.get(key).is_some(), "missing {key}: {step}");
+    }
+    assert_eq!(f(&step["steady_state_error_deg"]), 0.0);
+    // A 500° step at up to 100 % (918 deg/s): the rise 50 → 450° takes at least 0.44 s.
+    assert!(
+        f(&step["rise_time_s"]) > 0.4 && f(&step["rise_time_s"]) < 1.0,
+        "{step}"
+    );
+    let spec = v["spec"].as_array().unwrap();
+    assert_eq!(spec.len(), 2);
+    assert_eq!(spec[0]["item"], "overshoot");
+    let settling = f(&step["settling_time_s"]);
+    assert_eq!(spec[1]["pass"], settling <= 1.0);
+    assert!(within(f(&spec[1]["margin"]), 1.0 - settling, 1e-9));
+}
+
+#[test]
+fn relay_and_zn_search_through_the_cli() {
+    let dir = tempfile::tempdir().unwrap();
+    let v = run_json(&["run", "relay", "--out", &arg(dir.path(), "r.csv")]);
+    assert!(within(f(&v["ku_pct_per_deg"]), 5.44, 0.12), "{v}");
+    assert!(within(f(&v["tu_s"]), 0.194, 0.10), "{v}");
+    assert!(f(&v["amplitude_deg"]) > 5.0);
+    assert_eq!(v["rules"].as_array().unwrap().len(), 12);
+    let v = run_json(&["run", "zn-search", "--out", &arg(dir.path(), "z.csv")]);
+    assert!(within(f(&v["ku_pct_per_deg"]), 5.44, 0.08), "{v}");
+    assert!(within(f(&v["tu_s"]), 0.194, 0.08), "{v}");
+    assert!(v["levels"].as_array().unwrap().len() >= 5);
+}
+
+#[test]
+fn a_relay_that_never_oscillates_is_a_clear_error_and_keeps_the_log() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = arg(dir.path(), "stuck.csv");
+    // 2 % cannot break the motor's friction loose (25 rad/s² needs about 3.5 %).
+    let msg = run_err(&[
+        "run",
+        "relay",
+        "--amplitude",
+        "2",
+        "--friction",
+        "--out",
+        &out,
+    ]);
+    assert!(msg.contains("does not oscillate"), "{msg}");
+    let rows = nxtscope::datalog::read_log(std::path::Path::new(&out)).unwrap();
+    assert!(
+        rows.len() > 200,
+        "the samples up to the failure are kept: {}",
+        rows.len()
+    );
+    let side = nxtscope::datalog::read_sidecar(&nxtscope::datalog::sidecar_path(
+        std::path::Path::new(&out),
+    ))
+    .unwrap();
+    assert!(
+        side.results["error"]
+            .as_str()
+            .unwrap()
+            .contains("does not oscillate")
+    );
+}
+
+#[test]
+fn identify_run_fits_model_6() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = arg(dir.path(), "id.csv");
+    let v = run_json(&["run", "identify", "--out", &out]);
+    let m = &v["model"];
+    assert!(within(f(&m["k_rad_per_s_per_v"]), 1.9356, 0.03), "{m}");
+    assert!(within(f(&m["wn_rad_per_s"]), 45.0, 0.05), "{m}");
+    assert_eq!(f(&m["zeta"]), 1.0);
+    assert!(f(&m["rmse_deg"]) < 1.0);
+    // K in deg/s per %: 1.9358 rad/s/V · 0.0828 V/% · 57.2958 = 9.18 deg/s/%.
+    assert!(within(f(&m["k_dps_per_pct"]), 9.183, 0.03), "{m}");
+    assert_eq!(v["residual_deg"].as_array().unwrap().len(), 501);
+
+    // The same log identified offline gives the same model.
+    let w = run_json(&["identify", &out]);
+    assert!(within(
+        f(&w["model"]["k_rad_per_s_per_v"]),
+        f(&m["k_rad_per_s_per_v"]),
+        1e-9
+    ));
+    let free = run_json(&["identify", &out, "--zeta", "free"]);
+    assert!(
+        (f(&free["model"]["zeta"]) - 1.0).abs() < 0.1,
+        "{}",
+        free["model"]
+    );
+}
+
+#[test]
+fn identify_reads_another_tools_csv_with_millisecond_times() {
+    let dir = tempfile::tempdir().unwrap();
+    // A ROBOTC-style datalog: time in ms, encoder degrees, semicolons; model (6) at 8.28 V.
+    let mut csv = String::from("time_ms;motorC_deg;power\n");
+    for k in 0..=200 {
+        let t = k as f64 * 0.05;
+        let wn: f64 = 45.0;
+        let theta = 3920.0 / (wn * wn) * 8.28 * (t - 2.0 / wn + (t + 2.0 / wn) * (-wn * t).exp());
+        csv.push_str(&format!("{};{};100\n", k * 50, theta.to_degrees().floor()));
+    }
+    let path = dir.path().join("robotc.csv");
+    std::fs::write(&path, csv).unwrap();
+    let p = path.display().to_string();
+    let v = run_json(&[
+        "identify",
+        &p,
+        "--time-col",
+        "time_ms",
+        "--angle-col",
+        "motorC_deg",
+        "--time-unit",
+        "ms",
+        "--power",
+        "100",
+        "--battery",
+        "8.28",
+    ]);
+    assert!(
+        within(f(&v["model"]["k_rad_per_s_per_v"]), 1.9358, 0.01),
+        "{v}"
+    );
+    assert!(within(f(&v["model"]["wn_rad_per_s"]), 45.0, 0.05), "{v}");
+    // A missing column is named, with what the header has.
+    let msg = run_err(&[
+        "identify",
+        &p,
+        "--time-col",
+        "t",
+        "--angle-col",
+        "motorC_deg",
+        "--power",
+        "100",
+    ]);
+    assert!(
+        msg.contains("no column 't'") && msg.contains("time_ms"),
+        "{msg}"
+    );
+    // Without --power the fit cannot know the input.
+    let msg = run_err(&[
+        "identify",
+        &p,
+        "--time-col",
+        "time_ms",
+        "--angle-col",
+        "motorC_deg",
+    ]);
+    assert!(msg.contains("--power"), "{msg}");
+}
+
+#[test]
+fn identify_refuses_a_log_too_short_to_fit() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = arg(dir.path(), "short.csv");
+    let msg = run_err(&["run", "identify", "--duration", "0.06", "--out", &out]);
+    assert!(
+        msg.to_lowercase().contains("short") || msg.contains("samples"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn speed_identify_on_paper_001() {
+    let dir = tempfile::tempdir().unwrap();
+    let v = run_json(&[
+        "run",
+        "speed-identify",
+        "--profile",
+        "paper001",
+        "--out",
+        &arg(dir.path(), "s.csv"),
+    ]);
+    let m = &v["model"];
+    assert_eq!(m["kind"], "first-order");
+    assert!(within(f(&m["steady_rpm"]), 133.0, 0.03), "{m}");
+    assert!(within(f(&m["tau_s"]), 0.084, 0.10), "{m}");
+    // Per % of power: 133/90 = 1.478 rpm/%, not the paper's 133/100.
+    assert!(within(f(&m["k_rpm_per_pct"]), 133.0 / 90.0, 0.03), "{m}");
+    assert!(v["note"].as_str().unwrap().contains("133/100"));
+    let p = &v["point_632"];
+    assert!(within(f(&p["steady_rpm"]), 133.0, 0.03), "{p}");
+}
+
+#[test]
+fn design_meets_the_lab_4_spec_and_validate_compares_with_the_motor() {
+    let v = run_json(&[
+        "design",
+        "--num",
+        "3920",
+        "--den",
+        "1,90,2025,0",
+        "--ts",
+        "0.02",
+        "--rise",
+        "0.2",
+        "--overshoot",
+        "1",
+    ]);
+    let p = &v["predicted"];
+    assert!(f(&p["rise_time_s"]) <= 0.2, "{p}");
+    assert!(f(&p["overshoot_pct"]) <= 1.0, "{p}");
+    assert!(v["controller"]["num"].as_array().is_some());
+    assert!(f(&v["margins"]["phase_margin_deg"]) > 0.0);
+    for key in [
+        "gain_margin",
+        "phase_margin_deg",
+        "phase_crossover_rad_s",
+        "gain_crossover_rad_s",
+    ] {
+        assert!(v["margins"].get(key).is_some(), "{key}");
+    }
+    let (kp, ki, kd) = (f(&v["kp"]), f(&v["ki"]), f(&v["kd"]));
+    assert!(kp > 0.0);
+
+    let dir = tempfile::tempdir().unwrap();
+    let (kp, ki, kd) = (kp.to_string(), ki.to_string(), kd.to_string());
+    let w = run_json(&[
+        "run",
+        "validate",
+        "--kp",
+        &kp,
+        "--ki",
+        &ki,
+        "--kd",
+        &kd,
+        "--out",
+        &arg(dir.path(), "v.csv"),
+    ]);
+    let pred = &w["predicted"];
+    let meas = &w["measured"];
+    assert!(f(&pred["rise_time_s"]) <= 0.2 + 1e-9, "{pred}");
+    // A 500° step asks for far more than 100 %: the motor saturates and is slower, and the
+    // output says so.
+    assert!(f(&w["saturated_s"]) > 0.0);
+    assert!(f(&meas["rise_time_s"]) > f(&pred["rise_time_s"]));
+    assert!(w["note"].as_str().unwrap().contains("saturated"));
+
+    let msg = run_err(&["design", "--rise", "0.001", "--overshoot", "1"]);
+    assert!(msg.contains("rise"), "{msg}");
+}
+
+#[test]
+fn cross_coupled_halves_the_rms_speed_difference() {
+    let dir = tempfile::tempdir().unwrap();
+    let v = run_json(&["run", "cross-coupled", "--out", &arg(dir.path(), "cc.csv")]);
+    let without = f(&v["without"]["e_rms_dps"]);
+    let with = f(&v["with"]["e_rms_dps"]);
+    // Motor C has 4 % less gain: at 90 % it runs 0.04 · 826 = 33 deg/s slower.
+    assert!(within(without, 33.0, 0.15), "{without}");
+    assert!(with <= 0.5 * without, "{with} vs {without}");
+    for run in ["without", "with"] {
+        for key in ["e_rms_dps", "e_max_dps", "final_diff_deg"] {
+            assert!(v[run].get(key).is_some(), "{run}.{key}");
+        }
+    }
+    assert!(f(&v["without"]["final_diff_deg"]) > 40.0);
+    assert!(f(&v["with"]["final_diff_deg"]).abs() <= 3.0);
+    let rows =
+        nxtscope::datalog::read_log(std::path::Path::new(v["out"].as_str().unwrap())).unwrap();
+    assert!(rows.iter().any(|r| r.event == "cross-coupled"));
+}
