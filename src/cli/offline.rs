@@ -270,7 +270,7 @@ pub(super) fn identify_file(a: &IdentifyFileArgs, out: &mut dyn Write) -> Result
     let m = &fit.model;
     writeln!(
         out,
-        "{}: {} samples of a {power_pct} % step at {battery_v} V",
+        "{}: {} samples of a {power_pct} % step at {battery_v:.2} V",
         a.file.display(),
         t.len()
     )?;
