@@ -179,12 +179,8 @@ impl Experiment for CrossCoupledExperiment {
 
     fn tick(&mut self, tick: &Tick<'_>, out: &mut Vec<Actuation>) -> Result<Flow, ExperimentError> {
         let c = self.config;
-        let b = tick
-            .reading(Port::B)
-            .ok_or(ExperimentError::MissingReading(Port::B))?;
-        let cc = tick
-            .reading(Port::C)
-            .ok_or(ExperimentError::MissingReading(Port::C))?;
+        let b = tick.require(Port::B)?;
+        let cc = tick.require(Port::C)?;
         let t = tick.t_s;
         let eps = 1e-9;
         let phase = if t < c.run_s - eps {

@@ -55,6 +55,13 @@ impl Tick<'_> {
     pub fn reading(&self, port: Port) -> Option<&Reading> {
         self.readings.iter().find(|r| r.port == port)
     }
+
+    /// The reading of `port`, or the error that the engine did not provide it.
+    pub fn require(&self, port: Port) -> Result<Reading, ExperimentError> {
+        self.reading(port)
+            .copied()
+            .ok_or(ExperimentError::MissingReading(port))
+    }
 }
 
 /// An output to set, with what the datalog should record about it.

@@ -75,9 +75,7 @@ impl Experiment for PositionExperiment {
     }
 
     fn tick(&mut self, tick: &Tick<'_>, out: &mut Vec<Actuation>) -> Result<Flow, ExperimentError> {
-        let r = tick
-            .reading(self.port)
-            .ok_or(ExperimentError::MissingReading(self.port))?;
+        let r = tick.require(self.port)?;
         self.last_angle_deg = Some(r.angle_deg);
         self.trace.push((tick.t_s, r.angle_deg));
         let u_pct = self.pid.update(self.setpoint_deg, r.angle_deg, tick.dt_s)?;

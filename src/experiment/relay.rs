@@ -61,9 +61,7 @@ impl Experiment for RelayExperiment {
     }
 
     fn tick(&mut self, tick: &Tick<'_>, out: &mut Vec<Actuation>) -> Result<Flow, ExperimentError> {
-        let r = tick
-            .reading(self.port)
-            .ok_or(ExperimentError::MissingReading(self.port))?;
+        let r = tick.require(self.port)?;
         let (u, status) = self.tuner.update(tick.t_s, r.angle_deg);
         let mut a = Actuation::new(self.port, OutputCommand::pwm(u.round() as i32));
         a.setpoint_deg = Some(self.setpoint_deg);

@@ -85,9 +85,7 @@ impl Experiment for SpeedRegExperiment {
     }
 
     fn tick(&mut self, tick: &Tick<'_>, out: &mut Vec<Actuation>) -> Result<Flow, ExperimentError> {
-        let r = *tick
-            .reading(self.port)
-            .ok_or(ExperimentError::MissingReading(self.port))?;
+        let r = tick.require(self.port)?;
         if tick.t_s >= SETTLE_S {
             if r.held {
                 self.held_speed.add(r.speed_dps);

@@ -55,9 +55,7 @@ impl Experiment for StepExperiment {
     }
 
     fn tick(&mut self, tick: &Tick<'_>, out: &mut Vec<Actuation>) -> Result<Flow, ExperimentError> {
-        let r = tick
-            .reading(self.port)
-            .ok_or(ExperimentError::MissingReading(self.port))?;
+        let r = tick.require(self.port)?;
         if tick.t_s <= 2.0 + 1e-9 {
             self.at_2s = Some((tick.t_s, r.angle_deg));
         }

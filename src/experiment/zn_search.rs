@@ -248,9 +248,7 @@ impl Experiment for ZnSearchExperiment {
     }
 
     fn tick(&mut self, tick: &Tick<'_>, out: &mut Vec<Actuation>) -> Result<Flow, ExperimentError> {
-        let r = *tick
-            .reading(self.port)
-            .ok_or(ExperimentError::MissingReading(self.port))?;
+        let r = tick.require(self.port)?;
         let c = self.config;
         let e = self.setpoint_deg - r.angle_deg;
         let mut event = "";
