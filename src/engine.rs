@@ -9,7 +9,7 @@
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::mpsc::{self, SyncSender, TrySendError};
+use std::sync::mpsc::{self, Receiver, SyncSender, TrySendError};
 use std::sync::{Mutex, PoisonError};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
@@ -18,7 +18,9 @@ use serde::Serialize;
 
 use crate::backend::{Backend, BackendError, OutputCommand, Port};
 use crate::datalog::{DatalogError, DatalogWriter, Sample};
-use crate::experiment::{Actuation, Experiment, ExperimentError, Flow, Reading, Tick};
+use crate::experiment::{
+    Actuation, Experiment, ExperimentControl, ExperimentError, Flow, Reading, Tick,
+};
 
 /// The default control period of both labs, in seconds (20 ms).
 pub const DEFAULT_PERIOD_S: f64 = 0.020;
@@ -338,7 +340,20 @@ pub fn run(
     config: &EngineConfig,
     sinks: &mut [&mut dyn SampleSink],
 ) -> Result<RunReport, EngineError> {
-    let result = run_inner(backend, experiment, config, sinks);
+    let (_, none) = mpsc::channel();
+    run_controlled(backend, experiment, config, sinks, &none)
+}
+
+/// [`run`], taking live [`Control`]s (new gains, a set-point step, holding the wheel,
+/// stop) from `controls` at the start of each tick without ever waiting on it.
+pub fn run_controlled(
+    backend: &mut dyn Backend,
+    experiment: &mut dyn Experiment,
+    config: &EngineConfig,
+    sinks: &mut [&mut dyn SampleSink],
+    controls: &Receiver<Control>,
+) -> Result<RunReport, EngineError> {
+    let result = run_inner(backend, experiment, config, sinks, controls);
     // Motors stop on every way out; a failure to stop is reported if nothing else failed.
     let stopped = backend.stop_all();
     let mut flushed = Ok(());
@@ -359,11 +374,92 @@ pub fn run(
     Ok(report)
 }
 
+/// What a UI (or a test) can change while a run goes.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Control {
+    /// Handed to the experiment (new gains, a new set-point).
+    Experiment(ExperimentControl),
+    /// Hold the wheel of a port, or let it go (simulator only).
+    Hold { port: Port, held: bool },
+    /// End the run at this tick (the motors stop).
+    Stop,
+}
+
+/// A run on its own thread: the loop keeps its period whatever the caller does.
+pub struct EngineHandle {
+    /// Send live changes; the engine takes them at the start of each tick.
+    pub controls: mpsc::Sender<Control>,
+    /// Set to end the run at the next tick (also what `Control::Stop` does).
+    pub stop: Arc<AtomicBool>,
+    join: JoinHandle<EngineRun>,
+}
+
+/// What a finished engine thread gives back.
+pub struct EngineRun {
+    pub backend: Box<dyn Backend>,
+    pub experiment: Box<dyn Experiment>,
+    pub sinks: Vec<Box<dyn SampleSink + Send>>,
+    pub result: Result<RunReport, EngineError>,
+}
+
+impl EngineHandle {
+    /// Whether the run has ended.
+    pub fn is_finished(&self) -> bool {
+        self.join.is_finished()
+    }
+
+    /// Wait for the run to end. `None` if the engine thread panicked (the backend it
+    /// owned is then gone; its drop stops nothing, so callers of real bricks stop them).
+    pub fn join(self) -> Option<EngineRun> {
+        self.join.join().ok()
+    }
+}
+
+/// Start a run on a dedicated thread ("nxtscope-engine").
+pub fn spawn(
+    mut backend: Box<dyn Backend>,
+    mut experiment: Box<dyn Experiment>,
+    config: EngineConfig,
+    mut sinks: Vec<Box<dyn SampleSink + Send>>,
+) -> std::io::Result<EngineHandle> {
+    let (tx, rx) = mpsc::channel();
+    let stop = Arc::clone(&config.stop);
+    let join = std::thread::Builder::new()
+        .name("nxtscope-engine".to_string())
+        .spawn(move || {
+            let result = {
+                let mut refs: Vec<&mut dyn SampleSink> = sinks
+                    .iter_mut()
+                    .map(|s| s.as_mut() as &mut dyn SampleSink)
+                    .collect();
+                run_controlled(
+                    backend.as_mut(),
+                    experiment.as_mut(),
+                    &config,
+                    &mut refs,
+                    &rx,
+                )
+            };
+            EngineRun {
+                backend,
+                experiment,
+                sinks,
+                result,
+            }
+        })?;
+    Ok(EngineHandle {
+        controls: tx,
+        stop,
+        join,
+    })
+}
+
 fn run_inner(
     backend: &mut dyn Backend,
     experiment: &mut dyn Experiment,
     config: &EngineConfig,
     sinks: &mut [&mut dyn SampleSink],
+    controls: &Receiver<Control>,
 ) -> Result<RunReport, EngineError> {
     let period_s = config.period_s;
     if !(period_s.is_finite() && period_s > 0.0) {
@@ -401,7 +497,25 @@ fn run_inner(
     let mut prev_tick: Option<(Instant, f64)> = None;
 
     for k in 0..=n_ticks {
-        if config.stop.load(Ordering::Relaxed) {
+        // Live changes, never waited for.
+        let mut stop_now = config.stop.load(Ordering::Relaxed);
+        while let Ok(c) = controls.try_recv() {
+            match c {
+                Control::Stop => stop_now = true,
+                Control::Hold { port, held } => backend
+                    .set_hold(port, held)
+                    .map_err(backend_err(k as f64 * period_s))?,
+                Control::Experiment(c) => {
+                    experiment
+                        .control(&c)
+                        .map_err(|source| EngineError::Experiment {
+                            t_s: k as f64 * period_s,
+                            source,
+                        })?;
+                }
+            }
+        }
+        if stop_now {
             stopped = true;
             break;
         }

@@ -18,3 +18,4 @@ pub mod datalog;
 pub mod engine;
 pub mod experiment;
 pub mod import;
+pub mod tui;

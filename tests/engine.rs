@@ -154,3 +154,77 @@ fn real_clock_holds_the_period_on_average() {
         report.loop_stats
     );
 }
+
+#[test]
+fn live_controls_change_gains_set_point_and_hold_at_the_next_tick() {
+    use nxtscope::engine::{Control, run_controlled};
+    use nxtscope::experiment::ExperimentControl;
+    let (tx, rx) = std::sync::mpsc::channel();
+    let mut brick = SimBrick::new(SimConfig::default()).unwrap();
+    let mut exp = position();
+    let config = EngineConfig::new(0.02, 0.1, Clock::Virtual);
+    let g = PidGains {
+        kp: 2.0,
+        ki: 0.5,
+        kd: 0.01,
+    };
+    // Queued before the run: taken at the first tick.
+    tx.send(Control::Experiment(ExperimentControl::Gains(g)))
+        .unwrap();
+    tx.send(Control::Experiment(ExperimentControl::Setpoint(-90.0)))
+        .unwrap();
+    tx.send(Control::Hold {
+        port: Port::A,
+        held: true,
+    })
+    .unwrap();
+    let mut mem = MemorySink::default();
+    {
+        let mut sinks: [&mut dyn SampleSink; 1] = [&mut mem];
+        run_controlled(&mut brick, &mut exp, &config, &mut sinks, &rx).unwrap();
+    }
+    let first = &mem.0[0];
+    assert_eq!(
+        (first.kp, first.ki, first.kd),
+        (Some(2.0), Some(0.5), Some(0.01))
+    );
+    assert_eq!(first.setpoint_deg, Some(-90.0));
+    assert!(first.hold);
+    // −90° error at Kp 2 asks for −180 %: clipped to −100.
+    assert_eq!(first.pwm_pct, -100.0);
+    assert!(mem.0.iter().all(|s| s.hold));
+
+    // A stop control ends the run with the motors stopped.
+    let (tx, rx) = std::sync::mpsc::channel();
+    tx.send(Control::Stop).unwrap();
+    let mut mem = MemorySink::default();
+    let report = {
+        let mut sinks: [&mut dyn SampleSink; 1] = [&mut mem];
+        run_controlled(&mut brick, &mut exp, &config, &mut sinks, &rx).unwrap()
+    };
+    assert!(report.stopped);
+    assert_eq!(
+        brick.read_port(Port::A).unwrap().command,
+        OutputCommand::COAST
+    );
+}
+
+#[test]
+fn spawned_engine_runs_on_its_own_thread_and_gives_everything_back() {
+    use nxtscope::engine::{ChannelSink, spawn};
+    let (tx, rx) = std::sync::mpsc::sync_channel(1024);
+    let handle = spawn(
+        Box::new(SimBrick::new(SimConfig::default()).unwrap()),
+        Box::new(position()),
+        EngineConfig::new(0.02, 0.2, Clock::Real),
+        vec![Box::new(ChannelSink::new(tx))],
+    )
+    .unwrap();
+    let run = handle.join().expect("the engine thread did not panic");
+    let report = run.result.unwrap();
+    assert_eq!(report.ticks, 11);
+    let got: Vec<f64> = rx.try_iter().map(|s| s.t_s).collect();
+    assert_eq!(got.len(), 11);
+    assert!(got.windows(2).all(|w| w[1] > w[0]));
+    assert_eq!(run.experiment.name(), "position");
+}

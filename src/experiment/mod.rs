@@ -115,6 +115,15 @@ pub enum ExperimentError {
     BadParameter { name: &'static str, why: String },
 }
 
+/// A live change to a running experiment.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ExperimentControl {
+    /// New PID gains, applied without a bump.
+    Gains(PidGains),
+    /// A new set-point: a step, in degrees (speed in % for speed regulation).
+    Setpoint(f64),
+}
+
 /// A lab procedure.
 pub trait Experiment: Send {
     /// Short name, used in log file names: "step", "speed-reg", "position".
@@ -127,4 +136,8 @@ pub trait Experiment: Send {
     fn params(&self) -> serde_json::Value;
     /// What it found so far, for the sidecar and the summary.
     fn results(&self) -> serde_json::Value;
+    /// A live change. Returns whether the experiment took it (the default takes none).
+    fn control(&mut self, _control: &ExperimentControl) -> Result<bool, ExperimentError> {
+        Ok(false)
+    }
 }

@@ -3,7 +3,7 @@
 
 use serde_json::json;
 
-use super::{Actuation, Experiment, ExperimentError, Flow, Tick};
+use super::{Actuation, Experiment, ExperimentControl, ExperimentError, Flow, Tick};
 use crate::backend::{OutputCommand, Port};
 use crate::control::pid::{Pid, PidConfig, PidGains};
 
@@ -15,6 +15,7 @@ pub struct PositionExperiment {
     setpoint_deg: f64,
     pid: Pid,
     started: bool,
+    pending_event: &'static str,
     last_angle_deg: Option<f64>,
     trace: Vec<(f64, f64)>,
 }
@@ -38,6 +39,7 @@ impl PositionExperiment {
             setpoint_deg,
             pid: Pid::new(config)?,
             started: false,
+            pending_event: "",
             last_angle_deg: None,
             trace: Vec::new(),
         })
@@ -86,6 +88,8 @@ impl Experiment for PositionExperiment {
         if !self.started {
             self.started = true;
             a.event = "step";
+        } else {
+            a.event = std::mem::take(&mut self.pending_event);
         }
         out.push(a);
         Ok(Flow::Continue)
@@ -101,6 +105,26 @@ impl Experiment for PositionExperiment {
             "derivative_filter_s": c.derivative_filter_s,
             "output_limits_pct": [c.out_min_pct, c.out_max_pct],
         })
+    }
+
+    fn control(&mut self, control: &ExperimentControl) -> Result<bool, ExperimentError> {
+        match *control {
+            ExperimentControl::Gains(g) => {
+                self.set_gains(g)?;
+                self.pending_event = "gains";
+            }
+            ExperimentControl::Setpoint(sp) => {
+                if !sp.is_finite() {
+                    return Err(ExperimentError::BadParameter {
+                        name: "setpoint",
+                        why: format!("{sp} is not a finite angle in degrees"),
+                    });
+                }
+                self.setpoint_deg = sp;
+                self.pending_event = "step";
+            }
+        }
+        Ok(true)
     }
 
     fn results(&self) -> serde_json::Value {
