@@ -333,8 +333,9 @@ fn step_info_detailed(
 /// as the CLI's "step" object.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct StepMetrics {
-    /// 10 %–90 % rise time, s (python-control definition, see [`step_info`]).
-    pub rise_time_s: f64,
+    /// 10 %–90 % rise time, s (python-control definition, see [`step_info`]); `None` if
+    /// the angle never reached 90 % of the step.
+    pub rise_time_s: Option<f64>,
     /// Settling time from the step, s; `None` if not settled within the band by the end.
     pub settling_time_s: Option<f64>,
     /// Overshoot in % of the step actually made (last angle − initial angle).
@@ -351,11 +352,13 @@ pub struct StepMetrics {
 /// the initial angle `y0_deg` to `setpoint_deg`. Uses the samples with `t ≥ t0_s`, shifts
 /// them to `t − t0_s` and `angle − y0_deg` and applies [`step_info`] (python-control
 /// definitions) with the final value = the last sample, the given settling band and rise
-/// limits (0.1, 0.9). The direction is handled by the sign of the final value, so a step
-/// 500° → 0° is measured like 0° → 500°. `peak_deg` is `y0_deg` plus the signed shifted
-/// response at the peak of `|angle − y0_deg|`; `steady_state_error_deg` is
-/// `setpoint_deg − last angle`. Overshoot is relative to the step actually made, as in
-/// python-control with data, not to the set-point.
+/// limits (0.1, 0.9), and the final value given as the step asked for, `setpoint_deg −
+/// y0_deg` (python-control's `yfinal` argument): overshoot and the settling band are
+/// measured against where the loop was told to go, so a loop still oscillating at the end
+/// has not settled whatever its last sample. The direction is handled by the sign of the
+/// step, so a step 500° → 0° is measured like 0° → 500°. `peak_deg` is `y0_deg` plus the
+/// signed shifted response at the peak of `|angle − y0_deg|`; `steady_state_error_deg`
+/// is `setpoint_deg − last angle`.
 pub fn step_metrics(
     t_s: &[f64],
     angle_deg: &[f64],
@@ -382,16 +385,37 @@ pub fn step_metrics(
     if t.len() < 2 {
         return Err(MetricsError::TooFewSamplesAfterStep { n: t.len(), t0_s });
     }
+    // The reference is the set-point (python-control's `yfinal`), not the last sample:
+    // a loop still oscillating at the end has not settled, whatever its last sample.
     let opts = StepInfoOptions {
-        final_value: None,
+        final_value: Some(setpoint_deg - y0_deg),
         setpoint: setpoint_deg - y0_deg,
         settling_band,
         rise_limits: (0.1, 0.9),
     };
-    let d = step_info_detailed(&t, &y, &opts)?;
     let last_angle = y0_deg + y[y.len() - 1];
+    let d = match step_info_detailed(&t, &y, &opts) {
+        Ok(d) => d,
+        // The loop never got to 90 % of the step (stalled, too weak, wrong way): no rise
+        // and no settling, which a spec then reports as failed.
+        Err(MetricsError::NeverReachesUpperRiseLimit { .. }) => {
+            let (i, _) = y
+                .iter()
+                .enumerate()
+                .fold((0, f64::MIN), |b, (i, v)| if v.abs() > b.1 { (i, v.abs()) } else { b });
+            return Ok(StepMetrics {
+                rise_time_s: None,
+                settling_time_s: None,
+                overshoot_pct: 0.0,
+                peak_deg: y0_deg + y[i],
+                peak_time_s: t[i],
+                steady_state_error_deg: setpoint_deg - last_angle,
+            });
+        }
+        Err(e) => return Err(e),
+    };
     Ok(StepMetrics {
-        rise_time_s: d.info.rise_time_s,
+        rise_time_s: Some(d.info.rise_time_s),
         settling_time_s: d.info.settling_time_s,
         overshoot_pct: d.info.overshoot_pct,
         peak_deg: y0_deg + y[d.peak_index],
@@ -442,7 +466,7 @@ impl DesignSpec {
                 Some(m.overshoot_pct),
             ),
             ("settling", "s", self.max_settling_time_s, m.settling_time_s),
-            ("rise", "s", self.max_rise_time_s, Some(m.rise_time_s)),
+            ("rise", "s", self.max_rise_time_s, m.rise_time_s),
         ];
         items
             .into_iter()
@@ -713,17 +737,17 @@ mod tests {
         // angle:      500    300    50   −20     5     2     1
         // y' = a−500:   0   −200  −450  −520  −495  −498  −499   yf = −499, sign −.
         // Rise: y' ≤ −49.9 first at i=1 (0.5), y' ≤ −449.1 first at i=2 (1.0) → 0.5 s.
-        // Overshoot: (520 − 499)/499 = 4.208417 %. Peak |y'| = 520 at t' = 1.5 → −20°.
+        // Overshoot against the step asked for (500°): (520 − 500)/500 = 4 %.
+        // Peak |y'| = 520 at t' = 1.5 → −20°.
         // |y'/yf − 1|: 1, .599, .0982, .0421, .00802, .002, 0.
         //   2 %: last out i=3 → settled at t' = 2.0;  5 %: last out i=2 → t' = 1.5.
         // Steady-state error 0 − 1 = −1°.
         let t = [0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0];
         let a = [500.0, 500.0, 500.0, 300.0, 50.0, -20.0, 5.0, 2.0, 1.0];
         let m = step_metrics(&t, &a, 1.0, 500.0, 0.0, 0.02).unwrap();
-        assert_close("rise", m.rise_time_s, 0.5, 1e-12);
+        assert_close("rise", m.rise_time_s.unwrap(), 0.5, 1e-12);
         assert_eq!(m.settling_time_s, Some(2.0));
-        assert_close("overshoot", m.overshoot_pct, 2100.0 / 499.0, 1e-9);
-        assert_close("overshoot", m.overshoot_pct, 4.208417, 1e-6);
+        assert_close("overshoot", m.overshoot_pct, 4.0, 1e-9);
         assert_eq!(m.peak_deg, -20.0);
         assert_eq!(m.peak_time_s, 1.5);
         assert_eq!(m.steady_state_error_deg, -1.0);
@@ -738,16 +762,15 @@ mod tests {
         // t' = t−0.25: 0.25  0.75  1.25  1.75  2.25  2.75
         // y':          0     260   540   480   505   498      yf = 498.
         // Rise: ≥ 49.8 first at t' 0.75, ≥ 448.2 first at t' 1.25 → 0.5 s.
-        // Overshoot (540 − 498)/498 = 8.433735 %. Peak 540° at t' = 1.25.
+        // Overshoot against the set-point: (540 − 500)/500 = 8 %. Peak 540° at t' = 1.25.
         // |y'/yf − 1|: 1, .478, .0843, .0361, .0141, 0 → 2 %: last out i=3 → t' = 2.25;
         //   5 %: last out i=2 → t' = 1.75.  Steady-state error 500 − 498 = 2°.
         let t = [0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0];
         let a = [0.0, 0.0, 260.0, 540.0, 480.0, 505.0, 498.0];
         let m = step_metrics(&t, &a, 0.25, 0.0, 500.0, 0.02).unwrap();
-        assert_close("rise", m.rise_time_s, 0.5, 1e-12);
+        assert_close("rise", m.rise_time_s.unwrap(), 0.5, 1e-12);
         assert_close("settling", m.settling_time_s.unwrap(), 2.25, 1e-12);
-        assert_close("overshoot", m.overshoot_pct, 4200.0 / 498.0, 1e-9);
-        assert_close("overshoot", m.overshoot_pct, 8.433735, 1e-6);
+        assert_close("overshoot", m.overshoot_pct, 8.0, 1e-9);
         assert_eq!(m.peak_deg, 540.0);
         assert_close("peak time", m.peak_time_s, 1.25, 1e-12);
         assert_eq!(m.steady_state_error_deg, 2.0);
@@ -776,7 +799,7 @@ mod tests {
 
     fn metrics(os: f64, ts: Option<f64>, tr: f64) -> StepMetrics {
         StepMetrics {
-            rise_time_s: tr,
+            rise_time_s: Some(tr),
             settling_time_s: ts,
             overshoot_pct: os,
             peak_deg: 0.0,
@@ -998,8 +1021,12 @@ mod tests {
             step_metrics(&t, &y, 0.0, 0.0, 1.0, f64::NAN),
             Err(MetricsError::BadSettlingBand(_))
         ));
-        // The motor never moved from its initial angle.
-        let e = step_metrics(&t, &[10.0, 10.0, 10.0], 0.0, 10.0, 500.0, 0.02).unwrap_err();
+        // The motor never moved from its initial angle: no rise, not settled, error 490°.
+        let m = step_metrics(&t, &[10.0, 10.0, 10.0], 0.0, 10.0, 500.0, 0.02).unwrap();
+        assert_eq!((m.rise_time_s, m.settling_time_s), (None, None));
+        assert_eq!(m.steady_state_error_deg, 490.0);
+        // A zero step is still an error: nothing to measure against.
+        let e = step_metrics(&t, &[10.0, 10.0, 10.0], 0.0, 10.0, 10.0, 0.02).unwrap_err();
         assert_eq!(e, MetricsError::NeverMoves(0.0));
     }
 
