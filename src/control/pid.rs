@@ -159,8 +159,11 @@ struct LastStep {
 /// - `D ← (Tf·D_prev + kd·(x − x_prev)) / (Tf + dt)`: backward difference of the
 ///   first-order-filtered derivative `kd·s/(1 + s·Tf)`, with `x = e`
 ///   ([`DerivativeOn::Error`]) or `x = −measurement` ([`DerivativeOn::Measurement`]).
-///   With `Tf = 0` this is the plain difference `kd·Δx/dt`. On the first update after
-///   [`new`](Pid::new) or [`reset`](Pid::reset) there is no previous sample and `D = 0`;
+///   With `Tf = 0` this is the plain difference `kd·Δx/dt`. The controller starts from
+///   zero state, as its transfer function `C(z)` does (`control::design::pid_tf`): on the
+///   first update after [`new`](Pid::new) or [`reset`](Pid::reset) the previous error is
+///   taken as 0 (so a set-point step kicks the derivative on error, exactly as `C(z)`
+///   predicts), and on measurement the previous measurement as the current one (no kick);
 /// - `output = clamp(P + I + D, out_min, out_max)`.
 ///
 /// Anti-windup is by conditional integration (clamping): the integral is not advanced in
@@ -211,8 +214,8 @@ fn check_finite(term: &'static str, value: f64) -> Result<f64, PidError> {
 }
 
 impl Pid {
-    /// A controller with the given configuration and zero state (no previous sample, so
-    /// the first update has `D = 0`).
+    /// A controller with the given configuration and zero state (the error before the
+    /// first update is taken as 0, as in `C(z)`).
     ///
     /// Errors: [`PidError::NonFiniteGain`], [`PidError::BadLimits`] (non-finite limits or
     /// `out_min >= out_max`), [`PidError::BadFilter`] (`Tf` negative or non-finite).
@@ -266,10 +269,16 @@ impl Pid {
 
         let p = check_finite("p", gains.kp * error)?;
 
-        let d = match self.last {
-            None => 0.0,
-            Some(last) => (tf * self.derivative + gains.kd * (x - last.x)) / (tf + dt_s),
+        // From zero state, as the transfer function C(z) assumes: before the first update
+        // the error was 0 (the loop at rest at its set-point before the step), so a step
+        // of the set-point kicks the derivative on error; on measurement there is no
+        // previous measurement to differ from, and no kick.
+        let x_prev = match (self.last, derivative_on) {
+            (Some(last), _) => last.x,
+            (None, DerivativeOn::Error) => 0.0,
+            (None, DerivativeOn::Measurement) => x,
         };
+        let d = (tf * self.derivative + gains.kd * (x - x_prev)) / (tf + dt_s);
         let d = check_finite("d", d)?;
 
         // Conditional integration: skip the increment if it would drive the output
@@ -369,8 +378,8 @@ impl Pid {
         self.terms
     }
 
-    /// Forget the past: zero integral and derivative state, no previous sample (so the
-    /// next update has `D = 0`), zero terms. The configuration is kept.
+    /// Forget the past: zero integral and derivative state, previous error 0, zero terms.
+    /// The configuration is kept.
     pub fn reset(&mut self) {
         self.integral = 0.0;
         self.derivative = 0.0;
@@ -530,8 +539,8 @@ mod tests {
     #[test]
     fn derivative_on_error_kicks_on_setpoint_step() {
         let mut c = pid(0.0, 0.0, 0.01);
-        // First update: no previous sample, D = 0 even though e = 10.
-        assert_eq!(c.update(10.0, 0.0, DT).unwrap(), 0.0);
+        // First update from zero state (previous error 0): D = 0.01·10/0.02 = 5 %, as C(z).
+        assert!(close(c.update(10.0, 0.0, DT).unwrap(), 5.0, 1e-12));
         c.reset();
         c.update(0.0, 0.0, DT).unwrap();
         // Set-point step 0 → 10 deg: D = kd·Δe/dt = 0.01·10/0.02 = 5 %.
@@ -660,10 +669,10 @@ mod tests {
         }
         c.reset();
         assert_eq!(c.terms(), PidTerms::default());
-        // e = 10: P = 10, I = 1·10·0.02 = 0.2, D = 0 (no previous sample).
+        // e = 10 from zero state: P = 10, I = 1·10·0.02 = 0.2, D = 0.01·10/0.02 = 5.
         let u = c.update(10.0, 0.0, DT).unwrap();
-        assert!(close(u, 10.2, 1e-12), "{u}");
-        assert_eq!(c.terms().d, 0.0);
+        assert!(close(u, 15.2, 1e-12), "{u}");
+        assert!(close(c.terms().d, 5.0, 1e-12));
     }
 
     #[test]
