@@ -25,6 +25,9 @@ use crate::experiment::{
 /// The default control period of both labs, in seconds (20 ms).
 pub const DEFAULT_PERIOD_S: f64 = 0.020;
 
+/// The longest run, in seconds (24 h).
+pub const MAX_DURATION_S: f64 = 86_400.0;
+
 /// How often a real brick's battery is read, in seconds.
 const BATTERY_EVERY_S: f64 = 1.0;
 
@@ -68,6 +71,10 @@ pub enum EngineError {
     BadPeriod(f64),
     #[error("the duration must be a positive number of seconds, not {0}")]
     BadDuration(f64),
+    #[error("a run of {0} s is longer than the {MAX_DURATION_S} s (24 h) nxtscope records")]
+    TooLong(f64),
+    #[error("the control period {period_s} s is longer than the run ({duration_s} s)")]
+    PeriodLongerThanRun { period_s: f64, duration_s: f64 },
     #[error("brick error at t = {t_s:.3} s: {source}")]
     Backend {
         t_s: f64,
@@ -468,6 +475,15 @@ fn run_inner(
     if !(config.duration_s.is_finite() && config.duration_s > 0.0) {
         return Err(EngineError::BadDuration(config.duration_s));
     }
+    if config.duration_s > MAX_DURATION_S {
+        return Err(EngineError::TooLong(config.duration_s));
+    }
+    if period_s > config.duration_s {
+        return Err(EngineError::PeriodLongerThanRun {
+            period_s,
+            duration_s: config.duration_s,
+        });
+    }
     let n_ticks = (config.duration_s / period_s).round() as u64;
     let backend_err = |t_s: f64| move |source| EngineError::Backend { t_s, source };
 
@@ -487,10 +503,12 @@ fn run_inner(
 
     let mut readings: Vec<Reading> = Vec::with_capacity(tracks.len());
     let mut actuations: Vec<Actuation> = Vec::with_capacity(tracks.len());
-    let mut periods_s: Vec<f64> = Vec::with_capacity(n_ticks as usize);
+    // Periods are kept only for real-clock statistics (capacity bounded: runs can be long).
+    let mut periods_s: Vec<f64> = Vec::with_capacity(n_ticks.min(1 << 16) as usize);
     let mut battery_v = backend.battery_v().map_err(backend_err(0.0))?;
     let mut battery_at_s = 0.0;
     let mut samples = 0u64;
+    let mut ticks = 0u64;
     let mut stopped = false;
     let mut end_s = 0.0;
     let start = Instant::now();
@@ -519,7 +537,9 @@ fn run_inner(
             stopped = true;
             break;
         }
-        let nominal_t_s = k as f64 * period_s;
+        // k·period rounded to the nanosecond, so that the log says 0.7, not
+        // 0.7000000000000001.
+        let nominal_t_s = (k as f64 * period_s * 1e9).round() / 1e9;
         // When is this tick, and how long since the last one?
         let (t_s, now) = match config.clock {
             Clock::Virtual => (nominal_t_s, None),
@@ -536,13 +556,14 @@ fn run_inner(
             },
             None => period_s,
         };
-        if prev_tick.is_some() {
+        if prev_tick.is_some() && config.clock == Clock::Real {
             periods_s.push(dt_s);
         }
         prev_tick = Some((now.unwrap_or(start), t_s));
         end_s = t_s;
 
         backend.advance_to(t_s).map_err(backend_err(t_s))?;
+        ticks += 1;
         if t_s - battery_at_s >= BATTERY_EVERY_S {
             battery_v = backend.battery_v().map_err(backend_err(t_s))?;
             battery_at_s = t_s;
@@ -551,7 +572,8 @@ fn run_inner(
         for track in tracks.iter_mut() {
             let st = backend.read_port(track.port).map_err(backend_err(t_s))?;
             let speed_dps = match track.prev_tacho {
-                Some(prev) if k > 0 => f64::from(st.tacho_deg - prev) / dt_s,
+                // Rounded to 1e-6 deg/s: 17 counts in 20 ms is 850, not 849.9999999999999.
+                Some(prev) if k > 0 => (f64::from(st.tacho_deg - prev) / dt_s * 1e6).round() / 1e6,
                 _ => 0.0,
             };
             track.prev_tacho = Some(st.tacho_deg);
@@ -638,7 +660,7 @@ fn run_inner(
     };
     Ok(RunReport {
         samples,
-        ticks: periods_s.len() as u64 + 1,
+        ticks,
         loop_stats,
         end_s,
         stopped,

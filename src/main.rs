@@ -10,13 +10,17 @@ fn main() -> ExitCode {
     let mut out = stdout.lock();
     match nxtscope::cli::run(cli, &mut out) {
         Ok(()) => ExitCode::SUCCESS,
+        // A closed pipe (`nxtscope … | head`) is not an error of ours.
+        Err(nxtscope::cli::CliError::Stdout(e)) if e.kind() == std::io::ErrorKind::BrokenPipe => {
+            ExitCode::SUCCESS
+        }
+        Err(e @ nxtscope::cli::CliError::Interrupted { .. }) => {
+            eprintln!("nxtscope: {e}");
+            ExitCode::from(130)
+        }
+        // Every message already says what went wrong and where, causes included.
         Err(e) => {
             eprintln!("nxtscope: error: {e}");
-            let mut source = std::error::Error::source(&e);
-            while let Some(s) = source {
-                eprintln!("  caused by: {s}");
-                source = s.source();
-            }
             ExitCode::FAILURE
         }
     }

@@ -306,11 +306,27 @@ fn run_writes_a_sidecar_and_never_overwrites() {
 
     let before = std::fs::read(&out).unwrap();
     let msg = run_err(&["run", "step", "--duration", "1", "--out", &out]);
-    assert!(msg.contains("x.csv"), "{msg}");
+    assert!(msg.contains("already exists"), "{msg}");
     assert_eq!(
         std::fs::read(&out).unwrap(),
         before,
         "the existing log is untouched"
+    );
+}
+
+#[test]
+fn a_taken_sidecar_name_is_refused_before_the_run() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("other.json"), "{}").unwrap();
+    let out = arg(dir.path(), "other.csv");
+    let msg = run_err(&["run", "step", "--out", &out]);
+    assert!(
+        msg.contains("other.json") && msg.contains("already exists"),
+        "{msg}"
+    );
+    assert!(
+        !std::path::Path::new(&out).exists(),
+        "no CSV without its sidecar"
     );
 }
 

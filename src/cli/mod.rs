@@ -398,6 +398,14 @@ pub enum CliError {
     BadArg { name: &'static str, why: String },
     #[error("{0}")]
     BadInput(String),
+    #[error("{source}\n  (the datalog {} and its sidecar keep every sample up to the failure)", .out.display())]
+    RunFailed {
+        out: PathBuf,
+        #[source]
+        source: Box<CliError>,
+    },
+    #[error("stopped early by a signal; the datalog {} keeps every sample up to the stop", .out.display())]
+    Interrupted { out: PathBuf },
     #[error("cannot start the datalog thread: {0}")]
     Thread(std::io::Error),
     #[error("cannot install the signal handler: {0}")]

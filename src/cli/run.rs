@@ -213,6 +213,17 @@ pub(super) fn run_experiment(cmd: RunCommand, stdout: &mut dyn Write) -> Result<
             why: format!("{duration_s} s: the duration must be positive"),
         });
     }
+    for h in &c.hold {
+        if h.start_s >= duration_s {
+            return Err(CliError::BadArg {
+                name: "hold",
+                why: format!(
+                    "{}..{} starts after the run ends at {duration_s} s",
+                    h.start_s, h.end_s
+                ),
+            });
+        }
+    }
     let sim_config = SimConfig {
         profile: c.profile.profile(),
         battery_v: c.battery,
@@ -241,7 +252,22 @@ pub(super) fn run_experiment(cmd: RunCommand, stdout: &mut dyn Write) -> Result<
     };
 
     let (csv_path, writer) = match &c.out {
-        Some(path) => (path.clone(), DatalogWriter::create(path)?),
+        Some(path) => {
+            if path.is_dir() {
+                return Err(CliError::BadArg {
+                    name: "out",
+                    why: format!("{} is a folder: give a file name", path.display()),
+                });
+            }
+            // The sidecar must be free too, before anything runs.
+            let side = datalog::sidecar_path(path);
+            if side.exists() {
+                return Err(CliError::Datalog(datalog::DatalogError::Exists {
+                    path: side,
+                }));
+            }
+            (path.clone(), DatalogWriter::create(path)?)
+        }
         None => datalog::create_timestamped(&c.logs, experiment.name())?,
     };
     // The datalog is written on a thread of its own, so a slow disk never delays a tick.
@@ -325,7 +351,10 @@ pub(super) fn run_experiment(cmd: RunCommand, stdout: &mut dyn Write) -> Result<
         }
     }
     datalog::write_sidecar(&sidecar_path, &sidecar)?;
-    let (report, extra) = analysed?;
+    let (report, extra) = analysed.map_err(|e| CliError::RunFailed {
+        out: csv_path.clone(),
+        source: Box::new(e),
+    })?;
 
     let mut summary = summary_json(experiment.name(), &csv_path, &sidecar_path, &report, c);
     merge(&mut summary, &extra);
@@ -334,6 +363,9 @@ pub(super) fn run_experiment(cmd: RunCommand, stdout: &mut dyn Write) -> Result<
         writeln!(stdout)?;
     } else {
         write_readable(stdout, experiment.name(), &summary, &report, c)?;
+    }
+    if report.stopped {
+        return Err(CliError::Interrupted { out: csv_path });
     }
     Ok(())
 }
@@ -349,7 +381,7 @@ fn merge(into: &mut serde_json::Value, from: &serde_json::Value) {
 
 /// The linear model's prediction of a validation run: the closed loop of the ZOH model
 /// at the loop period with the PID exactly as the loop runs it, for a step of
-/// `setpoint_deg`, as (t s, angle deg).
+/// `setpoint_deg`, as (t s, angle deg); `None` when the linear closed loop is unstable.
 fn predict(
     model: &ModelArgs,
     gains: PidGains,
@@ -357,8 +389,18 @@ fn predict(
     c: &CommonRunArgs,
     setpoint_deg: f64,
     duration_s: f64,
-) -> Result<(Vec<f64>, Vec<f64>), CliError> {
+) -> Result<Option<(Vec<f64>, Vec<f64>)>, CliError> {
     let ts_s = c.period_ms / 1000.0;
+    if (model.ts - ts_s).abs() > 1e-12 {
+        return Err(CliError::BadArg {
+            name: "ts",
+            why: format!(
+                "{} s differs from the loop period {} ms (--period-ms): the prediction must \
+                 use the period the loop runs at",
+                model.ts, c.period_ms
+            ),
+        });
+    }
     let plant = Tf::new(model.num.clone(), model.den.clone())?.c2d_zoh(ts_s)?;
     let k = design::pct_per_deg_to_v_per_rad(c.battery);
     let model_gains = PidGains {
@@ -367,8 +409,11 @@ fn predict(
         kd: gains.kd * k,
     };
     let controller = design::pid_tf(model_gains, ts_s, d_filter_s)?;
+    if !controller.series(&plant)?.feedback_unity()?.is_stable()? {
+        return Ok(None);
+    }
     let (t, y) = design::closed_loop_step(&plant, &controller, duration_s)?;
-    Ok((t, y.into_iter().map(|y| y * setpoint_deg).collect()))
+    Ok(Some((t, y.into_iter().map(|y| y * setpoint_deg).collect())))
 }
 
 /// The samples of one port, as (t, angle, pwm).
@@ -389,7 +434,7 @@ fn analyse(
     samples: &[Sample],
     port: Port,
     report: &RunReport,
-    prediction: Option<&(Vec<f64>, Vec<f64>)>,
+    prediction: Option<&Option<(Vec<f64>, Vec<f64>)>>,
 ) -> Result<serde_json::Value, CliError> {
     let (t, angle, pwm) = port_trace(samples, port);
     let battery_v = samples.first().map_or(0.0, |s| s.battery_v);
@@ -441,8 +486,17 @@ fn analyse(
         }
         Analysis::Validate { setpoint_deg, .. } => {
             let measured = metrics::step_metrics(&t, &angle, 0.0, 0.0, *setpoint_deg, 0.02)?;
-            let (pt, py) = prediction
+            let prediction = prediction
                 .ok_or_else(|| CliError::BadInput("validation without a prediction".to_string()))?;
+            let Some((pt, py)) = prediction else {
+                return Ok(json!({
+                    "predicted": null,
+                    "predicted_unstable": true,
+                    "measured": measured,
+                    "note": "the linear model predicts an unstable closed loop with these \
+                             gains: the motor's response is bounded only by the ±100 % PWM",
+                }));
+            };
             let predicted = metrics::step_metrics(pt, py, 0.0, 0.0, *setpoint_deg, 0.02)?;
             let dt = t.get(1).map_or(0.0, |t1| t1 - t[0]);
             let saturated_s = pwm.iter().filter(|u| u.abs() >= 100.0).count() as f64 * dt;
@@ -662,7 +716,14 @@ fn write_readable(
             }
         }
         "validate" => {
-            step(out, "predicted: ", &s["predicted"])?;
+            if s["predicted"].is_null() {
+                writeln!(
+                    out,
+                    "  predicted: unstable (the linear closed loop diverges)"
+                )?;
+            } else {
+                step(out, "predicted: ", &s["predicted"])?;
+            }
             step(out, "measured:  ", &s["measured"])?;
             writeln!(out, "  note: {}", s["note"].as_str().unwrap_or_default())?;
         }

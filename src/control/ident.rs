@@ -36,6 +36,15 @@ use serde::Serialize;
 /// Fewest samples either fit accepts.
 pub const MIN_SAMPLES: usize = 10;
 
+/// A position fit whose RMSE exceeds this fraction of the travel (and 2°) is rejected.
+pub const POOR_FIT_FRACTION: f64 = 0.01;
+/// Plausible natural frequencies of a motor's lag, in rad/s.
+pub const MIN_WN: f64 = 0.5;
+pub const MAX_WN: f64 = 2000.0;
+/// Plausible damping ratios (ζ free).
+pub const MIN_ZETA: f64 = 0.05;
+pub const MAX_ZETA: f64 = 20.0;
+
 /// Below this travel (largest |angle| from the step, in degrees) the motor "never moved":
 /// a few counts of encoder noise or a stalled motor carry no model.
 pub const MIN_TRAVEL_DEG: f64 = 3.0;
@@ -109,6 +118,19 @@ pub enum IdentError {
     NotSteady { steady_dps: f64, command_pct: f64 },
     #[error("fit did not converge: {why} (after {evaluations} model evaluations)")]
     NoConvergence { why: String, evaluations: usize },
+    /// The best fit does not describe the log: not an open-loop step of a free motor.
+    #[error(
+        "the log does not look like an open-loop step of a free motor: the best \
+         integrator + second-order fit (ωn = {wn_rad_per_s:.3e} rad/s, ζ = {zeta:.3}) misses \
+         it by {rmse_deg:.1}° RMS over {travel_deg:.0}° of travel. Was the wheel held or \
+         loaded, the step late in the log, the power or the time unit wrong?"
+    )]
+    NotAStep {
+        rmse_deg: f64,
+        travel_deg: f64,
+        wn_rad_per_s: f64,
+        zeta: f64,
+    },
 }
 
 // ---------------------------------------------------------------------------------------
@@ -461,6 +483,18 @@ pub fn fit_position_step(
         .collect();
     let residual_deg: Vec<f64> = y.iter().zip(&model_deg).map(|(a, b)| a - b).collect();
     model.rmse_deg = rms(&residual_deg);
+    // A fit that explains the log badly, or lands on an absurd model, is no model of the
+    // motor: say so instead of printing it.
+    let travel = y.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let poor = model.rmse_deg > POOR_FIT_FRACTION * travel && model.rmse_deg > 2.0;
+    if poor || !(MIN_WN..=MAX_WN).contains(&wn) || !(MIN_ZETA..=MAX_ZETA).contains(&z) {
+        return Err(IdentError::NotAStep {
+            rmse_deg: model.rmse_deg,
+            travel_deg: travel,
+            wn_rad_per_s: wn,
+            zeta: z,
+        });
+    }
     Ok(PositionFit {
         model,
         initial_k_rad_per_s_per_v: k_paper,

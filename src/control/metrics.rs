@@ -399,10 +399,9 @@ pub fn step_metrics(
         // The loop never got to 90 % of the step (stalled, too weak, wrong way): no rise
         // and no settling, which a spec then reports as failed.
         Err(MetricsError::NeverReachesUpperRiseLimit { .. }) => {
-            let (i, _) = y
-                .iter()
-                .enumerate()
-                .fold((0, f64::MIN), |b, (i, v)| if v.abs() > b.1 { (i, v.abs()) } else { b });
+            let (i, _) = y.iter().enumerate().fold((0, f64::MIN), |b, (i, v)| {
+                if v.abs() > b.1 { (i, v.abs()) } else { b }
+            });
             return Ok(StepMetrics {
                 rise_time_s: None,
                 settling_time_s: None,

@@ -34,6 +34,10 @@ pub struct RelayConfig {
     /// (0.24 s and −31 % on model (6)); the half-sample delay is the one a zero-order hold
     /// puts into the P-only sampled loop whose ultimate point the test is after.
     pub interpolate: bool,
+    /// Resolution of the measurement, in degrees (the NXT encoder's 1°). Peaks are whole
+    /// counts, so amplitudes come in half-count steps: successive amplitudes also agree
+    /// when they differ by no more than half the resolution.
+    pub resolution_deg: f64,
 }
 
 impl Default for RelayConfig {
@@ -48,6 +52,7 @@ impl Default for RelayConfig {
             tolerance: 0.05,
             switch_timeout_s: 5.0,
             interpolate: true,
+            resolution_deg: 1.0,
         }
     }
 }
@@ -67,6 +72,8 @@ pub enum RelayConfigError {
     Tolerance(f64),
     #[error("at least {min} peaks are needed to judge convergence, max_peaks is {got}")]
     MaxPeaks { min: usize, got: usize },
+    #[error("measurement resolution {0}° must be finite and not negative")]
+    Resolution(f64),
     #[error("switch time-out {0} s must be positive")]
     Timeout(f64),
 }
@@ -100,6 +107,9 @@ impl RelayConfig {
                 min,
                 got: self.max_peaks,
             });
+        }
+        if !(self.resolution_deg.is_finite() && self.resolution_deg >= 0.0) {
+            return Err(RelayConfigError::Resolution(self.resolution_deg));
         }
         if !(self.switch_timeout_s.is_finite() && self.switch_timeout_s > 0.0) {
             return Err(RelayConfigError::Timeout(self.switch_timeout_s));
@@ -149,7 +159,7 @@ pub enum RelayFailure {
         limit_deg: f64,
     },
     #[error(
-        "no steady limit cycle after {peaks} peaks: the last amplitudes were {last_amplitudes_deg:?}°"
+        "no steady limit cycle after {peaks} peaks: the last amplitudes were {last_amplitudes_deg:?}°; a larger relay amplitude (--amplitude) gives a cycle the 1° encoder resolves better"
     )]
     NoConvergence {
         peaks: usize,
@@ -349,7 +359,8 @@ impl RelayTuner {
             let mean = last3.iter().sum::<f64>() / 3.0;
             let spread = last3.iter().fold(f64::MIN, |m, &a| m.max(a))
                 - last3.iter().fold(f64::MAX, |m, &a| m.min(a));
-            if mean > 0.0 && spread <= c.tolerance * mean {
+            let allowed = (c.tolerance * mean).max(0.5 * c.resolution_deg);
+            if mean > 0.0 && spread <= allowed {
                 let periods: Vec<f64> = used.windows(3).map(|w| w[2].t_s - w[0].t_s).collect();
                 let tu_s = periods.iter().sum::<f64>() / periods.len() as f64;
                 return Some(RelayStatus::Converged(RelayResult {
@@ -393,7 +404,8 @@ pub struct Oscillation {
 /// `exp(slope)` of a least-squares line through `ln|peak|` against the peak index, the
 /// geometric mean of successive ratios, which averages out the encoder's 1° steps far
 /// better than the ratio of two peaks. Returns `None` with fewer than three peaks (a
-/// loop this damped is well below its ultimate gain).
+/// loop this damped is well below its ultimate gain), or when the peaks are not evenly
+/// spaced (coefficient of variation of their spacing above 30 %: noise, not a cycle).
 pub fn analyse_oscillation(t_s: &[f64], e_deg: &[f64], min_peak_deg: f64) -> Option<Oscillation> {
     let mut peaks: Vec<(f64, f64)> = Vec::new();
     let mut best: Option<(f64, f64)> = None;
@@ -423,6 +435,14 @@ pub fn analyse_oscillation(t_s: &[f64], e_deg: &[f64], min_peak_deg: f64) -> Opt
         .take_while(|&(_, a)| a >= min_peak_deg)
         .collect();
     if peaks.len() < 3 {
+        return None;
+    }
+    // An oscillation has evenly spaced peaks; measurement noise does not. Spacings whose
+    // coefficient of variation exceeds 30 % are not an oscillation to judge.
+    let gaps: Vec<f64> = peaks.windows(2).map(|w| w[1].0 - w[0].0).collect();
+    let mean_gap = gaps.iter().sum::<f64>() / gaps.len() as f64;
+    let var_gap = gaps.iter().map(|g| (g - mean_gap).powi(2)).sum::<f64>() / gaps.len() as f64;
+    if mean_gap <= 0.0 || var_gap.sqrt() > 0.3 * mean_gap {
         return None;
     }
     let n = peaks.len() as f64;
@@ -492,8 +512,9 @@ mod tests {
         let mut status = RelayStatus::Running;
         for k in 0..5000 {
             let t = k as f64 * 0.02;
-            // Amplitude grows 20 % per cycle, from 1°.
-            let y = 1.2f64.powf(t / 0.2) * (2.0 * std::f64::consts::PI * t / 0.2).sin();
+            // Amplitude grows 20 % per cycle, from 5° (so that the growth between successive
+            // amplitudes is more than the half-degree the encoder's resolution forgives).
+            let y = 5.0 * 1.2f64.powf(t / 0.2) * (2.0 * std::f64::consts::PI * t / 0.2).sin();
             status = r.update(t, y).1;
             if status != RelayStatus::Running {
                 break;

@@ -40,6 +40,13 @@ pub enum TuningError {
          action), got {0}"
     )]
     BadTd(f64),
+    /// A gain came out infinite.
+    #[error("Ku = {ku:e} %/deg with Tu = {tu:e} s gives an infinite gain in rule {rule:?}")]
+    Overflow {
+        rule: &'static str,
+        ku: f64,
+        tu: f64,
+    },
     /// No rule has that name.
     #[error("unknown tuning rule {name:?}; known rules: {known}")]
     UnknownRule {
@@ -247,7 +254,22 @@ fn row(r: &Rule, ku: f64, tu: f64) -> Result<TuningRow, TuningError> {
 /// Both Ku and Tu must be finite and > 0.
 pub fn rules(ku_pct_per_deg: f64, tu_s: f64) -> Result<Vec<TuningRow>, TuningError> {
     validate(ku_pct_per_deg, tu_s)?;
-    RULES.iter().map(|r| row(r, ku_pct_per_deg, tu_s)).collect()
+    let rows: Vec<TuningRow> = RULES
+        .iter()
+        .map(|r| row(r, ku_pct_per_deg, tu_s))
+        .collect::<Result<_, _>>()?;
+    // Extreme Ku or Tu can overflow a gain (Ki = Kp/Ti with Ti of 1e-320 s).
+    if let Some(r) = rows
+        .iter()
+        .find(|r| !(r.kp.is_finite() && r.ki.is_finite() && r.kd.is_finite()))
+    {
+        return Err(TuningError::Overflow {
+            rule: r.rule,
+            ku: ku_pct_per_deg,
+            tu: tu_s,
+        });
+    }
+    Ok(rows)
 }
 
 /// The row of the rule called `name` (exactly as in [`rule_names`]) for ultimate gain

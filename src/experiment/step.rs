@@ -5,6 +5,9 @@ use serde_json::json;
 use super::{Actuation, Experiment, ExperimentError, Flow, Tick};
 use crate::backend::{OutputCommand, Port};
 
+/// The time at which paper 000 reads the angle of its step, in seconds.
+const THETA_AT_S: f64 = 2.0;
+
 /// Open-loop step: `power_pct` from t = 0 for as long as the run lasts.
 #[derive(Debug, Clone)]
 pub struct StepExperiment {
@@ -12,8 +15,9 @@ pub struct StepExperiment {
     port: Port,
     power_pct: i8,
     started: bool,
-    /// Angle at the last tick with t ≤ 2 s, with its time (paper 000 reads θ(2 s)).
-    at_2s: Option<(f64, f64)>,
+    /// Angle at t = 2 s, interpolated between the ticks around it (paper 000 reads θ(2 s));
+    /// `None` while the run has not reached 2 s.
+    at_2s: Option<f64>,
     last: Option<(f64, f64, f64)>,
 }
 
@@ -56,8 +60,13 @@ impl Experiment for StepExperiment {
 
     fn tick(&mut self, tick: &Tick<'_>, out: &mut Vec<Actuation>) -> Result<Flow, ExperimentError> {
         let r = tick.require(self.port)?;
-        if tick.t_s <= 2.0 + 1e-9 {
-            self.at_2s = Some((tick.t_s, r.angle_deg));
+        if self.at_2s.is_none() && tick.t_s >= THETA_AT_S - 1e-9 {
+            self.at_2s = Some(match self.last {
+                Some((t0, a0, _)) if tick.t_s > THETA_AT_S && t0 < THETA_AT_S => {
+                    a0 + (r.angle_deg - a0) * (THETA_AT_S - t0) / (tick.t_s - t0)
+                }
+                _ => r.angle_deg,
+            });
         }
         self.last = Some((tick.t_s, r.angle_deg, r.speed_dps));
         if !self.started {
@@ -75,8 +84,7 @@ impl Experiment for StepExperiment {
 
     fn results(&self) -> serde_json::Value {
         let mut v = json!({});
-        if let Some((t, a)) = self.at_2s {
-            v["t_2s_s"] = json!(t);
+        if let Some(a) = self.at_2s {
             v["theta_2s_deg"] = json!(a);
             v["theta_2s_rad"] = json!(a.to_radians());
         }

@@ -165,6 +165,9 @@ impl ZnSearchExperiment {
         let ratio = osc.as_ref().map(|o| o.ratio);
         let verdict = match ratio {
             _ if aborted => Verdict::Growing,
+            // A saturated loop cycles at a bounded amplitude whatever its gain: a level
+            // that saturated and did not decay is not taken as the ultimate gain.
+            Some(r) if self.saturated && r >= 1.0 - c.band => Verdict::Growing,
             None => Verdict::Damped,
             Some(r) if r < 1.0 - c.band => Verdict::Damped,
             Some(r) if r > 1.0 + c.band => Verdict::Growing,
