@@ -27,6 +27,9 @@ use crate::experiment::{
     SpeedRegExperiment, StepExperiment, ZnSearchConfig, ZnSearchExperiment,
 };
 
+/// A time trace: (t s, value).
+type Trace = (Vec<f64>, Vec<f64>);
+
 /// What to compute from the samples once the run is over.
 enum Analysis {
     None,
@@ -389,7 +392,7 @@ fn predict(
     c: &CommonRunArgs,
     setpoint_deg: f64,
     duration_s: f64,
-) -> Result<Option<(Vec<f64>, Vec<f64>)>, CliError> {
+) -> Result<Option<Trace>, CliError> {
     let ts_s = c.period_ms / 1000.0;
     if (model.ts - ts_s).abs() > 1e-12 {
         return Err(CliError::BadArg {
@@ -434,7 +437,7 @@ fn analyse(
     samples: &[Sample],
     port: Port,
     report: &RunReport,
-    prediction: Option<&Option<(Vec<f64>, Vec<f64>)>>,
+    prediction: Option<&Option<Trace>>,
 ) -> Result<serde_json::Value, CliError> {
     let (t, angle, pwm) = port_trace(samples, port);
     let battery_v = samples.first().map_or(0.0, |s| s.battery_v);
