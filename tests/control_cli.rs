@@ -353,3 +353,22 @@ fn cross_coupled_halves_the_rms_speed_difference() {
         nxtscope::datalog::read_log(std::path::Path::new(v["out"].as_str().unwrap())).unwrap();
     assert!(rows.iter().any(|r| r.event == "cross-coupled"));
 }
+
+#[test]
+fn margins_of_model_6_continuous_and_under_zoh() {
+    let v = run_json(&["margins"]);
+    let c = &v["continuous"];
+    // GM = 45·4050/3920 at ω180 = 45 rad/s; PM 85.1° at 1.93 rad/s (reference/control.md).
+    assert!(within(f(&c["gain_margin"]), 46.4923469, 1e-6), "{c}");
+    assert!(within(f(&c["phase_crossover_rad_s"]), 45.0, 1e-9));
+    assert!(within(f(&c["phase_margin_deg"]), 85.1, 1e-3), "{c}");
+    assert!(within(f(&c["gain_crossover_rad_s"]), 1.93, 2e-3), "{c}");
+    // Under ZOH at 20 ms: Ku = 25.8 V/rad at 32.35 rad/s, the relay test's target.
+    let d = &v["discrete"];
+    assert!(within(f(&d["gain_margin"]), 25.8, 2e-3), "{d}");
+    assert!(within(f(&d["phase_crossover_rad_s"]), 32.35, 1e-3), "{d}");
+    // With the lab 4 design's gains the loop keeps a positive margin.
+    let w = run_json(&["margins", "--kp", "1.0801", "--kd", "0.08514"]);
+    assert!(w["continuous"].is_null());
+    assert!(f(&w["discrete"]["phase_margin_deg"]) > 60.0, "{w}");
+}

@@ -45,6 +45,7 @@ pub enum Command {
         /// Ultimate period, in seconds.
         #[arg(long)]
         tu: f64,
+        /// Print one JSON object instead of a table.
         #[arg(long)]
         json: bool,
     },
@@ -52,6 +53,7 @@ pub enum Command {
     C2d {
         #[command(flatten)]
         model: ModelArgs,
+        /// Print one JSON object instead of a table.
         #[arg(long)]
         json: bool,
     },
@@ -64,6 +66,28 @@ pub enum Command {
         /// Battery voltage, in volts, to convert the model's V/rad into the loop's %/deg.
         #[arg(long, default_value_t = PAPER_BATTERY_V)]
         battery: f64,
+        /// Print one JSON object instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Gain and phase margins of the loop: the plant alone (unity feedback), continuous and
+    /// under ZOH at --ts, or with PID gains the discrete loop C(z)·G(z).
+    Margins {
+        #[command(flatten)]
+        model: ModelArgs,
+        /// Proportional gain, in % per degree (with --ki, --kd: the loop with this PID).
+        #[arg(long, allow_negative_numbers = true)]
+        kp: Option<f64>,
+        /// Integral gain, in % per (degree·second).
+        #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+        ki: f64,
+        /// Derivative gain, in %·s per degree.
+        #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+        kd: f64,
+        /// Battery voltage, in volts, to convert %/deg gains into the model's V/rad.
+        #[arg(long, default_value_t = PAPER_BATTERY_V)]
+        battery: f64,
+        /// Print one JSON object instead of a summary.
         #[arg(long)]
         json: bool,
     },
@@ -143,6 +167,7 @@ pub struct IdentifyFileArgs {
     /// Unit of the angle column.
     #[arg(long, value_enum, default_value_t = AngleUnit::Deg)]
     pub angle_unit: AngleUnit,
+    /// Print one JSON object instead of a summary.
     #[arg(long)]
     pub json: bool,
 }
@@ -166,6 +191,10 @@ pub enum RunCommand {
         common: CommonRunArgs,
     },
     /// Lab 2: the host-side position PID at 20 ms with a set-point step.
+    ///
+    /// Step metrics (python-control step_info): rise time from 10 % to 90 % of the step;
+    /// settling time after which the angle stays within the band (2 %) of the set-point;
+    /// overshoot 100·(peak − set-point)/step; steady-state error = set-point − last angle.
     Position {
         #[command(flatten)]
         pid: PidArgs,
@@ -294,7 +323,7 @@ pub struct SpecArgs {
     /// Largest rise time, in seconds.
     #[arg(long)]
     pub max_rise: Option<f64>,
-    /// Settling band, as a fraction of the step (0.02 = 2 %).
+    /// Settling band, as a fraction of the step around the set-point (0.02 = 2 %).
     #[arg(long, default_value_t = 0.02)]
     pub band: f64,
 }
@@ -321,7 +350,7 @@ impl ProfileName {
 #[derive(Debug, Clone, Args)]
 pub struct CommonRunArgs {
     /// Length of the run, in seconds (default: the lab's; for cross-coupled, each run's).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub duration: Option<f64>,
     /// The datalog to write (never overwritten); default: a timestamped file in --logs.
     #[arg(long)]
@@ -339,7 +368,7 @@ pub struct CommonRunArgs {
     #[arg(long, value_enum, default_value_t = ProfileName::Paper000)]
     pub profile: ProfileName,
     /// Control period, in milliseconds.
-    #[arg(long, default_value_t = 20.0)]
+    #[arg(long, default_value_t = 20.0, allow_negative_numbers = true)]
     pub period_ms: f64,
     /// Pace the loop by the wall clock instead of running in virtual time.
     #[arg(long)]
@@ -348,16 +377,16 @@ pub struct CommonRunArgs {
     #[arg(long, default_value = "A")]
     pub port: Port,
     /// Battery voltage of the simulated brick, in volts.
-    #[arg(long, default_value_t = PAPER_BATTERY_V)]
+    #[arg(long, default_value_t = PAPER_BATTERY_V, allow_negative_numbers = true)]
     pub battery: f64,
     /// Simulate the motors' Coulomb friction.
     #[arg(long)]
     pub friction: bool,
     /// Standard deviation of the encoder noise, in degrees.
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     pub noise_deg: f64,
     /// Hold the wheel during START..END seconds (repeatable), e.g. `--hold 3..3.5`.
-    #[arg(long, value_parser = parse_hold)]
+    #[arg(long, value_parser = parse_hold, allow_hyphen_values = true)]
     pub hold: Vec<HoldInterval>,
 }
 
@@ -425,5 +454,16 @@ pub fn run(cli: Cli, stdout: &mut dyn Write) -> Result<(), CliError> {
             json,
         } => offline::design(&model, &spec, battery, json, stdout),
         Command::Identify(args) => offline::identify_file(&args, stdout),
+        Command::Margins {
+            model,
+            kp,
+            ki,
+            kd,
+            battery,
+            json,
+        } => {
+            let gains = kp.map(|kp| crate::control::pid::PidGains { kp, ki, kd });
+            offline::margins(&model, gains, battery, json, stdout)
+        }
     }
 }

@@ -10,7 +10,8 @@ use super::{CliError, DesignSpecArgs, IdentifyFileArgs, ModelArgs, ZetaArg};
 use crate::backend::sim::PAPER_BATTERY_V;
 use crate::control::design::{self, DesignTarget};
 use crate::control::ident::{self, Zeta};
-use crate::control::lti::Tf;
+use crate::control::lti::{self, Tf};
+use crate::control::pid::PidGains;
 use crate::control::tuning;
 use crate::datalog;
 use crate::import;
@@ -178,6 +179,71 @@ pub(super) fn design(
     Ok(())
 }
 
+/// `nxtscope margins …`.
+pub(super) fn margins(
+    model: &ModelArgs,
+    gains: Option<PidGains>,
+    battery_v: f64,
+    json: bool,
+    out: &mut dyn Write,
+) -> Result<(), CliError> {
+    if !(battery_v.is_finite() && battery_v > 0.0) {
+        return Err(CliError::BadArg {
+            name: "battery",
+            why: format!("{battery_v} V must be a positive voltage"),
+        });
+    }
+    let plant = Tf::new(model.num.clone(), model.den.clone())?;
+    let plant_d = plant.c2d_zoh(model.ts)?;
+    let (continuous, discrete, what) = match gains {
+        None => (
+            Some(lti::margins(&plant)?),
+            lti::margins(&plant_d)?,
+            "the plant in a unity loop".to_string(),
+        ),
+        Some(g) => {
+            let k = design::pct_per_deg_to_v_per_rad(battery_v);
+            let c = design::pid_tf(
+                PidGains {
+                    kp: g.kp * k,
+                    ki: g.ki * k,
+                    kd: g.kd * k,
+                },
+                model.ts,
+                0.0,
+            )?;
+            (
+                None,
+                lti::margins(&c.series(&plant_d)?)?,
+                format!("the loop with Kp {} %/deg, Ki {}, Kd {}", g.kp, g.ki, g.kd),
+            )
+        }
+    };
+    if json {
+        return emit(
+            out,
+            &json!({ "continuous": continuous, "discrete": discrete, "ts_s": model.ts }),
+        );
+    }
+    let f = |x: Option<f64>, p: usize| x.map_or("none".to_string(), |x| format!("{x:.p$}"));
+    writeln!(out, "margins of {what}:")?;
+    let mut line = |label: &str, m: &lti::Margins| {
+        writeln!(
+            out,
+            "  {label:<22} GM {} at {} rad/s, PM {} deg at {} rad/s",
+            f(m.gain_margin, 3),
+            f(m.phase_crossover_rad_s, 3),
+            f(m.phase_margin_deg, 2),
+            f(m.gain_crossover_rad_s, 3)
+        )
+    };
+    if let Some(m) = &continuous {
+        line("continuous", m)?;
+    }
+    line(&format!("ZOH at {} s", model.ts), &discrete)?;
+    Ok(())
+}
+
 /// `nxtscope identify FILE`.
 pub(super) fn identify_file(a: &IdentifyFileArgs, out: &mut dyn Write) -> Result<(), CliError> {
     let zeta = match a.zeta {
@@ -219,10 +285,11 @@ pub(super) fn identify_file(a: &IdentifyFileArgs, out: &mut dyn Write) -> Result
         });
         (t, y, power_pct, battery_v, source)
     } else {
-        let samples = datalog::read_log(&a.file).map_err(|e| {
-            CliError::BadInput(format!(
+        let samples = datalog::read_log(&a.file).map_err(|e| match e {
+            datalog::DatalogError::MissingColumns { .. } => CliError::BadInput(format!(
                 "{e}\n  (for another tool's CSV, name its columns with --time-col and --angle-col)"
-            ))
+            )),
+            e => CliError::Datalog(e),
         })?;
         let port = samples.first().map(|s| s.port).ok_or_else(|| {
             CliError::BadInput(format!("{}: the log has no rows", a.file.display()))
@@ -234,7 +301,19 @@ pub(super) fn identify_file(a: &IdentifyFileArgs, out: &mut dyn Write) -> Result
                 a.file.display()
             ))
         })?;
-        let power_pct = a.power.unwrap_or(rows[start].pwm_pct);
+        let recorded = rows[start].pwm_pct;
+        if let Some(p) = a.power
+            && p != recorded
+        {
+            return Err(CliError::BadArg {
+                name: "power",
+                why: format!(
+                    "{p} % contradicts the {recorded} % step that {} records",
+                    a.file.display()
+                ),
+            });
+        }
+        let power_pct = recorded;
         let step: Vec<_> = rows[start..]
             .iter()
             .take_while(|s| s.pwm_pct == rows[start].pwm_pct)

@@ -541,7 +541,7 @@ fn summary_json(
         "backend": "sim",
         "profile": c.profile.profile().name,
         "seed": c.seed,
-        "port": c.port,
+        "ports": report.last.iter().map(|r| r.port).collect::<Vec<_>>(),
         "period_ms": c.period_ms,
         "duration_s": report.end_s,
         "realtime": c.realtime,

@@ -507,16 +507,16 @@ pub fn design_pid_with(
     };
     let tr = target.max_rise_time_s;
     if !(tr.is_finite() && tr > 0.0) {
-        return bad("max_rise_time_s (s)", tr, "finite and > 0");
+        return bad("rise time (--rise, s)", tr, "finite and > 0");
     }
     let os = target.max_overshoot_pct;
     if !(os.is_finite() && os >= 0.0) {
-        return bad("max_overshoot_pct (%)", os, "finite and >= 0");
+        return bad("overshoot (--overshoot, %)", os, "finite and >= 0");
     }
     if let Some(st) = target.max_settling_time_s
         && !(st.is_finite() && st > 0.0)
     {
-        return bad("max_settling_time_s (s)", st, "finite and > 0");
+        return bad("settling time (--settling, s)", st, "finite and > 0");
     }
     let tf = options.derivative_filter_s;
     if !(tf.is_finite() && tf >= 0.0) {
@@ -988,7 +988,7 @@ mod tests {
             },
         )
         .unwrap_err();
-        assert!(e.to_string().contains("max_settling_time_s"), "{e}");
+        assert!(e.to_string().contains("settling time"), "{e}");
         let e = design_pid_with(
             &g,
             &t(0.2, 1.0),
