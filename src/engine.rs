@@ -485,122 +485,237 @@ fn run_inner(
         });
     }
     let n_ticks = (config.duration_s / period_s).round() as u64;
-    let backend_err = |t_s: f64| move |source| EngineError::Backend { t_s, source };
+    let mut stepper = Stepper::new(backend, experiment, period_s, config.clock)?;
+    let mut stopped = false;
+    while stepper.k <= n_ticks {
+        if config.stop.load(Ordering::Relaxed) {
+            stopped = true;
+            break;
+        }
+        match stepper.tick(backend, experiment, sinks, controls)? {
+            Step::Continue => {}
+            Step::Done => break,
+            Step::Stopped => {
+                stopped = true;
+                break;
+            }
+        }
+    }
+    Ok(stepper.report(experiment, stopped))
+}
 
-    let mut tracks: Vec<PortTrack> = experiment
-        .ports()
-        .into_iter()
-        .map(|port| PortTrack {
-            port,
-            prev_tacho: None,
-            sent: None,
-            last: None,
-        })
-        .collect();
-    for t in &tracks {
-        backend.reset_tacho(t.port).map_err(backend_err(0.0))?;
+/// What one tick ended with.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Step {
+    /// The experiment wants more ticks.
+    Continue,
+    /// The experiment is done.
+    Done,
+    /// A [`Control::Stop`] arrived; no tick was run.
+    Stopped,
+}
+
+/// The loop's state between ticks: what a run needs to go one tick further. [`run`]
+/// drives it to the end of the run; the TUI's tests drive it a tick at a time in
+/// virtual time, with key presses in between.
+pub struct Stepper {
+    period_s: f64,
+    clock: Clock,
+    tracks: Vec<PortTrack>,
+    readings: Vec<Reading>,
+    actuations: Vec<Actuation>,
+    periods_s: Vec<f64>,
+    battery_v: f64,
+    battery_at_s: f64,
+    samples: u64,
+    ticks: u64,
+    k: u64,
+    end_s: f64,
+    start: Instant,
+    prev_tick: Option<(Instant, f64)>,
+}
+
+impl Stepper {
+    /// Ready a run: the experiment's ports get their tacho count reset and the battery is
+    /// read. The first tick is at t = 0.
+    pub fn new(
+        backend: &mut dyn Backend,
+        experiment: &dyn Experiment,
+        period_s: f64,
+        clock: Clock,
+    ) -> Result<Stepper, EngineError> {
+        if !(period_s.is_finite() && period_s > 0.0) {
+            return Err(EngineError::BadPeriod(period_s));
+        }
+        let battery_v = backend
+            .battery_v()
+            .map_err(|source| EngineError::Backend { t_s: 0.0, source })?;
+        let mut stepper = Stepper {
+            period_s,
+            clock,
+            tracks: Vec::new(),
+            readings: Vec::new(),
+            actuations: Vec::new(),
+            periods_s: Vec::new(),
+            battery_v,
+            battery_at_s: 0.0,
+            samples: 0,
+            ticks: 0,
+            k: 0,
+            end_s: 0.0,
+            start: Instant::now(),
+            prev_tick: None,
+        };
+        stepper.sync_ports(backend, experiment, 0.0)?;
+        Ok(stepper)
     }
 
-    let mut readings: Vec<Reading> = Vec::with_capacity(tracks.len());
-    let mut actuations: Vec<Actuation> = Vec::with_capacity(tracks.len());
-    // Periods are kept only for real-clock statistics (capacity bounded: runs can be long).
-    let mut periods_s: Vec<f64> = Vec::with_capacity(n_ticks.min(1 << 16) as usize);
-    let mut battery_v = backend.battery_v().map_err(backend_err(0.0))?;
-    let mut battery_at_s = 0.0;
-    let mut samples = 0u64;
-    let mut ticks = 0u64;
-    let mut stopped = false;
-    let mut end_s = 0.0;
-    let start = Instant::now();
-    let mut prev_tick: Option<(Instant, f64)> = None;
+    /// The time of the next tick, in seconds from the start.
+    pub fn next_t_s(&self) -> f64 {
+        (self.k as f64 * self.period_s * 1e9).round() / 1e9
+    }
 
-    for k in 0..=n_ticks {
+    /// The control period, in seconds.
+    pub fn period_s(&self) -> f64 {
+        self.period_s
+    }
+
+    /// Follow the experiment's ports: a port it starts to drive gets a track and its tacho
+    /// count reset; one it no longer drives is dropped.
+    fn sync_ports(
+        &mut self,
+        backend: &mut dyn Backend,
+        experiment: &dyn Experiment,
+        t_s: f64,
+    ) -> Result<(), EngineError> {
+        let ports = experiment.ports();
+        if self.tracks.len() == ports.len()
+            && self.tracks.iter().zip(&ports).all(|(t, p)| t.port == *p)
+        {
+            return Ok(());
+        }
+        let mut tracks = Vec::with_capacity(ports.len());
+        for port in ports {
+            match self.tracks.iter().position(|t| t.port == port) {
+                Some(i) => tracks.push(self.tracks.swap_remove(i)),
+                None => {
+                    backend
+                        .reset_tacho(port)
+                        .map_err(|source| EngineError::Backend { t_s, source })?;
+                    tracks.push(PortTrack {
+                        port,
+                        prev_tacho: None,
+                        sent: None,
+                        last: None,
+                    });
+                }
+            }
+        }
+        self.tracks = tracks;
+        Ok(())
+    }
+
+    /// One tick: take the live controls, wait for the tick's time (real clock), read,
+    /// run the experiment, actuate, record.
+    pub fn tick(
+        &mut self,
+        backend: &mut dyn Backend,
+        experiment: &mut dyn Experiment,
+        sinks: &mut [&mut dyn SampleSink],
+        controls: &Receiver<Control>,
+    ) -> Result<Step, EngineError> {
+        let k = self.k;
+        let period_s = self.period_s;
+        let nominal_t_s = self.next_t_s();
+        let backend_err = |t_s: f64| move |source| EngineError::Backend { t_s, source };
         // Live changes, never waited for.
-        let mut stop_now = config.stop.load(Ordering::Relaxed);
         while let Ok(c) = controls.try_recv() {
             match c {
-                Control::Stop => stop_now = true,
+                Control::Stop => return Ok(Step::Stopped),
                 Control::Hold { port, held } => backend
                     .set_hold(port, held)
-                    .map_err(backend_err(k as f64 * period_s))?,
+                    .map_err(backend_err(nominal_t_s))?,
                 Control::Experiment(c) => {
                     experiment
                         .control(&c)
                         .map_err(|source| EngineError::Experiment {
-                            t_s: k as f64 * period_s,
+                            t_s: nominal_t_s,
                             source,
                         })?;
                 }
             }
         }
-        if stop_now {
-            stopped = true;
-            break;
-        }
-        // k·period rounded to the nanosecond, so that the log says 0.7, not
-        // 0.7000000000000001.
-        let nominal_t_s = (k as f64 * period_s * 1e9).round() / 1e9;
-        // When is this tick, and how long since the last one?
-        let (t_s, now) = match config.clock {
+        // When is this tick, and how long since the last one? (k·period is rounded to the
+        // nanosecond, so that the log says 0.7, not 0.7000000000000001.)
+        let (t_s, now) = match self.clock {
             Clock::Virtual => (nominal_t_s, None),
             Clock::Real => {
-                sleep_until(start + Duration::from_secs_f64(nominal_t_s));
+                sleep_until(self.start + Duration::from_secs_f64(nominal_t_s));
                 let now = Instant::now();
-                ((now - start).as_secs_f64(), Some(now))
+                ((now - self.start).as_secs_f64(), Some(now))
             }
         };
-        let dt_s = match prev_tick {
+        let dt_s = match self.prev_tick {
             Some((prev_instant, prev_t)) => match now {
                 Some(now) => (now - prev_instant).as_secs_f64(),
                 None => t_s - prev_t,
             },
             None => period_s,
         };
-        if prev_tick.is_some() && config.clock == Clock::Real {
-            periods_s.push(dt_s);
+        if self.prev_tick.is_some() && self.clock == Clock::Real {
+            // Kept for the statistics; bounded, as a run can last a day.
+            if self.periods_s.len() >= 1 << 20 {
+                self.periods_s.drain(..1 << 19);
+            }
+            self.periods_s.push(dt_s);
         }
-        prev_tick = Some((now.unwrap_or(start), t_s));
-        end_s = t_s;
+        self.prev_tick = Some((now.unwrap_or(self.start), t_s));
+        self.end_s = t_s;
+        self.k += 1;
 
         backend.advance_to(t_s).map_err(backend_err(t_s))?;
-        ticks += 1;
-        if t_s - battery_at_s >= BATTERY_EVERY_S {
-            battery_v = backend.battery_v().map_err(backend_err(t_s))?;
-            battery_at_s = t_s;
+        self.ticks += 1;
+        if t_s - self.battery_at_s >= BATTERY_EVERY_S {
+            self.battery_v = backend.battery_v().map_err(backend_err(t_s))?;
+            self.battery_at_s = t_s;
         }
-        readings.clear();
-        for track in tracks.iter_mut() {
+        self.sync_ports(backend, experiment, t_s)?;
+        self.readings.clear();
+        for track in self.tracks.iter_mut() {
             let st = backend.read_port(track.port).map_err(backend_err(t_s))?;
             let speed_dps = match track.prev_tacho {
                 // Rounded to 1e-6 deg/s: 17 counts in 20 ms is 850, not 849.9999999999999.
-                Some(prev) if k > 0 => (f64::from(st.tacho_deg - prev) / dt_s * 1e6).round() / 1e6,
+                Some(prev) if k > 0 => {
+                    (f64::from(st.tacho_deg - prev) / dt_s * 1e6).round() / 1e6
+                }
                 _ => 0.0,
             };
             track.prev_tacho = Some(st.tacho_deg);
-            readings.push(Reading {
+            self.readings.push(Reading {
                 port: track.port,
                 angle_deg: f64::from(st.tacho_deg),
                 speed_dps,
                 actual_pwm_pct: f64::from(st.actual_pwm_pct),
-                battery_v,
+                battery_v: self.battery_v,
                 held: backend.is_held(track.port),
             });
         }
 
-        actuations.clear();
+        self.actuations.clear();
         let flow = experiment
             .tick(
                 &Tick {
                     t_s,
                     dt_s,
-                    readings: &readings,
+                    readings: &self.readings,
                 },
-                &mut actuations,
+                &mut self.actuations,
             )
             .map_err(|source| EngineError::Experiment { t_s, source })?;
 
-        for a in actuations.drain(..) {
-            let track = tracks
+        for a in self.actuations.drain(..) {
+            let track = self
+                .tracks
                 .iter_mut()
                 .find(|t| t.port == a.port)
                 .ok_or(EngineError::UndeclaredPort(a.port))?;
@@ -614,7 +729,7 @@ fn run_inner(
             track.last = Some(a);
         }
 
-        for (track, r) in tracks.iter_mut().zip(&readings) {
+        for (track, r) in self.tracks.iter_mut().zip(&self.readings) {
             let last = track.last.as_ref();
             let gains = last.and_then(|a| a.gains);
             let sample = Sample {
@@ -641,32 +756,39 @@ fn run_inner(
                 sink.push(&sample)
                     .map_err(|source| EngineError::Datalog { t_s, source })?;
             }
-            samples += 1;
+            self.samples += 1;
         }
+        Ok(match flow {
+            Flow::Continue => Step::Continue,
+            Flow::Done => Step::Done,
+        })
+    }
 
-        if flow == Flow::Done {
-            break;
+    /// Timing statistics so far.
+    pub fn loop_stats(&self) -> LoopStats {
+        match self.clock {
+            // Virtual time keeps the nominal period exactly.
+            Clock::Virtual => LoopStats {
+                period_ms_p50: self.period_s * 1e3,
+                period_err_ms_p99: 0.0,
+                period_err_ms_max: 0.0,
+            },
+            Clock::Real => loop_stats(&self.periods_s, self.period_s),
         }
     }
 
-    let loop_stats = match config.clock {
-        // Virtual time keeps the nominal period exactly.
-        Clock::Virtual => LoopStats {
-            period_ms_p50: period_s * 1e3,
-            period_err_ms_p99: 0.0,
-            period_err_ms_max: 0.0,
-        },
-        Clock::Real => loop_stats(&periods_s, period_s),
-    };
-    Ok(RunReport {
-        samples,
-        ticks,
-        loop_stats,
-        end_s,
-        stopped,
-        results: experiment.results(),
-        last: readings,
-    })
+    /// The run's report.
+    pub fn report(&self, experiment: &dyn Experiment, stopped: bool) -> RunReport {
+        RunReport {
+            samples: self.samples,
+            ticks: self.ticks,
+            loop_stats: self.loop_stats(),
+            end_s: self.end_s,
+            stopped,
+            results: experiment.results(),
+            last: self.readings.clone(),
+        }
+    }
 }
 
 #[cfg(test)]
