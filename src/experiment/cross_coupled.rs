@@ -157,6 +157,16 @@ impl CrossCoupledExperiment {
         2.0 * self.config.run_s + self.config.rest_s
     }
 
+    /// The independent run's speed difference, once it has samples.
+    pub fn summary_without(&self) -> Option<SpeedDifference> {
+        self.without.summary()
+    }
+
+    /// The cross-coupled run's speed difference, once it has samples.
+    pub fn summary_with(&self) -> Option<SpeedDifference> {
+        self.with.summary()
+    }
+
     /// E = Ω_R − Ω_L of the independent run, (t since the run's start s, E deg/s).
     pub fn e_without(&self) -> &[(f64, f64)] {
         &self.without.e

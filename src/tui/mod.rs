@@ -2,4 +2,7 @@
 //! key handling are pure, drawing takes the state and a frame, and the engine runs on
 //! its own thread so drawing never delays the loop.
 
+pub mod lab;
+pub mod plot;
+pub mod session;
 pub mod theme;

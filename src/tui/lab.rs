@@ -1,0 +1,467 @@
+//! The experiment the TUI keeps running: one [`Lab`] for the whole session, which the
+//! user steers through commands ([`LabCommand`]) and which reports through events
+//! ([`LabEvent`]), both over channels so that neither side ever waits for the other. In
+//! each mode it runs the lab's procedure (firmware speed regulation, the position PID,
+//! the relay test, the oscillation search, the identification step, the cross-coupled
+//! comparison), with time and angle measured from the procedure's start, and it measures
+//! the loop's rate and jitter as it goes.
+
+use std::sync::mpsc::{Receiver, Sender};
+
+use serde_json::json;
+
+use crate::backend::{OutputCommand, Port};
+use crate::control::ident::{self, PositionFit, Zeta};
+use crate::control::pid::{PidConfig, PidGains};
+use crate::control::relay::{RelayConfig, RelayResult};
+use crate::experiment::{
+    Actuation, CrossCoupledConfig, CrossCoupledExperiment, Experiment, ExperimentError, Flow,
+    Level, PositionExperiment, Reading, RelayExperiment, SpeedDifference, SpeedRegExperiment,
+    StepExperiment, Tick, ZnSearchConfig, ZnSearchExperiment,
+};
+
+/// The five lab screens.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LabMode {
+    SpeedReg = 1,
+    Position = 2,
+    Identify = 3,
+    Design = 4,
+    CrossCoupled = 5,
+}
+
+impl LabMode {
+    pub const ALL: [LabMode; 5] = [
+        LabMode::SpeedReg,
+        LabMode::Position,
+        LabMode::Identify,
+        LabMode::Design,
+        LabMode::CrossCoupled,
+    ];
+
+    /// The screen's title.
+    pub fn title(self) -> &'static str {
+        match self {
+            LabMode::SpeedReg => "Speed regulation",
+            LabMode::Position => "Position PID",
+            LabMode::Identify => "Identify",
+            LabMode::Design => "Model design",
+            LabMode::CrossCoupled => "Cross-coupled",
+        }
+    }
+
+    /// The mode for a number key.
+    pub fn from_digit(d: char) -> Option<LabMode> {
+        LabMode::ALL.into_iter().find(|m| char::from(b'0' + *m as u8) == d)
+    }
+}
+
+/// What the user asks the lab to do.
+#[derive(Debug, Clone, PartialEq)]
+pub enum LabCommand {
+    /// Switch screens: the motor holds where it is (position modes) or coasts.
+    Mode(LabMode),
+    /// New PID gains, applied without a bump.
+    Gains(PidGains),
+    /// A new position set-point, in degrees (a step).
+    Setpoint(f64),
+    /// A new speed set-point, in % (mode 1).
+    Speed(i32),
+    StartRelay(RelayConfig),
+    StartZnSearch(ZnSearchConfig),
+    /// The open-loop step of lab 3 (power %, seconds).
+    StartIdentify { power_pct: i32, duration_s: f64 },
+    StartCrossCoupled(CrossCoupledConfig),
+    /// Esc: end the running procedure and leave the motor stopped.
+    Abort,
+}
+
+/// What the lab reports.
+#[derive(Debug, Clone, PartialEq)]
+pub enum LabEvent {
+    /// A procedure started (its name) at session time `t_s`.
+    Started { name: &'static str, t_s: f64 },
+    /// The relay test's peaks so far.
+    RelayProgress { peaks: usize },
+    RelayDone(RelayResult),
+    /// The oscillation search's levels so far.
+    ZnProgress { levels: Vec<Level> },
+    ZnDone { ku_pct_per_deg: f64, tu_s: f64, levels: Vec<Level> },
+    /// Lab 3's fit, with the measured trace it was made from.
+    Identified(Box<PositionFit>),
+    /// Paper 001's comparison: E = Ω_R − Ω_L of each run.
+    CrossCoupled {
+        without: SpeedDifference,
+        with: SpeedDifference,
+        e_without: Vec<(f64, f64)>,
+        e_with: Vec<(f64, f64)>,
+    },
+    /// A procedure ended without a result (aborted, or failed with the reason).
+    Ended { name: &'static str, why: String },
+    /// The loop's rate and jitter over the last second.
+    Stats { rate_hz: f64, jitter_p99_ms: f64 },
+}
+
+enum Proc {
+    /// Motor coasting.
+    Idle,
+    Position(Box<PositionExperiment>),
+    Speed(SpeedRegExperiment),
+    Relay(Box<RelayExperiment>),
+    Zn(Box<ZnSearchExperiment>),
+    Identify {
+        step: StepExperiment,
+        power_pct: f64,
+        duration_s: f64,
+        t: Vec<f64>,
+        angle: Vec<f64>,
+        battery_v: f64,
+    },
+    Cross(Box<CrossCoupledExperiment>),
+}
+
+/// The session's experiment.
+pub struct Lab {
+    port: Port,
+    period_s: f64,
+    mode: LabMode,
+    gains: PidGains,
+    speed_pct: i32,
+    proc: Proc,
+    /// Session time and the port's angle when the procedure started.
+    origin: (f64, f64),
+    /// Ask the procedure to re-base on the next tick (a new one was started).
+    rebase: bool,
+    pending_setpoint: Option<f64>,
+    commands: Receiver<LabCommand>,
+    events: Sender<LabEvent>,
+    last_angle_deg: f64,
+    jitter: Vec<f64>,
+    stats_at_s: f64,
+    shifted: Vec<Reading>,
+}
+
+impl Lab {
+    /// A lab on `port` at `period_s`, in position mode holding where the motor is.
+    pub fn new(
+        port: Port,
+        period_s: f64,
+        gains: PidGains,
+        commands: Receiver<LabCommand>,
+        events: Sender<LabEvent>,
+    ) -> Result<Lab, ExperimentError> {
+        let mut lab = Lab {
+            port,
+            period_s,
+            mode: LabMode::Position,
+            gains,
+            speed_pct: 50,
+            proc: Proc::Idle,
+            origin: (0.0, 0.0),
+            rebase: true,
+            pending_setpoint: None,
+            commands,
+            events,
+            last_angle_deg: 0.0,
+            jitter: Vec::new(),
+            stats_at_s: 0.0,
+            shifted: Vec::new(),
+        };
+        lab.enter_mode(LabMode::Position)?;
+        Ok(lab)
+    }
+
+    fn position(&self, setpoint_deg: f64) -> Result<Proc, ExperimentError> {
+        let exp = PositionExperiment::new(self.port, setpoint_deg, PidConfig::new(self.gains))?;
+        Ok(Proc::Position(Box::new(exp)))
+    }
+
+    fn enter_mode(&mut self, mode: LabMode) -> Result<(), ExperimentError> {
+        self.mode = mode;
+        self.proc = match mode {
+            LabMode::Position | LabMode::Design => self.position(self.last_angle_deg)?,
+            LabMode::SpeedReg => Proc::Speed(SpeedRegExperiment::new(self.port, self.speed_pct)?),
+            LabMode::Identify | LabMode::CrossCoupled => Proc::Idle,
+        };
+        self.rebase = true;
+        Ok(())
+    }
+
+    fn send(&self, e: LabEvent) {
+        // The UI may have gone (quitting): nothing to tell then.
+        let _ = self.events.send(e);
+    }
+
+    fn start(&mut self, name: &'static str, proc: Proc, t_s: f64) {
+        self.proc = proc;
+        self.rebase = true;
+        self.send(LabEvent::Started { name, t_s });
+    }
+
+    /// Back to the mode's resting procedure after a procedure ends.
+    fn finish(&mut self) -> Result<(), ExperimentError> {
+        self.enter_mode(self.mode)
+    }
+
+    fn command(&mut self, c: LabCommand, t_s: f64) -> Result<(), ExperimentError> {
+        match c {
+            LabCommand::Mode(m) => self.enter_mode(m)?,
+            LabCommand::Gains(g) => {
+                self.gains = g;
+                if let Proc::Position(p) = &mut self.proc {
+                    p.set_gains(g)?;
+                }
+            }
+            LabCommand::Setpoint(sp) => {
+                if !matches!(self.proc, Proc::Position(_)) {
+                    self.proc = self.position(self.last_angle_deg)?;
+                }
+                self.pending_setpoint = Some(sp);
+            }
+            LabCommand::Speed(s) => {
+                self.speed_pct = s.clamp(-100, 100);
+                if self.mode == LabMode::SpeedReg {
+                    self.proc = Proc::Speed(SpeedRegExperiment::new(self.port, self.speed_pct)?);
+                }
+            }
+            LabCommand::StartRelay(cfg) => {
+                let e = RelayExperiment::new(self.port, 0.0, cfg)?;
+                self.start("relay", Proc::Relay(Box::new(e)), t_s);
+            }
+            LabCommand::StartZnSearch(cfg) => {
+                let e = ZnSearchExperiment::new(self.port, cfg)?;
+                self.start("zn-search", Proc::Zn(Box::new(e)), t_s);
+            }
+            LabCommand::StartIdentify {
+                power_pct,
+                duration_s,
+            } => {
+                let step = StepExperiment::new(self.port, power_pct)?.with_name("identify");
+                let proc = Proc::Identify {
+                    step,
+                    power_pct: f64::from(power_pct),
+                    duration_s,
+                    t: Vec::new(),
+                    angle: Vec::new(),
+                    battery_v: 0.0,
+                };
+                self.start("identify", proc, t_s);
+            }
+            LabCommand::StartCrossCoupled(cfg) => {
+                let e = CrossCoupledExperiment::new(cfg)?;
+                self.start("cross-coupled", Proc::Cross(Box::new(e)), t_s);
+            }
+            LabCommand::Abort => {
+                let name = match self.proc {
+                    Proc::Relay(_) => Some("relay"),
+                    Proc::Zn(_) => Some("zn-search"),
+                    Proc::Identify { .. } => Some("identify"),
+                    Proc::Cross(_) => Some("cross-coupled"),
+                    _ => None,
+                };
+                // Esc leaves the motor stopped, whatever ran.
+                self.proc = Proc::Idle;
+                if let Some(name) = name {
+                    self.send(LabEvent::Ended {
+                        name,
+                        why: "aborted (Esc)".to_string(),
+                    });
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn stats(&mut self, tick: &Tick<'_>) {
+        self.jitter.push((tick.dt_s - self.period_s).abs());
+        if tick.t_s - self.stats_at_s >= 1.0 && !self.jitter.is_empty() {
+            let n = self.jitter.len() as f64;
+            let span = tick.t_s - self.stats_at_s;
+            let mut j = std::mem::take(&mut self.jitter);
+            j.sort_by(f64::total_cmp);
+            let idx = ((0.99 * n).ceil() as usize).clamp(1, j.len()) - 1;
+            self.send(LabEvent::Stats {
+                rate_hz: n / span,
+                jitter_p99_ms: j[idx] * 1e3,
+            });
+            self.stats_at_s = tick.t_s;
+        }
+    }
+}
+
+impl Experiment for Lab {
+    fn name(&self) -> &'static str {
+        "tui"
+    }
+
+    fn ports(&self) -> Vec<Port> {
+        match self.proc {
+            Proc::Cross(_) => vec![Port::B, Port::C],
+            _ => vec![self.port],
+        }
+    }
+
+    fn tick(&mut self, tick: &Tick<'_>, out: &mut Vec<Actuation>) -> Result<Flow, ExperimentError> {
+        while let Ok(c) = self.commands.try_recv() {
+            self.command(c, tick.t_s)?;
+        }
+        self.stats(tick);
+        if let Some(r) = tick.reading(self.port) {
+            self.last_angle_deg = r.angle_deg;
+        }
+        if std::mem::take(&mut self.rebase) {
+            self.origin = (tick.t_s, self.last_angle_deg);
+            if let Proc::Position(_) = self.proc
+                && self.pending_setpoint.is_none()
+            {
+                // A position loop starts by holding where the motor is.
+                self.proc = self.position(self.last_angle_deg)?;
+            }
+        }
+        if let (Some(sp), Proc::Position(p)) = (self.pending_setpoint.take(), &mut self.proc) {
+            p.control(&crate::experiment::ExperimentControl::Setpoint(sp))?;
+        }
+        // Relative time and angle for the procedures that measure from their start.
+        let (t0, a0) = self.origin;
+        self.shifted.clear();
+        for r in tick.readings {
+            let mut r = *r;
+            if r.port == self.port {
+                r.angle_deg -= a0;
+            }
+            self.shifted.push(r);
+        }
+        let rel = Tick {
+            t_s: tick.t_s - t0,
+            dt_s: tick.dt_s,
+            readings: &self.shifted,
+        };
+        let before = out.len();
+        let events = self.events.clone();
+        let send = |e: LabEvent| {
+            let _ = events.send(e);
+        };
+        let flow = match &mut self.proc {
+            Proc::Idle => {
+                out.push(Actuation::new(self.port, OutputCommand::COAST));
+                Flow::Continue
+            }
+            Proc::Position(p) => p.tick(tick, out)?,
+            Proc::Speed(s) => s.tick(tick, out)?,
+            Proc::Relay(r) => {
+                let peaks = r.tuner().peaks().len();
+                let res = r.tick(&rel, out);
+                if r.tuner().peaks().len() != peaks {
+                    send(LabEvent::RelayProgress {
+                        peaks: r.tuner().peaks().len(),
+                    });
+                }
+                match res {
+                    Ok(Flow::Done) => {
+                        if let Some(res) = r.result().cloned() {
+                            send(LabEvent::RelayDone(res));
+                        }
+                        Flow::Done
+                    }
+                    Ok(f) => f,
+                    Err(e) => {
+                        send(LabEvent::Ended {
+                            name: "relay",
+                            why: e.to_string(),
+                        });
+                        Flow::Done
+                    }
+                }
+            }
+            Proc::Zn(z) => {
+                let levels = z.levels().len();
+                let res = z.tick(&rel, out);
+                if z.levels().len() != levels {
+                    send(LabEvent::ZnProgress {
+                        levels: z.levels().to_vec(),
+                    });
+                }
+                match res {
+                    Ok(Flow::Done) => {
+                        if let Some((ku, tu)) = z.result() {
+                            send(LabEvent::ZnDone {
+                                ku_pct_per_deg: ku,
+                                tu_s: tu,
+                                levels: z.levels().to_vec(),
+                            });
+                        }
+                        Flow::Done
+                    }
+                    Ok(f) => f,
+                    Err(e) => {
+                        send(LabEvent::Ended {
+                            name: "zn-search",
+                            why: e.to_string(),
+                        });
+                        Flow::Done
+                    }
+                }
+            }
+            Proc::Identify {
+                step,
+                power_pct,
+                duration_s,
+                t,
+                angle,
+                battery_v,
+            } => {
+                if let Some(r) = rel.reading(self.port) {
+                    t.push(rel.t_s);
+                    angle.push(r.angle_deg);
+                    *battery_v = r.battery_v;
+                }
+                step.tick(&rel, out)?;
+                if rel.t_s + 1e-9 >= *duration_s {
+                    match ident::fit_position_step(t, angle, *power_pct, *battery_v, Zeta::Fixed1)
+                    {
+                        Ok(fit) => send(LabEvent::Identified(Box::new(fit))),
+                        Err(e) => send(LabEvent::Ended {
+                            name: "identify",
+                            why: e.to_string(),
+                        }),
+                    }
+                    Flow::Done
+                } else {
+                    Flow::Continue
+                }
+            }
+            Proc::Cross(c) => {
+                let f = c.tick(&rel, out)?;
+                if f == Flow::Done {
+                    if let (Some(without), Some(with)) = (c.summary_without(), c.summary_with()) {
+                        send(LabEvent::CrossCoupled {
+                            without,
+                            with,
+                            e_without: c.e_without().to_vec(),
+                            e_with: c.e_with().to_vec(),
+                        });
+                    }
+                }
+                f
+            }
+        };
+        // A procedure that says it is done hands back to the mode's resting procedure; the
+        // session itself never ends on its own.
+        if flow == Flow::Done {
+            out.truncate(before);
+            self.finish()?;
+            for p in self.ports() {
+                out.push(Actuation::new(p, OutputCommand::COAST));
+            }
+        }
+        Ok(Flow::Continue)
+    }
+
+    fn params(&self) -> serde_json::Value {
+        json!({ "port": self.port, "mode": self.mode as u8, "gains": self.gains })
+    }
+
+    fn results(&self) -> serde_json::Value {
+        json!({})
+    }
+}
