@@ -685,9 +685,7 @@ impl Stepper {
             let st = backend.read_port(track.port).map_err(backend_err(t_s))?;
             let speed_dps = match track.prev_tacho {
                 // Rounded to 1e-6 deg/s: 17 counts in 20 ms is 850, not 849.9999999999999.
-                Some(prev) if k > 0 => {
-                    (f64::from(st.tacho_deg - prev) / dt_s * 1e6).round() / 1e6
-                }
+                Some(prev) if k > 0 => (f64::from(st.tacho_deg - prev) / dt_s * 1e6).round() / 1e6,
                 _ => 0.0,
             };
             track.prev_tacho = Some(st.tacho_deg);

@@ -23,13 +23,46 @@ use crate::import::{AngleUnit, ImportError, TimeUnit};
 
 /// nxtscope: a terminal oscilloscope and PID tuner for LEGO Mindstorms NXT motors.
 ///
-/// Runs the labs of the two NXT control papers on a simulated motor (the default) and
-/// writes every run as a CSV datalog with a JSON sidecar in `logs/`.
+/// Without a command it opens the live scope and tuner on the simulated motor (press ?
+/// for the keys). The commands run the labs of the two NXT control papers headless and
+/// write every run as a CSV datalog with a JSON sidecar in `logs/`.
 #[derive(Debug, Parser)]
-#[command(name = "nxtscope", version, arg_required_else_help = true)]
+#[command(name = "nxtscope", version)]
 pub struct Cli {
     #[command(subcommand)]
-    pub command: Command,
+    pub command: Option<Command>,
+    #[command(flatten)]
+    pub tui: TuiArgs,
+}
+
+/// The brick to use.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum BackendArg {
+    /// The simulated NXT motor (paper 000's model (6)).
+    Sim,
+}
+
+/// Options of the TUI (no command).
+#[derive(Debug, Clone, Args)]
+pub struct TuiArgs {
+    /// The brick: the simulator (real bricks over USB and Bluetooth are being built).
+    #[arg(long, value_enum, default_value_t = BackendArg::Sim)]
+    pub backend: BackendArg,
+    /// Output port of the motor.
+    #[arg(long, default_value = "A")]
+    pub port: Port,
+    /// Colour theme: dark, light, high-contrast, monochrome, or one of yours.
+    #[arg(long)]
+    pub theme: Option<String>,
+    /// Folder for the datalogs that w records.
+    #[arg(long, default_value = "logs")]
+    pub logs: PathBuf,
+    /// Frame rate cap, in frames per second.
+    #[arg(long, default_value_t = 30.0)]
+    pub fps: f64,
+    /// Control period, in milliseconds.
+    #[arg(long, default_value_t = 20.0)]
+    pub period_ms: f64,
 }
 
 #[derive(Debug, Subcommand)]
@@ -419,6 +452,8 @@ pub enum CliError {
     Ident(#[from] crate::control::ident::IdentError),
     #[error(transparent)]
     Metrics(#[from] crate::control::metrics::MetricsError),
+    #[error(transparent)]
+    Tui(#[from] crate::tui::TuiError),
     #[error("cannot write to stdout: {0}")]
     Stdout(#[from] std::io::Error),
     #[error("cannot encode JSON: {0}")]
@@ -443,7 +478,23 @@ pub enum CliError {
 
 /// Run the parsed command line, writing the report to `stdout`.
 pub fn run(cli: Cli, stdout: &mut dyn Write) -> Result<(), CliError> {
-    match cli.command {
+    let Some(command) = cli.command else {
+        let t = &cli.tui;
+        if !(t.period_ms.is_finite() && (5.0..=1000.0).contains(&t.period_ms)) {
+            return Err(CliError::BadArg {
+                name: "period-ms",
+                why: format!("{} ms: the TUI runs the loop at 5 to 1000 ms", t.period_ms),
+            });
+        }
+        return Ok(crate::tui::run(&crate::tui::TuiOptions {
+            port: t.port,
+            theme: t.theme.clone(),
+            logs: t.logs.clone(),
+            fps: t.fps,
+            period_s: t.period_ms / 1000.0,
+        })?);
+    };
+    match command {
         Command::Run(cmd) => run::run_experiment(cmd, stdout),
         Command::Tune { ku, tu, json } => offline::tune(ku, tu, json, stdout),
         Command::C2d { model, json } => offline::c2d(&model, json, stdout),

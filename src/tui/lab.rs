@@ -52,7 +52,9 @@ impl LabMode {
 
     /// The mode for a number key.
     pub fn from_digit(d: char) -> Option<LabMode> {
-        LabMode::ALL.into_iter().find(|m| char::from(b'0' + *m as u8) == d)
+        LabMode::ALL
+            .into_iter()
+            .find(|m| char::from(b'0' + *m as u8) == d)
     }
 }
 
@@ -70,7 +72,10 @@ pub enum LabCommand {
     StartRelay(RelayConfig),
     StartZnSearch(ZnSearchConfig),
     /// The open-loop step of lab 3 (power %, seconds).
-    StartIdentify { power_pct: i32, duration_s: f64 },
+    StartIdentify {
+        power_pct: i32,
+        duration_s: f64,
+    },
     StartCrossCoupled(CrossCoupledConfig),
     /// Esc: end the running procedure and leave the motor stopped.
     Abort,
@@ -80,13 +85,24 @@ pub enum LabCommand {
 #[derive(Debug, Clone, PartialEq)]
 pub enum LabEvent {
     /// A procedure started (its name) at session time `t_s`.
-    Started { name: &'static str, t_s: f64 },
+    Started {
+        name: &'static str,
+        t_s: f64,
+    },
     /// The relay test's peaks so far.
-    RelayProgress { peaks: usize },
+    RelayProgress {
+        peaks: usize,
+    },
     RelayDone(RelayResult),
     /// The oscillation search's levels so far.
-    ZnProgress { levels: Vec<Level> },
-    ZnDone { ku_pct_per_deg: f64, tu_s: f64, levels: Vec<Level> },
+    ZnProgress {
+        levels: Vec<Level>,
+    },
+    ZnDone {
+        ku_pct_per_deg: f64,
+        tu_s: f64,
+        levels: Vec<Level>,
+    },
     /// Lab 3's fit, with the measured trace it was made from.
     Identified(Box<PositionFit>),
     /// Paper 001's comparison: E = Ω_R − Ω_L of each run.
@@ -97,9 +113,15 @@ pub enum LabEvent {
         e_with: Vec<(f64, f64)>,
     },
     /// A procedure ended without a result (aborted, or failed with the reason).
-    Ended { name: &'static str, why: String },
+    Ended {
+        name: &'static str,
+        why: String,
+    },
     /// The loop's rate and jitter over the last second.
-    Stats { rate_hz: f64, jitter_p99_ms: f64 },
+    Stats {
+        rate_hz: f64,
+        jitter_p99_ms: f64,
+    },
 }
 
 enum Proc {
@@ -321,6 +343,15 @@ impl Experiment for Lab {
         if let (Some(sp), Proc::Position(p)) = (self.pending_setpoint.take(), &mut self.proc) {
             p.control(&crate::experiment::ExperimentControl::Setpoint(sp))?;
         }
+        // A procedure that drives other ports starts at the next tick, when the engine
+        // reads them; until then the motors it has coast.
+        if !self.ports().iter().all(|p| tick.reading(*p).is_some()) {
+            for r in tick.readings {
+                out.push(Actuation::new(r.port, OutputCommand::COAST));
+            }
+            self.rebase = true;
+            return Ok(Flow::Continue);
+        }
         // Relative time and angle for the procedures that measure from their start.
         let (t0, a0) = self.origin;
         self.shifted.clear();
@@ -417,8 +448,7 @@ impl Experiment for Lab {
                 }
                 step.tick(&rel, out)?;
                 if rel.t_s + 1e-9 >= *duration_s {
-                    match ident::fit_position_step(t, angle, *power_pct, *battery_v, Zeta::Fixed1)
-                    {
+                    match ident::fit_position_step(t, angle, *power_pct, *battery_v, Zeta::Fixed1) {
                         Ok(fit) => send(LabEvent::Identified(Box::new(fit))),
                         Err(e) => send(LabEvent::Ended {
                             name: "identify",
@@ -432,15 +462,15 @@ impl Experiment for Lab {
             }
             Proc::Cross(c) => {
                 let f = c.tick(&rel, out)?;
-                if f == Flow::Done {
-                    if let (Some(without), Some(with)) = (c.summary_without(), c.summary_with()) {
-                        send(LabEvent::CrossCoupled {
-                            without,
-                            with,
-                            e_without: c.e_without().to_vec(),
-                            e_with: c.e_with().to_vec(),
-                        });
-                    }
+                if f == Flow::Done
+                    && let (Some(without), Some(with)) = (c.summary_without(), c.summary_with())
+                {
+                    send(LabEvent::CrossCoupled {
+                        without,
+                        with,
+                        e_without: c.e_without().to_vec(),
+                        e_with: c.e_with().to_vec(),
+                    });
                 }
                 f
             }
@@ -449,8 +479,10 @@ impl Experiment for Lab {
         // session itself never ends on its own.
         if flow == Flow::Done {
             out.truncate(before);
+            // Stop the motors this tick drove; the resting procedure takes over next tick.
+            let driven: Vec<Port> = tick.readings.iter().map(|r| r.port).collect();
             self.finish()?;
-            for p in self.ports() {
+            for p in driven {
                 out.push(Actuation::new(p, OutputCommand::COAST));
             }
         }

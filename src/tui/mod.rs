@@ -2,7 +2,245 @@
 //! key handling are pure, drawing takes the state and a frame, and the engine runs on
 //! its own thread so drawing never delays the loop.
 
+pub mod app;
 pub mod lab;
 pub mod plot;
 pub mod session;
 pub mod theme;
+pub mod view;
+
+use std::panic::{AssertUnwindSafe, catch_unwind, resume_unwind};
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use crossterm::event::{self, Event, KeyEventKind};
+use crossterm::terminal::{BeginSynchronizedUpdate, EndSynchronizedUpdate};
+
+use crate::backend::Port;
+use crate::backend::sim::{SimBrick, SimConfig, SimError};
+use crate::control::pid::PidGains;
+use crate::engine::Clock;
+use app::{Action, App, Message};
+use session::{RecorderEvent, Session, SessionConfig, SessionError};
+use theme::{Theme, ThemeSet};
+
+/// How to open the TUI.
+#[derive(Debug, Clone)]
+pub struct TuiOptions {
+    pub port: Port,
+    pub theme: Option<String>,
+    pub logs: PathBuf,
+    pub fps: f64,
+    pub period_s: f64,
+}
+
+/// Why the TUI could not run.
+#[derive(Debug, thiserror::Error)]
+pub enum TuiError {
+    #[error(transparent)]
+    Sim(#[from] SimError),
+    #[error(transparent)]
+    Session(#[from] SessionError),
+    #[error("terminal: {0}")]
+    Terminal(#[from] std::io::Error),
+    #[error("--fps {0}: give 1 to 120 frames per second")]
+    BadFps(f64),
+    #[error("--theme {name}: no such theme (themes: {known})")]
+    UnknownTheme { name: String, known: String },
+}
+
+/// The gains the position loop starts with, in %/deg, %/(deg s), % s/deg.
+pub const START_GAINS: PidGains = PidGains {
+    kp: 1.0,
+    ki: 0.0,
+    kd: 0.02,
+};
+
+/// Pick the theme: `NO_COLOR` wins, then `--theme`, then the default; bad user theme
+/// files are reported in the status line.
+pub fn pick_theme(themes: &ThemeSet, name: Option<&str>) -> Result<Theme, TuiError> {
+    if theme::no_color_requested() {
+        return Ok(Theme::no_color());
+    }
+    match name {
+        None => Ok(themes.default_theme().clone()),
+        Some(n) => themes
+            .get(n)
+            .cloned()
+            .ok_or_else(|| TuiError::UnknownTheme {
+                name: n.to_string(),
+                known: themes.names().join(", "),
+            }),
+    }
+}
+
+/// Carry out what a key asked for.
+pub fn apply(app: &mut App, session: &Session, actions: Vec<Action>) {
+    for a in actions {
+        match a {
+            Action::Lab(c) => {
+                let _ = session.lab.send(c);
+            }
+            Action::Engine(c) => {
+                let _ = session.controls.send(c);
+            }
+            Action::StartRecording => match session.start_recording() {
+                Ok(path) => app.recording = Some(path),
+                Err(e) => {
+                    app.message = Some(Message {
+                        text: format!("cannot record: {e}"),
+                        error: true,
+                    })
+                }
+            },
+            Action::StopRecording => {
+                session.stop_recording();
+                app.recording = None;
+            }
+            Action::Quit => app.quit = true,
+        }
+    }
+}
+
+/// Hand everything that arrived from the engine to the app.
+pub fn pump(app: &mut App, session: &Session) {
+    for s in session.samples.try_iter() {
+        app.on_sample(&s);
+    }
+    for e in session.events.try_iter() {
+        app.on_event(e);
+    }
+    for e in session.recorder_events.try_iter() {
+        match e {
+            RecorderEvent::Started(_) => {}
+            RecorderEvent::Stopped { path, rows } => {
+                app.message = Some(Message {
+                    text: format!("saved {rows} rows to {}", path.display()),
+                    error: false,
+                });
+            }
+            RecorderEvent::Failed { path, why } => {
+                app.recording = None;
+                app.message = Some(Message {
+                    text: format!("recording to {} stopped: {why}", path.display()),
+                    error: true,
+                });
+            }
+        }
+    }
+}
+
+/// Open the TUI on the simulated brick and run it until the user quits. The motors are
+/// stopped and the terminal restored on every way out: `q`, Ctrl-C, SIGTERM, SIGHUP, a
+/// panic, or an engine error.
+pub fn run(opts: &TuiOptions) -> Result<(), TuiError> {
+    if !(opts.fps.is_finite() && (1.0..=120.0).contains(&opts.fps)) {
+        return Err(TuiError::BadFps(opts.fps));
+    }
+    let themes = ThemeSet::load_default();
+    let theme = pick_theme(&themes, opts.theme.as_deref())?;
+    let warning = themes.warnings().first().map(|w| w.to_string());
+    let brick = SimBrick::new(SimConfig::default())?;
+    let session = Session::start(
+        Box::new(brick),
+        SessionConfig {
+            port: opts.port,
+            period_s: opts.period_s,
+            gains: START_GAINS,
+            logs_dir: opts.logs.clone(),
+            clock: Clock::Real,
+        },
+    )?;
+    let mut app = App::new(
+        opts.port,
+        &session.info.name,
+        opts.period_s,
+        START_GAINS,
+        themes,
+        theme,
+    );
+    if let Some(w) = warning {
+        app.message = Some(Message {
+            text: format!("{w}; using the built-in theme"),
+            error: true,
+        });
+    }
+    let signal = Arc::new(AtomicBool::new(false));
+    for sig in [
+        signal_hook::consts::SIGINT,
+        signal_hook::consts::SIGTERM,
+        signal_hook::consts::SIGHUP,
+    ] {
+        signal_hook::flag::register(sig, Arc::clone(&signal))?;
+    }
+    let mut terminal = ratatui::init();
+    let outcome = catch_unwind(AssertUnwindSafe(|| {
+        ui_loop(&mut terminal, &mut app, &session, opts.fps, &signal)
+    }));
+    // Every way out: the engine stops the motors, then the terminal comes back.
+    let stopped = session.shutdown();
+    ratatui::restore();
+    match outcome {
+        Ok(r) => {
+            r?;
+            stopped?;
+            Ok(())
+        }
+        Err(panic) => resume_unwind(panic),
+    }
+}
+
+fn ui_loop(
+    terminal: &mut ratatui::DefaultTerminal,
+    app: &mut App,
+    session: &Session,
+    fps: f64,
+    signal: &AtomicBool,
+) -> Result<(), TuiError> {
+    let frame = Duration::from_secs_f64(1.0 / fps);
+    let mut frames = 0u32;
+    let mut fps_since = Instant::now();
+    loop {
+        let started = Instant::now();
+        pump(app, session);
+        if session.engine_ended() && app.message.as_ref().is_none_or(|m| !m.error) {
+            app.message = Some(Message {
+                text: "the engine stopped: the motors are stopped; q quits".to_string(),
+                error: true,
+            });
+        }
+        app.refresh();
+        crossterm::execute!(terminal.backend_mut(), BeginSynchronizedUpdate)?;
+        terminal.draw(|f| view::draw(app, f))?;
+        crossterm::execute!(terminal.backend_mut(), EndSynchronizedUpdate)?;
+        frames += 1;
+        if fps_since.elapsed() >= Duration::from_secs(1) {
+            app.fps = f64::from(frames) / fps_since.elapsed().as_secs_f64();
+            frames = 0;
+            fps_since = Instant::now();
+        }
+        // Keys until the next frame is due.
+        while let Some(left) = frame.checked_sub(started.elapsed()) {
+            if signal.load(Ordering::Relaxed) {
+                return Ok(());
+            }
+            if !event::poll(left)? {
+                break;
+            }
+            if let Event::Key(k) = event::read()?
+                && k.kind == KeyEventKind::Press
+            {
+                let actions = app.on_key(k);
+                apply(app, session, actions);
+            }
+            if app.quit {
+                return Ok(());
+            }
+        }
+        if app.quit || signal.load(Ordering::Relaxed) {
+            return Ok(());
+        }
+    }
+}

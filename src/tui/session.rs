@@ -12,14 +12,14 @@ use crate::backend::{Backend, BackendInfo, Port};
 use crate::control::pid::PidGains;
 use crate::datalog::{self, DatalogError, DatalogWriter, Sample, Sidecar};
 use crate::engine::{
-    self, ChannelSink, Clock, Control, EngineConfig, EngineError, EngineHandle, SampleSink,
-    Step, Stepper, ThreadedSink,
+    self, ChannelSink, Clock, Control, EngineConfig, EngineError, EngineHandle, SampleSink, Step,
+    Stepper, ThreadedSink,
 };
 use crate::experiment::ExperimentError;
 
 /// Start or stop recording.
 pub enum RecorderCmd {
-    Start(PathBuf, DatalogWriter<File>),
+    Start(PathBuf, Box<DatalogWriter<File>>),
     Stop,
 }
 
@@ -73,7 +73,7 @@ impl SampleSink for Recorder {
             match c {
                 RecorderCmd::Start(path, writer) => {
                     self.close();
-                    match ThreadedSink::spawn(writer) {
+                    match ThreadedSink::spawn(*writer) {
                         Ok(sink) => {
                             let _ = self.events.send(RecorderEvent::Started(path.clone()));
                             self.active = Some((path, sink));
@@ -118,16 +118,18 @@ pub struct SessionConfig {
     pub clock: Clock,
 }
 
+struct VirtualDriver {
+    backend: Box<dyn Backend>,
+    lab: Box<Lab>,
+    stepper: Stepper,
+    channel: ChannelSink,
+    recorder: Recorder,
+    controls: Receiver<Control>,
+}
+
 enum Driver {
     Live(Option<EngineHandle>),
-    Virtual {
-        backend: Box<dyn Backend>,
-        lab: Box<Lab>,
-        stepper: Stepper,
-        channel: ChannelSink,
-        recorder: Recorder,
-        controls: Receiver<Control>,
-    },
+    Virtual(Box<VirtualDriver>),
 }
 
 /// Why a session could not start or ended badly.
@@ -195,14 +197,14 @@ impl Session {
                 let (c_tx, c_rx) = mpsc::channel();
                 (
                     c_tx,
-                    Driver::Virtual {
+                    Driver::Virtual(Box::new(VirtualDriver {
                         backend,
                         lab: Box::new(lab),
                         stepper,
                         channel,
                         recorder,
                         controls: c_rx,
-                    },
+                    })),
                 )
             }
         };
@@ -222,15 +224,15 @@ impl Session {
 
     /// Virtual time: run the engine for `seconds` more. Live: time passes by itself.
     pub fn advance(&mut self, seconds: f64) -> Result<(), SessionError> {
-        if let Driver::Virtual {
-            backend,
-            lab,
-            stepper,
-            channel,
-            recorder,
-            controls,
-        } = &mut self.driver
-        {
+        if let Driver::Virtual(v) = &mut self.driver {
+            let VirtualDriver {
+                backend,
+                lab,
+                stepper,
+                channel,
+                recorder,
+                controls,
+            } = v.as_mut();
             let until = stepper.next_t_s() + seconds - 1e-9;
             while stepper.next_t_s() <= until {
                 let mut sinks: [&mut dyn SampleSink; 2] = [channel, recorder];
@@ -248,14 +250,16 @@ impl Session {
     pub fn engine_ended(&self) -> bool {
         match &self.driver {
             Driver::Live(h) => h.as_ref().is_none_or(EngineHandle::is_finished),
-            Driver::Virtual { .. } => false,
+            Driver::Virtual(_) => false,
         }
     }
 
     /// Start recording to a new timestamped datalog in the logs folder.
     pub fn start_recording(&self) -> Result<PathBuf, DatalogError> {
         let (path, writer) = datalog::create_timestamped(&self.logs_dir, "tui")?;
-        let _ = self.recorder.send(RecorderCmd::Start(path.clone(), writer));
+        let _ = self
+            .recorder
+            .send(RecorderCmd::Start(path.clone(), Box::new(writer)));
         Ok(path)
     }
 
@@ -276,11 +280,9 @@ impl Session {
                     run.result?;
                 }
             }
-            Driver::Virtual {
-                backend, recorder, ..
-            } => {
-                recorder.flush()?;
-                backend
+            Driver::Virtual(v) => {
+                v.recorder.flush()?;
+                v.backend
                     .stop_all()
                     .map_err(|source| EngineError::Backend { t_s: 0.0, source })?;
             }

@@ -1,0 +1,744 @@
+//! The TUI's state and what keys do to it, with no terminal and no clock: [`App`] takes
+//! samples and lab events as they come, turns key presses into [`Action`]s for the
+//! session (lab commands, engine controls, recording), and prepares what the view draws
+//! (traces, step metrics against the spec, tuning rows, fits, Bode data).
+
+use std::path::PathBuf;
+
+use crossterm::event::{KeyCode, KeyEvent, KeyModifiers};
+
+use super::lab::{LabCommand, LabEvent, LabMode};
+use super::plot::TraceBuf;
+use super::theme::{Theme, ThemeSet};
+use crate::backend::Port;
+use crate::control::design::{self, Design, DesignTarget};
+use crate::control::ident::PositionFit;
+use crate::control::lti::{self, Tf};
+use crate::control::metrics::{self, DesignSpec, StepMetrics};
+use crate::control::pid::PidGains;
+use crate::control::relay::RelayConfig;
+use crate::control::tuning::{self, TuningRow};
+use crate::datalog::Sample;
+use crate::engine::Control;
+use crate::experiment::{CrossCoupledConfig, Level, SpeedDifference, ZnSearchConfig};
+
+/// What the session must do for a key.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Action {
+    Lab(LabCommand),
+    Engine(Control),
+    StartRecording,
+    StopRecording,
+    Quit,
+}
+
+/// The rows of the gains panel (mode 2 and 4).
+pub const GAIN_ROWS: [&str; 4] = ["Kp", "Ki", "Kd", "step"];
+
+/// Seconds of history kept per trace (the longest time base).
+const HISTORY_S: f64 = 60.0;
+
+/// The time bases offered, in seconds.
+pub const TIME_BASES_S: [f64; 7] = [2.0, 5.0, 10.0, 20.0, 30.0, 45.0, 60.0];
+
+/// The traces of the main port.
+#[derive(Debug, Clone, Default)]
+pub struct Traces {
+    pub angle: TraceBuf,
+    pub setpoint: TraceBuf,
+    pub speed: TraceBuf,
+    pub speed_setpoint: TraceBuf,
+    pub pwm: TraceBuf,
+    pub actual_pwm: TraceBuf,
+}
+
+impl Traces {
+    fn new(capacity: usize) -> Traces {
+        Traces {
+            angle: TraceBuf::with_capacity(capacity),
+            setpoint: TraceBuf::with_capacity(capacity),
+            speed: TraceBuf::with_capacity(capacity),
+            speed_setpoint: TraceBuf::with_capacity(capacity),
+            pwm: TraceBuf::with_capacity(capacity),
+            actual_pwm: TraceBuf::with_capacity(capacity),
+        }
+    }
+}
+
+/// A procedure's progress, for the panels.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub enum Progress {
+    #[default]
+    None,
+    Relay {
+        peaks: usize,
+    },
+    Zn {
+        levels: Vec<Level>,
+    },
+    Identify {
+        since_s: f64,
+    },
+    Cross {
+        since_s: f64,
+    },
+}
+
+/// Paper 001's two runs: their speed differences and E traces (t s, deg/s).
+#[derive(Debug, Clone, PartialEq)]
+pub struct CrossResult {
+    pub without: SpeedDifference,
+    pub with: SpeedDifference,
+    pub e_without: Vec<(f64, f64)>,
+    pub e_with: Vec<(f64, f64)>,
+}
+
+/// A status line message.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Message {
+    pub text: String,
+    pub error: bool,
+}
+
+/// Bode data of mode 4: (ω rad/s, |G| dB, ∠G deg) of the ZOH plant and of the loop.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct BodeData {
+    pub plant: Vec<(f64, f64, f64)>,
+    pub loop_: Vec<(f64, f64, f64)>,
+    pub plant_margins: Option<lti::Margins>,
+    pub loop_margins: Option<lti::Margins>,
+}
+
+/// The whole UI state.
+pub struct App {
+    pub mode: LabMode,
+    pub port: Port,
+    pub backend_name: String,
+    pub period_s: f64,
+    pub traces: Traces,
+    /// Time of the newest sample, in seconds.
+    pub now_s: f64,
+    pub timebase_s: f64,
+    /// Display frozen at this time (acquisition goes on).
+    pub frozen_at_s: Option<f64>,
+    /// Autoscale on; when off, the y bounds are frozen at these.
+    pub autoscale: bool,
+    pub frozen_bounds: Option<[[f64; 2]; 3]>,
+    /// Trigger mode: each set-point step at t = 0, the previous one dim beside it.
+    pub trigger: bool,
+    /// Times of the set-point steps seen.
+    pub steps_s: Vec<f64>,
+    pub gains: PidGains,
+    /// Selected row: 0..4 gains panel, 4.. rules table.
+    pub selected: usize,
+    /// Fine adjustment (×1.01 instead of ×1.1).
+    pub fine: bool,
+    /// A value being typed for the selected row.
+    pub editing: Option<String>,
+    /// Size of the set-point step, in degrees.
+    pub step_deg: f64,
+    /// The set-point the next `s` goes to (relative: toggles between base and base+step).
+    pub setpoint_deg: f64,
+    pub step_up: bool,
+    pub spec: DesignSpec,
+    pub band: f64,
+    pub metrics: Option<StepMetrics>,
+    pub speed_pct: i32,
+    pub held: bool,
+    pub progress: Progress,
+    pub ku_tu: Option<(f64, f64, &'static str)>,
+    pub rules: Vec<TuningRow>,
+    pub fit: Option<PositionFit>,
+    pub design_target: DesignTarget,
+    pub design: Option<Design>,
+    pub bode: BodeData,
+    pub cross: Option<CrossResult>,
+    pub rate_hz: f64,
+    pub jitter_p99_ms: f64,
+    pub battery_v: f64,
+    pub recording: Option<PathBuf>,
+    pub message: Option<Message>,
+    pub help: bool,
+    pub themes: ThemeSet,
+    pub theme: Theme,
+    pub fps: f64,
+    pub quit: bool,
+    last_setpoint: Option<f64>,
+}
+
+fn adjust(v: f64, up: bool, fine: bool) -> f64 {
+    let f = if fine { 1.01 } else { 1.1 };
+    if v == 0.0 {
+        // From zero, the first press gives a small value to grow from.
+        if up { 0.01 } else { 0.0 }
+    } else if up {
+        v * f
+    } else {
+        v / f
+    }
+}
+
+impl App {
+    pub fn new(
+        port: Port,
+        backend_name: &str,
+        period_s: f64,
+        gains: PidGains,
+        themes: ThemeSet,
+        theme: Theme,
+    ) -> App {
+        let capacity = (HISTORY_S / period_s).ceil() as usize + 1;
+        App {
+            mode: LabMode::Position,
+            port,
+            backend_name: backend_name.to_string(),
+            period_s,
+            traces: Traces::new(capacity),
+            now_s: 0.0,
+            timebase_s: 10.0,
+            frozen_at_s: None,
+            autoscale: true,
+            frozen_bounds: None,
+            trigger: false,
+            steps_s: Vec::new(),
+            gains,
+            selected: 0,
+            fine: false,
+            editing: None,
+            step_deg: 500.0,
+            setpoint_deg: 0.0,
+            step_up: true,
+            spec: DesignSpec {
+                max_overshoot_pct: Some(5.0),
+                max_settling_time_s: Some(1.0),
+                max_rise_time_s: None,
+            },
+            band: 0.02,
+            metrics: None,
+            speed_pct: 50,
+            held: false,
+            progress: Progress::None,
+            ku_tu: None,
+            rules: Vec::new(),
+            fit: None,
+            design_target: DesignTarget {
+                max_rise_time_s: 0.2,
+                max_overshoot_pct: 1.0,
+                max_settling_time_s: None,
+            },
+            design: None,
+            bode: BodeData::default(),
+            cross: None,
+            rate_hz: 0.0,
+            jitter_p99_ms: 0.0,
+            battery_v: 0.0,
+            recording: None,
+            message: None,
+            help: false,
+            themes,
+            theme,
+            fps: 0.0,
+            quit: false,
+            last_setpoint: None,
+        }
+    }
+
+    fn say(&mut self, text: impl Into<String>, error: bool) {
+        self.message = Some(Message {
+            text: text.into(),
+            error,
+        });
+    }
+
+    /// A sample from the engine.
+    pub fn on_sample(&mut self, s: &Sample) {
+        if s.port != self.port {
+            return;
+        }
+        let t = s.t_s;
+        self.now_s = t;
+        self.battery_v = s.battery_v;
+        let tr = &mut self.traces;
+        tr.angle.push(t, s.angle_deg);
+        if let Some(sp) = s.setpoint_deg {
+            tr.setpoint.push(t, sp);
+        }
+        tr.speed.push(t, s.speed_dps);
+        if let Some(sp) = s.setpoint_dps {
+            tr.speed_setpoint.push(t, sp);
+        }
+        tr.pwm.push(t, s.pwm_pct);
+        tr.actual_pwm.push(t, s.actual_pwm_pct);
+        self.held = s.hold;
+        // A step is a change of the set-point (a loop starting to hold where it is is not).
+        let changed = s.setpoint_deg.is_some() && s.setpoint_deg != self.last_setpoint;
+        self.last_setpoint = s.setpoint_deg;
+        if s.event == "step" && changed {
+            self.steps_s.push(t);
+            if self.steps_s.len() > 16 {
+                self.steps_s.remove(0);
+            }
+        }
+    }
+
+    /// An event from the lab.
+    pub fn on_event(&mut self, e: LabEvent) {
+        match e {
+            LabEvent::Started { name, t_s } => {
+                self.progress = match name {
+                    "relay" => Progress::Relay { peaks: 0 },
+                    "zn-search" => Progress::Zn { levels: Vec::new() },
+                    "identify" => Progress::Identify { since_s: t_s },
+                    _ => Progress::Cross { since_s: t_s },
+                };
+                self.say(format!("{name} running: Esc aborts"), false);
+            }
+            LabEvent::RelayProgress { peaks } => self.progress = Progress::Relay { peaks },
+            LabEvent::RelayDone(r) => {
+                self.progress = Progress::None;
+                self.set_ku_tu(r.ku_pct_per_deg, r.tu_s, "relay");
+                self.say(
+                    format!(
+                        "relay: Ku {:.3} %/deg, Tu {:.3} s (a = {:.1}°): pick a rule, a applies",
+                        r.ku_pct_per_deg, r.tu_s, r.amplitude_deg
+                    ),
+                    false,
+                );
+            }
+            LabEvent::ZnProgress { levels } => self.progress = Progress::Zn { levels },
+            LabEvent::ZnDone {
+                ku_pct_per_deg,
+                tu_s,
+                ..
+            } => {
+                self.progress = Progress::None;
+                self.set_ku_tu(ku_pct_per_deg, tu_s, "Z-N search");
+                self.say(
+                    format!("Z-N search: Ku {ku_pct_per_deg:.3} %/deg, Tu {tu_s:.3} s"),
+                    false,
+                );
+            }
+            LabEvent::Identified(fit) => {
+                self.progress = Progress::None;
+                self.say(
+                    format!(
+                        "fit: K {:.4} rad/s/V, ωn {:.2} rad/s, RMSE {:.2}°",
+                        fit.model.k_rad_per_s_per_v, fit.model.wn_rad_per_s, fit.model.rmse_deg
+                    ),
+                    false,
+                );
+                self.fit = Some(*fit);
+                self.bode = BodeData::default();
+                self.design = None;
+            }
+            LabEvent::CrossCoupled {
+                without,
+                with,
+                e_without,
+                e_with,
+            } => {
+                self.progress = Progress::None;
+                self.cross = Some(CrossResult {
+                    without,
+                    with,
+                    e_without,
+                    e_with,
+                });
+            }
+            LabEvent::Ended { name, why } => {
+                self.progress = Progress::None;
+                self.say(format!("{name}: {why}"), true);
+            }
+            LabEvent::Stats {
+                rate_hz,
+                jitter_p99_ms,
+            } => {
+                self.rate_hz = rate_hz;
+                self.jitter_p99_ms = jitter_p99_ms;
+            }
+        }
+    }
+
+    fn set_ku_tu(&mut self, ku: f64, tu: f64, how: &'static str) {
+        self.ku_tu = Some((ku, tu, how));
+        self.rules = tuning::rules(ku, tu).unwrap_or_default();
+        // Select the Z-N PID row: the papers' first choice.
+        let zn = self
+            .rules
+            .iter()
+            .position(|r| r.rule == "Z-N PID")
+            .unwrap_or(0);
+        self.selected = GAIN_ROWS.len() + zn;
+    }
+
+    /// The model of mode 4: the identified one, or paper 000's model (6).
+    pub fn model(&self) -> (Vec<f64>, Vec<f64>, &'static str) {
+        match &self.fit {
+            Some(f) => {
+                let (n, d) = f.model.num_den_rad_per_v();
+                (n, d, "identified")
+            }
+            None => (vec![3920.0], vec![1.0, 90.0, 2025.0, 0.0], "paper 000 (6)"),
+        }
+    }
+
+    /// Work out what the view needs (once per frame, before drawing).
+    pub fn refresh(&mut self) {
+        // Step metrics of the latest step, against the spec.
+        self.metrics = None;
+        if let Some(&t0) = self.steps_s.last() {
+            let win = self.traces.angle.window(t0, self.now_s);
+            let sp = self
+                .traces
+                .setpoint
+                .window(t0, self.now_s)
+                .first()
+                .map(|p| p.1);
+            let y0 = self
+                .traces
+                .angle
+                .window(t0 - self.period_s * 1.5, t0)
+                .first()
+                .map(|p| p.1);
+            if let (Some(sp), Some(y0)) = (sp, y0)
+                && win.len() > 10
+                && sp != y0
+            {
+                let (t, y): (Vec<f64>, Vec<f64>) = win.iter().copied().unzip();
+                self.metrics = metrics::step_metrics(&t, &y, t0, y0, sp, self.band).ok();
+            }
+        }
+        if self.mode == LabMode::Design && self.bode.plant.is_empty() {
+            self.compute_bode();
+        }
+    }
+
+    fn compute_bode(&mut self) {
+        let (n, d, _) = self.model();
+        let Ok(plant) = Tf::new(n, d).and_then(|g| g.c2d_zoh(self.period_s)) else {
+            return;
+        };
+        let w_max = std::f64::consts::PI / self.period_s * 0.999;
+        let Ok(w) = lti::logspace(0.1, w_max, 200) else {
+            return;
+        };
+        let k = design::pct_per_deg_to_v_per_rad(self.battery_v.max(1.0));
+        let g = self.gains;
+        let c = design::pid_tf(
+            PidGains {
+                kp: g.kp * k,
+                ki: g.ki * k,
+                kd: g.kd * k,
+            },
+            self.period_s,
+            0.0,
+        );
+        self.bode.plant = lti::bode(&plant, &w).unwrap_or_default();
+        self.bode.plant_margins = lti::margins(&plant).ok();
+        if let Ok(l) = c.and_then(|c| c.series(&plant)) {
+            self.bode.loop_ = lti::bode(&l, &w).unwrap_or_default();
+            self.bode.loop_margins = lti::margins(&l).ok();
+        }
+    }
+
+    fn run_design(&mut self) {
+        let (n, d, what) = self.model();
+        let plant = match Tf::new(n, d).and_then(|g| g.c2d_zoh(self.period_s)) {
+            Ok(p) => p,
+            Err(e) => return self.say(format!("design: {e}"), true),
+        };
+        match design::design_pid(&plant, &self.design_target) {
+            Ok(des) => {
+                let k = design::pct_per_deg_to_v_per_rad(self.battery_v.max(1.0));
+                let g = des.gains_model_units;
+                self.gains = PidGains {
+                    kp: g.kp / k,
+                    ki: g.ki / k,
+                    kd: g.kd / k,
+                };
+                self.say(
+                    format!(
+                        "designed on the {what} model: Kp {:.3} Ki {:.3} Kd {:.4}; s runs it",
+                        self.gains.kp, self.gains.ki, self.gains.kd
+                    ),
+                    false,
+                );
+                self.design = Some(des);
+                self.bode = BodeData::default();
+            }
+            Err(e) => self.say(format!("design: {e}"), true),
+        }
+    }
+
+    /// The y bounds the charts have now (angle with set-point, speed, PWM).
+    pub fn current_bounds(&self) -> [[f64; 2]; 3] {
+        let t1 = self.frozen_at_s.unwrap_or(self.now_s);
+        let t0 = t1 - self.timebase_s;
+        let tr = &self.traces;
+        [
+            super::plot::auto_bounds(&[tr.angle.window(t0, t1), tr.setpoint.window(t0, t1)], 10.0),
+            super::plot::auto_bounds(&[tr.speed.window(t0, t1)], 20.0),
+            [-100.0, 100.0],
+        ]
+    }
+
+    fn rows(&self) -> usize {
+        GAIN_ROWS.len() + self.rules.len()
+    }
+
+    fn row_value(&self, row: usize) -> f64 {
+        match row {
+            0 => self.gains.kp,
+            1 => self.gains.ki,
+            2 => self.gains.kd,
+            _ => self.step_deg,
+        }
+    }
+
+    fn set_row(&mut self, row: usize, v: f64) -> Vec<Action> {
+        if !v.is_finite() {
+            self.say("not a number", true);
+            return Vec::new();
+        }
+        match row {
+            0..=2 => {
+                match row {
+                    0 => self.gains.kp = v,
+                    1 => self.gains.ki = v,
+                    _ => self.gains.kd = v,
+                }
+                self.bode = BodeData::default();
+                vec![Action::Lab(LabCommand::Gains(self.gains))]
+            }
+            _ => {
+                self.step_deg = v;
+                Vec::new()
+            }
+        }
+    }
+
+    fn apply_rule(&mut self, i: usize) -> Vec<Action> {
+        let Some(r) = self.rules.get(i) else {
+            return Vec::new();
+        };
+        self.gains = r.gains();
+        self.say(
+            format!(
+                "{} applied: Kp {:.3} Ki {:.3} Kd {:.4}; s steps with it",
+                r.rule, self.gains.kp, self.gains.ki, self.gains.kd
+            ),
+            false,
+        );
+        self.bode = BodeData::default();
+        vec![Action::Lab(LabCommand::Gains(self.gains))]
+    }
+
+    fn step(&mut self) -> Vec<Action> {
+        let base = self.traces.setpoint.last().map_or(0.0, |p| {
+            p.1 - if self.step_up { 0.0 } else { self.step_deg }
+        });
+        let target = if self.step_up {
+            base + self.step_deg
+        } else {
+            base
+        };
+        self.step_up = !self.step_up;
+        self.setpoint_deg = target;
+        vec![Action::Lab(LabCommand::Setpoint(target))]
+    }
+
+    /// A key press; returns what the session must do.
+    pub fn on_key(&mut self, key: KeyEvent) -> Vec<Action> {
+        let ctrl = key.modifiers.contains(KeyModifiers::CONTROL);
+        if ctrl && matches!(key.code, KeyCode::Char('c')) {
+            self.quit = true;
+            return vec![Action::Quit];
+        }
+        if self.help {
+            self.help = false;
+            return Vec::new();
+        }
+        // Typing a value for the selected row.
+        if let Some(buf) = &mut self.editing {
+            match key.code {
+                KeyCode::Char(c) if c.is_ascii_digit() || c == '.' || c == '-' || c == 'e' => {
+                    buf.push(c);
+                }
+                KeyCode::Backspace => {
+                    buf.pop();
+                }
+                KeyCode::Esc => self.editing = None,
+                KeyCode::Enter => {
+                    let text = self.editing.take().unwrap_or_default();
+                    return match text.trim().parse::<f64>() {
+                        Ok(v) => self.set_row(self.selected, v),
+                        Err(_) => {
+                            self.say(format!("'{text}' is not a number"), true);
+                            Vec::new()
+                        }
+                    };
+                }
+                _ => {}
+            }
+            return Vec::new();
+        }
+        let shift = key.modifiers.contains(KeyModifiers::SHIFT);
+        match key.code {
+            KeyCode::Char('q') => {
+                self.quit = true;
+                vec![Action::Quit]
+            }
+            KeyCode::Char('?') => {
+                self.help = true;
+                Vec::new()
+            }
+            KeyCode::Esc => {
+                self.progress = Progress::None;
+                vec![Action::Lab(LabCommand::Abort)]
+            }
+            KeyCode::Char(c @ '1'..='5') => {
+                let Some(m) = LabMode::from_digit(c) else {
+                    return Vec::new();
+                };
+                self.mode = m;
+                self.message = None;
+                vec![Action::Lab(LabCommand::Mode(m))]
+            }
+            KeyCode::Char('w') => {
+                if self.recording.is_some() {
+                    vec![Action::StopRecording]
+                } else {
+                    vec![Action::StartRecording]
+                }
+            }
+            KeyCode::Char('t') => {
+                let next = self.themes.next_after(&self.theme.name).clone();
+                self.theme = if self.theme.no_color {
+                    Theme::no_color()
+                } else {
+                    next
+                };
+                Vec::new()
+            }
+            KeyCode::Char(' ') => {
+                self.frozen_at_s = match self.frozen_at_s {
+                    Some(_) => None,
+                    None => Some(self.now_s),
+                };
+                Vec::new()
+            }
+            KeyCode::Char('+') | KeyCode::Char('=') => {
+                let i = TIME_BASES_S
+                    .iter()
+                    .position(|t| *t >= self.timebase_s)
+                    .unwrap_or(0);
+                self.timebase_s = TIME_BASES_S[(i + 1).min(TIME_BASES_S.len() - 1)];
+                Vec::new()
+            }
+            KeyCode::Char('-') => {
+                let i = TIME_BASES_S
+                    .iter()
+                    .position(|t| *t >= self.timebase_s)
+                    .unwrap_or(0);
+                self.timebase_s = TIME_BASES_S[i.saturating_sub(1)];
+                Vec::new()
+            }
+            KeyCode::Char('A') => {
+                self.autoscale = !self.autoscale;
+                // Off keeps the scale the screen has now.
+                self.frozen_bounds = (!self.autoscale).then(|| self.current_bounds());
+                Vec::new()
+            }
+            KeyCode::Char('T') => {
+                self.trigger = !self.trigger;
+                Vec::new()
+            }
+            KeyCode::Char('f') => {
+                self.fine = !self.fine;
+                Vec::new()
+            }
+            _ => self.mode_key(key, shift),
+        }
+    }
+
+    fn mode_key(&mut self, key: KeyEvent, shift: bool) -> Vec<Action> {
+        match (self.mode, key.code) {
+            (LabMode::SpeedReg, KeyCode::Up | KeyCode::Right) => {
+                self.speed_pct = (self.speed_pct + 5).min(100);
+                vec![Action::Lab(LabCommand::Speed(self.speed_pct))]
+            }
+            (LabMode::SpeedReg, KeyCode::Down | KeyCode::Left) => {
+                self.speed_pct = (self.speed_pct - 5).max(-100);
+                vec![Action::Lab(LabCommand::Speed(self.speed_pct))]
+            }
+            (LabMode::SpeedReg, KeyCode::Char('d')) | (_, KeyCode::Char('d')) => {
+                vec![Action::Engine(Control::Hold {
+                    port: self.port,
+                    held: !self.held,
+                })]
+            }
+            (LabMode::Position | LabMode::Design, KeyCode::Up) => {
+                self.selected = (self.selected + self.rows() - 1) % self.rows();
+                Vec::new()
+            }
+            (LabMode::Position | LabMode::Design, KeyCode::Down) => {
+                self.selected = (self.selected + 1) % self.rows();
+                Vec::new()
+            }
+            (LabMode::Position | LabMode::Design, KeyCode::Left | KeyCode::Right)
+                if self.selected < GAIN_ROWS.len() =>
+            {
+                let up = key.code == KeyCode::Right;
+                let v = adjust(self.row_value(self.selected), up, self.fine || shift);
+                self.set_row(self.selected, v)
+            }
+            (LabMode::Position | LabMode::Design, KeyCode::Enter) => {
+                if self.selected < GAIN_ROWS.len() {
+                    self.editing = Some(String::new());
+                    Vec::new()
+                } else {
+                    self.apply_rule(self.selected - GAIN_ROWS.len())
+                }
+            }
+            (LabMode::Position, KeyCode::Char('a')) => {
+                let i = self
+                    .selected
+                    .checked_sub(GAIN_ROWS.len())
+                    .unwrap_or_else(|| {
+                        self.rules
+                            .iter()
+                            .position(|r| r.rule == "Z-N PID")
+                            .unwrap_or(0)
+                    });
+                self.apply_rule(i)
+            }
+            (LabMode::Position | LabMode::Design, KeyCode::Char('s')) => self.step(),
+            (LabMode::Position, KeyCode::Char('r')) => {
+                vec![Action::Lab(LabCommand::StartRelay(RelayConfig::default()))]
+            }
+            (LabMode::Position, KeyCode::Char('z')) => {
+                vec![Action::Lab(LabCommand::StartZnSearch(
+                    ZnSearchConfig::default(),
+                ))]
+            }
+            (LabMode::Identify, KeyCode::Char('s')) => {
+                self.fit = None;
+                vec![Action::Lab(LabCommand::StartIdentify {
+                    power_pct: 100,
+                    duration_s: 10.0,
+                })]
+            }
+            (LabMode::Design, KeyCode::Char('D')) => {
+                self.run_design();
+                vec![Action::Lab(LabCommand::Gains(self.gains))]
+            }
+            (LabMode::CrossCoupled, KeyCode::Char('s')) => {
+                self.cross = None;
+                vec![Action::Lab(LabCommand::StartCrossCoupled(
+                    CrossCoupledConfig::default(),
+                ))]
+            }
+            _ => Vec::new(),
+        }
+    }
+}

@@ -1,0 +1,887 @@
+//! Drawing only: [`draw`] takes the [`App`] and a frame and paints the screen: the header,
+//! the mode's braille charts, its panels, the key line, and the help overlay; below
+//! 80×24 it says "terminal too small" instead.
+
+use ratatui::Frame;
+use ratatui::layout::{Constraint, Layout, Rect};
+use ratatui::style::{Color, Modifier, Style};
+use ratatui::symbols::Marker;
+use ratatui::text::{Line, Span};
+use ratatui::widgets::{Axis, Block, Borders, Chart, Clear, Dataset, GraphType, Paragraph, Wrap};
+
+use super::app::{App, GAIN_ROWS, Progress};
+use super::lab::LabMode;
+use super::plot::{self, TraceBuf};
+use crate::control::metrics;
+
+/// The smallest screen drawn.
+pub const MIN_W: u16 = 80;
+pub const MIN_H: u16 = 24;
+
+/// Draw the whole screen.
+pub fn draw(app: &App, f: &mut Frame) {
+    let area = f.area();
+    let th = &app.theme;
+    f.render_widget(Block::default().style(th.style(th.text)), area);
+    if area.width < MIN_W || area.height < MIN_H {
+        let msg = format!(
+            "terminal too small: {}×{}, nxtscope needs {MIN_W}×{MIN_H}",
+            area.width, area.height
+        );
+        f.render_widget(
+            Paragraph::new(msg)
+                .style(th.style(th.warn))
+                .wrap(Wrap { trim: true }),
+            area,
+        );
+        return;
+    }
+    let panel_h = if area.height >= 36 { 8 } else { 7 };
+    let [header, body, panel, status, keys] = Layout::vertical([
+        Constraint::Length(1),
+        Constraint::Min(8),
+        Constraint::Length(panel_h),
+        Constraint::Length(1),
+        Constraint::Length(1),
+    ])
+    .areas(area);
+    draw_header(app, f, header);
+    match app.mode {
+        LabMode::SpeedReg => draw_speed(app, f, body, panel),
+        LabMode::Position => draw_position(app, f, body, panel),
+        LabMode::Identify => draw_identify(app, f, body, panel),
+        LabMode::Design => draw_design(app, f, body, panel),
+        LabMode::CrossCoupled => draw_cross(app, f, body, panel),
+    }
+    draw_status(app, f, status);
+    draw_keys(app, f, keys);
+    if app.help {
+        draw_help(app, f, area);
+    }
+}
+
+fn draw_header(app: &App, f: &mut Frame, area: Rect) {
+    let th = &app.theme;
+    let narrow = area.width < 110;
+    let rec = match &app.recording {
+        Some(p) => {
+            let name = if narrow {
+                p.file_name()
+                    .map_or(p.display().to_string(), |n| n.to_string_lossy().to_string())
+            } else {
+                p.display().to_string()
+            };
+            Span::styled(format!("● REC {name}"), th.style(th.error))
+        }
+        None if narrow => Span::styled("○ rec off", th.style(th.border)),
+        None => Span::styled("○ not recording", th.style(th.border)),
+    };
+    let freeze = if app.frozen_at_s.is_some() {
+        "  ❚❚ FROZEN"
+    } else {
+        ""
+    };
+    let line = Line::from(vec![
+        Span::styled(
+            " nxtscope ",
+            th.style(th.title).add_modifier(Modifier::BOLD),
+        ),
+        Span::styled(
+            format!(" {} {} ", app.backend_name, app.port),
+            th.style(th.text),
+        ),
+        Span::styled(
+            format!("▸{} {} ", app.mode as u8, app.mode.title()),
+            th.style(th.highlight).add_modifier(Modifier::BOLD),
+        ),
+        Span::styled(
+            format!(
+                " {:.1} Hz  jitter p99 {:.2} ms  {:.2} V  ",
+                app.rate_hz, app.jitter_p99_ms, app.battery_v
+            ),
+            th.style(th.text),
+        ),
+        rec,
+        Span::styled(
+            format!("{freeze}  {:.0} fps  ? help", app.fps),
+            th.style(th.text),
+        ),
+    ]);
+    f.render_widget(Paragraph::new(line), area);
+}
+
+/// The displayed time window and the origin of the x axis.
+fn window(app: &App) -> (f64, f64, f64) {
+    if app.trigger
+        && let Some(&t0) = app.steps_s.last()
+    {
+        return (t0, t0 + app.timebase_s, t0);
+    }
+    let t1 = app.frozen_at_s.unwrap_or(app.now_s);
+    (t1 - app.timebase_s, t1, t1)
+}
+
+/// Decimated, shifted points of one trace for a chart `columns` wide.
+fn points(trace: &TraceBuf, t0: f64, t1: f64, origin: f64, columns: usize) -> Vec<(f64, f64)> {
+    let mut dec = Vec::new();
+    plot::decimate_minmax(trace.window(t0, t1), t0, t1, columns, &mut dec);
+    let mut out = Vec::new();
+    plot::shift_t(&dec, origin, &mut out);
+    out
+}
+
+/// An x–y chart's series: name, points, colour.
+type XySeries<'a> = (&'a str, &'a Vec<(f64, f64)>, Color);
+
+/// A chart's series: name, points, colour.
+type Series = (String, Vec<(f64, f64)>, Color);
+
+/// One scrolling chart: `series` are (name, trace, colour).
+fn scope_chart(
+    app: &App,
+    f: &mut Frame,
+    area: Rect,
+    title: &str,
+    series: &[(&str, &TraceBuf, Color)],
+    index: usize,
+    min_span: f64,
+) {
+    let th = &app.theme;
+    // Small charts leave the time labels to the chart below them.
+    let show_x = area.height >= 9 || index == 2 || app.mode == LabMode::SpeedReg;
+    let (t0, t1, origin) = window(app);
+    let columns = usize::from(area.width.saturating_sub(10)).max(10);
+    let mut data: Vec<Series> = series
+        .iter()
+        .map(|(n, tr, c)| (n.to_string(), points(tr, t0, t1, origin, columns), *c))
+        .collect();
+    // Trigger mode: the previous step's angle, dim, beside the current one.
+    if app.trigger && index == 0 && app.steps_s.len() >= 2 {
+        let p0 = app.steps_s[app.steps_s.len() - 2];
+        let p1 = (p0 + app.timebase_s).min(app.steps_s[app.steps_s.len() - 1]);
+        data.push((
+            "previous".to_string(),
+            points(series[0].1, p0, p1, p0, columns),
+            th.previous,
+        ));
+    }
+    let refs: Vec<&[(f64, f64)]> = data.iter().map(|d| d.1.as_slice()).collect();
+    let bounds = match (&app.frozen_bounds, app.autoscale) {
+        (Some(b), false) => b[index.min(2)],
+        // PWM lives in ±100 %: a fixed scale reads best.
+        _ if index == 2 => [-100.0, 100.0],
+        _ => plot::auto_bounds(&refs, min_span),
+    };
+    let (yb, _) = plot::nice_bounds(bounds, 4);
+    let (x0, x1) = (t0 - origin, t1 - origin);
+    let datasets: Vec<Dataset> = data
+        .iter()
+        .map(|(n, pts, c)| {
+            Dataset::default()
+                .name(n.clone())
+                .marker(Marker::Braille)
+                .graph_type(GraphType::Line)
+                .style(th.style(*c))
+                .data(pts)
+        })
+        .collect();
+    let legend: Vec<Span> = data
+        .iter()
+        .flat_map(|(n, _, c)| [Span::styled(format!(" ── {n}"), th.style(*c))])
+        .collect();
+    let mut title_line = vec![Span::styled(format!(" {title} "), th.style(th.title))];
+    title_line.extend(legend);
+    let chart = Chart::new(datasets)
+        .block(
+            Block::default()
+                .borders(Borders::ALL)
+                .border_style(th.style(th.border))
+                .title(Line::from(title_line)),
+        )
+        .style(th.style(th.text))
+        .x_axis({
+            let axis = Axis::default().bounds([x0, x1]).style(th.style(th.border));
+            if show_x {
+                axis.labels(plot::tick_labels([x0, x1], 2, Some("s")))
+            } else {
+                axis
+            }
+        })
+        .y_axis(
+            Axis::default()
+                .bounds(yb)
+                .labels(plot::tick_labels(yb, if area.height < 7 { 1 } else { 2 }, None))
+                .style(th.style(th.border)),
+        )
+        .legend_position(None);
+    f.render_widget(chart, area);
+}
+
+fn panel_block<'a>(app: &App, title: &'a str) -> Block<'a> {
+    let th = &app.theme;
+    Block::default()
+        .borders(Borders::ALL)
+        .border_style(th.style(th.border))
+        .title(Span::styled(format!(" {title} "), th.style(th.title)))
+        .style(th.style(th.text))
+}
+
+fn fmt(v: Option<f64>, p: usize) -> String {
+    v.map_or("–".to_string(), |v| format!("{v:.p$}"))
+}
+
+fn draw_position(app: &App, f: &mut Frame, body: Rect, panel: Rect) {
+    let th = &app.theme;
+    let tr = &app.traces;
+    let [a, s, p] = Layout::vertical([
+        Constraint::Ratio(2, 4),
+        Constraint::Ratio(1, 4),
+        Constraint::Ratio(1, 4),
+    ])
+    .areas(body);
+    scope_chart(
+        app,
+        f,
+        a,
+        "angle [deg]",
+        &[
+            ("setpoint", &tr.setpoint, th.setpoint),
+            ("angle", &tr.angle, th.angle),
+        ],
+        0,
+        10.0,
+    );
+    scope_chart(
+        app,
+        f,
+        s,
+        "speed [deg/s]",
+        &[("speed", &tr.speed, th.speed)],
+        1,
+        20.0,
+    );
+    scope_chart(app, f, p, "PWM [%]", &[("pwm", &tr.pwm, th.pwm)], 2, 20.0);
+
+    let [g, m, t] = Layout::horizontal([
+        Constraint::Length(24),
+        Constraint::Length(34),
+        Constraint::Min(20),
+    ])
+    .areas(panel);
+    draw_gains(app, f, g);
+    draw_metrics(app, f, m);
+    draw_tuning(app, f, t);
+}
+
+fn draw_gains(app: &App, f: &mut Frame, area: Rect) {
+    let th = &app.theme;
+    let vals = [
+        format!("{:.4}", app.gains.kp),
+        format!("{:.4}", app.gains.ki),
+        format!("{:.5}", app.gains.kd),
+        format!("{:.0}°", app.step_deg),
+    ];
+    let lines: Vec<Line> = GAIN_ROWS
+        .iter()
+        .zip(vals)
+        .enumerate()
+        .map(|(i, (name, v))| {
+            let sel = app.selected == i;
+            let text = match (&app.editing, sel) {
+                (Some(buf), true) => format!("{buf}▏"),
+                _ => v,
+            };
+            let style = if sel {
+                th.style(th.highlight).add_modifier(Modifier::BOLD)
+            } else {
+                th.style(th.text)
+            };
+            Line::styled(
+                format!("{} {name:<4} {text}", if sel { "▶" } else { " " }),
+                style,
+            )
+        })
+        .collect();
+    let title = if app.fine { "gains (fine)" } else { "gains" };
+    f.render_widget(Paragraph::new(lines).block(panel_block(app, title)), area);
+}
+
+fn draw_metrics(app: &App, f: &mut Frame, area: Rect) {
+    let th = &app.theme;
+    let m = app.metrics.as_ref();
+    let mut lines = Vec::new();
+    let checks = m.map(|m| app.spec.check(m)).unwrap_or_default();
+    let mark = |item: &str| -> (String, Style) {
+        match checks.iter().find(|c| c.item == item) {
+            Some(c) if c.pass => (format!(" ≤ {} ✓", c.limit), th.style(th.ok)),
+            Some(c) => (format!(" ≤ {} ✗", c.limit), th.style(th.error)),
+            None => (String::new(), th.style(th.text)),
+        }
+    };
+    let (os, os_style) = mark("overshoot");
+    lines.push(Line::from(vec![
+        Span::raw(format!(
+            "overshoot {:>7} %",
+            fmt(m.map(|m| m.overshoot_pct), 2)
+        )),
+        Span::styled(os, os_style),
+    ]));
+    let (rs, rs_style) = mark("rise");
+    lines.push(Line::from(vec![
+        Span::raw(format!(
+            "rise      {:>7} s",
+            fmt(m.and_then(|m| m.rise_time_s), 3)
+        )),
+        Span::styled(rs, rs_style),
+    ]));
+    let (st, st_style) = mark("settling");
+    lines.push(Line::from(vec![
+        Span::raw(format!(
+            "settling  {:>7} s",
+            fmt(m.and_then(|m| m.settling_time_s), 3)
+        )),
+        Span::styled(st, st_style),
+    ]));
+    lines.push(Line::raw(format!(
+        "error     {:>7} °",
+        fmt(m.map(|m| m.steady_state_error_deg), 1)
+    )));
+    lines.push(Line::raw(format!(
+        "peak {:>7}° at {} s",
+        fmt(m.map(|m| m.peak_deg), 1),
+        fmt(m.map(|m| m.peak_time_s), 2)
+    )));
+    let title = format!("step ({:.0} % band)", app.band * 100.0);
+    f.render_widget(Paragraph::new(lines).block(panel_block(app, &title)), area);
+}
+
+fn draw_tuning(app: &App, f: &mut Frame, area: Rect) {
+    let th = &app.theme;
+    let title = match (&app.progress, app.ku_tu) {
+        (Progress::Relay { peaks }, _) => format!("relay test running: {peaks} peaks"),
+        (Progress::Zn { levels }, _) => {
+            let last = levels.last();
+            format!(
+                "Z-N search: {} levels, last Kp {} ratio {}",
+                levels.len(),
+                fmt(last.map(|l| l.kp), 3),
+                fmt(last.and_then(|l| l.ratio), 2)
+            )
+        }
+        (_, Some((ku, tu, how))) => format!("tuning ({how})  Ku {ku:.3} %/deg  Tu {tu:.3} s"),
+        _ => "tuning: r relay test, z Z-N search".to_string(),
+    };
+    let rows_fit = usize::from(area.height.saturating_sub(2));
+    let sel_rule = app.selected.checked_sub(GAIN_ROWS.len());
+    let first = sel_rule.map_or(0, |s| s.saturating_sub(rows_fit.saturating_sub(1)));
+    let lines: Vec<Line> = app
+        .rules
+        .iter()
+        .enumerate()
+        .skip(first)
+        .take(rows_fit)
+        .map(|(i, r)| {
+            let sel = sel_rule == Some(i);
+            let style = if sel {
+                th.style(th.highlight).add_modifier(Modifier::BOLD)
+            } else {
+                th.style(th.text)
+            };
+            Line::styled(
+                format!(
+                    "{}{:<16} Kp {:>6.3} Ki {:>7.3} Kd {:>6.4}",
+                    if sel { "▶" } else { " " },
+                    r.rule,
+                    r.kp,
+                    r.ki,
+                    r.kd
+                ),
+                style,
+            )
+        })
+        .collect();
+    f.render_widget(Paragraph::new(lines).block(panel_block(app, &title)), area);
+}
+
+fn draw_speed(app: &App, f: &mut Frame, body: Rect, panel: Rect) {
+    let th = &app.theme;
+    let tr = &app.traces;
+    let [s, p] = Layout::vertical([Constraint::Ratio(1, 2), Constraint::Ratio(1, 2)]).areas(body);
+    scope_chart(
+        app,
+        f,
+        s,
+        "speed [deg/s]",
+        &[
+            ("setpoint", &tr.speed_setpoint, th.setpoint),
+            ("speed", &tr.speed, th.speed),
+        ],
+        1,
+        20.0,
+    );
+    scope_chart(
+        app,
+        f,
+        p,
+        "PWM [%]",
+        &[
+            ("applied", &tr.actual_pwm, th.pwm),
+            ("set", &tr.pwm, th.model),
+        ],
+        2,
+        20.0,
+    );
+    let (t0, t1, _) = window(app);
+    let mean = |b: &TraceBuf| {
+        let w = b.window(t1 - 1.0, t1);
+        (!w.is_empty()).then(|| w.iter().map(|p| p.1).sum::<f64>() / w.len() as f64)
+    };
+    let _ = t0;
+    let lines = vec![
+        Line::raw(format!(
+            "speed set-point {} %  = {:.1} deg/s (counts per 101 ms)   ↑↓ change",
+            app.speed_pct,
+            f64::from(app.speed_pct) / 0.101
+        )),
+        Line::raw(format!(
+            "last second: speed {} deg/s, applied PWM {} %",
+            fmt(mean(&tr.speed), 1),
+            fmt(mean(&tr.actual_pwm), 1)
+        )),
+        Line::styled(
+            if app.held {
+                "wheel HELD (d lets go): watch the firmware raise the PWM"
+            } else {
+                "wheel free: d holds it (simulator)"
+            },
+            th.style(if app.held { th.warn } else { th.text }),
+        ),
+        Line::raw("the stock firmware's regulator: 101 ms period, integer P/I/D 96/32/32"),
+    ];
+    f.render_widget(
+        Paragraph::new(lines).block(panel_block(app, "lab 1: firmware speed regulation")),
+        panel,
+    );
+}
+
+fn draw_identify(app: &App, f: &mut Frame, body: Rect, panel: Rect) {
+    let th = &app.theme;
+    let [a, e] = Layout::vertical([Constraint::Ratio(2, 3), Constraint::Ratio(1, 3)]).areas(body);
+    let (meas, model, resid) = match &app.fit {
+        Some(fit) => (
+            fit.t_s
+                .iter()
+                .zip(&fit.residual_deg)
+                .zip(&fit.model_deg)
+                .map(|((t, r), m)| (*t, m + r))
+                .collect(),
+            fit.t_s
+                .iter()
+                .copied()
+                .zip(fit.model_deg.iter().copied())
+                .collect(),
+            fit.t_s
+                .iter()
+                .copied()
+                .zip(fit.residual_deg.iter().copied())
+                .collect(),
+        ),
+        None => (Vec::new(), Vec::new(), Vec::new()),
+    };
+    if app.fit.is_some() {
+        xy_chart(
+            app,
+            f,
+            a,
+            "open-loop step: angle [deg]",
+            &[("measured", &meas, th.angle), ("model", &model, th.model)],
+            ("t [s]", None),
+        );
+        xy_chart(
+            app,
+            f,
+            e,
+            "error [deg]",
+            &[("measured − model", &resid, th.error)],
+            ("t [s]", None),
+        );
+    } else {
+        let tr = &app.traces;
+        scope_chart(
+            app,
+            f,
+            a,
+            "angle [deg]",
+            &[("angle", &tr.angle, th.angle)],
+            0,
+            10.0,
+        );
+        scope_chart(app, f, e, "PWM [%]", &[("pwm", &tr.pwm, th.pwm)], 2, 20.0);
+    }
+    let lines = match &app.fit {
+        Some(fit) => {
+            let m = &fit.model;
+            let (n, d) = m.num_den_rad_per_v();
+            vec![
+                Line::raw("θ/V = K ωn² / (s (s² + 2ζωn s + ωn²))"),
+                Line::raw(format!(
+                    "K = {:.4} rad/s/V = {:.3} deg/s per %   ωn = {:.2} rad/s   ζ = {:.2}",
+                    m.k_rad_per_s_per_v, m.k_dps_per_pct, m.wn_rad_per_s, m.zeta
+                )),
+                Line::raw(format!(
+                    "    = {:.1} / (s³ + {:.2} s² + {:.1} s) rad/V",
+                    n[0], d[1], d[2]
+                )),
+                Line::raw(format!(
+                    "fit RMSE {:.3}°; the paper's first estimate θ/(t V) = {:.4}; mode 4 designs on it",
+                    m.rmse_deg, fit.initial_k_rad_per_s_per_v
+                )),
+            ]
+        }
+        None => vec![
+            Line::raw(match app.progress {
+                Progress::Identify { .. } => "step running: 100 % for 10 s (Esc aborts)",
+                _ => "s runs the open-loop step of lab 3: 100 % for 10 s (lift the wheel!)",
+            }),
+            Line::raw("then Levenberg–Marquardt fits K ωn²/(s(s+ωn)²), ζ = 1 as in paper 000"),
+        ],
+    };
+    f.render_widget(
+        Paragraph::new(lines).block(panel_block(app, "lab 3: identification")),
+        panel,
+    );
+}
+
+/// A chart of x–y series with autoscaled axes (no scrolling).
+fn xy_chart(
+    app: &App,
+    f: &mut Frame,
+    area: Rect,
+    title: &str,
+    series: &[XySeries<'_>],
+    x: (&str, Option<[f64; 2]>),
+) {
+    let th = &app.theme;
+    let refs: Vec<&[(f64, f64)]> = series.iter().map(|s| s.1.as_slice()).collect();
+    let xs: Vec<(f64, f64)> = refs
+        .iter()
+        .flat_map(|r| r.iter().map(|p| (p.1, p.0)))
+        .collect();
+    let xb = match x.1 {
+        Some(b) => b,
+        None => plot::nice_bounds(plot::auto_bounds(&[&xs], 1.0), 4).0,
+    };
+    let (yb, _) = plot::nice_bounds(plot::auto_bounds(&refs, 1.0), 2);
+    let datasets: Vec<Dataset> = series
+        .iter()
+        .map(|(n, pts, c)| {
+            Dataset::default()
+                .name(n.to_string())
+                .marker(Marker::Braille)
+                .graph_type(GraphType::Line)
+                .style(th.style(*c))
+                .data(pts)
+        })
+        .collect();
+    let mut title_line = vec![Span::styled(
+        format!(" {title}, x: {} ", x.0),
+        th.style(th.title),
+    )];
+    for (n, _, c) in series {
+        title_line.push(Span::styled(format!(" ── {n}"), th.style(*c)));
+    }
+    let chart = Chart::new(datasets)
+        .block(
+            Block::default()
+                .borders(Borders::ALL)
+                .border_style(th.style(th.border))
+                .title(Line::from(title_line)),
+        )
+        .style(th.style(th.text))
+        .x_axis(
+            Axis::default()
+                .bounds(xb)
+                .labels(plot::tick_labels(xb, 4, None))
+                .style(th.style(th.border)),
+        )
+        .y_axis(
+            Axis::default()
+                .bounds(yb)
+                .labels(plot::tick_labels(yb, 2, None))
+                .style(th.style(th.border)),
+        )
+        .legend_position(None);
+    f.render_widget(chart, area);
+}
+
+fn draw_design(app: &App, f: &mut Frame, body: Rect, panel: Rect) {
+    let th = &app.theme;
+    let [mag, ph] =
+        Layout::vertical([Constraint::Ratio(1, 2), Constraint::Ratio(1, 2)]).areas(body);
+    let lg = |v: &[(f64, f64, f64)], which: usize| -> Vec<(f64, f64)> {
+        v.iter()
+            .map(|p| (p.0.log10(), if which == 1 { p.1 } else { p.2 }))
+            .collect()
+    };
+    let b = &app.bode;
+    let (pm, lm) = (lg(&b.plant, 1), lg(&b.loop_, 1));
+    let (pp, lp) = (lg(&b.plant, 2), lg(&b.loop_, 2));
+    let xb = Some([-1.0, (std::f64::consts::PI / app.period_s).log10()]);
+    // The margins marked: a vertical line at the loop's gain crossover ωc (|L| = 0 dB) and
+    // at its phase crossover ω180 (∠L = −180°), and the −180° line itself.
+    let span = |v: &[(f64, f64)], w: &[(f64, f64)]| {
+        let ys = v.iter().chain(w).map(|p| p.1);
+        let lo = ys.clone().fold(f64::INFINITY, f64::min);
+        let hi = ys.fold(f64::NEG_INFINITY, f64::max);
+        (lo.is_finite() && hi.is_finite()).then_some((lo, hi))
+    };
+    let vline = |w: Option<f64>, range: Option<(f64, f64)>| -> Vec<(f64, f64)> {
+        match (w, range) {
+            (Some(w), Some((lo, hi))) if w > 0.0 => vec![(w.log10(), lo), (w.log10(), hi)],
+            _ => Vec::new(),
+        }
+    };
+    let lmarg = b.loop_margins;
+    let wc = vline(lmarg.and_then(|m| m.gain_crossover_rad_s), span(&pm, &lm));
+    let w180 = vline(lmarg.and_then(|m| m.phase_crossover_rad_s), span(&pp, &lp));
+    let zero_db = xb.map_or(Vec::new(), |[a, z]| vec![(a, 0.0), (z, 0.0)]);
+    let m180 = xb.map_or(Vec::new(), |[a, z]| vec![(a, -180.0), (z, -180.0)]);
+    xy_chart(
+        app,
+        f,
+        mag,
+        "Bode |G| [dB] (ZOH model, loop C·G)",
+        &[
+            ("plant", &pm, th.model),
+            ("loop", &lm, th.angle),
+            ("0 dB", &zero_db, th.border),
+            ("ωc", &wc, th.warn),
+        ],
+        ("log10 ω [rad/s]", xb),
+    );
+    xy_chart(
+        app,
+        f,
+        ph,
+        "phase [deg]",
+        &[
+            ("plant", &pp, th.model),
+            ("loop", &lp, th.angle),
+            ("−180°", &m180, th.border),
+            ("ω180", &w180, th.warn),
+        ],
+        ("log10 ω [rad/s]", xb),
+    );
+    let [g, d] = Layout::horizontal([Constraint::Length(24), Constraint::Min(30)]).areas(panel);
+    draw_gains(app, f, g);
+    let margin = |m: &Option<crate::control::lti::Margins>| match m {
+        Some(m) => format!(
+            "GM {} at {} rad/s, PM {}° at {} rad/s",
+            fmt(m.gain_margin, 2),
+            fmt(m.phase_crossover_rad_s, 2),
+            fmt(m.phase_margin_deg, 1),
+            fmt(m.gain_crossover_rad_s, 2)
+        ),
+        None => "–".to_string(),
+    };
+    let (_, _, model_name) = app.model();
+    let pred = app.design.as_ref().map(|d| &d.predicted);
+    let meas = app.metrics.as_ref();
+    let lines = vec![
+        Line::raw(format!(
+            "model: {model_name}, ZOH at {} ms   spec: rise ≤ {} s, overshoot ≤ {} %   D designs",
+            app.period_s * 1e3,
+            app.design_target.max_rise_time_s,
+            app.design_target.max_overshoot_pct
+        )),
+        Line::styled(
+            format!("plant: {}", margin(&b.plant_margins)),
+            th.style(th.model),
+        ),
+        Line::styled(
+            format!("loop:  {}", margin(&b.loop_margins)),
+            th.style(th.angle),
+        ),
+        Line::raw(format!(
+            "predicted: rise {} s, overshoot {} %   measured (s): rise {} s, overshoot {} %",
+            fmt(pred.map(|p| p.rise_time_s), 3),
+            fmt(pred.map(|p| p.overshoot_pct), 2),
+            fmt(meas.and_then(|m| m.rise_time_s), 3),
+            fmt(meas.map(|m| m.overshoot_pct), 2)
+        )),
+        Line::raw("a 500° step saturates the PWM: the motor is slower than the linear model"),
+    ];
+    f.render_widget(
+        Paragraph::new(lines).block(panel_block(app, "lab 4: model design")),
+        d,
+    );
+}
+
+fn draw_cross(app: &App, f: &mut Frame, body: Rect, panel: Rect) {
+    let th = &app.theme;
+    let empty = Vec::new();
+    let (wo, wi) = match &app.cross {
+        Some(c) => (&c.e_without, &c.e_with),
+        None => (&empty, &empty),
+    };
+    xy_chart(
+        app,
+        f,
+        body,
+        "E = Ω_R − Ω_L [deg/s] (C − B)",
+        &[
+            ("independent", wo, th.previous),
+            ("cross-coupled", wi, th.angle),
+        ],
+        ("t [s]", None),
+    );
+    let lines = match &app.cross {
+        Some(c) => {
+            let (a, b) = (&c.without, &c.with);
+            vec![
+                Line::raw(format!(
+                    "independent:   E rms {:.2} deg/s, max {:.1}, count difference at the end {:.0}°",
+                    a.e_rms_dps, a.e_max_dps, a.final_diff_deg
+                )),
+                Line::raw(format!(
+                    "cross-coupled: E rms {:.2} deg/s, max {:.1}, count difference at the end {:.0}°",
+                    b.e_rms_dps, b.e_max_dps, b.final_diff_deg
+                )),
+                Line::styled(
+                    format!(
+                        "coupling leaves {:.0} % of the RMS speed difference",
+                        100.0 * b.e_rms_dps / a.e_rms_dps.max(1e-9)
+                    ),
+                    th.style(th.ok),
+                ),
+            ]
+        }
+        None => vec![
+            Line::raw(match app.progress {
+                Progress::Cross { .. } => "running: B and C at 90 %, independent then coupled",
+                _ => "s runs paper 001's test: motors B and C at 90 % for 1.5 s, twice",
+            }),
+            Line::raw("err = count_B − count_C; pow_B −= K_L·err, pow_C += K_R·err (1 %/deg)"),
+        ],
+    };
+    f.render_widget(
+        Paragraph::new(lines).block(panel_block(app, "paper 001: cross-coupled control")),
+        panel,
+    );
+}
+
+fn draw_status(app: &App, f: &mut Frame, area: Rect) {
+    let th = &app.theme;
+    if let Some(m) = &app.message {
+        let style = th.style(if m.error { th.error } else { th.ok });
+        f.render_widget(
+            Paragraph::new(Span::styled(format!(" {}", m.text), style)),
+            area,
+        );
+    }
+}
+
+fn draw_keys(app: &App, f: &mut Frame, area: Rect) {
+    let th = &app.theme;
+    let keys = match app.mode {
+        LabMode::SpeedReg => {
+            "↑↓ speed  d hold  space freeze  +- time  w record  1-5 mode  ? help  q quit"
+        }
+        LabMode::Position => {
+            "↑↓ select ←→ adjust ⏎ type/apply s step r relay z Z-N a apply w rec ? help q quit"
+        }
+        LabMode::Identify => "s run step  Esc abort  w record  1-5 mode  t theme  ? help  q quit",
+        LabMode::Design => "D design  s step  ↑↓←→ gains  w record  1-5 mode  ? help  q quit",
+        LabMode::CrossCoupled => "s run  Esc abort  w record  1-5 mode  t theme  ? help  q quit",
+    };
+    f.render_widget(
+        Paragraph::new(Span::styled(format!(" {keys}"), th.style(th.border))),
+        area,
+    );
+}
+
+/// Every key, and the metric definitions.
+pub const HELP_KEYS: &[(&str, &str)] = &[
+    (
+        "1 … 5",
+        "mode: speed regulation, position PID, identify, model design, cross-coupled",
+    ),
+    ("?", "this help (any key closes it)"),
+    (
+        "q, Ctrl-C",
+        "quit: the motors stop and the terminal is restored",
+    ),
+    (
+        "Esc",
+        "abort the running experiment; the motor is left stopped",
+    ),
+    ("w", "start / stop recording a datalog in logs/"),
+    ("t", "next colour theme"),
+    (
+        "space",
+        "freeze the display (acquisition and recording go on)",
+    ),
+    ("+ / -", "time base 2 … 60 s"),
+    ("A", "autoscale on / off (off keeps the current scale)"),
+    (
+        "T",
+        "trigger: each set-point step at t = 0, the previous one dim beside it",
+    ),
+    (
+        "↑ ↓",
+        "select a gain, the step size or a tuning rule (mode 1: speed)",
+    ),
+    (
+        "← →",
+        "adjust the selected value ×1.1 (fine ×1.01 with Shift or f)",
+    ),
+    (
+        "Enter",
+        "type an exact value for the selected gain, or apply the selected rule",
+    ),
+    (
+        "s",
+        "set-point step (mode 2, 4); run the step (3) or the test (5)",
+    ),
+    ("r / z", "relay test / Z-N oscillation search (mode 2)"),
+    (
+        "a",
+        "apply the selected tuning rule (Z-N PID if none is selected)",
+    ),
+    ("d", "hold the wheel / let go (simulator)"),
+    ("D", "design a PID for the model to the spec (mode 4)"),
+];
+
+fn draw_help(app: &App, f: &mut Frame, area: Rect) {
+    let th = &app.theme;
+    let w = area.width.saturating_sub(8).min(100);
+    let h = area.height.saturating_sub(4);
+    let r = Rect::new(area.x + (area.width - w) / 2, area.y + 2, w, h);
+    f.render_widget(Clear, r);
+    let mut lines: Vec<Line> = HELP_KEYS
+        .iter()
+        .map(|(k, d)| {
+            Line::from(vec![
+                Span::styled(format!(" {k:<10} "), th.style(th.highlight)),
+                Span::styled(d.to_string(), th.style(th.text)),
+            ])
+        })
+        .collect();
+    lines.push(Line::raw(""));
+    lines.push(Line::styled(
+        " step metrics (python-control step_info):",
+        th.style(th.title),
+    ));
+    for (name, def) in metrics::definitions() {
+        lines.push(Line::from(vec![
+            Span::styled(format!(" {name:<10} "), th.style(th.highlight)),
+            Span::styled(def.to_string(), th.style(th.text)),
+        ]));
+    }
+    f.render_widget(
+        Paragraph::new(lines)
+            .wrap(Wrap { trim: false })
+            .block(panel_block(app, "help")),
+        r,
+    );
+}

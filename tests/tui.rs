@@ -1,0 +1,282 @@
+//! Whole-screen snapshots of the TUI (ratatui's TestBackend, insta), driven by the
+//! simulated brick in virtual time so every screen is deterministic; and the colours of
+//! each theme, which snapshots do not carry, checked cell by cell.
+
+use crossterm::event::{KeyCode, KeyEvent, KeyModifiers};
+use nxtscope::backend::Port;
+use nxtscope::backend::sim::{SimBrick, SimConfig};
+use nxtscope::engine::Clock;
+use nxtscope::tui::app::App;
+use nxtscope::tui::session::{Session, SessionConfig};
+use nxtscope::tui::theme::{Theme, ThemeSet};
+use nxtscope::tui::{self, START_GAINS, view};
+use ratatui::Terminal;
+use ratatui::backend::TestBackend;
+
+struct Rig {
+    app: App,
+    session: Session,
+    _logs: tempfile::TempDir,
+}
+
+impl Rig {
+    fn new() -> Rig {
+        let logs = tempfile::tempdir().unwrap();
+        let session = Session::start(
+            Box::new(SimBrick::new(SimConfig::default()).unwrap()),
+            SessionConfig {
+                port: Port::A,
+                period_s: 0.02,
+                gains: START_GAINS,
+                logs_dir: logs.path().to_path_buf(),
+                clock: Clock::Virtual,
+            },
+        )
+        .unwrap();
+        let themes = ThemeSet::load(None);
+        let theme = themes.default_theme().clone();
+        let app = App::new(Port::A, "sim", 0.02, START_GAINS, themes, theme);
+        Rig {
+            app,
+            session,
+            _logs: logs,
+        }
+    }
+
+    fn key(&mut self, code: KeyCode) -> &mut Rig {
+        self.key_mod(code, KeyModifiers::NONE)
+    }
+
+    fn key_mod(&mut self, code: KeyCode, m: KeyModifiers) -> &mut Rig {
+        let actions = self.app.on_key(KeyEvent::new(code, m));
+        tui::apply(&mut self.app, &self.session, actions);
+        self
+    }
+
+    fn run(&mut self, seconds: f64) -> &mut Rig {
+        // In 0.1 s steps, as a UI would see it, so that keys land between ticks.
+        let mut left = seconds;
+        while left > 1e-9 {
+            let dt = left.min(0.1);
+            self.session.advance(dt).unwrap();
+            tui::pump(&mut self.app, &self.session);
+            left -= dt;
+        }
+        self
+    }
+
+    fn screen(&mut self, w: u16, h: u16) -> Terminal<TestBackend> {
+        self.app.refresh();
+        let mut term = Terminal::new(TestBackend::new(w, h)).unwrap();
+        term.draw(|f| view::draw(&self.app, f)).unwrap();
+        term
+    }
+}
+
+#[test]
+fn position_mode_after_a_500_degree_step() {
+    let mut r = Rig::new();
+    r.run(1.0).key(KeyCode::Char('s')).run(3.0);
+    r.app.refresh();
+    let m = r.app.metrics.expect("metrics of the step");
+    assert_eq!(m.steady_state_error_deg, 0.0);
+    insta::assert_snapshot!("position_120x40", r.screen(120, 40).backend());
+    insta::assert_snapshot!("position_80x24", r.screen(80, 24).backend());
+}
+
+#[test]
+fn relay_to_completion_then_the_zn_pid_row_applied() {
+    let mut r = Rig::new();
+    r.run(0.5).key(KeyCode::Char('r')).run(3.0);
+    let (ku, tu, _) = r.app.ku_tu.expect("the relay test converged");
+    assert!((ku - 5.44).abs() <= 0.12 * 5.44, "{ku}");
+    assert!((tu - 0.194).abs() <= 0.1 * 0.194, "{tu}");
+    // The Z-N PID row is selected; Enter applies it and the next step runs with it.
+    r.key(KeyCode::Enter);
+    let zn = r
+        .app
+        .rules
+        .iter()
+        .find(|x| x.rule == "Z-N PID")
+        .unwrap()
+        .clone();
+    assert_eq!(r.app.gains, zn.gains());
+    r.key(KeyCode::Char('s')).run(3.0);
+    insta::assert_snapshot!("relay_zn_pid_applied_120x40", r.screen(120, 40).backend());
+}
+
+#[test]
+fn a_gain_raised_three_times() {
+    let mut r = Rig::new();
+    r.run(0.5);
+    for _ in 0..3 {
+        r.key(KeyCode::Right);
+    }
+    // 1.0 × 1.1³ = 1.331 %/deg, and the loop runs with it.
+    assert!((r.app.gains.kp - 1.331).abs() < 1e-12, "{}", r.app.gains.kp);
+    r.key(KeyCode::Char('s')).run(2.0);
+    insta::assert_snapshot!("gain_raised_3x_120x40", r.screen(120, 40).backend());
+}
+
+#[test]
+fn typing_an_exact_gain() {
+    let mut r = Rig::new();
+    r.key(KeyCode::Down).key(KeyCode::Enter);
+    for c in "0.25".chars() {
+        r.key(KeyCode::Char(c));
+    }
+    r.key(KeyCode::Enter);
+    assert_eq!(r.app.gains.ki, 0.25);
+    // A bad value is refused with a message, and the gain stays.
+    r.key(KeyCode::Enter)
+        .key(KeyCode::Char('.'))
+        .key(KeyCode::Char('.'))
+        .key(KeyCode::Enter);
+    assert_eq!(r.app.gains.ki, 0.25);
+    assert!(r.app.message.as_ref().is_some_and(|m| m.error));
+}
+
+#[test]
+fn speed_regulation_mode_with_the_wheel_held() {
+    let mut r = Rig::new();
+    r.key(KeyCode::Char('1'))
+        .run(2.0)
+        .key(KeyCode::Char('d'))
+        .run(0.5);
+    assert!(r.app.held);
+    insta::assert_snapshot!("speed_reg_held_120x40", r.screen(120, 40).backend());
+    r.key(KeyCode::Char('d')).run(1.0);
+    assert!(!r.app.held);
+    insta::assert_snapshot!("speed_reg_80x24", r.screen(80, 24).backend());
+}
+
+#[test]
+fn identify_mode_fits_model_6() {
+    let mut r = Rig::new();
+    r.key(KeyCode::Char('3'))
+        .run(0.2)
+        .key(KeyCode::Char('s'))
+        .run(10.5);
+    let fit = r.app.fit.as_ref().expect("the fit");
+    assert!((fit.model.k_rad_per_s_per_v - 1.9356).abs() <= 0.03 * 1.9356);
+    insta::assert_snapshot!("identify_120x40", r.screen(120, 40).backend());
+    insta::assert_snapshot!("identify_80x24", r.screen(80, 24).backend());
+}
+
+#[test]
+fn design_mode_bode_and_design() {
+    let mut r = Rig::new();
+    r.run(0.5)
+        .key(KeyCode::Char('4'))
+        .run(0.5)
+        .key(KeyCode::Char('D'));
+    let d = r.app.design.as_ref().expect("a design");
+    assert!(d.predicted.rise_time_s <= 0.2 + 1e-9);
+    r.key(KeyCode::Char('s')).run(2.0);
+    insta::assert_snapshot!("design_120x40", r.screen(120, 40).backend());
+    insta::assert_snapshot!("design_80x24", r.screen(80, 24).backend());
+}
+
+#[test]
+fn cross_coupled_mode() {
+    let mut r = Rig::new();
+    r.key(KeyCode::Char('5'))
+        .run(0.2)
+        .key(KeyCode::Char('s'))
+        .run(4.5);
+    let c = r.app.cross.as_ref().expect("both runs");
+    assert!(c.with.e_rms_dps <= 0.5 * c.without.e_rms_dps);
+    insta::assert_snapshot!("cross_coupled_120x40", r.screen(120, 40).backend());
+    insta::assert_snapshot!("cross_coupled_80x24", r.screen(80, 24).backend());
+}
+
+#[test]
+fn help_overlay_and_too_small() {
+    let mut r = Rig::new();
+    r.run(0.5).key(KeyCode::Char('?'));
+    assert!(r.app.help);
+    insta::assert_snapshot!("help_120x40", r.screen(120, 40).backend());
+    r.key(KeyCode::Char('x'));
+    assert!(!r.app.help, "any key closes the help");
+    insta::assert_snapshot!("too_small_60x20", r.screen(60, 20).backend());
+}
+
+#[test]
+fn esc_aborts_and_leaves_the_motor_stopped() {
+    let mut r = Rig::new();
+    r.key(KeyCode::Char('3'))
+        .run(0.2)
+        .key(KeyCode::Char('s'))
+        .run(1.0);
+    r.key(KeyCode::Esc).run(0.5);
+    let last = r.app.traces.pwm.last().unwrap();
+    assert_eq!(last.1, 0.0, "the motor is left stopped");
+    assert!(r.app.message.as_ref().unwrap().text.contains("aborted"));
+}
+
+#[test]
+fn recording_writes_a_datalog_in_the_logs_folder() {
+    let mut r = Rig::new();
+    r.run(0.2).key(KeyCode::Char('w'));
+    let path = r.app.recording.clone().expect("recording");
+    r.run(1.0).key(KeyCode::Char('w')).run(0.1);
+    // Closing happens on a thread of its own: wait for its word.
+    for _ in 0..100 {
+        tui::pump(&mut r.app, &r.session);
+        if r.app
+            .message
+            .as_ref()
+            .is_some_and(|m| m.text.starts_with("saved"))
+        {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let rows = nxtscope::datalog::read_log(&path).unwrap();
+    assert!((49..=52).contains(&rows.len()), "{}", rows.len());
+    assert!(nxtscope::datalog::sidecar_path(&path).exists());
+}
+
+#[test]
+fn each_theme_colours_the_cells_it_names() {
+    let mut r = Rig::new();
+    r.run(1.0).key(KeyCode::Char('s')).run(1.0);
+    let names: Vec<String> = r.app.themes.names().iter().map(|s| s.to_string()).collect();
+    assert_eq!(names, ["dark", "light", "high-contrast", "monochrome"]);
+    for name in names {
+        let theme = r.app.themes.get(&name).unwrap().clone();
+        r.app.theme = theme.clone();
+        let term = r.screen(120, 40);
+        let buf = term.backend().buffer();
+        // The title "nxtscope" in the header is in the title colour on the background.
+        let cell = &buf[(1, 0)];
+        assert_eq!(cell.symbol(), "n");
+        assert_eq!(cell.fg, theme.title, "{name}");
+        assert_eq!(cell.bg, theme.background, "{name}");
+        // Somewhere in the angle chart, braille cells in the angle colour.
+        let angle_cells = (2..16)
+            .flat_map(|y| (6..118).map(move |x| (x, y)))
+            .filter(|&(x, y)| {
+                let c = &buf[(x, y)];
+                c.fg == theme.angle
+                    && c.symbol()
+                        .chars()
+                        .any(|ch| ('\u{2800}'..='\u{28ff}').contains(&ch))
+            })
+            .count();
+        assert!(angle_cells > 10, "{name}: {angle_cells} angle cells");
+    }
+    // NO_COLOR: no colour at all.
+    r.app.theme = Theme::no_color();
+    let term = r.screen(120, 40);
+    let buf = term.backend().buffer();
+    for y in 0..40 {
+        for x in 0..120 {
+            let c = &buf[(x, y)];
+            assert_eq!(
+                (c.fg, c.bg),
+                (ratatui::style::Color::Reset, ratatui::style::Color::Reset)
+            );
+        }
+    }
+}
