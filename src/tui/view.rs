@@ -148,7 +148,7 @@ fn scope_chart(
 ) {
     let th = &app.theme;
     // Small charts leave the time labels to the chart below them.
-    let show_x = area.height >= 9 || index == 2 || app.mode == LabMode::SpeedReg;
+    let show_x = area.height >= 9 || index == 0 || app.mode == LabMode::SpeedReg;
     let (t0, t1, origin) = window(app);
     let columns = usize::from(area.width.saturating_sub(10)).max(10);
     let mut data: Vec<Series> = series
@@ -233,12 +233,17 @@ fn fmt(v: Option<f64>, p: usize) -> String {
 fn draw_position(app: &App, f: &mut Frame, body: Rect, panel: Rect) {
     let th = &app.theme;
     let tr = &app.traces;
-    let [a, s, p] = Layout::vertical([
-        Constraint::Ratio(2, 4),
-        Constraint::Ratio(1, 4),
-        Constraint::Ratio(1, 4),
-    ])
-    .areas(body);
+    let [a, s, p] = if body.height < 20 {
+        Layout::vertical([Constraint::Min(5), Constraint::Length(4), Constraint::Length(4)])
+            .areas(body)
+    } else {
+        Layout::vertical([
+            Constraint::Ratio(2, 4),
+            Constraint::Ratio(1, 4),
+            Constraint::Ratio(1, 4),
+        ])
+        .areas(body)
+    };
     scope_chart(
         app,
         f,
