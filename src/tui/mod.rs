@@ -185,7 +185,12 @@ pub fn run(opts: &TuiOptions) -> Result<(), TuiError> {
     match outcome {
         Ok(r) => {
             r?;
-            stopped?;
+            if let Some(l) = stopped? {
+                eprintln!(
+                    "nxtscope: motors stopped; session loop: period p50 {:.3} ms, |error| p99 {:.3} ms, max {:.3} ms",
+                    l.period_ms_p50, l.period_err_ms_p99, l.period_err_ms_max
+                );
+            }
             Ok(())
         }
         Err(panic) => resume_unwind(panic),

@@ -268,8 +268,9 @@ impl Session {
         let _ = self.recorder.send(RecorderCmd::Stop);
     }
 
-    /// End the session: the engine stops the motors and closes the logs.
-    pub fn shutdown(mut self) -> Result<(), SessionError> {
+    /// End the session: the engine stops the motors and closes the logs. Returns the
+    /// whole session's loop statistics (live sessions).
+    pub fn shutdown(mut self) -> Result<Option<engine::LoopStats>, SessionError> {
         let _ = self.controls.send(Control::Stop);
         match &mut self.driver {
             Driver::Live(h) => {
@@ -277,7 +278,7 @@ impl Session {
                     h.stop.store(true, std::sync::atomic::Ordering::Relaxed);
                     let run = h.join().ok_or(SessionError::EnginePanicked)?;
                     // A run that ended on a brick error already stopped the motors.
-                    run.result?;
+                    return Ok(Some(run.result?.loop_stats));
                 }
             }
             Driver::Virtual(v) => {
@@ -287,6 +288,6 @@ impl Session {
                     .map_err(|source| EngineError::Backend { t_s: 0.0, source })?;
             }
         }
-        Ok(())
+        Ok(None)
     }
 }

@@ -117,9 +117,17 @@ fn window(app: &App) -> (f64, f64, f64) {
     {
         return (t0, t0 + app.timebase_s, t0);
     }
+    // Scroll in whole-column steps: the window's end moves by one braille column's worth
+    // of time at a time, so that frames between two steps are identical and cost the
+    // terminal nothing (ratatui sends only changed cells).
+    let col_s = app.timebase_s / SCROLL_COLUMNS;
     let t1 = app.frozen_at_s.unwrap_or(app.now_s);
+    let t1 = (t1 / col_s).floor() * col_s;
     (t1 - app.timebase_s, t1, t1)
 }
+
+/// Cell columns of a chart at 120 columns: the scrolling step is one cell.
+const SCROLL_COLUMNS: f64 = 110.0;
 
 /// Decimated, shifted points of one trace for a chart `columns` wide.
 fn points(trace: &TraceBuf, t0: f64, t1: f64, origin: f64, columns: usize) -> Vec<(f64, f64)> {
@@ -210,7 +218,11 @@ fn scope_chart(
         .y_axis(
             Axis::default()
                 .bounds(yb)
-                .labels(plot::tick_labels(yb, if area.height < 7 { 1 } else { 2 }, None))
+                .labels(plot::tick_labels(
+                    yb,
+                    if area.height < 7 { 1 } else { 2 },
+                    None,
+                ))
                 .style(th.style(th.border)),
         )
         .legend_position(None);
@@ -234,8 +246,12 @@ fn draw_position(app: &App, f: &mut Frame, body: Rect, panel: Rect) {
     let th = &app.theme;
     let tr = &app.traces;
     let [a, s, p] = if body.height < 20 {
-        Layout::vertical([Constraint::Min(5), Constraint::Length(4), Constraint::Length(4)])
-            .areas(body)
+        Layout::vertical([
+            Constraint::Min(5),
+            Constraint::Length(4),
+            Constraint::Length(4),
+        ])
+        .areas(body)
     } else {
         Layout::vertical([
             Constraint::Ratio(2, 4),
