@@ -280,3 +280,39 @@ fn each_theme_colours_the_cells_it_names() {
         }
     }
 }
+
+#[test]
+fn editing_the_spec_turns_a_pass_into_a_fail() {
+    let mut r = Rig::new();
+    r.run(0.5).key(KeyCode::Char('s')).run(3.0);
+    r.app.refresh();
+    let m = r.app.metrics.unwrap();
+    assert!(
+        r.app.spec.passes(&m),
+        "Kp 1, Kd 0.02 meets OS ≤ 5 %, ts ≤ 1 s"
+    );
+    // Row 5 is the settling-time limit: type 0.5 s, which the 0.66 s settling misses.
+    for _ in 0..5 {
+        r.key(KeyCode::Down);
+    }
+    r.key(KeyCode::Enter);
+    for c in "0.5".chars() {
+        r.key(KeyCode::Char(c));
+    }
+    r.key(KeyCode::Enter);
+    assert_eq!(r.app.spec.max_settling_time_s, Some(0.5));
+    r.app.refresh();
+    assert!(!r.app.spec.passes(&r.app.metrics.unwrap()));
+    insta::assert_snapshot!("spec_edited_fails_120x40", r.screen(120, 40).backend());
+}
+
+#[test]
+fn trigger_mode_overlays_the_previous_step() {
+    let mut r = Rig::new();
+    r.run(0.5).key(KeyCode::Char('s')).run(3.0);
+    r.key(KeyCode::Right).key(KeyCode::Right);
+    r.key(KeyCode::Char('s')).run(3.0);
+    r.key(KeyCode::Char('T'));
+    assert!(r.app.trigger);
+    insta::assert_snapshot!("trigger_two_steps_120x40", r.screen(120, 40).backend());
+}

@@ -35,6 +35,10 @@ pub enum Action {
 /// The rows of the gains panel (mode 2 and 4).
 pub const GAIN_ROWS: [&str; 4] = ["Kp", "Ki", "Kd", "step"];
 
+/// Rows that ↑↓ select before the tuning rules: the gains panel's four, then the spec's
+/// overshoot limit (row 4) and settling-time limit (row 5) in the step panel.
+pub const EDIT_ROWS: usize = 6;
+
 /// Seconds of history kept per trace (the longest time base).
 const HISTORY_S: f64 = 60.0;
 
@@ -152,6 +156,10 @@ pub struct App {
     pub design_target: DesignTarget,
     pub design: Option<Design>,
     pub bode: BodeData,
+    /// The linear model's closed-loop step for the latest step (t from the step s,
+    /// angle deg) with the gains in force, next to the measured one, and the step it is for.
+    pub predicted: Vec<(f64, f64)>,
+    predicted_for: Option<(f64, f64, f64, [u64; 3])>,
     pub cross: Option<CrossResult>,
     pub rate_hz: f64,
     pub jitter_p99_ms: f64,
@@ -228,6 +236,8 @@ impl App {
             },
             design: None,
             bode: BodeData::default(),
+            predicted: Vec::new(),
+            predicted_for: None,
             cross: None,
             rate_hz: 0.0,
             jitter_p99_ms: 0.0,
@@ -368,7 +378,7 @@ impl App {
             .iter()
             .position(|r| r.rule == "Z-N PID")
             .unwrap_or(0);
-        self.selected = GAIN_ROWS.len() + zn;
+        self.selected = EDIT_ROWS + zn;
     }
 
     /// The model of mode 4: the identified one, or paper 000's model (6).
@@ -410,6 +420,74 @@ impl App {
         }
         if self.mode == LabMode::Design && self.bode.plant.is_empty() {
             self.compute_bode();
+        }
+        if self.mode == LabMode::Design {
+            self.compute_prediction();
+        }
+    }
+
+    /// The measured angle since the latest step, (t from the step s, angle deg).
+    pub fn measured_step(&self) -> Vec<(f64, f64)> {
+        match self.steps_s.last() {
+            Some(&t0) => self
+                .traces
+                .angle
+                .window(t0, t0 + 5.0)
+                .iter()
+                .map(|&(t, a)| (t - t0, a))
+                .collect(),
+            None => Vec::new(),
+        }
+    }
+
+    fn compute_prediction(&mut self) {
+        let Some(&t0) = self.steps_s.last() else {
+            self.predicted.clear();
+            return;
+        };
+        let sp = self
+            .traces
+            .setpoint
+            .window(t0, self.now_s)
+            .first()
+            .map(|p| p.1);
+        let y0 = self
+            .traces
+            .angle
+            .window(t0 - self.period_s * 1.5, t0)
+            .first()
+            .map(|p| p.1);
+        let (Some(sp), Some(y0)) = (sp, y0) else {
+            return;
+        };
+        let g = self.gains;
+        let key = (t0, sp, y0, [g.kp.to_bits(), g.ki.to_bits(), g.kd.to_bits()]);
+        if self.predicted_for == Some(key) {
+            return;
+        }
+        self.predicted_for = Some(key);
+        self.predicted.clear();
+        let (n, d, _) = self.model();
+        let k = design::pct_per_deg_to_v_per_rad(self.battery_v.max(1.0));
+        let c = design::pid_tf(
+            PidGains {
+                kp: g.kp * k,
+                ki: g.ki * k,
+                kd: g.kd * k,
+            },
+            self.period_s,
+            0.0,
+        );
+        let step = Tf::new(n, d)
+            .and_then(|p| p.c2d_zoh(self.period_s))
+            .and_then(|p| c.and_then(|c| design::closed_loop_step(&p, &c, 5.0)));
+        if let Ok((t, y)) = step {
+            self.predicted = t
+                .into_iter()
+                .zip(y)
+                .filter(|(_, y)| y.is_finite() && y.abs() < 1e6)
+                .map(|(t, y)| (t, y0 + (sp - y0) * y))
+                .collect();
         }
     }
 
@@ -483,7 +561,7 @@ impl App {
     }
 
     fn rows(&self) -> usize {
-        GAIN_ROWS.len() + self.rules.len()
+        EDIT_ROWS + self.rules.len()
     }
 
     fn row_value(&self, row: usize) -> f64 {
@@ -491,7 +569,9 @@ impl App {
             0 => self.gains.kp,
             1 => self.gains.ki,
             2 => self.gains.kd,
-            _ => self.step_deg,
+            3 => self.step_deg,
+            4 => self.spec.max_overshoot_pct.unwrap_or(5.0),
+            _ => self.spec.max_settling_time_s.unwrap_or(1.0),
         }
     }
 
@@ -510,8 +590,20 @@ impl App {
                 self.bode = BodeData::default();
                 vec![Action::Lab(LabCommand::Gains(self.gains))]
             }
-            _ => {
+            3 => {
                 self.step_deg = v;
+                Vec::new()
+            }
+            4 if v >= 0.0 => {
+                self.spec.max_overshoot_pct = Some(v);
+                Vec::new()
+            }
+            5 if v > 0.0 => {
+                self.spec.max_settling_time_s = Some(v);
+                Vec::new()
+            }
+            _ => {
+                self.say(format!("{v}: a spec limit must be positive"), true);
                 Vec::new()
             }
         }
@@ -686,30 +778,27 @@ impl App {
                 Vec::new()
             }
             (LabMode::Position | LabMode::Design, KeyCode::Left | KeyCode::Right)
-                if self.selected < GAIN_ROWS.len() =>
+                if self.selected < EDIT_ROWS =>
             {
                 let up = key.code == KeyCode::Right;
                 let v = adjust(self.row_value(self.selected), up, self.fine || shift);
                 self.set_row(self.selected, v)
             }
             (LabMode::Position | LabMode::Design, KeyCode::Enter) => {
-                if self.selected < GAIN_ROWS.len() {
+                if self.selected < EDIT_ROWS {
                     self.editing = Some(String::new());
                     Vec::new()
                 } else {
-                    self.apply_rule(self.selected - GAIN_ROWS.len())
+                    self.apply_rule(self.selected - EDIT_ROWS)
                 }
             }
             (LabMode::Position, KeyCode::Char('a')) => {
-                let i = self
-                    .selected
-                    .checked_sub(GAIN_ROWS.len())
-                    .unwrap_or_else(|| {
-                        self.rules
-                            .iter()
-                            .position(|r| r.rule == "Z-N PID")
-                            .unwrap_or(0)
-                    });
+                let i = self.selected.checked_sub(EDIT_ROWS).unwrap_or_else(|| {
+                    self.rules
+                        .iter()
+                        .position(|r| r.rule == "Z-N PID")
+                        .unwrap_or(0)
+                });
                 self.apply_rule(i)
             }
             (LabMode::Position | LabMode::Design, KeyCode::Char('s')) => self.step(),

@@ -9,7 +9,7 @@ use ratatui::symbols::Marker;
 use ratatui::text::{Line, Span};
 use ratatui::widgets::{Axis, Block, Borders, Chart, Clear, Dataset, GraphType, Paragraph, Wrap};
 
-use super::app::{App, GAIN_ROWS, Progress};
+use super::app::{App, EDIT_ROWS, GAIN_ROWS, Progress};
 use super::lab::LabMode;
 use super::plot::{self, TraceBuf};
 use crate::control::metrics;
@@ -169,7 +169,7 @@ fn scope_chart(
         let p1 = (p0 + app.timebase_s).min(app.steps_s[app.steps_s.len() - 1]);
         data.push((
             "previous".to_string(),
-            points(series[0].1, p0, p1, p0, columns),
+            points(series[series.len() - 1].1, p0, p1, p0, columns),
             th.previous,
         ));
     }
@@ -332,11 +332,40 @@ fn draw_metrics(app: &App, f: &mut Frame, area: Rect) {
     let m = app.metrics.as_ref();
     let mut lines = Vec::new();
     let checks = m.map(|m| app.spec.check(m)).unwrap_or_default();
+    // The spec's limits are rows 4 (overshoot) and 5 (settling) of the selection.
     let mark = |item: &str| -> (String, Style) {
+        let row = match item {
+            "overshoot" => Some(4),
+            "settling" => Some(5),
+            _ => None,
+        };
+        if let Some(r) = row
+            && app.selected == r
+        {
+            let v = match (&app.editing, r) {
+                (Some(buf), _) => format!("{buf}▏"),
+                (None, 4) => fmt(app.spec.max_overshoot_pct, 1),
+                _ => fmt(app.spec.max_settling_time_s, 2),
+            };
+            return (
+                format!(" ≤ {v} ◀"),
+                th.style(th.highlight).add_modifier(Modifier::BOLD),
+            );
+        }
         match checks.iter().find(|c| c.item == item) {
             Some(c) if c.pass => (format!(" ≤ {} ✓", c.limit), th.style(th.ok)),
             Some(c) => (format!(" ≤ {} ✗", c.limit), th.style(th.error)),
-            None => (String::new(), th.style(th.text)),
+            None => match item {
+                "overshoot" => (
+                    format!(" ≤ {}", fmt(app.spec.max_overshoot_pct, 1)),
+                    th.style(th.text),
+                ),
+                "settling" => (
+                    format!(" ≤ {}", fmt(app.spec.max_settling_time_s, 2)),
+                    th.style(th.text),
+                ),
+                _ => (String::new(), th.style(th.text)),
+            },
         }
     };
     let (os, os_style) = mark("overshoot");
@@ -393,7 +422,7 @@ fn draw_tuning(app: &App, f: &mut Frame, area: Rect) {
         _ => "tuning: r relay test, z Z-N search".to_string(),
     };
     let rows_fit = usize::from(area.height.saturating_sub(2));
-    let sel_rule = app.selected.checked_sub(GAIN_ROWS.len());
+    let sel_rule = app.selected.checked_sub(EDIT_ROWS);
     let first = sel_rule.map_or(0, |s| s.saturating_sub(rows_fit.saturating_sub(1)));
     let lines: Vec<Line> = app
         .rules
@@ -637,8 +666,22 @@ fn xy_chart(
 
 fn draw_design(app: &App, f: &mut Frame, body: Rect, panel: Rect) {
     let th = &app.theme;
+    let [bode_area, step_area] =
+        Layout::horizontal([Constraint::Ratio(3, 5), Constraint::Ratio(2, 5)]).areas(body);
     let [mag, ph] =
-        Layout::vertical([Constraint::Ratio(1, 2), Constraint::Ratio(1, 2)]).areas(body);
+        Layout::vertical([Constraint::Ratio(1, 2), Constraint::Ratio(1, 2)]).areas(bode_area);
+    let measured = app.measured_step();
+    xy_chart(
+        app,
+        f,
+        step_area,
+        "step [deg]",
+        &[
+            ("predicted", &app.predicted, th.model),
+            ("measured", &measured, th.angle),
+        ],
+        ("t [s]", None),
+    );
     let lg = |v: &[(f64, f64, f64)], which: usize| -> Vec<(f64, f64)> {
         v.iter()
             .map(|p| (p.0.log10(), if which == 1 { p.1 } else { p.2 }))
