@@ -475,6 +475,15 @@ impl Experiment for Lab {
                 f
             }
         };
+        // Procedures that measure from their start annotate relative set-points: the log
+        // and the scope show absolute angles.
+        if matches!(self.proc, Proc::Relay(_) | Proc::Zn(_)) {
+            for a in out[before..].iter_mut().filter(|a| a.port == self.port) {
+                if let Some(sp) = a.setpoint_deg.as_mut() {
+                    *sp += a0;
+                }
+            }
+        }
         // A procedure that says it is done hands back to the mode's resting procedure; the
         // session itself never ends on its own.
         if flow == Flow::Done {
