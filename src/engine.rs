@@ -265,6 +265,8 @@ pub struct LoopStats {
     pub period_ms_p50: f64,
     pub period_err_ms_p99: f64,
     pub period_err_ms_max: f64,
+    /// Whether the loop's thread ran at a real-time priority (real clock only).
+    pub realtime_priority: bool,
 }
 
 /// Nearest-rank percentile of sorted values (`q` in 0..=1).
@@ -290,6 +292,7 @@ pub fn loop_stats(periods_s: &[f64], nominal_s: f64) -> LoopStats {
         },
         period_err_ms_p99: percentile_sorted(&e, 0.99) * 1e3,
         period_err_ms_max: e.last().copied().unwrap_or(0.0) * 1e3,
+        realtime_priority: false,
     }
 }
 
@@ -317,6 +320,25 @@ struct PortTrack {
     prev_tacho: Option<i32>,
     sent: Option<OutputCommand>,
     last: Option<Actuation>,
+}
+
+/// Ask the OS to run the calling thread (the loop's) at a real-time priority
+/// (`SCHED_FIFO`, priority 10), so that the drawing thread and the rest of the machine do
+/// not delay its ticks. Allowed for root, with `CAP_SYS_NICE`, or with an `rtprio` limit
+/// in `/etc/security/limits.conf`; otherwise the loop runs at normal priority. Returns
+/// whether it was granted.
+pub fn try_realtime_priority() -> bool {
+    #[cfg(target_os = "linux")]
+    {
+        let param = libc::sched_param { sched_priority: 10 };
+        // SAFETY: pthread_self() is the calling thread's valid handle and `param` is a
+        // valid sched_param that outlives the call; the call has no other preconditions.
+        unsafe { libc::pthread_setschedparam(libc::pthread_self(), libc::SCHED_FIFO, &param) == 0 }
+    }
+    #[cfg(not(target_os = "linux"))]
+    {
+        false
+    }
 }
 
 /// Sleep until `deadline`: the OS sleep to just before it, then a short spin, so that the
@@ -533,9 +555,15 @@ pub struct Stepper {
     end_s: f64,
     start: Instant,
     prev_tick: Option<(Instant, f64)>,
+    realtime_priority: bool,
 }
 
 impl Stepper {
+    /// Whether the loop's thread got a real-time priority (see [`try_realtime_priority`]).
+    pub fn realtime_priority(&self) -> bool {
+        self.realtime_priority
+    }
+
     /// Ready a run: the experiment's ports get their tacho count reset and the battery is
     /// read. The first tick is at t = 0.
     pub fn new(
@@ -565,8 +593,12 @@ impl Stepper {
             end_s: 0.0,
             start: Instant::now(),
             prev_tick: None,
+            realtime_priority: false,
         };
         stepper.sync_ports(backend, experiment, 0.0)?;
+        if clock == Clock::Real {
+            stepper.realtime_priority = try_realtime_priority();
+        }
         Ok(stepper)
     }
 
@@ -770,8 +802,12 @@ impl Stepper {
                 period_ms_p50: self.period_s * 1e3,
                 period_err_ms_p99: 0.0,
                 period_err_ms_max: 0.0,
+                realtime_priority: false,
             },
-            Clock::Real => loop_stats(&self.periods_s, self.period_s),
+            Clock::Real => LoopStats {
+                realtime_priority: self.realtime_priority,
+                ..loop_stats(&self.periods_s, self.period_s)
+            },
         }
     }
 

@@ -592,8 +592,15 @@ fn write_readable(
     let l = report.loop_stats;
     writeln!(
         out,
-        "  loop: period p50 {:.3} ms, |error| p99 {:.3} ms, max {:.3} ms",
-        l.period_ms_p50, l.period_err_ms_p99, l.period_err_ms_max
+        "  loop: period p50 {:.3} ms, |error| p99 {:.3} ms, max {:.3} ms{}",
+        l.period_ms_p50,
+        l.period_err_ms_p99,
+        l.period_err_ms_max,
+        match (c.realtime, l.realtime_priority) {
+            (true, true) => ", real-time priority",
+            (true, false) => ", normal priority",
+            _ => "",
+        }
     )?;
     let step = |out: &mut dyn Write, label: &str, m: &serde_json::Value| -> std::io::Result<()> {
         writeln!(

@@ -187,8 +187,15 @@ pub fn run(opts: &TuiOptions) -> Result<(), TuiError> {
             r?;
             if let Some(l) = stopped? {
                 eprintln!(
-                    "nxtscope: motors stopped; session loop: period p50 {:.3} ms, |error| p99 {:.3} ms, max {:.3} ms",
-                    l.period_ms_p50, l.period_err_ms_p99, l.period_err_ms_max
+                    "nxtscope: motors stopped; session loop: period p50 {:.3} ms, |error| p99 {:.3} ms, max {:.3} ms{}",
+                    l.period_ms_p50,
+                    l.period_err_ms_p99,
+                    l.period_err_ms_max,
+                    if l.realtime_priority {
+                        ", real-time priority"
+                    } else {
+                        ", normal priority (no permission for real-time)"
+                    }
                 );
             }
             Ok(())
