@@ -5,6 +5,7 @@
 //! simulated NXT motor that is the default backend; the USB and Bluetooth bricks implement
 //! the same trait, so every experiment runs on any of them unchanged.
 
+pub mod nxt;
 pub mod sim;
 
 use std::fmt;
