@@ -1,4 +1,11 @@
-//! A real NXT brick (being built, issue 5): the direct-command protocol codec so far.
-//! The transports (USB, Bluetooth serial) and the backend on top of them follow.
+//! A real NXT brick: the direct-command protocol codec ([`codec`], pure), the transports
+//! ([`serial`]: Bluetooth serial or a pseudo-terminal), the client and the [`Backend`]
+//! on top of any transport ([`brick`]), and the virtual brick that speaks the protocol
+//! with the simulated motors behind it ([`emulate`]).
+//!
+//! [`Backend`]: crate::backend::Backend
 
+pub mod brick;
 pub mod codec;
+pub mod emulate;
+pub mod serial;

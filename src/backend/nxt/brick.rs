@@ -1,0 +1,332 @@
+//! A real NXT brick over any [`Transport`]: the client that sends a command and decodes
+//! its reply (timing every round trip), and [`NxtBackend`], the [`Backend`] the engine
+//! drives, so that every experiment runs on a brick unchanged.
+
+use std::time::{Duration, Instant};
+
+use super::codec::{self, Command, OUTPUT_MODULE_ID, Reply, iomap};
+use super::serial::{LinkError, Transport};
+use crate::backend::{
+    Backend, BackendError, BackendInfo, ModeBits, OutputCommand, Port, PortState, RegulationMode,
+    RunState,
+};
+
+/// Time-out of a reply: the RWTH toolbox's default (Bluetooth can take 30 ms and more).
+pub const REPLY_TIMEOUT: Duration = Duration::from_millis(1000);
+
+/// How often the brick is told to stay awake.
+const KEEPALIVE_EVERY: Duration = Duration::from_secs(30);
+
+/// Why a command failed.
+#[derive(Debug, thiserror::Error)]
+pub enum NxtError {
+    #[error("{command}: {source}")]
+    Link {
+        command: &'static str,
+        #[source]
+        source: LinkError,
+    },
+    #[error("{command}: {source}")]
+    Codec {
+        command: &'static str,
+        #[source]
+        source: codec::CodecError,
+    },
+    #[error("{command}: unexpected reply {reply:?}")]
+    Unexpected {
+        command: &'static str,
+        reply: String,
+    },
+}
+
+fn command_name(c: &Command) -> &'static str {
+    match c {
+        Command::StopProgram => "STOPPROGRAM",
+        Command::PlayTone { .. } => "PLAYTONE",
+        Command::SetOutputState { .. } => "SETOUTPUTSTATE",
+        Command::GetOutputState { .. } => "GETOUTPUTSTATE",
+        Command::ResetMotorPosition { .. } => "RESETMOTORPOSITION",
+        Command::GetBatteryLevel => "GETBATTERYLEVEL",
+        Command::KeepAlive => "KEEPALIVE",
+        Command::ReadIoMap { .. } => "READ IO MAP",
+        Command::WriteIoMap { .. } => "WRITE IO MAP",
+        Command::GetFirmwareVersion => "GETFIRMWAREVERSION",
+        Command::GetDeviceInfo => "GETDEVICEINFO",
+    }
+}
+
+/// Round-trip times, in milliseconds: median and 99th percentile.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct RttStats {
+    pub rtt_ms_p50: f64,
+    pub rtt_ms_p99: f64,
+    pub count: usize,
+}
+
+/// The brick's commands, written once on top of any transport.
+pub struct NxtClient {
+    transport: Box<dyn Transport>,
+    timeout: Duration,
+    rtt_ms: Vec<f64>,
+}
+
+impl NxtClient {
+    pub fn new(transport: Box<dyn Transport>) -> NxtClient {
+        NxtClient {
+            transport,
+            timeout: REPLY_TIMEOUT,
+            rtt_ms: Vec::new(),
+        }
+    }
+
+    /// The transport's name.
+    pub fn name(&self) -> String {
+        self.transport.name()
+    }
+
+    /// Set the reply time-out.
+    pub fn set_timeout(&mut self, timeout: Duration) {
+        self.timeout = timeout;
+    }
+
+    /// Send `cmd` and wait for its reply.
+    pub fn call(&mut self, cmd: &Command) -> Result<Reply, NxtError> {
+        let command = command_name(cmd);
+        let telegram = cmd
+            .encode(true)
+            .map_err(|source| NxtError::Codec { command, source })?;
+        let start = Instant::now();
+        self.transport
+            .send(&telegram)
+            .map_err(|source| NxtError::Link { command, source })?;
+        let bytes = self
+            .transport
+            .recv(self.timeout)
+            .map_err(|source| NxtError::Link { command, source })?;
+        let rtt = start.elapsed().as_secs_f64() * 1e3;
+        if self.rtt_ms.len() >= 1 << 16 {
+            self.rtt_ms.drain(..1 << 15);
+        }
+        self.rtt_ms.push(rtt);
+        codec::decode_reply(cmd, &bytes).map_err(|source| NxtError::Codec { command, source })
+    }
+
+    /// Send `cmd` without asking for a reply (LEGO's advice for a Bluetooth link).
+    pub fn send(&mut self, cmd: &Command) -> Result<(), NxtError> {
+        let command = command_name(cmd);
+        let telegram = cmd
+            .encode(false)
+            .map_err(|source| NxtError::Codec { command, source })?;
+        self.transport
+            .send(&telegram)
+            .map_err(|source| NxtError::Link { command, source })
+    }
+
+    /// Round-trip statistics of every command so far.
+    pub fn rtt(&self) -> RttStats {
+        let mut v = self.rtt_ms.clone();
+        v.sort_by(f64::total_cmp);
+        let pick = |q: f64| {
+            if v.is_empty() {
+                0.0
+            } else {
+                v[((q * v.len() as f64).ceil() as usize).clamp(1, v.len()) - 1]
+            }
+        };
+        RttStats {
+            rtt_ms_p50: pick(0.5),
+            rtt_ms_p99: pick(0.99),
+            count: v.len(),
+        }
+    }
+}
+
+/// An NXT brick as a [`Backend`]. Per tick a port costs one round trip (GETOUTPUTSTATE,
+/// or a READ IO MAP of the motor's block when the firmware regulates its speed, for the
+/// PWM it applies) plus one no-reply SETOUTPUTSTATE when the output changes.
+pub struct NxtBackend {
+    client: NxtClient,
+    commands: [OutputCommand; 3],
+    last_keepalive: Instant,
+}
+
+fn link_err(e: NxtError) -> BackendError {
+    BackendError::Link(e.to_string())
+}
+
+impl NxtBackend {
+    /// A backend on `transport`; checks that a brick answers.
+    pub fn connect(transport: Box<dyn Transport>) -> Result<NxtBackend, BackendError> {
+        let mut client = NxtClient::new(transport);
+        match client.call(&Command::KeepAlive).map_err(link_err)? {
+            Reply::KeepAlive { .. } => {}
+            other => {
+                return Err(BackendError::Link(format!(
+                    "KEEPALIVE: unexpected reply {other:?}"
+                )));
+            }
+        }
+        Ok(NxtBackend {
+            client,
+            commands: [OutputCommand::COAST; 3],
+            last_keepalive: Instant::now(),
+        })
+    }
+
+    /// Round-trip statistics.
+    pub fn rtt(&self) -> RttStats {
+        self.client.rtt()
+    }
+
+    /// The client, for commands the trait does not cover.
+    pub fn client_mut(&mut self) -> &mut NxtClient {
+        &mut self.client
+    }
+}
+
+fn set_output_cmd(port: u8, c: &OutputCommand) -> Command {
+    Command::SetOutputState {
+        port,
+        power: c.power_pct,
+        mode: c.mode.0,
+        regulation: c.regulation as u8,
+        turn_ratio: 0,
+        run_state: c.run_state as u8,
+        tacho_limit: 0,
+    }
+}
+
+fn regulation_from(u: u8) -> RegulationMode {
+    match u {
+        1 => RegulationMode::MotorSpeed,
+        2 => RegulationMode::MotorSync,
+        _ => RegulationMode::Idle,
+    }
+}
+
+fn run_state_from(u: u8) -> RunState {
+    match u {
+        0x10 => RunState::RampUp,
+        0x20 => RunState::Running,
+        0x40 => RunState::RampDown,
+        _ => RunState::Idle,
+    }
+}
+
+impl Backend for NxtBackend {
+    fn info(&self) -> BackendInfo {
+        BackendInfo {
+            name: self.client.name(),
+            profile: None,
+        }
+    }
+
+    fn advance_to(&mut self, _t_s: f64) -> Result<(), BackendError> {
+        // Time passes by itself on a brick; keep it from falling asleep.
+        if self.last_keepalive.elapsed() >= KEEPALIVE_EVERY {
+            self.client.send(&Command::KeepAlive).map_err(link_err)?;
+            self.last_keepalive = Instant::now();
+        }
+        Ok(())
+    }
+
+    fn read_port(&mut self, port: Port) -> Result<PortState, BackendError> {
+        let cmd = self.commands[port.index()];
+        let regulated = cmd.mode.contains(ModeBits::REGULATED);
+        let reply = self
+            .client
+            .call(&Command::GetOutputState {
+                port: port.index() as u8,
+            })
+            .map_err(link_err)?;
+        let Reply::OutputState(st) = reply else {
+            return Err(BackendError::Link(format!(
+                "GETOUTPUTSTATE: unexpected reply {reply:?}"
+            )));
+        };
+        let mut actual = st.power;
+        let mut overloaded = false;
+        if regulated {
+            // Only the IO map tells the PWM the firmware applies.
+            let offset = iomap::BLOCK_LEN * port.index() as u16;
+            let reply = self
+                .client
+                .call(&Command::ReadIoMap {
+                    module: OUTPUT_MODULE_ID,
+                    offset,
+                    count: iomap::BLOCK_LEN,
+                })
+                .map_err(link_err)?;
+            if let Reply::IoMapRead { data, .. } = reply {
+                let block = codec::MotorBlock::decode(&data)
+                    .map_err(|e| BackendError::Link(format!("READ IO MAP: {e}")))?;
+                actual = block.actual_speed;
+                overloaded = block.overloaded;
+            }
+        }
+        Ok(PortState {
+            tacho_deg: st.rotation_count,
+            actual_pwm_pct: actual,
+            command: OutputCommand {
+                power_pct: st.power,
+                mode: ModeBits(st.mode),
+                regulation: regulation_from(st.regulation),
+                run_state: run_state_from(st.run_state),
+            },
+            overloaded,
+        })
+    }
+
+    fn set_output(&mut self, port: Port, command: &OutputCommand) -> Result<(), BackendError> {
+        self.client
+            .send(&set_output_cmd(port.index() as u8, command))
+            .map_err(link_err)?;
+        self.commands[port.index()] = *command;
+        Ok(())
+    }
+
+    fn reset_tacho(&mut self, port: Port) -> Result<(), BackendError> {
+        // RotationCount is the angle nxtscope reads (NXC's MotorRotationCount).
+        match self
+            .client
+            .call(&Command::ResetMotorPosition {
+                port: port.index() as u8,
+                relative: false,
+            })
+            .map_err(link_err)?
+        {
+            Reply::Ok => Ok(()),
+            other => Err(BackendError::Link(format!(
+                "RESETMOTORPOSITION: unexpected reply {other:?}"
+            ))),
+        }
+    }
+
+    fn battery_v(&mut self) -> Result<f64, BackendError> {
+        match self
+            .client
+            .call(&Command::GetBatteryLevel)
+            .map_err(link_err)?
+        {
+            Reply::Battery { millivolts } => Ok(f64::from(millivolts) / 1000.0),
+            other => Err(BackendError::Link(format!(
+                "GETBATTERYLEVEL: unexpected reply {other:?}"
+            ))),
+        }
+    }
+
+    fn stop_all(&mut self) -> Result<(), BackendError> {
+        // One telegram for all ports (0xFF), with a reply: the stop is confirmed.
+        let reply = self
+            .client
+            .call(&set_output_cmd(0xFF, &OutputCommand::COAST))
+            .map_err(link_err)?;
+        self.commands = [OutputCommand::COAST; 3];
+        match reply {
+            Reply::Ok => Ok(()),
+            other => Err(BackendError::Link(format!(
+                "SETOUTPUTSTATE: unexpected reply {other:?}"
+            ))),
+        }
+    }
+}

@@ -1,0 +1,174 @@
+//! The serial backend end to end against the virtual brick over a real pseudo-terminal:
+//! lab 2 on the brick gives the same step as on the in-process simulator, the motors end
+//! stopped, the brick stays up for a second client, and link faults are named errors
+//! that keep the datalog.
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::thread::JoinHandle;
+use std::time::Duration;
+
+use nxtscope::backend::nxt::brick::NxtBackend;
+use nxtscope::backend::nxt::codec::{Command, Reply};
+use nxtscope::backend::nxt::emulate::{Emulator, EmulatorConfig};
+use nxtscope::backend::nxt::serial::SerialTransport;
+use nxtscope::backend::sim::{SimBrick, SimConfig};
+use nxtscope::backend::{Backend, OutputCommand, Port, RunState};
+use nxtscope::control::metrics;
+use nxtscope::control::pid::{PidConfig, PidGains};
+use nxtscope::datalog::Sample;
+use nxtscope::engine::{self, Clock, EngineConfig, EngineError, MemorySink, SampleSink};
+use nxtscope::experiment::PositionExperiment;
+
+struct Brick {
+    path: std::path::PathBuf,
+    stop: Arc<AtomicBool>,
+    thread: Option<JoinHandle<()>>,
+}
+
+impl Brick {
+    fn start(config: EmulatorConfig) -> Brick {
+        let mut emu = Emulator::open(config).unwrap();
+        let path = emu.path().to_path_buf();
+        let stop = Arc::new(AtomicBool::new(false));
+        let s = Arc::clone(&stop);
+        let thread = std::thread::spawn(move || {
+            emu.serve(&s).unwrap();
+        });
+        Brick {
+            path,
+            stop,
+            thread: Some(thread),
+        }
+    }
+
+    fn connect(&self) -> NxtBackend {
+        NxtBackend::connect(Box::new(SerialTransport::open(&self.path).unwrap())).unwrap()
+    }
+}
+
+impl Drop for Brick {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+fn position_run(backend: &mut dyn Backend, clock: Clock, seconds: f64) -> Vec<Sample> {
+    let gains = PidGains {
+        kp: 1.0,
+        ki: 0.0,
+        kd: 0.02,
+    };
+    let mut exp = PositionExperiment::new(Port::A, 500.0, PidConfig::new(gains)).unwrap();
+    let config = EngineConfig::new(0.02, seconds, clock);
+    let mut mem = MemorySink::default();
+    {
+        let mut sinks: [&mut dyn SampleSink; 1] = [&mut mem];
+        engine::run(backend, &mut exp, &config, &mut sinks).unwrap();
+    }
+    mem.0
+}
+
+fn step(samples: &[Sample]) -> metrics::StepMetrics {
+    let t: Vec<f64> = samples.iter().map(|s| s.t_s).collect();
+    let a: Vec<f64> = samples.iter().map(|s| s.angle_deg).collect();
+    metrics::step_metrics(&t, &a, 0.0, 0.0, 500.0, 0.02).unwrap()
+}
+
+#[test]
+fn lab_2_on_the_virtual_brick_matches_the_in_process_simulator() {
+    let brick = Brick::start(EmulatorConfig::default());
+    let mut nxt = brick.connect();
+    let on_brick = step(&position_run(&mut nxt, Clock::Real, 2.0));
+    let mut sim = SimBrick::new(SimConfig::default()).unwrap();
+    let in_process = step(&position_run(&mut sim, Clock::Virtual, 2.0));
+    let close = |a: f64, b: f64| (a - b).abs() <= 0.10 * b.abs().max(0.05);
+    let (rb, rs) = (
+        on_brick.rise_time_s.unwrap(),
+        in_process.rise_time_s.unwrap(),
+    );
+    assert!(close(rb, rs), "rise {rb} vs {rs}");
+    let (sb, ss) = (
+        on_brick.settling_time_s.unwrap(),
+        in_process.settling_time_s.unwrap(),
+    );
+    assert!(close(sb, ss), "settling {sb} vs {ss}");
+    assert!(on_brick.steady_state_error_deg.abs() <= 1.0);
+    let rtt = nxt.rtt();
+    assert!(rtt.count > 100 && rtt.rtt_ms_p50 < 20.0, "{rtt:?}");
+
+    // The engine stopped the motors: a second client reads power 0, idle.
+    drop(nxt);
+    let mut second = brick.connect();
+    let st = second.read_port(Port::A).unwrap();
+    assert_eq!(st.command.power_pct, 0);
+    assert_eq!(st.command.run_state, RunState::Idle);
+}
+
+#[test]
+fn the_virtual_brick_answers_with_the_firmwares_status_codes() {
+    let brick = Brick::start(EmulatorConfig::default());
+    let mut nxt = brick.connect();
+    let c = nxt.client_mut();
+    // Port 5 does not exist: status 0xC0, named.
+    let e = c.call(&Command::GetOutputState { port: 5 }).unwrap_err();
+    assert!(e.to_string().contains("out of range"), "{e}");
+    // No program runs: STOPPROGRAM answers 0xEC.
+    let e = c.call(&Command::StopProgram).unwrap_err();
+    assert!(e.to_string().contains("0xEC"), "{e}");
+    match c.call(&Command::GetBatteryLevel).unwrap() {
+        Reply::Battery { millivolts } => assert_eq!(millivolts, 8280),
+        other => panic!("{other:?}"),
+    }
+    match c.call(&Command::GetFirmwareVersion).unwrap() {
+        Reply::FirmwareVersion { firmware, .. } => assert_eq!(firmware, (1, 29)),
+        other => panic!("{other:?}"),
+    }
+    // Speed regulation reads ActualSpeed through the IO map.
+    nxt.set_output(Port::B, &OutputCommand::speed_regulated(50))
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(400));
+    let st = nxt.read_port(Port::B).unwrap();
+    assert!(st.actual_pwm_pct > 30, "{st:?}");
+    nxt.stop_all().unwrap();
+}
+
+#[test]
+fn a_link_that_drops_mid_run_is_a_named_error_and_the_log_keeps_every_sample() {
+    let brick = Brick::start(EmulatorConfig {
+        drop_after: Some(60),
+        ..EmulatorConfig::default()
+    });
+    let mut nxt = brick.connect();
+    nxt.client_mut().set_timeout(Duration::from_millis(200));
+    let gains = PidGains {
+        kp: 1.0,
+        ki: 0.0,
+        kd: 0.0,
+    };
+    let mut exp = PositionExperiment::new(Port::A, 500.0, PidConfig::new(gains)).unwrap();
+    let config = EngineConfig::new(0.02, 5.0, Clock::Real);
+    let mut mem = MemorySink::default();
+    let err = {
+        let mut sinks: [&mut dyn SampleSink; 1] = [&mut mem];
+        engine::run(&mut nxt, &mut exp, &config, &mut sinks).unwrap_err()
+    };
+    assert!(matches!(err, EngineError::Backend { .. }));
+    assert!(err.to_string().contains("no reply within 200 ms"), "{err}");
+    // 60 telegrams: keep-alive, reset, battery, then a read and a write a tick.
+    assert!(mem.0.len() >= 20, "{} samples kept", mem.0.len());
+}
+
+#[test]
+fn garbage_on_the_line_is_a_named_error() {
+    let brick = Brick::start(EmulatorConfig {
+        garbage_after: Some(1),
+        ..EmulatorConfig::default()
+    });
+    let mut nxt = brick.connect();
+    let e = nxt.read_port(Port::A).unwrap_err();
+    assert!(e.to_string().contains("GETOUTPUTSTATE"), "{e}");
+}
