@@ -3,15 +3,14 @@
 //! stopped, the brick stays up for a second client, and link faults are named errors
 //! that keep the datalog.
 
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::thread::JoinHandle;
+mod common;
+
 use std::time::Duration;
 
-use nxtscope::backend::nxt::brick::NxtBackend;
+use common::Brick;
+
 use nxtscope::backend::nxt::codec::{Command, Reply};
-use nxtscope::backend::nxt::emulate::{Emulator, EmulatorConfig};
-use nxtscope::backend::nxt::serial::SerialTransport;
+use nxtscope::backend::nxt::emulate::EmulatorConfig;
 use nxtscope::backend::sim::{SimBrick, SimConfig};
 use nxtscope::backend::{Backend, OutputCommand, Port, RunState};
 use nxtscope::control::metrics;
@@ -19,42 +18,6 @@ use nxtscope::control::pid::{PidConfig, PidGains};
 use nxtscope::datalog::Sample;
 use nxtscope::engine::{self, Clock, EngineConfig, EngineError, MemorySink, SampleSink};
 use nxtscope::experiment::PositionExperiment;
-
-struct Brick {
-    path: std::path::PathBuf,
-    stop: Arc<AtomicBool>,
-    thread: Option<JoinHandle<()>>,
-}
-
-impl Brick {
-    fn start(config: EmulatorConfig) -> Brick {
-        let mut emu = Emulator::open(config).unwrap();
-        let path = emu.path().to_path_buf();
-        let stop = Arc::new(AtomicBool::new(false));
-        let s = Arc::clone(&stop);
-        let thread = std::thread::spawn(move || {
-            emu.serve(&s).unwrap();
-        });
-        Brick {
-            path,
-            stop,
-            thread: Some(thread),
-        }
-    }
-
-    fn connect(&self) -> NxtBackend {
-        NxtBackend::connect(Box::new(SerialTransport::open(&self.path).unwrap())).unwrap()
-    }
-}
-
-impl Drop for Brick {
-    fn drop(&mut self) {
-        self.stop.store(true, Ordering::Relaxed);
-        if let Some(t) = self.thread.take() {
-            let _ = t.join();
-        }
-    }
-}
 
 fn position_run(backend: &mut dyn Backend, clock: Clock, seconds: f64) -> Vec<Sample> {
     let gains = PidGains {

@@ -178,6 +178,53 @@ pub struct BackendInfo {
     pub profile: Option<String>,
 }
 
+/// Which brick to use: `sim`, `serial:PATH` (Bluetooth serial, or the virtual brick's
+/// pseudo-terminal).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum BackendSpec {
+    Sim,
+    Serial(std::path::PathBuf),
+}
+
+impl FromStr for BackendSpec {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "sim" => Ok(BackendSpec::Sim),
+            _ => match s.strip_prefix("serial:") {
+                Some(p) if !p.is_empty() => Ok(BackendSpec::Serial(p.into())),
+                _ => Err(format!(
+                    "'{s}' is not a backend: use sim or serial:PATH (e.g. serial:/dev/rfcomm0)"
+                )),
+            },
+        }
+    }
+}
+
+impl fmt::Display for BackendSpec {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            BackendSpec::Sim => write!(f, "sim"),
+            BackendSpec::Serial(p) => write!(f, "serial:{}", p.display()),
+        }
+    }
+}
+
+/// Open the brick `spec` names; `sim` is built from `sim`.
+pub fn open(spec: &BackendSpec, sim: sim::SimConfig) -> Result<Box<dyn Backend>, BackendError> {
+    match spec {
+        BackendSpec::Sim => Ok(Box::new(
+            sim::SimBrick::new(sim).map_err(|e| BackendError::Unsupported(e.to_string()))?,
+        )),
+        BackendSpec::Serial(path) => {
+            let t = nxt::serial::SerialTransport::open(path)
+                .map_err(|e| BackendError::Link(e.to_string()))?;
+            Ok(Box::new(nxt::brick::NxtBackend::connect(Box::new(t))?))
+        }
+    }
+}
+
 /// Errors a brick can give.
 #[derive(Debug, thiserror::Error)]
 pub enum BackendError {
@@ -225,6 +272,11 @@ pub trait Backend: Send {
         Err(BackendError::Unsupported(
             "this backend cannot hold the wheel: hold it by hand".to_string(),
         ))
+    }
+
+    /// Round-trip times of the link to the brick, if there is one.
+    fn link_stats(&self) -> Option<nxt::brick::RttStats> {
+        None
     }
 
     /// Whether the wheel of `port` is held now (only the simulator knows).

@@ -13,8 +13,8 @@ use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
 
-use crate::backend::Port;
 use crate::backend::sim::{HoldInterval, MotorProfile, PAPER_BATTERY_V, SimError};
+use crate::backend::{BackendSpec, Port};
 use crate::control::pid::PidError;
 use crate::datalog::DatalogError;
 use crate::engine::EngineError;
@@ -35,19 +35,13 @@ pub struct Cli {
     pub tui: TuiArgs,
 }
 
-/// The brick to use.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum BackendArg {
-    /// The simulated NXT motor (paper 000's model (6)).
-    Sim,
-}
-
 /// Options of the TUI (no command).
 #[derive(Debug, Clone, Args)]
 pub struct TuiArgs {
-    /// The brick: the simulator (real bricks over USB and Bluetooth are being built).
-    #[arg(long, value_enum, default_value_t = BackendArg::Sim)]
-    pub backend: BackendArg,
+    /// The brick: sim, or serial:PATH (a Bluetooth serial port such as /dev/rfcomm0, or
+    /// the pseudo-terminal of `nxtscope emulate`).
+    #[arg(long, default_value = "sim")]
+    pub backend: BackendSpec,
     /// Output port of the motor.
     #[arg(long, default_value = "A")]
     pub port: Port,
@@ -123,6 +117,28 @@ pub enum Command {
         /// Print one JSON object instead of a summary.
         #[arg(long)]
         json: bool,
+    },
+    /// A virtual brick: the simulated motors behind the real NXT protocol on a
+    /// pseudo-terminal (Bluetooth framing). Connect with --backend serial:PATH.
+    Emulate {
+        /// Also make a symbolic link to the pseudo-terminal here (replaced if it is one).
+        #[arg(long)]
+        link: Option<PathBuf>,
+        /// Delay before each reply, in ms (a Bluetooth link adds about 30).
+        #[arg(long, default_value_t = 0)]
+        latency_ms: u64,
+        /// Fault: stop answering after this many telegrams (the link drops).
+        #[arg(long)]
+        drop_after: Option<u64>,
+        /// Fault: answer garbage after this many telegrams.
+        #[arg(long)]
+        garbage_after: Option<u64>,
+        /// Motor profile of the simulated motors.
+        #[arg(long, value_enum, default_value_t = ProfileName::Paper000)]
+        profile: ProfileName,
+        /// Seed of the simulator's noise.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
     },
     /// Identify the motor model from a saved step log (nxtscope's or another tool's CSV).
     Identify(IdentifyFileArgs),
@@ -382,6 +398,9 @@ impl ProfileName {
 /// Options every `run` command takes.
 #[derive(Debug, Clone, Args)]
 pub struct CommonRunArgs {
+    /// The brick: sim, or serial:PATH (Bluetooth serial, or `nxtscope emulate`'s pty).
+    #[arg(long, default_value = "sim")]
+    pub backend: BackendSpec,
     /// Length of the run, in seconds (default: the lab's; for cross-coupled, each run's).
     #[arg(long, allow_negative_numbers = true)]
     pub duration: Option<f64>,
@@ -454,6 +473,10 @@ pub enum CliError {
     Metrics(#[from] crate::control::metrics::MetricsError),
     #[error(transparent)]
     Tui(#[from] crate::tui::TuiError),
+    #[error(transparent)]
+    Backend(#[from] crate::backend::BackendError),
+    #[error(transparent)]
+    Emulate(#[from] crate::backend::nxt::emulate::EmulateError),
     #[error("cannot write to stdout: {0}")]
     Stdout(#[from] std::io::Error),
     #[error("cannot encode JSON: {0}")]
@@ -487,6 +510,7 @@ pub fn run(cli: Cli, stdout: &mut dyn Write) -> Result<(), CliError> {
             });
         }
         return Ok(crate::tui::run(&crate::tui::TuiOptions {
+            backend: t.backend.clone(),
             port: t.port,
             theme: t.theme.clone(),
             logs: t.logs.clone(),
@@ -505,6 +529,27 @@ pub fn run(cli: Cli, stdout: &mut dyn Write) -> Result<(), CliError> {
             json,
         } => offline::design(&model, &spec, battery, json, stdout),
         Command::Identify(args) => offline::identify_file(&args, stdout),
+        Command::Emulate {
+            link,
+            latency_ms,
+            drop_after,
+            garbage_after,
+            profile,
+            seed,
+        } => offline::emulate(
+            link.as_deref(),
+            crate::backend::nxt::emulate::EmulatorConfig {
+                sim: crate::backend::sim::SimConfig {
+                    profile: profile.profile(),
+                    seed,
+                    ..crate::backend::sim::SimConfig::default()
+                },
+                latency: std::time::Duration::from_millis(latency_ms),
+                drop_after,
+                garbage_after,
+            },
+            stdout,
+        ),
         Command::Margins {
             model,
             kp,

@@ -179,6 +179,41 @@ pub(super) fn design(
     Ok(())
 }
 
+/// `nxtscope emulate`: serve until SIGINT, SIGTERM or SIGHUP.
+pub(super) fn emulate(
+    link: Option<&std::path::Path>,
+    config: crate::backend::nxt::emulate::EmulatorConfig,
+    out: &mut dyn Write,
+) -> Result<(), CliError> {
+    use std::sync::Arc;
+    use std::sync::atomic::AtomicBool;
+    let mut emu = crate::backend::nxt::emulate::Emulator::open(config)?;
+    let path = emu.path().to_path_buf();
+    if let Some(link) = link {
+        if std::fs::symlink_metadata(link).is_ok_and(|m| m.file_type().is_symlink()) {
+            std::fs::remove_file(link).map_err(CliError::Stdout)?;
+        }
+        std::os::unix::fs::symlink(&path, link).map_err(|e| {
+            CliError::BadInput(format!("cannot make the link {}: {e}", link.display()))
+        })?;
+    }
+    writeln!(out, "{}", path.display())?;
+    out.flush()?;
+    let stop = Arc::new(AtomicBool::new(false));
+    for sig in [
+        signal_hook::consts::SIGINT,
+        signal_hook::consts::SIGTERM,
+        signal_hook::consts::SIGHUP,
+    ] {
+        signal_hook::flag::register(sig, Arc::clone(&stop)).map_err(CliError::Signal)?;
+    }
+    let served = emu.serve(&stop);
+    if let Some(link) = link {
+        let _ = std::fs::remove_file(link);
+    }
+    Ok(served?)
+}
+
 /// `nxtscope margins …`.
 pub(super) fn margins(
     model: &ModelArgs,

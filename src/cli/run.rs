@@ -10,8 +10,8 @@ use std::sync::atomic::AtomicBool;
 use serde_json::json;
 
 use super::{CliError, CommonRunArgs, ModelArgs, PidArgs, RunCommand, SpecArgs, ZetaArg};
+use crate::backend::Port;
 use crate::backend::sim::{SimBrick, SimConfig};
-use crate::backend::{Backend, Port};
 use crate::control::design;
 use crate::control::ident::{self, Zeta};
 use crate::control::lti::Tf;
@@ -235,7 +235,9 @@ pub(super) fn run_experiment(cmd: RunCommand, stdout: &mut dyn Write) -> Result<
         seed: c.seed,
         holds: c.hold.iter().map(|h| (c.port, *h)).collect(),
     };
-    let mut brick = SimBrick::new(sim_config)?;
+    // The simulator's settings are checked even for a brick: a bad value is an error.
+    SimBrick::new(sim_config.clone())?;
+    let mut brick = crate::backend::open(&c.backend, sim_config)?;
     // Check what the analysis needs before anything runs or any file is made.
     let prediction = match &analysis {
         Analysis::Validate {
@@ -299,7 +301,12 @@ pub(super) fn run_experiment(cmd: RunCommand, stdout: &mut dyn Write) -> Result<
     };
     let outcome = {
         let mut sinks: [&mut dyn SampleSink; 2] = [&mut log, &mut memory];
-        engine::run(&mut brick, experiment.as_mut(), &engine_config, &mut sinks)
+        engine::run(
+            brick.as_mut(),
+            experiment.as_mut(),
+            &engine_config,
+            &mut sinks,
+        )
     };
     let (writer, log_result) = log.finish();
     let rows = writer.as_ref().map_or(0, DatalogWriter::rows);
@@ -345,6 +352,9 @@ pub(super) fn run_experiment(cmd: RunCommand, stdout: &mut dyn Write) -> Result<
             sidecar.results = report.results.clone();
             merge(&mut sidecar.results, extra);
             sidecar.results["loop"] = json!(report.loop_stats);
+            if let Some(l) = brick.link_stats() {
+                sidecar.results["link"] = json!(l);
+            }
             sidecar.results["samples"] = json!(report.samples);
             sidecar.results["stopped_early"] = json!(report.stopped);
         }
@@ -360,6 +370,11 @@ pub(super) fn run_experiment(cmd: RunCommand, stdout: &mut dyn Write) -> Result<
     })?;
 
     let mut summary = summary_json(experiment.name(), &csv_path, &sidecar_path, &report, c);
+    summary["backend"] = json!(info.name);
+    summary["profile"] = json!(info.profile);
+    if let Some(l) = brick.link_stats() {
+        summary["link"] = json!(l);
+    }
     merge(&mut summary, &extra);
     if c.json {
         serde_json::to_writer(&mut *stdout, &summary)?;
@@ -538,7 +553,6 @@ fn summary_json(
         "sidecar": sidecar.display().to_string(),
         "samples": report.samples,
         "loop": report.loop_stats,
-        "backend": "sim",
         "profile": c.profile.profile().name,
         "seed": c.seed,
         "ports": report.last.iter().map(|r| r.port).collect::<Vec<_>>(),
@@ -571,10 +585,13 @@ fn write_readable(
     } else {
         "virtual time"
     };
+    let backend = match s["backend"].as_str() {
+        Some("sim") | None => format!("sim ({})", c.profile.profile().name),
+        Some(b) => b.to_string(),
+    };
     writeln!(
         out,
-        "{name} on sim ({}), {} ms loop, {:.3} s of {clock}{}",
-        c.profile.profile().name,
+        "{name} on {backend}, {} ms loop, {:.3} s of {clock}{}",
         c.period_ms,
         report.end_s,
         if report.stopped {
@@ -589,6 +606,9 @@ fn write_readable(
         report.samples,
         s["out"].as_str().unwrap_or_default()
     )?;
+    if let (Some(p50), Some(p99)) = (num(&s["link"], "rtt_ms_p50"), num(&s["link"], "rtt_ms_p99")) {
+        writeln!(out, "  link: round trip p50 {p50:.3} ms, p99 {p99:.3} ms")?;
+    }
     let l = report.loop_stats;
     writeln!(
         out,

@@ -19,7 +19,7 @@ use crossterm::event::{self, Event, KeyEventKind};
 use crossterm::terminal::{BeginSynchronizedUpdate, EndSynchronizedUpdate};
 
 use crate::backend::Port;
-use crate::backend::sim::{SimBrick, SimConfig, SimError};
+use crate::backend::sim::{SimConfig, SimError};
 use crate::control::pid::PidGains;
 use crate::engine::Clock;
 use app::{Action, App, Message};
@@ -29,6 +29,7 @@ use theme::{Theme, ThemeSet};
 /// How to open the TUI.
 #[derive(Debug, Clone)]
 pub struct TuiOptions {
+    pub backend: crate::backend::BackendSpec,
     pub port: Port,
     pub theme: Option<String>,
     pub logs: PathBuf,
@@ -43,6 +44,8 @@ pub enum TuiError {
     Sim(#[from] SimError),
     #[error(transparent)]
     Session(#[from] SessionError),
+    #[error(transparent)]
+    Backend(#[from] crate::backend::BackendError),
     #[error("terminal: {0}")]
     Terminal(#[from] std::io::Error),
     #[error("--fps {0}: give 1 to 120 frames per second")]
@@ -142,9 +145,9 @@ pub fn run(opts: &TuiOptions) -> Result<(), TuiError> {
     let themes = ThemeSet::load_default();
     let theme = pick_theme(&themes, opts.theme.as_deref())?;
     let warning = themes.warnings().first().map(|w| w.to_string());
-    let brick = SimBrick::new(SimConfig::default())?;
+    let brick = crate::backend::open(&opts.backend, SimConfig::default())?;
     let session = Session::start(
-        Box::new(brick),
+        brick,
         SessionConfig {
             port: opts.port,
             period_s: opts.period_s,

@@ -34,3 +34,48 @@ pub fn run_err(args: &[&str]) -> String {
 pub fn arg(dir: &Path, name: &str) -> String {
     dir.join(name).display().to_string()
 }
+
+/// A virtual brick serving on a pseudo-terminal from a thread of the test.
+pub struct Brick {
+    pub path: std::path::PathBuf,
+    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    thread: Option<std::thread::JoinHandle<nxtscope::backend::nxt::emulate::Emulator>>,
+}
+
+impl Brick {
+    pub fn start(config: nxtscope::backend::nxt::emulate::EmulatorConfig) -> Brick {
+        let mut emu = nxtscope::backend::nxt::emulate::Emulator::open(config).unwrap();
+        let path = emu.path().to_path_buf();
+        let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let s = std::sync::Arc::clone(&stop);
+        let thread = std::thread::spawn(move || {
+            emu.serve(&s).unwrap();
+            emu
+        });
+        Brick {
+            path,
+            stop,
+            thread: Some(thread),
+        }
+    }
+
+    pub fn connect(&self) -> nxtscope::backend::nxt::brick::NxtBackend {
+        let t = nxtscope::backend::nxt::serial::SerialTransport::open(&self.path).unwrap();
+        nxtscope::backend::nxt::brick::NxtBackend::connect(Box::new(t)).unwrap()
+    }
+
+    /// Stop serving and hand back the virtual brick, to look at its motors.
+    pub fn finish(mut self) -> nxtscope::backend::nxt::emulate::Emulator {
+        self.stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        self.thread.take().unwrap().join().unwrap()
+    }
+}
+
+impl Drop for Brick {
+    fn drop(&mut self) {
+        self.stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}

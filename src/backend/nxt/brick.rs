@@ -315,6 +315,10 @@ impl Backend for NxtBackend {
         }
     }
 
+    fn link_stats(&self) -> Option<RttStats> {
+        Some(self.client.rtt())
+    }
+
     fn stop_all(&mut self) -> Result<(), BackendError> {
         // One telegram for all ports (0xFF), with a reply: the stop is confirmed.
         let reply = self

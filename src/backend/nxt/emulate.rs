@@ -94,6 +94,11 @@ impl Emulator {
         &self.sim
     }
 
+    /// The simulated brick, to read its outputs.
+    pub fn sim_mut(&mut self) -> &mut SimBrick {
+        &mut self.sim
+    }
+
     /// Serve telegrams until `stop` is set.
     pub fn serve(&mut self, stop: &AtomicBool) -> Result<(), EmulateError> {
         let mut deframer = BtDeframer::default();

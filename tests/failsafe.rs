@@ -1,0 +1,224 @@
+//! Motors stop on every way out, end to end: the nxtscope binary runs against the virtual
+//! brick over a pseudo-terminal, is ended one way (a signal, `q` or Ctrl-C in the TUI, a
+//! link fault), and then the brick's outputs are read: power 0, run state idle.
+
+mod common;
+
+use std::io::{Read, Write};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use common::Brick;
+use nix::sys::signal::{Signal, kill};
+use nix::unistd::Pid;
+use nxtscope::backend::nxt::emulate::{Emulator, EmulatorConfig};
+use nxtscope::backend::{Backend, Port, RunState};
+
+const EXE: &str = env!("CARGO_BIN_EXE_nxtscope");
+
+fn wait(child: &mut Child, limit: Duration) -> std::process::ExitStatus {
+    let start = Instant::now();
+    loop {
+        if let Some(st) = child.try_wait().unwrap() {
+            return st;
+        }
+        if start.elapsed() > limit {
+            let _ = child.kill();
+            panic!("nxtscope did not exit within {limit:?}");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// The motor is stopped: power 0, no mode, idle.
+fn assert_stopped(emu: &mut Emulator, how: &str) {
+    for port in Port::ALL {
+        let st = emu.sim_mut().read_port(port).unwrap();
+        assert_eq!(st.command.power_pct, 0, "{how}: port {port} power");
+        assert_eq!(st.command.run_state, RunState::Idle, "{how}: port {port}");
+    }
+}
+
+/// Start a long headless position run on the brick; wait until the motor moves.
+fn headless(brick: &Brick, out: &std::path::Path) -> Child {
+    let child = Command::new(EXE)
+        .args([
+            "run",
+            "position",
+            "--realtime",
+            "--duration",
+            "60",
+            "--backend",
+        ])
+        .arg(format!("serial:{}", brick.path.display()))
+        .arg("--out")
+        .arg(out)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // The datalog fills as the run goes; wait for half a second of it.
+    let start = Instant::now();
+    while start.elapsed() < Duration::from_secs(10) {
+        let rows = std::fs::read_to_string(out).map_or(0, |s| s.lines().count());
+        if rows > 25 {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    child
+}
+
+fn signal_stops_the_motors(sig: Signal) {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run.csv");
+    let brick = Brick::start(EmulatorConfig::default());
+    let mut child = headless(&brick, &out);
+    let log = std::fs::read_to_string(&out).unwrap();
+    assert!(
+        log.lines().skip(1).any(|l| l.contains(",100,")),
+        "the motor was driven"
+    );
+    kill(Pid::from_raw(child.id() as i32), sig).unwrap();
+    let status = wait(&mut child, Duration::from_secs(10));
+    assert_eq!(status.code(), Some(130), "{sig}: exit status");
+    let mut err = String::new();
+    child
+        .stderr
+        .take()
+        .unwrap()
+        .read_to_string(&mut err)
+        .unwrap();
+    assert!(err.contains("stopped early by a signal"), "{err}");
+    // Every sample up to the stop is in the log, and it reads back.
+    let rows = nxtscope::datalog::read_log(&out).unwrap();
+    assert!(rows.len() > 25);
+    let mut emu = brick.finish();
+    assert_stopped(&mut emu, sig.as_ref());
+}
+
+#[test]
+fn sigterm_stops_the_motors() {
+    signal_stops_the_motors(Signal::SIGTERM);
+}
+
+#[test]
+fn sighup_stops_the_motors() {
+    signal_stops_the_motors(Signal::SIGHUP);
+}
+
+#[test]
+fn ctrl_c_stops_the_motors() {
+    signal_stops_the_motors(Signal::SIGINT);
+}
+
+#[test]
+fn a_link_fault_stops_the_motors_and_exits_non_zero() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("fault.csv");
+    // Garbage from the 80th telegram on: the commands still reach the motors, the replies
+    // are unreadable, so the client sees the fault, and the engine's stop still lands.
+    let brick = Brick::start(EmulatorConfig {
+        garbage_after: Some(80),
+        ..EmulatorConfig::default()
+    });
+    let mut child = Command::new(EXE)
+        .args([
+            "run",
+            "position",
+            "--realtime",
+            "--duration",
+            "30",
+            "--backend",
+        ])
+        .arg(format!("serial:{}", brick.path.display()))
+        .arg("--out")
+        .arg(&out)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let status = wait(&mut child, Duration::from_secs(20));
+    assert_eq!(status.code(), Some(1));
+    let mut err = String::new();
+    child
+        .stderr
+        .take()
+        .unwrap()
+        .read_to_string(&mut err)
+        .unwrap();
+    assert!(
+        err.contains("GETOUTPUTSTATE") && err.contains("0x55"),
+        "{err}"
+    );
+    assert!(err.contains("keep every sample up to the failure"), "{err}");
+    let rows = nxtscope::datalog::read_log(&out).unwrap();
+    assert!(rows.len() >= 30, "{} rows kept", rows.len());
+    let mut emu = brick.finish();
+    assert_stopped(&mut emu, "link fault");
+}
+
+/// Run the TUI on the brick in a pseudo-terminal, step the motor, then send `keys`.
+fn tui_quit_stops_the_motors(keys: &[u8], how: &str) {
+    let brick = Brick::start(EmulatorConfig::default());
+    let dir = tempfile::tempdir().unwrap();
+    let winsize = nix::pty::Winsize {
+        ws_row: 40,
+        ws_col: 120,
+        ws_xpixel: 0,
+        ws_ypixel: 0,
+    };
+    let pty = nix::pty::openpty(&winsize, None).unwrap();
+    let slave = std::fs::File::from(pty.slave);
+    let mut child = Command::new(EXE)
+        .arg("--backend")
+        .arg(format!("serial:{}", brick.path.display()))
+        .arg("--logs")
+        .arg(dir.path())
+        .stdin(slave.try_clone().unwrap())
+        .stdout(slave.try_clone().unwrap())
+        .stderr(slave)
+        .spawn()
+        .unwrap();
+    let mut master = std::fs::File::from(pty.master);
+    // Drain the screen so the TUI never blocks on a full terminal.
+    let mut reader = master.try_clone().unwrap();
+    let drain = std::thread::spawn(move || {
+        let mut buf = [0u8; 65536];
+        let mut all = Vec::new();
+        while let Ok(n) = reader.read(&mut buf) {
+            if n == 0 {
+                break;
+            }
+            all.extend_from_slice(&buf[..n]);
+        }
+        all
+    });
+    std::thread::sleep(Duration::from_millis(1500));
+    master.write_all(b"s").unwrap();
+    std::thread::sleep(Duration::from_millis(300));
+    master.write_all(keys).unwrap();
+    let status = wait(&mut child, Duration::from_secs(10));
+    assert!(status.success(), "{how}: {status}");
+    drop(master);
+    let screen = drain.join().unwrap();
+    let text = String::from_utf8_lossy(&screen);
+    assert!(text.contains("Position PID"), "{how}: the TUI drew");
+    assert!(
+        text.contains("motors stopped"),
+        "{how}: it says so on the way out"
+    );
+    let mut emu = brick.finish();
+    assert_stopped(&mut emu, how);
+}
+
+#[test]
+fn q_in_the_tui_stops_the_motors() {
+    tui_quit_stops_the_motors(b"q", "q");
+}
+
+#[test]
+fn ctrl_c_in_the_tui_stops_the_motors() {
+    // In raw mode Ctrl-C arrives as the byte 0x03, a key event.
+    tui_quit_stops_the_motors(&[0x03], "Ctrl-C");
+}
