@@ -8,4 +8,6 @@
 pub mod brick;
 pub mod codec;
 pub mod emulate;
+pub mod probe;
 pub mod serial;
+pub mod usb;
