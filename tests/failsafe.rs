@@ -158,8 +158,13 @@ fn a_link_fault_stops_the_motors_and_exits_non_zero() {
     assert_stopped(&mut emu, "link fault");
 }
 
-/// Run the TUI on the brick in a pseudo-terminal, step the motor, then send `keys`.
+/// Run the TUI on the brick in a pseudo-terminal, step the motor, then send `keys`
+/// (with `panic_after_s`, the TUI panics on purpose instead).
 fn tui_quit_stops_the_motors(keys: &[u8], how: &str) {
+    tui_ends_with_the_motors_stopped(keys, how, None);
+}
+
+fn tui_ends_with_the_motors_stopped(keys: &[u8], how: &str, panic_after_s: Option<f64>) {
     let brick = Brick::start(EmulatorConfig::default());
     let dir = tempfile::tempdir().unwrap();
     let winsize = nix::pty::Winsize {
@@ -170,7 +175,11 @@ fn tui_quit_stops_the_motors(keys: &[u8], how: &str) {
     };
     let pty = nix::pty::openpty(&winsize, None).unwrap();
     let slave = std::fs::File::from(pty.slave);
-    let mut child = Command::new(EXE)
+    let mut cmd = Command::new(EXE);
+    if let Some(p) = panic_after_s {
+        cmd.env("NXTSCOPE_TEST_PANIC_AFTER_S", p.to_string());
+    }
+    let mut child = cmd
         .arg("--backend")
         .arg(format!("serial:{}", brick.path.display()))
         .arg("--logs")
@@ -180,6 +189,9 @@ fn tui_quit_stops_the_motors(keys: &[u8], how: &str) {
         .stderr(slave)
         .spawn()
         .unwrap();
+    // The builder holds the terminal's slave side: drop it, so that the drain below sees
+    // the end of the output when the TUI exits.
+    drop(cmd);
     let mut master = std::fs::File::from(pty.master);
     // Drain the screen so the TUI never blocks on a full terminal.
     let mut reader = master.try_clone().unwrap();
@@ -199,15 +211,25 @@ fn tui_quit_stops_the_motors(keys: &[u8], how: &str) {
     std::thread::sleep(Duration::from_millis(300));
     master.write_all(keys).unwrap();
     let status = wait(&mut child, Duration::from_secs(10));
-    assert!(status.success(), "{how}: {status}");
     drop(master);
     let screen = drain.join().unwrap();
     let text = String::from_utf8_lossy(&screen);
     assert!(text.contains("Position PID"), "{how}: the TUI drew");
-    assert!(
-        text.contains("motors stopped"),
-        "{how}: it says so on the way out"
-    );
+    // The terminal is restored: the alternate screen is left.
+    assert!(text.contains("\x1b[?1049l"), "{how}: terminal restored");
+    if panic_after_s.is_some() {
+        assert_eq!(status.code(), Some(101), "{how}: a panic exits 101");
+        assert!(
+            text.contains("a panic on purpose"),
+            "{how}: the panic is reported"
+        );
+    } else {
+        assert!(status.success(), "{how}: {status}");
+        assert!(
+            text.contains("motors stopped"),
+            "{how}: it says so on the way out"
+        );
+    }
     let mut emu = brick.finish();
     assert_stopped(&mut emu, how);
 }
@@ -221,4 +243,10 @@ fn q_in_the_tui_stops_the_motors() {
 fn ctrl_c_in_the_tui_stops_the_motors() {
     // In raw mode Ctrl-C arrives as the byte 0x03, a key event.
     tui_quit_stops_the_motors(&[0x03], "Ctrl-C");
+}
+
+#[test]
+fn a_panic_in_the_tui_stops_the_motors_and_restores_the_terminal() {
+    // Keys are not needed: the TUI panics 2 s in, after the step at 1.5 s.
+    tui_ends_with_the_motors_stopped(b"", "panic", Some(2.0));
 }

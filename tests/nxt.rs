@@ -135,3 +135,60 @@ fn garbage_on_the_line_is_a_named_error() {
     let e = nxt.read_port(Port::A).unwrap_err();
     assert!(e.to_string().contains("GETOUTPUTSTATE"), "{e}");
 }
+
+#[test]
+fn a_truncated_reply_is_a_named_error() {
+    let brick = Brick::start(EmulatorConfig {
+        truncate_after: Some(1),
+        ..EmulatorConfig::default()
+    });
+    let mut nxt = brick.connect();
+    let e = nxt.read_port(Port::A).unwrap_err().to_string();
+    // GETOUTPUTSTATE's reply is 25 bytes; the link delivered 13.
+    assert!(
+        e.contains("GETOUTPUTSTATE") && e.contains("25") && e.contains("13"),
+        "{e}"
+    );
+}
+
+#[test]
+fn a_reply_later_than_the_time_out_is_a_named_error() {
+    let brick = Brick::start(EmulatorConfig {
+        latency: Duration::from_millis(300),
+        ..EmulatorConfig::default()
+    });
+    let t = nxtscope::backend::nxt::serial::SerialTransport::open(&brick.path).unwrap();
+    let mut client = nxtscope::backend::nxt::brick::NxtClient::new(Box::new(t));
+    client.set_timeout(Duration::from_millis(100));
+    let e = client
+        .call(&Command::GetBatteryLevel)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("GETBATTERYLEVEL") && e.contains("no reply within 100 ms"),
+        "{e}"
+    );
+}
+
+#[test]
+fn the_firmware_regulator_gains_change_through_the_io_map() {
+    let brick = Brick::start(EmulatorConfig::default());
+    let mut nxt = brick.connect();
+    nxt.set_regulator_pid(Port::B, [64, 16, 0]).unwrap();
+    let reply = nxt
+        .client_mut()
+        .call(&Command::ReadIoMap {
+            module: nxtscope::backend::nxt::codec::OUTPUT_MODULE_ID,
+            offset: 32,
+            count: 32,
+        })
+        .unwrap();
+    let Reply::IoMapRead { data, .. } = reply else {
+        panic!("{reply:?}")
+    };
+    let b = nxtscope::backend::nxt::codec::MotorBlock::decode(&data).unwrap();
+    assert_eq!((b.reg_p, b.reg_i, b.reg_d), (64, 16, 0));
+    let mut emu = brick.finish();
+    let r = *emu.sim_mut().regulator_mut(Port::B);
+    assert_eq!((r.reg_p, r.reg_i, r.reg_d), (64, 16, 0));
+}

@@ -274,6 +274,15 @@ pub trait Backend: Send {
         ))
     }
 
+    /// Set the firmware speed regulator's RegP/RegI/RegD of `port` (defaults 96/32/32;
+    /// the firmware divides each by 32). On a brick this is a WRITE IO MAP with
+    /// UPDATE_PID_VALUES, and takes effect while it runs.
+    fn set_regulator_pid(&mut self, _port: Port, _pid: [u8; 3]) -> Result<(), BackendError> {
+        Err(BackendError::Unsupported(
+            "this backend has no firmware speed regulator".to_string(),
+        ))
+    }
+
     /// Round-trip times of the link to the brick, if there is one.
     fn link_stats(&self) -> Option<nxt::brick::RttStats> {
         None

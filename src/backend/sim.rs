@@ -598,6 +598,14 @@ impl Backend for SimBrick {
         Ok(self.config.battery_v)
     }
 
+    fn set_regulator_pid(&mut self, port: Port, pid: [u8; 3]) -> Result<(), BackendError> {
+        let r = self.regulator_mut(port);
+        r.reg_p = pid[0];
+        r.reg_i = pid[1];
+        r.reg_d = pid[2];
+        Ok(())
+    }
+
     fn set_hold(&mut self, port: Port, held: bool) -> Result<(), BackendError> {
         self.motors[port.index()].live_hold = held;
         Ok(())

@@ -133,6 +133,9 @@ pub enum Command {
         /// Fault: answer garbage after this many telegrams.
         #[arg(long)]
         garbage_after: Option<u64>,
+        /// Fault: cut replies short after this many telegrams.
+        #[arg(long)]
+        truncate_after: Option<u64>,
         /// Motor profile of the simulated motors.
         #[arg(long, value_enum, default_value_t = ProfileName::Paper000)]
         profile: ProfileName,
@@ -236,6 +239,9 @@ pub enum RunCommand {
         /// Speed set-point, in % (counts per 101 ms regulation period, -100..100).
         #[arg(long, default_value_t = 50, allow_negative_numbers = true)]
         speed: i32,
+        /// The firmware regulator's RegP,RegI,RegD (each divided by 32 by the firmware).
+        #[arg(long, value_delimiter = ',', default_value = "96,32,32")]
+        reg_pid: Vec<u8>,
         #[command(flatten)]
         common: CommonRunArgs,
     },
@@ -534,6 +540,7 @@ pub fn run(cli: Cli, stdout: &mut dyn Write) -> Result<(), CliError> {
             latency_ms,
             drop_after,
             garbage_after,
+            truncate_after,
             profile,
             seed,
         } => offline::emulate(
@@ -547,6 +554,7 @@ pub fn run(cli: Cli, stdout: &mut dyn Write) -> Result<(), CliError> {
                 latency: std::time::Duration::from_millis(latency_ms),
                 drop_after,
                 garbage_after,
+                truncate_after,
             },
             stdout,
         ),

@@ -33,6 +33,8 @@ type Trace = (Vec<f64>, Vec<f64>);
 /// What to compute from the samples once the run is over.
 enum Analysis {
     None,
+    /// Speed regulation with the firmware regulator's gains set first.
+    RegPid([u8; 3]),
     /// Relay and oscillation search must have found Ku.
     NeedsKu,
     Position {
@@ -82,10 +84,21 @@ fn plan(cmd: RunCommand) -> Result<Plan, CliError> {
                 Analysis::None,
             )
         }
-        RunCommand::SpeedReg { speed, common } => {
+        RunCommand::SpeedReg {
+            speed,
+            reg_pid,
+            common,
+        } => {
             let d = common.duration.unwrap_or(10.0);
             let e = SpeedRegExperiment::new(common.port, speed)?;
-            (Box::new(e), common, d, Analysis::None)
+            let pid: [u8; 3] = reg_pid
+                .as_slice()
+                .try_into()
+                .map_err(|_| CliError::BadArg {
+                    name: "reg-pid",
+                    why: format!("give three values P,I,D (0..255), not {reg_pid:?}"),
+                })?;
+            (Box::new(e), common, d, Analysis::RegPid(pid))
         }
         RunCommand::Position {
             pid,
@@ -238,6 +251,11 @@ pub(super) fn run_experiment(cmd: RunCommand, stdout: &mut dyn Write) -> Result<
     // The simulator's settings are checked even for a brick: a bad value is an error.
     SimBrick::new(sim_config.clone())?;
     let mut brick = crate::backend::open(&c.backend, sim_config)?;
+    if let Analysis::RegPid(pid) = analysis
+        && pid != [96, 32, 32]
+    {
+        brick.set_regulator_pid(c.port, pid)?;
+    }
     // Check what the analysis needs before anything runs or any file is made.
     let prediction = match &analysis {
         Analysis::Validate {
@@ -458,6 +476,7 @@ fn analyse(
     let battery_v = samples.first().map_or(0.0, |s| s.battery_v);
     Ok(match analysis {
         Analysis::None => json!({}),
+        Analysis::RegPid(pid) => json!({ "reg_pid": pid }),
         Analysis::NeedsKu => {
             if report.results.get("ku_pct_per_deg").is_none() {
                 return Err(CliError::BadInput(format!(

@@ -13,6 +13,7 @@ use std::panic::{AssertUnwindSafe, catch_unwind, resume_unwind};
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 use crossterm::event::{self, Event, KeyEventKind};
@@ -215,10 +216,34 @@ fn ui_loop(
     signal: &AtomicBool,
 ) -> Result<(), TuiError> {
     let frame = Duration::from_secs_f64(1.0 / fps);
+    // A test hook: panic after this many seconds, to check that a panic still stops the
+    // motors and restores the terminal (tests/failsafe.rs).
+    let panic_after = std::env::var("NXTSCOPE_TEST_PANIC_AFTER_S")
+        .ok()
+        .and_then(|v| v.parse::<f64>().ok())
+        .map(Duration::from_secs_f64);
+    let opened = Instant::now();
     let mut frames = 0u32;
+    // Keys are read on a thread of their own: crossterm's poll can spin without returning
+    // when the terminal hangs up, and the loop here must still see SIGHUP and leave.
+    let (key_tx, keys) = mpsc::channel();
+    std::thread::Builder::new()
+        .name("nxtscope-keys".to_string())
+        .spawn(move || {
+            loop {
+                let e = event::read();
+                let failed = e.is_err();
+                if key_tx.send(e).is_err() || failed {
+                    return;
+                }
+            }
+        })?;
     let mut fps_since = Instant::now();
     loop {
         let started = Instant::now();
+        if panic_after.is_some_and(|p| opened.elapsed() >= p) {
+            panic!("NXTSCOPE_TEST_PANIC_AFTER_S: a panic on purpose");
+        }
         pump(app, session);
         if session.engine_ended() && app.message.as_ref().is_none_or(|m| !m.error) {
             app.message = Some(Message {
@@ -241,14 +266,17 @@ fn ui_loop(
             if signal.load(Ordering::Relaxed) {
                 return Ok(());
             }
-            if !event::poll(left)? {
-                break;
-            }
-            if let Event::Key(k) = event::read()?
-                && k.kind == KeyEventKind::Press
-            {
-                let actions = app.on_key(k);
-                apply(app, session, actions);
+            match keys.recv_timeout(left) {
+                Ok(Ok(Event::Key(k))) if k.kind == KeyEventKind::Press => {
+                    let actions = app.on_key(k);
+                    apply(app, session, actions);
+                }
+                Ok(Ok(_)) => {}
+                // The terminal is gone (an SSH session that dropped): leave, which stops
+                // the motors.
+                Ok(Err(e)) => return Err(TuiError::Terminal(e)),
+                Err(mpsc::RecvTimeoutError::Timeout) => break,
+                Err(mpsc::RecvTimeoutError::Disconnected) => return Ok(()),
             }
             if app.quit {
                 return Ok(());

@@ -315,6 +315,44 @@ impl Backend for NxtBackend {
         }
     }
 
+    fn set_regulator_pid(&mut self, port: Port, pid: [u8; 3]) -> Result<(), BackendError> {
+        // Read the motor's block, set the gains and UPDATE_PID_VALUES, write it back.
+        let offset = iomap::BLOCK_LEN * port.index() as u16;
+        let reply = self
+            .client
+            .call(&Command::ReadIoMap {
+                module: OUTPUT_MODULE_ID,
+                offset,
+                count: iomap::BLOCK_LEN,
+            })
+            .map_err(link_err)?;
+        let Reply::IoMapRead { data, .. } = reply else {
+            return Err(BackendError::Link(format!(
+                "READ IO MAP: unexpected reply {reply:?}"
+            )));
+        };
+        let mut block = codec::MotorBlock::decode(&data)
+            .map_err(|e| BackendError::Link(format!("READ IO MAP: {e}")))?;
+        block.reg_p = pid[0];
+        block.reg_i = pid[1];
+        block.reg_d = pid[2];
+        block.flags |= iomap::UPDATE_PID_VALUES;
+        match self
+            .client
+            .call(&Command::WriteIoMap {
+                module: OUTPUT_MODULE_ID,
+                offset,
+                data: block.encode().to_vec(),
+            })
+            .map_err(link_err)?
+        {
+            Reply::IoMapWritten { .. } => Ok(()),
+            other => Err(BackendError::Link(format!(
+                "WRITE IO MAP: unexpected reply {other:?}"
+            ))),
+        }
+    }
+
     fn link_stats(&self) -> Option<RttStats> {
         Some(self.client.rtt())
     }

@@ -31,6 +31,8 @@ pub struct EmulatorConfig {
     pub drop_after: Option<u64>,
     /// Answer garbage after this many telegrams.
     pub garbage_after: Option<u64>,
+    /// Cut replies short (to half) after this many telegrams.
+    pub truncate_after: Option<u64>,
 }
 
 /// Why the virtual brick could not start or run.
@@ -145,6 +147,12 @@ impl Emulator {
                     .is_some_and(|n| self.telegrams > n)
                 {
                     bt_frame(&[0x55, 0xAA, 0x13])
+                } else if self
+                    .config
+                    .truncate_after
+                    .is_some_and(|n| self.telegrams > n)
+                {
+                    bt_frame(&reply[..reply.len().div_ceil(2)])
                 } else {
                     bt_frame(&reply)
                 };
