@@ -192,3 +192,22 @@ fn the_firmware_regulator_gains_change_through_the_io_map() {
     let r = *emu.sim_mut().regulator_mut(Port::B);
     assert_eq!((r.reg_p, r.reg_i, r.reg_d), (64, 16, 0));
 }
+
+#[test]
+fn probe_lists_the_virtual_brick_and_explains_usb() {
+    let brick = Brick::start(EmulatorConfig::default());
+    let report = nxtscope::backend::nxt::probe::probe(std::slice::from_ref(&brick.path));
+    assert_eq!(report.bricks.len(), 1, "{report:?}");
+    let b = &report.bricks[0];
+    assert_eq!(b.name, "nxtscope-sim");
+    assert_eq!(b.firmware, "1.29");
+    assert!((b.battery_v - 8.28).abs() < 1e-9);
+    // Without bricks on USB the report says why, never a bare error.
+    if !report.problems.is_empty() {
+        let p = report.problems.join("\n");
+        assert!(
+            p.contains("libusb unavailable") || p.contains("no NXT brick on USB"),
+            "{p}"
+        );
+    }
+}

@@ -184,6 +184,8 @@ pub struct BackendInfo {
 pub enum BackendSpec {
     Sim,
     Serial(std::path::PathBuf),
+    /// The first NXT on USB.
+    Usb,
 }
 
 impl FromStr for BackendSpec {
@@ -192,10 +194,11 @@ impl FromStr for BackendSpec {
     fn from_str(s: &str) -> Result<Self, Self::Err> {
         match s {
             "sim" => Ok(BackendSpec::Sim),
+            "usb" => Ok(BackendSpec::Usb),
             _ => match s.strip_prefix("serial:") {
                 Some(p) if !p.is_empty() => Ok(BackendSpec::Serial(p.into())),
                 _ => Err(format!(
-                    "'{s}' is not a backend: use sim or serial:PATH (e.g. serial:/dev/rfcomm0)"
+                    "'{s}' is not a backend: use sim, usb, or serial:PATH (e.g. serial:/dev/rfcomm0)"
                 )),
             },
         }
@@ -207,6 +210,7 @@ impl fmt::Display for BackendSpec {
         match self {
             BackendSpec::Sim => write!(f, "sim"),
             BackendSpec::Serial(p) => write!(f, "serial:{}", p.display()),
+            BackendSpec::Usb => write!(f, "usb"),
         }
     }
 }
@@ -219,6 +223,11 @@ pub fn open(spec: &BackendSpec, sim: sim::SimConfig) -> Result<Box<dyn Backend>,
         )),
         BackendSpec::Serial(path) => {
             let t = nxt::serial::SerialTransport::open(path)
+                .map_err(|e| BackendError::Link(e.to_string()))?;
+            Ok(Box::new(nxt::brick::NxtBackend::connect(Box::new(t))?))
+        }
+        BackendSpec::Usb => {
+            let t = nxt::usb::UsbTransport::open_first()
                 .map_err(|e| BackendError::Link(e.to_string()))?;
             Ok(Box::new(nxt::brick::NxtBackend::connect(Box::new(t))?))
         }

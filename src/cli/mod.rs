@@ -38,8 +38,8 @@ pub struct Cli {
 /// Options of the TUI (no command).
 #[derive(Debug, Clone, Args)]
 pub struct TuiArgs {
-    /// The brick: sim, or serial:PATH (a Bluetooth serial port such as /dev/rfcomm0, or
-    /// the pseudo-terminal of `nxtscope emulate`).
+    /// The brick: sim, usb, or serial:PATH (a Bluetooth serial port such as /dev/rfcomm0,
+    /// or the pseudo-terminal of `nxtscope emulate`).
     #[arg(long, default_value = "sim")]
     pub backend: BackendSpec,
     /// Output port of the motor.
@@ -115,6 +115,15 @@ pub enum Command {
         #[arg(long, default_value_t = PAPER_BATTERY_V)]
         battery: f64,
         /// Print one JSON object instead of a summary.
+        #[arg(long)]
+        json: bool,
+    },
+    /// List the NXT bricks on USB and Bluetooth serial, with name, firmware and battery.
+    Probe {
+        /// Serial ports to try (default: every /dev/rfcomm* there is).
+        #[arg(long)]
+        serial: Vec<PathBuf>,
+        /// Print one JSON object instead of a list.
         #[arg(long)]
         json: bool,
     },
@@ -404,7 +413,7 @@ impl ProfileName {
 /// Options every `run` command takes.
 #[derive(Debug, Clone, Args)]
 pub struct CommonRunArgs {
-    /// The brick: sim, or serial:PATH (Bluetooth serial, or `nxtscope emulate`'s pty).
+    /// The brick: sim, usb, or serial:PATH (Bluetooth serial, or `nxtscope emulate`'s pty).
     #[arg(long, default_value = "sim")]
     pub backend: BackendSpec,
     /// Length of the run, in seconds (default: the lab's; for cross-coupled, each run's).
@@ -535,6 +544,7 @@ pub fn run(cli: Cli, stdout: &mut dyn Write) -> Result<(), CliError> {
             json,
         } => offline::design(&model, &spec, battery, json, stdout),
         Command::Identify(args) => offline::identify_file(&args, stdout),
+        Command::Probe { serial, json } => offline::probe(&serial, json, stdout),
         Command::Emulate {
             link,
             latency_ms,

@@ -214,6 +214,41 @@ pub(super) fn emulate(
     Ok(served?)
 }
 
+/// `nxtscope probe`: every brick found, and what went wrong where none answered.
+pub(super) fn probe(
+    serial: &[std::path::PathBuf],
+    json: bool,
+    out: &mut dyn Write,
+) -> Result<(), CliError> {
+    use crate::backend::nxt::probe;
+    let paths = if serial.is_empty() {
+        probe::rfcomm_paths()
+    } else {
+        serial.to_vec()
+    };
+    let report = probe::probe(&paths);
+    if json {
+        emit(out, &json!(report))?;
+    } else {
+        for b in &report.bricks {
+            writeln!(
+                out,
+                "{}: \"{}\" firmware {} (protocol {}), battery {:.2} V, Bluetooth {}",
+                b.link, b.name, b.firmware, b.protocol, b.battery_v, b.bt_address
+            )?;
+        }
+        for p in &report.problems {
+            writeln!(out, "  {p}")?;
+        }
+    }
+    if report.bricks.is_empty() {
+        return Err(CliError::BadInput(
+            "no NXT brick found (the reasons are listed above)".to_string(),
+        ));
+    }
+    Ok(())
+}
+
 /// `nxtscope margins …`.
 pub(super) fn margins(
     model: &ModelArgs,
