@@ -421,6 +421,7 @@ pub struct EngineHandle {
     /// Set to end the run at the next tick (also what `Control::Stop` does).
     pub stop: Arc<AtomicBool>,
     join: JoinHandle<EngineRun>,
+    error: Arc<Mutex<Option<String>>>,
 }
 
 /// What a finished engine thread gives back.
@@ -435,6 +436,14 @@ impl EngineHandle {
     /// Whether the run has ended.
     pub fn is_finished(&self) -> bool {
         self.join.is_finished()
+    }
+
+    /// The error the run ended on, if it ended on one (without waiting for it).
+    pub fn error(&self) -> Option<String> {
+        self.error
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner)
+            .clone()
     }
 
     /// Wait for the run to end. `None` if the engine thread panicked (the backend it
@@ -453,6 +462,8 @@ pub fn spawn(
 ) -> std::io::Result<EngineHandle> {
     let (tx, rx) = mpsc::channel();
     let stop = Arc::clone(&config.stop);
+    let error = Arc::new(Mutex::new(None));
+    let error_slot = Arc::clone(&error);
     let join = std::thread::Builder::new()
         .name("nxtscope-engine".to_string())
         .spawn(move || {
@@ -469,6 +480,9 @@ pub fn spawn(
                     &rx,
                 )
             };
+            if let Err(e) = &result {
+                *error_slot.lock().unwrap_or_else(PoisonError::into_inner) = Some(e.to_string());
+            }
             EngineRun {
                 backend,
                 experiment,
@@ -480,6 +494,7 @@ pub fn spawn(
         controls: tx,
         stop,
         join,
+        error,
     })
 }
 
@@ -738,6 +753,7 @@ impl Stepper {
                     t_s,
                     dt_s,
                     readings: &self.readings,
+                    link_rtt_ms: backend.last_rtt_ms(),
                 },
                 &mut self.actuations,
             )

@@ -292,6 +292,11 @@ pub trait Backend: Send {
         ))
     }
 
+    /// The latest round trip to the brick, in ms, if there is a link.
+    fn last_rtt_ms(&self) -> Option<f64> {
+        None
+    }
+
     /// Round-trip times of the link to the brick, if there is one.
     fn link_stats(&self) -> Option<nxt::brick::RttStats> {
         None

@@ -48,6 +48,8 @@ pub struct Tick<'a> {
     pub dt_s: f64,
     /// One reading per port of [`Experiment::ports`], in that order.
     pub readings: &'a [Reading],
+    /// The latest round trip to the brick, in ms (real bricks only).
+    pub link_rtt_ms: Option<f64>,
 }
 
 impl Tick<'_> {

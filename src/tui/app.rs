@@ -163,6 +163,8 @@ pub struct App {
     pub cross: Option<CrossResult>,
     pub rate_hz: f64,
     pub jitter_p99_ms: f64,
+    /// The link's round trips over the last second, (p50, p99) ms.
+    pub rtt_ms: Option<(f64, f64)>,
     pub battery_v: f64,
     pub recording: Option<PathBuf>,
     pub message: Option<Message>,
@@ -241,6 +243,7 @@ impl App {
             cross: None,
             rate_hz: 0.0,
             jitter_p99_ms: 0.0,
+            rtt_ms: None,
             battery_v: 0.0,
             recording: None,
             message: None,
@@ -362,9 +365,11 @@ impl App {
             LabEvent::Stats {
                 rate_hz,
                 jitter_p99_ms,
+                rtt_ms,
             } => {
                 self.rate_hz = rate_hz;
                 self.jitter_p99_ms = jitter_p99_ms;
+                self.rtt_ms = rtt_ms;
             }
         }
     }

@@ -117,10 +117,12 @@ pub enum LabEvent {
         name: &'static str,
         why: String,
     },
-    /// The loop's rate and jitter over the last second.
+    /// The loop's rate and jitter over the last second, and the link's round trips
+    /// (p50, p99 in ms) on a real brick.
     Stats {
         rate_hz: f64,
         jitter_p99_ms: f64,
+        rtt_ms: Option<(f64, f64)>,
     },
 }
 
@@ -159,6 +161,7 @@ pub struct Lab {
     events: Sender<LabEvent>,
     last_angle_deg: f64,
     jitter: Vec<f64>,
+    rtts: Vec<f64>,
     stats_at_s: f64,
     shifted: Vec<Reading>,
 }
@@ -186,6 +189,7 @@ impl Lab {
             events,
             last_angle_deg: 0.0,
             jitter: Vec::new(),
+            rtts: Vec::new(),
             stats_at_s: 0.0,
             shifted: Vec::new(),
         };
@@ -296,15 +300,25 @@ impl Lab {
 
     fn stats(&mut self, tick: &Tick<'_>) {
         self.jitter.push((tick.dt_s - self.period_s).abs());
+        if let Some(r) = tick.link_rtt_ms {
+            self.rtts.push(r);
+        }
         if tick.t_s - self.stats_at_s >= 1.0 && !self.jitter.is_empty() {
             let n = self.jitter.len() as f64;
             let span = tick.t_s - self.stats_at_s;
             let mut j = std::mem::take(&mut self.jitter);
             j.sort_by(f64::total_cmp);
             let idx = ((0.99 * n).ceil() as usize).clamp(1, j.len()) - 1;
+            let mut r = std::mem::take(&mut self.rtts);
+            r.sort_by(f64::total_cmp);
+            let rtt_ms = (!r.is_empty()).then(|| {
+                let p = |q: f64| r[((q * r.len() as f64).ceil() as usize).clamp(1, r.len()) - 1];
+                (p(0.5), p(0.99))
+            });
             self.send(LabEvent::Stats {
                 rate_hz: n / span,
                 jitter_p99_ms: j[idx] * 1e3,
+                rtt_ms,
             });
             self.stats_at_s = tick.t_s;
         }
@@ -366,6 +380,7 @@ impl Experiment for Lab {
             t_s: tick.t_s - t0,
             dt_s: tick.dt_s,
             readings: &self.shifted,
+            link_rtt_ms: tick.link_rtt_ms,
         };
         let before = out.len();
         let events = self.events.clone();

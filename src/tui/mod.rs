@@ -147,7 +147,7 @@ pub fn run(opts: &TuiOptions) -> Result<(), TuiError> {
     let theme = pick_theme(&themes, opts.theme.as_deref())?;
     let warning = themes.warnings().first().map(|w| w.to_string());
     let brick = crate::backend::open(&opts.backend, SimConfig::default())?;
-    let session = Session::start(
+    let mut session = Session::start(
         brick,
         SessionConfig {
             port: opts.port,
@@ -181,7 +181,47 @@ pub fn run(opts: &TuiOptions) -> Result<(), TuiError> {
     }
     let mut terminal = ratatui::init();
     let outcome = catch_unwind(AssertUnwindSafe(|| {
-        ui_loop(&mut terminal, &mut app, &session, opts.fps, &signal)
+        loop {
+            match ui_loop(&mut terminal, &mut app, &session, opts.fps, &signal)? {
+                LoopEnd::Quit => return Ok::<(), TuiError>(()),
+                LoopEnd::Reconnect => {
+                    // Open the brick again and start a new session on it; the old one has
+                    // already stopped (its engine ended on the error).
+                    let fresh = crate::backend::open(&opts.backend, SimConfig::default())
+                        .map_err(TuiError::from)
+                        .and_then(|b| {
+                            Session::start(
+                                b,
+                                SessionConfig {
+                                    port: opts.port,
+                                    period_s: opts.period_s,
+                                    gains: app.gains,
+                                    logs_dir: opts.logs.clone(),
+                                    clock: Clock::Real,
+                                },
+                            )
+                            .map_err(TuiError::from)
+                        });
+                    match fresh {
+                        Ok(s) => {
+                            let old = std::mem::replace(&mut session, s);
+                            let _ = old.shutdown();
+                            app.recording = None;
+                            app.message = Some(Message {
+                                text: format!("reconnected to {}", session.info.name),
+                                error: false,
+                            });
+                        }
+                        Err(e) => {
+                            app.message = Some(Message {
+                                text: format!("reconnect failed: {e}; R tries again, q quits"),
+                                error: true,
+                            });
+                        }
+                    }
+                }
+            }
+        }
     }));
     // Every way out: the engine stops the motors, then the terminal comes back.
     let stopped = session.shutdown();
@@ -208,13 +248,20 @@ pub fn run(opts: &TuiOptions) -> Result<(), TuiError> {
     }
 }
 
+/// How the UI loop ended.
+enum LoopEnd {
+    Quit,
+    /// The engine ended on an error and the user asked to reconnect (R).
+    Reconnect,
+}
+
 fn ui_loop(
     terminal: &mut ratatui::DefaultTerminal,
     app: &mut App,
     session: &Session,
     fps: f64,
     signal: &AtomicBool,
-) -> Result<(), TuiError> {
+) -> Result<LoopEnd, TuiError> {
     let frame = Duration::from_secs_f64(1.0 / fps);
     // A test hook: panic after this many seconds, to check that a panic still stops the
     // motors and restores the terminal (tests/failsafe.rs).
@@ -245,9 +292,13 @@ fn ui_loop(
             panic!("NXTSCOPE_TEST_PANIC_AFTER_S: a panic on purpose");
         }
         pump(app, session);
-        if session.engine_ended() && app.message.as_ref().is_none_or(|m| !m.error) {
+        let ended = session.engine_ended();
+        if ended && app.message.as_ref().is_none_or(|m| !m.error) {
+            let why = session
+                .failure()
+                .unwrap_or_else(|| "the engine stopped".to_string());
             app.message = Some(Message {
-                text: "the engine stopped: the motors are stopped; q quits".to_string(),
+                text: format!("{why}; motors stopped. R reconnects, q quits"),
                 error: true,
             });
         }
@@ -264,10 +315,13 @@ fn ui_loop(
         // Keys until the next frame is due.
         while let Some(left) = frame.checked_sub(started.elapsed()) {
             if signal.load(Ordering::Relaxed) {
-                return Ok(());
+                return Ok(LoopEnd::Quit);
             }
             match keys.recv_timeout(left) {
                 Ok(Ok(Event::Key(k))) if k.kind == KeyEventKind::Press => {
+                    if ended && k.code == crossterm::event::KeyCode::Char('R') {
+                        return Ok(LoopEnd::Reconnect);
+                    }
                     let actions = app.on_key(k);
                     apply(app, session, actions);
                 }
@@ -276,14 +330,14 @@ fn ui_loop(
                 // the motors.
                 Ok(Err(e)) => return Err(TuiError::Terminal(e)),
                 Err(mpsc::RecvTimeoutError::Timeout) => break,
-                Err(mpsc::RecvTimeoutError::Disconnected) => return Ok(()),
+                Err(mpsc::RecvTimeoutError::Disconnected) => return Ok(LoopEnd::Quit),
             }
             if app.quit {
-                return Ok(());
+                return Ok(LoopEnd::Quit);
             }
         }
         if app.quit || signal.load(Ordering::Relaxed) {
-            return Ok(());
+            return Ok(LoopEnd::Quit);
         }
     }
 }

@@ -254,6 +254,14 @@ impl Session {
         }
     }
 
+    /// The error the engine ended on (live sessions), e.g. a link that dropped.
+    pub fn failure(&self) -> Option<String> {
+        match &self.driver {
+            Driver::Live(Some(h)) => h.error(),
+            _ => None,
+        }
+    }
+
     /// Start recording to a new timestamped datalog in the logs folder.
     pub fn start_recording(&self) -> Result<PathBuf, DatalogError> {
         let (path, writer) = datalog::create_timestamped(&self.logs_dir, "tui")?;

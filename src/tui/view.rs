@@ -95,15 +95,33 @@ fn draw_header(app: &App, f: &mut Frame, area: Rect) {
             th.style(th.highlight).add_modifier(Modifier::BOLD),
         ),
         Span::styled(
-            format!(
-                " {:.1} Hz  jitter p99 {:.2} ms  {:.2} V  ",
-                app.rate_hz, app.jitter_p99_ms, app.battery_v
-            ),
+            if narrow {
+                format!(
+                    "{:.0} Hz p99 {:.2} ms {:.2} V ",
+                    app.rate_hz, app.jitter_p99_ms, app.battery_v
+                )
+            } else {
+                format!(
+                    " {:.1} Hz  jitter p99 {:.2} ms  {:.2} V  ",
+                    app.rate_hz, app.jitter_p99_ms, app.battery_v
+                )
+            },
+            th.style(th.text),
+        ),
+        Span::styled(
+            match app.rtt_ms {
+                Some((p50, p99)) => format!("rtt {p50:.2}/{p99:.2} ms  "),
+                None => String::new(),
+            },
             th.style(th.text),
         ),
         rec,
         Span::styled(
-            format!("{freeze}  {:.0} fps  ? help", app.fps),
+            if narrow {
+                format!("{freeze} {:.0} fps", app.fps)
+            } else {
+                format!("{freeze}  {:.0} fps  ? help", app.fps)
+            },
             th.style(th.text),
         ),
     ]);

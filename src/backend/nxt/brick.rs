@@ -122,6 +122,11 @@ impl NxtClient {
             .map_err(|source| NxtError::Link { command, source })
     }
 
+    /// The latest round trip, in ms.
+    pub fn last_rtt_ms(&self) -> Option<f64> {
+        self.rtt_ms.last().copied()
+    }
+
     /// Round-trip statistics of every command so far.
     pub fn rtt(&self) -> RttStats {
         let mut v = self.rtt_ms.clone();
@@ -355,6 +360,10 @@ impl Backend for NxtBackend {
 
     fn link_stats(&self) -> Option<RttStats> {
         Some(self.client.rtt())
+    }
+
+    fn last_rtt_ms(&self) -> Option<f64> {
+        self.client.last_rtt_ms()
     }
 
     fn stop_all(&mut self) -> Result<(), BackendError> {
