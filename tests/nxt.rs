@@ -211,3 +211,18 @@ fn probe_lists_the_virtual_brick_and_explains_usb() {
         );
     }
 }
+
+#[test]
+fn an_unknown_opcode_gets_the_firmwares_status_0xbe() {
+    use nxtscope::backend::nxt::serial::Transport;
+    let brick = Brick::start(EmulatorConfig::default());
+    let mut t = nxtscope::backend::nxt::serial::SerialTransport::open(&brick.path).unwrap();
+    // Direct command, reply wanted, opcode 0x77 (none such).
+    t.send(&[0x00, 0x77]).unwrap();
+    let reply = t.recv(Duration::from_secs(1)).unwrap();
+    assert_eq!(reply, vec![0x02, 0x77, 0xBE]);
+    // An insane packet (SETOUTPUTSTATE cut short) gets 0xBF.
+    t.send(&[0x00, 0x04, 0x00]).unwrap();
+    let reply = t.recv(Duration::from_secs(1)).unwrap();
+    assert_eq!(reply, vec![0x02, 0x04, 0xBF]);
+}
