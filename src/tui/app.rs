@@ -397,28 +397,41 @@ impl App {
         }
     }
 
+    /// The latest set-point step: (its time s, the set-point deg, the angle before it deg).
+    fn latest_step(&self) -> Option<(f64, f64, f64)> {
+        let t0 = *self.steps_s.last()?;
+        let sp = self.traces.setpoint.window(t0, self.now_s).first()?.1;
+        let y0 = self
+            .traces
+            .angle
+            .window(t0 - self.period_s * 1.5, t0)
+            .first()?
+            .1;
+        Some((t0, sp, y0))
+    }
+
+    /// The PID in force as the loop runs it, C(z) in the model's units (V/rad).
+    fn controller(&self) -> Result<Tf, lti::LtiError> {
+        let k = design::pct_per_deg_to_v_per_rad(self.battery_v.max(1.0));
+        let g = self.gains;
+        design::pid_tf(
+            PidGains {
+                kp: g.kp * k,
+                ki: g.ki * k,
+                kd: g.kd * k,
+            },
+            self.period_s,
+            0.0,
+        )
+    }
+
     /// Work out what the view needs (once per frame, before drawing).
     pub fn refresh(&mut self) {
         // Step metrics of the latest step, against the spec.
         self.metrics = None;
-        if let Some(&t0) = self.steps_s.last() {
+        if let Some((t0, sp, y0)) = self.latest_step() {
             let win = self.traces.angle.window(t0, self.now_s);
-            let sp = self
-                .traces
-                .setpoint
-                .window(t0, self.now_s)
-                .first()
-                .map(|p| p.1);
-            let y0 = self
-                .traces
-                .angle
-                .window(t0 - self.period_s * 1.5, t0)
-                .first()
-                .map(|p| p.1);
-            if let (Some(sp), Some(y0)) = (sp, y0)
-                && win.len() > 10
-                && sp != y0
-            {
+            if win.len() > 10 && sp != y0 {
                 let (t, y): (Vec<f64>, Vec<f64>) = win.iter().copied().unzip();
                 self.metrics = metrics::step_metrics(&t, &y, t0, y0, sp, self.band).ok();
             }
@@ -446,23 +459,8 @@ impl App {
     }
 
     fn compute_prediction(&mut self) {
-        let Some(&t0) = self.steps_s.last() else {
+        let Some((t0, sp, y0)) = self.latest_step() else {
             self.predicted.clear();
-            return;
-        };
-        let sp = self
-            .traces
-            .setpoint
-            .window(t0, self.now_s)
-            .first()
-            .map(|p| p.1);
-        let y0 = self
-            .traces
-            .angle
-            .window(t0 - self.period_s * 1.5, t0)
-            .first()
-            .map(|p| p.1);
-        let (Some(sp), Some(y0)) = (sp, y0) else {
             return;
         };
         let g = self.gains;
@@ -473,16 +471,7 @@ impl App {
         self.predicted_for = Some(key);
         self.predicted.clear();
         let (n, d, _) = self.model();
-        let k = design::pct_per_deg_to_v_per_rad(self.battery_v.max(1.0));
-        let c = design::pid_tf(
-            PidGains {
-                kp: g.kp * k,
-                ki: g.ki * k,
-                kd: g.kd * k,
-            },
-            self.period_s,
-            0.0,
-        );
+        let c = self.controller();
         let step = Tf::new(n, d)
             .and_then(|p| p.c2d_zoh(self.period_s))
             .and_then(|p| c.and_then(|c| design::closed_loop_step(&p, &c, 5.0)));
@@ -505,17 +494,7 @@ impl App {
         let Ok(w) = lti::logspace(0.1, w_max, 200) else {
             return;
         };
-        let k = design::pct_per_deg_to_v_per_rad(self.battery_v.max(1.0));
-        let g = self.gains;
-        let c = design::pid_tf(
-            PidGains {
-                kp: g.kp * k,
-                ki: g.ki * k,
-                kd: g.kd * k,
-            },
-            self.period_s,
-            0.0,
-        );
+        let c = self.controller();
         self.bode.plant = lti::bode(&plant, &w).unwrap_or_default();
         self.bode.plant_margins = lti::margins(&plant).ok();
         if let Ok(l) = c.and_then(|c| c.series(&plant)) {

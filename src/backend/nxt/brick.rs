@@ -39,22 +39,6 @@ pub enum NxtError {
     },
 }
 
-fn command_name(c: &Command) -> &'static str {
-    match c {
-        Command::StopProgram => "STOPPROGRAM",
-        Command::PlayTone { .. } => "PLAYTONE",
-        Command::SetOutputState { .. } => "SETOUTPUTSTATE",
-        Command::GetOutputState { .. } => "GETOUTPUTSTATE",
-        Command::ResetMotorPosition { .. } => "RESETMOTORPOSITION",
-        Command::GetBatteryLevel => "GETBATTERYLEVEL",
-        Command::KeepAlive => "KEEPALIVE",
-        Command::ReadIoMap { .. } => "READ IO MAP",
-        Command::WriteIoMap { .. } => "WRITE IO MAP",
-        Command::GetFirmwareVersion => "GETFIRMWAREVERSION",
-        Command::GetDeviceInfo => "GETDEVICEINFO",
-    }
-}
-
 /// Round-trip times, in milliseconds: median and 99th percentile.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct RttStats {
@@ -91,7 +75,7 @@ impl NxtClient {
 
     /// Send `cmd` and wait for its reply.
     pub fn call(&mut self, cmd: &Command) -> Result<Reply, NxtError> {
-        let command = command_name(cmd);
+        let command = cmd.name();
         let telegram = cmd
             .encode(true)
             .map_err(|source| NxtError::Codec { command, source })?;
@@ -113,7 +97,7 @@ impl NxtClient {
 
     /// Send `cmd` without asking for a reply (LEGO's advice for a Bluetooth link).
     pub fn send(&mut self, cmd: &Command) -> Result<(), NxtError> {
-        let command = command_name(cmd);
+        let command = cmd.name();
         let telegram = cmd
             .encode(false)
             .map_err(|source| NxtError::Codec { command, source })?;
