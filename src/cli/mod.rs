@@ -1,7 +1,7 @@
 //! The command line: clap's definitions of every command and option ([`Cli`]), and the
 //! code that turns them into runs (backend + experiment + engine + datalog, in
-//! [`run`](mod@run)) or offline computations (tuning rules, discretisation, design,
-//! identification of a saved log, in [`offline`]), printing the result as one JSON
+//! `run`) or offline computations (tuning rules, discretisation, design,
+//! identification of a saved log, in `offline`), printing the result as one JSON
 //! object (`--json`) or a short readable summary. Errors come back typed as
 //! [`CliError`]; only `main` turns them into a message and an exit code.
 

@@ -1,6 +1,8 @@
-//! The terminal user interface (being built, issue 4): themes so far. The app state and
-//! key handling are pure, drawing takes the state and a frame, and the engine runs on
-//! its own thread so drawing never delays the loop.
+//! The terminal user interface: [`app`] holds the state and turns keys into actions
+//! (pure), [`view`] draws it (draw only), [`lab`] is the experiment the session keeps
+//! running, [`session`] runs the engine on its own thread (or in virtual time for tests)
+//! with the recorder, [`plot`] prepares the traces, [`theme`] the colours. [`run`] opens
+//! the terminal, and on every way out stops the motors and restores it.
 
 pub mod app;
 pub mod lab;
