@@ -351,6 +351,13 @@ impl App {
                 e_with,
             } => {
                 self.progress = Progress::None;
+                self.say(
+                    format!(
+                        "cross-coupled: E rms {:.1} → {:.1} deg/s",
+                        without.e_rms_dps, with.e_rms_dps
+                    ),
+                    false,
+                );
                 self.cross = Some(CrossResult {
                     without,
                     with,

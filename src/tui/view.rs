@@ -198,7 +198,7 @@ fn scope_chart(
         _ if index == 2 => [-100.0, 100.0],
         _ => plot::auto_bounds(&refs, min_span),
     };
-    let (yb, _) = plot::nice_bounds(bounds, 4);
+    let (yb, _) = plot::nice_bounds(bounds, 6);
     let (x0, x1) = (t0 - origin, t1 - origin);
     let datasets: Vec<Dataset> = data
         .iter()
@@ -637,9 +637,18 @@ fn xy_chart(
         .collect();
     let xb = match x.1 {
         Some(b) => b,
-        None => plot::nice_bounds(plot::auto_bounds(&[&xs], 1.0), 4).0,
+        None => {
+            // Time axes start and end where the data does (no padding).
+            let lo = xs.iter().map(|p| p.1).fold(f64::INFINITY, f64::min);
+            let hi = xs.iter().map(|p| p.1).fold(f64::NEG_INFINITY, f64::max);
+            if lo.is_finite() && hi > lo {
+                plot::nice_bounds([lo, hi], 4).0
+            } else {
+                [0.0, 1.0]
+            }
+        }
     };
-    let (yb, _) = plot::nice_bounds(plot::auto_bounds(&refs, 1.0), 2);
+    let (yb, _) = plot::nice_bounds(plot::auto_bounds(&refs, 1.0), 6);
     let datasets: Vec<Dataset> = series
         .iter()
         .map(|(n, pts, c)| {
