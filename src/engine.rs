@@ -93,6 +93,11 @@ pub enum EngineError {
         #[source]
         source: DatalogError,
     },
+    #[error("{first}; stopping the motors failed too ({stop}): they may still run")]
+    StopFailed {
+        first: Box<EngineError>,
+        stop: BackendError,
+    },
     #[error("the experiment drives port {0}, which it did not declare")]
     UndeclaredPort(Port),
 }
@@ -382,20 +387,40 @@ pub fn run_controlled(
     sinks: &mut [&mut dyn SampleSink],
     controls: &Receiver<Control>,
 ) -> Result<RunReport, EngineError> {
-    let result = run_inner(backend, experiment, config, sinks, controls);
-    // Motors stop on every way out; a failure to stop is reported if nothing else failed.
+    // A panic anywhere in the loop (an experiment, a sink, the numerics) must still stop
+    // the motors: catch it, stop, then let it go on.
+    let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        run_inner(backend, experiment, config, sinks, controls)
+    }));
+    // Motors stop on every way out.
     let stopped = backend.stop_all();
+    let result = match result {
+        Ok(r) => r,
+        Err(panic) => std::panic::resume_unwind(panic),
+    };
     let mut flushed = Ok(());
     for s in sinks.iter_mut() {
         if let Err(e) = s.flush() {
             flushed = Err(e);
         }
     }
-    let report = result?;
-    stopped.map_err(|source| EngineError::Backend {
-        t_s: report.end_s,
-        source,
-    })?;
+    let report = match (result, stopped) {
+        (Ok(r), Ok(())) => r,
+        (Ok(r), Err(source)) => {
+            return Err(EngineError::Backend {
+                t_s: r.end_s,
+                source,
+            });
+        }
+        // The run failed and so did the stop: say so, the motors may still run.
+        (Err(first), Err(stop)) => {
+            return Err(EngineError::StopFailed {
+                first: Box::new(first),
+                stop,
+            });
+        }
+        (Err(first), Ok(())) => return Err(first),
+    };
     flushed.map_err(|source| EngineError::Datalog {
         t_s: report.end_s,
         source,
@@ -658,7 +683,14 @@ impl Stepper {
                 }
             }
         }
-        self.tracks = tracks;
+        // A port the experiment no longer drives is left stopped, not running.
+        for dropped in std::mem::replace(&mut self.tracks, tracks) {
+            if dropped.sent.is_some_and(|c| c != OutputCommand::COAST) {
+                backend
+                    .set_output(dropped.port, &OutputCommand::COAST)
+                    .map_err(|source| EngineError::Backend { t_s, source })?;
+            }
+        }
         Ok(())
     }
 

@@ -119,8 +119,13 @@ fn a_link_that_drops_mid_run_is_a_named_error_and_the_log_keeps_every_sample() {
         let mut sinks: [&mut dyn SampleSink; 1] = [&mut mem];
         engine::run(&mut nxt, &mut exp, &config, &mut sinks).unwrap_err()
     };
-    assert!(matches!(err, EngineError::Backend { .. }));
-    assert!(err.to_string().contains("no reply within 200 ms"), "{err}");
+    // The link is gone, so the stop cannot reach the brick either: the error says both.
+    assert!(matches!(err, EngineError::StopFailed { .. }), "{err}");
+    let msg = err.to_string();
+    assert!(
+        msg.contains("no reply within 200 ms") && msg.contains("may still run"),
+        "{msg}"
+    );
     // 60 telegrams: keep-alive, reset, battery, then a read and a write a tick.
     assert!(mem.0.len() >= 20, "{} samples kept", mem.0.len());
 }

@@ -539,6 +539,25 @@ impl App {
         }
     }
 
+    /// Forget the traces (a new session starts its clock at 0 again).
+    pub fn clear_traces(&mut self) {
+        let tr = &mut self.traces;
+        for b in [
+            &mut tr.angle,
+            &mut tr.setpoint,
+            &mut tr.speed,
+            &mut tr.speed_setpoint,
+            &mut tr.pwm,
+            &mut tr.actual_pwm,
+        ] {
+            b.clear();
+        }
+        self.steps_s.clear();
+        self.last_setpoint = None;
+        self.now_s = 0.0;
+        self.progress = Progress::None;
+    }
+
     /// The y bounds the charts have now (angle with set-point, speed, PWM).
     pub fn current_bounds(&self) -> [[f64; 2]; 3] {
         let t1 = self.frozen_at_s.unwrap_or(self.now_s);

@@ -213,6 +213,27 @@ impl Lab {
         Ok(())
     }
 
+    /// The running procedure's name, if one is running (not a resting loop).
+    fn running(&self) -> Option<&'static str> {
+        match self.proc {
+            Proc::Relay(_) => Some("relay"),
+            Proc::Zn(_) => Some("zn-search"),
+            Proc::Identify { .. } => Some("identify"),
+            Proc::Cross(_) => Some("cross-coupled"),
+            _ => None,
+        }
+    }
+
+    /// A procedure replaced by another command ends: tell the UI.
+    fn interrupt(&self, why: &str) {
+        if let Some(name) = self.running() {
+            self.send(LabEvent::Ended {
+                name,
+                why: why.to_string(),
+            });
+        }
+    }
+
     fn send(&self, e: LabEvent) {
         // The UI may have gone (quitting): nothing to tell then.
         let _ = self.events.send(e);
@@ -231,7 +252,10 @@ impl Lab {
 
     fn command(&mut self, c: LabCommand, t_s: f64) -> Result<(), ExperimentError> {
         match c {
-            LabCommand::Mode(m) => self.enter_mode(m)?,
+            LabCommand::Mode(m) => {
+                self.interrupt("stopped: another mode was chosen");
+                self.enter_mode(m)?
+            }
             LabCommand::Gains(g) => {
                 self.gains = g;
                 if let Proc::Position(p) = &mut self.proc {
@@ -239,6 +263,7 @@ impl Lab {
                 }
             }
             LabCommand::Setpoint(sp) => {
+                self.interrupt("stopped by a set-point step");
                 if !matches!(self.proc, Proc::Position(_)) {
                     self.proc = self.position(self.last_angle_deg)?;
                 }
@@ -339,7 +364,14 @@ impl Experiment for Lab {
 
     fn tick(&mut self, tick: &Tick<'_>, out: &mut Vec<Actuation>) -> Result<Flow, ExperimentError> {
         while let Ok(c) = self.commands.try_recv() {
-            self.command(c, tick.t_s)?;
+            // A command that cannot be carried out (a gain that overflows, say) is
+            // reported; it does not end the session.
+            if let Err(e) = self.command(c, tick.t_s) {
+                self.send(LabEvent::Ended {
+                    name: "command",
+                    why: e.to_string(),
+                });
+            }
         }
         self.stats(tick);
         if let Some(r) = tick.reading(self.port) {

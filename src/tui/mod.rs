@@ -182,13 +182,48 @@ pub fn run(opts: &TuiOptions) -> Result<(), TuiError> {
         signal_hook::flag::register(sig, Arc::clone(&signal))?;
     }
     let mut terminal = ratatui::init();
+    // Keys are read on a thread of their own: crossterm's poll can spin without returning
+    // when the terminal hangs up, and the loop here must still see SIGHUP and leave.
+    let (key_tx, keys) = mpsc::channel();
+    std::thread::Builder::new()
+        .name("nxtscope-keys".to_string())
+        .spawn(move || {
+            loop {
+                let e = event::read();
+                let failed = e.is_err();
+                if key_tx.send(e).is_err() || failed {
+                    return;
+                }
+            }
+        })?;
+    // No brick behind the session (a reconnect failed): R may try again.
+    let mut dead = false;
     let outcome = catch_unwind(AssertUnwindSafe(|| {
         loop {
-            match ui_loop(&mut terminal, &mut app, &session, opts.fps, &signal)? {
+            match ui_loop(
+                &mut terminal,
+                &mut app,
+                &session,
+                &keys,
+                opts.fps,
+                &signal,
+                dead,
+            )? {
                 LoopEnd::Quit => return Ok::<(), TuiError>(()),
                 LoopEnd::Reconnect => {
-                    // Open the brick again and start a new session on it; the old one has
-                    // already stopped (its engine ended on the error).
+                    // The old session ended on its error; let go of its brick (a USB
+                    // interface cannot be claimed twice) before opening it again.
+                    let placeholder = Session::start(
+                        Box::new(crate::backend::sim::SimBrick::new(SimConfig::default())?),
+                        SessionConfig {
+                            port: opts.port,
+                            period_s: opts.period_s,
+                            gains: app.gains,
+                            logs_dir: opts.logs.clone(),
+                            clock: Clock::Virtual,
+                        },
+                    )?;
+                    let _ = std::mem::replace(&mut session, placeholder).shutdown();
                     let fresh = crate::backend::open(&opts.backend, SimConfig::default())
                         .map_err(TuiError::from)
                         .and_then(|b| {
@@ -206,15 +241,19 @@ pub fn run(opts: &TuiOptions) -> Result<(), TuiError> {
                         });
                     match fresh {
                         Ok(s) => {
-                            let old = std::mem::replace(&mut session, s);
-                            let _ = old.shutdown();
+                            dead = false;
+                            session = s;
+                            // A new session's clock starts at 0, in the app's mode.
+                            app.clear_traces();
                             app.recording = None;
+                            let _ = session.lab.send(lab::LabCommand::Mode(app.mode));
                             app.message = Some(Message {
                                 text: format!("reconnected to {}", session.info.name),
                                 error: false,
                             });
                         }
                         Err(e) => {
+                            dead = true;
                             app.message = Some(Message {
                                 text: format!("reconnect failed: {e}; R tries again, q quits"),
                                 error: true,
@@ -261,8 +300,10 @@ fn ui_loop(
     terminal: &mut ratatui::DefaultTerminal,
     app: &mut App,
     session: &Session,
+    keys: &mpsc::Receiver<std::io::Result<Event>>,
     fps: f64,
     signal: &AtomicBool,
+    dead: bool,
 ) -> Result<LoopEnd, TuiError> {
     let frame = Duration::from_secs_f64(1.0 / fps);
     // A test hook: panic after this many seconds, to check that a panic still stops the
@@ -273,20 +314,7 @@ fn ui_loop(
         .map(Duration::from_secs_f64);
     let opened = Instant::now();
     let mut frames = 0u32;
-    // Keys are read on a thread of their own: crossterm's poll can spin without returning
-    // when the terminal hangs up, and the loop here must still see SIGHUP and leave.
-    let (key_tx, keys) = mpsc::channel();
-    std::thread::Builder::new()
-        .name("nxtscope-keys".to_string())
-        .spawn(move || {
-            loop {
-                let e = event::read();
-                let failed = e.is_err();
-                if key_tx.send(e).is_err() || failed {
-                    return;
-                }
-            }
-        })?;
+
     let mut fps_since = Instant::now();
     loop {
         let started = Instant::now();
@@ -294,13 +322,13 @@ fn ui_loop(
             panic!("NXTSCOPE_TEST_PANIC_AFTER_S: a panic on purpose");
         }
         pump(app, session);
-        let ended = session.engine_ended();
-        if ended && app.message.as_ref().is_none_or(|m| !m.error) {
+        let ended = dead || session.engine_ended();
+        if ended && app.message.as_ref().is_none_or(|m| !m.text.contains("R ")) {
             let why = session
                 .failure()
                 .unwrap_or_else(|| "the engine stopped".to_string());
             app.message = Some(Message {
-                text: format!("{why}; motors stopped. R reconnects, q quits"),
+                text: format!("{why}. R reconnects, q quits"),
                 error: true,
             });
         }

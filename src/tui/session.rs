@@ -103,8 +103,17 @@ impl SampleSink for Recorder {
     }
 
     fn flush(&mut self) -> Result<(), DatalogError> {
-        // The end of the run: close any open log.
-        self.close();
+        // The end of the run: close any open log here and now, so that nothing is lost
+        // when the program exits right after.
+        if let Some((path, sink)) = self.active.take() {
+            let (writer, result) = sink.finish();
+            let rows = writer.as_ref().map_or(0, DatalogWriter::rows);
+            let mut side = Sidecar::new("tui", self.backend.clone(), self.period_ms, true);
+            side.results = serde_json::json!({ "samples": rows });
+            datalog::write_sidecar(&datalog::sidecar_path(&path), &side)?;
+            result?;
+            let _ = self.events.send(RecorderEvent::Stopped { path, rows });
+        }
         Ok(())
     }
 }
@@ -264,6 +273,12 @@ impl Session {
 
     /// Start recording to a new timestamped datalog in the logs folder.
     pub fn start_recording(&self) -> Result<PathBuf, DatalogError> {
+        if self.engine_ended() {
+            return Err(DatalogError::Io {
+                path: self.logs_dir.clone(),
+                source: std::io::Error::other("the engine has stopped: reconnect (R) first"),
+            });
+        }
         let (path, writer) = datalog::create_timestamped(&self.logs_dir, "tui")?;
         let _ = self
             .recorder

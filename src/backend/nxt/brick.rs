@@ -79,20 +79,36 @@ impl NxtClient {
         let telegram = cmd
             .encode(true)
             .map_err(|source| NxtError::Codec { command, source })?;
+        // A reply that came after its time-out must not be taken for this one's.
+        self.transport.discard_input();
         let start = Instant::now();
         self.transport
             .send(&telegram)
             .map_err(|source| NxtError::Link { command, source })?;
-        let bytes = self
-            .transport
-            .recv(self.timeout)
-            .map_err(|source| NxtError::Link { command, source })?;
-        let rtt = start.elapsed().as_secs_f64() * 1e3;
-        if self.rtt_ms.len() >= 1 << 16 {
-            self.rtt_ms.drain(..1 << 15);
+        loop {
+            let left = self.timeout.saturating_sub(start.elapsed());
+            let timeout_ms = self.timeout.as_millis() as u64;
+            let bytes = self.transport.recv(left).map_err(|source| NxtError::Link {
+                command,
+                // The time-out the caller set, not what was left of it.
+                source: match source {
+                    LinkError::Timeout { path, .. } => LinkError::Timeout { path, timeout_ms },
+                    other => other,
+                },
+            })?;
+            match codec::decode_reply(cmd, &bytes) {
+                // Still a late reply to an earlier command: skip it.
+                Err(codec::CodecError::WrongOpcode { .. }) if !left.is_zero() => continue,
+                r => {
+                    let rtt = start.elapsed().as_secs_f64() * 1e3;
+                    if self.rtt_ms.len() >= 1 << 16 {
+                        self.rtt_ms.drain(..1 << 15);
+                    }
+                    self.rtt_ms.push(rtt);
+                    return r.map_err(|source| NxtError::Codec { command, source });
+                }
+            }
         }
-        self.rtt_ms.push(rtt);
-        codec::decode_reply(cmd, &bytes).map_err(|source| NxtError::Codec { command, source })
     }
 
     /// Send `cmd` without asking for a reply (LEGO's advice for a Bluetooth link).
@@ -173,6 +189,16 @@ impl NxtBackend {
     }
 }
 
+impl Drop for NxtBackend {
+    /// The last way out (a panic that unwound past the engine, a program that forgot):
+    /// tell the brick to coast all motors, without waiting for an answer.
+    fn drop(&mut self) {
+        let _ = self
+            .client
+            .send(&set_output_cmd(0xFF, &OutputCommand::COAST));
+    }
+}
+
 fn set_output_cmd(port: u8, c: &OutputCommand) -> Command {
     Command::SetOutputState {
         port,
@@ -221,7 +247,37 @@ impl Backend for NxtBackend {
 
     fn read_port(&mut self, port: Port) -> Result<PortState, BackendError> {
         let cmd = self.commands[port.index()];
-        let regulated = cmd.mode.contains(ModeBits::REGULATED);
+        if cmd.mode.contains(ModeBits::REGULATED) {
+            // Under firmware regulation only the IO map tells the PWM it applies, and the
+            // motor's block has everything else too: one round trip.
+            let offset = iomap::BLOCK_LEN * port.index() as u16;
+            let reply = self
+                .client
+                .call(&Command::ReadIoMap {
+                    module: OUTPUT_MODULE_ID,
+                    offset,
+                    count: iomap::BLOCK_LEN,
+                })
+                .map_err(link_err)?;
+            let Reply::IoMapRead { data, .. } = reply else {
+                return Err(BackendError::Link(format!(
+                    "READ IO MAP: unexpected reply {reply:?}"
+                )));
+            };
+            let b = codec::MotorBlock::decode(&data)
+                .map_err(|e| BackendError::Link(format!("READ IO MAP: {e}")))?;
+            return Ok(PortState {
+                tacho_deg: b.rotation_count,
+                actual_pwm_pct: b.actual_speed,
+                command: OutputCommand {
+                    power_pct: b.speed,
+                    mode: ModeBits(b.mode),
+                    regulation: regulation_from(b.reg_mode),
+                    run_state: run_state_from(b.run_state),
+                },
+                overloaded: b.overloaded,
+            });
+        }
         let reply = self
             .client
             .call(&Command::GetOutputState {
@@ -233,36 +289,16 @@ impl Backend for NxtBackend {
                 "GETOUTPUTSTATE: unexpected reply {reply:?}"
             )));
         };
-        let mut actual = st.power;
-        let mut overloaded = false;
-        if regulated {
-            // Only the IO map tells the PWM the firmware applies.
-            let offset = iomap::BLOCK_LEN * port.index() as u16;
-            let reply = self
-                .client
-                .call(&Command::ReadIoMap {
-                    module: OUTPUT_MODULE_ID,
-                    offset,
-                    count: iomap::BLOCK_LEN,
-                })
-                .map_err(link_err)?;
-            if let Reply::IoMapRead { data, .. } = reply {
-                let block = codec::MotorBlock::decode(&data)
-                    .map_err(|e| BackendError::Link(format!("READ IO MAP: {e}")))?;
-                actual = block.actual_speed;
-                overloaded = block.overloaded;
-            }
-        }
         Ok(PortState {
             tacho_deg: st.rotation_count,
-            actual_pwm_pct: actual,
+            actual_pwm_pct: st.power,
             command: OutputCommand {
                 power_pct: st.power,
                 mode: ModeBits(st.mode),
                 regulation: regulation_from(st.regulation),
                 run_state: run_state_from(st.run_state),
             },
-            overloaded,
+            overloaded: false,
         })
     }
 

@@ -318,7 +318,7 @@ impl Emulator {
                 // New regulator gains, taken when UPDATE_PID_VALUES is set in the block.
                 let o = usize::from(*offset);
                 if o % 32 == 0 && data.len() >= 32 {
-                    let p = Self::port((o / 32) as u8)?;
+                    let p = Self::port(u8::try_from(o / 32).map_err(|_| Status::OutOfRange)?)?;
                     let b = MotorBlock::decode(&data[..32]).map_err(|_| Status::IllegalSize)?;
                     if b.flags & iomap::UPDATE_PID_VALUES != 0 {
                         let r = self.sim.regulator_mut(p);

@@ -57,6 +57,9 @@ pub trait Transport: Send {
     fn send(&mut self, telegram: &[u8]) -> Result<(), LinkError>;
     /// Receive one telegram, waiting at most `timeout`.
     fn recv(&mut self, timeout: Duration) -> Result<Vec<u8>, LinkError>;
+    /// Throw away whatever has arrived and not been read (a late reply to an earlier
+    /// command), so that the next reply read is the next one sent.
+    fn discard_input(&mut self) {}
 }
 
 /// A Bluetooth serial port (or a pty that behaves like one).
@@ -105,7 +108,8 @@ pub fn wait_readable(fd: impl AsFd, deadline: Instant) -> Result<bool, std::io::
     match poll(&mut fds, PollTimeout::from(ms)) {
         Ok(0) => Ok(false),
         Ok(_) => Ok(true),
-        Err(nix::Error::EINTR) => Ok(false),
+        // A signal: look again until the deadline.
+        Err(nix::Error::EINTR) => wait_readable(fd, deadline),
         Err(e) => Err(std::io::Error::from(e)),
     }
 }
@@ -113,6 +117,11 @@ pub fn wait_readable(fd: impl AsFd, deadline: Instant) -> Result<bool, std::io::
 impl Transport for SerialTransport {
     fn name(&self) -> String {
         format!("serial:{}", self.path.display())
+    }
+
+    fn discard_input(&mut self) {
+        let _ = termios::tcflush(&self.file, termios::FlushArg::TCIFLUSH);
+        self.deframer = BtDeframer::default();
     }
 
     fn send(&mut self, telegram: &[u8]) -> Result<(), LinkError> {
