@@ -228,3 +228,102 @@ fn spawned_engine_runs_on_its_own_thread_and_gives_everything_back() {
     assert!(got.windows(2).all(|w| w[1] > w[0]));
     assert_eq!(run.experiment.name(), "position");
 }
+
+/// Records every output it is given, in front of a simulated brick.
+struct Recording {
+    sim: SimBrick,
+    outputs: Vec<(Port, OutputCommand)>,
+}
+
+impl Backend for Recording {
+    fn info(&self) -> BackendInfo {
+        self.sim.info()
+    }
+    fn advance_to(&mut self, t_s: f64) -> Result<(), BackendError> {
+        self.sim.advance_to(t_s)
+    }
+    fn read_port(&mut self, port: Port) -> Result<PortState, BackendError> {
+        self.sim.read_port(port)
+    }
+    fn set_output(&mut self, port: Port, command: &OutputCommand) -> Result<(), BackendError> {
+        self.outputs.push((port, *command));
+        self.sim.set_output(port, command)
+    }
+    fn reset_tacho(&mut self, port: Port) -> Result<(), BackendError> {
+        self.sim.reset_tacho(port)
+    }
+    fn battery_v(&mut self) -> Result<f64, BackendError> {
+        self.sim.battery_v()
+    }
+}
+
+/// Drives B and C for five ticks, then only B.
+struct TwoThenOne {
+    ticks: u32,
+}
+
+impl nxtscope::experiment::Experiment for TwoThenOne {
+    fn name(&self) -> &'static str {
+        "two-then-one"
+    }
+    fn ports(&self) -> Vec<Port> {
+        if self.ticks < 5 {
+            vec![Port::B, Port::C]
+        } else {
+            vec![Port::B]
+        }
+    }
+    fn tick(
+        &mut self,
+        tick: &nxtscope::experiment::Tick<'_>,
+        out: &mut Vec<nxtscope::experiment::Actuation>,
+    ) -> Result<nxtscope::experiment::Flow, nxtscope::experiment::ExperimentError> {
+        self.ticks += 1;
+        for r in tick.readings {
+            out.push(nxtscope::experiment::Actuation::new(
+                r.port,
+                OutputCommand::pwm(50),
+            ));
+        }
+        Ok(nxtscope::experiment::Flow::Continue)
+    }
+    fn params(&self) -> serde_json::Value {
+        serde_json::json!({})
+    }
+    fn results(&self) -> serde_json::Value {
+        serde_json::json!({})
+    }
+}
+
+#[test]
+fn a_port_the_experiment_stops_driving_is_left_stopped_at_once() {
+    let mut brick = Recording {
+        sim: SimBrick::new(SimConfig::default()).unwrap(),
+        outputs: Vec::new(),
+    };
+    let mut exp = TwoThenOne { ticks: 0 };
+    let config = EngineConfig::new(0.02, 0.4, Clock::Virtual);
+    let mut mem = MemorySink::default();
+    {
+        let mut sinks: [&mut dyn SampleSink; 1] = [&mut mem];
+        engine::run(&mut brick, &mut exp, &config, &mut sinks).unwrap();
+    }
+    // C got 50 %, then COAST when the experiment dropped it, long before the final stop.
+    let c: Vec<&OutputCommand> = brick
+        .outputs
+        .iter()
+        .filter(|(p, _)| *p == Port::C)
+        .map(|(_, c)| c)
+        .collect();
+    assert_eq!(c[0].power_pct, 50);
+    assert_eq!(*c[1], OutputCommand::COAST);
+    let first_coast = brick
+        .outputs
+        .iter()
+        .position(|(p, c)| *p == Port::C && *c == OutputCommand::COAST)
+        .unwrap();
+    assert!(
+        first_coast < brick.outputs.len() - 3,
+        "coasted at the switch, not at the end"
+    );
+}
