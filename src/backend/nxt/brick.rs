@@ -183,6 +183,25 @@ impl NxtBackend {
         self.client.rtt()
     }
 
+    /// Motor `port`'s 32-byte block of the output module's IO map.
+    fn read_block(&mut self, port: Port) -> Result<codec::MotorBlock, BackendError> {
+        let reply = self
+            .client
+            .call(&Command::ReadIoMap {
+                module: OUTPUT_MODULE_ID,
+                offset: iomap::BLOCK_LEN * port.index() as u16,
+                count: iomap::BLOCK_LEN,
+            })
+            .map_err(link_err)?;
+        let Reply::IoMapRead { data, .. } = reply else {
+            return Err(BackendError::Link(format!(
+                "READ IO MAP: unexpected reply {reply:?}"
+            )));
+        };
+        codec::MotorBlock::decode(&data)
+            .map_err(|e| BackendError::Link(format!("READ IO MAP: {e}")))
+    }
+
     /// The client, for commands the trait does not cover.
     pub fn client_mut(&mut self) -> &mut NxtClient {
         &mut self.client
@@ -250,22 +269,7 @@ impl Backend for NxtBackend {
         if cmd.mode.contains(ModeBits::REGULATED) {
             // Under firmware regulation only the IO map tells the PWM it applies, and the
             // motor's block has everything else too: one round trip.
-            let offset = iomap::BLOCK_LEN * port.index() as u16;
-            let reply = self
-                .client
-                .call(&Command::ReadIoMap {
-                    module: OUTPUT_MODULE_ID,
-                    offset,
-                    count: iomap::BLOCK_LEN,
-                })
-                .map_err(link_err)?;
-            let Reply::IoMapRead { data, .. } = reply else {
-                return Err(BackendError::Link(format!(
-                    "READ IO MAP: unexpected reply {reply:?}"
-                )));
-            };
-            let b = codec::MotorBlock::decode(&data)
-                .map_err(|e| BackendError::Link(format!("READ IO MAP: {e}")))?;
+            let b = self.read_block(port)?;
             return Ok(PortState {
                 tacho_deg: b.rotation_count,
                 actual_pwm_pct: b.actual_speed,
@@ -343,21 +347,7 @@ impl Backend for NxtBackend {
     fn set_regulator_pid(&mut self, port: Port, pid: [u8; 3]) -> Result<(), BackendError> {
         // Read the motor's block, set the gains and UPDATE_PID_VALUES, write it back.
         let offset = iomap::BLOCK_LEN * port.index() as u16;
-        let reply = self
-            .client
-            .call(&Command::ReadIoMap {
-                module: OUTPUT_MODULE_ID,
-                offset,
-                count: iomap::BLOCK_LEN,
-            })
-            .map_err(link_err)?;
-        let Reply::IoMapRead { data, .. } = reply else {
-            return Err(BackendError::Link(format!(
-                "READ IO MAP: unexpected reply {reply:?}"
-            )));
-        };
-        let mut block = codec::MotorBlock::decode(&data)
-            .map_err(|e| BackendError::Link(format!("READ IO MAP: {e}")))?;
+        let mut block = self.read_block(port)?;
         block.reg_p = pid[0];
         block.reg_i = pid[1];
         block.reg_d = pid[2];
