@@ -21,6 +21,7 @@ use crate::datalog::{DatalogError, DatalogWriter, Sample};
 use crate::experiment::{
     Actuation, Experiment, ExperimentControl, ExperimentError, Flow, Reading, Tick,
 };
+use crate::stats::percentile_sorted;
 
 /// The default control period of both labs, in seconds (20 ms).
 pub const DEFAULT_PERIOD_S: f64 = 0.020;
@@ -38,6 +39,21 @@ pub enum Clock {
     Virtual,
     /// The wall clock: tick k starts at start + k·period.
     Real,
+}
+
+/// A flag that Ctrl-C (SIGINT), SIGTERM and SIGHUP (an SSH session that drops) set:
+/// a run given it as its [`EngineConfig::stop`] ends at the next tick, and the engine
+/// then stops the motors and flushes the datalog.
+pub fn stop_on_signals() -> std::io::Result<Arc<AtomicBool>> {
+    let flag = Arc::new(AtomicBool::new(false));
+    for sig in [
+        signal_hook::consts::SIGINT,
+        signal_hook::consts::SIGTERM,
+        signal_hook::consts::SIGHUP,
+    ] {
+        signal_hook::flag::register(sig, Arc::clone(&flag))?;
+    }
+    Ok(flag)
 }
 
 /// How to run.
@@ -272,15 +288,6 @@ pub struct LoopStats {
     pub period_err_ms_max: f64,
     /// Whether the loop's thread ran at a real-time priority (real clock only).
     pub realtime_priority: bool,
-}
-
-/// Nearest-rank percentile of sorted values (`q` in 0..=1).
-fn percentile_sorted(sorted: &[f64], q: f64) -> f64 {
-    if sorted.is_empty() {
-        return 0.0;
-    }
-    let rank = (q * sorted.len() as f64).ceil() as usize;
-    sorted[rank.clamp(1, sorted.len()) - 1]
 }
 
 /// Timing statistics of the periods between tick starts, in seconds.

@@ -18,4 +18,5 @@ pub mod datalog;
 pub mod engine;
 pub mod experiment;
 pub mod import;
+pub mod stats;
 pub mod tui;

@@ -102,6 +102,17 @@ pub enum RegulationMode {
     MotorSync = 2,
 }
 
+impl RegulationMode {
+    /// The mode for the firmware's byte (unknown values read as idle).
+    pub fn from_code(c: u8) -> RegulationMode {
+        match c {
+            1 => RegulationMode::MotorSpeed,
+            2 => RegulationMode::MotorSync,
+            _ => RegulationMode::Idle,
+        }
+    }
+}
+
 /// The firmware's run states.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum RunState {
@@ -111,6 +122,18 @@ pub enum RunState {
     RampUp = 0x10,
     Running = 0x20,
     RampDown = 0x40,
+}
+
+impl RunState {
+    /// The run state for the firmware's byte (unknown values read as idle).
+    pub fn from_code(c: u8) -> RunState {
+        match c {
+            0x10 => RunState::RampUp,
+            0x20 => RunState::Running,
+            0x40 => RunState::RampDown,
+            _ => RunState::Idle,
+        }
+    }
 }
 
 /// An output setting: what SETOUTPUTSTATE carries (without turn ratio and tacho limit,
@@ -215,12 +238,20 @@ impl fmt::Display for BackendSpec {
     }
 }
 
-/// Open the brick `spec` names; `sim` is built from `sim`.
-pub fn open(spec: &BackendSpec, sim: sim::SimConfig) -> Result<Box<dyn Backend>, BackendError> {
+/// Why a backend could not be opened.
+#[derive(Debug, thiserror::Error)]
+pub enum OpenError {
+    #[error(transparent)]
+    Sim(#[from] sim::SimError),
+    #[error(transparent)]
+    Brick(#[from] BackendError),
+}
+
+/// Open the brick `spec` names; `sim` is built from `sim` (its settings are not used
+/// for a real brick).
+pub fn open(spec: &BackendSpec, sim: sim::SimConfig) -> Result<Box<dyn Backend>, OpenError> {
     match spec {
-        BackendSpec::Sim => Ok(Box::new(
-            sim::SimBrick::new(sim).map_err(|e| BackendError::Unsupported(e.to_string()))?,
-        )),
+        BackendSpec::Sim => Ok(Box::new(sim::SimBrick::new(sim)?)),
         BackendSpec::Serial(path) => {
             let t = nxt::serial::SerialTransport::open(path)
                 .map_err(|e| BackendError::Link(e.to_string()))?;

@@ -491,6 +491,8 @@ pub enum CliError {
     #[error(transparent)]
     Backend(#[from] crate::backend::BackendError),
     #[error(transparent)]
+    Open(#[from] crate::backend::OpenError),
+    #[error(transparent)]
     Emulate(#[from] crate::backend::nxt::emulate::EmulateError),
     #[error("cannot write to stdout: {0}")]
     Stdout(#[from] std::io::Error),

@@ -112,9 +112,9 @@ pub(super) fn design(
         max_settling_time_s: spec.settling,
     };
     let d = design::design_pid(&plant, &target)?;
-    let k = design::pct_per_deg_to_v_per_rad(battery_v);
     let g = d.gains_model_units;
-    let (kp, ki, kd) = (g.kp / k, g.ki / k, g.kd / k);
+    let loop_gains = design::gains_v_per_rad_to_pct_per_deg(g, battery_v)?;
+    let (kp, ki, kd) = (loop_gains.kp, loop_gains.ki, loop_gains.kd);
     let v = json!({
         "kp": kp,
         "ki": ki,
@@ -185,8 +185,6 @@ pub(super) fn emulate(
     config: crate::backend::nxt::emulate::EmulatorConfig,
     out: &mut dyn Write,
 ) -> Result<(), CliError> {
-    use std::sync::Arc;
-    use std::sync::atomic::AtomicBool;
     let mut emu = crate::backend::nxt::emulate::Emulator::open(config)?;
     let path = emu.path().to_path_buf();
     if let Some(link) = link {
@@ -199,14 +197,7 @@ pub(super) fn emulate(
     }
     writeln!(out, "{}", path.display())?;
     out.flush()?;
-    let stop = Arc::new(AtomicBool::new(false));
-    for sig in [
-        signal_hook::consts::SIGINT,
-        signal_hook::consts::SIGTERM,
-        signal_hook::consts::SIGHUP,
-    ] {
-        signal_hook::flag::register(sig, Arc::clone(&stop)).map_err(CliError::Signal)?;
-    }
+    let stop = crate::engine::stop_on_signals().map_err(CliError::Signal)?;
     let served = emu.serve(&stop);
     if let Some(link) = link {
         let _ = std::fs::remove_file(link);
@@ -272,16 +263,7 @@ pub(super) fn margins(
             "the plant in a unity loop".to_string(),
         ),
         Some(g) => {
-            let k = design::pct_per_deg_to_v_per_rad(battery_v);
-            let c = design::pid_tf(
-                PidGains {
-                    kp: g.kp * k,
-                    ki: g.ki * k,
-                    kd: g.kd * k,
-                },
-                model.ts,
-                0.0,
-            )?;
+            let c = design::loop_pid_tf(g, battery_v, model.ts, 0.0)?;
             (
                 None,
                 lti::margins(&c.series(&plant_d)?)?,

@@ -4,14 +4,12 @@
 
 use std::io::Write;
 use std::path::Path;
-use std::sync::Arc;
-use std::sync::atomic::AtomicBool;
 
 use serde_json::json;
 
 use super::{CliError, CommonRunArgs, ModelArgs, PidArgs, RunCommand, SpecArgs, ZetaArg};
 use crate::backend::Port;
-use crate::backend::sim::{SimBrick, SimConfig};
+use crate::backend::sim::SimConfig;
 use crate::control::design;
 use crate::control::ident::{self, Zeta};
 use crate::control::lti::Tf;
@@ -248,8 +246,6 @@ pub(super) fn run_experiment(cmd: RunCommand, stdout: &mut dyn Write) -> Result<
         seed: c.seed,
         holds: c.hold.iter().map(|h| (c.port, *h)).collect(),
     };
-    // The simulator's settings are checked even for a brick: a bad value is an error.
-    SimBrick::new(sim_config.clone())?;
     let mut brick = crate::backend::open(&c.backend, sim_config)?;
     if let Analysis::RegPid(pid) = analysis
         && pid != [96, 32, 32]
@@ -297,16 +293,7 @@ pub(super) fn run_experiment(cmd: RunCommand, stdout: &mut dyn Write) -> Result<
     let mut log = ThreadedSink::spawn(writer).map_err(CliError::Thread)?;
     let mut memory = MemorySink::default();
 
-    let stop = Arc::new(AtomicBool::new(false));
-    // Ctrl-C, SIGTERM and SIGHUP (a dropped SSH session) end the run at the next tick;
-    // the engine then stops the motors and flushes the datalog.
-    for sig in [
-        signal_hook::consts::SIGINT,
-        signal_hook::consts::SIGTERM,
-        signal_hook::consts::SIGHUP,
-    ] {
-        signal_hook::flag::register(sig, Arc::clone(&stop)).map_err(CliError::Signal)?;
-    }
+    let stop = engine::stop_on_signals().map_err(CliError::Signal)?;
     let engine_config = EngineConfig {
         period_s: c.period_ms / 1000.0,
         duration_s,
@@ -438,13 +425,7 @@ fn predict(
         });
     }
     let plant = Tf::new(model.num.clone(), model.den.clone())?.c2d_zoh(ts_s)?;
-    let k = design::pct_per_deg_to_v_per_rad(c.battery);
-    let model_gains = PidGains {
-        kp: gains.kp * k,
-        ki: gains.ki * k,
-        kd: gains.kd * k,
-    };
-    let controller = design::pid_tf(model_gains, ts_s, d_filter_s)?;
+    let controller = design::loop_pid_tf(gains, c.battery, ts_s, d_filter_s)?;
     if !controller.series(&plant)?.feedback_unity()?.is_stable()? {
         return Ok(None);
     }

@@ -198,6 +198,19 @@ pub fn gains_v_per_rad_to_pct_per_deg(
     scale_gains(gains, 1.0 / pct_per_deg_to_v_per_rad(battery_v))
 }
 
+/// The loop's PID with gains in %/deg, as C(z) in a rad/V model's units: [`pid_tf`] of
+/// the gains converted by [`gains_pct_per_deg_to_v_per_rad`]. What a prediction, a margin
+/// and a Bode plot of the loop on the model all start from.
+pub fn loop_pid_tf(
+    gains_pct_per_deg: PidGains,
+    battery_v: f64,
+    ts_s: f64,
+    tf_s: f64,
+) -> Result<Tf, DesignError> {
+    let g = gains_pct_per_deg_to_v_per_rad(gains_pct_per_deg, battery_v)?;
+    Ok(pid_tf(g, ts_s, tf_s)?)
+}
+
 /// The transfer function from error to output of the host PID
 /// ([`crate::control::pid::Pid`]) run every `ts_s` with derivative filter `tf_s`:
 /// `P = kp·e`, `I ← I + ki·e·Ts` (backward rectangle), `D ← (Tf·D + kd·(e − e_prev))/(Tf + Ts)`,

@@ -150,6 +150,18 @@ pub enum LtiError {
     Numerical(String),
 }
 
+/// The first non-finite coefficient of `v`, as an error naming `which` and the index.
+fn check_finite_coefficients(which: &'static str, v: &[f64]) -> Result<(), LtiError> {
+    match v.iter().enumerate().find(|(_, x)| !x.is_finite()) {
+        Some((index, &value)) => Err(LtiError::NonFiniteCoefficient {
+            which,
+            index,
+            value,
+        }),
+        None => Ok(()),
+    }
+}
+
 fn describe_ts(ts: Option<f64>) -> String {
     match ts {
         None => "continuous".to_string(),
@@ -511,13 +523,7 @@ impl Tf {
             if p.is_empty() {
                 return Err(LtiError::EmptyPolynomial { which });
             }
-            if let Some((index, &value)) = p.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-                return Err(LtiError::NonFiniteCoefficient {
-                    which,
-                    index,
-                    value,
-                });
-            }
+            check_finite_coefficients(which, p)?;
         }
         check_ts(ts_s)?;
         let den = strip_leading_zeros(den);
@@ -930,13 +936,7 @@ impl Ss {
             }
         }
         for (which, v) in [("B", b.as_slice()), ("C", c.as_slice()), ("D", &[d][..])] {
-            if let Some((index, &value)) = v.iter().enumerate().find(|(_, x)| !x.is_finite()) {
-                return Err(LtiError::NonFiniteCoefficient {
-                    which,
-                    index,
-                    value,
-                });
-            }
+            check_finite_coefficients(which, v)?;
         }
         check_ts(ts_s)?;
         Ok(Ss { a, b, c, d, ts_s })

@@ -418,18 +418,8 @@ impl App {
     }
 
     /// The PID in force as the loop runs it, C(z) in the model's units (V/rad).
-    fn controller(&self) -> Result<Tf, lti::LtiError> {
-        let k = design::pct_per_deg_to_v_per_rad(self.battery_v.max(1.0));
-        let g = self.gains;
-        design::pid_tf(
-            PidGains {
-                kp: g.kp * k,
-                ki: g.ki * k,
-                kd: g.kd * k,
-            },
-            self.period_s,
-            0.0,
-        )
+    fn controller(&self) -> Result<Tf, design::DesignError> {
+        design::loop_pid_tf(self.gains, self.battery_v.max(1.0), self.period_s, 0.0)
     }
 
     /// Work out what the view needs (once per frame, before drawing).
@@ -478,11 +468,13 @@ impl App {
         self.predicted_for = Some(key);
         self.predicted.clear();
         let (n, d, _) = self.model();
-        let c = self.controller();
+        let c = self.controller().ok();
         let step = Tf::new(n, d)
             .and_then(|p| p.c2d_zoh(self.period_s))
-            .and_then(|p| c.and_then(|c| design::closed_loop_step(&p, &c, 5.0)));
-        if let Ok((t, y)) = step {
+            .ok()
+            .zip(c)
+            .and_then(|(p, c)| design::closed_loop_step(&p, &c, 5.0).ok());
+        if let Some((t, y)) = step {
             self.predicted = t
                 .into_iter()
                 .zip(y)
@@ -504,7 +496,7 @@ impl App {
         let c = self.controller();
         self.bode.plant = lti::bode(&plant, &w).unwrap_or_default();
         self.bode.plant_margins = lti::margins(&plant).ok();
-        if let Ok(l) = c.and_then(|c| c.series(&plant)) {
+        if let Some(Ok(l)) = c.ok().map(|c| c.series(&plant)) {
             self.bode.loop_ = lti::bode(&l, &w).unwrap_or_default();
             self.bode.loop_margins = lti::margins(&l).ok();
         }
@@ -518,13 +510,13 @@ impl App {
         };
         match design::design_pid(&plant, &self.design_target) {
             Ok(des) => {
-                let k = design::pct_per_deg_to_v_per_rad(self.battery_v.max(1.0));
-                let g = des.gains_model_units;
-                self.gains = PidGains {
-                    kp: g.kp / k,
-                    ki: g.ki / k,
-                    kd: g.kd / k,
-                };
+                match design::gains_v_per_rad_to_pct_per_deg(
+                    des.gains_model_units,
+                    self.battery_v.max(1.0),
+                ) {
+                    Ok(g) => self.gains = g,
+                    Err(e) => return self.say(format!("design: {e}"), true),
+                }
                 self.say(
                     format!(
                         "designed on the {what} model: Kp {:.3} Ki {:.3} Kd {:.4}; s runs it",

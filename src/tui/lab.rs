@@ -332,17 +332,12 @@ impl Lab {
             let n = self.jitter.len() as f64;
             let span = tick.t_s - self.stats_at_s;
             let mut j = std::mem::take(&mut self.jitter);
-            j.sort_by(f64::total_cmp);
-            let idx = ((0.99 * n).ceil() as usize).clamp(1, j.len()) - 1;
+            let (_, jitter_p99_s) = crate::stats::p50_p99(&mut j);
             let mut r = std::mem::take(&mut self.rtts);
-            r.sort_by(f64::total_cmp);
-            let rtt_ms = (!r.is_empty()).then(|| {
-                let p = |q: f64| r[((q * r.len() as f64).ceil() as usize).clamp(1, r.len()) - 1];
-                (p(0.5), p(0.99))
-            });
+            let rtt_ms = (!r.is_empty()).then(|| crate::stats::p50_p99(&mut r));
             self.send(LabEvent::Stats {
                 rate_hz: n / span,
-                jitter_p99_ms: j[idx] * 1e3,
+                jitter_p99_ms: jitter_p99_s * 1e3,
                 rtt_ms,
             });
             self.stats_at_s = tick.t_s;

@@ -13,7 +13,6 @@ pub mod view;
 
 use std::panic::{AssertUnwindSafe, catch_unwind, resume_unwind};
 use std::path::PathBuf;
-use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
@@ -48,7 +47,7 @@ pub enum TuiError {
     #[error(transparent)]
     Session(#[from] SessionError),
     #[error(transparent)]
-    Backend(#[from] crate::backend::BackendError),
+    Open(#[from] crate::backend::OpenError),
     #[error("terminal: {0}")]
     Terminal(#[from] std::io::Error),
     #[error("--fps {0}: give 1 to 120 frames per second")]
@@ -173,14 +172,7 @@ pub fn run(opts: &TuiOptions) -> Result<(), TuiError> {
             error: true,
         });
     }
-    let signal = Arc::new(AtomicBool::new(false));
-    for sig in [
-        signal_hook::consts::SIGINT,
-        signal_hook::consts::SIGTERM,
-        signal_hook::consts::SIGHUP,
-    ] {
-        signal_hook::flag::register(sig, Arc::clone(&signal))?;
-    }
+    let signal = crate::engine::stop_on_signals()?;
     let mut terminal = ratatui::init();
     // Keys are read on a thread of their own: crossterm's poll can spin without returning
     // when the terminal hangs up, and the loop here must still see SIGHUP and leave.

@@ -45,25 +45,33 @@ impl Recorder {
     fn close(&mut self) {
         if let Some((path, sink)) = self.active.take() {
             let events = self.events.clone();
-            let period_ms = self.period_ms;
-            let backend = self.backend.clone();
+            let (backend, period_ms) = (self.backend.clone(), self.period_ms);
             // Joining the writer thread waits for the disk: not on the loop's thread.
             std::thread::spawn(move || {
-                let (writer, result) = sink.finish();
-                let rows = writer.as_ref().map_or(0, DatalogWriter::rows);
-                let mut side = Sidecar::new("tui", backend, period_ms, true);
-                side.results = serde_json::json!({ "samples": rows });
-                let side_result = datalog::write_sidecar(&datalog::sidecar_path(&path), &side);
-                let e = match result.and(side_result) {
-                    Ok(()) => RecorderEvent::Stopped { path, rows },
-                    Err(e) => RecorderEvent::Failed {
-                        path,
-                        why: e.to_string(),
-                    },
-                };
-                let _ = events.send(e);
+                let _ = events.send(close_log(path, sink, backend, period_ms));
             });
         }
+    }
+}
+
+/// Finish a log (every row written) and write its sidecar.
+fn close_log(
+    path: PathBuf,
+    sink: ThreadedSink<DatalogWriter<File>>,
+    backend: String,
+    period_ms: f64,
+) -> RecorderEvent {
+    let (writer, result) = sink.finish();
+    let rows = writer.as_ref().map_or(0, DatalogWriter::rows);
+    let mut side = Sidecar::new("tui", backend, period_ms, true);
+    side.results = serde_json::json!({ "samples": rows });
+    let side_result = datalog::write_sidecar(&datalog::sidecar_path(&path), &side);
+    match result.and(side_result) {
+        Ok(()) => RecorderEvent::Stopped { path, rows },
+        Err(e) => RecorderEvent::Failed {
+            path,
+            why: e.to_string(),
+        },
     }
 }
 
@@ -106,13 +114,8 @@ impl SampleSink for Recorder {
         // The end of the run: close any open log here and now, so that nothing is lost
         // when the program exits right after.
         if let Some((path, sink)) = self.active.take() {
-            let (writer, result) = sink.finish();
-            let rows = writer.as_ref().map_or(0, DatalogWriter::rows);
-            let mut side = Sidecar::new("tui", self.backend.clone(), self.period_ms, true);
-            side.results = serde_json::json!({ "samples": rows });
-            datalog::write_sidecar(&datalog::sidecar_path(&path), &side)?;
-            result?;
-            let _ = self.events.send(RecorderEvent::Stopped { path, rows });
+            let e = close_log(path, sink, self.backend.clone(), self.period_ms);
+            let _ = self.events.send(e);
         }
         Ok(())
     }

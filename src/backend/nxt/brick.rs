@@ -130,17 +130,10 @@ impl NxtClient {
     /// Round-trip statistics of every command so far.
     pub fn rtt(&self) -> RttStats {
         let mut v = self.rtt_ms.clone();
-        v.sort_by(f64::total_cmp);
-        let pick = |q: f64| {
-            if v.is_empty() {
-                0.0
-            } else {
-                v[((q * v.len() as f64).ceil() as usize).clamp(1, v.len()) - 1]
-            }
-        };
+        let (p50, p99) = crate::stats::p50_p99(&mut v);
         RttStats {
-            rtt_ms_p50: pick(0.5),
-            rtt_ms_p99: pick(0.99),
+            rtt_ms_p50: p50,
+            rtt_ms_p99: p99,
             count: v.len(),
         }
     }
@@ -230,23 +223,6 @@ fn set_output_cmd(port: u8, c: &OutputCommand) -> Command {
     }
 }
 
-fn regulation_from(u: u8) -> RegulationMode {
-    match u {
-        1 => RegulationMode::MotorSpeed,
-        2 => RegulationMode::MotorSync,
-        _ => RegulationMode::Idle,
-    }
-}
-
-fn run_state_from(u: u8) -> RunState {
-    match u {
-        0x10 => RunState::RampUp,
-        0x20 => RunState::Running,
-        0x40 => RunState::RampDown,
-        _ => RunState::Idle,
-    }
-}
-
 impl Backend for NxtBackend {
     fn info(&self) -> BackendInfo {
         BackendInfo {
@@ -276,8 +252,8 @@ impl Backend for NxtBackend {
                 command: OutputCommand {
                     power_pct: b.speed,
                     mode: ModeBits(b.mode),
-                    regulation: regulation_from(b.reg_mode),
-                    run_state: run_state_from(b.run_state),
+                    regulation: RegulationMode::from_code(b.reg_mode),
+                    run_state: RunState::from_code(b.run_state),
                 },
                 overloaded: b.overloaded,
             });
@@ -299,8 +275,8 @@ impl Backend for NxtBackend {
             command: OutputCommand {
                 power_pct: st.power,
                 mode: ModeBits(st.mode),
-                regulation: regulation_from(st.regulation),
-                run_state: run_state_from(st.run_state),
+                regulation: RegulationMode::from_code(st.regulation),
+                run_state: RunState::from_code(st.run_state),
             },
             overloaded: false,
         })

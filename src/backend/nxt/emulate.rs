@@ -171,15 +171,9 @@ impl Emulator {
         }
         let (cmd, wanted) = match Command::decode(telegram) {
             Ok(x) => x,
-            Err(codec::CodecError::UnknownOpcode(op)) => {
-                let wants = telegram.first().is_some_and(|b| b & 0x80 == 0);
-                return wants.then(|| codec::encode_status(op, Status::UnknownOpcode));
-            }
-            Err(_) => {
-                let op = telegram.get(1).copied().unwrap_or(0);
-                let wants = telegram.first().is_some_and(|b| b & 0x80 == 0);
-                return wants.then(|| codec::encode_status(op, Status::InsanePacket));
-            }
+            // The firmware's answer to what it cannot parse: 0xBE for an unknown opcode,
+            // 0xBF for an insane packet; nothing when no reply was asked for.
+            Err(e) => return codec::error_reply(telegram, &e),
         };
         let result = self.execute(&cmd);
         wanted.then(|| codec::encode_reply(&cmd, result.as_ref().map_err(|s| *s)))
@@ -239,17 +233,8 @@ impl Emulator {
                 let c = OutputCommand {
                     power_pct: *power,
                     mode: ModeBits(*mode),
-                    regulation: match regulation {
-                        1 => RegulationMode::MotorSpeed,
-                        2 => RegulationMode::MotorSync,
-                        _ => RegulationMode::Idle,
-                    },
-                    run_state: match run_state {
-                        0x10 => RunState::RampUp,
-                        0x20 => RunState::Running,
-                        0x40 => RunState::RampDown,
-                        _ => RunState::Idle,
-                    },
+                    regulation: RegulationMode::from_code(*regulation),
+                    run_state: RunState::from_code(*run_state),
                 };
                 let ports: Vec<Port> = if *port == 0xFF {
                     Port::ALL.to_vec()
