@@ -298,6 +298,8 @@ impl App {
     pub fn on_event(&mut self, e: LabEvent) {
         match e {
             LabEvent::Started { name, t_s } => {
+                // A procedure moves the motor: the last step's metrics end here.
+                self.steps_s.clear();
                 self.progress = match name {
                     "relay" => Progress::Relay { peaks: 0 },
                     "zn-search" => Progress::Zn { levels: Vec::new() },

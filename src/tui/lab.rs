@@ -162,6 +162,7 @@ pub struct Lab {
     last_angle_deg: f64,
     jitter: Vec<f64>,
     rtts: Vec<f64>,
+    ticks_since_stats: u32,
     stats_at_s: f64,
     shifted: Vec<Reading>,
 }
@@ -190,6 +191,7 @@ impl Lab {
             last_angle_deg: 0.0,
             jitter: Vec::new(),
             rtts: Vec::new(),
+            ticks_since_stats: 0,
             stats_at_s: 0.0,
             shifted: Vec::new(),
         };
@@ -324,25 +326,38 @@ impl Lab {
     }
 
     fn stats(&mut self, tick: &Tick<'_>) {
-        self.jitter.push((tick.dt_s - self.period_s).abs());
+        // Rolling windows of the last 10 to 20 s of ticks: a p99 over one second's 50
+        // ticks would only be its maximum.
+        push_window(&mut self.jitter, (tick.dt_s - self.period_s).abs());
         if let Some(r) = tick.link_rtt_ms {
-            self.rtts.push(r);
+            push_window(&mut self.rtts, r);
         }
-        if tick.t_s - self.stats_at_s >= 1.0 && !self.jitter.is_empty() {
-            let n = self.jitter.len() as f64;
+        self.ticks_since_stats += 1;
+        if tick.t_s - self.stats_at_s >= 1.0 {
             let span = tick.t_s - self.stats_at_s;
-            let mut j = std::mem::take(&mut self.jitter);
-            let (_, jitter_p99_s) = crate::stats::p50_p99(&mut j);
-            let mut r = std::mem::take(&mut self.rtts);
-            let rtt_ms = (!r.is_empty()).then(|| crate::stats::p50_p99(&mut r));
+            let (_, jitter_p99_s) = crate::stats::p50_p99(&mut self.jitter.clone());
+            let rtt_ms =
+                (!self.rtts.is_empty()).then(|| crate::stats::p50_p99(&mut self.rtts.clone()));
             self.send(LabEvent::Stats {
-                rate_hz: n / span,
+                rate_hz: f64::from(self.ticks_since_stats) / span,
                 jitter_p99_ms: jitter_p99_s * 1e3,
                 rtt_ms,
             });
             self.stats_at_s = tick.t_s;
+            self.ticks_since_stats = 0;
         }
     }
+}
+
+/// Ticks the header's live figures are taken over (10 s at 50 Hz).
+const STATS_WINDOW: usize = 500;
+
+/// Append to a rolling window that keeps the last [`STATS_WINDOW`] to twice that values.
+fn push_window(v: &mut Vec<f64>, x: f64) {
+    if v.len() >= 2 * STATS_WINDOW {
+        v.drain(..STATS_WINDOW);
+    }
+    v.push(x);
 }
 
 impl Experiment for Lab {
