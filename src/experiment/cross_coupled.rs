@@ -3,14 +3,14 @@
 //! `pow_B = P − K_L·err`, `pow_C = P + K_R·err`), comparing the speed difference
 //! `E = Ω_R − Ω_L` (right motor C, left motor B) of the two runs.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use serde_json::json;
 
 use super::{Actuation, Experiment, ExperimentError, Flow, Tick};
 use crate::backend::{OutputCommand, Port};
 
 /// Settings of the cross-coupled comparison.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct CrossCoupledConfig {
     /// Power of both motors, in % (paper 001: 90).
     pub power_pct: f64,
@@ -176,6 +176,52 @@ impl CrossCoupledExperiment {
     pub fn e_with(&self) -> &[(f64, f64)] {
         &self.with.e
     }
+
+    /// Account the angles of B and C at run time `t_s` to the run they belong to.
+    /// Returns the phase at `t_s` and whether it was just entered, or `None` at the end
+    /// (the last instant, which closes the coupled run).
+    fn record(&mut self, t_s: f64, b_deg: f64, c_deg: f64) -> Option<(Phase, bool)> {
+        let c = self.config;
+        let eps = 1e-9;
+        let phase = if t_s < c.run_s - eps {
+            Phase::Independent
+        } else if t_s < c.run_s + c.rest_s - eps {
+            Phase::Rest
+        } else if t_s < self.total_s() - eps {
+            Phase::Coupled
+        } else {
+            self.with.push(t_s, b_deg, c_deg, c.speed_window_s);
+            return None;
+        };
+        if self.phase == Some(Phase::Independent) && phase == Phase::Rest {
+            // Close the independent run at its last instant.
+            self.without.push(t_s, b_deg, c_deg, c.speed_window_s);
+        }
+        let entered = self.phase != Some(phase);
+        self.phase = Some(phase);
+        match phase {
+            Phase::Independent => self.without.push(t_s, b_deg, c_deg, c.speed_window_s),
+            Phase::Rest => {}
+            Phase::Coupled => self.with.push(t_s, b_deg, c_deg, c.speed_window_s),
+        }
+        Some((phase, entered))
+    }
+
+    /// The same accounting over a recorded run: `rows` are (t s, angle of B deg, angle
+    /// of C deg) from the run's start, as a datalog holds them. The E traces and
+    /// summaries are then exactly what the live run reported.
+    pub fn from_log(
+        config: CrossCoupledConfig,
+        rows: &[(f64, f64, f64)],
+    ) -> Result<CrossCoupledExperiment, ExperimentError> {
+        let mut e = CrossCoupledExperiment::new(config)?;
+        for &(t, b, c) in rows {
+            if e.record(t, b, c).is_none() {
+                break;
+            }
+        }
+        Ok(e)
+    }
 }
 
 impl Experiment for CrossCoupledExperiment {
@@ -192,17 +238,7 @@ impl Experiment for CrossCoupledExperiment {
         let b = tick.require(Port::B)?;
         let cc = tick.require(Port::C)?;
         let t = tick.t_s;
-        let eps = 1e-9;
-        let phase = if t < c.run_s - eps {
-            Phase::Independent
-        } else if t < c.run_s + c.rest_s - eps {
-            Phase::Rest
-        } else if t < self.total_s() - eps {
-            Phase::Coupled
-        } else {
-            // The last tick closes the coupled run.
-            self.with
-                .push(t, b.angle_deg, cc.angle_deg, c.speed_window_s);
+        let Some((phase, entered)) = self.record(t, b.angle_deg, cc.angle_deg) else {
             for port in [Port::B, Port::C] {
                 let mut a = Actuation::new(port, OutputCommand::COAST);
                 a.event = "end";
@@ -210,7 +246,7 @@ impl Experiment for CrossCoupledExperiment {
             }
             return Ok(Flow::Done);
         };
-        let event = if self.phase != Some(phase) {
+        let event = if entered {
             match phase {
                 Phase::Independent => "independent",
                 Phase::Rest => "rest",
@@ -219,22 +255,10 @@ impl Experiment for CrossCoupledExperiment {
         } else {
             ""
         };
-        if self.phase == Some(Phase::Independent) && phase == Phase::Rest {
-            // Close the independent run at its last instant.
-            self.without
-                .push(t, b.angle_deg, cc.angle_deg, c.speed_window_s);
-        }
-        self.phase = Some(phase);
         let (pow_b, pow_c) = match phase {
-            Phase::Independent => {
-                self.without
-                    .push(t, b.angle_deg, cc.angle_deg, c.speed_window_s);
-                (c.power_pct, c.power_pct)
-            }
+            Phase::Independent => (c.power_pct, c.power_pct),
             Phase::Rest => (0.0, 0.0),
             Phase::Coupled => {
-                self.with
-                    .push(t, b.angle_deg, cc.angle_deg, c.speed_window_s);
                 let (_, b0, c0) = self.with.start.unwrap_or((t, b.angle_deg, cc.angle_deg));
                 let err = (b.angle_deg - b0) - (cc.angle_deg - c0);
                 (
