@@ -84,6 +84,14 @@ pub enum ImportError {
     },
     #[error("{}: no data rows under the header", .path.display())]
     NoRows { path: PathBuf },
+    #[error("{}: line {line}, column '{column}': time {text} is not after the previous row's {previous}", .path.display())]
+    TimeNotIncreasing {
+        path: PathBuf,
+        line: u64,
+        column: String,
+        text: String,
+        previous: String,
+    },
 }
 
 /// Read the named columns of a CSV file as numbers, in the order asked. Commas, semicolons
@@ -103,6 +111,15 @@ pub fn read_columns_from(
     path: &Path,
     columns: &[&str],
 ) -> Result<Vec<Vec<f64>>, ImportError> {
+    read_columns_lines(bytes, path, columns).map(|(cols, _)| cols)
+}
+
+/// [`read_columns_from`], with the file's line number of each row.
+fn read_columns_lines(
+    bytes: &[u8],
+    path: &Path,
+    columns: &[&str],
+) -> Result<(Vec<Vec<f64>>, Vec<u64>), ImportError> {
     let first_line = bytes.split(|&b| b == b'\n').next().unwrap_or(&[]);
     let delimiter = [b',', b';', b'\t']
         .into_iter()
@@ -141,9 +158,11 @@ pub fn read_columns_from(
         index.push(i);
     }
     let mut out: Vec<Vec<f64>> = vec![Vec::new(); columns.len()];
+    let mut lines = Vec::new();
     let mut record = csv::StringRecord::new();
     while rdr.read_record(&mut record).map_err(csv_err)? {
         let line = record.position().map_or(0, |p| p.line());
+        lines.push(line);
         if record.len() != headers.len() {
             return Err(ImportError::FieldCount {
                 path: path.to_path_buf(),
@@ -170,6 +189,93 @@ pub fn read_columns_from(
     if out.first().is_none_or(Vec::is_empty) {
         return Err(ImportError::NoRows {
             path: path.to_path_buf(),
+        });
+    }
+    Ok((out, lines))
+}
+
+/// How another tool's CSV maps onto nxtscope's samples: which columns hold time, angle
+/// and (optionally) PWM, and in which units.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ColumnMap {
+    pub time_col: String,
+    pub angle_col: String,
+    /// The PWM column, in % (the power the program set); absent: the log has no PWM.
+    pub pwm_col: Option<String>,
+    pub time_unit: TimeUnit,
+    pub angle_unit: AngleUnit,
+}
+
+/// Read a foreign CSV as nxtscope samples of `port`, with the battery at `battery_v`:
+/// time in s and angle in degrees, both from the first row (an NXC `CurrentTick()`
+/// counts from the brick's start); speed `Δθ/Δt` over each row's interval (0 on the
+/// first row); PWM from the PWM column as both the commanded and the applied PWM, or
+/// NaN (not drawn) without one. Times must increase from row to row: a repeated or
+/// earlier time is an error naming its line.
+pub fn read_mapped(
+    path: &Path,
+    map: &ColumnMap,
+    port: crate::backend::Port,
+    battery_v: f64,
+) -> Result<Vec<crate::datalog::Sample>, ImportError> {
+    let bytes = std::fs::read(path).map_err(|source| ImportError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    read_mapped_from(&bytes, path, map, port, battery_v)
+}
+
+/// [`read_mapped`] on bytes already read; `path` names them in errors.
+pub fn read_mapped_from(
+    bytes: &[u8],
+    path: &Path,
+    map: &ColumnMap,
+    port: crate::backend::Port,
+    battery_v: f64,
+) -> Result<Vec<crate::datalog::Sample>, ImportError> {
+    let mut names = vec![map.time_col.as_str(), map.angle_col.as_str()];
+    if let Some(p) = &map.pwm_col {
+        names.push(p.as_str());
+    }
+    let (cols, lines) = read_columns_lines(bytes, path, &names)?;
+    let (t0, a0) = (cols[0][0], cols[1][0]);
+    let mut out = Vec::with_capacity(cols[0].len());
+    let mut prev: Option<(f64, f64)> = None;
+    for i in 0..cols[0].len() {
+        let t_s = (cols[0][i] - t0) * map.time_unit.to_s();
+        let angle_deg = (cols[1][i] - a0) * map.angle_unit.to_deg();
+        let speed_dps = match prev {
+            None => 0.0,
+            Some((pt, pa)) => {
+                if t_s <= pt {
+                    return Err(ImportError::TimeNotIncreasing {
+                        path: path.to_path_buf(),
+                        line: lines[i],
+                        column: map.time_col.clone(),
+                        text: cols[0][i].to_string(),
+                        previous: cols[0][i - 1].to_string(),
+                    });
+                }
+                (angle_deg - pa) / (t_s - pt)
+            }
+        };
+        prev = Some((t_s, angle_deg));
+        let pwm_pct = cols.get(2).map_or(f64::NAN, |c| c[i]);
+        out.push(crate::datalog::Sample {
+            t_s,
+            port,
+            setpoint_deg: None,
+            setpoint_dps: None,
+            angle_deg,
+            speed_dps,
+            pwm_pct,
+            actual_pwm_pct: pwm_pct,
+            battery_v,
+            kp: None,
+            ki: None,
+            kd: None,
+            hold: false,
+            event: String::new(),
         });
     }
     Ok(out)

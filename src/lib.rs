@@ -17,6 +17,7 @@ pub mod control;
 pub mod datalog;
 pub mod engine;
 pub mod experiment;
+pub mod figure;
 pub mod import;
 pub mod stats;
 pub mod tui;

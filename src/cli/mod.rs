@@ -6,6 +6,7 @@
 //! [`CliError`]; only `main` turns them into a message and an exit code.
 
 mod offline;
+mod plot;
 mod run;
 
 use std::io::Write;
@@ -154,6 +155,93 @@ pub enum Command {
     },
     /// Identify the motor model from a saved step log (nxtscope's or another tool's CSV).
     Identify(IdentifyFileArgs),
+    /// Draw a lab-report figure of a datalog (PNG or SVG), e.g.
+    /// `nxtscope plot logs/position-….csv -o step.png`. The figure is picked from the
+    /// run's experiment: speed-reg → speed-pwm, relay/zn-search → oscillation, position
+    /// → step, identify/speed-identify → model-fit, validate → closed-loop,
+    /// cross-coupled → cross-coupled, anything else → trace.
+    Plot(PlotArgs),
+}
+
+/// Options of `plot`.
+#[derive(Debug, Clone, Args)]
+pub struct PlotArgs {
+    /// The CSV: an nxtscope datalog (its sidecar says what run it was), or another tool's
+    /// with --time-col and --angle-col. Not needed for --kind bode.
+    pub file: Option<PathBuf>,
+    /// The figure to write: .png (print quality) or .svg (text kept as text).
+    #[arg(short, long)]
+    pub out: PathBuf,
+    /// The figure (default: the one the run's experiment calls for).
+    #[arg(long, value_enum)]
+    pub kind: Option<crate::figure::FigureKind>,
+    /// Size in pixels, WIDTHxHEIGHT.
+    #[arg(long, value_parser = plot::parse_size, default_value = "1600x1000")]
+    pub size: (u32, u32),
+    /// The motor to plot (default: the run's first).
+    #[arg(long)]
+    pub port: Option<Port>,
+    /// Time column of another tool's CSV.
+    #[arg(long)]
+    pub time_col: Option<String>,
+    /// Angle (encoder) column of another tool's CSV.
+    #[arg(long)]
+    pub angle_col: Option<String>,
+    /// PWM (power, %) column of another tool's CSV.
+    #[arg(long)]
+    pub pwm_col: Option<String>,
+    /// Unit of the time column.
+    #[arg(long, value_enum, default_value_t = TimeUnit::S)]
+    pub time_unit: TimeUnit,
+    /// Unit of the angle column.
+    #[arg(long, value_enum, default_value_t = AngleUnit::Deg)]
+    pub angle_unit: AngleUnit,
+    /// PWM of the step, in % (a log without a PWM column).
+    #[arg(long, allow_negative_numbers = true)]
+    pub power: Option<f64>,
+    /// Battery voltage, in volts (default: the log's; 8.28 for another tool's).
+    #[arg(long)]
+    pub battery: Option<f64>,
+    /// Set-point of the step, in degrees (a log without one).
+    #[arg(long, allow_negative_numbers = true)]
+    pub setpoint: Option<f64>,
+    /// Overshoot limit of the spec, in % (default: the run's).
+    #[arg(long)]
+    pub max_overshoot: Option<f64>,
+    /// Settling-time limit of the spec, in s (default: the run's).
+    #[arg(long)]
+    pub max_settling: Option<f64>,
+    /// Rise-time limit of the spec, in s (default: the run's).
+    #[arg(long)]
+    pub max_rise: Option<f64>,
+    /// Settling band, as a fraction of the step (default: the run's, else 0.02).
+    #[arg(long)]
+    pub band: Option<f64>,
+    /// PID gains for closed-loop and bode, in %/deg, %/(deg·s), %·s/deg (default: the run's).
+    #[arg(long, allow_negative_numbers = true)]
+    pub kp: Option<f64>,
+    #[arg(long, allow_negative_numbers = true)]
+    pub ki: Option<f64>,
+    #[arg(long, allow_negative_numbers = true)]
+    pub kd: Option<f64>,
+    /// Model numerator, rad/V, descending powers of s (default: the run's, else paper 000's (6)).
+    #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
+    pub num: Option<Vec<f64>>,
+    /// Model denominator, descending powers of s.
+    #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
+    pub den: Option<Vec<f64>>,
+    /// Sample period of the loop, in s (default: the run's, else 0.02).
+    #[arg(long)]
+    pub ts: Option<f64>,
+    /// Ultimate gain Ku to mark, in %/deg (default: the run's).
+    #[arg(long)]
+    pub ku: Option<f64>,
+    /// Damping ratio of the position model fit (default: the run's).
+    #[arg(long, value_enum)]
+    pub zeta: Option<ZetaArg>,
+    /// Print one JSON object instead of a line.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// A continuous transfer function and a sample period.
@@ -473,6 +561,8 @@ pub enum CliError {
     #[error(transparent)]
     Import(#[from] ImportError),
     #[error(transparent)]
+    Figure(#[from] crate::figure::FigureError),
+    #[error(transparent)]
     Experiment(#[from] ExperimentError),
     #[error(transparent)]
     Pid(#[from] PidError),
@@ -546,6 +636,7 @@ pub fn run(cli: Cli, stdout: &mut dyn Write) -> Result<(), CliError> {
             json,
         } => offline::design(&model, &spec, battery, json, stdout),
         Command::Identify(args) => offline::identify_file(&args, stdout),
+        Command::Plot(args) => plot::plot(&args, stdout),
         Command::Probe { serial, json } => offline::probe(&serial, json, stdout),
         Command::Emulate {
             link,

@@ -345,6 +345,19 @@ pub(super) fn run_experiment(cmd: RunCommand, stdout: &mut dyn Write) -> Result<
             .map(|h| [h.start_s, h.end_s])
             .collect::<Vec<_>>()
     );
+    if let Analysis::Position { spec, .. } = &analysis {
+        // The settling band the metrics use, so that `plot` draws the same band.
+        sidecar.params["band"] = json!(spec.band);
+    }
+    if let Analysis::Validate { model, .. } = &analysis {
+        // The model the prediction came from, so that `plot` can draw it again.
+        sidecar.params["model"] = json!({
+            "num": model.num,
+            "den": model.den,
+            "ts_s": model.ts,
+            "units": "rad/V",
+        });
+    }
     let sidecar_path = datalog::sidecar_path(&csv_path);
 
     // Analyse; a failure here is reported like a failed run, after the sidecar.
@@ -424,13 +437,16 @@ fn predict(
             ),
         });
     }
-    let plant = Tf::new(model.num.clone(), model.den.clone())?.c2d_zoh(ts_s)?;
-    let controller = design::loop_pid_tf(gains, c.battery, ts_s, d_filter_s)?;
-    if !controller.series(&plant)?.feedback_unity()?.is_stable()? {
-        return Ok(None);
-    }
-    let (t, y) = design::closed_loop_step(&plant, &controller, duration_s)?;
-    Ok(Some((t, y.into_iter().map(|y| y * setpoint_deg).collect())))
+    let plant = Tf::new(model.num.clone(), model.den.clone())?;
+    Ok(design::predicted_position_step(
+        &plant,
+        gains,
+        c.battery,
+        ts_s,
+        d_filter_s,
+        setpoint_deg,
+        duration_s,
+    )?)
 }
 
 /// The samples of one port, as (t, angle, pwm).

@@ -286,6 +286,29 @@ pub fn closed_loop_step(
     t.step_response(t_final_s, t_final_s / 1000.0)
 }
 
+/// The closed-loop position step the linear model predicts for the loop as it runs:
+/// the continuous plant `plant` (rad/V) under ZOH at `ts_s`, the PID with gains in %/deg
+/// at `battery_v` exactly as the loop runs it ([`loop_pid_tf`]), a step of
+/// `setpoint_deg` from rest, simulated to `t_final_s`, as (t s, angle deg). `None` when
+/// the linear closed loop is unstable (the motor is then bounded only by its ±100 % PWM).
+pub fn predicted_position_step(
+    plant: &Tf,
+    gains_pct_per_deg: PidGains,
+    battery_v: f64,
+    ts_s: f64,
+    d_filter_s: f64,
+    setpoint_deg: f64,
+    t_final_s: f64,
+) -> Result<Option<(Vec<f64>, Vec<f64>)>, DesignError> {
+    let plant = plant.c2d_zoh(ts_s)?;
+    let controller = loop_pid_tf(gains_pct_per_deg, battery_v, ts_s, d_filter_s)?;
+    if !controller.series(&plant)?.feedback_unity()?.is_stable()? {
+        return Ok(None);
+    }
+    let (t, y) = closed_loop_step(&plant, &controller, t_final_s)?;
+    Ok(Some((t, y.into_iter().map(|y| y * setpoint_deg).collect())))
+}
+
 /// One evaluated design candidate.
 #[derive(Debug, Clone)]
 struct Candidate {

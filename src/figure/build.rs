@@ -1,0 +1,1195 @@
+//! The figures of a run: from its samples (a datalog, a replay, the TUI's history) and a
+//! [`Context`] of what the run was (its sidecar, or the TUI's state). Every analysis is
+//! the one the run itself used (step metrics, the fits, the closed-loop prediction, the
+//! cross-coupled accounting), so a figure shows the same numbers as the run's report.
+
+use std::path::Path;
+
+use super::{
+    Band, Figure, FigureError, FigureKind, LegendAt, Line, Marker, Panel, Rgb, Rule, Span, Stroke,
+};
+use crate::backend::Port;
+use crate::control::design;
+use crate::control::ident::{self, Zeta};
+use crate::control::lti::{self, Tf};
+use crate::control::metrics::{self, DesignSpec};
+use crate::control::pid::PidGains;
+use crate::control::relay;
+use crate::datalog::{Sample, Sidecar};
+use crate::experiment::{CrossCoupledConfig, CrossCoupledExperiment};
+
+/// Paper 000's position model (6), `3920 / (s (s² + 90 s + 2025))` rad/V: the model when
+/// neither the log nor the command line names one.
+pub const PAPER_MODEL: ([f64; 1], [f64; 4]) = ([3920.0], [1.0, 90.0, 2025.0, 0.0]);
+
+/// What a run was, beyond its samples: the experiment, its settings and its results.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Context {
+    /// The experiment's name (`position`, `speed-reg`, ..., `tui`, or `foreign`).
+    pub experiment: String,
+    /// Where the samples come from (a file name, "live session").
+    pub source: String,
+    /// The backend the run was made on.
+    pub backend: String,
+    /// The loop period, in s.
+    pub period_s: f64,
+    /// The design spec the step is checked against.
+    pub spec: DesignSpec,
+    /// Settling band, as a fraction of the step.
+    pub band: f64,
+    /// The loop's PID gains (%/deg).
+    pub gains: Option<PidGains>,
+    /// Time constant of the derivative's filter, in s.
+    pub d_filter_s: f64,
+    /// Battery voltage of the run, in V (default: the samples').
+    pub battery_v: Option<f64>,
+    /// The plant model as continuous (num, den) in rad/V, descending powers of s.
+    pub model: Option<(Vec<f64>, Vec<f64>)>,
+    /// Ku (%/deg) and Tu (s), as the run found them.
+    pub ku_pct_per_deg: Option<f64>,
+    pub tu_s: Option<f64>,
+    /// The step's PWM, in % (a foreign log without a PWM column).
+    pub power_pct: Option<f64>,
+    /// A step set-point, in deg (a foreign log without a set-point).
+    pub setpoint_deg: Option<f64>,
+    pub zeta: Zeta,
+    pub cross: CrossCoupledConfig,
+    /// Ports of the run, main first.
+    pub ports: Vec<Port>,
+}
+
+impl Context {
+    /// The context of a run with nothing known but its source.
+    pub fn bare(source: impl Into<String>) -> Context {
+        Context {
+            experiment: "foreign".to_string(),
+            source: source.into(),
+            backend: String::new(),
+            period_s: 0.02,
+            spec: DesignSpec {
+                max_overshoot_pct: None,
+                max_settling_time_s: None,
+                max_rise_time_s: None,
+            },
+            band: 0.02,
+            gains: None,
+            d_filter_s: 0.0,
+            battery_v: None,
+            model: None,
+            ku_pct_per_deg: None,
+            tu_s: None,
+            power_pct: None,
+            setpoint_deg: None,
+            zeta: Zeta::Fixed1,
+            cross: CrossCoupledConfig::default(),
+            ports: Vec::new(),
+        }
+    }
+
+    /// The context a datalog's sidecar gives (`None`: a log without one).
+    pub fn from_sidecar(sidecar: Option<&Sidecar>, csv: &Path) -> Context {
+        let name = csv
+            .file_name()
+            .map_or_else(|| csv.display().to_string(), |n| n.to_string_lossy().into());
+        let mut c = Context::bare(name);
+        let Some(s) = sidecar else {
+            c.experiment = "log".to_string();
+            return c;
+        };
+        c.experiment = s.experiment.clone();
+        c.backend = match &s.profile {
+            Some(p) => format!("{} ({p})", s.backend),
+            None => s.backend.clone(),
+        };
+        c.period_s = s.period_ms / 1e3;
+        c.ports = s.ports.clone();
+        let p = &s.params;
+        let r = &s.results;
+        let f = |v: &serde_json::Value| v.as_f64();
+        if let Some(g) = p.get("gains") {
+            c.gains = serde_json::from_value::<PidGains>(g.clone()).ok();
+        }
+        c.d_filter_s = p.get("derivative_filter_s").and_then(f).unwrap_or(0.0);
+        c.battery_v = p.get("battery_v").and_then(f);
+        c.band = p.get("band").and_then(f).unwrap_or(0.02);
+        c.setpoint_deg = p.get("setpoint_deg").and_then(f);
+        c.power_pct = p.get("power_pct").and_then(f);
+        if let Some(m) = p.get("model") {
+            let coeffs = |k: &str| -> Option<Vec<f64>> {
+                m.get(k)?.as_array()?.iter().map(|v| v.as_f64()).collect()
+            };
+            if let (Some(n), Some(d)) = (coeffs("num"), coeffs("den")) {
+                c.model = Some((n, d));
+            }
+        }
+        if let Some(cc) = p.get("config")
+            && let Ok(cfg) = serde_json::from_value::<CrossCoupledConfig>(cc.clone())
+        {
+            c.cross = cfg;
+        }
+        c.ku_pct_per_deg = r.get("ku_pct_per_deg").and_then(f);
+        c.tu_s = r.get("tu_s").and_then(f);
+        if let Some(z) = r.get("model").and_then(|m| m.get("zeta")).and_then(f)
+            && z != 1.0
+        {
+            c.zeta = Zeta::Free;
+        }
+        // The spec the run was checked against.
+        if let Some(items) = r.get("spec").and_then(|v| v.as_array()) {
+            for it in items {
+                let limit = it.get("limit").and_then(f);
+                match it.get("item").and_then(|v| v.as_str()) {
+                    Some("overshoot") => c.spec.max_overshoot_pct = limit,
+                    Some("settling") => c.spec.max_settling_time_s = limit,
+                    Some("rise") => c.spec.max_rise_time_s = limit,
+                    _ => {}
+                }
+            }
+        }
+        c
+    }
+
+    /// The plant model, with a description for legends.
+    pub fn model_or_paper(&self) -> ((Vec<f64>, Vec<f64>), String) {
+        match &self.model {
+            Some((n, d)) => ((n.clone(), d.clone()), format!("model {}", tf_text(n, d))),
+            None => (
+                (PAPER_MODEL.0.to_vec(), PAPER_MODEL.1.to_vec()),
+                "model (6) of paper 000".to_string(),
+            ),
+        }
+    }
+}
+
+/// The figure a run's experiment calls for.
+pub fn auto_kind(experiment: &str) -> FigureKind {
+    match experiment {
+        "speed-reg" => FigureKind::SpeedPwm,
+        "relay" | "zn-search" => FigureKind::Oscillation,
+        "position" => FigureKind::Step,
+        "identify" | "speed-identify" => FigureKind::ModelFit,
+        "validate" => FigureKind::ClosedLoop,
+        "cross-coupled" => FigureKind::CrossCoupled,
+        _ => FigureKind::Trace,
+    }
+}
+
+fn data_err(what: impl Into<String>, why: impl Into<String>) -> FigureError {
+    FigureError::Data {
+        what: what.into(),
+        why: why.into(),
+    }
+}
+
+/// A polynomial ratio as text, e.g. `3920/(s^3 + 90s^2 + 2025s)`.
+pub fn tf_text(num: &[f64], den: &[f64]) -> String {
+    fn poly(c: &[f64]) -> String {
+        let n = c.len();
+        let terms: Vec<String> = c
+            .iter()
+            .enumerate()
+            .filter(|(_, v)| **v != 0.0)
+            .map(|(i, v)| {
+                let p = n - 1 - i;
+                let k = if (*v == 1.0) && p > 0 {
+                    String::new()
+                } else {
+                    format!("{}", (v * 1e4).round() / 1e4)
+                };
+                match p {
+                    0 => k,
+                    1 => format!("{k}s"),
+                    _ => format!("{k}s^{p}"),
+                }
+            })
+            .collect();
+        if terms.is_empty() {
+            "0".to_string()
+        } else {
+            terms.join(" + ")
+        }
+    }
+    let d = poly(den);
+    format!("{}/({d})", poly(num))
+}
+
+fn fmt_opt(v: Option<f64>, unit: &str, digits: usize) -> String {
+    v.map_or("—".to_string(), |v| format!("{v:.digits$} {unit}"))
+}
+
+/// The samples of `port`, or a clear error naming the ports there are.
+fn port_rows<'a>(
+    samples: &'a [Sample],
+    port: Port,
+    ctx: &Context,
+) -> Result<Vec<&'a Sample>, FigureError> {
+    let rows: Vec<&Sample> = samples.iter().filter(|s| s.port == port).collect();
+    if rows.is_empty() {
+        let mut ports: Vec<String> = samples.iter().map(|s| s.port.to_string()).collect();
+        ports.dedup();
+        ports.sort();
+        ports.dedup();
+        return Err(data_err(
+            ctx.source.clone(),
+            if ports.is_empty() {
+                "the log has no rows".to_string()
+            } else {
+                format!(
+                    "no rows for port {port} (the log has port {})",
+                    ports.join(", ")
+                )
+            },
+        ));
+    }
+    Ok(rows)
+}
+
+/// The intervals in which the wheel was held, (start s, end s).
+fn hold_intervals(rows: &[&Sample]) -> Vec<(f64, f64)> {
+    let mut out = Vec::new();
+    let mut start = None;
+    for s in rows {
+        match (s.hold, start) {
+            (true, None) => start = Some(s.t_s),
+            (false, Some(a)) => {
+                out.push((a, s.t_s));
+                start = None;
+            }
+            _ => {}
+        }
+    }
+    if let (Some(a), Some(last)) = (start, rows.last()) {
+        out.push((a, last.t_s));
+    }
+    out
+}
+
+fn hold_bands(rows: &[&Sample], labelled: bool) -> Vec<Band> {
+    hold_intervals(rows)
+        .into_iter()
+        .enumerate()
+        .map(|(i, (a, b))| Band {
+            label: if labelled && i == 0 {
+                format!("wheel held ({a:.2}–{b:.2} s)")
+            } else {
+                String::new()
+            },
+            from: a,
+            to: b,
+            color: Rgb::ORANGE,
+        })
+        .collect()
+}
+
+fn subtitle(ctx: &Context, extra: &str) -> String {
+    let mut parts = vec![ctx.source.clone()];
+    if !ctx.backend.is_empty() {
+        parts.push(format!("{} on {}", ctx.experiment, ctx.backend));
+    }
+    if !extra.is_empty() {
+        parts.push(extra.to_string());
+    }
+    parts.join("  ·  ")
+}
+
+fn gains_text(g: PidGains) -> String {
+    format!(
+        "Kp {} %/deg, Ki {} %/(deg·s), Kd {} %·s/deg",
+        g.kp, g.ki, g.kd
+    )
+}
+
+/// The figure of `kind` for the samples of `port`.
+pub fn figure(
+    kind: FigureKind,
+    samples: &[Sample],
+    port: Port,
+    ctx: &Context,
+) -> Result<Figure, FigureError> {
+    match kind {
+        FigureKind::SpeedPwm => speed_pwm(&port_rows(samples, port, ctx)?, ctx),
+        FigureKind::Oscillation => oscillation(&port_rows(samples, port, ctx)?, ctx),
+        FigureKind::Step => step(&port_rows(samples, port, ctx)?, ctx),
+        FigureKind::ModelFit => model_fit(&port_rows(samples, port, ctx)?, ctx),
+        FigureKind::ClosedLoop => closed_loop(&port_rows(samples, port, ctx)?, ctx),
+        FigureKind::Bode => bode(ctx),
+        FigureKind::CrossCoupled => cross_coupled(samples, ctx),
+        FigureKind::Trace => trace(&port_rows(samples, port, ctx)?, ctx),
+    }
+}
+
+fn pts(rows: &[&Sample], f: impl Fn(&Sample) -> Option<f64>) -> Vec<(f64, f64)> {
+    rows.iter()
+        .filter_map(|s| f(s).map(|y| (s.t_s, y)))
+        .collect()
+}
+
+/// Paper 000 fig. 1: speed and applied PWM, the wheel's hold shaded.
+fn speed_pwm(rows: &[&Sample], ctx: &Context) -> Result<Figure, FigureError> {
+    let mut top = Panel::new("time (s)", "speed (deg/s)");
+    top.weight = 3;
+    top.x_bands = hold_bands(rows, true);
+    top.lines.push(Line::new(
+        "measured speed",
+        pts(rows, |s| Some(s.speed_dps)),
+        Rgb::BLUE,
+    ));
+    let sp = pts(rows, |s| s.setpoint_dps);
+    if let Some(v) = sp.first().map(|p| p.1) {
+        top.lines.push(
+            Line::new(format!("set speed ({v:.0} deg/s)"), sp, Rgb::BLACK).stroked(Stroke::Dashed),
+        );
+    }
+    top.legend = LegendAt::LowerRight;
+    let mut bottom = Panel::new("time (s)", "PWM (%)");
+    bottom.weight = 2;
+    bottom.x_bands = hold_bands(rows, false);
+    bottom.lines.push(Line::new(
+        "applied PWM (ActualSpeed)",
+        pts(rows, |s| Some(s.actual_pwm_pct)),
+        Rgb::VERMILLION,
+    ));
+    bottom.legend = LegendAt::LowerRight;
+    let holds = hold_intervals(rows);
+    let extra = if holds.is_empty() {
+        "no hold".to_string()
+    } else {
+        // Free running: from 1 s (past the start) to the first hold.
+        let first = holds[0].0;
+        let free: Vec<f64> = rows
+            .iter()
+            .filter(|s| s.t_s >= 1.0 && s.t_s < first)
+            .map(|s| s.actual_pwm_pct)
+            .collect();
+        let held = rows
+            .iter()
+            .filter(|s| s.hold)
+            .map(|s| s.actual_pwm_pct)
+            .fold(f64::NAN, f64::max);
+        if free.is_empty() {
+            format!("applied PWM up to {held:.0} % while held")
+        } else {
+            format!(
+                "applied PWM {:.0} % running free, up to {held:.0} % while held",
+                free.iter().sum::<f64>() / free.len() as f64
+            )
+        }
+    };
+    Ok(Figure {
+        kind: FigureKind::SpeedPwm,
+        title: "Speed regulation: speed and applied PWM".to_string(),
+        subtitle: subtitle(ctx, &extra),
+        panels: vec![top, bottom],
+        log_x: false,
+        x_max: None,
+    })
+}
+
+/// Paper 000 fig. 3: the sustained oscillation with Ku and Tu.
+fn oscillation(rows: &[&Sample], ctx: &Context) -> Result<Figure, FigureError> {
+    // The oscillation search: only its last level (the one at Ku).
+    let from = if ctx.experiment == "zn-search" {
+        rows.iter().rposition(|s| s.event == "level").unwrap_or(0)
+    } else {
+        0
+    };
+    let to = rows[from..]
+        .iter()
+        .position(|s| s.event == "found")
+        .map_or(rows.len(), |i| from + i + 1);
+    let rows = &rows[from..to];
+    let t: Vec<f64> = rows.iter().map(|s| s.t_s).collect();
+    let e: Vec<f64> = rows
+        .iter()
+        .map(|s| s.setpoint_deg.unwrap_or(0.0) - s.angle_deg)
+        .collect();
+    let osc = relay::analyse_oscillation(&t, &e, 1.0);
+    let mut top = Panel::new("time (s)", "angle θ (deg)");
+    top.weight = 3;
+    top.lines.push(Line::new(
+        "measured θ",
+        pts(rows, |s| Some(s.angle_deg)),
+        Rgb::BLUE,
+    ));
+    let sp = pts(rows, |s| s.setpoint_deg);
+    if !sp.is_empty() {
+        top.lines
+            .push(Line::new("set-point", sp, Rgb::BLACK).stroked(Stroke::Dashed));
+    }
+    let tu_s = ctx.tu_s.or(osc.as_ref().map(|o| o.period_s));
+    if let Some(o) = &osc {
+        let angle_at = |tp: f64| {
+            rows.iter()
+                .find(|s| (s.t_s - tp).abs() < 1e-9)
+                .map_or(0.0, |s| s.angle_deg)
+        };
+        for (i, &(tp, _)) in o.peaks.iter().enumerate() {
+            top.markers.push(Marker {
+                label: if i == 0 {
+                    "peaks".to_string()
+                } else {
+                    String::new()
+                },
+                note: String::new(),
+                x: tp,
+                y: angle_at(tp),
+                color: Rgb::VERMILLION,
+            });
+        }
+        if let (Some(tu), Some(&(tp, _))) = (tu_s, o.peaks.first()) {
+            let top_y = rows
+                .iter()
+                .map(|s| s.angle_deg)
+                .fold(f64::NEG_INFINITY, f64::max);
+            let low_y = rows
+                .iter()
+                .map(|s| s.angle_deg)
+                .fold(f64::INFINITY, f64::min);
+            top.spans.push(Span {
+                label: format!("Tu = {tu:.3} s"),
+                x0: tp,
+                x1: tp + tu,
+                y: top_y + 0.15 * (top_y - low_y).max(1.0),
+                color: Rgb::GREEN,
+            });
+        }
+    }
+    let mut bottom = Panel::new("time (s)", "PWM (%)");
+    bottom.weight = 2;
+    bottom.lines.push(Line::new(
+        if ctx.experiment == "relay" {
+            "relay output"
+        } else {
+            "controller output"
+        },
+        pts(rows, |s| Some(s.pwm_pct)),
+        Rgb::VERMILLION,
+    ));
+    let ku = ctx.ku_pct_per_deg;
+    let title = match (ku, tu_s) {
+        (Some(ku), Some(tu)) => {
+            format!("Sustained oscillation: Ku = {ku:.3} %/deg, Tu = {tu:.3} s")
+        }
+        (None, Some(tu)) => format!("Oscillation: Tu = {tu:.3} s"),
+        _ => "Oscillation".to_string(),
+    };
+    let extra = match &osc {
+        Some(o) => format!(
+            "{}; peak ratio {:.3} ({})",
+            if ctx.experiment == "relay" {
+                "relay test: Ku = 4d/(πa)"
+            } else {
+                "Kp raised until the oscillation lasts: Ku is that Kp"
+            },
+            o.ratio,
+            if (o.ratio - 1.0).abs() <= 0.05 {
+                "sustained"
+            } else if o.ratio < 1.0 {
+                "damped"
+            } else {
+                "growing"
+            }
+        ),
+        None => "no oscillation with three or more peaks in the trace".to_string(),
+    };
+    Ok(Figure {
+        kind: FigureKind::Oscillation,
+        title,
+        subtitle: subtitle(ctx, &extra),
+        panels: vec![top, bottom],
+        log_x: false,
+        x_max: None,
+    })
+}
+
+/// The step of a position run: its time, start angle and set-point.
+fn find_step(rows: &[&Sample], ctx: &Context) -> Result<(usize, f64, f64), FigureError> {
+    let i = rows
+        .iter()
+        .rposition(|s| s.event == "step")
+        .or_else(|| {
+            // The first change of the set-point, else the start.
+            rows.windows(2)
+                .position(|w| w[1].setpoint_deg != w[0].setpoint_deg && w[1].setpoint_deg.is_some())
+                .map(|i| i + 1)
+        })
+        .unwrap_or(0);
+    let sp = rows[i].setpoint_deg.or(ctx.setpoint_deg).ok_or_else(|| {
+        data_err(
+            ctx.source.clone(),
+            "no set-point: the log has none, give the step's with --setpoint",
+        )
+    })?;
+    // The angle just before the step (the loop starts from there).
+    let y0 = if i > 0 {
+        rows[i - 1].angle_deg
+    } else {
+        rows[0].angle_deg
+    };
+    Ok((i, y0, sp))
+}
+
+/// Paper 000 fig. 4: a step response against the design spec.
+fn step(rows: &[&Sample], ctx: &Context) -> Result<Figure, FigureError> {
+    let (i, y0, sp) = find_step(rows, ctx)?;
+    let t0 = rows[i].t_s;
+    let rows = &rows[i..];
+    let t: Vec<f64> = rows.iter().map(|s| s.t_s).collect();
+    let y: Vec<f64> = rows.iter().map(|s| s.angle_deg).collect();
+    let m = metrics::step_metrics(&t, &y, t0, y0, sp, ctx.band)?;
+    let checks = ctx.spec.check(&m);
+    let step = sp - y0;
+    let mut top = Panel::new("time since the step (s)", "angle θ (deg)");
+    top.weight = 5;
+    top.legend = LegendAt::LowerRight;
+    let band = ctx.band * step.abs();
+    top.y_bands.push(Band {
+        label: format!("settling band ±{:.0} %", ctx.band * 100.0),
+        from: sp - band,
+        to: sp + band,
+        color: Rgb::GREEN,
+    });
+    let shifted = |f: &dyn Fn(&Sample) -> Option<f64>| -> Vec<(f64, f64)> {
+        rows.iter()
+            .filter_map(|s| f(s).map(|v| (s.t_s - t0, v)))
+            .collect()
+    };
+    top.lines.push(Line::new(
+        format!(
+            "measured θ: rise {}, overshoot {:.1} %",
+            fmt_opt(m.rise_time_s, "s", 2),
+            m.overshoot_pct
+        ),
+        shifted(&|s| Some(s.angle_deg)),
+        Rgb::BLUE,
+    ));
+    top.lines.push(
+        Line::new(
+            format!("set-point {sp:.0}°"),
+            shifted(&|s| s.setpoint_deg),
+            Rgb::BLACK,
+        )
+        .stroked(Stroke::Dashed),
+    );
+    let verdict = |item: &str| {
+        checks
+            .iter()
+            .find(|c| c.item == item)
+            .map(|c| if c.pass { "pass" } else { "FAIL" })
+    };
+    if let Some(os) = ctx.spec.max_overshoot_pct {
+        top.y_rules.push(Rule {
+            label: format!(
+                "overshoot limit {os} % (measured {:.1} %: {})",
+                m.overshoot_pct,
+                verdict("overshoot").unwrap_or("—")
+            ),
+            at: sp + step * os / 100.0,
+            color: Rgb::VERMILLION,
+            stroke: Stroke::Dashed,
+        });
+    }
+    if let Some(ts) = ctx.spec.max_settling_time_s {
+        top.x_rules.push(Rule {
+            label: format!(
+                "settling limit {ts} s (measured {}: {})",
+                fmt_opt(m.settling_time_s, "s", 2),
+                verdict("settling").unwrap_or("—")
+            ),
+            at: ts,
+            color: Rgb::PURPLE,
+            stroke: Stroke::Dashed,
+        });
+    }
+    if let Some(tr) = ctx.spec.max_rise_time_s {
+        top.x_rules.push(Rule {
+            label: format!(
+                "rise limit {tr} s (measured {}: {})",
+                fmt_opt(m.rise_time_s, "s", 2),
+                verdict("rise").unwrap_or("—")
+            ),
+            at: tr,
+            color: Rgb::SKY,
+            stroke: Stroke::Dotted,
+        });
+    }
+    if let Some(ts) = m.settling_time_s {
+        let y_at = rows
+            .iter()
+            .find(|s| s.t_s - t0 >= ts - 1e-9)
+            .map_or(sp, |s| s.angle_deg);
+        top.markers.push(Marker {
+            label: String::new(),
+            note: format!("settled {ts:.2} s"),
+            x: ts,
+            y: y_at,
+            color: Rgb::PURPLE,
+        });
+    }
+    let mut bottom = Panel::new("time since the step (s)", "PWM (%)");
+    bottom.weight = 2;
+    bottom.lines.push(Line::new(
+        "controller output",
+        shifted(&|s| Some(s.pwm_pct)),
+        Rgb::VERMILLION,
+    ));
+    let has_spec = !checks.is_empty();
+    let passed = checks.iter().all(|c| c.pass);
+    let title = format!(
+        "Position step {y0:.0}° → {sp:.0}°{}",
+        if !has_spec {
+            String::new()
+        } else if passed {
+            ": meets the design spec".to_string()
+        } else {
+            ": does NOT meet the design spec".to_string()
+        }
+    );
+    let extra = ctx.gains.map(gains_text).unwrap_or_default();
+    // The part that the spec is about: a few settling times, not the whole log.
+    let window = [
+        ctx.spec.max_settling_time_s.map(|v| 2.0 * v),
+        m.settling_time_s.map(|v| 2.5 * v),
+        Some(3.0 * m.peak_time_s),
+        Some(1.0),
+    ]
+    .into_iter()
+    .flatten()
+    .fold(0.0, f64::max);
+    Ok(Figure {
+        kind: FigureKind::Step,
+        title,
+        subtitle: subtitle(ctx, &extra),
+        panels: vec![top, bottom],
+        log_x: false,
+        x_max: Some(window),
+    })
+}
+
+/// The open-loop step of a log: from the first non-zero PWM while it stays the same, as
+/// (t s, angle deg) from the step, with its PWM and battery.
+fn open_loop_step(
+    rows: &[&Sample],
+    ctx: &Context,
+) -> Result<(Vec<f64>, Vec<f64>, f64, f64), FigureError> {
+    let recorded = rows.iter().any(|s| s.pwm_pct.is_finite());
+    let (step, power): (Vec<&Sample>, f64) = if recorded {
+        let start = rows
+            .iter()
+            .position(|s| s.pwm_pct != 0.0 && s.pwm_pct.is_finite())
+            .ok_or_else(|| data_err(ctx.source.clone(), "no step: the PWM is 0 throughout"))?;
+        let p = rows[start].pwm_pct;
+        (
+            rows[start..]
+                .iter()
+                .take_while(|s| s.pwm_pct == p)
+                .copied()
+                .collect(),
+            p,
+        )
+    } else {
+        let p = ctx.power_pct.ok_or_else(|| {
+            data_err(
+                ctx.source.clone(),
+                "the log has no PWM: give the step's with --power or map a column with --pwm-col",
+            )
+        })?;
+        (rows.to_vec(), p)
+    };
+    let (t0, y0) = (step[0].t_s, step[0].angle_deg);
+    let battery = ctx
+        .battery_v
+        .unwrap_or(step.iter().map(|s| s.battery_v).sum::<f64>() / step.len() as f64);
+    Ok((
+        step.iter().map(|s| s.t_s - t0).collect(),
+        step.iter().map(|s| s.angle_deg - y0).collect(),
+        power,
+        battery,
+    ))
+}
+
+/// Paper 000 fig. 5 / paper 001 fig. 5: measured against the identified model.
+fn model_fit(rows: &[&Sample], ctx: &Context) -> Result<Figure, FigureError> {
+    let (t, y, power, battery) = open_loop_step(rows, ctx)?;
+    if ctx.experiment == "speed-identify" {
+        let fit = ident::fit_speed_step(&t, &y, power)?;
+        let m = fit.least_squares;
+        let p = fit.point_632;
+        let mut top = Panel::new("time since the step (s)", "speed (rpm)");
+        top.weight = 3;
+        top.legend = LegendAt::LowerRight;
+        top.lines.push(Line::new(
+            "measured speed Δθ/Δt",
+            fit.t_s
+                .iter()
+                .copied()
+                .zip(fit.speed_rpm.iter().copied())
+                .collect(),
+            Rgb::VERMILLION,
+        ));
+        top.lines.push(
+            Line::new(
+                format!(
+                    "model {:.3}/({:.4}s + 1) rpm/% (least squares, RMSE {:.2} rpm)",
+                    m.k_rpm_per_pct, m.tau_s, m.rmse_rpm
+                ),
+                fit.t_s
+                    .iter()
+                    .copied()
+                    .zip(fit.model_rpm.iter().copied())
+                    .collect(),
+                Rgb::BLUE,
+            )
+            .stroked(Stroke::Dotted),
+        );
+        top.lines.push(
+            Line::new(
+                format!(
+                    "63.2 % point: τ = {:.4} s, {:.1} rpm",
+                    p.tau_s, p.steady_rpm
+                ),
+                fit.t_s.iter().map(|&t| (t, p.speed_rpm(t))).collect(),
+                Rgb::GREY,
+            )
+            .stroked(Stroke::Dashed),
+        );
+        let mut bottom = Panel::new("time since the step (s)", "error (rpm)");
+        bottom.weight = 2;
+        bottom.lines.push(Line::new(
+            "measured − model",
+            fit.t_s
+                .iter()
+                .zip(fit.speed_rpm.iter().zip(&fit.model_rpm))
+                .map(|(&t, (a, b))| (t, a - b))
+                .collect(),
+            Rgb::BLACK,
+        ));
+        bottom.y_rules.push(Rule {
+            label: String::new(),
+            at: 0.0,
+            color: Rgb::GREY,
+            stroke: Stroke::Dotted,
+        });
+        return Ok(Figure {
+            kind: FigureKind::ModelFit,
+            title: format!(
+                "First-order speed model: K = {:.3} rpm/%, τ = {:.4} s",
+                m.k_rpm_per_pct, m.tau_s
+            ),
+            subtitle: subtitle(ctx, &format!("{power} % step, {} samples", t.len())),
+            panels: vec![top, bottom],
+            log_x: false,
+            x_max: None,
+        });
+    }
+    let fit = ident::fit_position_step(&t, &y, power, battery, ctx.zeta)?;
+    let m = fit.model;
+    let mut top = Panel::new("time since the step (s)", "angle θ (deg)");
+    top.weight = 3;
+    top.legend = LegendAt::UpperLeft;
+    top.lines.push(Line::new(
+        "measured θ",
+        fit.t_s.iter().copied().zip(y.iter().copied()).collect(),
+        Rgb::VERMILLION,
+    ));
+    top.lines.push(
+        Line::new(
+            format!(
+                "model: K = {:.4} rad/s/V, ωn = {:.2} rad/s, ζ = {:.3}",
+                m.k_rad_per_s_per_v, m.wn_rad_per_s, m.zeta
+            ),
+            fit.t_s
+                .iter()
+                .copied()
+                .zip(fit.model_deg.iter().copied())
+                .collect(),
+            Rgb::BLUE,
+        )
+        .stroked(Stroke::Dashed),
+    );
+    let mut bottom = Panel::new("time since the step (s)", "error (deg)");
+    bottom.weight = 2;
+    bottom.lines.push(Line::new(
+        format!("measured − model (RMSE {:.2}°)", m.rmse_deg),
+        fit.t_s
+            .iter()
+            .copied()
+            .zip(fit.residual_deg.iter().copied())
+            .collect(),
+        Rgb::BLACK,
+    ));
+    bottom.y_rules.push(Rule {
+        label: String::new(),
+        at: 0.0,
+        color: Rgb::GREY,
+        stroke: Stroke::Dotted,
+    });
+    let (n, d) = m.num_den_rad_per_v();
+    Ok(Figure {
+        kind: FigureKind::ModelFit,
+        title: format!("Position model θ/V = {} rad/V", tf_text(&n, &d)),
+        subtitle: subtitle(
+            ctx,
+            &format!("{power} % step at {battery:.2} V, {} samples", t.len()),
+        ),
+        panels: vec![top, bottom],
+        log_x: false,
+        x_max: None,
+    })
+}
+
+/// Paper 000 fig. 6 and 7: the closed-loop step, predicted and measured.
+fn closed_loop(rows: &[&Sample], ctx: &Context) -> Result<Figure, FigureError> {
+    let (i, y0, sp) = find_step(rows, ctx)?;
+    let t0 = rows[i].t_s;
+    let rows = &rows[i..];
+    let gains = ctx
+        .gains
+        .or_else(|| {
+            rows.iter().find_map(|s| {
+                Some(PidGains {
+                    kp: s.kp?,
+                    ki: s.ki?,
+                    kd: s.kd?,
+                })
+            })
+        })
+        .ok_or_else(|| data_err(ctx.source.clone(), "no PID gains: give --kp, --ki, --kd"))?;
+    let battery = ctx.battery_v.unwrap_or(rows[0].battery_v);
+    let ((num, den), model_text) = ctx.model_or_paper();
+    let plant = Tf::new(num, den)?;
+    let t_end = rows.last().map_or(0.0, |s| s.t_s) - t0;
+    let predicted = design::predicted_position_step(
+        &plant,
+        gains,
+        battery,
+        ctx.period_s,
+        ctx.d_filter_s,
+        sp - y0,
+        t_end.max(ctx.period_s * 2.0),
+    )?;
+    let t: Vec<f64> = rows.iter().map(|s| s.t_s).collect();
+    let y: Vec<f64> = rows.iter().map(|s| s.angle_deg).collect();
+    let measured = metrics::step_metrics(&t, &y, t0, y0, sp, ctx.band)?;
+    let mtext = |m: &metrics::StepMetrics| {
+        format!(
+            "rise {}, overshoot {:.1} %, settling {}",
+            fmt_opt(m.rise_time_s, "s", 2),
+            m.overshoot_pct,
+            fmt_opt(m.settling_time_s, "s", 2)
+        )
+    };
+    let mut top = Panel::new("time since the step (s)", "angle θ (deg)");
+    top.weight = 5;
+    top.legend = LegendAt::LowerRight;
+    top.lines.push(Line::new(
+        format!("measured: {}", mtext(&measured)),
+        rows.iter().map(|s| (s.t_s - t0, s.angle_deg)).collect(),
+        Rgb::VERMILLION,
+    ));
+    let note = match &predicted {
+        Some((pt, py)) => {
+            let py: Vec<f64> = py.iter().map(|v| v + y0).collect();
+            let pm = metrics::step_metrics(pt, &py, 0.0, y0, sp, ctx.band)?;
+            top.lines.push(
+                Line::new(
+                    format!("predicted by the {model_text}: {}", mtext(&pm)),
+                    pt.iter().copied().zip(py).collect(),
+                    Rgb::BLUE,
+                )
+                .stroked(Stroke::Dashed),
+            );
+            String::new()
+        }
+        None => format!("the {model_text} predicts an unstable loop with these gains"),
+    };
+    top.lines.push(
+        Line::new(
+            format!("set-point {sp:.0}°"),
+            rows.iter()
+                .filter_map(|s| s.setpoint_deg.map(|v| (s.t_s - t0, v)))
+                .collect(),
+            Rgb::BLACK,
+        )
+        .stroked(Stroke::Dotted),
+    );
+    let mut bottom = Panel::new("time since the step (s)", "PWM (%)");
+    bottom.weight = 2;
+    let saturated_s =
+        rows.iter().filter(|s| s.pwm_pct.abs() >= 100.0).count() as f64 * ctx.period_s;
+    bottom.lines.push(Line::new(
+        if saturated_s > 0.0 {
+            format!("controller output (saturated {saturated_s:.2} s)")
+        } else {
+            "controller output".to_string()
+        },
+        rows.iter().map(|s| (s.t_s - t0, s.pwm_pct)).collect(),
+        Rgb::VERMILLION,
+    ));
+    let extra = if note.is_empty() {
+        gains_text(gains)
+    } else {
+        format!("{}; {note}", gains_text(gains))
+    };
+    Ok(Figure {
+        kind: FigureKind::ClosedLoop,
+        title: format!("Closed-loop step {y0:.0}° → {sp:.0}°: predicted and measured"),
+        subtitle: subtitle(ctx, &extra),
+        panels: vec![top, bottom],
+        log_x: false,
+        x_max: None,
+    })
+}
+
+/// Bode magnitude and phase of the ZOH plant at the loop period, and of the loop C·G
+/// with the context's gains, the margins (python-control `margin` convention) marked.
+pub fn bode(ctx: &Context) -> Result<Figure, FigureError> {
+    let ((num, den), model_text) = ctx.model_or_paper();
+    let ts = ctx.period_s;
+    let plant = Tf::new(num, den)?.c2d_zoh(ts)?;
+    let battery = ctx
+        .battery_v
+        .unwrap_or(crate::backend::sim::PAPER_BATTERY_V);
+    let w_max = std::f64::consts::PI / ts * 0.999;
+    let w = lti::logspace(0.1, w_max, 400)?;
+    let plant_b = lti::bode(&plant, &w)?;
+    let (what, l) = match ctx.gains {
+        Some(g) => (
+            "loop C(z)G(z)",
+            Some(design::loop_pid_tf(g, battery, ts, ctx.d_filter_s)?.series(&plant)?),
+        ),
+        None => ("plant G(z) in a unity loop", None),
+    };
+    let loop_b = match &l {
+        Some(l) => Some(lti::bode(l, &w)?),
+        None => None,
+    };
+    let margins = lti::margins(l.as_ref().unwrap_or(&plant))?;
+    let mut mag = Panel::new("frequency ω (rad/s)", "magnitude (dB)");
+    let mut ph = Panel::new("frequency ω (rad/s)", "phase (deg)");
+    mag.lines.push(Line::new(
+        format!("plant G(z): {model_text}, ZOH at {ts} s"),
+        plant_b.iter().map(|p| (p.0, p.1)).collect(),
+        if loop_b.is_some() {
+            Rgb::GREY
+        } else {
+            Rgb::BLUE
+        },
+    ));
+    ph.lines.push(Line::new(
+        "",
+        plant_b.iter().map(|p| (p.0, p.2)).collect(),
+        if loop_b.is_some() {
+            Rgb::GREY
+        } else {
+            Rgb::BLUE
+        },
+    ));
+    let shown = loop_b.as_ref().unwrap_or(&plant_b);
+    if let (Some(lb), Some(g)) = (&loop_b, ctx.gains) {
+        mag.lines.push(Line::new(
+            format!("loop C(z)G(z): {}", gains_text(g)),
+            lb.iter().map(|p| (p.0, p.1)).collect(),
+            Rgb::BLUE,
+        ));
+        ph.lines.push(Line::new(
+            "",
+            lb.iter().map(|p| (p.0, p.2)).collect(),
+            Rgb::BLUE,
+        ));
+    }
+    mag.y_rules.push(Rule {
+        label: String::new(),
+        at: 0.0,
+        color: Rgb::BLACK,
+        stroke: Stroke::Dotted,
+    });
+    // −180° in the branch the phase curve is drawn in.
+    let ph_mid = shown.iter().map(|p| p.2).sum::<f64>() / shown.len().max(1) as f64;
+    let m180 = -180.0 + 360.0 * ((ph_mid + 180.0) / 360.0).round();
+    ph.y_rules.push(Rule {
+        label: String::new(),
+        at: m180,
+        color: Rgb::BLACK,
+        stroke: Stroke::Dotted,
+    });
+    let interp = |w0: f64, k: usize| -> Option<f64> {
+        let i = shown.iter().position(|p| p.0 >= w0)?;
+        if i == 0 {
+            return Some(if k == 1 { shown[0].1 } else { shown[0].2 });
+        }
+        let (a, b) = (shown[i - 1], shown[i]);
+        let (ya, yb) = if k == 1 { (a.1, b.1) } else { (a.2, b.2) };
+        let f = (w0.ln() - a.0.ln()) / (b.0.ln() - a.0.ln());
+        Some(ya + f * (yb - ya))
+    };
+    let gm_text = match (margins.gain_margin, margins.phase_crossover_rad_s) {
+        (Some(gm), Some(w180)) => {
+            let gm_db = 20.0 * gm.log10();
+            if let Some(y) = interp(w180, 1) {
+                mag.markers.push(Marker {
+                    label: format!("gain margin {gm_db:.2} dB at ω = {w180:.2} rad/s"),
+                    note: format!("GM {gm_db:.1} dB"),
+                    x: w180,
+                    y,
+                    color: Rgb::VERMILLION,
+                });
+            }
+            ph.x_rules.push(Rule {
+                label: String::new(),
+                at: w180,
+                color: Rgb::VERMILLION,
+                stroke: Stroke::Dashed,
+            });
+            format!("GM {gm_db:.2} dB")
+        }
+        _ => "GM ∞ (the phase never reaches −180°)".to_string(),
+    };
+    let pm_text = match (margins.phase_margin_deg, margins.gain_crossover_rad_s) {
+        (Some(pm), Some(wc)) => {
+            if let Some(y) = interp(wc, 2) {
+                ph.markers.push(Marker {
+                    label: format!("phase margin {pm:.2}° at ω = {wc:.2} rad/s"),
+                    note: format!("PM {pm:.1}°"),
+                    x: wc,
+                    y,
+                    color: Rgb::GREEN,
+                });
+            }
+            mag.x_rules.push(Rule {
+                label: String::new(),
+                at: wc,
+                color: Rgb::GREEN,
+                stroke: Stroke::Dashed,
+            });
+            format!("PM {pm:.2}°")
+        }
+        _ => "PM undefined (|L| never crosses 1)".to_string(),
+    };
+    mag.legend = LegendAt::LowerLeft;
+    ph.legend = LegendAt::LowerLeft;
+    Ok(Figure {
+        kind: FigureKind::Bode,
+        title: format!("Bode plot of the {what}: {gm_text}, {pm_text}"),
+        subtitle: subtitle(
+            ctx,
+            &format!(
+                "margins as python-control's margin; ω up to the Nyquist frequency {:.0} rad/s",
+                std::f64::consts::PI / ts
+            ),
+        ),
+        panels: vec![mag, ph],
+        log_x: true,
+        x_max: None,
+    })
+}
+
+/// Paper 001 fig. 7: E = Ω_R − Ω_L with and without cross-coupling.
+fn cross_coupled(samples: &[Sample], ctx: &Context) -> Result<Figure, FigureError> {
+    let b = port_rows(samples, Port::B, ctx)?;
+    let c = port_rows(samples, Port::C, ctx)?;
+    let rows: Vec<(f64, f64, f64)> = b
+        .iter()
+        .zip(&c)
+        .filter(|(b, c)| (b.t_s - c.t_s).abs() < 1e-9)
+        .map(|(b, c)| (b.t_s, b.angle_deg, c.angle_deg))
+        .collect();
+    let t_start = rows.first().map_or(0.0, |r| r.0);
+    let rows: Vec<(f64, f64, f64)> = rows.iter().map(|r| (r.0 - t_start, r.1, r.2)).collect();
+    let e = CrossCoupledExperiment::from_log(ctx.cross, &rows)?;
+    let (Some(without), Some(with)) = (e.summary_without(), e.summary_with()) else {
+        return Err(data_err(
+            ctx.source.clone(),
+            "the log does not hold both runs (independent, then cross-coupled)",
+        ));
+    };
+    let mut p = Panel::new("time since the run's start (s)", "E = Ω_R − Ω_L (deg/s)");
+    p.lines.push(Line::new(
+        format!(
+            "without cross-coupling: E rms {:.1} deg/s, final count difference {:.0}°",
+            without.e_rms_dps, without.final_diff_deg
+        ),
+        e.e_without().to_vec(),
+        Rgb::BLUE,
+    ));
+    p.lines.push(Line::new(
+        format!(
+            "cc (cross-coupled): E rms {:.1} deg/s, final count difference {:.0}°",
+            with.e_rms_dps, with.final_diff_deg
+        ),
+        e.e_with().to_vec(),
+        Rgb::VERMILLION,
+    ));
+    p.y_rules.push(Rule {
+        label: String::new(),
+        at: 0.0,
+        color: Rgb::BLACK,
+        stroke: Stroke::Dotted,
+    });
+    let cfg = ctx.cross;
+    Ok(Figure {
+        kind: FigureKind::CrossCoupled,
+        title: format!(
+            "Speed difference with and without cross-coupling: E rms × {:.2}",
+            with.e_rms_dps / without.e_rms_dps
+        ),
+        subtitle: subtitle(
+            ctx,
+            &format!(
+                "B (left) and C (right) at {} %, K_L = {}, K_R = {} %/deg, Ω over {} s",
+                cfg.power_pct, cfg.k_l_pct_per_deg, cfg.k_r_pct_per_deg, cfg.speed_window_s
+            ),
+        ),
+        panels: vec![p],
+        log_x: false,
+        x_max: None,
+    })
+}
+
+/// Any log: angle, speed and PWM against time.
+fn trace(rows: &[&Sample], ctx: &Context) -> Result<Figure, FigureError> {
+    let mut a = Panel::new("time (s)", "angle θ (deg)");
+    a.weight = 2;
+    a.x_bands = hold_bands(rows, true);
+    a.lines.push(Line::new(
+        "measured θ",
+        pts(rows, |s| Some(s.angle_deg)),
+        Rgb::BLUE,
+    ));
+    let sp = pts(rows, |s| s.setpoint_deg);
+    if !sp.is_empty() {
+        a.lines
+            .push(Line::new("set-point", sp, Rgb::BLACK).stroked(Stroke::Dashed));
+    }
+    a.legend = LegendAt::UpperLeft;
+    let mut v = Panel::new("time (s)", "speed (deg/s)");
+    v.x_bands = hold_bands(rows, false);
+    v.lines.push(Line::new(
+        "speed Δθ/Δt",
+        pts(rows, |s| Some(s.speed_dps)),
+        Rgb::GREEN,
+    ));
+    let mut u = Panel::new("time (s)", "PWM (%)");
+    u.x_bands = hold_bands(rows, false);
+    let has_pwm = rows.iter().any(|s| s.pwm_pct.is_finite());
+    if has_pwm {
+        u.lines.push(Line::new(
+            "PWM command",
+            pts(rows, |s| Some(s.pwm_pct)),
+            Rgb::VERMILLION,
+        ));
+    }
+    let mut panels = vec![a, v];
+    if has_pwm {
+        panels.push(u);
+    }
+    let port = rows.first().map_or(Port::A, |s| s.port);
+    Ok(Figure {
+        kind: FigureKind::Trace,
+        title: format!("Motor {port}: angle, speed and PWM"),
+        subtitle: subtitle(ctx, &format!("{} samples", rows.len())),
+        panels,
+        log_x: false,
+        x_max: None,
+    })
+}

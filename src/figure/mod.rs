@@ -1,0 +1,736 @@
+//! Lab-report figures: the papers' plots, drawn with plotters to PNG (print quality,
+//! 1600×1000 by default) or SVG (text kept as `<text>`, so it stays searchable and
+//! editable). A [`Figure`] is a title and stacked [`Panel`]s sharing one x axis; each
+//! panel has labelled axes with units, lines, shaded bands, rules, spans and markers, and
+//! a legend of everything labelled. [`build`] makes the figures of a datalog (the kind
+//! picked from its sidecar's experiment) and of a model's Bode plot; the TUI makes the
+//! figure of the screen it shows. Fonts are DejaVu Sans, built into the binary, so a
+//! machine without fonts draws the same figure.
+
+pub mod build;
+
+use std::path::Path;
+use std::sync::OnceLock;
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
+
+/// The default size of a figure, in pixels (PNG) or user units (SVG).
+pub const DEFAULT_SIZE_PX: (u32, u32) = (1600, 1000);
+
+/// The figures nxtscope draws.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+pub enum FigureKind {
+    /// Speed and applied PWM against time, the hold interval shaded (paper 000 fig. 1).
+    SpeedPwm,
+    /// Sustained oscillation with Ku and Tu marked (paper 000 fig. 3).
+    Oscillation,
+    /// A position step with the design spec: overshoot limit, settling band and limit,
+    /// pass/fail in the legend (paper 000 fig. 4).
+    Step,
+    /// Measured against the identified model, with the error below (paper 000 fig. 5,
+    /// paper 001 fig. 5).
+    ModelFit,
+    /// The closed-loop step, predicted by the model and measured (paper 000 fig. 6, 7).
+    ClosedLoop,
+    /// Bode magnitude and phase with the gain and phase margins marked.
+    Bode,
+    /// The speed difference E with and without cross-coupling (paper 001 fig. 7).
+    CrossCoupled,
+    /// Angle, speed and PWM against time (any log).
+    Trace,
+}
+
+impl FigureKind {
+    /// The kind's name on the command line and in file names.
+    pub fn name(self) -> &'static str {
+        match self {
+            FigureKind::SpeedPwm => "speed-pwm",
+            FigureKind::Oscillation => "oscillation",
+            FigureKind::Step => "step",
+            FigureKind::ModelFit => "model-fit",
+            FigureKind::ClosedLoop => "closed-loop",
+            FigureKind::Bode => "bode",
+            FigureKind::CrossCoupled => "cross-coupled",
+            FigureKind::Trace => "trace",
+        }
+    }
+}
+
+/// Why a figure could not be made.
+#[derive(Debug, thiserror::Error)]
+pub enum FigureError {
+    #[error("{}: the figure's file name must end in .png or .svg", .0.display())]
+    Format(std::path::PathBuf),
+    #[error("{}: cannot write the figure: {why}", .path.display())]
+    Write {
+        path: std::path::PathBuf,
+        why: String,
+    },
+    #[error("figure size {0}×{1}: give 200×150 to 8000×8000 pixels")]
+    Size(u32, u32),
+    #[error("drawing the figure failed: {0}")]
+    Draw(String),
+    #[error("the built-in font could not be loaded")]
+    Font,
+    #[error("{what}: {why}")]
+    Data { what: String, why: String },
+    #[error(transparent)]
+    Lti(#[from] crate::control::lti::LtiError),
+    #[error(transparent)]
+    Ident(#[from] crate::control::ident::IdentError),
+    #[error(transparent)]
+    Metrics(#[from] crate::control::metrics::MetricsError),
+    #[error(transparent)]
+    Design(#[from] crate::control::design::DesignError),
+    #[error(transparent)]
+    Experiment(#[from] crate::experiment::ExperimentError),
+}
+
+/// An sRGB colour.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Rgb(pub u8, pub u8, pub u8);
+
+impl Rgb {
+    /// The Okabe–Ito palette (readable by colour-blind readers and in grey print).
+    pub const BLACK: Rgb = Rgb(0, 0, 0);
+    pub const ORANGE: Rgb = Rgb(230, 159, 0);
+    pub const SKY: Rgb = Rgb(86, 180, 233);
+    pub const GREEN: Rgb = Rgb(0, 158, 115);
+    pub const BLUE: Rgb = Rgb(0, 114, 178);
+    pub const VERMILLION: Rgb = Rgb(213, 94, 0);
+    pub const PURPLE: Rgb = Rgb(204, 121, 167);
+    pub const GREY: Rgb = Rgb(120, 120, 120);
+
+    fn rgb(self) -> RGBColor {
+        RGBColor(self.0, self.1, self.2)
+    }
+}
+
+/// How a line is stroked.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Stroke {
+    Solid,
+    Dashed,
+    Dotted,
+}
+
+/// A data line.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Line {
+    /// Legend text (none: not in the legend).
+    pub label: String,
+    pub points: Vec<(f64, f64)>,
+    pub color: Rgb,
+    pub stroke: Stroke,
+    /// Width in pixels at the default size.
+    pub width: u32,
+}
+
+impl Line {
+    /// A solid line, 2 px wide.
+    pub fn new(label: impl Into<String>, points: Vec<(f64, f64)>, color: Rgb) -> Line {
+        Line {
+            label: label.into(),
+            points,
+            color,
+            stroke: Stroke::Solid,
+            width: 2,
+        }
+    }
+
+    /// The same line, stroked otherwise.
+    pub fn stroked(mut self, stroke: Stroke) -> Line {
+        self.stroke = stroke;
+        self
+    }
+}
+
+/// A shaded range of x (a time interval) or of y (a tolerance band).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Band {
+    pub label: String,
+    pub from: f64,
+    pub to: f64,
+    pub color: Rgb,
+}
+
+/// A straight line across the panel at one x or y value (a limit).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Rule {
+    pub label: String,
+    pub at: f64,
+    pub color: Rgb,
+    pub stroke: Stroke,
+}
+
+/// A measured interval drawn as |←→| with its text above (Tu between two peaks).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Span {
+    pub label: String,
+    pub x0: f64,
+    pub x1: f64,
+    pub y: f64,
+    pub color: Rgb,
+}
+
+/// A marked point with a text beside it (a crossover, a peak).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Marker {
+    /// Legend text (none: not in the legend).
+    pub label: String,
+    /// Text beside the point (none: no text).
+    pub note: String,
+    pub x: f64,
+    pub y: f64,
+    pub color: Rgb,
+}
+
+/// Where a panel's legend goes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum LegendAt {
+    #[default]
+    UpperRight,
+    LowerRight,
+    UpperLeft,
+    LowerLeft,
+}
+
+/// One chart of a figure.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Panel {
+    /// The x axis's name with its unit, e.g. "time (s)".
+    pub x_label: String,
+    /// The y axis's name with its unit, e.g. "angle θ (deg)".
+    pub y_label: String,
+    /// Share of the figure's height (relative to the other panels).
+    pub weight: u32,
+    pub lines: Vec<Line>,
+    /// Shaded x intervals.
+    pub x_bands: Vec<Band>,
+    /// Shaded y ranges.
+    pub y_bands: Vec<Band>,
+    /// Vertical rules at x values.
+    pub x_rules: Vec<Rule>,
+    /// Horizontal rules at y values.
+    pub y_rules: Vec<Rule>,
+    pub spans: Vec<Span>,
+    pub markers: Vec<Marker>,
+    pub legend: LegendAt,
+    /// Fixed y range; `None`: fitted to everything drawn.
+    pub y_range: Option<(f64, f64)>,
+}
+
+impl Panel {
+    /// An empty panel with these axis labels and weight 1.
+    pub fn new(x_label: impl Into<String>, y_label: impl Into<String>) -> Panel {
+        Panel {
+            x_label: x_label.into(),
+            y_label: y_label.into(),
+            weight: 1,
+            ..Panel::default()
+        }
+    }
+
+    /// Whether anything would be drawn in the plot area.
+    pub fn is_empty(&self) -> bool {
+        self.lines.iter().all(|l| l.points.is_empty())
+            && self.x_bands.is_empty()
+            && self.y_bands.is_empty()
+            && self.markers.is_empty()
+    }
+}
+
+/// A figure: a title, a line under it, and panels stacked on one x axis.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Figure {
+    pub kind: FigureKind,
+    pub title: String,
+    /// What the figure is of: the log, the conditions, the result in one line.
+    pub subtitle: String,
+    pub panels: Vec<Panel>,
+    /// The x axis is logarithmic (frequency).
+    pub log_x: bool,
+    /// Draw x only up to here (the part of a long log that matters); `None`: all of it.
+    pub x_max: Option<f64>,
+}
+
+/// The file format of a figure, from its file name.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Format {
+    Png,
+    Svg,
+}
+
+impl Format {
+    /// The format `path`'s extension names (`.png` or `.svg`, any case).
+    pub fn of(path: &Path) -> Result<Format, FigureError> {
+        match path
+            .extension()
+            .and_then(|e| e.to_str())
+            .map(str::to_ascii_lowercase)
+            .as_deref()
+        {
+            Some("png") => Ok(Format::Png),
+            Some("svg") => Ok(Format::Svg),
+            _ => Err(FigureError::Format(path.to_path_buf())),
+        }
+    }
+}
+
+fn check_size(size: (u32, u32)) -> Result<(), FigureError> {
+    if (200..=8000).contains(&size.0) && (150..=8000).contains(&size.1) {
+        Ok(())
+    } else {
+        Err(FigureError::Size(size.0, size.1))
+    }
+}
+
+/// Write `fig` to `path` as PNG or SVG (by the extension), `size` pixels.
+pub fn save(fig: &Figure, path: &Path, size: (u32, u32)) -> Result<Format, FigureError> {
+    let format = Format::of(path)?;
+    check_size(size)?;
+    let write_err = |why: String| FigureError::Write {
+        path: path.to_path_buf(),
+        why,
+    };
+    match format {
+        Format::Png => {
+            let root = BitMapBackend::new(path, size).into_drawing_area();
+            draw_on(&root, fig, size)?;
+            // The PNG is encoded and written here.
+            root.present().map_err(|e| write_err(e.to_string()))?;
+        }
+        Format::Svg => {
+            let svg = render_svg(fig, size)?;
+            std::fs::write(path, svg).map_err(|e| write_err(e.to_string()))?;
+        }
+    }
+    Ok(format)
+}
+
+/// Draw `fig` into an RGB buffer (3 bytes a pixel, rows top to bottom).
+pub fn render_rgb(fig: &Figure, size: (u32, u32)) -> Result<Vec<u8>, FigureError> {
+    check_size(size)?;
+    let mut rgb = vec![0u8; size.0 as usize * size.1 as usize * 3];
+    {
+        let root = BitMapBackend::with_buffer(&mut rgb, size).into_drawing_area();
+        draw_on(&root, fig, size)?;
+        root.present().map_err(draw_err)?;
+    }
+    Ok(rgb)
+}
+
+/// Draw `fig` as an SVG document.
+pub fn render_svg(fig: &Figure, size: (u32, u32)) -> Result<String, FigureError> {
+    check_size(size)?;
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
+        draw_on(&root, fig, size)?;
+        root.present().map_err(draw_err)?;
+    }
+    Ok(svg)
+}
+
+/// The family name the built-in DejaVu Sans is registered under.
+const FONT: &str = "sans-serif";
+
+fn ensure_font() -> Result<(), FigureError> {
+    static LOADED: OnceLock<bool> = OnceLock::new();
+    let ok = *LOADED.get_or_init(|| {
+        plotters::style::register_font(FONT, FontStyle::Normal, dejavu::sans::regular()).is_ok()
+            && plotters::style::register_font(FONT, FontStyle::Bold, dejavu::sans::bold()).is_ok()
+    });
+    if ok { Ok(()) } else { Err(FigureError::Font) }
+}
+
+fn draw_err<E: std::fmt::Display>(e: E) -> FigureError {
+    FigureError::Draw(e.to_string())
+}
+
+/// Text sizes scale with the figure's height (1000 px: the sizes below).
+struct Scale(f64);
+
+impl Scale {
+    fn px(&self, at_1000: f64) -> u32 {
+        (at_1000 * self.0).round().max(8.0) as u32
+    }
+}
+
+fn draw_on<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    fig: &Figure,
+    size: (u32, u32),
+) -> Result<(), FigureError> {
+    ensure_font()?;
+    if fig.panels.is_empty() {
+        return Err(FigureError::Data {
+            what: format!("figure '{}'", fig.title),
+            why: "nothing to draw".to_string(),
+        });
+    }
+    let sc = Scale(f64::from(size.1.min(size.0 * 10 / 16)) / 1000.0);
+    root.fill(&WHITE).map_err(draw_err)?;
+    let head = sc.px(110.0);
+    let (top, body) = root.split_vertically(head);
+    let (w, _) = top.dim_in_pixel();
+    let title_style = TextStyle::from((FONT, sc.px(40.0)).into_font().style(FontStyle::Bold))
+        .pos(Pos::new(HPos::Center, VPos::Top));
+    top.draw_text(
+        &fig.title,
+        &title_style,
+        ((w / 2) as i32, sc.px(14.0) as i32),
+    )
+    .map_err(draw_err)?;
+    let sub_style = TextStyle::from((FONT, sc.px(24.0)).into_font())
+        .color(&RGBColor(70, 70, 70))
+        .pos(Pos::new(HPos::Center, VPos::Top));
+    top.draw_text(
+        &fig.subtitle,
+        &sub_style,
+        ((w / 2) as i32, sc.px(66.0) as i32),
+    )
+    .map_err(draw_err)?;
+
+    // One x range for every panel.
+    let xs = fig
+        .panels
+        .iter()
+        .flat_map(|p| p.lines.iter().flat_map(|l| l.points.iter().map(|p| p.0)))
+        .filter_map(|x| x_axis(x, fig.log_x));
+    let (x0, x1) = padded(xs, false).ok_or_else(|| FigureError::Data {
+        what: format!("figure '{}'", fig.title),
+        why: "no finite data points".to_string(),
+    })?;
+    let x1 = match fig.x_max.and_then(|x| x_axis(x, fig.log_x)) {
+        Some(m) if m > x0 => x1.min(m),
+        _ => x1,
+    };
+
+    let total: u32 = fig.panels.iter().map(|p| p.weight.max(1)).sum();
+    let (_, h) = body.dim_in_pixel();
+    let mut breaks = Vec::new();
+    let mut acc = 0u32;
+    for p in &fig.panels[..fig.panels.len() - 1] {
+        acc += p.weight.max(1);
+        breaks.push((u64::from(h) * u64::from(acc) / u64::from(total)) as i32);
+    }
+    let areas = body.split_by_breakpoints(Vec::<i32>::new(), breaks);
+    for (i, (panel, area)) in fig.panels.iter().zip(areas.iter()).enumerate() {
+        draw_panel(
+            area,
+            panel,
+            (x0, x1),
+            fig.log_x,
+            &sc,
+            i + 1 == fig.panels.len(),
+        )?;
+    }
+    Ok(())
+}
+
+/// x as drawn: log10 on a logarithmic axis (positive x only).
+fn x_axis(x: f64, log_x: bool) -> Option<f64> {
+    if !x.is_finite() {
+        None
+    } else if log_x {
+        (x > 0.0).then(|| x.log10())
+    } else {
+        Some(x)
+    }
+}
+
+/// The range of `v`, with 4 % room each side for y (`pad`), exact for x.
+fn padded(v: impl Iterator<Item = f64>, pad: bool) -> Option<(f64, f64)> {
+    let (lo, hi) = v
+        .filter(|v| v.is_finite())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
+            (lo.min(v), hi.max(v))
+        });
+    if lo > hi {
+        return None;
+    }
+    let span = hi - lo;
+    let span = if span > 1e-12 {
+        span
+    } else {
+        lo.abs().max(1.0) * 0.1
+    };
+    let (lo, hi) = if hi - lo > 1e-12 {
+        (lo, hi)
+    } else {
+        (lo - span / 2.0, hi + span / 2.0)
+    };
+    Some(if pad {
+        (lo - 0.04 * span, hi + 0.04 * span)
+    } else {
+        (lo, hi)
+    })
+}
+
+/// The tick label of a log10 position: 0.1, 1, 10, 100.
+fn pow10_label(v: f64) -> String {
+    let x = 10f64.powf(v);
+    if x >= 1.0 {
+        format!("{x:.0}")
+    } else {
+        let digits = (-v).ceil().max(1.0) as usize;
+        format!("{x:.digits$}")
+    }
+}
+
+fn style(color: Rgb, width: u32, sc: &Scale) -> ShapeStyle {
+    color.rgb().stroke_width(sc.px(f64::from(width)).max(1))
+}
+
+fn draw_panel<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    panel: &Panel,
+    (x0, x1): (f64, f64),
+    log_x: bool,
+    sc: &Scale,
+    last: bool,
+) -> Result<(), FigureError> {
+    let tx = |x: f64| x_axis(x, log_x);
+    let ys = panel
+        .lines
+        .iter()
+        .flat_map(|l| {
+            l.points
+                .iter()
+                .filter(|p| tx(p.0).is_some_and(|x| x >= x0 && x <= x1))
+                .map(|p| p.1)
+        })
+        .chain(panel.y_bands.iter().flat_map(|b| [b.from, b.to]))
+        .chain(panel.y_rules.iter().map(|r| r.at))
+        .chain(panel.spans.iter().map(|s| s.y))
+        .chain(panel.markers.iter().map(|m| m.y));
+    let (y0, y1) = match panel.y_range {
+        Some(r) => r,
+        None => padded(ys, true).unwrap_or((-1.0, 1.0)),
+    };
+    let mut chart = ChartBuilder::on(area)
+        .margin_left(sc.px(20.0))
+        .margin_right(sc.px(40.0))
+        .margin_top(sc.px(16.0))
+        .margin_bottom(sc.px(6.0))
+        .x_label_area_size(sc.px(if last { 80.0 } else { 40.0 }))
+        .y_label_area_size(sc.px(120.0))
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(draw_err)?;
+    let decades = (x1 - x0).round().max(1.0) as usize;
+    let label_font = (FONT, sc.px(22.0));
+    let desc_font = (FONT, sc.px(26.0));
+    let x_fmt = |v: &f64| {
+        if log_x {
+            pow10_label(*v)
+        } else {
+            format!("{}", (v * 1e6).round() / 1e6)
+        }
+    };
+    let mut mesh = chart.configure_mesh();
+    mesh.y_desc(&panel.y_label)
+        .label_style(label_font)
+        .axis_desc_style(desc_font)
+        .light_line_style(RGBColor(238, 238, 238))
+        .bold_line_style(RGBColor(205, 205, 205))
+        .x_label_formatter(&x_fmt)
+        .y_label_formatter(&|v: &f64| format!("{}", (v * 1e6).round() / 1e6))
+        .y_labels(8);
+    if log_x {
+        mesh.x_labels(decades + 1);
+    } else {
+        mesh.x_labels(12);
+    }
+    if last {
+        mesh.x_desc(&panel.x_label);
+    }
+    mesh.draw().map_err(draw_err)?;
+
+    let legend_box = |c: RGBColor, filled: bool| {
+        let s = sc.px(10.0) as i32;
+        move |(x, y): (i32, i32)| {
+            let st = if filled {
+                c.mix(0.35).filled()
+            } else {
+                c.stroke_width(3)
+            };
+            Rectangle::new([(x, y - s / 2), (x + 2 * s, y + s / 2)], st)
+        }
+    };
+    for b in &panel.x_bands {
+        let (Some(a), Some(z)) = (tx(b.from), tx(b.to)) else {
+            continue;
+        };
+        let c = b.color.rgb();
+        let s = chart
+            .draw_series(std::iter::once(Rectangle::new(
+                [(a.max(x0), y0), (z.min(x1), y1)],
+                c.mix(0.22).filled(),
+            )))
+            .map_err(draw_err)?;
+        if !b.label.is_empty() {
+            s.label(&b.label).legend(legend_box(c, true));
+        }
+    }
+    for b in &panel.y_bands {
+        let c = b.color.rgb();
+        let s = chart
+            .draw_series(std::iter::once(Rectangle::new(
+                [(x0, b.from), (x1, b.to)],
+                c.mix(0.22).filled(),
+            )))
+            .map_err(draw_err)?;
+        if !b.label.is_empty() {
+            s.label(&b.label).legend(legend_box(c, true));
+        }
+    }
+    let rules = panel
+        .x_rules
+        .iter()
+        .filter_map(|r| tx(r.at).map(|x| (r, vec![(x, y0), (x, y1)])))
+        .chain(
+            panel
+                .y_rules
+                .iter()
+                .map(|r| (r, vec![(x0, r.at), (x1, r.at)])),
+        );
+    for (r, pts) in rules {
+        let line = Line {
+            label: r.label.clone(),
+            points: pts,
+            color: r.color,
+            stroke: r.stroke,
+            width: 2,
+        };
+        draw_line(&mut chart, &line, sc, Some)?;
+    }
+    for l in &panel.lines {
+        // Only what is inside the x range (plus the point just past it).
+        draw_line(&mut chart, l, sc, |x| {
+            tx(x).filter(|x| *x <= x1 + (x1 - x0) * 0.01)
+        })?;
+    }
+    let font = TextStyle::from((FONT, sc.px(22.0)).into_font());
+    for s in &panel.spans {
+        let (Some(a), Some(z)) = (tx(s.x0), tx(s.x1)) else {
+            continue;
+        };
+        let st = style(s.color, 2, sc);
+        let tick = 0.025 * (y1 - y0);
+        chart
+            .draw_series([
+                PathElement::new(vec![(a, s.y), (z, s.y)], st),
+                PathElement::new(vec![(a, s.y - tick), (a, s.y + tick)], st),
+                PathElement::new(vec![(z, s.y - tick), (z, s.y + tick)], st),
+            ])
+            .map_err(draw_err)?;
+        chart
+            .draw_series(std::iter::once(Text::new(
+                s.label.clone(),
+                ((a + z) / 2.0, s.y + 1.5 * tick),
+                font.clone()
+                    .color(&s.color.rgb())
+                    .pos(Pos::new(HPos::Center, VPos::Bottom)),
+            )))
+            .map_err(draw_err)?;
+    }
+    for m in &panel.markers {
+        let Some(x) = tx(m.x) else { continue };
+        let c = m.color.rgb();
+        let r = sc.px(8.0);
+        let s = chart
+            .draw_series(std::iter::once(Circle::new((x, m.y), r, c.filled())))
+            .map_err(draw_err)?;
+        if !m.label.is_empty() {
+            s.label(&m.label)
+                .legend(move |(x, y)| Circle::new((x + r as i32, y), r, c.filled()));
+        }
+        if !m.note.is_empty() {
+            chart
+                .draw_series(std::iter::once(Text::new(
+                    format!("   {}", m.note),
+                    (x, m.y),
+                    font.clone().color(&c).pos(Pos::new(HPos::Left, VPos::Top)),
+                )))
+                .map_err(draw_err)?;
+        }
+    }
+    let has_labels = panel.lines.iter().any(|l| !l.label.is_empty())
+        || panel.x_bands.iter().any(|b| !b.label.is_empty())
+        || panel.y_bands.iter().any(|b| !b.label.is_empty())
+        || panel.x_rules.iter().any(|r| !r.label.is_empty())
+        || panel.y_rules.iter().any(|r| !r.label.is_empty())
+        || panel.markers.iter().any(|m| !m.label.is_empty());
+    if has_labels {
+        let pos = match panel.legend {
+            LegendAt::UpperRight => SeriesLabelPosition::UpperRight,
+            LegendAt::LowerRight => SeriesLabelPosition::LowerRight,
+            LegendAt::UpperLeft => SeriesLabelPosition::UpperLeft,
+            LegendAt::LowerLeft => SeriesLabelPosition::LowerLeft,
+        };
+        chart
+            .configure_series_labels()
+            .position(pos)
+            .margin(sc.px(12.0))
+            .legend_area_size(sc.px(40.0))
+            .label_font((FONT, sc.px(22.0)))
+            .background_style(WHITE.mix(0.9))
+            .border_style(RGBColor(120, 120, 120))
+            .draw()
+            .map_err(draw_err)?;
+    }
+    Ok(())
+}
+
+type Chart<'a, DB> = ChartContext<
+    'a,
+    DB,
+    Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+>;
+
+fn draw_line<'a, DB: DrawingBackend + 'a>(
+    chart: &mut Chart<'a, DB>,
+    l: &Line,
+    sc: &Scale,
+    tx: impl Fn(f64) -> Option<f64>,
+) -> Result<(), FigureError> {
+    let pts: Vec<(f64, f64)> = l
+        .points
+        .iter()
+        .filter(|p| p.1.is_finite())
+        .filter_map(|&(x, y)| tx(x).map(|x| (x, y)))
+        .collect();
+    if pts.is_empty() {
+        return Ok(());
+    }
+    let st = style(l.color, l.width, sc);
+    let ann = match l.stroke {
+        Stroke::Solid => chart.draw_series(LineSeries::new(pts, st)),
+        Stroke::Dashed => {
+            chart.draw_series(DashedLineSeries::new(pts, sc.px(14.0), sc.px(9.0), st))
+        }
+        Stroke::Dotted => chart.draw_series(DashedLineSeries::new(pts, sc.px(4.0), sc.px(6.0), st)),
+    }
+    .map_err(draw_err)?;
+    if !l.label.is_empty() {
+        let c = l.color.rgb();
+        let w = sc.px(f64::from(l.width)).max(1);
+        let len = sc.px(36.0) as i32;
+        let dashed = l.stroke != Stroke::Solid;
+        ann.label(&l.label).legend(move |(x, y)| {
+            // Two segments: touching for a solid line, apart for a dashed one.
+            let (a, b) = if dashed {
+                (len / 3, 2 * len / 3)
+            } else {
+                (len / 2, len / 2)
+            };
+            EmptyElement::at((x, y))
+                + PathElement::new(vec![(0, 0), (a, 0)], c.stroke_width(w))
+                + PathElement::new(vec![(b, 0), (len, 0)], c.stroke_width(w))
+        });
+    }
+    Ok(())
+}
