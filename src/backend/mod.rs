@@ -3,7 +3,9 @@
 //! NXT's own vocabulary for outputs (ports, mode bits, regulation modes, run states, with
 //! the firmware's numeric values), and the implementations. Today that is [`sim`], the
 //! simulated NXT motor that is the default backend; the USB and Bluetooth bricks implement
-//! the same trait, so every experiment runs on any of them unchanged.
+//! the same trait, so every experiment runs on any of them unchanged. A `replay:FILE`
+//! [`BackendSpec`] names a saved datalog instead, which only the TUI plays
+//! (`tui::replay`).
 
 pub mod nxt;
 pub mod sim;
@@ -201,14 +203,19 @@ pub struct BackendInfo {
     pub profile: Option<String>,
 }
 
-/// Which brick to use: `sim`, `serial:PATH` (Bluetooth serial, or the virtual brick's
-/// pseudo-terminal).
+/// Which brick to use: `sim`, `usb`, `serial:PATH` (Bluetooth serial, or the virtual
+/// brick's pseudo-terminal), or `replay:FILE`, a saved datalog played back in the TUI
+/// (no brick at all: [`open`] refuses it).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum BackendSpec {
+    /// The simulated NXT motor.
     Sim,
+    /// An NXT over a serial port (Bluetooth, or the virtual brick's pseudo-terminal).
     Serial(std::path::PathBuf),
     /// The first NXT on USB.
     Usb,
+    /// A saved nxtscope datalog (CSV), played back in the scope.
+    Replay(std::path::PathBuf),
 }
 
 impl FromStr for BackendSpec {
@@ -218,10 +225,12 @@ impl FromStr for BackendSpec {
         match s {
             "sim" => Ok(BackendSpec::Sim),
             "usb" => Ok(BackendSpec::Usb),
-            _ => match s.strip_prefix("serial:") {
-                Some(p) if !p.is_empty() => Ok(BackendSpec::Serial(p.into())),
+            _ => match (s.strip_prefix("serial:"), s.strip_prefix("replay:")) {
+                (Some(p), _) if !p.is_empty() => Ok(BackendSpec::Serial(p.into())),
+                (_, Some(f)) if !f.is_empty() => Ok(BackendSpec::Replay(f.into())),
                 _ => Err(format!(
-                    "'{s}' is not a backend: use sim, usb, or serial:PATH (e.g. serial:/dev/rfcomm0)"
+                    "'{s}' is not a backend: use sim, usb, serial:PATH or replay:FILE \
+                     (e.g. serial:/dev/rfcomm0, replay:logs/run.csv)"
                 )),
             },
         }
@@ -234,6 +243,7 @@ impl fmt::Display for BackendSpec {
             BackendSpec::Sim => write!(f, "sim"),
             BackendSpec::Serial(p) => write!(f, "serial:{}", p.display()),
             BackendSpec::Usb => write!(f, "usb"),
+            BackendSpec::Replay(p) => write!(f, "replay:{}", p.display()),
         }
     }
 }
@@ -245,10 +255,18 @@ pub enum OpenError {
     Sim(#[from] sim::SimError),
     #[error(transparent)]
     Brick(#[from] BackendError),
+    /// A recording is not a brick: it plays in the TUI, a run cannot drive it.
+    #[error(
+        "replay:{} plays a saved run in the scope (nxtscope --backend replay:{}); a run needs a brick: sim, usb or serial:PATH",
+        .0.display(),
+        .0.display()
+    )]
+    Replay(std::path::PathBuf),
 }
 
 /// Open the brick `spec` names; `sim` is built from `sim` (its settings are not used
-/// for a real brick).
+/// for a real brick). A `replay:FILE` spec is no brick: it gives [`OpenError::Replay`]
+/// (the TUI plays it without opening anything).
 pub fn open(spec: &BackendSpec, sim: sim::SimConfig) -> Result<Box<dyn Backend>, OpenError> {
     match spec {
         BackendSpec::Sim => Ok(Box::new(sim::SimBrick::new(sim)?)),
@@ -262,6 +280,7 @@ pub fn open(spec: &BackendSpec, sim: sim::SimConfig) -> Result<Box<dyn Backend>,
                 .map_err(|e| BackendError::Link(e.to_string()))?;
             Ok(Box::new(nxt::brick::NxtBackend::connect(Box::new(t))?))
         }
+        BackendSpec::Replay(path) => Err(OpenError::Replay(path.clone())),
     }
 }
 
@@ -350,5 +369,50 @@ pub trait Backend: Send {
             Some(e) => Err(e),
             None => Ok(()),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn backend_specs_parse_and_print_back() {
+        for (text, spec) in [
+            ("sim", BackendSpec::Sim),
+            ("usb", BackendSpec::Usb),
+            (
+                "serial:/dev/rfcomm0",
+                BackendSpec::Serial("/dev/rfcomm0".into()),
+            ),
+            (
+                "replay:logs/x.csv",
+                BackendSpec::Replay("logs/x.csv".into()),
+            ),
+        ] {
+            assert_eq!(text.parse::<BackendSpec>(), Ok(spec.clone()));
+            assert_eq!(spec.to_string(), text);
+        }
+        for bad in ["replay:", "serial:", "tcp:1", ""] {
+            let e = bad.parse::<BackendSpec>().unwrap_err();
+            assert!(
+                e.contains("sim, usb, serial:PATH or replay:FILE"),
+                "{bad}: {e}"
+            );
+        }
+    }
+
+    #[test]
+    fn a_replay_is_no_brick_to_run_on() {
+        let spec = BackendSpec::Replay("logs/x.csv".into());
+        let Err(e) = open(&spec, sim::SimConfig::default()) else {
+            panic!("a recording opened as a brick");
+        };
+        assert!(matches!(e, OpenError::Replay(_)));
+        assert_eq!(
+            e.to_string(),
+            "replay:logs/x.csv plays a saved run in the scope (nxtscope --backend \
+             replay:logs/x.csv); a run needs a brick: sim, usb or serial:PATH"
+        );
     }
 }

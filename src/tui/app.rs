@@ -9,6 +9,7 @@ use crossterm::event::{KeyCode, KeyEvent, KeyModifiers};
 
 use super::lab::{LabCommand, LabEvent, LabMode};
 use super::plot::TraceBuf;
+use super::replay::{Analysis, ReplayCmd, ReplayStatus, SEEK_STEP_S};
 use super::theme::{Theme, ThemeSet};
 use crate::backend::Port;
 use crate::control::design::{self, Design, DesignTarget};
@@ -29,6 +30,8 @@ pub enum Action {
     Engine(Control),
     StartRecording,
     StopRecording,
+    /// A replay's playback (only a replay produces these).
+    Replay(ReplayCmd),
     Quit,
 }
 
@@ -173,6 +176,9 @@ pub struct App {
     pub theme: Theme,
     pub fps: f64,
     pub quit: bool,
+    /// Playing a saved log (`--backend replay:FILE`): where it stands. No brick is
+    /// driven then: the keys that would drive one say so instead.
+    pub replay: Option<ReplayStatus>,
     last_setpoint: Option<f64>,
 }
 
@@ -252,11 +258,13 @@ impl App {
             theme,
             fps: 0.0,
             quit: false,
+            replay: None,
             last_setpoint: None,
         }
     }
 
-    fn say(&mut self, text: impl Into<String>, error: bool) {
+    /// Put `text` in the status line (`error`: in the error colour).
+    pub fn say(&mut self, text: impl Into<String>, error: bool) {
         self.message = Some(Message {
             text: text.into(),
             error,
@@ -678,6 +686,11 @@ impl App {
             }
             return Vec::new();
         }
+        if self.replay.is_some()
+            && let Some(actions) = self.replay_key(key)
+        {
+            return actions;
+        }
         let shift = key.modifiers.contains(KeyModifiers::SHIFT);
         match key.code {
             KeyCode::Char('q') => {
@@ -755,6 +768,43 @@ impl App {
             }
             _ => self.mode_key(key, shift),
         }
+    }
+
+    /// The keys of a replay: playback, the analyses the mode's keys ask for, and the
+    /// keys that would drive a motor or record, which say why they do nothing.
+    fn replay_key(&mut self, key: KeyEvent) -> Option<Vec<Action>> {
+        let cmd = match (self.mode, key.code) {
+            (_, KeyCode::Char('k')) => ReplayCmd::TogglePause,
+            (_, KeyCode::Char('<')) => ReplayCmd::Slower,
+            (_, KeyCode::Char('>')) => ReplayCmd::Faster,
+            (_, KeyCode::Char('[')) => ReplayCmd::SeekBy(-SEEK_STEP_S),
+            (_, KeyCode::Char(']')) => ReplayCmd::SeekBy(SEEK_STEP_S),
+            (_, KeyCode::Home | KeyCode::Char('0')) => ReplayCmd::ToStart,
+            (_, KeyCode::End) => ReplayCmd::ToEnd,
+            (LabMode::Position, KeyCode::Char('r')) => ReplayCmd::Analyse(Analysis::Relay),
+            (LabMode::Position, KeyCode::Char('z')) => ReplayCmd::Analyse(Analysis::ZnSearch),
+            (LabMode::Identify, KeyCode::Char('s')) => ReplayCmd::Analyse(Analysis::Fit),
+            (LabMode::CrossCoupled, KeyCode::Char('s')) => {
+                ReplayCmd::Analyse(Analysis::CrossCoupled)
+            }
+            (_, KeyCode::Char('w')) => {
+                let file = self.replay.as_ref().map_or("", |r| r.file.as_str());
+                let text = format!("replay: {file} is already a recording; nothing is written");
+                self.say(text, false);
+                return Some(Vec::new());
+            }
+            (LabMode::Position | LabMode::Design, KeyCode::Char('s')) | (_, KeyCode::Char('d')) => {
+                self.say(
+                    "replay: no motor is driven; the log's own steps play (k, [ ], Home, End)",
+                    true,
+                );
+                return Some(Vec::new());
+            }
+            // Nothing runs that Esc could abort.
+            (_, KeyCode::Esc) => return Some(Vec::new()),
+            _ => return None,
+        };
+        Some(vec![Action::Replay(cmd)])
     }
 
     fn mode_key(&mut self, key: KeyEvent, shift: bool) -> Vec<Action> {

@@ -1,12 +1,14 @@
 //! The terminal user interface: [`app`] holds the state and turns keys into actions
 //! (pure), [`view`] draws it (draw only), [`lab`] is the experiment the session keeps
 //! running, [`session`] runs the engine on its own thread (or in virtual time for tests)
-//! with the recorder, [`plot`] prepares the traces, [`theme`] the colours. [`run`] opens
-//! the terminal, and on every way out stops the motors and restores it.
+//! with the recorder, [`replay`] plays a saved log instead of a session
+//! (`--backend replay:FILE`), [`plot`] prepares the traces, [`theme`] the colours.
+//! [`run`] opens the terminal, and on every way out stops the motors and restores it.
 
 pub mod app;
 pub mod lab;
 pub mod plot;
+pub mod replay;
 pub mod session;
 pub mod theme;
 pub mod view;
@@ -48,6 +50,8 @@ pub enum TuiError {
     Session(#[from] SessionError),
     #[error(transparent)]
     Open(#[from] crate::backend::OpenError),
+    #[error(transparent)]
+    Replay(#[from] replay::ReplayError),
     #[error("terminal: {0}")]
     Terminal(#[from] std::io::Error),
     #[error("--fps {0}: give 1 to 120 frames per second")]
@@ -104,6 +108,8 @@ pub fn apply(app: &mut App, session: &Session, actions: Vec<Action>) {
                 session.stop_recording();
                 app.recording = None;
             }
+            // Only a replay has a player.
+            Action::Replay(_) => {}
             Action::Quit => app.quit = true,
         }
     }
@@ -147,6 +153,9 @@ pub fn run(opts: &TuiOptions) -> Result<(), TuiError> {
     let themes = ThemeSet::load_default();
     let theme = pick_theme(&themes, opts.theme.as_deref())?;
     let warning = themes.warnings().first().map(|w| w.to_string());
+    if let crate::backend::BackendSpec::Replay(path) = &opts.backend {
+        return run_replay(opts, path, themes, theme, warning);
+    }
     let brick = crate::backend::open(&opts.backend, SimConfig::default())?;
     let mut session = Session::start(
         brick,
@@ -174,33 +183,23 @@ pub fn run(opts: &TuiOptions) -> Result<(), TuiError> {
     }
     let signal = crate::engine::stop_on_signals()?;
     let mut terminal = ratatui::init();
-    // Keys are read on a thread of their own: crossterm's poll can spin without returning
-    // when the terminal hangs up, and the loop here must still see SIGHUP and leave.
-    let (key_tx, keys) = mpsc::channel();
-    std::thread::Builder::new()
-        .name("nxtscope-keys".to_string())
-        .spawn(move || {
-            loop {
-                let e = event::read();
-                let failed = e.is_err();
-                if key_tx.send(e).is_err() || failed {
-                    return;
-                }
-            }
-        })?;
+    let keys = match spawn_keys() {
+        Ok(k) => k,
+        Err(e) => {
+            let _ = session.shutdown();
+            ratatui::restore();
+            return Err(e.into());
+        }
+    };
     // No brick behind the session (a reconnect failed): R may try again.
     let mut dead = false;
     let outcome = catch_unwind(AssertUnwindSafe(|| {
         loop {
-            match ui_loop(
-                &mut terminal,
-                &mut app,
-                &session,
-                &keys,
-                opts.fps,
-                &signal,
+            let source = Source::Live {
+                session: &session,
                 dead,
-            )? {
+            };
+            match ui_loop(&mut terminal, &mut app, source, &keys, opts.fps, &signal)? {
                 LoopEnd::Quit => return Ok::<(), TuiError>(()),
                 LoopEnd::Reconnect => {
                     // The old session ended on its error; let go of its brick (a USB
@@ -281,6 +280,75 @@ pub fn run(opts: &TuiOptions) -> Result<(), TuiError> {
     }
 }
 
+/// Keys are read on a thread of their own: crossterm's poll can spin without returning
+/// when the terminal hangs up, and the UI loop must still see SIGHUP and leave.
+fn spawn_keys() -> std::io::Result<mpsc::Receiver<std::io::Result<Event>>> {
+    let (key_tx, keys) = mpsc::channel();
+    std::thread::Builder::new()
+        .name("nxtscope-keys".to_string())
+        .spawn(move || {
+            loop {
+                let e = event::read();
+                let failed = e.is_err();
+                if key_tx.send(e).is_err() || failed {
+                    return;
+                }
+            }
+        })?;
+    Ok(keys)
+}
+
+/// Play the saved log at `path` in the TUI (`--backend replay:FILE`): no brick is
+/// opened and nothing is written. The terminal is restored on every way out: `q`,
+/// Ctrl-C, SIGTERM, SIGHUP, a panic.
+fn run_replay(
+    opts: &TuiOptions,
+    path: &std::path::Path,
+    themes: ThemeSet,
+    theme: Theme,
+    warning: Option<String>,
+) -> Result<(), TuiError> {
+    let mut player = replay::Replay::open(path)?;
+    let port = player.choose_port(opts.port);
+    let period_s = player.period_s().unwrap_or(opts.period_s);
+    let mut app = App::new(port, "replay", period_s, START_GAINS, themes, theme);
+    player.attach(&mut app);
+    if let Some(w) = warning {
+        app.message = Some(Message {
+            text: format!("{w}; using the built-in theme"),
+            error: true,
+        });
+    }
+    let signal = crate::engine::stop_on_signals()?;
+    let mut terminal = ratatui::init();
+    let keys = match spawn_keys() {
+        Ok(k) => k,
+        Err(e) => {
+            ratatui::restore();
+            return Err(e.into());
+        }
+    };
+    let outcome = catch_unwind(AssertUnwindSafe(|| {
+        let source = Source::Replay(&mut player);
+        ui_loop(&mut terminal, &mut app, source, &keys, opts.fps, &signal)
+    }));
+    ratatui::restore();
+    match outcome {
+        Ok(r) => r.map(|_| ()),
+        Err(panic) => resume_unwind(panic),
+    }
+}
+
+/// What the UI loop shows: a live session, or a saved log played back.
+enum Source<'a> {
+    Live {
+        session: &'a Session,
+        /// No brick behind the session (a reconnect failed).
+        dead: bool,
+    },
+    Replay(&'a mut replay::Replay),
+}
+
 /// How the UI loop ended.
 enum LoopEnd {
     Quit,
@@ -291,11 +359,10 @@ enum LoopEnd {
 fn ui_loop(
     terminal: &mut ratatui::DefaultTerminal,
     app: &mut App,
-    session: &Session,
+    mut source: Source<'_>,
     keys: &mpsc::Receiver<std::io::Result<Event>>,
     fps: f64,
     signal: &AtomicBool,
-    dead: bool,
 ) -> Result<LoopEnd, TuiError> {
     let frame = Duration::from_secs_f64(1.0 / fps);
     // A test hook: panic after this many seconds, to check that a panic still stops the
@@ -308,22 +375,35 @@ fn ui_loop(
     let mut frames = 0u32;
 
     let mut fps_since = Instant::now();
+    // The replay's clock: the wall time between frames.
+    let mut last_frame = Instant::now();
     loop {
         let started = Instant::now();
         if panic_after.is_some_and(|p| opened.elapsed() >= p) {
             panic!("NXTSCOPE_TEST_PANIC_AFTER_S: a panic on purpose");
         }
-        pump(app, session);
-        let ended = dead || session.engine_ended();
-        if ended && app.message.as_ref().is_none_or(|m| !m.text.contains("R ")) {
-            let why = session
-                .failure()
-                .unwrap_or_else(|| "the engine stopped".to_string());
-            app.message = Some(Message {
-                text: format!("{why}. R reconnects, q quits"),
-                error: true,
-            });
-        }
+        let ended = match &mut source {
+            Source::Live { session, dead } => {
+                pump(app, session);
+                let ended = *dead || session.engine_ended();
+                if ended && app.message.as_ref().is_none_or(|m| !m.text.contains("R ")) {
+                    let why = session
+                        .failure()
+                        .unwrap_or_else(|| "the engine stopped".to_string());
+                    app.message = Some(Message {
+                        text: format!("{why}. R reconnects, q quits"),
+                        error: true,
+                    });
+                }
+                ended
+            }
+            Source::Replay(r) => {
+                let now = Instant::now();
+                r.step(app, now.duration_since(last_frame).as_secs_f64());
+                last_frame = now;
+                false
+            }
+        };
         app.refresh();
         crossterm::execute!(terminal.backend_mut(), BeginSynchronizedUpdate)?;
         terminal.draw(|f| view::draw(app, f))?;
@@ -345,7 +425,10 @@ fn ui_loop(
                         return Ok(LoopEnd::Reconnect);
                     }
                     let actions = app.on_key(k);
-                    apply(app, session, actions);
+                    match &mut source {
+                        Source::Live { session, .. } => apply(app, session, actions),
+                        Source::Replay(r) => r.apply(app, actions),
+                    }
                 }
                 Ok(Ok(_)) => {}
                 // The terminal is gone (an SSH session that dropped): leave, which stops

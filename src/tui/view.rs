@@ -81,6 +81,9 @@ fn draw_header(app: &App, f: &mut Frame, area: Rect) {
     } else {
         ""
     };
+    if let Some(r) = &app.replay {
+        return draw_replay_header(app, r, f, area, freeze);
+    }
     let line = Line::from(vec![
         Span::styled(
             " nxtscope ",
@@ -121,6 +124,79 @@ fn draw_header(app: &App, f: &mut Frame, area: Rect) {
                 format!("{freeze} {:.0} fps", app.fps)
             } else {
                 format!("{freeze}  {:.0} fps  ? help", app.fps)
+            },
+            th.style(th.text),
+        ),
+    ]);
+    f.render_widget(Paragraph::new(line), area);
+}
+
+/// `name` cut to `max` characters at most, keeping its end (the experiment and `.csv`).
+fn tail_chars(name: &str, max: usize) -> String {
+    let n = name.chars().count();
+    if n <= max {
+        name.to_string()
+    } else {
+        let keep: String = name.chars().skip(n + 1 - max).collect();
+        format!("…{keep}")
+    }
+}
+
+/// The header of a replay: the file, the position in it, the speed and the state, in
+/// place of the live loop's figures.
+fn draw_replay_header(
+    app: &App,
+    r: &super::replay::ReplayStatus,
+    f: &mut Frame,
+    area: Rect,
+    freeze: &str,
+) {
+    let th = &app.theme;
+    let narrow = area.width < 110;
+    let (symbol, state) = if r.at_end {
+        ("■", "end")
+    } else if r.paused {
+        ("❚❚", "paused")
+    } else {
+        ("▶", "playing")
+    };
+    let speed = format!("×{}", r.speed);
+    let replay = if narrow {
+        format!(
+            "{} {:.1}/{:.1} s {speed} {symbol} ",
+            tail_chars(&r.file, 16),
+            r.position_s,
+            r.length_s
+        )
+    } else {
+        format!(
+            " {}  {:.2} / {:.2} s  {speed}  {symbol} {state}  ",
+            tail_chars(&r.file, 36),
+            r.position_s,
+            r.length_s
+        )
+    };
+    let state_style = if r.paused {
+        th.style(th.warn)
+    } else {
+        th.style(th.ok)
+    };
+    let line = Line::from(vec![
+        Span::styled(
+            " nxtscope ",
+            th.style(th.title).add_modifier(Modifier::BOLD),
+        ),
+        Span::styled(format!(" REPLAY {} ", app.port), th.style(th.highlight)),
+        Span::styled(
+            format!("▸{} {} ", app.mode as u8, app.mode.title()),
+            th.style(th.highlight).add_modifier(Modifier::BOLD),
+        ),
+        Span::styled(replay, state_style.add_modifier(Modifier::BOLD)),
+        Span::styled(
+            if narrow {
+                freeze.trim_start().to_string()
+            } else {
+                format!("{:.2} V{freeze}  {:.0} fps  ? help", app.battery_v, app.fps)
             },
             th.style(th.text),
         ),
@@ -437,6 +513,7 @@ fn draw_tuning(app: &App, f: &mut Frame, area: Rect) {
             )
         }
         (_, Some((ku, tu, how))) => format!("tuning ({how})  Ku {ku:.3} %/deg  Tu {tu:.3} s"),
+        _ if app.replay.is_some() => "tuning: r / z Ku, Tu from the replayed log".to_string(),
         _ => "tuning: r relay test, z Z-N search".to_string(),
     };
     let rows_fit = usize::from(area.height.saturating_sub(2));
@@ -608,6 +685,9 @@ fn draw_identify(app: &App, f: &mut Frame, body: Rect, panel: Rect) {
         }
         None => vec![
             Line::raw(match app.progress {
+                _ if app.replay.is_some() => {
+                    "replay: the fit comes at the end of the log; s fits the step so far"
+                }
                 Progress::Identify { .. } => "step running: 100 % for 10 s (Esc aborts)",
                 _ => "s runs the open-loop step of lab 3: 100 % for 10 s (lift the wheel!)",
             }),
@@ -849,6 +929,9 @@ fn draw_cross(app: &App, f: &mut Frame, body: Rect, panel: Rect) {
         }
         None => vec![
             Line::raw(match app.progress {
+                _ if app.replay.is_some() => {
+                    "replay: E comes at the end of the log; s works it out from the runs so far"
+                }
                 Progress::Cross { .. } => "running: B and C at 90 %, independent then coupled",
                 _ => "s runs paper 001's test: motors B and C at 90 % for 1.5 s, twice",
             }),
@@ -875,6 +958,23 @@ fn draw_status(app: &App, f: &mut Frame, area: Rect) {
 fn draw_keys(app: &App, f: &mut Frame, area: Rect) {
     let th = &app.theme;
     let keys = match app.mode {
+        _ if app.replay.is_some() => match app.mode {
+            LabMode::Position => {
+                "k play/pause  < > speed  [ ] ±5 s  Home End  r/z Ku from the log  1-5 mode  ? help  q quit"
+            }
+            LabMode::Identify => {
+                "k play/pause  < > speed  [ ] ±5 s  Home End  s fit  1-5 mode  ? help  q quit"
+            }
+            LabMode::CrossCoupled => {
+                "k play/pause  < > speed  [ ] ±5 s  Home End  s E now  1-5 mode  ? help  q quit"
+            }
+            LabMode::Design => {
+                "k play/pause  < > speed  [ ] ±5 s  Home End  D design  1-5 mode  ? help  q quit"
+            }
+            LabMode::SpeedReg => {
+                "k play/pause  < > speed  [ ] ±5 s  Home End  space freeze  1-5 mode  ? help  q quit"
+            }
+        },
         LabMode::SpeedReg => {
             "↑↓ speed  d hold  space freeze  +- time  w record  1-5 mode  ? help  q quit"
         }
@@ -941,6 +1041,53 @@ pub const HELP_KEYS: &[(&str, &str)] = &[
     ),
     ("d", "hold the wheel / let go (simulator)"),
     ("D", "design a PID for the model to the spec (mode 4)"),
+    (
+        "replay",
+        "nxtscope --backend replay:FILE plays a saved log (? there lists its keys)",
+    ),
+];
+
+/// The keys of a replay (`--backend replay:FILE`), and the definitions after them.
+pub const REPLAY_HELP_KEYS: &[(&str, &str)] = &[
+    ("k", "play / pause (at the end: play again from the start)"),
+    ("< / >", "playback speed ×0.25 ×0.5 ×1 ×2 ×4 ×8"),
+    ("[ / ]", "seek 5 s back / forward"),
+    ("Home, 0", "back to the start"),
+    ("End", "to the end (the replay pauses there)"),
+    (
+        "1 … 5",
+        "mode: speed regulation, position PID, identify, model design, cross-coupled",
+    ),
+    ("?", "this help (any key closes it)"),
+    (
+        "q, Ctrl-C",
+        "quit: the terminal is restored (no brick is driven)",
+    ),
+    ("t", "next colour theme"),
+    ("space", "freeze the display (the replay goes on)"),
+    ("+ / -", "time base 2 … 60 s"),
+    ("A", "autoscale on / off (off keeps the current scale)"),
+    (
+        "T",
+        "trigger: each set-point step at t = 0, the previous one dim beside it",
+    ),
+    (
+        "↑ ↓ ← → ⏎",
+        "select, adjust or type the gains and the spec's limits (✓/✗ follow them)",
+    ),
+    (
+        "r / z",
+        "Ku, Tu of the relay test / oscillation search replayed so far (mode 2)",
+    ),
+    (
+        "s",
+        "fit the step replayed so far (mode 3); E of the runs so far (mode 5)",
+    ),
+    ("D", "design a PID for the model to the spec (mode 4)"),
+    (
+        "w, d, Esc",
+        "nothing to record, hold or abort: the file is a recording",
+    ),
 ];
 
 fn draw_help(app: &App, f: &mut Frame, area: Rect) {
@@ -949,7 +1096,12 @@ fn draw_help(app: &App, f: &mut Frame, area: Rect) {
     let h = area.height.saturating_sub(4);
     let r = Rect::new(area.x + (area.width - w) / 2, area.y + 2, w, h);
     f.render_widget(Clear, r);
-    let mut lines: Vec<Line> = HELP_KEYS
+    let keys = if app.replay.is_some() {
+        REPLAY_HELP_KEYS
+    } else {
+        HELP_KEYS
+    };
+    let mut lines: Vec<Line> = keys
         .iter()
         .map(|(k, d)| {
             Line::from(vec![
