@@ -395,7 +395,8 @@ impl Replay {
             .filter(|d| *d > 0.0)
             .collect();
         dt.sort_by(f64::total_cmp);
-        dt.get(dt.len() / 2).copied()
+        // Times read back from decimal text: the median step to the microsecond.
+        dt.get(dt.len() / 2).map(|d| (d * 1e6).round() / 1e6)
     }
 
     /// The experiment that wrote the log (the sidecar's), if known.
@@ -914,5 +915,309 @@ fn zn_config(v: Option<&serde_json::Value>) -> ZnSearchConfig {
         band: num(v, "band").unwrap_or(d.band),
         bracket_ratio: num(v, "bracket_ratio").unwrap_or(d.bracket_ratio),
         max_levels: count(v, "max_levels").unwrap_or(d.max_levels),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::tui::START_GAINS;
+    use crate::tui::theme::ThemeSet;
+    use crossterm::event::{KeyCode, KeyEvent, KeyModifiers};
+
+    /// A position run as the engine logs it: one row per 20 ms on `port`, a 500° step at
+    /// 1 s that the angle follows with a 0.2 s lag.
+    fn log(seconds: f64, port: Port) -> Vec<Sample> {
+        let n = (seconds / 0.02).round() as usize;
+        (0..=n)
+            .map(|i| {
+                let t = i as f64 * 0.02;
+                let stepped = t >= 1.0 - 1e-9;
+                let sp = if stepped { 500.0 } else { 0.0 };
+                let angle = if stepped {
+                    (500.0 * (1.0 - (-(t - 1.0) / 0.2).exp())).round()
+                } else {
+                    0.0
+                };
+                Sample {
+                    t_s: t,
+                    port,
+                    setpoint_deg: Some(sp),
+                    setpoint_dps: None,
+                    angle_deg: angle,
+                    speed_dps: 0.0,
+                    pwm_pct: (sp - angle).clamp(-100.0, 100.0),
+                    actual_pwm_pct: 0.0,
+                    battery_v: 8.28,
+                    kp: Some(1.0),
+                    ki: Some(0.0),
+                    kd: Some(0.02),
+                    hold: false,
+                    event: if (t - 1.0).abs() < 1e-9 {
+                        "step".to_string()
+                    } else {
+                        String::new()
+                    },
+                }
+            })
+            .collect()
+    }
+
+    fn app() -> App {
+        let themes = ThemeSet::load(None);
+        let theme = themes.default_theme().clone();
+        App::new(Port::A, "replay", 0.02, START_GAINS, themes, theme)
+    }
+
+    fn replay(seconds: f64) -> Replay {
+        Replay::new(Path::new("logs/x.csv"), log(seconds, Port::A), None).unwrap()
+    }
+
+    /// Everything a frame draws from the traces.
+    fn traces(app: &App) -> Vec<Vec<(f64, f64)>> {
+        let t = &app.traces;
+        [
+            &t.angle,
+            &t.setpoint,
+            &t.speed,
+            &t.speed_setpoint,
+            &t.pwm,
+            &t.actual_pwm,
+        ]
+        .iter()
+        .map(|b| b.as_slice().to_vec())
+        .collect()
+    }
+
+    #[test]
+    fn speed_x2_plays_two_seconds_of_log_per_second_of_wall_time() {
+        let mut p = Player::new(log(10.0, Port::A)).unwrap();
+        // The first instant is due at once.
+        assert_eq!(p.advance(0.0).samples, 0..1);
+        p.faster();
+        assert_eq!(p.speed(), 2.0);
+        let f = p.advance(1.0);
+        assert!((p.position_s() - 2.0).abs() < 1e-12);
+        // Rows at 0.02 … 2.00 s: 100 more.
+        assert_eq!(f.samples, 1..101);
+        assert!(!f.rebuild && !f.reached_end);
+        let f = p.advance(0.25);
+        assert!((p.position_s() - 2.5).abs() < 1e-12);
+        assert_eq!(f.samples, 101..126);
+        assert_eq!(p.fed().last().map(|s| s.t_s), Some(2.5));
+    }
+
+    #[test]
+    fn speeds_go_from_a_quarter_to_eight_times() {
+        let mut p = Player::new(log(1.0, Port::A)).unwrap();
+        assert_eq!(p.speed(), 1.0);
+        for _ in 0..10 {
+            p.slower();
+        }
+        assert_eq!(p.speed(), 0.25);
+        p.advance(2.0);
+        assert!((p.position_s() - 0.5).abs() < 1e-12);
+        for _ in 0..10 {
+            p.faster();
+        }
+        assert_eq!(p.speed(), 8.0);
+    }
+
+    #[test]
+    fn pause_holds_the_position() {
+        let mut p = Player::new(log(10.0, Port::A)).unwrap();
+        p.advance(1.5);
+        p.toggle_pause();
+        assert!(p.paused());
+        let f = p.advance(5.0);
+        assert!((p.position_s() - 1.5).abs() < 1e-12);
+        assert!(f.samples.is_empty());
+        p.toggle_pause();
+        p.advance(0.5);
+        assert!((p.position_s() - 2.0).abs() < 1e-12);
+        // A seek while paused stays paused.
+        p.set_paused(true);
+        p.seek_by(3.0);
+        let f = p.advance(1.0);
+        assert!(p.paused());
+        assert!((p.position_s() - 5.0).abs() < 1e-12);
+        assert_eq!(f.samples, 101..251);
+    }
+
+    #[test]
+    fn the_end_pauses_there_once_and_play_starts_again() {
+        let mut p = Player::new(log(3.0, Port::A)).unwrap();
+        p.faster();
+        let f = p.advance(10.0);
+        assert_eq!(p.position_s(), 3.0);
+        assert!(p.paused() && p.at_end());
+        assert!(f.reached_end);
+        assert_eq!(f.samples, 0..151);
+        // Nothing more, and the end is reported once.
+        let f = p.advance(10.0);
+        assert!(f.samples.is_empty() && !f.reached_end);
+        // Play at the end: from the start again, the traces rebuilt.
+        p.toggle_pause();
+        assert!(!p.paused());
+        let f = p.advance(0.5);
+        assert!(f.rebuild);
+        assert_eq!(f.samples, 0..51);
+        assert!((p.position_s() - 1.0).abs() < 1e-12);
+        // Seeking to the end reports it again.
+        p.seek_to(f64::INFINITY);
+        assert!(p.advance(0.0).reached_end);
+    }
+
+    #[test]
+    fn a_seek_back_rebuilds_exactly_what_a_straight_play_shows() {
+        // 150 s: longer than the traces' 60 s history, so the buffers have compacted.
+        let mut seeking = replay(150.0);
+        let mut a = app();
+        for _ in 0..3 {
+            seeking.command(&mut a, ReplayCmd::Faster);
+        }
+        // ×8 in 1 s frames: 152 s, past the end.
+        for _ in 0..19 {
+            seeking.step(&mut a, 1.0);
+        }
+        assert!(seeking.player().at_end());
+        seeking.command(&mut a, ReplayCmd::SeekBy(-SEEK_STEP_S));
+        seeking.command(&mut a, ReplayCmd::SeekBy(-SEEK_STEP_S));
+        seeking.step(&mut a, 0.0);
+        assert!((a.now_s - 140.0).abs() < 1e-9, "{}", a.now_s);
+
+        let mut straight = replay(150.0);
+        let mut b = app();
+        for _ in 0..1400 {
+            straight.step(&mut b, 0.1);
+        }
+        assert!((b.now_s - 140.0).abs() < 1e-9, "{}", b.now_s);
+        assert_eq!(traces(&a), traces(&b));
+        assert_eq!(a.steps_s, b.steps_s);
+        assert_eq!(a.gains, b.gains);
+
+        // Back before the step: its metrics are gone, as they were then.
+        // (Paused at the end, and a seek keeps that: k plays.)
+        seeking.command(&mut a, ReplayCmd::ToStart);
+        seeking.step(&mut a, 0.5);
+        assert_eq!(a.traces.angle.len(), 1);
+        seeking.command(&mut a, ReplayCmd::TogglePause);
+        seeking.step(&mut a, 0.5);
+        a.refresh();
+        assert!(a.metrics.is_none());
+        assert_eq!(a.traces.angle.len(), 26);
+        assert!(a.steps_s.is_empty());
+    }
+
+    #[test]
+    fn step_metrics_come_from_the_replayed_traces() {
+        let mut r = replay(5.0);
+        let mut a = app();
+        r.attach(&mut a);
+        r.step(&mut a, 0.9);
+        a.refresh();
+        assert!(a.metrics.is_none(), "no step before 1 s");
+        r.step(&mut a, 4.1);
+        a.refresh();
+        let m = a.metrics.expect("the step's metrics");
+        assert_eq!(m.steady_state_error_deg, 0.0);
+        assert_eq!(m.overshoot_pct, 0.0);
+        // The lag is 0.2 s: 10 % to 90 % takes 0.2 ln 9 = 0.44 s (at 20 ms samples).
+        assert!((m.rise_time_s.unwrap() - 0.44).abs() <= 0.021);
+        assert_eq!(a.replay.as_ref().map(|s| s.at_end), Some(true));
+    }
+
+    #[test]
+    fn the_port_follows_the_log() {
+        let mut samples = log(1.0, Port::B);
+        samples.extend(log(1.0, Port::C));
+        let mut r = Replay::new(Path::new("cc.csv"), samples, None).unwrap();
+        assert_eq!(r.ports(), [Port::B, Port::C]);
+        assert_eq!(r.choose_port(Port::C), Port::C);
+        assert!(r.notes.is_empty());
+        assert_eq!(r.choose_port(Port::A), Port::B);
+        assert_eq!(
+            r.notes,
+            ["the log has no rows for port A: showing port B (it has B, C)"]
+        );
+        // Sorted by time, the ports of one instant in their order.
+        let p = r.player();
+        assert!(p.samples().windows(2).all(|w| w[0].t_s <= w[1].t_s));
+        assert_eq!(
+            (p.samples()[0].port, p.samples()[1].port),
+            (Port::B, Port::C)
+        );
+        assert_eq!(r.period_s(), Some(0.02));
+    }
+
+    #[test]
+    fn an_empty_log_is_refused() {
+        let e = Replay::new(Path::new("logs/empty.csv"), Vec::new(), None).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "logs/empty.csv: the log has no rows to replay"
+        );
+    }
+
+    #[test]
+    fn keys_in_a_replay() {
+        let mut r = replay(20.0);
+        let mut a = app();
+        r.attach(&mut a);
+        let key = |a: &mut App, c: KeyCode| a.on_key(KeyEvent::new(c, KeyModifiers::NONE));
+        assert_eq!(
+            key(&mut a, KeyCode::Char('k')),
+            [Action::Replay(ReplayCmd::TogglePause)]
+        );
+        for (c, cmd) in [
+            (KeyCode::Char('>'), ReplayCmd::Faster),
+            (KeyCode::Char('<'), ReplayCmd::Slower),
+            (KeyCode::Char('['), ReplayCmd::SeekBy(-5.0)),
+            (KeyCode::Char(']'), ReplayCmd::SeekBy(5.0)),
+            (KeyCode::Home, ReplayCmd::ToStart),
+            (KeyCode::Char('0'), ReplayCmd::ToStart),
+            (KeyCode::End, ReplayCmd::ToEnd),
+            (KeyCode::Char('r'), ReplayCmd::Analyse(Analysis::Relay)),
+        ] {
+            assert_eq!(key(&mut a, c), [Action::Replay(cmd)], "{c:?}");
+        }
+        // Recording is refused: the file is a recording already.
+        assert!(key(&mut a, KeyCode::Char('w')).is_empty());
+        let m = a.message.clone().unwrap();
+        assert_eq!(
+            m.text,
+            "replay: x.csv is already a recording; nothing is written"
+        );
+        // No motor to step or hold.
+        assert!(key(&mut a, KeyCode::Char('s')).is_empty());
+        assert!(a.message.as_ref().unwrap().error);
+        assert!(key(&mut a, KeyCode::Char('d')).is_empty());
+        // The mode's key asks for its analysis: mode 3 fits, mode 5 works out E.
+        key(&mut a, KeyCode::Char('3'));
+        assert_eq!(
+            key(&mut a, KeyCode::Char('s')),
+            [Action::Replay(ReplayCmd::Analyse(Analysis::Fit))]
+        );
+        // Keys carried out: k pauses, > doubles, End goes to the end.
+        r.apply(&mut a, vec![Action::Replay(ReplayCmd::TogglePause)]);
+        r.apply(&mut a, vec![Action::Replay(ReplayCmd::Faster)]);
+        let s = a.replay.clone().unwrap();
+        assert!(s.paused && s.speed == 2.0 && s.position_s == 0.0);
+        r.apply(&mut a, vec![Action::Replay(ReplayCmd::ToEnd)]);
+        r.step(&mut a, 0.0);
+        let s = a.replay.clone().unwrap();
+        assert!(s.at_end && s.position_s == 20.0 && s.length_s == 20.0);
+        // An analysis that the log cannot give says why.
+        r.apply(
+            &mut a,
+            vec![Action::Replay(ReplayCmd::Analyse(Analysis::Relay))],
+        );
+        let m = a.message.clone().unwrap();
+        assert!(
+            m.error && m.text.contains("no relay test on port A"),
+            "{m:?}"
+        );
+        r.apply(&mut a, vec![Action::Quit]);
+        assert!(a.quit);
     }
 }

@@ -960,19 +960,19 @@ fn draw_keys(app: &App, f: &mut Frame, area: Rect) {
     let keys = match app.mode {
         _ if app.replay.is_some() => match app.mode {
             LabMode::Position => {
-                "k play/pause  < > speed  [ ] ±5 s  Home End  r/z Ku from the log  1-5 mode  ? help  q quit"
+                "k play/pause  < > speed  [ ] ±5 s  Home End  r/z Ku, Tu  ? help  q quit"
             }
             LabMode::Identify => {
                 "k play/pause  < > speed  [ ] ±5 s  Home End  s fit  1-5 mode  ? help  q quit"
             }
             LabMode::CrossCoupled => {
-                "k play/pause  < > speed  [ ] ±5 s  Home End  s E now  1-5 mode  ? help  q quit"
+                "k play/pause  < > speed  [ ] ±5 s  Home End  s E  1-5 mode  ? help  q quit"
             }
             LabMode::Design => {
-                "k play/pause  < > speed  [ ] ±5 s  Home End  D design  1-5 mode  ? help  q quit"
+                "k play/pause  < > speed  [ ] ±5 s  Home End  D design  ? help  q quit"
             }
             LabMode::SpeedReg => {
-                "k play/pause  < > speed  [ ] ±5 s  Home End  space freeze  1-5 mode  ? help  q quit"
+                "k play/pause  < > speed  [ ] ±5 s  Home End  space freeze  ? help  q quit"
             }
         },
         LabMode::SpeedReg => {
