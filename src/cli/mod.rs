@@ -200,22 +200,22 @@ pub struct PlotArgs {
     #[arg(long, allow_negative_numbers = true)]
     pub power: Option<f64>,
     /// Battery voltage, in volts (default: the log's; 8.28 for another tool's).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub battery: Option<f64>,
     /// Set-point of the step, in degrees (a log without one).
     #[arg(long, allow_negative_numbers = true)]
     pub setpoint: Option<f64>,
     /// Overshoot limit of the spec, in % (default: the run's).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub max_overshoot: Option<f64>,
     /// Settling-time limit of the spec, in s (default: the run's).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub max_settling: Option<f64>,
     /// Rise-time limit of the spec, in s (default: the run's).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub max_rise: Option<f64>,
     /// Settling band, as a fraction of the step (default: the run's, else 0.02).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub band: Option<f64>,
     /// PID gains for closed-loop and bode, in %/deg, %/(deg·s), %·s/deg (default: the run's).
     #[arg(long, allow_negative_numbers = true)]
@@ -231,10 +231,10 @@ pub struct PlotArgs {
     #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
     pub den: Option<Vec<f64>>,
     /// Sample period of the loop, in s (default: the run's, else 0.02).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub ts: Option<f64>,
     /// Ultimate gain Ku to mark, in %/deg (default: the run's).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub ku: Option<f64>,
     /// Damping ratio of the position model fit (default: the run's).
     #[arg(long, value_enum)]
@@ -304,6 +304,9 @@ pub struct IdentifyFileArgs {
     /// Angle column of a foreign CSV.
     #[arg(long)]
     pub angle_col: Option<String>,
+    /// PWM column of a foreign CSV, in % (the step is found in it as in nxtscope's logs).
+    #[arg(long)]
+    pub pwm_col: Option<String>,
     /// PWM of the step, in % (foreign CSV; nxtscope logs record it).
     #[arg(long)]
     pub power: Option<f64>,

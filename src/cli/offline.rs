@@ -302,40 +302,31 @@ pub(super) fn identify_file(a: &IdentifyFileArgs, out: &mut dyn Write) -> Result
         ZetaArg::Fixed => Zeta::Fixed1,
         ZetaArg::Free => Zeta::Free,
     };
-    let foreign = a.time_col.is_some() || a.angle_col.is_some();
-    let (t, angle, power_pct, battery_v, source) = if foreign {
+    let foreign = a.time_col.is_some() || a.angle_col.is_some() || a.pwm_col.is_some();
+    let (samples, mut source) = if foreign {
         let (Some(tc), Some(ac)) = (&a.time_col, &a.angle_col) else {
             return Err(CliError::BadInput(
-                "a foreign CSV needs both --time-col and --angle-col".to_string(),
+                "another tool's CSV needs both --time-col and --angle-col (and --pwm-col if it has the PWM)"
+                    .to_string(),
             ));
         };
-        let power_pct = a.power.ok_or_else(|| {
-            CliError::BadInput(format!(
-                "{}: give the step's PWM with --power (another tool's log does not record it)",
-                a.file.display()
-            ))
-        })?;
-        let cols = import::read_columns(&a.file, &[tc.as_str(), ac.as_str()])?;
-        let t0 = cols[0][0];
-        let y0 = cols[1][0];
-        let t: Vec<f64> = cols[0]
-            .iter()
-            .map(|x| (x - t0) * a.time_unit.to_s())
-            .collect();
-        let y: Vec<f64> = cols[1]
-            .iter()
-            .map(|x| (x - y0) * a.angle_unit.to_deg())
-            .collect();
+        let map = import::ColumnMap {
+            time_col: tc.clone(),
+            angle_col: ac.clone(),
+            pwm_col: a.pwm_col.clone(),
+            time_unit: a.time_unit,
+            angle_unit: a.angle_unit,
+        };
         let battery_v = a.battery.unwrap_or(PAPER_BATTERY_V);
+        let samples = import::read_mapped(&a.file, &map, crate::backend::Port::A, battery_v)?;
         let source = json!({
             "file": a.file.display().to_string(),
             "format": "foreign",
-            "rows": t.len(),
-            "time_col": tc, "angle_col": ac,
+            "time_col": tc, "angle_col": ac, "pwm_col": a.pwm_col,
             "time_unit": a.time_unit, "angle_unit": a.angle_unit,
             "battery_assumed": a.battery.is_none(),
         });
-        (t, y, power_pct, battery_v, source)
+        (samples, source)
     } else {
         let samples = datalog::read_log(&a.file).map_err(|e| match e {
             datalog::DatalogError::MissingColumns { .. } => CliError::BadInput(format!(
@@ -343,48 +334,24 @@ pub(super) fn identify_file(a: &IdentifyFileArgs, out: &mut dyn Write) -> Result
             )),
             e => CliError::Datalog(e),
         })?;
-        let port = samples.first().map(|s| s.port).ok_or_else(|| {
-            CliError::BadInput(format!("{}: the log has no rows", a.file.display()))
-        })?;
-        let rows: Vec<_> = samples.iter().filter(|s| s.port == port).collect();
-        let start = rows.iter().position(|s| s.pwm_pct != 0.0).ok_or_else(|| {
-            CliError::BadInput(format!(
-                "{}: no step in the log: the PWM is 0 throughout",
-                a.file.display()
-            ))
-        })?;
-        let recorded = rows[start].pwm_pct;
-        if let Some(p) = a.power
-            && p != recorded
-        {
-            return Err(CliError::BadArg {
-                name: "power",
-                why: format!(
-                    "{p} % contradicts the {recorded} % step that {} records",
-                    a.file.display()
-                ),
-            });
-        }
-        let power_pct = recorded;
-        let step: Vec<_> = rows[start..]
-            .iter()
-            .take_while(|s| s.pwm_pct == rows[start].pwm_pct)
-            .collect();
-        let (t0, y0) = (step[0].t_s, step[0].angle_deg);
-        let t: Vec<f64> = step.iter().map(|s| s.t_s - t0).collect();
-        let y: Vec<f64> = step.iter().map(|s| s.angle_deg - y0).collect();
-        let battery_v = a
-            .battery
-            .unwrap_or(step.iter().map(|s| s.battery_v).sum::<f64>() / step.len() as f64);
-        let source = json!({
-            "file": a.file.display().to_string(),
-            "format": "nxtscope",
-            "port": port,
-            "rows": t.len(),
-            "step_at_s": t0,
-        });
-        (t, y, power_pct, battery_v, source)
+        let source = json!({ "file": a.file.display().to_string(), "format": "nxtscope" });
+        (samples, source)
     };
+    let port = samples.first().map_or(crate::backend::Port::A, |s| s.port);
+    let rows: Vec<_> = samples.iter().filter(|s| s.port == port).collect();
+    let step = crate::experiment::recorded_step(&rows, a.power).map_err(|e| match e {
+        crate::experiment::RecordedStepError::Contradicts { .. } => CliError::BadArg {
+            name: "power",
+            why: format!("{e} ({})", a.file.display()),
+        },
+        e => CliError::BadInput(format!("{}: {e}", a.file.display())),
+    })?;
+    source["port"] = json!(port);
+    source["rows"] = json!(step.t_s.len());
+    source["step_at_s"] = json!(step.at_s);
+    let power_pct = step.power_pct;
+    let battery_v = a.battery.unwrap_or(step.mean_battery_v);
+    let (t, angle) = (step.t_s, step.angle_deg);
     let fit = ident::fit_position_step(&t, &angle, power_pct, battery_v, zeta)?;
     let v = json!({
         "model": fit.model,

@@ -286,6 +286,9 @@ pub fn closed_loop_step(
     t.step_response(t_final_s, t_final_s / 1000.0)
 }
 
+/// A time trace: (t s, value).
+pub type Trace = (Vec<f64>, Vec<f64>);
+
 /// The closed-loop position step the linear model predicts for the loop as it runs:
 /// the continuous plant `plant` (rad/V) under ZOH at `ts_s`, the PID with gains in %/deg
 /// at `battery_v` exactly as the loop runs it ([`loop_pid_tf`]), a step of
@@ -299,7 +302,7 @@ pub fn predicted_position_step(
     d_filter_s: f64,
     setpoint_deg: f64,
     t_final_s: f64,
-) -> Result<Option<(Vec<f64>, Vec<f64>)>, DesignError> {
+) -> Result<Option<Trace>, DesignError> {
     let plant = plant.c2d_zoh(ts_s)?;
     let controller = loop_pid_tf(gains_pct_per_deg, battery_v, ts_s, d_filter_s)?;
     if !controller.series(&plant)?.feedback_unity()?.is_stable()? {

@@ -17,7 +17,7 @@ pub use cross_coupled::{CrossCoupledConfig, CrossCoupledExperiment, SpeedDiffere
 pub use position::PositionExperiment;
 pub use relay::RelayExperiment;
 pub use speed_reg::SpeedRegExperiment;
-pub use step::StepExperiment;
+pub use step::{RecordedStep, RecordedStepError, StepExperiment, recorded_step};
 pub use zn_search::{Level, Verdict, ZnSearchConfig, ZnSearchExperiment};
 
 use crate::backend::{OutputCommand, Port};

@@ -4,6 +4,7 @@ use serde_json::json;
 
 use super::{Actuation, Experiment, ExperimentError, Flow, Tick};
 use crate::backend::{OutputCommand, Port};
+use crate::datalog::Sample;
 
 /// The time at which paper 000 reads the angle of its step, in seconds.
 const THETA_AT_S: f64 = 2.0;
@@ -94,4 +95,77 @@ impl Experiment for StepExperiment {
         }
         v
     }
+}
+
+/// An open-loop step found in a recorded log (lab 3's input to the fits).
+#[derive(Debug, Clone, PartialEq)]
+pub struct RecordedStep {
+    /// Times from the step, in s.
+    pub t_s: Vec<f64>,
+    /// Angles from the angle at the step, in degrees.
+    pub angle_deg: Vec<f64>,
+    /// The step's PWM, in %.
+    pub power_pct: f64,
+    /// When the step came, in the log's time (s).
+    pub at_s: f64,
+    /// The battery's mean voltage over the step, in V.
+    pub mean_battery_v: f64,
+}
+
+/// Why a log holds no usable step.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum RecordedStepError {
+    #[error("the log has no rows")]
+    NoRows,
+    #[error("no step in the log: the PWM is 0 throughout")]
+    NoStep,
+    #[error("{given} % contradicts the {recorded} % step that the log records")]
+    Contradicts { given: f64, recorded: f64 },
+    #[error(
+        "the log has no PWM: give the step's with --power (or name its PWM column with --pwm-col)"
+    )]
+    NoPower,
+}
+
+/// The open-loop step in the rows of one port: from the first non-zero PWM for as long
+/// as the PWM stays the same. A log without PWM (another tool's without a PWM column:
+/// NaN) is taken as one step of `power_pct` from its first row; a given `power_pct` must
+/// agree with a recorded one.
+pub fn recorded_step(
+    rows: &[&Sample],
+    power_pct: Option<f64>,
+) -> Result<RecordedStep, RecordedStepError> {
+    if rows.is_empty() {
+        return Err(RecordedStepError::NoRows);
+    }
+    let (step, power): (Vec<&Sample>, f64) = if rows.iter().any(|s| s.pwm_pct.is_finite()) {
+        let start = rows
+            .iter()
+            .position(|s| s.pwm_pct != 0.0 && s.pwm_pct.is_finite())
+            .ok_or(RecordedStepError::NoStep)?;
+        let recorded = rows[start].pwm_pct;
+        if let Some(given) = power_pct
+            && given != recorded
+        {
+            return Err(RecordedStepError::Contradicts { given, recorded });
+        }
+        (
+            rows[start..]
+                .iter()
+                .take_while(|s| s.pwm_pct == recorded)
+                .copied()
+                .collect(),
+            recorded,
+        )
+    } else {
+        (rows.to_vec(), power_pct.ok_or(RecordedStepError::NoPower)?)
+    };
+    let (t0, y0) = (step[0].t_s, step[0].angle_deg);
+    Ok(RecordedStep {
+        t_s: step.iter().map(|s| s.t_s - t0).collect(),
+        angle_deg: step.iter().map(|s| s.angle_deg - y0).collect(),
+        power_pct: power,
+        at_s: t0,
+        mean_battery_v: step.iter().map(|s| s.battery_v).sum::<f64>() / step.len() as f64,
+    })
 }

@@ -194,7 +194,7 @@ pub fn tf_text(num: &[f64], den: &[f64]) -> String {
                 let k = if (*v == 1.0) && p > 0 {
                     String::new()
                 } else {
-                    format!("{}", (v * 1e4).round() / 1e4)
+                    significant(*v, 4)
                 };
                 match p {
                     0 => k,
@@ -211,6 +211,22 @@ pub fn tf_text(num: &[f64], den: &[f64]) -> String {
     }
     let d = poly(den);
     format!("{}/({d})", poly(num))
+}
+
+/// `v` to `digits` significant digits, without trailing zeros: 3825.3 → "3825",
+/// 88.906 → "88.91", 0.020 → "0.02".
+pub fn significant(v: f64, digits: i32) -> String {
+    if v == 0.0 || !v.is_finite() {
+        return format!("{v}");
+    }
+    let mag = v.abs().log10().floor() as i32;
+    let decimals = (digits - 1 - mag).max(0) as usize;
+    let s = format!("{v:.decimals$}");
+    if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        s
+    }
 }
 
 fn fmt_opt(v: Option<f64>, unit: &str, digits: usize) -> String {
@@ -666,46 +682,22 @@ fn step(rows: &[&Sample], ctx: &Context) -> Result<Figure, FigureError> {
     })
 }
 
-/// The open-loop step of a log: from the first non-zero PWM while it stays the same, as
-/// (t s, angle deg) from the step, with its PWM and battery.
+/// The open-loop step of a log, as (t s, angle deg) from the step, with its PWM and
+/// battery.
 fn open_loop_step(
     rows: &[&Sample],
     ctx: &Context,
 ) -> Result<(Vec<f64>, Vec<f64>, f64, f64), FigureError> {
-    let recorded = rows.iter().any(|s| s.pwm_pct.is_finite());
-    let (step, power): (Vec<&Sample>, f64) = if recorded {
-        let start = rows
-            .iter()
-            .position(|s| s.pwm_pct != 0.0 && s.pwm_pct.is_finite())
-            .ok_or_else(|| data_err(ctx.source.clone(), "no step: the PWM is 0 throughout"))?;
-        let p = rows[start].pwm_pct;
-        (
-            rows[start..]
-                .iter()
-                .take_while(|s| s.pwm_pct == p)
-                .copied()
-                .collect(),
-            p,
-        )
-    } else {
-        let p = ctx.power_pct.ok_or_else(|| {
-            data_err(
-                ctx.source.clone(),
-                "the log has no PWM: give the step's with --power or map a column with --pwm-col",
-            )
-        })?;
-        (rows.to_vec(), p)
-    };
-    let (t0, y0) = (step[0].t_s, step[0].angle_deg);
-    let battery = ctx
-        .battery_v
-        .unwrap_or(step.iter().map(|s| s.battery_v).sum::<f64>() / step.len() as f64);
-    Ok((
-        step.iter().map(|s| s.t_s - t0).collect(),
-        step.iter().map(|s| s.angle_deg - y0).collect(),
-        power,
-        battery,
-    ))
+    let s = crate::experiment::recorded_step(
+        rows,
+        ctx.power_pct.filter(|_| {
+            // A recorded PWM wins over the sidecar's power (they agree on nxtscope's logs).
+            !rows.iter().any(|s| s.pwm_pct.is_finite())
+        }),
+    )
+    .map_err(|e| data_err(ctx.source.clone(), e.to_string()))?;
+    let battery = ctx.battery_v.unwrap_or(s.mean_battery_v);
+    Ok((s.t_s, s.angle_deg, s.power_pct, battery))
 }
 
 /// Paper 000 fig. 5 / paper 001 fig. 5: measured against the identified model.
@@ -755,15 +747,18 @@ fn model_fit(rows: &[&Sample], ctx: &Context) -> Result<Figure, FigureError> {
         );
         let mut bottom = Panel::new("time since the step (s)", "error (rpm)");
         bottom.weight = 2;
-        bottom.lines.push(Line::new(
-            "measured − model",
-            fit.t_s
-                .iter()
-                .zip(fit.speed_rpm.iter().zip(&fit.model_rpm))
-                .map(|(&t, (a, b))| (t, a - b))
-                .collect(),
-            Rgb::BLACK,
-        ));
+        bottom.lines.push(Line {
+            width: 1,
+            ..Line::new(
+                "measured − model",
+                fit.t_s
+                    .iter()
+                    .zip(fit.speed_rpm.iter().zip(&fit.model_rpm))
+                    .map(|(&t, (a, b))| (t, a - b))
+                    .collect(),
+                Rgb::BLACK,
+            )
+        });
         bottom.y_rules.push(Rule {
             label: String::new(),
             at: 0.0,
@@ -809,15 +804,18 @@ fn model_fit(rows: &[&Sample], ctx: &Context) -> Result<Figure, FigureError> {
     );
     let mut bottom = Panel::new("time since the step (s)", "error (deg)");
     bottom.weight = 2;
-    bottom.lines.push(Line::new(
-        format!("measured − model (RMSE {:.2}°)", m.rmse_deg),
-        fit.t_s
-            .iter()
-            .copied()
-            .zip(fit.residual_deg.iter().copied())
-            .collect(),
-        Rgb::BLACK,
-    ));
+    bottom.lines.push(Line {
+        width: 1,
+        ..Line::new(
+            format!("measured − model (RMSE {:.2}°)", m.rmse_deg),
+            fit.t_s
+                .iter()
+                .copied()
+                .zip(fit.residual_deg.iter().copied())
+                .collect(),
+            Rgb::BLACK,
+        )
+    });
     bottom.y_rules.push(Rule {
         label: String::new(),
         at: 0.0,
@@ -887,10 +885,19 @@ fn closed_loop(rows: &[&Sample], ctx: &Context) -> Result<Figure, FigureError> {
         rows.iter().map(|s| (s.t_s - t0, s.angle_deg)).collect(),
         Rgb::VERMILLION,
     ));
+    let mut window = [
+        measured.settling_time_s.map(|v| 2.5 * v),
+        Some(3.0 * measured.peak_time_s),
+        Some(1.0),
+    ]
+    .into_iter()
+    .flatten()
+    .fold(0.0, f64::max);
     let note = match &predicted {
         Some((pt, py)) => {
             let py: Vec<f64> = py.iter().map(|v| v + y0).collect();
             let pm = metrics::step_metrics(pt, &py, 0.0, y0, sp, ctx.band)?;
+            window = window.max(pm.settling_time_s.map_or(0.0, |v| 2.5 * v));
             top.lines.push(
                 Line::new(
                     format!("predicted by the {model_text}: {}", mtext(&pm)),
@@ -937,7 +944,7 @@ fn closed_loop(rows: &[&Sample], ctx: &Context) -> Result<Figure, FigureError> {
         subtitle: subtitle(ctx, &extra),
         panels: vec![top, bottom],
         log_x: false,
-        x_max: None,
+        x_max: Some(window),
     })
 }
 
@@ -1126,6 +1133,14 @@ fn cross_coupled(samples: &[Sample], ctx: &Context) -> Result<Figure, FigureErro
         color: Rgb::BLACK,
         stroke: Stroke::Dotted,
     });
+    // Room above the traces for the legend.
+    let (lo, hi) = e
+        .e_without()
+        .iter()
+        .chain(e.e_with())
+        .fold((0.0f64, 0.0f64), |(lo, hi), p| (lo.min(p.1), hi.max(p.1)));
+    let span = (hi - lo).max(1.0);
+    p.y_range = Some((lo - 0.05 * span, hi + 0.35 * span));
     let cfg = ctx.cross;
     Ok(Figure {
         kind: FigureKind::CrossCoupled,

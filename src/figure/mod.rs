@@ -21,6 +21,7 @@ pub const DEFAULT_SIZE_PX: (u32, u32) = (1600, 1000);
 
 /// The figures nxtscope draws.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
 pub enum FigureKind {
     /// Speed and applied PWM against time, the hold interval shaded (paper 000 fig. 1).
     SpeedPwm,
@@ -470,6 +471,16 @@ fn padded(v: impl Iterator<Item = f64>, pad: bool) -> Option<(f64, f64)> {
     })
 }
 
+/// A linear axis's tick label: no float noise, no "-0".
+fn tick_label(v: f64) -> String {
+    let r = (v * 1e6).round() / 1e6;
+    if r == 0.0 {
+        "0".to_string()
+    } else {
+        format!("{r}")
+    }
+}
+
 /// The tick label of a log10 position: 0.1, 1, 10, 100.
 fn pow10_label(v: f64) -> String {
     let x = 10f64.powf(v);
@@ -527,7 +538,7 @@ fn draw_panel<DB: DrawingBackend>(
         if log_x {
             pow10_label(*v)
         } else {
-            format!("{}", (v * 1e6).round() / 1e6)
+            tick_label(*v)
         }
     };
     let mut mesh = chart.configure_mesh();
@@ -537,7 +548,7 @@ fn draw_panel<DB: DrawingBackend>(
         .light_line_style(RGBColor(238, 238, 238))
         .bold_line_style(RGBColor(205, 205, 205))
         .x_label_formatter(&x_fmt)
-        .y_label_formatter(&|v: &f64| format!("{}", (v * 1e6).round() / 1e6))
+        .y_label_formatter(&|v: &f64| tick_label(*v))
         .y_labels(8);
     if log_x {
         mesh.x_labels(decades + 1);
