@@ -359,3 +359,101 @@ fn a_run_cannot_drive_a_recording_and_a_bad_log_is_named() {
         "{e}"
     );
 }
+
+/// Run `nxtscope --backend replay:FILE` in a pseudo-terminal, play 1 s, then end it one
+/// way: `keys`, a signal, or (with `panic_after_s`) a panic on purpose. Returns the exit
+/// status and everything written to the terminal.
+fn replay_in_a_terminal(
+    csv: &Path,
+    keys: &[u8],
+    signal: Option<nix::sys::signal::Signal>,
+    panic_after_s: Option<f64>,
+) -> (std::process::ExitStatus, String) {
+    use std::io::{Read, Write};
+    use std::time::{Duration, Instant};
+    let winsize = nix::pty::Winsize {
+        ws_row: 40,
+        ws_col: 120,
+        ws_xpixel: 0,
+        ws_ypixel: 0,
+    };
+    let pty = nix::pty::openpty(&winsize, None).unwrap();
+    let slave = std::fs::File::from(pty.slave);
+    let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_nxtscope"));
+    if let Some(p) = panic_after_s {
+        cmd.env("NXTSCOPE_TEST_PANIC_AFTER_S", p.to_string());
+    }
+    let mut child = cmd
+        .arg("--backend")
+        .arg(format!("replay:{}", csv.display()))
+        .stdin(slave.try_clone().unwrap())
+        .stdout(slave.try_clone().unwrap())
+        .stderr(slave)
+        .spawn()
+        .unwrap();
+    // The builder holds the slave side: drop it, so the drain sees the end.
+    drop(cmd);
+    let mut master = std::fs::File::from(pty.master);
+    let mut reader = master.try_clone().unwrap();
+    let drain = std::thread::spawn(move || {
+        let mut buf = [0u8; 65536];
+        let mut all = Vec::new();
+        while let Ok(n) = reader.read(&mut buf) {
+            if n == 0 {
+                break;
+            }
+            all.extend_from_slice(&buf[..n]);
+        }
+        all
+    });
+    std::thread::sleep(Duration::from_millis(1000));
+    master.write_all(keys).unwrap();
+    if let Some(sig) = signal {
+        let pid = nix::unistd::Pid::from_raw(child.id() as i32);
+        nix::sys::signal::kill(pid, sig).unwrap();
+    }
+    let start = Instant::now();
+    let status = loop {
+        if let Some(st) = child.try_wait().unwrap() {
+            break st;
+        }
+        if start.elapsed() > Duration::from_secs(10) {
+            let _ = child.kill();
+            panic!("the replay did not exit");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    drop(master);
+    let screen = drain.join().unwrap();
+    (status, String::from_utf8_lossy(&screen).into_owned())
+}
+
+#[test]
+fn every_way_out_of_a_replay_restores_the_terminal() {
+    use nix::sys::signal::Signal;
+    let r = run("x.csv", &["position", "--kp", "1", "--kd", "0.02"]);
+    let before = std::fs::read_dir(r.csv.parent().unwrap()).unwrap().count();
+    let ways: [(&str, &[u8], Option<Signal>, Option<f64>); 5] = [
+        ("q", b"q", None, None),
+        // In raw mode Ctrl-C arrives as the byte 0x03, a key event.
+        ("Ctrl-C", &[0x03], None, None),
+        ("SIGTERM", b"", Some(Signal::SIGTERM), None),
+        ("SIGHUP", b"", Some(Signal::SIGHUP), None),
+        ("panic", b"", None, Some(1.5)),
+    ];
+    for (how, keys, signal, panic_after_s) in ways {
+        let (status, text) = replay_in_a_terminal(&r.csv, keys, signal, panic_after_s);
+        assert!(text.contains("REPLAY A"), "{how}: the replay drew");
+        assert!(text.contains("x.csv"), "{how}: the header names the file");
+        assert!(text.contains("\x1b[?1049l"), "{how}: terminal restored");
+        if panic_after_s.is_some() {
+            assert_eq!(status.code(), Some(101), "{how}: a panic exits 101");
+            assert!(text.contains("a panic on purpose"), "{how}");
+        } else {
+            assert!(status.success(), "{how}: {status}");
+        }
+    }
+    // Nothing was written next to the log.
+    let after = std::fs::read_dir(r.csv.parent().unwrap()).unwrap().count();
+    assert_eq!(after, before);
+}
