@@ -31,7 +31,8 @@ use crate::control::relay::RelayConfig;
 use crate::datalog::{self, DatalogError, Sample, Sidecar};
 use crate::experiment::{
     CrossCoupledConfig, CrossCoupledExperiment, Experiment, ExperimentError, Flow, Reading,
-    RelayExperiment, Tick, ZnSearchConfig, ZnSearchExperiment,
+    RecordedStep, RecordedStepError, RelayExperiment, Tick, ZnSearchConfig, ZnSearchExperiment,
+    recorded_step,
 };
 
 /// The playback speeds offered, slowest first.
@@ -59,6 +60,9 @@ pub enum ReplayError {
     /// The log has a header but no rows.
     #[error("{}: the log has no rows to replay", .0.display())]
     Empty(PathBuf),
+    /// The replayed samples hold no open-loop step to fit.
+    #[error("fit: {0}")]
+    Step(#[from] RecordedStepError),
     /// Lab 3's fit could not be made on the replayed step.
     #[error("fit: {0}")]
     Ident(#[from] IdentError),
@@ -706,7 +710,7 @@ pub fn analyse(
             if sidecar.is_some_and(|s| s.experiment == "speed-identify") {
                 // Paper 001's speed model is what this run is for; the position fit is
                 // drawn if it can be made on so short a step.
-                let sf = ident::fit_speed_step(&step.t_s, &step.angle_deg, step.pwm_pct)?;
+                let sf = ident::fit_speed_step(&step.t_s, &step.angle_deg, step.power_pct)?;
                 let (ls, p) = (sf.least_squares, sf.point_632);
                 message = Some(format!(
                     "speed model: K {:.3} rpm/%, τ {:.3} s (least squares); 63.2 % point: K {:.3} rpm/%, τ {:.3} s",
@@ -715,8 +719,8 @@ pub fn analyse(
                 fit = ident::fit_position_step(
                     &step.t_s,
                     &step.angle_deg,
-                    step.pwm_pct,
-                    step.battery_v,
+                    step.power_pct,
+                    step.mean_battery_v,
                     Zeta::Fixed1,
                 )
                 .ok();
@@ -724,8 +728,8 @@ pub fn analyse(
                 fit = Some(ident::fit_position_step(
                     &step.t_s,
                     &step.angle_deg,
-                    step.pwm_pct,
-                    step.battery_v,
+                    step.power_pct,
+                    step.mean_battery_v,
                     Zeta::Fixed1,
                 )?);
             }
@@ -805,37 +809,15 @@ fn rerun(
     Ok(false)
 }
 
-/// An open-loop step found in a log: time and angle from the step, its PWM and the
-/// mean battery voltage over it.
-struct StepTrace {
-    t_s: Vec<f64>,
-    angle_deg: Vec<f64>,
-    pwm_pct: f64,
-    battery_v: f64,
-}
-
-/// The step as `nxtscope identify FILE` takes it: from the latest open-loop `step` event
-/// (a log recorded in the TUI may hold other things before it), else from the first row
-/// with a PWM, for as long as the PWM stays the same.
-fn position_step(rows: &[&Sample]) -> Result<StepTrace, ReplayError> {
-    let start = rows
+/// The open-loop step as `nxtscope identify FILE` takes it ([`recorded_step`]), from the
+/// latest open-loop `step` event on (a log recorded in the TUI may hold other things
+/// before it).
+fn position_step(rows: &[&Sample]) -> Result<RecordedStep, ReplayError> {
+    let from = rows
         .iter()
         .rposition(|s| s.event == "step" && s.setpoint_deg.is_none() && s.pwm_pct != 0.0)
-        .or_else(|| rows.iter().position(|s| s.pwm_pct != 0.0))
-        .ok_or_else(|| none("no step in the samples so far: the PWM is 0 throughout".into()))?;
-    let pwm = rows[start].pwm_pct;
-    let step: Vec<&Sample> = rows[start..]
-        .iter()
-        .take_while(|s| s.pwm_pct == pwm)
-        .copied()
-        .collect();
-    let (t0, a0) = (step[0].t_s, step[0].angle_deg);
-    Ok(StepTrace {
-        t_s: step.iter().map(|s| s.t_s - t0).collect(),
-        angle_deg: step.iter().map(|s| s.angle_deg - a0).collect(),
-        pwm_pct: pwm,
-        battery_v: step.iter().map(|s| s.battery_v).sum::<f64>() / step.len() as f64,
-    })
+        .unwrap_or(0);
+    Ok(recorded_step(&rows[from..], None)?)
 }
 
 /// (t, angle of B, angle of C) from the start of the latest cross-coupled run, one row
@@ -1102,6 +1084,9 @@ mod tests {
         seeking.step(&mut a, 0.5);
         assert_eq!(a.traces.angle.len(), 1);
         seeking.command(&mut a, ReplayCmd::TogglePause);
+        for _ in 0..3 {
+            seeking.command(&mut a, ReplayCmd::Slower);
+        }
         seeking.step(&mut a, 0.5);
         a.refresh();
         assert!(a.metrics.is_none());
