@@ -516,6 +516,10 @@ pub struct CommonRunArgs {
     /// Folder for timestamped datalogs.
     #[arg(long, default_value = "logs")]
     pub logs: PathBuf,
+    /// Also draw the run's lab-report figure here (.png or .svg), as `nxtscope plot`
+    /// would from the datalog.
+    #[arg(long)]
+    pub figure: Option<PathBuf>,
     /// Print one JSON object on stdout instead of a readable summary.
     #[arg(long)]
     pub json: bool,

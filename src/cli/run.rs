@@ -215,6 +215,10 @@ fn plan(cmd: RunCommand) -> Result<Plan, CliError> {
 pub(super) fn run_experiment(cmd: RunCommand, stdout: &mut dyn Write) -> Result<(), CliError> {
     let (mut experiment, common, duration_s, analysis) = plan(cmd)?;
     let c = &common;
+    if let Some(f) = &c.figure {
+        // A figure name that cannot be written is said before the motor moves.
+        crate::figure::Format::of(f)?;
+    }
     if !(c.period_ms.is_finite() && c.period_ms >= 1.0) {
         return Err(CliError::BadArg {
             name: "period-ms",
@@ -388,6 +392,17 @@ pub(super) fn run_experiment(cmd: RunCommand, stdout: &mut dyn Write) -> Result<
     })?;
 
     let mut summary = summary_json(experiment.name(), &csv_path, &sidecar_path, &report, c);
+    if let Some(path) = &c.figure {
+        let ctx = crate::figure::build::Context::from_sidecar(Some(&sidecar), &csv_path);
+        let kind = crate::figure::build::auto_kind(experiment.name());
+        crate::figure::build::figure(kind, &memory.0, c.port, &ctx)
+            .and_then(|f| crate::figure::save(&f, path, crate::figure::DEFAULT_SIZE_PX))
+            .map_err(|e| CliError::RunFailed {
+                out: csv_path.clone(),
+                source: Box::new(e.into()),
+            })?;
+        summary["figure"] = json!(path.display().to_string());
+    }
     summary["backend"] = json!(info.name);
     summary["profile"] = json!(info.profile);
     if let Some(l) = brick.link_stats() {
@@ -622,6 +637,9 @@ fn write_readable(
         report.samples,
         s["out"].as_str().unwrap_or_default()
     )?;
+    if let Some(f) = s["figure"].as_str() {
+        writeln!(out, "  figure -> {f}")?;
+    }
     if let (Some(p50), Some(p99)) = (num(&s["link"], "rtt_ms_p50"), num(&s["link"], "rtt_ms_p99")) {
         writeln!(out, "  link: round trip p50 {p50:.3} ms, p99 {p99:.3} ms")?;
     }
