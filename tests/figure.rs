@@ -489,3 +489,48 @@ fn import_errors_name_the_column_and_the_line() {
     let e = run_err(&["plot", &p, "-o", &out]);
     assert!(e.contains("--time-col and --angle-col"), "{e}");
 }
+
+#[test]
+fn a_run_draws_its_own_figure_with_figure() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = arg(dir.path(), "pos.csv");
+    let fig = arg(dir.path(), "pos.svg");
+    let r = run_json(&[
+        "run",
+        "position",
+        "--kp",
+        "1",
+        "--ki",
+        "0.2",
+        "--kd",
+        "0.02",
+        "--max-overshoot",
+        "5",
+        "--out",
+        &csv,
+        "--figure",
+        &fig,
+    ]);
+    assert_eq!(r["figure"], fig.as_str());
+    let svg = std::fs::read_to_string(&fig).unwrap();
+    let os = r["step"]["overshoot_pct"].as_f64().unwrap();
+    assert!(svg.contains(&format!("overshoot limit 5 % (measured {os:.1} %: pass)")));
+    // The same figure as plot draws from the saved log.
+    let again = arg(dir.path(), "again.svg");
+    run_json(&["plot", &csv, "-o", &again]);
+    assert_eq!(std::fs::read_to_string(&again).unwrap(), svg);
+    // A figure name that cannot be drawn is refused before the run: no log is made.
+    let e = run_err(&[
+        "run",
+        "position",
+        "--out",
+        &arg(dir.path(), "never.csv"),
+        "--figure",
+        &arg(dir.path(), "x.pdf"),
+    ]);
+    assert!(
+        e.contains("x.pdf: the figure's file name must end in .png or .svg"),
+        "{e}"
+    );
+    assert!(!dir.path().join("never.csv").exists());
+}
