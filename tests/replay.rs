@@ -457,3 +457,109 @@ fn every_way_out_of_a_replay_restores_the_terminal() {
     let after = std::fs::read_dir(r.csv.parent().unwrap()).unwrap().count();
     assert_eq!(after, before);
 }
+
+/// Record `procedure` (a key, after `mode`) in a TUI session on the simulator in virtual
+/// time, with `w` around it; returns the live app and the log it wrote.
+fn recorded_in_the_tui(
+    mode: char,
+    procedure: char,
+    seconds: f64,
+) -> (App, PathBuf, tempfile::TempDir) {
+    use nxtscope::backend::sim::{SimBrick, SimConfig};
+    use nxtscope::engine::Clock;
+    use nxtscope::tui::session::{Session, SessionConfig};
+    let logs = tempfile::tempdir().unwrap();
+    let mut session = Session::start(
+        Box::new(SimBrick::new(SimConfig::default()).unwrap()),
+        SessionConfig {
+            port: Port::A,
+            period_s: 0.02,
+            gains: START_GAINS,
+            logs_dir: logs.path().to_path_buf(),
+            clock: Clock::Virtual,
+        },
+    )
+    .unwrap();
+    let themes = ThemeSet::load(None);
+    let theme = themes.default_theme().clone();
+    let mut app = App::new(Port::A, "sim", 0.02, START_GAINS, themes, theme);
+    let key = |app: &mut App, session: &Session, c: char| {
+        let actions = app.on_key(KeyEvent::new(KeyCode::Char(c), KeyModifiers::NONE));
+        nxtscope::tui::apply(app, session, actions);
+    };
+    let run = |app: &mut App, session: &mut Session, seconds: f64| {
+        let mut left = seconds;
+        while left > 1e-9 {
+            session.advance(left.min(0.1)).unwrap();
+            nxtscope::tui::pump(app, session);
+            left -= 0.1;
+        }
+    };
+    key(&mut app, &session, mode);
+    run(&mut app, &mut session, 0.5);
+    key(&mut app, &session, 'w');
+    let path = app.recording.clone().expect("recording");
+    run(&mut app, &mut session, 0.3);
+    key(&mut app, &session, procedure);
+    run(&mut app, &mut session, seconds);
+    key(&mut app, &session, 'w');
+    // Closing happens on a thread of its own: wait for its word.
+    for _ in 0..200 {
+        run(&mut app, &mut session, 0.02);
+        if app
+            .message
+            .as_ref()
+            .is_some_and(|m| m.text.starts_with("saved"))
+        {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    let _ = session.shutdown();
+    (app, path, logs)
+}
+
+#[test]
+fn procedures_recorded_in_the_tui_replay_to_what_the_tui_showed() {
+    // The relay test: the log's sidecar says "tui"; the relay event tells the replay.
+    let (live, csv, _logs) = recorded_in_the_tui('2', 'r', 3.0);
+    let (ku, tu, _) = live.ku_tu.expect("the live relay test converged");
+    let mut p = Played::open(&csv, Port::A);
+    assert_eq!(p.app.mode, LabMode::Position);
+    p.to_end();
+    let (rku, rtu, how) = p.app.ku_tu.expect("Ku and Tu from the recording");
+    assert_eq!(how, "relay");
+    assert!(close(rku, ku) && close(rtu, tu), "{rku} {rtu} vs {ku} {tu}");
+
+    // Lab 3's step: the fit of the recording is `nxtscope identify FILE`'s, and the live
+    // one but for its last sample (the live fit has the angle at 10 s, which the log
+    // records with the PWM already off, so the log's step ends a sample earlier).
+    let (live, csv, _logs) = recorded_in_the_tui('3', 's', 10.5);
+    let k = live
+        .fit
+        .as_ref()
+        .expect("the live fit")
+        .model
+        .k_rad_per_s_per_v;
+    let offline = run_json(&["identify", &csv.display().to_string()]);
+    let mut p = Played::open(&csv, Port::A);
+    assert_eq!(p.app.mode, LabMode::Identify);
+    p.to_end();
+    let fit = p.app.fit.as_ref().expect("the fit of the recording");
+    let rk = fit.model.k_rad_per_s_per_v;
+    assert!(
+        close(rk, num(&offline["model"]["k_rad_per_s_per_v"])),
+        "{rk}"
+    );
+    assert!((rk - k).abs() <= 1e-6 * k, "{rk} vs {k}");
+
+    // Paper 001's two runs on B and C.
+    let (live, csv, _logs) = recorded_in_the_tui('5', 's', 4.5);
+    let e = live.cross.as_ref().expect("the live comparison");
+    let mut p = Played::open(&csv, Port::A);
+    assert_eq!(p.app.mode, LabMode::CrossCoupled);
+    p.to_end();
+    let c = p.app.cross.as_ref().expect("E of the recording");
+    assert!(close(c.without.e_rms_dps, e.without.e_rms_dps));
+    assert!(close(c.with.e_rms_dps, e.with.e_rms_dps));
+}
