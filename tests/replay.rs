@@ -531,6 +531,15 @@ fn procedures_recorded_in_the_tui_replay_to_what_the_tui_showed() {
     assert_eq!(how, "relay");
     assert!(close(rku, ku) && close(rtu, tu), "{rku} {rtu} vs {ku} {tu}");
 
+    // The oscillation search: its first row is marked, the search re-runs from there.
+    let (live, csv, _logs) = recorded_in_the_tui('2', 'z', 40.0);
+    let (ku, tu, _) = live.ku_tu.expect("the live search found Ku");
+    let mut p = Played::open(&csv, Port::A);
+    p.to_end();
+    let (rku, rtu, how) = p.app.ku_tu.expect("Ku and Tu from the recording");
+    assert_eq!(how, "Z-N search");
+    assert!(close(rku, ku) && close(rtu, tu), "{rku} {rtu} vs {ku} {tu}");
+
     // Lab 3's step: the fit of the recording is `nxtscope identify FILE`'s, and the live
     // one but for its last sample (the live fit has the angle at 10 s, which the log
     // records with the PWM already off, so the log's step ends a sample earlier).

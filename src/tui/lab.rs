@@ -156,6 +156,8 @@ pub struct Lab {
     origin: (f64, f64),
     /// Ask the procedure to re-base on the next tick (a new one was started).
     rebase: bool,
+    /// The procedure started has not ticked yet (its first row is marked in the log).
+    first_tick: bool,
     pending_setpoint: Option<f64>,
     commands: Receiver<LabCommand>,
     events: Sender<LabEvent>,
@@ -185,6 +187,7 @@ impl Lab {
             proc: Proc::Idle,
             origin: (0.0, 0.0),
             rebase: true,
+            first_tick: false,
             pending_setpoint: None,
             commands,
             events,
@@ -244,6 +247,7 @@ impl Lab {
     fn start(&mut self, name: &'static str, proc: Proc, t_s: f64) {
         self.proc = proc;
         self.rebase = true;
+        self.first_tick = true;
         self.send(LabEvent::Started { name, t_s });
     }
 
@@ -532,6 +536,15 @@ impl Experiment for Lab {
                 f
             }
         };
+        // The oscillation search's first tick carries no event of its own: mark it, so
+        // that a replay of the log knows where the search started.
+        if std::mem::take(&mut self.first_tick)
+            && matches!(self.proc, Proc::Zn(_))
+            && let Some(a) = out[before..].iter_mut().find(|a| a.port == self.port)
+            && a.event.is_empty()
+        {
+            a.event = "zn-search";
+        }
         // Procedures that measure from their start annotate relative set-points: the log
         // and the scope show absolute angles.
         if matches!(self.proc, Proc::Relay(_) | Proc::Zn(_)) {

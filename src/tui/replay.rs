@@ -424,7 +424,7 @@ impl Replay {
                 .rev()
                 .find_map(|s| match s.event.as_str() {
                     "relay" if s.port == self.port => Some(Analysis::Relay),
-                    "level" if s.port == self.port => Some(Analysis::ZnSearch),
+                    "level" | "zn-search" if s.port == self.port => Some(Analysis::ZnSearch),
                     "independent" => Some(Analysis::CrossCoupled),
                     "step" if s.port == self.port && s.setpoint_deg.is_none() => {
                         Some(Analysis::Fit)
@@ -678,17 +678,26 @@ pub fn analyse(
             Ok(AnalysisResult::event(LabEvent::RelayDone(r)))
         }
         Analysis::ZnSearch => {
-            if !rows.iter().any(|s| s.event == "level") {
+            if !rows
+                .iter()
+                .any(|s| s.event == "level" || s.event == "zn-search")
+            {
                 return Err(none(format!(
                     "no oscillation search on port {port} in the samples so far"
                 )));
             }
-            // The search starts with the log (its first tick carries no event).
+            // The latest search recorded in the TUI starts at its "zn-search" event; a
+            // headless run's starts with the log.
+            let start = rows
+                .iter()
+                .rposition(|s| s.event == "zn-search")
+                .unwrap_or(0);
+            let rows = &rows[start..];
             let first = rows[0];
             let cfg = zn_config(params.map(|p| &p["search"]));
             let mut exp = ZnSearchExperiment::new(port, cfg)?;
             let origin = (first.t_s, first.angle_deg);
-            if !rerun(&mut exp, &rows, origin)? {
+            if !rerun(&mut exp, rows, origin)? {
                 return Err(none(format!(
                     "the oscillation search has not found Ku in the samples so far ({} levels)",
                     exp.levels().len()
