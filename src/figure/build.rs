@@ -16,7 +16,7 @@ use crate::control::metrics::{self, DesignSpec};
 use crate::control::pid::PidGains;
 use crate::control::relay;
 use crate::datalog::{Sample, Sidecar};
-use crate::experiment::{CrossCoupledConfig, CrossCoupledExperiment};
+use crate::experiment::{CrossCoupledConfig, CrossCoupledExperiment, SpeedDifference};
 
 /// Paper 000's position model (6), `3920 / (s (s² + 90 s + 2025))` rad/V: the model when
 /// neither the log nor the command line names one.
@@ -778,7 +778,19 @@ fn model_fit(rows: &[&Sample], ctx: &Context) -> Result<Figure, FigureError> {
         });
     }
     let fit = ident::fit_position_step(&t, &y, power, battery, ctx.zeta)?;
+    Ok(position_fit(&fit, ctx))
+}
+
+/// Paper 000 fig. 5 of a position fit already made (the TUI's lab 3).
+pub fn position_fit(fit: &ident::PositionFit, ctx: &Context) -> Figure {
+    let (power, battery) = (fit.pwm_pct, fit.battery_v);
     let m = fit.model;
+    let y: Vec<f64> = fit
+        .model_deg
+        .iter()
+        .zip(&fit.residual_deg)
+        .map(|(m, r)| m + r)
+        .collect();
     let mut top = Panel::new("time since the step (s)", "angle θ (deg)");
     top.weight = 3;
     top.legend = LegendAt::UpperLeft;
@@ -823,17 +835,20 @@ fn model_fit(rows: &[&Sample], ctx: &Context) -> Result<Figure, FigureError> {
         stroke: Stroke::Dotted,
     });
     let (n, d) = m.num_den_rad_per_v();
-    Ok(Figure {
+    Figure {
         kind: FigureKind::ModelFit,
         title: format!("Position model θ/V = {} rad/V", tf_text(&n, &d)),
         subtitle: subtitle(
             ctx,
-            &format!("{power} % step at {battery:.2} V, {} samples", t.len()),
+            &format!(
+                "{power} % step at {battery:.2} V, {} samples",
+                fit.t_s.len()
+            ),
         ),
         panels: vec![top, bottom],
         log_x: false,
         x_max: None,
-    })
+    }
 }
 
 /// Paper 000 fig. 6 and 7: the closed-loop step, predicted and measured.
@@ -1110,13 +1125,27 @@ fn cross_coupled(samples: &[Sample], ctx: &Context) -> Result<Figure, FigureErro
             "the log does not hold both runs (independent, then cross-coupled)",
         ));
     };
+    Ok(cross_coupled_runs(
+        (without, e.e_without()),
+        (with, e.e_with()),
+        ctx,
+    ))
+}
+
+/// Paper 001 fig. 7 of the two runs' summaries and E traces (t s, deg/s) already worked
+/// out (the TUI's mode 5).
+pub fn cross_coupled_runs(
+    (without, e_without): (SpeedDifference, &[(f64, f64)]),
+    (with, e_with): (SpeedDifference, &[(f64, f64)]),
+    ctx: &Context,
+) -> Figure {
     let mut p = Panel::new("time since the run's start (s)", "E = Ω_R − Ω_L (deg/s)");
     p.lines.push(Line::new(
         format!(
             "without cross-coupling: E rms {:.1} deg/s, final count difference {:.0}°",
             without.e_rms_dps, without.final_diff_deg
         ),
-        e.e_without().to_vec(),
+        e_without.to_vec(),
         Rgb::BLUE,
     ));
     p.lines.push(Line::new(
@@ -1124,7 +1153,7 @@ fn cross_coupled(samples: &[Sample], ctx: &Context) -> Result<Figure, FigureErro
             "cc (cross-coupled): E rms {:.1} deg/s, final count difference {:.0}°",
             with.e_rms_dps, with.final_diff_deg
         ),
-        e.e_with().to_vec(),
+        e_with.to_vec(),
         Rgb::VERMILLION,
     ));
     p.y_rules.push(Rule {
@@ -1134,15 +1163,14 @@ fn cross_coupled(samples: &[Sample], ctx: &Context) -> Result<Figure, FigureErro
         stroke: Stroke::Dotted,
     });
     // Room above the traces for the legend.
-    let (lo, hi) = e
-        .e_without()
+    let (lo, hi) = e_without
         .iter()
-        .chain(e.e_with())
+        .chain(e_with)
         .fold((0.0f64, 0.0f64), |(lo, hi), p| (lo.min(p.1), hi.max(p.1)));
     let span = (hi - lo).max(1.0);
     p.y_range = Some((lo - 0.05 * span, hi + 0.35 * span));
     let cfg = ctx.cross;
-    Ok(Figure {
+    Figure {
         kind: FigureKind::CrossCoupled,
         title: format!(
             "Speed difference with and without cross-coupling: E rms × {:.2}",
@@ -1158,7 +1186,7 @@ fn cross_coupled(samples: &[Sample], ctx: &Context) -> Result<Figure, FigureErro
         panels: vec![p],
         log_x: false,
         x_max: None,
-    })
+    }
 }
 
 /// Any log: angle, speed and PWM against time.
