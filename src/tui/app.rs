@@ -800,6 +800,10 @@ impl App {
                 );
                 return Some(Vec::new());
             }
+            (LabMode::SpeedReg, KeyCode::Up | KeyCode::Down | KeyCode::Left | KeyCode::Right) => {
+                self.say("replay: the speed set-point is the log's", true);
+                return Some(Vec::new());
+            }
             // Nothing runs that Esc could abort.
             (_, KeyCode::Esc) => return Some(Vec::new()),
             _ => return None,

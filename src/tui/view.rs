@@ -584,9 +584,14 @@ fn draw_speed(app: &App, f: &mut Frame, body: Rect, panel: Rect) {
     let _ = t0;
     let lines = vec![
         Line::raw(format!(
-            "speed set-point {} %  = {:.1} deg/s (counts per 101 ms)   ↑↓ change",
+            "speed set-point {} %  = {:.1} deg/s (counts per 101 ms)   {}",
             app.speed_pct,
-            f64::from(app.speed_pct) / 0.101
+            f64::from(app.speed_pct) / 0.101,
+            if app.replay.is_some() {
+                "(the log's)"
+            } else {
+                "↑↓ change"
+            }
         )),
         Line::raw(format!(
             "last second: speed {} deg/s, applied PWM {} %",
@@ -594,10 +599,11 @@ fn draw_speed(app: &App, f: &mut Frame, body: Rect, panel: Rect) {
             fmt(mean(&tr.actual_pwm), 1)
         )),
         Line::styled(
-            if app.held {
-                "wheel HELD (d lets go): watch the firmware raise the PWM"
-            } else {
-                "wheel free: d holds it (simulator)"
+            match (app.held, app.replay.is_some()) {
+                (true, false) => "wheel HELD (d lets go): watch the firmware raise the PWM",
+                (true, true) => "wheel HELD in the log: watch the firmware raise the PWM",
+                (false, false) => "wheel free: d holds it (simulator)",
+                (false, true) => "wheel free",
             },
             th.style(if app.held { th.warn } else { th.text }),
         ),
