@@ -83,7 +83,7 @@ impl Played {
     }
 
     /// Play to the end at ×8.
-    fn to_end(&mut self) -> &mut Played {
+    fn play_to_the_end(&mut self) -> &mut Played {
         for _ in 0..3 {
             self.key(KeyCode::Char('>'));
         }
@@ -123,7 +123,7 @@ fn a_replayed_position_run_has_the_sidecars_step_metrics() {
     );
     let mut p = Played::open(&r.csv, Port::A);
     assert_eq!(p.app.mode, LabMode::Position);
-    p.to_end();
+    p.play_to_the_end();
     let m = p.app.metrics.expect("the step's metrics");
     let want = &r.results["step"];
     assert_eq!(m.overshoot_pct, num(&want["overshoot_pct"]));
@@ -162,7 +162,7 @@ fn a_seek_back_shows_what_the_run_showed_then() {
     // To the end at ×8, then back 5 s and 2 s more (×8: 0.25 s of wall).
     let mut seeking = Played::open(&r.csv, Port::A);
     seeking
-        .to_end()
+        .play_to_the_end()
         .key(KeyCode::Char('['))
         .key(KeyCode::Char('['));
     seeking.wall(0.0);
@@ -192,7 +192,7 @@ fn a_replayed_relay_test_gives_the_runs_ku_and_tu() {
     let mut p = Played::open(&r.csv, Port::A);
     assert_eq!(p.app.mode, LabMode::Position);
     assert!(p.app.ku_tu.is_none());
-    p.to_end();
+    p.play_to_the_end();
     let (ku, tu, how) = p.app.ku_tu.expect("Ku and Tu at the end of the log");
     assert_eq!(how, "relay");
     assert_eq!(ku, num(&r.results["ku_pct_per_deg"]));
@@ -216,7 +216,7 @@ fn a_replayed_relay_test_gives_the_runs_ku_and_tu() {
 fn a_replayed_oscillation_search_gives_the_runs_ku_and_tu() {
     let r = run("zn.csv", &["zn-search"]);
     let mut p = Played::open(&r.csv, Port::A);
-    p.to_end();
+    p.play_to_the_end();
     let (ku, tu, how) = p.app.ku_tu.expect("Ku and Tu at the end of the log");
     assert_eq!(how, "Z-N search");
     assert!(close(ku, num(&r.results["ku_pct_per_deg"])), "{ku}");
@@ -230,7 +230,7 @@ fn a_replayed_identification_step_is_fitted_as_the_run_was() {
     assert_eq!(p.app.mode, LabMode::Identify);
     p.wall(2.0);
     assert!(p.app.fit.is_none(), "the fit comes at the end");
-    p.to_end();
+    p.play_to_the_end();
     let fit = p.app.fit.as_ref().expect("the fit");
     let want = &r.results["model"];
     let m = &fit.model;
@@ -246,7 +246,7 @@ fn a_replayed_speed_identification_gives_paper_001s_model() {
     let r = run("si.csv", &["speed-identify", "--profile", "paper001"]);
     let mut p = Played::open(&r.csv, Port::A);
     assert_eq!(p.app.mode, LabMode::Identify);
-    p.to_end();
+    p.play_to_the_end();
     let text = p.app.message.clone().unwrap().text;
     let k = num(&r.results["model"]["k_rpm_per_pct"]);
     let tau = num(&r.results["model"]["tau_s"]);
@@ -267,7 +267,7 @@ fn a_replayed_cross_coupled_run_shows_port_b_and_the_runs_e() {
         "{text}"
     );
     assert_eq!(p.app.mode, LabMode::CrossCoupled);
-    p.to_end();
+    p.play_to_the_end();
     let c = p.app.cross.as_ref().expect("E of both runs");
     assert_eq!(c.without.e_rms_dps, num(&r.results["without"]["e_rms_dps"]));
     assert_eq!(c.with.e_rms_dps, num(&r.results["with"]["e_rms_dps"]));
@@ -294,7 +294,7 @@ fn each_experiment_opens_on_its_lab_screen() {
     );
     let mut p = Played::open(&val.csv, Port::A);
     assert_eq!(p.app.mode, LabMode::Design);
-    p.to_end();
+    p.play_to_the_end();
     let m = p.app.metrics.expect("the measured step");
     assert_eq!(
         m.settling_time_s,
@@ -433,7 +433,9 @@ fn every_way_out_of_a_replay_restores_the_terminal() {
     use nix::sys::signal::Signal;
     let r = run("x.csv", &["position", "--kp", "1", "--kd", "0.02"]);
     let before = std::fs::read_dir(r.csv.parent().unwrap()).unwrap().count();
-    let ways: [(&str, &[u8], Option<Signal>, Option<f64>); 5] = [
+    /// How: keys, a signal, a panic after so many seconds.
+    type Way<'a> = (&'a str, &'a [u8], Option<Signal>, Option<f64>);
+    let ways: [Way; 5] = [
         ("q", b"q", None, None),
         // In raw mode Ctrl-C arrives as the byte 0x03, a key event.
         ("Ctrl-C", &[0x03], None, None),
@@ -526,7 +528,7 @@ fn procedures_recorded_in_the_tui_replay_to_what_the_tui_showed() {
     let (ku, tu, _) = live.ku_tu.expect("the live relay test converged");
     let mut p = Played::open(&csv, Port::A);
     assert_eq!(p.app.mode, LabMode::Position);
-    p.to_end();
+    p.play_to_the_end();
     let (rku, rtu, how) = p.app.ku_tu.expect("Ku and Tu from the recording");
     assert_eq!(how, "relay");
     assert!(close(rku, ku) && close(rtu, tu), "{rku} {rtu} vs {ku} {tu}");
@@ -535,7 +537,7 @@ fn procedures_recorded_in_the_tui_replay_to_what_the_tui_showed() {
     let (live, csv, _logs) = recorded_in_the_tui('2', 'z', 40.0);
     let (ku, tu, _) = live.ku_tu.expect("the live search found Ku");
     let mut p = Played::open(&csv, Port::A);
-    p.to_end();
+    p.play_to_the_end();
     let (rku, rtu, how) = p.app.ku_tu.expect("Ku and Tu from the recording");
     assert_eq!(how, "Z-N search");
     assert!(close(rku, ku) && close(rtu, tu), "{rku} {rtu} vs {ku} {tu}");
@@ -553,7 +555,7 @@ fn procedures_recorded_in_the_tui_replay_to_what_the_tui_showed() {
     let offline = run_json(&["identify", &csv.display().to_string()]);
     let mut p = Played::open(&csv, Port::A);
     assert_eq!(p.app.mode, LabMode::Identify);
-    p.to_end();
+    p.play_to_the_end();
     let fit = p.app.fit.as_ref().expect("the fit of the recording");
     let rk = fit.model.k_rad_per_s_per_v;
     assert!(
@@ -567,7 +569,7 @@ fn procedures_recorded_in_the_tui_replay_to_what_the_tui_showed() {
     let e = live.cross.as_ref().expect("the live comparison");
     let mut p = Played::open(&csv, Port::A);
     assert_eq!(p.app.mode, LabMode::CrossCoupled);
-    p.to_end();
+    p.play_to_the_end();
     let c = p.app.cross.as_ref().expect("E of the recording");
     assert!(close(c.without.e_rms_dps, e.without.e_rms_dps));
     assert!(close(c.with.e_rms_dps, e.with.e_rms_dps));
