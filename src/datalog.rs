@@ -445,8 +445,8 @@ fn sanitize_experiment(experiment: &str) -> String {
     }
 }
 
-/// The current UTC time as `YYYYMMDDTHHMMSSZ`.
-fn compact_utc_now() -> String {
+/// The current UTC time as `YYYYMMDDTHHMMSSZ`, as datalog names start.
+pub fn compact_utc_now() -> String {
     humantime::format_rfc3339_seconds(SystemTime::now())
         .to_string()
         .chars()

@@ -316,3 +316,139 @@ fn trigger_mode_overlays_the_previous_step() {
     assert!(r.app.trigger);
     insta::assert_snapshot!("trigger_two_steps_120x40", r.screen(120, 40).backend());
 }
+
+/// The figure files the status line names after `p`.
+fn written(r: &Rig) -> Vec<std::path::PathBuf> {
+    let m = r.app.message.as_ref().expect("a message after p");
+    assert!(!m.error, "{}", m.text);
+    let list = m.text.strip_prefix("figure written: ").expect(&m.text);
+    list.split(", ").map(std::path::PathBuf::from).collect()
+}
+
+fn png_size(p: &std::path::Path) -> (u32, u32) {
+    let img = image::open(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+    (img.width(), img.height())
+}
+
+#[test]
+fn p_writes_the_screens_figure_to_the_logs_folder() {
+    let mut r = Rig::new();
+    let logs = r._logs.path().to_path_buf();
+    // Mode 3 before its step: nothing to draw, said so, nothing written.
+    r.key(KeyCode::Char('3')).key(KeyCode::Char('p'));
+    let m = r.app.message.clone().unwrap();
+    assert!(m.error && m.text == "no figure: no fit yet: s runs the identification step");
+    assert_eq!(std::fs::read_dir(&logs).map_or(0, |d| d.count()), 0);
+
+    // Mode 2: the latest step against the spec.
+    r.key(KeyCode::Char('2'))
+        .run(0.5)
+        .key(KeyCode::Char('s'))
+        .run(3.0);
+    r.app.refresh();
+    let figs = tui::figure::screen_figures(&r.app).unwrap();
+    assert_eq!(figs.len(), 1);
+    assert!(
+        figs[0].title.starts_with("Position step"),
+        "{}",
+        figs[0].title
+    );
+    let m = r.app.metrics.expect("the step's metrics");
+    let legend = &figs[0].panels[0].y_rules[0].label;
+    assert!(
+        legend.contains(&format!("(measured {:.1} %", m.overshoot_pct)),
+        "the screen's overshoot in the figure: {legend}"
+    );
+    r.key(KeyCode::Char('p'));
+    let files = written(&r);
+    assert_eq!(files.len(), 1);
+    assert!(files[0].starts_with(&logs));
+    assert!(files[0].to_string_lossy().ends_with("_position_step.png"));
+    assert_eq!(png_size(&files[0]), (1600, 1000));
+    // Again: a new file, never over the first.
+    r.key(KeyCode::Char('p'));
+    let again = written(&r);
+    assert_ne!(again[0], files[0]);
+    assert!(files[0].exists() && again[0].exists());
+
+    // The relay test came last: its oscillation, with the Ku and Tu it found.
+    r.key(KeyCode::Char('r')).run(8.0);
+    let (ku, tu, _) = r.app.ku_tu.expect("Ku and Tu");
+
+    let figs = tui::figure::screen_figures(&r.app).unwrap();
+    assert_eq!(
+        figs[0].title,
+        format!("Sustained oscillation: Ku = {ku:.3} %/deg, Tu = {tu:.3} s")
+    );
+
+    // Mode 4: the step predicted and measured, and the Bode plot.
+    r.key(KeyCode::Char('4'))
+        .run(0.5)
+        .key(KeyCode::Char('s'))
+        .run(2.0);
+    r.key(KeyCode::Char('p'));
+    let files = written(&r);
+    assert_eq!(files.len(), 2, "{files:?}");
+    assert!(
+        files[0]
+            .to_string_lossy()
+            .ends_with("_design_closed-loop.png")
+    );
+    assert!(files[1].to_string_lossy().ends_with("_design_bode.png"));
+
+    // Mode 1: speed and applied PWM of what the screen shows.
+    r.key(KeyCode::Char('1')).run(2.0).key(KeyCode::Char('p'));
+    let files = written(&r);
+    assert!(
+        files[0]
+            .to_string_lossy()
+            .ends_with("_speed-reg_speed-pwm.png")
+    );
+    assert_eq!(png_size(&files[0]), (1600, 1000));
+}
+
+#[test]
+fn p_after_identify_and_cross_coupled_draws_their_results() {
+    let mut r = Rig::new();
+    r.key(KeyCode::Char('3'))
+        .run(0.2)
+        .key(KeyCode::Char('s'))
+        .run(10.5);
+    let k = r.app.fit.as_ref().unwrap().model.k_rad_per_s_per_v;
+    let figs = tui::figure::screen_figures(&r.app).unwrap();
+    assert!(
+        figs[0].panels[0].lines[1]
+            .label
+            .contains(&format!("K = {k:.4} rad/s/V")),
+        "{}",
+        figs[0].panels[0].lines[1].label
+    );
+    r.key(KeyCode::Char('p'));
+    assert!(
+        written(&r)[0]
+            .to_string_lossy()
+            .ends_with("_identify_model-fit.png")
+    );
+
+    r.key(KeyCode::Char('5'))
+        .run(0.2)
+        .key(KeyCode::Char('s'))
+        .run(4.5);
+    let c = r.app.cross.clone().unwrap();
+    let figs = tui::figure::screen_figures(&r.app).unwrap();
+    assert!(
+        figs[0].panels[0].lines[1]
+            .label
+            .contains(&format!("E rms {:.1} deg/s", c.with.e_rms_dps))
+    );
+    // While recording, the figure is named after the datalog.
+    r.key(KeyCode::Char('w'));
+    let log = r.app.recording.clone().unwrap();
+    r.key(KeyCode::Char('p'));
+    let f = written(&r);
+    let stem = log.file_stem().unwrap().to_string_lossy().to_string();
+    assert_eq!(
+        f[0].file_name().unwrap().to_string_lossy(),
+        format!("{stem}_cross-coupled.png")
+    );
+}

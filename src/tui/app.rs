@@ -30,6 +30,8 @@ pub enum Action {
     Engine(Control),
     StartRecording,
     StopRecording,
+    /// Write the screen's figure to the logs folder (`p`).
+    Figure,
     /// A replay's playback (only a replay produces these).
     Replay(ReplayCmd),
     Quit,
@@ -180,6 +182,9 @@ pub struct App {
     /// driven then: the keys that would drive one say so instead.
     pub replay: Option<ReplayStatus>,
     last_setpoint: Option<f64>,
+    /// The main port's samples of the last minute, for the figures (`p`).
+    pub history: std::collections::VecDeque<Sample>,
+    history_cap: usize,
 }
 
 fn adjust(v: f64, up: bool, fine: bool) -> f64 {
@@ -260,6 +265,8 @@ impl App {
             quit: false,
             replay: None,
             last_setpoint: None,
+            history: std::collections::VecDeque::with_capacity(capacity),
+            history_cap: capacity,
         }
     }
 
@@ -279,6 +286,10 @@ impl App {
         let t = s.t_s;
         self.now_s = t;
         self.battery_v = s.battery_v;
+        if self.history.len() >= self.history_cap {
+            self.history.pop_front();
+        }
+        self.history.push_back(s.clone());
         let tr = &mut self.traces;
         tr.angle.push(t, s.angle_deg);
         if let Some(sp) = s.setpoint_deg {
@@ -294,7 +305,11 @@ impl App {
         // A step is a change of the set-point (a loop starting to hold where it is is not).
         let changed = s.setpoint_deg.is_some() && s.setpoint_deg != self.last_setpoint;
         self.last_setpoint = s.setpoint_deg;
-        if s.event == "step" && changed {
+        // Nor is one that re-bases after a procedure: its set-point is where the motor is.
+        let moves = s
+            .setpoint_deg
+            .is_some_and(|sp| (sp - s.angle_deg).abs() > 1.0);
+        if s.event == "step" && changed && moves {
             self.steps_s.push(t);
             if self.steps_s.len() > 16 {
                 self.steps_s.remove(0);
@@ -555,6 +570,7 @@ impl App {
             b.clear();
         }
         self.steps_s.clear();
+        self.history.clear();
         self.last_setpoint = None;
         self.now_s = 0.0;
         self.progress = Progress::None;
@@ -713,6 +729,7 @@ impl App {
                 self.message = None;
                 vec![Action::Lab(LabCommand::Mode(m))]
             }
+            KeyCode::Char('p') => vec![Action::Figure],
             KeyCode::Char('w') => {
                 if self.recording.is_some() {
                     vec![Action::StopRecording]

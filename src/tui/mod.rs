@@ -6,6 +6,7 @@
 //! [`run`] opens the terminal, and on every way out stops the motors and restores it.
 
 pub mod app;
+pub mod figure;
 pub mod lab;
 pub mod plot;
 pub mod replay;
@@ -108,6 +109,7 @@ pub fn apply(app: &mut App, session: &Session, actions: Vec<Action>) {
                 session.stop_recording();
                 app.recording = None;
             }
+            Action::Figure => figure::write_and_say(app, &session.logs_dir),
             // Only a replay has a player.
             Action::Replay(_) => {}
             Action::Quit => app.quit = true,
@@ -199,7 +201,15 @@ pub fn run(opts: &TuiOptions) -> Result<(), TuiError> {
                 session: &session,
                 dead,
             };
-            match ui_loop(&mut terminal, &mut app, source, &keys, opts.fps, &signal)? {
+            match ui_loop(
+                &mut terminal,
+                &mut app,
+                source,
+                &keys,
+                opts.fps,
+                &signal,
+                &opts.logs,
+            )? {
                 LoopEnd::Quit => return Ok::<(), TuiError>(()),
                 LoopEnd::Reconnect => {
                     // The old session ended on its error; let go of its brick (a USB
@@ -330,7 +340,15 @@ fn run_replay(
     };
     let outcome = catch_unwind(AssertUnwindSafe(|| {
         let source = Source::Replay(&mut player);
-        ui_loop(&mut terminal, &mut app, source, &keys, opts.fps, &signal)
+        ui_loop(
+            &mut terminal,
+            &mut app,
+            source,
+            &keys,
+            opts.fps,
+            &signal,
+            &opts.logs,
+        )
     }));
     ratatui::restore();
     match outcome {
@@ -363,6 +381,7 @@ fn ui_loop(
     keys: &mpsc::Receiver<std::io::Result<Event>>,
     fps: f64,
     signal: &AtomicBool,
+    logs: &std::path::Path,
 ) -> Result<LoopEnd, TuiError> {
     let frame = Duration::from_secs_f64(1.0 / fps);
     // A test hook: panic after this many seconds, to check that a panic still stops the
@@ -424,10 +443,17 @@ fn ui_loop(
                     if ended && k.code == crossterm::event::KeyCode::Char('R') {
                         return Ok(LoopEnd::Reconnect);
                     }
-                    let actions = app.on_key(k);
+                    let mut actions = app.on_key(k);
                     match &mut source {
                         Source::Live { session, .. } => apply(app, session, actions),
-                        Source::Replay(r) => r.apply(app, actions),
+                        Source::Replay(r) => {
+                            // A replay's figure goes to the logs folder too.
+                            if actions.contains(&Action::Figure) {
+                                actions.retain(|a| *a != Action::Figure);
+                                figure::write_and_say(app, logs);
+                            }
+                            r.apply(app, actions)
+                        }
                     }
                 }
                 Ok(Ok(_)) => {}

@@ -545,7 +545,8 @@ impl Replay {
                     ),
                     false,
                 ),
-                Action::Lab(_) | Action::Engine(_) => {}
+                // The UI loop writes the figure (it knows the logs folder).
+                Action::Lab(_) | Action::Engine(_) | Action::Figure => {}
             }
         }
     }

@@ -982,14 +982,16 @@ fn draw_keys(app: &App, f: &mut Frame, area: Rect) {
             }
         },
         LabMode::SpeedReg => {
-            "↑↓ speed  d hold  space freeze  +- time  w record  1-5 mode  ? help  q quit"
+            "↑↓ speed  d hold  space freeze  +- time  w record  p figure  ? help  q quit"
         }
         LabMode::Position => {
             "↑↓ select ←→ adjust ⏎ type/apply s step r relay z Z-N a apply w rec ? help q quit"
         }
-        LabMode::Identify => "s run step  Esc abort  w record  1-5 mode  t theme  ? help  q quit",
-        LabMode::Design => "D design  s step  ↑↓←→ gains  w record  1-5 mode  ? help  q quit",
-        LabMode::CrossCoupled => "s run  Esc abort  w record  1-5 mode  t theme  ? help  q quit",
+        LabMode::Identify => "s run step  Esc abort  w record  p figure  1-5 mode  ? help  q quit",
+        LabMode::Design => {
+            "D design  s step  ↑↓←→ gains  w record  p figure  1-5 mode  ? help  q quit"
+        }
+        LabMode::CrossCoupled => "s run  Esc abort  w record  p figure  1-5 mode  ? help  q quit",
     };
     f.render_widget(
         Paragraph::new(Span::styled(format!(" {keys}"), th.style(th.border))),
@@ -1013,6 +1015,10 @@ pub const HELP_KEYS: &[(&str, &str)] = &[
         "abort the running experiment; the motor is left stopped",
     ),
     ("w", "start / stop recording a datalog in logs/"),
+    (
+        "p",
+        "write the screen's figure (PNG, 1600×1000) to logs/, next to the datalogs",
+    ),
     ("t", "next colour theme"),
     (
         "space",

@@ -1,0 +1,220 @@
+//! `p`: the figure of the screen shown, written to the logs folder as PNG next to the
+//! datalogs. The figures are the ones `nxtscope plot` draws from a log (one builder,
+//! [`crate::figure::build`]), made from the samples the App keeps (its last minute) and
+//! from the screen's results: mode 1 the speed and applied PWM, mode 2 the latest step
+//! against the spec (or the relay test's / oscillation search's oscillation when that
+//! came last), mode 3 the fit, mode 4 the predicted and measured step and the Bode plot,
+//! mode 5 the speed difference E of the two runs.
+
+use std::path::{Path, PathBuf};
+
+use super::app::App;
+use super::lab::LabMode;
+use crate::datalog::Sample;
+use crate::figure::build::{self, Context};
+use crate::figure::{self, DEFAULT_SIZE_PX, Figure, FigureError, FigureKind};
+
+/// Why no figure was written.
+#[derive(Debug, thiserror::Error)]
+pub enum ScreenFigureError {
+    /// The screen has nothing to draw yet.
+    #[error("{0}")]
+    Nothing(&'static str),
+    #[error(transparent)]
+    Figure(#[from] FigureError),
+    #[error("{}: {source}", .path.display())]
+    Dir {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+}
+
+/// What the App knows of the run, as a figure's context.
+pub fn context(app: &App) -> Context {
+    let source = match (&app.replay, &app.recording) {
+        (Some(r), _) => format!("replay of {}", r.file),
+        (None, Some(p)) => format!(
+            "live, recording {}",
+            p.file_name()
+                .map_or_else(String::new, |n| n.to_string_lossy().into())
+        ),
+        (None, None) => "live session".to_string(),
+    };
+    let mut c = Context::bare(source);
+    c.experiment = "tui".to_string();
+    c.backend = app.backend_name.clone();
+    c.period_s = app.period_s;
+    c.spec = app.spec;
+    c.band = app.band;
+    c.gains = Some(app.gains);
+    c.battery_v = (app.battery_v > 0.0).then_some(app.battery_v);
+    let (n, d, _) = app.model();
+    c.model = Some((n, d));
+    if let Some((ku, tu, _)) = app.ku_tu {
+        c.ku_pct_per_deg = Some(ku);
+        c.tu_s = Some(tu);
+    }
+    c.ports = vec![app.port];
+    c
+}
+
+/// The procedure that came last in `rows`: its row and experiment name ("relay",
+/// "zn-search") if it is an oscillation, else `None` (a step came later, or none ran).
+fn last_oscillation(rows: &[Sample]) -> Option<(usize, &'static str)> {
+    let refs: Vec<&Sample> = rows.iter().collect();
+    let i = (0..rows.len()).rev().find(|&i| {
+        matches!(rows[i].event.as_str(), "relay" | "zn-search") || build::is_step(&refs, i)
+    })?;
+    match rows[i].event.as_str() {
+        "relay" => Some((i, "relay")),
+        "zn-search" => Some((i, "zn-search")),
+        _ => None,
+    }
+}
+
+/// The figures of the screen `app` shows (mode 4 has two: the step and the Bode plot).
+pub fn screen_figures(app: &App) -> Result<Vec<Figure>, ScreenFigureError> {
+    let mut ctx = context(app);
+    let rows: Vec<Sample> = app.history.iter().cloned().collect();
+    let port = app.port;
+    let none_yet = |why| ScreenFigureError::Nothing(why);
+    Ok(match app.mode {
+        LabMode::SpeedReg => {
+            // What the screen shows: the time base up to the newest sample (or the freeze).
+            let t1 = app.frozen_at_s.unwrap_or(app.now_s);
+            let shown: Vec<Sample> = rows
+                .into_iter()
+                .filter(|s| s.t_s >= t1 - app.timebase_s && s.t_s <= t1)
+                .collect();
+            if shown.len() < 2 {
+                return Err(none_yet("no samples on the screen yet"));
+            }
+            ctx.experiment = "speed-reg".to_string();
+            vec![build::figure(FigureKind::SpeedPwm, &shown, port, &ctx)?]
+        }
+        LabMode::Position => match last_oscillation(&rows) {
+            Some((i, name)) => {
+                ctx.experiment = name.to_string();
+                vec![build::figure(
+                    FigureKind::Oscillation,
+                    &rows[i..],
+                    port,
+                    &ctx,
+                )?]
+            }
+            None => {
+                let refs: Vec<&Sample> = rows.iter().collect();
+                if !(0..refs.len()).any(|i| build::is_step(&refs, i)) {
+                    return Err(none_yet("no step yet: s makes one"));
+                }
+                ctx.experiment = "position".to_string();
+                vec![build::figure(FigureKind::Step, &rows, port, &ctx)?]
+            }
+        },
+        LabMode::Identify => {
+            let fit = app
+                .fit
+                .as_ref()
+                .ok_or(none_yet("no fit yet: s runs the identification step"))?;
+            ctx.experiment = "identify".to_string();
+            vec![build::position_fit(fit, &ctx)]
+        }
+        LabMode::Design => {
+            let mut v = Vec::new();
+            let refs: Vec<&Sample> = rows.iter().collect();
+            if (0..refs.len()).any(|i| build::is_step(&refs, i)) {
+                ctx.experiment = "validate".to_string();
+                v.push(build::figure(FigureKind::ClosedLoop, &rows, port, &ctx)?);
+            }
+            v.push(build::bode(&ctx)?);
+            v
+        }
+        LabMode::CrossCoupled => {
+            let c = app
+                .cross
+                .as_ref()
+                .ok_or(none_yet("no comparison yet: s runs both runs"))?;
+            ctx.experiment = "cross-coupled".to_string();
+            vec![build::cross_coupled_runs(
+                (c.without, &c.e_without),
+                (c.with, &c.e_with),
+                &ctx,
+            )]
+        }
+    })
+}
+
+/// A name in `dir` that is not taken: `stem.png`, else `stem_2.png`, `stem_3.png`, ...
+fn free_path(dir: &Path, stem: &str) -> PathBuf {
+    let mut n = 1;
+    loop {
+        let p = if n == 1 {
+            dir.join(format!("{stem}.png"))
+        } else {
+            dir.join(format!("{stem}_{n}.png"))
+        };
+        if !p.exists() || n >= 1000 {
+            return p;
+        }
+        n += 1;
+    }
+}
+
+/// Write the screen's figures to `dir` as PNG: named after the datalog being recorded
+/// (`<its name>_<kind>.png`), else `<UTC time>_<mode>_<kind>.png`; never over a file.
+pub fn write_screen_figures(app: &App, dir: &Path) -> Result<Vec<PathBuf>, ScreenFigureError> {
+    let figs = screen_figures(app)?;
+    std::fs::create_dir_all(dir).map_err(|source| ScreenFigureError::Dir {
+        path: dir.to_path_buf(),
+        source,
+    })?;
+    let base = match &app.recording {
+        Some(p) => p
+            .file_stem()
+            .map_or_else(|| "tui".to_string(), |s| s.to_string_lossy().into()),
+        None => format!(
+            "{}_{}",
+            crate::datalog::compact_utc_now(),
+            mode_name(app.mode)
+        ),
+    };
+    let mut out = Vec::new();
+    for f in figs {
+        let path = free_path(dir, &format!("{base}_{}", f.kind.name()));
+        figure::save(&f, &path, DEFAULT_SIZE_PX)?;
+        out.push(path);
+    }
+    Ok(out)
+}
+
+fn mode_name(m: LabMode) -> &'static str {
+    match m {
+        LabMode::SpeedReg => "speed-reg",
+        LabMode::Position => "position",
+        LabMode::Identify => "identify",
+        LabMode::Design => "design",
+        LabMode::CrossCoupled => "cross-coupled",
+    }
+}
+
+/// `p`: write the screen's figures to `dir` and say where (or why not) in the status
+/// line.
+pub fn write_and_say(app: &mut App, dir: &Path) {
+    let (text, error) = match write_screen_figures(app, dir) {
+        Ok(paths) => (
+            format!(
+                "figure written: {}",
+                paths
+                    .iter()
+                    .map(|p| p.display().to_string())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
+            false,
+        ),
+        Err(ScreenFigureError::Nothing(why)) => (format!("no figure: {why}"), true),
+        Err(e) => (format!("cannot write the figure: {e}"), true),
+    };
+    app.say(text, error);
+}
