@@ -25,8 +25,9 @@ use crate::import::{AngleUnit, ImportError, TimeUnit};
 /// nxtscope: a terminal oscilloscope and PID tuner for LEGO Mindstorms NXT motors.
 ///
 /// Without a command it opens the live scope and tuner on the simulated motor (press ?
-/// for the keys). The commands run the labs of the two NXT control papers headless and
-/// write every run as a CSV datalog with a JSON sidecar in `logs/`.
+/// for the keys; p writes the screen's figure). The commands run the labs of the two NXT
+/// control papers headless and write every run as a CSV datalog with a JSON sidecar in
+/// `logs/`; `plot` draws a run's lab-report figure.
 #[derive(Debug, Parser)]
 #[command(name = "nxtscope", version)]
 pub struct Cli {
@@ -39,8 +40,9 @@ pub struct Cli {
 /// Options of the TUI (no command).
 #[derive(Debug, Clone, Args)]
 pub struct TuiArgs {
-    /// The brick: sim, usb, or serial:PATH (a Bluetooth serial port such as /dev/rfcomm0,
-    /// or the pseudo-terminal of `nxtscope emulate`).
+    /// The brick: sim, usb, serial:PATH (a Bluetooth serial port such as /dev/rfcomm0,
+    /// or the pseudo-terminal of `nxtscope emulate`), or replay:FILE to play a saved
+    /// datalog through the scope (k pause, < > speed, [ ] seek).
     #[arg(long, default_value = "sim")]
     pub backend: BackendSpec,
     /// Output port of the motor.
