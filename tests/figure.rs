@@ -172,7 +172,7 @@ fn step_figure_draws_the_spec_and_says_pass_or_fail() {
     assert_eq!(r["spec_pass"], true);
     let svg = plot_both(dir.path(), &csv, &[], "step", &[BLUE, VERMILLION]);
     assert!(svg.contains("Position step 0° → 500°: meets the design spec"));
-    assert!(svg.contains(&format!("overshoot limit 5 % (measured {os:.1} %: pass)")));
+    assert!(svg.contains(&format!("overshoot limit 5 % (measured {os:.2} %: pass)")));
     assert!(svg.contains(&format!("settling limit 1 s (measured {ts:.2} s: pass)")));
     assert!(svg.contains("settling band ±2 %"));
     assert!(svg.contains("time since the step (s)") && svg.contains("angle θ (deg)"));
@@ -182,7 +182,7 @@ fn step_figure_draws_the_spec_and_says_pass_or_fail() {
     run_json(&["plot", &csv, "-o", &out, "--max-overshoot", "0.1"]);
     let svg = std::fs::read_to_string(&out).unwrap();
     assert!(svg.contains("does NOT meet the design spec"));
-    assert!(svg.contains(&format!("overshoot limit 0.1 % (measured {os:.1} %: FAIL)")));
+    assert!(svg.contains(&format!("overshoot limit 0.1 % (measured {os:.2} %: FAIL)")));
 }
 
 #[test]
@@ -514,7 +514,7 @@ fn a_run_draws_its_own_figure_with_figure() {
     assert_eq!(r["figure"], fig.as_str());
     let svg = std::fs::read_to_string(&fig).unwrap();
     let os = r["step"]["overshoot_pct"].as_f64().unwrap();
-    assert!(svg.contains(&format!("overshoot limit 5 % (measured {os:.1} %: pass)")));
+    assert!(svg.contains(&format!("overshoot limit 5 % (measured {os:.2} %: pass)")));
     // The same figure as plot draws from the saved log.
     let again = arg(dir.path(), "again.svg");
     run_json(&["plot", &csv, "-o", &again]);

@@ -356,7 +356,7 @@ fn p_writes_the_screens_figure_to_the_logs_folder() {
     let m = r.app.metrics.expect("the step's metrics");
     let legend = &figs[0].panels[0].y_rules[0].label;
     assert!(
-        legend.contains(&format!("(measured {:.1} %", m.overshoot_pct)),
+        legend.contains(&format!("(measured {:.2} %", m.overshoot_pct)),
         "the screen's overshoot in the figure: {legend}"
     );
     r.key(KeyCode::Char('p'));

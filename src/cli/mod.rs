@@ -219,11 +219,13 @@ pub struct PlotArgs {
     /// Settling band, as a fraction of the step (default: the run's, else 0.02).
     #[arg(long, allow_negative_numbers = true)]
     pub band: Option<f64>,
-    /// PID gains for closed-loop and bode, in %/deg, %/(deg·s), %·s/deg (default: the run's).
+    /// Proportional gain for closed-loop and bode, in % per degree (default: the run's).
     #[arg(long, allow_negative_numbers = true)]
     pub kp: Option<f64>,
+    /// Integral gain, in % per (degree·second); goes with --kp.
     #[arg(long, allow_negative_numbers = true)]
     pub ki: Option<f64>,
+    /// Derivative gain, in %·s per degree; goes with --kp.
     #[arg(long, allow_negative_numbers = true)]
     pub kd: Option<f64>,
     /// Model numerator, rad/V, descending powers of s (default: the run's, else paper 000's (6)).

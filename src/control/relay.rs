@@ -5,10 +5,11 @@
 //! successive peak amplitudes, which is below 1 for a damped loop, 1 at the ultimate
 //! gain, and above 1 past it.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// Settings of a relay test.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
 pub struct RelayConfig {
     /// Relay amplitude d, in % PWM (bounded to 1..=100; 40 by default).
     pub amplitude_pct: f64,

@@ -11,6 +11,7 @@ use crate::backend::{OutputCommand, Port};
 
 /// Settings of the cross-coupled comparison.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
 pub struct CrossCoupledConfig {
     /// Power of both motors, in % (paper 001: 90).
     pub power_pct: f64,

@@ -3,7 +3,7 @@
 //! after a small set-point step, until the oscillation is sustained; the bracket between
 //! the last damped and the first growing level is then refined by bisection.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use serde_json::json;
 
 use super::{Actuation, Experiment, ExperimentError, Flow, Tick};
@@ -12,7 +12,8 @@ use crate::control::relay::analyse_oscillation;
 use crate::control::tuning;
 
 /// Settings of the oscillation search.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
 pub struct ZnSearchConfig {
     /// The first gain tried, in % per degree.
     pub kp_start: f64,

@@ -598,47 +598,36 @@ fn step(rows: &[&Sample], ctx: &Context) -> Result<Figure, FigureError> {
         )
         .stroked(Stroke::Dashed),
     );
-    let verdict = |item: &str| {
-        checks
-            .iter()
-            .find(|c| c.item == item)
-            .map(|c| if c.pass { "pass" } else { "FAIL" })
-    };
-    if let Some(os) = ctx.spec.max_overshoot_pct {
-        top.y_rules.push(Rule {
-            label: format!(
-                "overshoot limit {os} % (measured {:.1} %: {})",
-                m.overshoot_pct,
-                verdict("overshoot").unwrap_or("—")
-            ),
-            at: sp + step * os / 100.0,
-            color: Rgb::VERMILLION,
-            stroke: Stroke::Dashed,
-        });
-    }
-    if let Some(ts) = ctx.spec.max_settling_time_s {
-        top.x_rules.push(Rule {
-            label: format!(
-                "settling limit {ts} s (measured {}: {})",
-                fmt_opt(m.settling_time_s, "s", 2),
-                verdict("settling").unwrap_or("—")
-            ),
-            at: ts,
-            color: Rgb::PURPLE,
-            stroke: Stroke::Dashed,
-        });
-    }
-    if let Some(tr) = ctx.spec.max_rise_time_s {
-        top.x_rules.push(Rule {
-            label: format!(
-                "rise limit {tr} s (measured {}: {})",
-                fmt_opt(m.rise_time_s, "s", 2),
-                verdict("rise").unwrap_or("—")
-            ),
-            at: tr,
-            color: Rgb::SKY,
-            stroke: Stroke::Dotted,
-        });
+    // Each limit of the spec, with the measured value and the verdict in the legend.
+    for c in &checks {
+        let measured = c
+            .value
+            .map_or("never".to_string(), |v| format!("{v:.2} {}", c.unit));
+        let label = format!(
+            "{} limit {} {} (measured {measured}: {})",
+            c.item,
+            c.limit,
+            c.unit,
+            if c.pass { "pass" } else { "FAIL" }
+        );
+        match c.item {
+            "overshoot" => top.y_rules.push(Rule {
+                label,
+                at: sp + step * c.limit / 100.0,
+                color: Rgb::VERMILLION,
+                stroke: Stroke::Dashed,
+            }),
+            item => top.x_rules.push(Rule {
+                label,
+                at: c.limit,
+                color: if item == "settling" {
+                    Rgb::PURPLE
+                } else {
+                    Rgb::SKY
+                },
+                stroke: Stroke::Dashed,
+            }),
+        }
     }
     if let Some(ts) = m.settling_time_s {
         let y_at = rows

@@ -177,20 +177,11 @@ pub fn run(opts: &TuiOptions) -> Result<(), TuiError> {
         themes,
         theme,
     );
-    if let Some(w) = warning {
-        app.message = Some(Message {
-            text: format!("{w}; using the built-in theme"),
-            error: true,
-        });
-    }
-    let signal = crate::engine::stop_on_signals()?;
-    let mut terminal = ratatui::init();
-    let keys = match spawn_keys() {
-        Ok(k) => k,
+    let (signal, mut terminal, keys) = match open_terminal(&mut app, warning) {
+        Ok(t) => t,
         Err(e) => {
             let _ = session.shutdown();
-            ratatui::restore();
-            return Err(e.into());
+            return Err(e);
         }
     };
     // No brick behind the session (a reconnect failed): R may try again.
@@ -292,6 +283,31 @@ pub fn run(opts: &TuiOptions) -> Result<(), TuiError> {
 
 /// Keys are read on a thread of their own: crossterm's poll can spin without returning
 /// when the terminal hangs up, and the UI loop must still see SIGHUP and leave.
+type Keys = mpsc::Receiver<std::io::Result<Event>>;
+
+/// Say a theme file's `warning` in the status line, stop on signals, take the terminal
+/// and start reading keys; the terminal is given back if the last fails.
+fn open_terminal(
+    app: &mut App,
+    warning: Option<String>,
+) -> Result<(std::sync::Arc<AtomicBool>, ratatui::DefaultTerminal, Keys), TuiError> {
+    if let Some(w) = warning {
+        app.message = Some(Message {
+            text: format!("{w}; using the built-in theme"),
+            error: true,
+        });
+    }
+    let signal = crate::engine::stop_on_signals()?;
+    let terminal = ratatui::init();
+    match spawn_keys() {
+        Ok(keys) => Ok((signal, terminal, keys)),
+        Err(e) => {
+            ratatui::restore();
+            Err(e.into())
+        }
+    }
+}
+
 fn spawn_keys() -> std::io::Result<mpsc::Receiver<std::io::Result<Event>>> {
     let (key_tx, keys) = mpsc::channel();
     std::thread::Builder::new()
@@ -323,21 +339,7 @@ fn run_replay(
     let period_s = player.period_s().unwrap_or(opts.period_s);
     let mut app = App::new(port, "replay", period_s, START_GAINS, themes, theme);
     player.attach(&mut app);
-    if let Some(w) = warning {
-        app.message = Some(Message {
-            text: format!("{w}; using the built-in theme"),
-            error: true,
-        });
-    }
-    let signal = crate::engine::stop_on_signals()?;
-    let mut terminal = ratatui::init();
-    let keys = match spawn_keys() {
-        Ok(k) => k,
-        Err(e) => {
-            ratatui::restore();
-            return Err(e.into());
-        }
-    };
+    let (signal, mut terminal, keys) = open_terminal(&mut app, warning)?;
     let outcome = catch_unwind(AssertUnwindSafe(|| {
         let source = Source::Replay(&mut player);
         ui_loop(

@@ -664,7 +664,7 @@ pub fn analyse(
             let first = rows[0];
             let a0 = first.angle_deg;
             let sp = first.setpoint_deg.map_or(0.0, |sp| sp - a0);
-            let cfg = relay_config(params.map(|p| &p["relay"]));
+            let cfg: RelayConfig = config_of(params.map(|p| &p["relay"]));
             let mut exp = RelayExperiment::new(port, sp, cfg)?;
             if !rerun(&mut exp, rows, (first.t_s, a0))? {
                 return Err(none(format!(
@@ -695,7 +695,7 @@ pub fn analyse(
                 .unwrap_or(0);
             let rows = &rows[start..];
             let first = rows[0];
-            let cfg = zn_config(params.map(|p| &p["search"]));
+            let cfg: ZnSearchConfig = config_of(params.map(|p| &p["search"]));
             let mut exp = ZnSearchExperiment::new(port, cfg)?;
             let origin = (first.t_s, first.angle_deg);
             if !rerun(&mut exp, rows, origin)? {
@@ -860,54 +860,11 @@ fn cross_rows(samples: &[Sample]) -> Vec<(f64, f64, f64)> {
     rows
 }
 
-/// A number from the sidecar's JSON, if it is there.
-fn num(v: &serde_json::Value, key: &str) -> Option<f64> {
-    v.get(key).and_then(serde_json::Value::as_f64)
-}
-
-/// A count from the sidecar's JSON, if it is there.
-fn count(v: &serde_json::Value, key: &str) -> Option<usize> {
-    v.get(key)
-        .and_then(serde_json::Value::as_u64)
-        .and_then(|n| usize::try_from(n).ok())
-}
-
-/// The relay test's settings as the sidecar's `params.relay` records them (the
-/// defaults for what it does not have).
-fn relay_config(v: Option<&serde_json::Value>) -> RelayConfig {
-    let d = RelayConfig::default();
-    let Some(v) = v else { return d };
-    RelayConfig {
-        amplitude_pct: num(v, "amplitude_pct").unwrap_or(d.amplitude_pct),
-        bias_pct: num(v, "bias_pct").unwrap_or(d.bias_pct),
-        hysteresis_deg: num(v, "hysteresis_deg").unwrap_or(d.hysteresis_deg),
-        excursion_limit_deg: num(v, "excursion_limit_deg").unwrap_or(d.excursion_limit_deg),
-        ignore_cycles: count(v, "ignore_cycles").unwrap_or(d.ignore_cycles),
-        max_peaks: count(v, "max_peaks").unwrap_or(d.max_peaks),
-        tolerance: num(v, "tolerance").unwrap_or(d.tolerance),
-        switch_timeout_s: num(v, "switch_timeout_s").unwrap_or(d.switch_timeout_s),
-        interpolate: v
-            .get("interpolate")
-            .and_then(serde_json::Value::as_bool)
-            .unwrap_or(d.interpolate),
-        resolution_deg: num(v, "resolution_deg").unwrap_or(d.resolution_deg),
-    }
-}
-
-/// The oscillation search's settings as the sidecar's `params.search` records them.
-fn zn_config(v: Option<&serde_json::Value>) -> ZnSearchConfig {
-    let d = ZnSearchConfig::default();
-    let Some(v) = v else { return d };
-    ZnSearchConfig {
-        kp_start: num(v, "kp_start").unwrap_or(d.kp_start),
-        factor: num(v, "factor").unwrap_or(d.factor),
-        step_deg: num(v, "step_deg").unwrap_or(d.step_deg),
-        level_s: num(v, "level_s").unwrap_or(d.level_s),
-        excursion_deg: num(v, "excursion_deg").unwrap_or(d.excursion_deg),
-        band: num(v, "band").unwrap_or(d.band),
-        bracket_ratio: num(v, "bracket_ratio").unwrap_or(d.bracket_ratio),
-        max_levels: count(v, "max_levels").unwrap_or(d.max_levels),
-    }
+/// A procedure's settings as the sidecar's params record them (serde's defaults for what
+/// they do not have, or for a value of the wrong type).
+fn config_of<T: serde::de::DeserializeOwned + Default>(v: Option<&serde_json::Value>) -> T {
+    v.and_then(|v| serde_json::from_value(v.clone()).ok())
+        .unwrap_or_default()
 }
 
 #[cfg(test)]
