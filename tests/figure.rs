@@ -133,7 +133,12 @@ fn oscillation_figures_mark_ku_and_tu_of_the_run() {
         texts(&svg).contains(&format!("Tu = {tu:.3} s")),
         "the Tu span's label"
     );
-    assert!(svg.contains("relay test: Ku = 4d/(πa)"));
+    let a = r["amplitude_deg"].as_f64().unwrap();
+    assert!(svg.contains(&format!(
+        "relay test: Ku = 4d/(πa) with d = 40 %, a = {a:.1}°"
+    )));
+    // Ku = 4d/(πa), as the figure says.
+    assert!((ku - 4.0 * 40.0 / (std::f64::consts::PI * a)).abs() < 1e-9);
 
     // The oscillation search: only the last level (Kp = Ku) is drawn.
     let csv = arg(dir.path(), "zn.csv");

@@ -48,6 +48,8 @@ pub struct Context {
     /// Ku (%/deg) and Tu (s), as the run found them.
     pub ku_pct_per_deg: Option<f64>,
     pub tu_s: Option<f64>,
+    /// The relay test's relay amplitude d (%) and the oscillation's amplitude a (deg).
+    pub relay_d_a: Option<(f64, f64)>,
     /// The step's PWM, in % (a foreign log without a PWM column).
     pub power_pct: Option<f64>,
     /// A step set-point, in deg (a foreign log without a set-point).
@@ -78,6 +80,7 @@ impl Context {
             model: None,
             ku_pct_per_deg: None,
             tu_s: None,
+            relay_d_a: None,
             power_pct: None,
             setpoint_deg: None,
             zeta: Zeta::Fixed1,
@@ -129,6 +132,12 @@ impl Context {
         }
         c.ku_pct_per_deg = r.get("ku_pct_per_deg").and_then(f);
         c.tu_s = r.get("tu_s").and_then(f);
+        if let (Some(d), Some(a)) = (
+            r.get("relay_pct").and_then(f),
+            r.get("amplitude_deg").and_then(f),
+        ) {
+            c.relay_d_a = Some((d, a));
+        }
         if let Some(z) = r.get("model").and_then(|m| m.get("zeta")).and_then(f)
             && z != 1.0
         {
@@ -492,10 +501,12 @@ fn oscillation(rows: &[&Sample], ctx: &Context) -> Result<Figure, FigureError> {
     let extra = match &osc {
         Some(o) => format!(
             "{}; peak ratio {:.3} ({})",
-            if ctx.experiment == "relay" {
-                "relay test: Ku = 4d/(πa)"
-            } else {
-                "Kp raised until the oscillation lasts: Ku is that Kp"
+            match (ctx.experiment.as_str(), ctx.relay_d_a) {
+                ("relay", Some((d, a))) => {
+                    format!("relay test: Ku = 4d/(πa) with d = {d} %, a = {a:.1}°")
+                }
+                ("relay", None) => "relay test: Ku = 4d/(πa)".to_string(),
+                _ => "Kp raised until the oscillation lasts: Ku is that Kp".to_string(),
             },
             o.ratio,
             if (o.ratio - 1.0).abs() <= 0.05 {
@@ -748,7 +759,7 @@ fn model_fit(rows: &[&Sample], ctx: &Context) -> Result<Figure, FigureError> {
         let mut bottom = Panel::new("time since the step (s)", "error (rpm)");
         bottom.weight = 2;
         bottom.lines.push(Line {
-            width: 1,
+            width: 2,
             ..Line::new(
                 "measured − model",
                 fit.t_s
@@ -817,7 +828,7 @@ pub fn position_fit(fit: &ident::PositionFit, ctx: &Context) -> Figure {
     let mut bottom = Panel::new("time since the step (s)", "error (deg)");
     bottom.weight = 2;
     bottom.lines.push(Line {
-        width: 1,
+        width: 2,
         ..Line::new(
             format!("measured − model (RMSE {:.2}°)", m.rmse_deg),
             fit.t_s

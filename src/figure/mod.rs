@@ -130,14 +130,14 @@ pub struct Line {
 }
 
 impl Line {
-    /// A solid line, 2 px wide.
+    /// A solid line, 3 px wide (at 1000 px high).
     pub fn new(label: impl Into<String>, points: Vec<(f64, f64)>, color: Rgb) -> Line {
         Line {
             label: label.into(),
             points,
             color,
             stroke: Stroke::Solid,
-            width: 2,
+            width: 3,
         }
     }
 
@@ -355,8 +355,14 @@ fn draw_err<E: std::fmt::Display>(e: E) -> FigureError {
 struct Scale(f64);
 
 impl Scale {
+    /// A text size or a distance (at least 8 px).
     fn px(&self, at_1000: f64) -> u32 {
         (at_1000 * self.0).round().max(8.0) as u32
+    }
+
+    /// A line width (at least 1 px).
+    fn stroke(&self, at_1000: u32) -> u32 {
+        (f64::from(at_1000) * self.0).round().max(1.0) as u32
     }
 }
 
@@ -493,7 +499,7 @@ fn pow10_label(v: f64) -> String {
 }
 
 fn style(color: Rgb, width: u32, sc: &Scale) -> ShapeStyle {
-    color.rgb().stroke_width(sc.px(f64::from(width)).max(1))
+    color.rgb().stroke_width(sc.stroke(width))
 }
 
 fn draw_panel<DB: DrawingBackend>(
@@ -728,7 +734,7 @@ fn draw_line<'a, DB: DrawingBackend + 'a>(
     .map_err(draw_err)?;
     if !l.label.is_empty() {
         let c = l.color.rgb();
-        let w = sc.px(f64::from(l.width)).max(1);
+        let w = sc.stroke(l.width);
         let len = sc.px(36.0) as i32;
         let dashed = l.stroke != Stroke::Solid;
         ann.label(&l.label).legend(move |(x, y)| {
