@@ -241,7 +241,7 @@ fn closed_loop_figure_draws_the_runs_prediction() {
     let m = &r["measured"];
     let svg = plot_both(dir.path(), &csv, &[], "closed-loop", &[VERMILLION, BLUE]);
     assert!(svg.contains(&format!(
-        "predicted by the model 3920/(s^3 + 90s^2 + 2025s): rise {:.2} s, overshoot {:.1} %",
+        "predicted by the model 3920/(s³ + 90s² + 2025s): rise {:.2} s, overshoot {:.1} %",
         p["rise_time_s"].as_f64().unwrap(),
         p["overshoot_pct"].as_f64().unwrap()
     )));
@@ -262,7 +262,8 @@ fn bode_figure_marks_the_margins_that_margins_reports() {
     let dir = tempfile::tempdir().unwrap();
     let m = run_json(&["margins", "--kp", "1", "--ki", "0.2", "--kd", "0.02"]);
     let d = &m["discrete"];
-    let gm_db = 20.0 * d["gain_margin"].as_f64().unwrap().log10();
+    let gm = d["gain_margin"].as_f64().unwrap();
+    let gm_db = 20.0 * gm.log10();
     let pm = d["phase_margin_deg"].as_f64().unwrap();
     let svg = plot_both(
         dir.path(),
@@ -272,7 +273,7 @@ fn bode_figure_marks_the_margins_that_margins_reports() {
         &[BLUE],
     );
     assert!(svg.contains(&format!(
-        "gain margin {gm_db:.2} dB at ω = {:.2} rad/s",
+        "gain margin {gm:.3} ({gm_db:.2} dB) at ω = {:.2} rad/s",
         d["phase_crossover_rad_s"].as_f64().unwrap()
     )));
     assert!(svg.contains(&format!(
@@ -306,7 +307,11 @@ fn cross_coupled_figure_shows_e_of_both_runs() {
     let svg = plot_both(dir.path(), &csv, &[], "cross-coupled", &[BLUE, VERMILLION]);
     // The figure's E is the run's, to the digit: the same accounting of the log.
     assert!(svg.contains(&format!("without cross-coupling: E rms {without:.1} deg/s")));
-    assert!(svg.contains(&format!("cc (cross-coupled): E rms {with:.1} deg/s")));
+    assert!(svg.contains(&format!("with cross-coupling (cc): E rms {with:.1} deg/s")));
+    assert!(svg.contains(&format!(
+        "cross-coupling leaves {:.0} % of its RMS",
+        100.0 * with / without
+    )));
     assert!(svg.contains("E = Ω_R − Ω_L (deg/s)"));
 }
 
@@ -331,7 +336,24 @@ fn figure_errors_say_what_is_wrong() {
         "{e}"
     );
     let e = run_err(&["plot", &csv, "-o", &arg(dir.path(), "none/x.png")]);
-    assert!(e.contains("none/x.png: cannot write the figure"), "{e}");
+    assert!(
+        e.contains(&format!(
+            "none/x.png: cannot write the figure: the folder {} does not exist",
+            arg(dir.path(), "none")
+        )),
+        "{e}"
+    );
+    // A run is refused before it starts, not after.
+    let e = run_err(&[
+        "run",
+        "position",
+        "--out",
+        &arg(dir.path(), "never2.csv"),
+        "--figure",
+        &arg(dir.path(), "none/x.png"),
+    ]);
+    assert!(e.contains("does not exist"), "{e}");
+    assert!(!dir.path().join("never2.csv").exists());
     let e = run_err(&["plot", &csv, "-o", &arg(dir.path(), "x.png"), "--port", "C"]);
     assert!(e.contains("no rows for port C (the log has port A)"), "{e}");
     let e = run_err(&["plot", "-o", &arg(dir.path(), "x.png")]);
@@ -426,7 +448,9 @@ fn import_of_a_foreign_csv_with_millisecond_times() {
         svg.contains(&format!("K = {k:.4} rad/s/V")),
         "the fit of identify"
     );
-    assert!(svg.contains("100 % step at 8.28 V, 299 samples"));
+    assert!(svg.contains(
+        "100 % step at 8.28 V (assumed: the log has no battery; give --battery), 299 samples"
+    ));
     let png_out = arg(dir.path(), "trace.png");
     let mut a = vec!["plot", p.as_str(), "-o", &png_out];
     a.extend_from_slice(&map);
@@ -538,4 +562,46 @@ fn a_run_draws_its_own_figure_with_figure() {
         "{e}"
     );
     assert!(!dir.path().join("never.csv").exists());
+}
+
+#[test]
+fn plot_options_choose_the_range_the_title_and_the_gains() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = arg(dir.path(), "val.csv");
+    let r = run_json(&[
+        "run", "validate", "--kp", "1", "--ki", "0.2", "--kd", "0.02", "--out", &csv,
+    ]);
+    let out = arg(dir.path(), "a.svg");
+    // The log's gains, to four significant digits.
+    run_json(&["plot", &csv, "-o", &out]);
+    let svg = std::fs::read_to_string(&out).unwrap();
+    assert!(svg.contains("Kp 1 %/deg, Ki 0.2 %/(deg·s), Kd 0.02 %·s/deg"));
+    // Gains given on purpose: the prediction for them, against the same measurement.
+    run_json(&[
+        "plot", &csv, "-o", &out, "--kp", "1.0728", "--kd", "0.085983",
+    ]);
+    let svg = std::fs::read_to_string(&out).unwrap();
+    assert!(svg.contains("Kp 1.073 %/deg, Ki 0 %/(deg·s), Kd 0.08598 %·s/deg"));
+    let measured = r["measured"]["rise_time_s"].as_f64().unwrap();
+    assert!(svg.contains(&format!("measured: rise {measured:.2} s")));
+    // A title and the first 0.5 s only.
+    run_json(&[
+        "plot",
+        &csv,
+        "-o",
+        &out,
+        "--title",
+        "Lab 4, group 3",
+        "--x-max",
+        "0.5",
+    ]);
+    let svg = std::fs::read_to_string(&out).unwrap();
+    let t = texts(&svg);
+    assert!(t.iter().any(|x| x == "Lab 4, group 3"));
+    assert!(
+        t.iter().any(|x| x == "0.5") && !t.iter().any(|x| x == "1.5"),
+        "ticks up to 0.5 s"
+    );
+    let e = run_err(&["plot", &csv, "-o", &out, "--x-max", "0"]);
+    assert!(e.contains("--x-max: 0 must be a positive time"), "{e}");
 }

@@ -452,3 +452,46 @@ fn p_after_identify_and_cross_coupled_draws_their_results() {
         format!("{stem}_cross-coupled.png")
     );
 }
+
+#[test]
+fn p_in_mode_4_draws_the_latest_step_alone_with_the_gains_it_ran_with() {
+    let mut r = Rig::new();
+    // A step in mode 2 with the start gains, then lab 3's open-loop step.
+    r.run(0.5).key(KeyCode::Char('s')).run(3.0);
+    r.key(KeyCode::Char('3'))
+        .run(0.2)
+        .key(KeyCode::Char('s'))
+        .run(10.5);
+    // Mode 4: a design changes the gains, but no step has run with them yet.
+    r.key(KeyCode::Char('4')).run(0.5).key(KeyCode::Char('D'));
+    let designed = r.app.gains;
+    assert_ne!(designed, START_GAINS);
+    let figs = tui::figure::screen_figures(&r.app).unwrap();
+    assert_eq!(figs.len(), 2);
+    let cl = &figs[0];
+    assert_eq!(cl.kind, nxtscope::figure::FigureKind::ClosedLoop);
+    // The step as it ran: 3 s of it, not the identification step after it.
+    let measured = &cl.panels[0].lines[0];
+    let t_end = measured.points.last().unwrap().0;
+    assert!(t_end < 3.1, "the measured step ends with it: {t_end} s");
+    let peak = measured.points.iter().map(|p| p.1).fold(f64::MIN, f64::max);
+    assert!(peak < 520.0, "no identification ramp in it: peak {peak}°");
+    assert!(
+        cl.subtitle
+            .contains("Kp 1 %/deg, Ki 0 %/(deg·s), Kd 0.02 %·s/deg"),
+        "the gains that ran, not the design's: {}",
+        cl.subtitle
+    );
+    assert_eq!(figs[1].kind, nxtscope::figure::FigureKind::Bode);
+    // Mode 1 after it all: only the speed regulation's own rows.
+    r.key(KeyCode::Char('1')).run(3.0);
+    let figs = tui::figure::screen_figures(&r.app).unwrap();
+    let speed = &figs[0].panels[0].lines[0].points;
+    let t0 = speed.first().unwrap().0;
+    assert!(
+        r.app.now_s - t0 <= 3.05,
+        "from where the regulation started: {t0} vs now {}",
+        r.app.now_s
+    );
+    assert!(figs[0].subtitle.contains("no hold"), "{}", figs[0].subtitle);
+}

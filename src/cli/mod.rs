@@ -237,6 +237,13 @@ pub struct PlotArgs {
     /// Sample period of the loop, in s (default: the run's, else 0.02).
     #[arg(long, allow_negative_numbers = true)]
     pub ts: Option<f64>,
+    /// Draw up to this time (s), or frequency (rad/s) for bode, e.g. 0.5 for the
+    /// transient of a 10 s identification step.
+    #[arg(long)]
+    pub x_max: Option<f64>,
+    /// A title instead of the figure's own.
+    #[arg(long)]
+    pub title: Option<String>,
     /// Ultimate gain Ku to mark, in %/deg (default: the run's).
     #[arg(long, allow_negative_numbers = true)]
     pub ku: Option<f64>,

@@ -282,8 +282,10 @@ pub(super) fn margins(
     let mut line = |label: &str, m: &lti::Margins| {
         writeln!(
             out,
-            "  {label:<22} GM {} at {} rad/s, PM {} deg at {} rad/s",
+            "  {label:<22} GM {}{} at {} rad/s, PM {} deg at {} rad/s",
             f(m.gain_margin, 3),
+            m.gain_margin
+                .map_or(String::new(), |g| format!(" ({:.2} dB)", 20.0 * g.log10())),
             f(m.phase_crossover_rad_s, 3),
             f(m.phase_margin_deg, 2),
             f(m.gain_crossover_rad_s, 3)

@@ -51,6 +51,8 @@ fn read(a: &PlotArgs, file: &Path) -> Result<(Vec<Sample>, Context), CliError> {
         let mut ctx = Context::from_sidecar(None, file);
         ctx.experiment = "foreign".to_string();
         ctx.battery_v = Some(battery);
+        ctx.battery_assumed = a.battery.is_none();
+        ctx.angle_label = Some(ac.clone());
         return Ok((samples, ctx));
     }
     let samples = datalog::read_log(file).map_err(|e| match e {
@@ -69,10 +71,10 @@ fn read(a: &PlotArgs, file: &Path) -> Result<(Vec<Sample>, Context), CliError> {
 }
 
 pub(super) fn plot(a: &PlotArgs, out: &mut dyn Write) -> Result<(), CliError> {
-    figure::Format::of(&a.out)?;
+    figure::check_out(&a.out)?;
     let (samples, mut ctx) = match &a.file {
         Some(f) => read(a, f)?,
-        None if a.kind == Some(FigureKind::Bode) => (Vec::new(), Context::bare("model")),
+        None if a.kind == Some(FigureKind::Bode) => (Vec::new(), Context::bare("")),
         None => {
             return Err(CliError::BadInput(
                 "give the datalog to plot (only --kind bode draws a model without one)".to_string(),
@@ -109,6 +111,7 @@ pub(super) fn plot(a: &PlotArgs, out: &mut dyn Write) -> Result<(), CliError> {
         ctx.band = b;
     }
     if let Some(kp) = a.kp {
+        ctx.gains_given = true;
         ctx.gains = Some(PidGains {
             kp,
             ki: a.ki.unwrap_or(0.0),
@@ -137,6 +140,16 @@ pub(super) fn plot(a: &PlotArgs, out: &mut dyn Write) -> Result<(), CliError> {
         }
         ctx.period_s = ts;
     }
+    if let Some(x) = a.x_max {
+        if !(x.is_finite() && x > 0.0) {
+            return Err(CliError::BadArg {
+                name: "x-max",
+                why: format!("{x} must be a positive time (s) or frequency (rad/s)"),
+            });
+        }
+        ctx.x_max = Some(x);
+    }
+    ctx.title.clone_from(&a.title);
     if let Some(ku) = a.ku {
         ctx.ku_pct_per_deg = Some(ku);
     }

@@ -217,7 +217,7 @@ pub(super) fn run_experiment(cmd: RunCommand, stdout: &mut dyn Write) -> Result<
     let c = &common;
     if let Some(f) = &c.figure {
         // A figure name that cannot be written is said before the motor moves.
-        crate::figure::Format::of(f)?;
+        crate::figure::check_out(f)?;
     }
     if !(c.period_ms.is_finite() && c.period_ms >= 1.0) {
         return Err(CliError::BadArg {

@@ -37,12 +37,19 @@ pub struct Context {
     pub spec: DesignSpec,
     /// Settling band, as a fraction of the step.
     pub band: f64,
-    /// The loop's PID gains (%/deg).
+    /// The loop's PID gains (%/deg): the run's as a default, where the log's rows do
+    /// not record the gains in force.
     pub gains: Option<PidGains>,
+    /// The gains were given on purpose (`plot --kp`): they win over the log's rows.
+    pub gains_given: bool,
     /// Time constant of the derivative's filter, in s.
     pub d_filter_s: f64,
     /// Battery voltage of the run, in V (default: the samples').
     pub battery_v: Option<f64>,
+    /// The battery voltage is a guess (another tool's log without `--battery`).
+    pub battery_assumed: bool,
+    /// What the angle is of, for titles (another tool's column name).
+    pub angle_label: Option<String>,
     /// The plant model as continuous (num, den) in rad/V, descending powers of s.
     pub model: Option<(Vec<f64>, Vec<f64>)>,
     /// Ku (%/deg) and Tu (s), as the run found them.
@@ -58,6 +65,10 @@ pub struct Context {
     pub cross: CrossCoupledConfig,
     /// Ports of the run, main first.
     pub ports: Vec<Port>,
+    /// Draw time (or frequency) only up to here; `None`: the figure's own choice.
+    pub x_max: Option<f64>,
+    /// A title instead of the figure's own.
+    pub title: Option<String>,
 }
 
 impl Context {
@@ -75,8 +86,11 @@ impl Context {
             },
             band: 0.02,
             gains: None,
+            gains_given: false,
             d_filter_s: 0.0,
             battery_v: None,
+            battery_assumed: false,
+            angle_label: None,
             model: None,
             ku_pct_per_deg: None,
             tu_s: None,
@@ -86,6 +100,8 @@ impl Context {
             zeta: Zeta::Fixed1,
             cross: CrossCoupledConfig::default(),
             ports: Vec::new(),
+            x_max: None,
+            title: None,
         }
     }
 
@@ -190,7 +206,7 @@ fn data_err(what: impl Into<String>, why: impl Into<String>) -> FigureError {
     }
 }
 
-/// A polynomial ratio as text, e.g. `3920/(s^3 + 90s^2 + 2025s)`.
+/// A polynomial ratio as text, e.g. `3920/(s³ + 90s² + 2025s)`.
 pub fn tf_text(num: &[f64], den: &[f64]) -> String {
     fn poly(c: &[f64]) -> String {
         let n = c.len();
@@ -208,7 +224,7 @@ pub fn tf_text(num: &[f64], den: &[f64]) -> String {
                 match p {
                     0 => k,
                     1 => format!("{k}s"),
-                    _ => format!("{k}s^{p}"),
+                    _ => format!("{k}s{}", superscript(p)),
                 }
             })
             .collect();
@@ -220,6 +236,15 @@ pub fn tf_text(num: &[f64], den: &[f64]) -> String {
     }
     let d = poly(den);
     format!("{}/({d})", poly(num))
+}
+
+/// `p` in superscript digits: 3 → "³".
+fn superscript(p: usize) -> String {
+    const DIGITS: [char; 10] = ['⁰', '¹', '²', '³', '⁴', '⁵', '⁶', '⁷', '⁸', '⁹'];
+    p.to_string()
+        .chars()
+        .filter_map(|c| c.to_digit(10).map(|d| DIGITS[d as usize]))
+        .collect()
 }
 
 /// `v` to `digits` significant digits, without trailing zeros: 3825.3 → "3825",
@@ -307,7 +332,10 @@ fn hold_bands(rows: &[&Sample], labelled: bool) -> Vec<Band> {
 }
 
 fn subtitle(ctx: &Context, extra: &str) -> String {
-    let mut parts = vec![ctx.source.clone()];
+    let mut parts = Vec::new();
+    if !ctx.source.is_empty() {
+        parts.push(ctx.source.clone());
+    }
     if !ctx.backend.is_empty() {
         parts.push(format!("{} on {}", ctx.experiment, ctx.backend));
     }
@@ -320,12 +348,30 @@ fn subtitle(ctx: &Context, extra: &str) -> String {
 fn gains_text(g: PidGains) -> String {
     format!(
         "Kp {} %/deg, Ki {} %/(deg·s), Kd {} %·s/deg",
-        g.kp, g.ki, g.kd
+        significant(g.kp, 4),
+        significant(g.ki, 4),
+        significant(g.kd, 4)
     )
 }
 
 /// The figure of `kind` for the samples of `port`.
 pub fn figure(
+    kind: FigureKind,
+    samples: &[Sample],
+    port: Port,
+    ctx: &Context,
+) -> Result<Figure, FigureError> {
+    let mut f = figure_of(kind, samples, port, ctx)?;
+    if let Some(x) = ctx.x_max {
+        f.x_max = Some(x);
+    }
+    if let Some(t) = &ctx.title {
+        f.title = t.clone();
+    }
+    Ok(f)
+}
+
+fn figure_of(
     kind: FigureKind,
     samples: &[Sample],
     port: Port,
@@ -340,6 +386,23 @@ pub fn figure(
         FigureKind::Bode => bode(ctx),
         FigureKind::CrossCoupled => cross_coupled(samples, ctx),
         FigureKind::Trace => trace(&port_rows(samples, port, ctx)?, ctx),
+    }
+}
+
+/// The gains that ran from `row` on: the row's own (a datalog records them), unless
+/// the gains were given on purpose; else the context's.
+fn gains_at(row: &Sample, ctx: &Context) -> Option<PidGains> {
+    let recorded = || {
+        Some(PidGains {
+            kp: row.kp?,
+            ki: row.ki?,
+            kd: row.kd?,
+        })
+    };
+    if ctx.gains_given {
+        ctx.gains.or_else(recorded)
+    } else {
+        recorded().or(ctx.gains)
     }
 }
 
@@ -579,7 +642,12 @@ fn step(rows: &[&Sample], ctx: &Context) -> Result<Figure, FigureError> {
     let step = sp - y0;
     let mut top = Panel::new("time since the step (s)", "angle θ (deg)");
     top.weight = 5;
-    top.legend = LegendAt::LowerRight;
+    // Away from where the response settles.
+    top.legend = if step >= 0.0 {
+        LegendAt::LowerRight
+    } else {
+        LegendAt::UpperRight
+    };
     let band = ctx.band * step.abs();
     top.y_bands.push(Band {
         label: format!("settling band ±{:.0} %", ctx.band * 100.0),
@@ -640,6 +708,15 @@ fn step(rows: &[&Sample], ctx: &Context) -> Result<Figure, FigureError> {
             }),
         }
     }
+    if m.overshoot_pct > 0.0 {
+        top.markers.push(Marker {
+            label: String::new(),
+            note: format!("peak {:.0}° at {:.2} s", m.peak_deg, m.peak_time_s),
+            x: m.peak_time_s,
+            y: m.peak_deg,
+            color: Rgb::BLUE,
+        });
+    }
     if let Some(ts) = m.settling_time_s {
         let y_at = rows
             .iter()
@@ -672,7 +749,7 @@ fn step(rows: &[&Sample], ctx: &Context) -> Result<Figure, FigureError> {
             ": does NOT meet the design spec".to_string()
         }
     );
-    let extra = ctx.gains.map(gains_text).unwrap_or_default();
+    let extra = gains_at(rows[0], ctx).map(gains_text).unwrap_or_default();
     // The part that the spec is about: a few settling times, not the whole log.
     let window = [
         ctx.spec.max_settling_time_s.map(|v| 2.0 * v),
@@ -756,6 +833,21 @@ fn model_fit(rows: &[&Sample], ctx: &Context) -> Result<Figure, FigureError> {
             )
             .stroked(Stroke::Dashed),
         );
+        // Paper 001's reading: τ where the speed reaches 63.2 % of its steady value.
+        top.markers.push(Marker {
+            label: String::new(),
+            note: format!("63.2 % at τ = {:.4} s", p.tau_s),
+            x: p.tau_s,
+            y: ident::FIRST_ORDER_TAU_FRACTION * p.steady_rpm,
+            color: Rgb::GREY,
+        });
+        // From standstill: the axis starts at 0 rpm.
+        let top_rpm = fit
+            .speed_rpm
+            .iter()
+            .chain(&fit.model_rpm)
+            .fold(p.steady_rpm, |a, &b| a.max(b));
+        top.y_range = Some((-0.03 * top_rpm, 1.08 * top_rpm));
         let mut bottom = Panel::new("time since the step (s)", "error (rpm)");
         bottom.weight = 2;
         bottom.lines.push(Line {
@@ -852,7 +944,12 @@ pub fn position_fit(fit: &ident::PositionFit, ctx: &Context) -> Figure {
         subtitle: subtitle(
             ctx,
             &format!(
-                "{power} % step at {battery:.2} V, {} samples",
+                "{power} % step at {battery:.2} V{}, {} samples",
+                if ctx.battery_assumed {
+                    " (assumed: the log has no battery; give --battery)"
+                } else {
+                    ""
+                },
                 fit.t_s.len()
             ),
         ),
@@ -867,17 +964,7 @@ fn closed_loop(rows: &[&Sample], ctx: &Context) -> Result<Figure, FigureError> {
     let (i, y0, sp) = find_step(rows, ctx)?;
     let t0 = rows[i].t_s;
     let rows = &rows[i..];
-    let gains = ctx
-        .gains
-        .or_else(|| {
-            rows.iter().find_map(|s| {
-                Some(PidGains {
-                    kp: s.kp?,
-                    ki: s.ki?,
-                    kd: s.kd?,
-                })
-            })
-        })
+    let gains = gains_at(rows[0], ctx)
         .ok_or_else(|| data_err(ctx.source.clone(), "no PID gains: give --kp, --ki, --kd"))?;
     let battery = ctx.battery_v.unwrap_or(rows[0].battery_v);
     let ((num, den), model_text) = ctx.model_or_paper();
@@ -1061,7 +1148,7 @@ pub fn bode(ctx: &Context) -> Result<Figure, FigureError> {
             let gm_db = 20.0 * gm.log10();
             if let Some(y) = interp(w180, 1) {
                 mag.markers.push(Marker {
-                    label: format!("gain margin {gm_db:.2} dB at ω = {w180:.2} rad/s"),
+                    label: format!("gain margin {gm:.3} ({gm_db:.2} dB) at ω = {w180:.2} rad/s"),
                     note: format!("GM {gm_db:.1} dB"),
                     x: w180,
                     y,
@@ -1074,7 +1161,7 @@ pub fn bode(ctx: &Context) -> Result<Figure, FigureError> {
                 color: Rgb::VERMILLION,
                 stroke: Stroke::Dashed,
             });
-            format!("GM {gm_db:.2} dB")
+            format!("GM {gm:.3} = {gm_db:.2} dB")
         }
         _ => "GM ∞ (the phase never reaches −180°)".to_string(),
     };
@@ -1161,7 +1248,7 @@ pub fn cross_coupled_runs(
     ));
     p.lines.push(Line::new(
         format!(
-            "cc (cross-coupled): E rms {:.1} deg/s, final count difference {:.0}°",
+            "with cross-coupling (cc): E rms {:.1} deg/s, final count difference {:.0}°",
             with.e_rms_dps, with.final_diff_deg
         ),
         e_with.to_vec(),
@@ -1184,8 +1271,8 @@ pub fn cross_coupled_runs(
     Figure {
         kind: FigureKind::CrossCoupled,
         title: format!(
-            "Speed difference with and without cross-coupling: E rms × {:.2}",
-            with.e_rms_dps / without.e_rms_dps
+            "Speed difference E: cross-coupling leaves {:.0} % of its RMS",
+            100.0 * with.e_rms_dps / without.e_rms_dps
         ),
         subtitle: subtitle(
             ctx,
@@ -1240,7 +1327,10 @@ fn trace(rows: &[&Sample], ctx: &Context) -> Result<Figure, FigureError> {
     let port = rows.first().map_or(Port::A, |s| s.port);
     Ok(Figure {
         kind: FigureKind::Trace,
-        title: format!("Motor {port}: angle, speed and PWM"),
+        title: match &ctx.angle_label {
+            Some(a) => format!("{a}: angle, speed and PWM"),
+            None => format!("Motor {port}: angle, speed and PWM"),
+        },
         subtitle: subtitle(ctx, &format!("{} samples", rows.len())),
         panels,
         log_x: false,

@@ -288,9 +288,26 @@ fn check_size(size: (u32, u32)) -> Result<(), FigureError> {
     }
 }
 
+/// Whether a figure can be written to `path`: its format from the extension, and a
+/// folder that exists.
+pub fn check_out(path: &Path) -> Result<Format, FigureError> {
+    let format = Format::of(path)?;
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    if !dir.is_dir() {
+        return Err(FigureError::Write {
+            path: path.to_path_buf(),
+            why: format!("the folder {} does not exist", dir.display()),
+        });
+    }
+    Ok(format)
+}
+
 /// Write `fig` to `path` as PNG or SVG (by the extension), `size` pixels.
 pub fn save(fig: &Figure, path: &Path, size: (u32, u32)) -> Result<Format, FigureError> {
-    let format = Format::of(path)?;
+    let format = check_out(path)?;
     check_size(size)?;
     let write_err = |why: String| FigureError::Write {
         path: path.to_path_buf(),
@@ -298,10 +315,14 @@ pub fn save(fig: &Figure, path: &Path, size: (u32, u32)) -> Result<Format, Figur
     };
     match format {
         Format::Png => {
-            let root = BitMapBackend::new(path, size).into_drawing_area();
-            draw_on(&root, fig, size)?;
-            // The PNG is encoded and written here.
-            root.present().map_err(|e| write_err(e.to_string()))?;
+            let rgb = render_rgb(fig, size)?;
+            let img = image::RgbImage::from_raw(size.0, size.1, rgb)
+                .ok_or_else(|| FigureError::Draw("the image buffer has the wrong size".into()))?;
+            img.save_with_format(path, image::ImageFormat::Png)
+                .map_err(|e| match e {
+                    image::ImageError::IoError(io) => write_err(io.to_string()),
+                    e => write_err(e.to_string()),
+                })?;
         }
         Format::Svg => {
             let svg = render_svg(fig, size)?;
@@ -666,13 +687,25 @@ fn draw_panel<DB: DrawingBackend>(
                 .legend(move |(x, y)| Circle::new((x + r as i32, y), r, c.filled()));
         }
         if !m.note.is_empty() {
-            chart
-                .draw_series(std::iter::once(Text::new(
-                    format!("   {}", m.note),
-                    (x, m.y),
-                    font.clone().color(&c).pos(Pos::new(HPos::Left, VPos::Top)),
-                )))
+            // On a white card below and to the right of the point, so that no curve runs
+            // through the text.
+            let (tw, th) = chart
+                .plotting_area()
+                .estimate_text_size(&m.note, &font)
                 .map_err(draw_err)?;
+            let (tw, th) = (tw as i32, th as i32);
+            let (dx, dy, pad) = (r as i32 + 6, r as i32 + 4, 4);
+            let card = EmptyElement::at((x, m.y))
+                + Rectangle::new(
+                    [(dx - pad, dy - pad), (dx + tw + pad, dy + th + pad)],
+                    WHITE.mix(0.85).filled(),
+                )
+                + Text::new(
+                    m.note.clone(),
+                    (dx, dy),
+                    font.clone().color(&c).pos(Pos::new(HPos::Left, VPos::Top)),
+                );
+            chart.draw_series(std::iter::once(card)).map_err(draw_err)?;
         }
     }
     let has_labels = panel.lines.iter().any(|l| !l.label.is_empty())

@@ -76,24 +76,51 @@ fn last_oscillation(rows: &[Sample]) -> Option<(usize, &'static str)> {
 /// The figures of the screen `app` shows (mode 4 has two: the step and the Bode plot).
 pub fn screen_figures(app: &App) -> Result<Vec<Figure>, ScreenFigureError> {
     let mut ctx = context(app);
-    let rows: Vec<Sample> = app.history.iter().cloned().collect();
+    let all: Vec<Sample> = app.history.iter().cloned().collect();
+    // From the latest step to the next procedure (an identification step, a relay
+    // test...) or the end: the step the screen's metrics are of, and nothing else.
+    let latest_step = || -> Option<Vec<Sample>> {
+        let refs: Vec<&Sample> = all.iter().collect();
+        let i = (0..refs.len()).rev().find(|&i| build::is_step(&refs, i))?;
+        let end = all[i + 1..]
+            .iter()
+            .position(|s| s.setpoint_deg.is_none() || !matches!(s.event.as_str(), "" | "gains"))
+            .map_or(all.len(), |k| i + 1 + k);
+        Some(all[i..end].to_vec())
+    };
+    let rows = &all;
     let port = app.port;
     let none_yet = |why| ScreenFigureError::Nothing(why);
     Ok(match app.mode {
         LabMode::SpeedReg => {
             // What the screen shows: the time base up to the newest sample (or the freeze).
+            // What the screen shows of the speed regulation: the time base up to the
+            // newest sample (or the freeze), from where the regulation last started.
             let t1 = app.frozen_at_s.unwrap_or(app.now_s);
-            let shown: Vec<Sample> = rows
-                .into_iter()
-                .filter(|s| s.t_s >= t1 - app.timebase_s && s.t_s <= t1)
-                .collect();
+            let last = rows
+                .iter()
+                .rposition(|s| s.t_s <= t1 && s.setpoint_dps.is_some());
+            let first = last.map(|l| {
+                rows[..=l]
+                    .iter()
+                    .rposition(|s| s.setpoint_dps.is_none())
+                    .map_or(0, |k| k + 1)
+            });
+            let shown: Vec<Sample> = match (first, last) {
+                (Some(a), Some(b)) => rows[a..=b]
+                    .iter()
+                    .filter(|s| s.t_s >= t1 - app.timebase_s)
+                    .cloned()
+                    .collect(),
+                _ => Vec::new(),
+            };
             if shown.len() < 2 {
                 return Err(none_yet("no samples on the screen yet"));
             }
             ctx.experiment = "speed-reg".to_string();
             vec![build::figure(FigureKind::SpeedPwm, &shown, port, &ctx)?]
         }
-        LabMode::Position => match last_oscillation(&rows) {
+        LabMode::Position => match last_oscillation(rows) {
             Some((i, name)) => {
                 ctx.experiment = name.to_string();
                 vec![build::figure(
@@ -104,12 +131,9 @@ pub fn screen_figures(app: &App) -> Result<Vec<Figure>, ScreenFigureError> {
                 )?]
             }
             None => {
-                let refs: Vec<&Sample> = rows.iter().collect();
-                if !(0..refs.len()).any(|i| build::is_step(&refs, i)) {
-                    return Err(none_yet("no step yet: s makes one"));
-                }
+                let step = latest_step().ok_or(none_yet("no step yet: s makes one"))?;
                 ctx.experiment = "position".to_string();
-                vec![build::figure(FigureKind::Step, &rows, port, &ctx)?]
+                vec![build::figure(FigureKind::Step, &step, port, &ctx)?]
             }
         },
         LabMode::Identify => {
@@ -122,10 +146,9 @@ pub fn screen_figures(app: &App) -> Result<Vec<Figure>, ScreenFigureError> {
         }
         LabMode::Design => {
             let mut v = Vec::new();
-            let refs: Vec<&Sample> = rows.iter().collect();
-            if (0..refs.len()).any(|i| build::is_step(&refs, i)) {
+            if let Some(step) = latest_step() {
                 ctx.experiment = "validate".to_string();
-                v.push(build::figure(FigureKind::ClosedLoop, &rows, port, &ctx)?);
+                v.push(build::figure(FigureKind::ClosedLoop, &step, port, &ctx)?);
             }
             v.push(build::bode(&ctx)?);
             v
@@ -161,19 +184,23 @@ fn free_path(dir: &Path, stem: &str) -> PathBuf {
     }
 }
 
-/// Write the screen's figures to `dir` as PNG: named after the datalog being recorded
-/// (`<its name>_<kind>.png`), else `<UTC time>_<mode>_<kind>.png`; never over a file.
+/// Write the screen's figures to `dir` as PNG: named after the log being replayed or
+/// recorded (`<its name>_<kind>.png`), else `<UTC time>_<mode>_<kind>.png`; never over
+/// a file.
 pub fn write_screen_figures(app: &App, dir: &Path) -> Result<Vec<PathBuf>, ScreenFigureError> {
     let figs = screen_figures(app)?;
     std::fs::create_dir_all(dir).map_err(|source| ScreenFigureError::Dir {
         path: dir.to_path_buf(),
         source,
     })?;
-    let base = match &app.recording {
-        Some(p) => p
-            .file_stem()
-            .map_or_else(|| "tui".to_string(), |s| s.to_string_lossy().into()),
-        None => format!(
+    let stem = |p: &Path| {
+        p.file_stem()
+            .map_or_else(|| "tui".to_string(), |s| s.to_string_lossy().into())
+    };
+    let base = match (&app.replay, &app.recording) {
+        (Some(r), _) => stem(Path::new(&r.file)),
+        (None, Some(p)) => stem(p),
+        (None, None) => format!(
             "{}_{}",
             crate::datalog::compact_utc_now(),
             mode_name(app.mode)

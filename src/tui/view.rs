@@ -196,7 +196,9 @@ fn draw_replay_header(
             if narrow {
                 freeze.trim_start().to_string()
             } else {
-                format!("{:.2} V{freeze}  {:.0} fps  ? help", app.battery_v, app.fps)
+                // No frame rate: a replay's is the display's, nothing to watch; a
+                // timestamped log name then still fits 120 columns.
+                format!("{:.2} V{freeze}  ? help", app.battery_v)
             },
             th.style(th.text),
         ),
@@ -1066,6 +1068,10 @@ pub const REPLAY_HELP_KEYS: &[(&str, &str)] = &[
     ("[ / ]", "seek 5 s back / forward"),
     ("Home, 0", "back to the start"),
     ("End", "to the end (the replay pauses there)"),
+    (
+        "p",
+        "write the replayed screen's figure (PNG) to logs/, named after the log",
+    ),
     (
         "1 … 5",
         "mode: speed regulation, position PID, identify, model design, cross-coupled",
