@@ -495,3 +495,17 @@ fn p_in_mode_4_draws_the_latest_step_alone_with_the_gains_it_ran_with() {
     );
     assert!(figs[0].subtitle.contains("no hold"), "{}", figs[0].subtitle);
 }
+
+#[test]
+fn the_settling_verdict_waits_for_its_limit() {
+    let mut r = Rig::new();
+    r.run(0.5).key(KeyCode::Char('s')).run(0.3);
+    let screen = format!("{:?}", r.screen(120, 40).backend());
+    assert!(
+        screen.contains("≤ 1 …") && !screen.contains("≤ 1 ✗"),
+        "0.3 s into the step, the 1 s settling limit has not passed"
+    );
+    r.run(2.0);
+    let screen = format!("{:?}", r.screen(120, 40).backend());
+    assert!(screen.contains("≤ 1 ✓"), "settled in 0.66 s");
+}

@@ -448,8 +448,13 @@ fn draw_metrics(app: &App, f: &mut Frame, area: Rect) {
                 th.style(th.highlight).add_modifier(Modifier::BOLD),
             );
         }
+        // Not settled yet, but the limit has not passed either: no verdict yet.
+        let since_step = app.steps_s.last().map(|t0| app.now_s - t0);
         match checks.iter().find(|c| c.item == item) {
             Some(c) if c.pass => (format!(" ≤ {} ✓", c.limit), th.style(th.ok)),
+            Some(c) if c.value.is_none() && since_step.is_some_and(|d| d < c.limit) => {
+                (format!(" ≤ {} …", c.limit), th.style(th.text))
+            }
             Some(c) => (format!(" ≤ {} ✗", c.limit), th.style(th.error)),
             None => match item {
                 "overshoot" => (
