@@ -151,6 +151,18 @@ fn a_replayed_position_run_has_the_sidecars_step_metrics() {
     p.wall(5.0);
     assert_eq!(p.app.traces.angle.len(), n);
     assert_eq!(n, 501);
+    // p's figure of the replayed screen: the step as `plot` draws it from the log,
+    // named after the log and saying where it was recorded.
+    let figs = nxtscope::tui::figure::screen_figures(&p.app).unwrap();
+    assert!(
+        figs[0].subtitle.contains("replay of x.csv")
+            && figs[0].subtitle.contains("sim (paper000), replayed"),
+        "{}",
+        figs[0].subtitle
+    );
+    let logs = tempfile::tempdir().unwrap();
+    let files = nxtscope::tui::figure::write_screen_figures(&p.app, logs.path()).unwrap();
+    assert_eq!(files, vec![logs.path().join("x_step.png")]);
 }
 
 #[test]

@@ -43,7 +43,10 @@ pub fn context(app: &App) -> Context {
     };
     let mut c = Context::bare(source);
     c.experiment = "tui".to_string();
-    c.backend = app.backend_name.clone();
+    c.backend = match app.replay.as_ref().and_then(|r| r.recorded_on.clone()) {
+        Some(b) => format!("{b}, replayed"),
+        None => app.backend_name.clone(),
+    };
     c.period_s = app.period_s;
     c.spec = app.spec;
     c.band = app.band;

@@ -122,6 +122,8 @@ pub struct ReplayStatus {
     pub paused: bool,
     /// At the end of the log (and paused there).
     pub at_end: bool,
+    /// The brick the log was recorded on, from its sidecar ("sim (paper000)").
+    pub recorded_on: Option<String>,
 }
 
 /// What the display must do after [`Player::advance`].
@@ -487,6 +489,10 @@ impl Replay {
             speed: self.player.speed(),
             paused: self.player.paused(),
             at_end: self.player.at_end(),
+            recorded_on: self.sidecar.as_ref().map(|s| match &s.profile {
+                Some(p) => format!("{} ({p})", s.backend),
+                None => s.backend.clone(),
+            }),
         }
     }
 
