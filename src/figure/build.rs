@@ -1143,45 +1143,52 @@ pub fn bode(ctx: &Context) -> Result<Figure, FigureError> {
         let f = (w0.ln() - a.0.ln()) / (b.0.ln() - a.0.ln());
         Some(ya + f * (yb - ya))
     };
+    // A crossover: a dot on the curve where the margin is read, with its value, and a
+    // dashed line at its frequency in the other panel.
+    let mark = |on: &mut Panel, other: &mut Panel, w: f64, y: Option<f64>, label, note, color| {
+        if let Some(y) = y {
+            on.markers.push(Marker {
+                label,
+                note,
+                x: w,
+                y,
+                color,
+            });
+        }
+        other.x_rules.push(Rule {
+            label: String::new(),
+            at: w,
+            color,
+            stroke: Stroke::Dashed,
+        });
+    };
     let gm_text = match (margins.gain_margin, margins.phase_crossover_rad_s) {
         (Some(gm), Some(w180)) => {
             let gm_db = 20.0 * gm.log10();
-            if let Some(y) = interp(w180, 1) {
-                mag.markers.push(Marker {
-                    label: format!("gain margin {gm:.3} ({gm_db:.2} dB) at ω = {w180:.2} rad/s"),
-                    note: format!("GM {gm_db:.1} dB"),
-                    x: w180,
-                    y,
-                    color: Rgb::VERMILLION,
-                });
-            }
-            ph.x_rules.push(Rule {
-                label: String::new(),
-                at: w180,
-                color: Rgb::VERMILLION,
-                stroke: Stroke::Dashed,
-            });
+            mark(
+                &mut mag,
+                &mut ph,
+                w180,
+                interp(w180, 1),
+                format!("gain margin {gm:.3} ({gm_db:.2} dB) at ω = {w180:.2} rad/s"),
+                format!("GM {gm_db:.1} dB"),
+                Rgb::VERMILLION,
+            );
             format!("GM {gm:.3} = {gm_db:.2} dB")
         }
         _ => "GM ∞ (the phase never reaches −180°)".to_string(),
     };
     let pm_text = match (margins.phase_margin_deg, margins.gain_crossover_rad_s) {
         (Some(pm), Some(wc)) => {
-            if let Some(y) = interp(wc, 2) {
-                ph.markers.push(Marker {
-                    label: format!("phase margin {pm:.2}° at ω = {wc:.2} rad/s"),
-                    note: format!("PM {pm:.1}°"),
-                    x: wc,
-                    y,
-                    color: Rgb::GREEN,
-                });
-            }
-            mag.x_rules.push(Rule {
-                label: String::new(),
-                at: wc,
-                color: Rgb::GREEN,
-                stroke: Stroke::Dashed,
-            });
+            mark(
+                &mut ph,
+                &mut mag,
+                wc,
+                interp(wc, 2),
+                format!("phase margin {pm:.2}° at ω = {wc:.2} rad/s"),
+                format!("PM {pm:.1}°"),
+                Rgb::GREEN,
+            );
             format!("PM {pm:.2}°")
         }
         _ => "PM undefined (|L| never crosses 1)".to_string(),
