@@ -380,6 +380,15 @@ fn p_writes_the_screens_figure_to_the_logs_folder() {
         figs[0].title,
         format!("Sustained oscillation: Ku = {ku:.3} %/deg, Tu = {tu:.3} s")
     );
+    let (d, a) = r.app.relay_d_a.expect("the relay's d and a");
+    assert!((ku - 4.0 * d / (std::f64::consts::PI * a)).abs() < 1e-9);
+    assert!(
+        figs[0]
+            .subtitle
+            .contains(&format!("Ku = 4d/(πa) with d = {d} %, a = {a:.1}°")),
+        "{}",
+        figs[0].subtitle
+    );
 
     // Mode 4: the step predicted and measured, and the Bode plot.
     r.key(KeyCode::Char('4'))

@@ -156,6 +156,9 @@ pub struct App {
     pub held: bool,
     pub progress: Progress,
     pub ku_tu: Option<(f64, f64, &'static str)>,
+    /// The relay test's relay amplitude d (%) and limit-cycle amplitude a (deg), when
+    /// Ku came from it.
+    pub relay_d_a: Option<(f64, f64)>,
     pub rules: Vec<TuningRow>,
     pub fit: Option<PositionFit>,
     pub design_target: DesignTarget,
@@ -240,6 +243,7 @@ impl App {
             held: false,
             progress: Progress::None,
             ku_tu: None,
+            relay_d_a: None,
             rules: Vec::new(),
             fit: None,
             design_target: DesignTarget {
@@ -335,6 +339,7 @@ impl App {
             LabEvent::RelayDone(r) => {
                 self.progress = Progress::None;
                 self.set_ku_tu(r.ku_pct_per_deg, r.tu_s, "relay");
+                self.relay_d_a = Some((r.relay_pct, r.amplitude_deg));
                 self.say(
                     format!(
                         "relay: Ku {:.3} %/deg, Tu {:.3} s (a = {:.1}°): pick a rule, a applies",
@@ -351,6 +356,7 @@ impl App {
             } => {
                 self.progress = Progress::None;
                 self.set_ku_tu(ku_pct_per_deg, tu_s, "Z-N search");
+                self.relay_d_a = None;
                 self.say(
                     format!("Z-N search: Ku {ku_pct_per_deg:.3} %/deg, Tu {tu_s:.3} s"),
                     false,

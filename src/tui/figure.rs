@@ -58,6 +58,7 @@ pub fn context(app: &App) -> Context {
         c.ku_pct_per_deg = Some(ku);
         c.tu_s = Some(tu);
     }
+    c.relay_d_a = app.relay_d_a;
     c.ports = vec![app.port];
     c
 }
