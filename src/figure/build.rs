@@ -788,6 +788,58 @@ fn open_loop_step(
     Ok((s.t_s, s.angle_deg, s.power_pct, battery))
 }
 
+/// The two panels of a fit: measured and model over time (`unit` on the y axis), and
+/// measured − model below.
+struct FitPanels<'a> {
+    quantity: &'a str,
+    unit: &'a str,
+    t_s: &'a [f64],
+    measured: &'a [f64],
+    model: &'a [f64],
+    measured_label: &'a str,
+    model_label: String,
+    model_stroke: Stroke,
+    error_label: String,
+}
+
+impl FitPanels<'_> {
+    fn panels(self) -> (Panel, Panel) {
+        let x = "time since the step (s)";
+        let series = |v: &[f64]| -> Vec<(f64, f64)> {
+            self.t_s.iter().copied().zip(v.iter().copied()).collect()
+        };
+        let mut top = Panel::new(x, format!("{} ({})", self.quantity, self.unit));
+        top.weight = 3;
+        top.lines.push(Line::new(
+            self.measured_label,
+            series(self.measured),
+            Rgb::VERMILLION,
+        ));
+        top.lines.push(
+            Line::new(self.model_label, series(self.model), Rgb::BLUE).stroked(self.model_stroke),
+        );
+        let mut bottom = Panel::new(x, format!("error ({})", self.unit));
+        bottom.weight = 2;
+        let error: Vec<f64> = self
+            .measured
+            .iter()
+            .zip(self.model)
+            .map(|(a, b)| a - b)
+            .collect();
+        bottom.lines.push(Line {
+            width: 2,
+            ..Line::new(self.error_label, series(&error), Rgb::BLACK)
+        });
+        bottom.y_rules.push(Rule {
+            label: String::new(),
+            at: 0.0,
+            color: Rgb::GREY,
+            stroke: Stroke::Dotted,
+        });
+        (top, bottom)
+    }
+}
+
 /// Paper 000 fig. 5 / paper 001 fig. 5: measured against the identified model.
 fn model_fit(rows: &[&Sample], ctx: &Context) -> Result<Figure, FigureError> {
     let (t, y, power, battery) = open_loop_step(rows, ctx)?;
@@ -795,33 +847,22 @@ fn model_fit(rows: &[&Sample], ctx: &Context) -> Result<Figure, FigureError> {
         let fit = ident::fit_speed_step(&t, &y, power)?;
         let m = fit.least_squares;
         let p = fit.point_632;
-        let mut top = Panel::new("time since the step (s)", "speed (rpm)");
-        top.weight = 3;
+        let (mut top, bottom) = FitPanels {
+            quantity: "speed",
+            unit: "rpm",
+            t_s: &fit.t_s,
+            measured: &fit.speed_rpm,
+            model: &fit.model_rpm,
+            measured_label: "measured speed Δθ/Δt",
+            model_label: format!(
+                "model {:.3}/({:.4}s + 1) rpm/% (least squares, RMSE {:.2} rpm)",
+                m.k_rpm_per_pct, m.tau_s, m.rmse_rpm
+            ),
+            model_stroke: Stroke::Dotted,
+            error_label: "measured − model".to_string(),
+        }
+        .panels();
         top.legend = LegendAt::LowerRight;
-        top.lines.push(Line::new(
-            "measured speed Δθ/Δt",
-            fit.t_s
-                .iter()
-                .copied()
-                .zip(fit.speed_rpm.iter().copied())
-                .collect(),
-            Rgb::VERMILLION,
-        ));
-        top.lines.push(
-            Line::new(
-                format!(
-                    "model {:.3}/({:.4}s + 1) rpm/% (least squares, RMSE {:.2} rpm)",
-                    m.k_rpm_per_pct, m.tau_s, m.rmse_rpm
-                ),
-                fit.t_s
-                    .iter()
-                    .copied()
-                    .zip(fit.model_rpm.iter().copied())
-                    .collect(),
-                Rgb::BLUE,
-            )
-            .stroked(Stroke::Dotted),
-        );
         top.lines.push(
             Line::new(
                 format!(
@@ -848,26 +889,6 @@ fn model_fit(rows: &[&Sample], ctx: &Context) -> Result<Figure, FigureError> {
             .chain(&fit.model_rpm)
             .fold(p.steady_rpm, |a, &b| a.max(b));
         top.y_range = Some((-0.03 * top_rpm, 1.08 * top_rpm));
-        let mut bottom = Panel::new("time since the step (s)", "error (rpm)");
-        bottom.weight = 2;
-        bottom.lines.push(Line {
-            width: 2,
-            ..Line::new(
-                "measured − model",
-                fit.t_s
-                    .iter()
-                    .zip(fit.speed_rpm.iter().zip(&fit.model_rpm))
-                    .map(|(&t, (a, b))| (t, a - b))
-                    .collect(),
-                Rgb::BLACK,
-            )
-        });
-        bottom.y_rules.push(Rule {
-            label: String::new(),
-            at: 0.0,
-            color: Rgb::GREY,
-            stroke: Stroke::Dotted,
-        });
         return Ok(Figure {
             kind: FigureKind::ModelFit,
             title: format!(
@@ -888,55 +909,28 @@ fn model_fit(rows: &[&Sample], ctx: &Context) -> Result<Figure, FigureError> {
 pub fn position_fit(fit: &ident::PositionFit, ctx: &Context) -> Figure {
     let (power, battery) = (fit.pwm_pct, fit.battery_v);
     let m = fit.model;
-    let y: Vec<f64> = fit
+    let measured: Vec<f64> = fit
         .model_deg
         .iter()
         .zip(&fit.residual_deg)
         .map(|(m, r)| m + r)
         .collect();
-    let mut top = Panel::new("time since the step (s)", "angle θ (deg)");
-    top.weight = 3;
+    let (mut top, bottom) = FitPanels {
+        quantity: "angle θ",
+        unit: "deg",
+        t_s: &fit.t_s,
+        measured: &measured,
+        model: &fit.model_deg,
+        measured_label: "measured θ",
+        model_label: format!(
+            "model: K = {:.4} rad/s/V, ωn = {:.2} rad/s, ζ = {:.3}",
+            m.k_rad_per_s_per_v, m.wn_rad_per_s, m.zeta
+        ),
+        model_stroke: Stroke::Dashed,
+        error_label: format!("measured − model (RMSE {:.2}°)", m.rmse_deg),
+    }
+    .panels();
     top.legend = LegendAt::UpperLeft;
-    top.lines.push(Line::new(
-        "measured θ",
-        fit.t_s.iter().copied().zip(y.iter().copied()).collect(),
-        Rgb::VERMILLION,
-    ));
-    top.lines.push(
-        Line::new(
-            format!(
-                "model: K = {:.4} rad/s/V, ωn = {:.2} rad/s, ζ = {:.3}",
-                m.k_rad_per_s_per_v, m.wn_rad_per_s, m.zeta
-            ),
-            fit.t_s
-                .iter()
-                .copied()
-                .zip(fit.model_deg.iter().copied())
-                .collect(),
-            Rgb::BLUE,
-        )
-        .stroked(Stroke::Dashed),
-    );
-    let mut bottom = Panel::new("time since the step (s)", "error (deg)");
-    bottom.weight = 2;
-    bottom.lines.push(Line {
-        width: 2,
-        ..Line::new(
-            format!("measured − model (RMSE {:.2}°)", m.rmse_deg),
-            fit.t_s
-                .iter()
-                .copied()
-                .zip(fit.residual_deg.iter().copied())
-                .collect(),
-            Rgb::BLACK,
-        )
-    });
-    bottom.y_rules.push(Rule {
-        label: String::new(),
-        at: 0.0,
-        color: Rgb::GREY,
-        stroke: Stroke::Dotted,
-    });
     let (n, d) = m.num_den_rad_per_v();
     Figure {
         kind: FigureKind::ModelFit,
