@@ -753,10 +753,15 @@ fn xy_chart(
                 .data(pts)
         })
         .collect();
-    let mut title_line = vec![Span::styled(
-        format!(" {title}, x: {} ", x.0),
-        th.style(th.title),
-    )];
+    // The x axis's name only if the series' names still fit beside it.
+    let names: usize = series.iter().map(|(n, _, _)| n.chars().count() + 4).sum();
+    let full = format!(" {title}, x: {} ", x.0);
+    let head = if full.chars().count() + names + 2 <= usize::from(area.width) {
+        full
+    } else {
+        format!(" {title} ")
+    };
+    let mut title_line = vec![Span::styled(head, th.style(th.title))];
     for (n, _, c) in series {
         title_line.push(Span::styled(format!(" ── {n}"), th.style(*c)));
     }
