@@ -4,7 +4,7 @@
 
 mod common;
 
-use std::io::{Read, Write};
+use std::io::Read;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
@@ -15,20 +15,6 @@ use nxtscope::backend::nxt::emulate::{Emulator, EmulatorConfig};
 use nxtscope::backend::{Backend, Port, RunState};
 
 const EXE: &str = env!("CARGO_BIN_EXE_nxtscope");
-
-fn wait(child: &mut Child, limit: Duration) -> std::process::ExitStatus {
-    let start = Instant::now();
-    loop {
-        if let Some(st) = child.try_wait().unwrap() {
-            return st;
-        }
-        if start.elapsed() > limit {
-            let _ = child.kill();
-            panic!("nxtscope did not exit within {limit:?}");
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
-}
 
 /// The motor is stopped: power 0, no mode, idle.
 fn assert_stopped(emu: &mut Emulator, how: &str) {
@@ -80,7 +66,7 @@ fn signal_stops_the_motors(sig: Signal) {
         "the motor was driven"
     );
     kill(Pid::from_raw(child.id() as i32), sig).unwrap();
-    let status = wait(&mut child, Duration::from_secs(10));
+    let status = common::wait_exit(&mut child, Duration::from_secs(10));
     assert_eq!(status.code(), Some(130), "{sig}: exit status");
     let mut err = String::new();
     child
@@ -138,7 +124,7 @@ fn a_link_fault_stops_the_motors_and_exits_non_zero() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    let status = wait(&mut child, Duration::from_secs(20));
+    let status = common::wait_exit(&mut child, Duration::from_secs(20));
     assert_eq!(status.code(), Some(1));
     let mut err = String::new();
     child
@@ -167,53 +153,18 @@ fn tui_quit_stops_the_motors(keys: &[u8], how: &str) {
 fn tui_ends_with_the_motors_stopped(keys: &[u8], how: &str, panic_after_s: Option<f64>) {
     let brick = Brick::start(EmulatorConfig::default());
     let dir = tempfile::tempdir().unwrap();
-    let winsize = nix::pty::Winsize {
-        ws_row: 40,
-        ws_col: 120,
-        ws_xpixel: 0,
-        ws_ypixel: 0,
-    };
-    let pty = nix::pty::openpty(&winsize, None).unwrap();
-    let slave = std::fs::File::from(pty.slave);
-    let mut cmd = Command::new(EXE);
-    if let Some(p) = panic_after_s {
-        cmd.env("NXTSCOPE_TEST_PANIC_AFTER_S", p.to_string());
-    }
-    let mut child = cmd
-        .arg("--backend")
-        .arg(format!("serial:{}", brick.path.display()))
-        .arg("--logs")
-        .arg(dir.path())
-        .stdin(slave.try_clone().unwrap())
-        .stdout(slave.try_clone().unwrap())
-        .stderr(slave)
-        .spawn()
-        .unwrap();
-    // The builder holds the terminal's slave side: drop it, so that the drain below sees
-    // the end of the output when the TUI exits.
-    drop(cmd);
-    let mut master = std::fs::File::from(pty.master);
-    // Drain the screen so the TUI never blocks on a full terminal.
-    let mut reader = master.try_clone().unwrap();
-    let drain = std::thread::spawn(move || {
-        let mut buf = [0u8; 65536];
-        let mut all = Vec::new();
-        while let Ok(n) = reader.read(&mut buf) {
-            if n == 0 {
-                break;
-            }
-            all.extend_from_slice(&buf[..n]);
-        }
-        all
-    });
+    let args = [
+        "--backend".to_string(),
+        format!("serial:{}", brick.path.display()),
+        "--logs".to_string(),
+        dir.path().display().to_string(),
+    ];
+    let mut tui = common::TuiInPty::start(&args, panic_after_s);
     std::thread::sleep(Duration::from_millis(1500));
-    master.write_all(b"s").unwrap();
+    tui.keys(b"s");
     std::thread::sleep(Duration::from_millis(300));
-    master.write_all(keys).unwrap();
-    let status = wait(&mut child, Duration::from_secs(10));
-    drop(master);
-    let screen = drain.join().unwrap();
-    let text = String::from_utf8_lossy(&screen);
+    tui.keys(keys);
+    let (status, text) = tui.finish();
     assert!(text.contains("Position PID"), "{how}: the TUI drew");
     // The terminal is restored: the alternate screen is left.
     assert!(text.contains("\x1b[?1049l"), "{how}: terminal restored");

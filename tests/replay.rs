@@ -381,63 +381,14 @@ fn replay_in_a_terminal(
     signal: Option<nix::sys::signal::Signal>,
     panic_after_s: Option<f64>,
 ) -> (std::process::ExitStatus, String) {
-    use std::io::{Read, Write};
-    use std::time::{Duration, Instant};
-    let winsize = nix::pty::Winsize {
-        ws_row: 40,
-        ws_col: 120,
-        ws_xpixel: 0,
-        ws_ypixel: 0,
-    };
-    let pty = nix::pty::openpty(&winsize, None).unwrap();
-    let slave = std::fs::File::from(pty.slave);
-    let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_nxtscope"));
-    if let Some(p) = panic_after_s {
-        cmd.env("NXTSCOPE_TEST_PANIC_AFTER_S", p.to_string());
-    }
-    let mut child = cmd
-        .arg("--backend")
-        .arg(format!("replay:{}", csv.display()))
-        .stdin(slave.try_clone().unwrap())
-        .stdout(slave.try_clone().unwrap())
-        .stderr(slave)
-        .spawn()
-        .unwrap();
-    // The builder holds the slave side: drop it, so the drain sees the end.
-    drop(cmd);
-    let mut master = std::fs::File::from(pty.master);
-    let mut reader = master.try_clone().unwrap();
-    let drain = std::thread::spawn(move || {
-        let mut buf = [0u8; 65536];
-        let mut all = Vec::new();
-        while let Ok(n) = reader.read(&mut buf) {
-            if n == 0 {
-                break;
-            }
-            all.extend_from_slice(&buf[..n]);
-        }
-        all
-    });
-    std::thread::sleep(Duration::from_millis(1000));
-    master.write_all(keys).unwrap();
+    let args = ["--backend".to_string(), format!("replay:{}", csv.display())];
+    let mut tui = common::TuiInPty::start(&args, panic_after_s);
+    std::thread::sleep(std::time::Duration::from_millis(1000));
+    tui.keys(keys);
     if let Some(sig) = signal {
-        let pid = nix::unistd::Pid::from_raw(child.id() as i32);
-        nix::sys::signal::kill(pid, sig).unwrap();
+        tui.signal(sig);
     }
-    let start = Instant::now();
-    let status = loop {
-        if let Some(st) = child.try_wait().unwrap() {
-            break st;
-        }
-        if start.elapsed() > Duration::from_secs(10) {
-            let _ = child.kill();
-            panic!("the replay did not exit");
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    };
-    drop(master);
-    let screen = drain.join().unwrap();
-    (status, String::from_utf8_lossy(&screen).into_owned())
+    tui.finish()
 }
 
 #[test]

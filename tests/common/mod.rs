@@ -79,3 +79,97 @@ impl Drop for Brick {
         }
     }
 }
+
+/// The nxtscope binary's TUI in a pseudo-terminal of 120×40, its screen drained on a
+/// thread so that it never blocks on a full terminal.
+pub struct TuiInPty {
+    pub child: std::process::Child,
+    master: std::fs::File,
+    drain: std::thread::JoinHandle<Vec<u8>>,
+}
+
+impl TuiInPty {
+    /// Start `nxtscope ARGS…`; with `panic_after_s`, the TUI panics on purpose then.
+    pub fn start(args: &[String], panic_after_s: Option<f64>) -> TuiInPty {
+        use std::io::Read;
+        let winsize = nix::pty::Winsize {
+            ws_row: 40,
+            ws_col: 120,
+            ws_xpixel: 0,
+            ws_ypixel: 0,
+        };
+        let pty = nix::pty::openpty(&winsize, None).unwrap();
+        let slave = std::fs::File::from(pty.slave);
+        let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_nxtscope"));
+        if let Some(p) = panic_after_s {
+            cmd.env("NXTSCOPE_TEST_PANIC_AFTER_S", p.to_string());
+        }
+        let child = cmd
+            .args(args)
+            .stdin(slave.try_clone().unwrap())
+            .stdout(slave.try_clone().unwrap())
+            .stderr(slave)
+            .spawn()
+            .unwrap();
+        // The builder holds the terminal's slave side: drop it, so that the drain sees
+        // the end of the output when the TUI exits.
+        drop(cmd);
+        let master = std::fs::File::from(pty.master);
+        let mut reader = master.try_clone().unwrap();
+        let drain = std::thread::spawn(move || {
+            let mut buf = [0u8; 65536];
+            let mut all = Vec::new();
+            while let Ok(n) = reader.read(&mut buf) {
+                if n == 0 {
+                    break;
+                }
+                all.extend_from_slice(&buf[..n]);
+            }
+            all
+        });
+        TuiInPty {
+            child,
+            master,
+            drain,
+        }
+    }
+
+    /// Type `keys`.
+    pub fn keys(&mut self, keys: &[u8]) {
+        use std::io::Write;
+        self.master.write_all(keys).unwrap();
+    }
+
+    /// Send the process `sig`.
+    pub fn signal(&self, sig: nix::sys::signal::Signal) {
+        let pid = nix::unistd::Pid::from_raw(self.child.id() as i32);
+        nix::sys::signal::kill(pid, sig).unwrap();
+    }
+
+    /// Wait up to 10 s for the exit; the exit status and everything written to the
+    /// terminal.
+    pub fn finish(mut self) -> (std::process::ExitStatus, String) {
+        let status = wait_exit(&mut self.child, std::time::Duration::from_secs(10));
+        drop(self.master);
+        let screen = self.drain.join().unwrap();
+        (status, String::from_utf8_lossy(&screen).into_owned())
+    }
+}
+
+/// Wait for `child` to exit, killing it and failing after `limit`.
+pub fn wait_exit(
+    child: &mut std::process::Child,
+    limit: std::time::Duration,
+) -> std::process::ExitStatus {
+    let start = std::time::Instant::now();
+    loop {
+        if let Some(st) = child.try_wait().unwrap() {
+            return st;
+        }
+        if start.elapsed() > limit {
+            let _ = child.kill();
+            panic!("nxtscope did not exit within {limit:?}");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+}
