@@ -96,6 +96,19 @@ pub struct Sample {
     pub event: String,
 }
 
+impl Sample {
+    /// Whether this row is a set-point step: a `step` event whose set-point is more than
+    /// the encoder's 1° away from the angle at this tick (read before the new set-point
+    /// acts). A loop that starts holding where the motor is, as the TUI's after a
+    /// procedure, marks `step` too, but moves nothing.
+    pub fn is_setpoint_step(&self) -> bool {
+        self.event == "step"
+            && self
+                .setpoint_deg
+                .is_some_and(|sp| (sp - self.angle_deg).abs() > 1.0)
+    }
+}
+
 /// Everything that can go wrong writing or reading a datalog or its sidecar. Every message
 /// starts with the file's path; errors about a row also name its line (1-based, the header
 /// is line 1) and, where one is to blame, the column.

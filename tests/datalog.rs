@@ -508,3 +508,24 @@ fn error_is_send_sync_static() {
     fn check<T: std::error::Error + Send + Sync + 'static>() {}
     check::<DatalogError>();
 }
+
+#[test]
+fn a_setpoint_step_moves_the_set_point_away_from_the_motor() {
+    let mut s = sample(0.5, Port::A);
+    s.event = "step".to_string();
+    s.angle_deg = 0.0;
+    s.setpoint_deg = Some(500.0);
+    assert!(s.is_setpoint_step(), "0° → 500°");
+    // A loop that starts holding where the motor is (the TUI after a procedure).
+    s.angle_deg = 503.0;
+    s.setpoint_deg = Some(503.0);
+    assert!(!s.is_setpoint_step());
+    // Within the encoder's 1°, not a step; 2° is one.
+    s.setpoint_deg = Some(504.0);
+    assert!(!s.is_setpoint_step());
+    s.setpoint_deg = Some(505.0);
+    assert!(s.is_setpoint_step());
+    // Only at a `step` event.
+    s.event = "gains".to_string();
+    assert!(!s.is_setpoint_step());
+}

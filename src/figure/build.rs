@@ -592,22 +592,11 @@ fn oscillation(rows: &[&Sample], ctx: &Context) -> Result<Figure, FigureError> {
     })
 }
 
-/// Whether row `i` is a set-point step: a `step` event whose set-point is more than the
-/// encoder's 1° away from the angle at that tick (read before the new set-point acts). A
-/// loop that starts holding where the motor is, as the TUI's after a procedure, marks
-/// `step` too, but moves nothing.
-pub fn is_step(rows: &[&Sample], i: usize) -> bool {
-    let s = rows[i];
-    s.event == "step"
-        && s.setpoint_deg
-            .is_some_and(|sp| (sp - s.angle_deg).abs() > 1.0)
-}
-
 /// The step of a position run: its time, start angle and set-point.
 fn find_step(rows: &[&Sample], ctx: &Context) -> Result<(usize, f64, f64), FigureError> {
-    let i = (0..rows.len())
-        .rev()
-        .find(|&i| is_step(rows, i))
+    let i = rows
+        .iter()
+        .rposition(|s| s.is_setpoint_step())
         .or_else(|| {
             // The first change of the set-point, else the start.
             rows.windows(2)

@@ -310,10 +310,7 @@ impl App {
         let changed = s.setpoint_deg.is_some() && s.setpoint_deg != self.last_setpoint;
         self.last_setpoint = s.setpoint_deg;
         // Nor is one that re-bases after a procedure: its set-point is where the motor is.
-        let moves = s
-            .setpoint_deg
-            .is_some_and(|sp| (sp - s.angle_deg).abs() > 1.0);
-        if s.event == "step" && changed && moves {
+        if changed && s.is_setpoint_step() {
             self.steps_s.push(t);
             if self.steps_s.len() > 16 {
                 self.steps_s.remove(0);

@@ -66,10 +66,9 @@ pub fn context(app: &App) -> Context {
 /// The procedure that came last in `rows`: its row and experiment name ("relay",
 /// "zn-search") if it is an oscillation, else `None` (a step came later, or none ran).
 fn last_oscillation(rows: &[Sample]) -> Option<(usize, &'static str)> {
-    let refs: Vec<&Sample> = rows.iter().collect();
-    let i = (0..rows.len()).rev().find(|&i| {
-        matches!(rows[i].event.as_str(), "relay" | "zn-search") || build::is_step(&refs, i)
-    })?;
+    let i = rows
+        .iter()
+        .rposition(|s| matches!(s.event.as_str(), "relay" | "zn-search") || s.is_setpoint_step())?;
     match rows[i].event.as_str() {
         "relay" => Some((i, "relay")),
         "zn-search" => Some((i, "zn-search")),
@@ -84,8 +83,7 @@ pub fn screen_figures(app: &App) -> Result<Vec<Figure>, ScreenFigureError> {
     // From the latest step to the next procedure (an identification step, a relay
     // test...) or the end: the step the screen's metrics are of, and nothing else.
     let latest_step = || -> Option<Vec<Sample>> {
-        let refs: Vec<&Sample> = all.iter().collect();
-        let i = (0..refs.len()).rev().find(|&i| build::is_step(&refs, i))?;
+        let i = all.iter().rposition(Sample::is_setpoint_step)?;
         let end = all[i + 1..]
             .iter()
             .position(|s| s.setpoint_deg.is_none() || !matches!(s.event.as_str(), "" | "gains"))
