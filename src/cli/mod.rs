@@ -183,21 +183,8 @@ pub struct PlotArgs {
     /// The motor to plot (default: the run's first).
     #[arg(long)]
     pub port: Option<Port>,
-    /// Time column of another tool's CSV.
-    #[arg(long)]
-    pub time_col: Option<String>,
-    /// Angle (encoder) column of another tool's CSV.
-    #[arg(long)]
-    pub angle_col: Option<String>,
-    /// PWM (power, %) column of another tool's CSV.
-    #[arg(long)]
-    pub pwm_col: Option<String>,
-    /// Unit of the time column.
-    #[arg(long, value_enum, default_value_t = TimeUnit::S)]
-    pub time_unit: TimeUnit,
-    /// Unit of the angle column.
-    #[arg(long, value_enum, default_value_t = AngleUnit::Deg)]
-    pub angle_unit: AngleUnit,
+    #[command(flatten)]
+    pub import: ImportArgs,
     /// PWM of the step, in % (a log without a PWM column).
     #[arg(long, allow_negative_numbers = true)]
     pub power: Option<f64>,
@@ -302,6 +289,60 @@ pub enum ZetaArg {
     Free,
 }
 
+/// How another tool's CSV maps onto nxtscope's samples (`plot`, `identify FILE`).
+#[derive(Debug, Clone, Args)]
+pub struct ImportArgs {
+    /// Time column of another tool's CSV.
+    #[arg(long)]
+    pub time_col: Option<String>,
+    /// Angle (encoder) column of another tool's CSV.
+    #[arg(long)]
+    pub angle_col: Option<String>,
+    /// PWM (power, %) column of another tool's CSV; the step is found in it as in
+    /// nxtscope's logs.
+    #[arg(long)]
+    pub pwm_col: Option<String>,
+    /// Unit of the time column.
+    #[arg(long, value_enum, default_value_t = TimeUnit::S)]
+    pub time_unit: TimeUnit,
+    /// Unit of the angle column.
+    #[arg(long, value_enum, default_value_t = AngleUnit::Deg)]
+    pub angle_unit: AngleUnit,
+}
+
+impl ImportArgs {
+    /// The column mapping, if one was given (`None`: the file is nxtscope's datalog).
+    pub fn map(&self) -> Result<Option<crate::import::ColumnMap>, CliError> {
+        if self.time_col.is_none() && self.angle_col.is_none() && self.pwm_col.is_none() {
+            return Ok(None);
+        }
+        let (Some(tc), Some(ac)) = (&self.time_col, &self.angle_col) else {
+            return Err(CliError::BadInput(
+                "another tool's CSV needs both --time-col and --angle-col (and --pwm-col if \
+                 it has the PWM)"
+                    .to_string(),
+            ));
+        };
+        Ok(Some(crate::import::ColumnMap {
+            time_col: tc.clone(),
+            angle_col: ac.clone(),
+            pwm_col: self.pwm_col.clone(),
+            time_unit: self.time_unit,
+            angle_unit: self.angle_unit,
+        }))
+    }
+}
+
+/// Read `file` as nxtscope's datalog; a file with other columns is told how to map them.
+fn read_nxtscope_log(file: &std::path::Path) -> Result<Vec<crate::datalog::Sample>, CliError> {
+    crate::datalog::read_log(file).map_err(|e| match e {
+        DatalogError::MissingColumns { .. } => CliError::BadInput(format!(
+            "{e}\n  (for another tool's CSV, name its columns with --time-col and --angle-col)"
+        )),
+        e => CliError::Datalog(e),
+    })
+}
+
 #[derive(Debug, Clone, Args)]
 pub struct IdentifyFileArgs {
     /// The CSV file: an nxtscope datalog, or another tool's with --time-col and --angle-col.
@@ -309,27 +350,14 @@ pub struct IdentifyFileArgs {
     /// Damping ratio of the position model.
     #[arg(long, value_enum, default_value_t = ZetaArg::Fixed)]
     pub zeta: ZetaArg,
-    /// Time column of a foreign CSV.
-    #[arg(long)]
-    pub time_col: Option<String>,
-    /// Angle column of a foreign CSV.
-    #[arg(long)]
-    pub angle_col: Option<String>,
-    /// PWM column of a foreign CSV, in % (the step is found in it as in nxtscope's logs).
-    #[arg(long)]
-    pub pwm_col: Option<String>,
+    #[command(flatten)]
+    pub import: ImportArgs,
     /// PWM of the step, in % (foreign CSV; nxtscope logs record it).
     #[arg(long)]
     pub power: Option<f64>,
     /// Battery voltage during the step, in volts (foreign CSV).
     #[arg(long)]
     pub battery: Option<f64>,
-    /// Unit of the time column.
-    #[arg(long, value_enum, default_value_t = TimeUnit::S)]
-    pub time_unit: TimeUnit,
-    /// Unit of the angle column.
-    #[arg(long, value_enum, default_value_t = AngleUnit::Deg)]
-    pub angle_unit: AngleUnit,
     /// Print one JSON object instead of a summary.
     #[arg(long)]
     pub json: bool,

@@ -13,7 +13,6 @@ use crate::control::ident::{self, Zeta};
 use crate::control::lti::{self, Tf};
 use crate::control::pid::PidGains;
 use crate::control::tuning;
-use crate::datalog;
 use crate::import;
 
 fn emit(out: &mut dyn Write, v: &serde_json::Value) -> Result<(), CliError> {
@@ -304,40 +303,24 @@ pub(super) fn identify_file(a: &IdentifyFileArgs, out: &mut dyn Write) -> Result
         ZetaArg::Fixed => Zeta::Fixed1,
         ZetaArg::Free => Zeta::Free,
     };
-    let foreign = a.time_col.is_some() || a.angle_col.is_some() || a.pwm_col.is_some();
-    let (samples, mut source) = if foreign {
-        let (Some(tc), Some(ac)) = (&a.time_col, &a.angle_col) else {
-            return Err(CliError::BadInput(
-                "another tool's CSV needs both --time-col and --angle-col (and --pwm-col if it has the PWM)"
-                    .to_string(),
-            ));
-        };
-        let map = import::ColumnMap {
-            time_col: tc.clone(),
-            angle_col: ac.clone(),
-            pwm_col: a.pwm_col.clone(),
-            time_unit: a.time_unit,
-            angle_unit: a.angle_unit,
-        };
-        let battery_v = a.battery.unwrap_or(PAPER_BATTERY_V);
-        let samples = import::read_mapped(&a.file, &map, crate::backend::Port::A, battery_v)?;
-        let source = json!({
-            "file": a.file.display().to_string(),
-            "format": "foreign",
-            "time_col": tc, "angle_col": ac, "pwm_col": a.pwm_col,
-            "time_unit": a.time_unit, "angle_unit": a.angle_unit,
-            "battery_assumed": a.battery.is_none(),
-        });
-        (samples, source)
-    } else {
-        let samples = datalog::read_log(&a.file).map_err(|e| match e {
-            datalog::DatalogError::MissingColumns { .. } => CliError::BadInput(format!(
-                "{e}\n  (for another tool's CSV, name its columns with --time-col and --angle-col)"
-            )),
-            e => CliError::Datalog(e),
-        })?;
-        let source = json!({ "file": a.file.display().to_string(), "format": "nxtscope" });
-        (samples, source)
+    let (samples, mut source) = match a.import.map()? {
+        Some(map) => {
+            let battery_v = a.battery.unwrap_or(PAPER_BATTERY_V);
+            let samples = import::read_mapped(&a.file, &map, crate::backend::Port::A, battery_v)?;
+            let source = json!({
+                "file": a.file.display().to_string(),
+                "format": "foreign",
+                "time_col": map.time_col, "angle_col": map.angle_col, "pwm_col": map.pwm_col,
+                "time_unit": map.time_unit, "angle_unit": map.angle_unit,
+                "battery_assumed": a.battery.is_none(),
+            });
+            (samples, source)
+        }
+        None => {
+            let samples = super::read_nxtscope_log(&a.file)?;
+            let source = json!({ "file": a.file.display().to_string(), "format": "nxtscope" });
+            (samples, source)
+        }
     };
     let port = samples.first().map_or(crate::backend::Port::A, |s| s.port);
     let rows: Vec<_> = samples.iter().filter(|s| s.port == port).collect();

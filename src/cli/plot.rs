@@ -13,7 +13,7 @@ use crate::control::pid::PidGains;
 use crate::datalog::{self, Sample};
 use crate::figure::build::{self, Context};
 use crate::figure::{self, FigureKind};
-use crate::import::{self, ColumnMap};
+use crate::import;
 
 /// Parse `WIDTHxHEIGHT`, e.g. `1600x1000`.
 pub(super) fn parse_size(s: &str) -> Result<(u32, u32), String> {
@@ -31,36 +31,17 @@ pub(super) fn parse_size(s: &str) -> Result<(u32, u32), String> {
 /// The samples and context of the file, read as nxtscope's datalog or, with a column
 /// mapping, as another tool's CSV.
 fn read(a: &PlotArgs, file: &Path) -> Result<(Vec<Sample>, Context), CliError> {
-    let foreign = a.time_col.is_some() || a.angle_col.is_some() || a.pwm_col.is_some();
-    if foreign {
-        let (Some(tc), Some(ac)) = (&a.time_col, &a.angle_col) else {
-            return Err(CliError::BadInput(
-                "another tool's CSV needs both --time-col and --angle-col (and --pwm-col if it has the PWM)"
-                    .to_string(),
-            ));
-        };
-        let map = ColumnMap {
-            time_col: tc.clone(),
-            angle_col: ac.clone(),
-            pwm_col: a.pwm_col.clone(),
-            time_unit: a.time_unit,
-            angle_unit: a.angle_unit,
-        };
+    if let Some(map) = a.import.map()? {
         let battery = a.battery.unwrap_or(crate::backend::sim::PAPER_BATTERY_V);
         let samples = import::read_mapped(file, &map, a.port.unwrap_or(Port::A), battery)?;
         let mut ctx = Context::from_sidecar(None, file);
         ctx.experiment = "foreign".to_string();
         ctx.battery_v = Some(battery);
         ctx.battery_assumed = a.battery.is_none();
-        ctx.angle_label = Some(ac.clone());
+        ctx.angle_label = Some(map.angle_col);
         return Ok((samples, ctx));
     }
-    let samples = datalog::read_log(file).map_err(|e| match e {
-        datalog::DatalogError::MissingColumns { .. } => CliError::BadInput(format!(
-            "{e}\n  (for another tool's CSV, name its columns with --time-col and --angle-col)"
-        )),
-        e => CliError::Datalog(e),
-    })?;
+    let samples = super::read_nxtscope_log(file)?;
     let side = datalog::sidecar_path(file);
     let sidecar = if side.exists() {
         Some(datalog::read_sidecar(&side)?)
