@@ -605,3 +605,33 @@ fn plot_options_choose_the_range_the_title_and_the_gains() {
     let e = run_err(&["plot", &csv, "-o", &out, "--x-max", "0"]);
     assert!(e.contains("--x-max: 0 must be a positive time"), "{e}");
 }
+
+#[test]
+fn a_step_figures_legend_keeps_clear_of_where_the_step_settles() {
+    use nxtscope::figure::build::{self, Context};
+    use nxtscope::figure::{FigureKind, LegendAt};
+    let dir = tempfile::tempdir().unwrap();
+    for (sp, want) in [
+        ("500", LegendAt::LowerRight),
+        ("-500", LegendAt::UpperRight),
+    ] {
+        let csv = dir.path().join(format!("v{sp}.csv"));
+        run_json(&[
+            "run",
+            "validate",
+            "--setpoint",
+            sp,
+            "--duration",
+            "2",
+            "--out",
+            &csv.display().to_string(),
+        ]);
+        let samples = nxtscope::datalog::read_log(&csv).unwrap();
+        let side = nxtscope::datalog::read_sidecar(&nxtscope::datalog::sidecar_path(&csv)).unwrap();
+        let ctx = Context::from_sidecar(Some(&side), &csv);
+        for kind in [FigureKind::Step, FigureKind::ClosedLoop] {
+            let f = build::figure(kind, &samples, nxtscope::backend::Port::A, &ctx).unwrap();
+            assert_eq!(f.panels[0].legend, want, "{kind:?} of a step to {sp}°");
+        }
+    }
+}

@@ -592,6 +592,16 @@ fn oscillation(rows: &[&Sample], ctx: &Context) -> Result<Figure, FigureError> {
     })
 }
 
+/// Where a step response's legend goes: clear of where it settles (below an upward
+/// step's set-point, above a downward one's).
+fn legend_clear_of(step_deg: f64) -> LegendAt {
+    if step_deg >= 0.0 {
+        LegendAt::LowerRight
+    } else {
+        LegendAt::UpperRight
+    }
+}
+
 /// The step of a position run: its time, start angle and set-point.
 fn find_step(rows: &[&Sample], ctx: &Context) -> Result<(usize, f64, f64), FigureError> {
     let i = rows
@@ -631,12 +641,7 @@ fn step(rows: &[&Sample], ctx: &Context) -> Result<Figure, FigureError> {
     let step = sp - y0;
     let mut top = Panel::new("time since the step (s)", "angle θ (deg)");
     top.weight = 5;
-    // Away from where the response settles.
-    top.legend = if step >= 0.0 {
-        LegendAt::LowerRight
-    } else {
-        LegendAt::UpperRight
-    };
+    top.legend = legend_clear_of(step);
     let band = ctx.band * step.abs();
     top.y_bands.push(Band {
         label: format!("settling band ±{:.0} %", ctx.band * 100.0),
@@ -975,7 +980,7 @@ fn closed_loop(rows: &[&Sample], ctx: &Context) -> Result<Figure, FigureError> {
     };
     let mut top = Panel::new("time since the step (s)", "angle θ (deg)");
     top.weight = 5;
-    top.legend = LegendAt::LowerRight;
+    top.legend = legend_clear_of(sp - y0);
     top.lines.push(Line::new(
         format!("measured: {}", mtext(&measured)),
         rows.iter().map(|s| (s.t_s - t0, s.angle_deg)).collect(),

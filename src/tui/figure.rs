@@ -149,7 +149,7 @@ pub fn screen_figures(app: &App) -> Result<Vec<Figure>, ScreenFigureError> {
         LabMode::Design => {
             let mut v = Vec::new();
             if let Some(step) = latest_step() {
-                ctx.experiment = "validate".to_string();
+                ctx.experiment = "design".to_string();
                 v.push(build::figure(FigureKind::ClosedLoop, &step, port, &ctx)?);
             }
             v.push(build::bode(&ctx)?);
