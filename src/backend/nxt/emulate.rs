@@ -54,15 +54,22 @@ pub enum EmulateError {
     Io(#[from] std::io::Error),
 }
 
+/// The virtual brick itself, without a link: telegram in, reply out, with the simulated
+/// motors behind it living in wall-clock time. The pseudo-terminal server ([`Emulator`])
+/// and the fake USB device both serve one.
+pub struct VirtualBrick {
+    sim: SimBrick,
+    config: EmulatorConfig,
+    started: Instant,
+    telegrams: u64,
+}
+
 /// A virtual brick on a pseudo-terminal.
 pub struct Emulator {
     master: File,
     _slave: OwnedFd,
     path: PathBuf,
-    sim: SimBrick,
-    config: EmulatorConfig,
-    started: Instant,
-    telegrams: u64,
+    brick: VirtualBrick,
 }
 
 impl Emulator {
@@ -74,15 +81,12 @@ impl Emulator {
         set_raw(&pty.slave).map_err(EmulateError::Pty)?;
         let path = std::fs::read_link(format!("/proc/self/fd/{}", pty.slave.as_raw_fd()))
             .map_err(EmulateError::Name)?;
-        let sim = SimBrick::new(config.sim.clone())?;
+        let brick = VirtualBrick::new(config)?;
         Ok(Emulator {
             master: File::from(pty.master),
             _slave: pty.slave,
             path,
-            sim,
-            config,
-            started: Instant::now(),
-            telegrams: 0,
+            brick,
         })
     }
 
@@ -91,14 +95,29 @@ impl Emulator {
         &self.path
     }
 
+    /// The virtual brick behind the link.
+    pub fn brick(&self) -> &VirtualBrick {
+        &self.brick
+    }
+
+    /// The virtual brick behind the link, to look at or change.
+    pub fn brick_mut(&mut self) -> &mut VirtualBrick {
+        &mut self.brick
+    }
+
     /// The simulated brick (for tests that look at the motors).
     pub fn sim(&self) -> &SimBrick {
-        &self.sim
+        self.brick.sim()
     }
 
     /// The simulated brick, to read its outputs.
     pub fn sim_mut(&mut self) -> &mut SimBrick {
-        &mut self.sim
+        self.brick.sim_mut()
+    }
+
+    /// One request: its reply telegram, or `None` when none is wanted.
+    pub fn handle(&mut self, telegram: &[u8]) -> Option<Vec<u8>> {
+        self.brick.handle(telegram)
     }
 
     /// Serve telegrams until `stop` is set.
@@ -132,25 +151,32 @@ impl Emulator {
                     // Garbage framing: dropped, as the brick would.
                     Err(_) => continue,
                 };
-                self.telegrams += 1;
-                if self.config.drop_after.is_some_and(|n| self.telegrams > n) {
+                self.brick.telegrams += 1;
+                if self
+                    .brick
+                    .config
+                    .drop_after
+                    .is_some_and(|n| self.brick.telegrams > n)
+                {
                     continue;
                 }
-                let reply = self.handle(&telegram);
+                let reply = self.brick.handle(&telegram);
                 let Some(reply) = reply else { continue };
-                if !self.config.latency.is_zero() {
-                    std::thread::sleep(self.config.latency);
+                if !self.brick.config.latency.is_zero() {
+                    std::thread::sleep(self.brick.config.latency);
                 }
                 let out = if self
+                    .brick
                     .config
                     .garbage_after
-                    .is_some_and(|n| self.telegrams > n)
+                    .is_some_and(|n| self.brick.telegrams > n)
                 {
                     bt_frame(&[0x55, 0xAA, 0x13])
                 } else if self
+                    .brick
                     .config
                     .truncate_after
-                    .is_some_and(|n| self.telegrams > n)
+                    .is_some_and(|n| self.brick.telegrams > n)
                 {
                     bt_frame(&reply[..reply.len().div_ceil(2)])
                 } else {
@@ -160,6 +186,34 @@ impl Emulator {
             }
         }
         Ok(())
+    }
+}
+
+impl VirtualBrick {
+    /// Build the simulated motors; the brick's clock starts now.
+    pub fn new(config: EmulatorConfig) -> Result<VirtualBrick, EmulateError> {
+        let sim = SimBrick::new(config.sim.clone())?;
+        Ok(VirtualBrick {
+            sim,
+            config,
+            started: Instant::now(),
+            telegrams: 0,
+        })
+    }
+
+    /// The simulated brick (for tests that look at the motors).
+    pub fn sim(&self) -> &SimBrick {
+        &self.sim
+    }
+
+    /// The simulated brick, to read its outputs.
+    pub fn sim_mut(&mut self) -> &mut SimBrick {
+        &mut self.sim
+    }
+
+    /// How the brick behaves.
+    pub fn config(&self) -> &EmulatorConfig {
+        &self.config
     }
 
     /// One request: its reply telegram, or `None` when none is wanted.
