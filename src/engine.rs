@@ -8,7 +8,7 @@
 //! on every way out of a run: the end, a stop request, and any error.
 
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::mpsc::{self, Receiver, SyncSender, TrySendError};
 use std::sync::{Mutex, PoisonError};
 use std::thread::JoinHandle;
@@ -56,6 +56,34 @@ pub fn stop_on_signals() -> std::io::Result<Arc<AtomicBool>> {
     Ok(flag)
 }
 
+/// The loop's health while it runs, shared with whoever watches it (the TUI's header):
+/// how many ticks were late and by how much at worst. Written by the loop's thread only.
+#[derive(Debug, Default)]
+pub struct LoopHealth {
+    overruns: AtomicU64,
+    worst_late_us: AtomicU64,
+}
+
+impl LoopHealth {
+    /// Ticks that started more than half a period after their scheduled time.
+    pub fn overruns(&self) -> u64 {
+        self.overruns.load(Ordering::Relaxed)
+    }
+
+    /// The latest start of any tick after its scheduled time, in ms.
+    pub fn worst_late_ms(&self) -> f64 {
+        self.worst_late_us.load(Ordering::Relaxed) as f64 / 1e3
+    }
+
+    fn record(&self, late_s: f64, period_s: f64) {
+        if late_s > period_s / 2.0 {
+            self.overruns.fetch_add(1, Ordering::Relaxed);
+        }
+        self.worst_late_us
+            .fetch_max((late_s.max(0.0) * 1e6) as u64, Ordering::Relaxed);
+    }
+}
+
 /// How to run.
 #[derive(Debug, Clone)]
 pub struct EngineConfig {
@@ -66,6 +94,8 @@ pub struct EngineConfig {
     pub clock: Clock,
     /// Set from anywhere (a signal handler, a UI) to end the run at the next tick.
     pub stop: Arc<AtomicBool>,
+    /// Overruns and lateness, readable while the run goes (real clock only).
+    pub health: Arc<LoopHealth>,
 }
 
 impl EngineConfig {
@@ -76,6 +106,7 @@ impl EngineConfig {
             duration_s,
             clock,
             stop: Arc::new(AtomicBool::new(false)),
+            health: Arc::new(LoopHealth::default()),
         }
     }
 }
@@ -288,6 +319,12 @@ pub struct LoopStats {
     pub period_err_ms_max: f64,
     /// Whether the loop's thread ran at a real-time priority (real clock only).
     pub realtime_priority: bool,
+    /// Ticks that started more than half a period late (real clock only). A tick more
+    /// than a whole period late is not made up: the ticks it missed are skipped, so that
+    /// the run keeps its duration and every later tick its schedule.
+    pub overruns: u64,
+    /// The latest start of a tick after its scheduled time, in ms (real clock only).
+    pub worst_late_ms: f64,
 }
 
 /// Timing statistics of the periods between tick starts, in seconds.
@@ -305,6 +342,8 @@ pub fn loop_stats(periods_s: &[f64], nominal_s: f64) -> LoopStats {
         period_err_ms_p99: percentile_sorted(&e, 0.99) * 1e3,
         period_err_ms_max: e.last().copied().unwrap_or(0.0) * 1e3,
         realtime_priority: false,
+        overruns: 0,
+        worst_late_ms: 0.0,
     }
 }
 
@@ -554,9 +593,10 @@ fn run_inner(
         });
     }
     let n_ticks = (config.duration_s / period_s).round() as u64;
-    let mut stepper = Stepper::new(backend, experiment, period_s, config.clock)?;
+    let mut stepper = Stepper::new(backend, experiment, period_s, config.clock)?
+        .with_health(Arc::clone(&config.health));
     let mut stopped = false;
-    while stepper.k <= n_ticks {
+    while !stepper.past(n_ticks) {
         if config.stop.load(Ordering::Relaxed) {
             stopped = true;
             break;
@@ -603,6 +643,7 @@ pub struct Stepper {
     start: Instant,
     prev_tick: Option<(Instant, f64)>,
     realtime_priority: bool,
+    health: Arc<LoopHealth>,
 }
 
 impl Stepper {
@@ -641,12 +682,29 @@ impl Stepper {
             start: Instant::now(),
             prev_tick: None,
             realtime_priority: false,
+            health: Arc::new(LoopHealth::default()),
         };
         stepper.sync_ports(backend, experiment, 0.0)?;
         if clock == Clock::Real {
             stepper.realtime_priority = try_realtime_priority();
         }
         Ok(stepper)
+    }
+
+    /// Report overruns and lateness into `health` (shared with a watcher).
+    pub fn with_health(mut self, health: Arc<LoopHealth>) -> Stepper {
+        self.health = health;
+        self
+    }
+
+    /// The loop's health so far.
+    pub fn health(&self) -> &LoopHealth {
+        &self.health
+    }
+
+    /// Whether the run's ticks are all done: tick `n_ticks` (the last) has run.
+    fn past(&self, n_ticks: u64) -> bool {
+        self.k > n_ticks
     }
 
     /// The time of the next tick, in seconds from the start.
@@ -738,7 +796,15 @@ impl Stepper {
             Clock::Real => {
                 sleep_until(self.start + Duration::from_secs_f64(nominal_t_s));
                 let now = Instant::now();
-                ((now - self.start).as_secs_f64(), Some(now))
+                let t_s = (now - self.start).as_secs_f64();
+                let late_s = t_s - nominal_t_s;
+                self.health.record(late_s, period_s);
+                if late_s > period_s {
+                    // Too late to make the missed ticks up: skip them, so that the next
+                    // tick is on its schedule again (and the run keeps its duration).
+                    self.k += (late_s / period_s).floor() as u64;
+                }
+                (t_s, Some(now))
             }
         };
         let dt_s = match self.prev_tick {
@@ -858,9 +924,13 @@ impl Stepper {
                 period_err_ms_p99: 0.0,
                 period_err_ms_max: 0.0,
                 realtime_priority: false,
+                overruns: 0,
+                worst_late_ms: 0.0,
             },
             Clock::Real => LoopStats {
                 realtime_priority: self.realtime_priority,
+                overruns: self.health.overruns(),
+                worst_late_ms: self.health.worst_late_ms(),
                 ..loop_stats(&self.periods_s, self.period_s)
             },
         }

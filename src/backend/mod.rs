@@ -201,6 +201,10 @@ pub struct BackendInfo {
     pub name: String,
     /// The simulator's motor profile, if any.
     pub profile: Option<String>,
+    /// Whether this is the simulator, the only backend that lives in virtual time and
+    /// can hold a wheel, add friction and noise, or set its battery.
+    #[serde(skip)]
+    pub simulated: bool,
 }
 
 /// Which brick to use: `sim`, `usb`, `serial:PATH` (Bluetooth serial, or the virtual

@@ -536,6 +536,7 @@ impl Backend for SimBrick {
         BackendInfo {
             name: "sim".to_string(),
             profile: Some(self.config.profile.name.to_string()),
+            simulated: true,
         }
     }
 

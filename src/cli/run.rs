@@ -307,6 +307,7 @@ pub(super) fn run_experiment(cmd: RunCommand, stdout: &mut dyn Write) -> Result<
             Clock::Virtual
         },
         stop,
+        health: Default::default(),
     };
     let outcome = {
         let mut sinks: [&mut dyn SampleSink; 2] = [&mut log, &mut memory];

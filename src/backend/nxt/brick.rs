@@ -228,6 +228,7 @@ impl Backend for NxtBackend {
         BackendInfo {
             name: self.client.name(),
             profile: None,
+            simulated: false,
         }
     }
 
