@@ -7,6 +7,7 @@
 //! [`BackendSpec`] names a saved datalog instead, which only the TUI plays
 //! (`tui::replay`).
 
+pub mod link;
 pub mod nxt;
 pub mod sim;
 
@@ -259,6 +260,9 @@ pub enum OpenError {
     Sim(#[from] sim::SimError),
     #[error(transparent)]
     Brick(#[from] BackendError),
+    /// The control period is shorter than the link can hold.
+    #[error(transparent)]
+    Period(#[from] link::PeriodTooShort),
     /// A recording is not a brick: it plays in the TUI, a run cannot drive it.
     #[error(
         "replay:{} plays a saved run in the scope (nxtscope --backend replay:{}); a run needs a brick: sim, usb or serial:PATH",
@@ -286,6 +290,56 @@ pub fn open(spec: &BackendSpec, sim: sim::SimConfig) -> Result<Box<dyn Backend>,
         }
         BackendSpec::Replay(path) => Err(OpenError::Replay(path.clone())),
     }
+}
+
+/// A backend opened for a control loop, with the period it will run at.
+pub struct Opened {
+    pub backend: Box<dyn Backend>,
+    /// The control period, in seconds: the one asked for, or for `auto` the one picked.
+    pub period_s: f64,
+    /// What the round trips measured before the run (a brick only).
+    pub link: Option<link::LinkCheck>,
+}
+
+impl std::fmt::Debug for Opened {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("Opened")
+            .field("backend", &self.backend.info())
+            .field("period_s", &self.period_s)
+            .field("link", &self.link)
+            .finish()
+    }
+}
+
+/// Open the brick `spec` names for a loop that reads `ports` (the first is timed) at
+/// `period`: on a brick, a few round trips are timed first and a period the link cannot
+/// hold is refused with the one it can ([`link::PeriodTooShort`]); `auto` picks it.
+pub fn open_for_loop(
+    spec: &BackendSpec,
+    sim: sim::SimConfig,
+    period: link::PeriodChoice,
+    ports: &[Port],
+) -> Result<Opened, OpenError> {
+    let mut backend = open(spec, sim)?;
+    let Some(kind) = link::LinkKind::of(spec) else {
+        let ms = match period {
+            link::PeriodChoice::Ms(ms) => ms,
+            link::PeriodChoice::Auto => crate::engine::DEFAULT_PERIOD_S * 1e3,
+        };
+        return Ok(Opened {
+            backend,
+            period_s: ms / 1e3,
+            link: None,
+        });
+    };
+    let first = ports.first().copied().unwrap_or(Port::A);
+    let check = link::measure(backend.as_mut(), kind, first, ports.len())?;
+    let ms = link::choose(period, &check)?;
+    Ok(Opened {
+        backend,
+        period_s: ms / 1e3,
+        link: Some(check),
+    })
 }
 
 /// Errors a brick can give.

@@ -1,0 +1,231 @@
+//! Does the control loop fit the link? Before a run or a TUI session on a brick, a few
+//! round trips are timed and the smallest control period the link can hold is worked
+//! out; a period shorter than that is refused with the feasible one named, and
+//! `--period-ms auto` takes it. The simulator has no link: any period fits it.
+//!
+//! What one tick costs on a brick ([`NxtBackend`](crate::backend::nxt::brick::NxtBackend)):
+//! one round trip per port read (GETOUTPUTSTATE, or READ IO MAP under the firmware's speed
+//! regulation), plus one no-reply telegram per port driven (the output and its dead-man
+//! tacho limit), which costs only its sending. The battery is read in a tick only when
+//! the tick has the slack for one more round trip (`engine`), so it never makes a tick
+//! late. The feasible period is therefore `ports × round trip (90th percentile) × 1.25`,
+//! rounded up to whole 5 ms: the 25 % is the margin for the link's jitter.
+
+use std::fmt;
+use std::str::FromStr;
+use std::time::Instant;
+
+use super::{Backend, BackendError, BackendSpec, Port};
+
+/// How many round trips are timed before a run.
+pub const PROBE_ROUND_TRIPS: usize = 12;
+
+/// The margin over the measured I/O of a tick.
+const MARGIN: f64 = 1.25;
+
+/// The control period asked for: a number of milliseconds, or the smallest the link holds.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum PeriodChoice {
+    /// This period, in ms.
+    Ms(f64),
+    /// The smallest period the link can hold (20 ms, the labs' period, when it can).
+    Auto,
+}
+
+impl PeriodChoice {
+    /// The labs' period, 20 ms.
+    pub const DEFAULT: PeriodChoice = PeriodChoice::Ms(20.0);
+}
+
+impl fmt::Display for PeriodChoice {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            PeriodChoice::Ms(ms) => write!(f, "{ms}"),
+            PeriodChoice::Auto => write!(f, "auto"),
+        }
+    }
+}
+
+/// The text was neither a number of milliseconds nor `auto`.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("'{0}' is not a control period: give milliseconds (e.g. 20) or auto")]
+pub struct ParsePeriodError(pub String);
+
+impl FromStr for PeriodChoice {
+    type Err = ParsePeriodError;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let t = s.trim();
+        if t.eq_ignore_ascii_case("auto") {
+            return Ok(PeriodChoice::Auto);
+        }
+        match t.parse::<f64>() {
+            Ok(ms) if ms.is_finite() => Ok(PeriodChoice::Ms(ms)),
+            _ => Err(ParsePeriodError(s.to_string())),
+        }
+    }
+}
+
+/// Which kind of link a brick is on, for messages.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LinkKind {
+    Usb,
+    /// A serial port: Bluetooth, or the virtual brick's pseudo-terminal.
+    Bluetooth,
+}
+
+impl LinkKind {
+    /// The link of a backend spec; `None` for the simulator and replays.
+    pub fn of(spec: &BackendSpec) -> Option<LinkKind> {
+        match spec {
+            BackendSpec::Usb => Some(LinkKind::Usb),
+            BackendSpec::Serial(_) => Some(LinkKind::Bluetooth),
+            BackendSpec::Sim | BackendSpec::Replay(_) => None,
+        }
+    }
+}
+
+impl fmt::Display for LinkKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            LinkKind::Usb => "USB",
+            LinkKind::Bluetooth => "Bluetooth",
+        })
+    }
+}
+
+/// What the round trips before a run measured.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct LinkCheck {
+    pub kind: LinkKind,
+    /// Round trips timed.
+    pub round_trips: usize,
+    pub rtt_ms_p50: f64,
+    pub rtt_ms_p90: f64,
+    /// Ports read in each tick.
+    pub ports: usize,
+    /// The smallest control period this link holds, in ms.
+    pub min_period_ms: f64,
+}
+
+/// The loop does not fit the link.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error(
+    "{kind} round trip {rtt_ms:.0} ms: a {period_ms} ms loop cannot run here{ports}; use --period-ms {min_period_ms}{usb}",
+    rtt_ms = .check.rtt_ms_p90,
+    kind = .check.kind,
+    min_period_ms = .check.min_period_ms,
+    ports = if .check.ports > 1 { format!(" ({} ports a tick)", .check.ports) } else { String::new() },
+    usb = if .check.kind == LinkKind::Bluetooth { ", or USB" } else { "" },
+)]
+pub struct PeriodTooShort {
+    pub period_ms: f64,
+    pub check: LinkCheck,
+}
+
+/// The smallest period, in ms, for `ports` round trips of `rtt_ms` each: with the margin,
+/// rounded up to whole 5 ms.
+pub fn min_period_ms(rtt_ms: f64, ports: usize) -> f64 {
+    let need = rtt_ms * ports.max(1) as f64 * MARGIN;
+    ((need / 5.0).ceil() * 5.0).max(5.0)
+}
+
+/// Time [`PROBE_ROUND_TRIPS`] reads of `port` on `backend` (each one round trip) and
+/// work out the smallest period for a loop that reads `ports` ports each tick.
+pub fn measure(
+    backend: &mut dyn Backend,
+    kind: LinkKind,
+    port: Port,
+    ports: usize,
+) -> Result<LinkCheck, BackendError> {
+    let mut rtt_ms = Vec::with_capacity(PROBE_ROUND_TRIPS);
+    for _ in 0..PROBE_ROUND_TRIPS {
+        let start = Instant::now();
+        backend.read_port(port)?;
+        rtt_ms.push(start.elapsed().as_secs_f64() * 1e3);
+    }
+    Ok(check_from(kind, &mut rtt_ms, ports))
+}
+
+/// The check from measured round trips (ms).
+pub fn check_from(kind: LinkKind, rtt_ms: &mut [f64], ports: usize) -> LinkCheck {
+    rtt_ms.sort_by(f64::total_cmp);
+    let p50 = crate::stats::percentile_sorted(rtt_ms, 0.5);
+    let p90 = crate::stats::percentile_sorted(rtt_ms, 0.9);
+    LinkCheck {
+        kind,
+        round_trips: rtt_ms.len(),
+        rtt_ms_p50: p50,
+        rtt_ms_p90: p90,
+        ports,
+        min_period_ms: min_period_ms(p90, ports),
+    }
+}
+
+/// The period to run at: `choice`, if the link holds it; for `Auto` the labs' 20 ms if
+/// the link holds it, else the smallest it holds.
+pub fn choose(choice: PeriodChoice, check: &LinkCheck) -> Result<f64, PeriodTooShort> {
+    match choice {
+        PeriodChoice::Auto => Ok(check.min_period_ms.max(20.0)),
+        PeriodChoice::Ms(ms) if ms >= check.min_period_ms => Ok(ms),
+        PeriodChoice::Ms(ms) => Err(PeriodTooShort {
+            period_ms: ms,
+            check: *check,
+        }),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn periods_parse_as_milliseconds_or_auto() {
+        assert_eq!("20".parse(), Ok(PeriodChoice::Ms(20.0)));
+        assert_eq!(" 12.5 ".parse(), Ok(PeriodChoice::Ms(12.5)));
+        assert_eq!("AUTO".parse(), Ok(PeriodChoice::Auto));
+        let e = "fast".parse::<PeriodChoice>().unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "'fast' is not a control period: give milliseconds (e.g. 20) or auto"
+        );
+        assert!("inf".parse::<PeriodChoice>().is_err());
+    }
+
+    #[test]
+    fn the_feasible_period_is_the_round_trips_with_a_quarter_margin_in_5_ms_steps() {
+        // Bluetooth, one port: 31 ms × 1.25 = 38.75 → 40 ms.
+        assert_eq!(min_period_ms(31.0, 1), 40.0);
+        // USB, one port: 1.1 ms × 1.25 = 1.375 → 5 ms.
+        assert_eq!(min_period_ms(1.1, 1), 5.0);
+        // Two ports over Bluetooth: 2 × 31 × 1.25 = 77.5 → 80 ms.
+        assert_eq!(min_period_ms(31.0, 2), 80.0);
+        // Exactly on a step stays there: 16 × 1.25 = 20.
+        assert_eq!(min_period_ms(16.0, 1), 20.0);
+    }
+
+    #[test]
+    fn a_bluetooth_link_refuses_20_ms_and_names_the_period_it_holds() {
+        let mut rtt = vec![30.5, 31.0, 30.8, 31.2, 30.9, 31.0, 30.7, 31.1, 31.0, 30.6];
+        let check = check_from(LinkKind::Bluetooth, &mut rtt, 1);
+        assert_eq!(check.rtt_ms_p90, 31.1);
+        assert_eq!(check.min_period_ms, 40.0);
+        let e = choose(PeriodChoice::Ms(20.0), &check).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "Bluetooth round trip 31 ms: a 20 ms loop cannot run here; use --period-ms 40, or USB"
+        );
+        assert_eq!(choose(PeriodChoice::Auto, &check), Ok(40.0));
+        assert_eq!(choose(PeriodChoice::Ms(50.0), &check), Ok(50.0));
+    }
+
+    #[test]
+    fn auto_keeps_the_labs_20_ms_on_a_fast_link() {
+        let mut rtt = vec![1.0, 1.2, 0.9, 1.1];
+        let check = check_from(LinkKind::Usb, &mut rtt, 2);
+        assert_eq!(check.min_period_ms, 5.0);
+        assert_eq!(choose(PeriodChoice::Auto, &check), Ok(20.0));
+        assert_eq!(choose(PeriodChoice::Ms(10.0), &check), Ok(10.0));
+    }
+}
