@@ -642,6 +642,8 @@ pub struct Stepper {
     end_s: f64,
     start: Instant,
     prev_tick: Option<(Instant, f64)>,
+    /// The schedule index of the previous tick.
+    prev_k: Option<u64>,
     realtime_priority: bool,
     health: Arc<LoopHealth>,
 }
@@ -681,9 +683,11 @@ impl Stepper {
             end_s: 0.0,
             start: Instant::now(),
             prev_tick: None,
+            prev_k: None,
             realtime_priority: false,
             health: Arc::new(LoopHealth::default()),
         };
+        backend.set_command_period(period_s);
         stepper.sync_ports(backend, experiment, 0.0)?;
         if clock == Clock::Real {
             stepper.realtime_priority = try_realtime_priority();
@@ -776,9 +780,12 @@ impl Stepper {
         while let Ok(c) = controls.try_recv() {
             match c {
                 Control::Stop => return Ok(Step::Stopped),
-                Control::Hold { port, held } => backend
-                    .set_hold(port, held)
-                    .map_err(backend_err(nominal_t_s))?,
+                // A brick cannot hold its wheel: that is no fault of the link, and the
+                // run goes on (a UI says so before it asks).
+                Control::Hold { port, held } => match backend.set_hold(port, held) {
+                    Ok(()) | Err(BackendError::Unsupported(_)) => {}
+                    Err(e) => return Err(backend_err(nominal_t_s)(e)),
+                },
                 Control::Experiment(c) => {
                     experiment
                         .control(&c)
@@ -800,13 +807,21 @@ impl Stepper {
                 let late_s = t_s - nominal_t_s;
                 self.health.record(late_s, period_s);
                 if late_s > period_s {
-                    // Too late to make the missed ticks up: skip them, so that the next
-                    // tick is on its schedule again (and the run keeps its duration).
+                    // Too late to make the missed ticks up: this tick takes the place of
+                    // the latest one due, so that the next is on its schedule again (and
+                    // the run keeps its duration).
                     self.k += (late_s / period_s).floor() as u64;
                 }
                 (t_s, Some(now))
             }
         };
+        // The controller's sampling interval: the scheduled time from the previous tick
+        // to this one (the nominal period, or a multiple of it after skipped ticks).
+        let sample_period_s = match self.prev_k {
+            Some(prev) => (self.k - prev) as f64 * period_s,
+            None => period_s,
+        };
+        self.prev_k = Some(self.k);
         let dt_s = match self.prev_tick {
             Some((prev_instant, prev_t)) => match now {
                 Some(now) => (now - prev_instant).as_secs_f64(),
@@ -827,7 +842,7 @@ impl Stepper {
 
         backend.advance_to(t_s).map_err(backend_err(t_s))?;
         self.ticks += 1;
-        if t_s - self.battery_at_s >= BATTERY_EVERY_S {
+        if self.clock == Clock::Virtual && t_s - self.battery_at_s >= BATTERY_EVERY_S {
             self.battery_v = backend.battery_v().map_err(backend_err(t_s))?;
             self.battery_at_s = t_s;
         }
@@ -857,6 +872,7 @@ impl Stepper {
                 &Tick {
                     t_s,
                     dt_s,
+                    sample_period_s,
                     readings: &self.readings,
                     link_rtt_ms: backend.last_rtt_ms(),
                 },
@@ -879,6 +895,7 @@ impl Stepper {
             }
             track.last = Some(a);
         }
+        backend.end_tick().map_err(backend_err(t_s))?;
 
         for (track, r) in self.tracks.iter_mut().zip(&self.readings) {
             let last = track.last.as_ref();
@@ -909,10 +926,34 @@ impl Stepper {
             }
             self.samples += 1;
         }
+        if self.clock == Clock::Real && t_s - self.battery_at_s >= BATTERY_EVERY_S {
+            self.read_battery_if_slack(backend, t_s)?;
+        }
         Ok(match flow {
             Flow::Continue => Step::Continue,
             Flow::Done => Step::Done,
         })
+    }
+
+    /// On the wall clock the battery costs a round trip: read it at the end of a tick
+    /// only when the time left before the next tick holds two of the link's latest round
+    /// trips, so that reading it never makes a tick late. (A brick whose link never
+    /// leaves that slack keeps the battery read at the start.)
+    fn read_battery_if_slack(
+        &mut self,
+        backend: &mut dyn Backend,
+        t_s: f64,
+    ) -> Result<(), EngineError> {
+        let next = self.start + Duration::from_secs_f64(self.next_t_s());
+        let left_ms = next.saturating_duration_since(Instant::now()).as_secs_f64() * 1e3;
+        let rtt_ms = backend.last_rtt_ms().unwrap_or(0.0);
+        if left_ms > 2.0 * rtt_ms {
+            self.battery_v = backend
+                .battery_v()
+                .map_err(|source| EngineError::Backend { t_s, source })?;
+            self.battery_at_s = t_s;
+        }
+        Ok(())
     }
 
     /// Timing statistics so far.

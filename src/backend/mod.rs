@@ -415,6 +415,18 @@ pub trait Backend: Send {
         false
     }
 
+    /// Tell the brick the control period its commands come at (the engine calls this
+    /// before the first tick). A brick sizes its dead-man stop by it.
+    fn set_command_period(&mut self, _period_s: f64) {}
+
+    /// The end of a tick: every output set in it has been set. A brick re-arms the
+    /// dead-man stop of each motor it drives that was not commanded in this tick, so
+    /// that a host that goes silent leaves motors that stop by themselves
+    /// (`nxt::deadman`). The simulator has nothing to do.
+    fn end_tick(&mut self) -> Result<(), BackendError> {
+        Ok(())
+    }
+
     /// Stop every motor: power 0, coast, run state idle. Called on every way out of a run.
     fn stop_all(&mut self) -> Result<(), BackendError> {
         let mut first_err = None;

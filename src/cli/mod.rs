@@ -14,6 +14,7 @@ use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
 
+use crate::backend::link::PeriodChoice;
 use crate::backend::sim::{HoldInterval, MotorProfile, PAPER_BATTERY_V, SimError};
 use crate::backend::{BackendSpec, Port};
 use crate::control::pid::PidError;
@@ -562,33 +563,83 @@ pub struct CommonRunArgs {
     /// Print one JSON object on stdout instead of a readable summary.
     #[arg(long)]
     pub json: bool,
-    /// Seed of the simulator's noise: the same seed gives the same datalog.
-    #[arg(long, default_value_t = 0)]
-    pub seed: u64,
-    /// Motor profile of the simulator.
-    #[arg(long, value_enum, default_value_t = ProfileName::Paper000)]
-    pub profile: ProfileName,
-    /// Control period, in milliseconds.
-    #[arg(long, default_value_t = 20.0, allow_negative_numbers = true)]
-    pub period_ms: f64,
-    /// Pace the loop by the wall clock instead of running in virtual time.
+    /// Seed of the simulator's noise: the same seed gives the same datalog [default: 0].
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Motor profile of the simulator [default: paper000].
+    #[arg(long, value_enum)]
+    pub profile: Option<ProfileName>,
+    /// Control period, in milliseconds, or `auto`: on a brick, the smallest period its
+    /// link can hold (measured before the run), on the simulator 20 ms.
+    #[arg(long, default_value = "20", allow_negative_numbers = true)]
+    pub period_ms: PeriodChoice,
+    /// Pace the loop by the wall clock instead of running in virtual time (the
+    /// simulator; a brick always runs on the wall clock).
     #[arg(long)]
     pub realtime: bool,
     /// Output port of the motor.
     #[arg(long, default_value = "A")]
     pub port: Port,
-    /// Battery voltage of the simulated brick, in volts.
-    #[arg(long, default_value_t = PAPER_BATTERY_V, allow_negative_numbers = true)]
-    pub battery: f64,
+    /// Battery voltage of the simulated brick, in volts [default: 8.28, paper 000's].
+    #[arg(long, allow_negative_numbers = true)]
+    pub battery: Option<f64>,
     /// Simulate the motors' Coulomb friction.
     #[arg(long)]
     pub friction: bool,
-    /// Standard deviation of the encoder noise, in degrees.
-    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
-    pub noise_deg: f64,
-    /// Hold the wheel during START..END seconds (repeatable), e.g. `--hold 3..3.5`.
+    /// Standard deviation of the simulated encoder noise, in degrees [default: 0].
+    #[arg(long, allow_negative_numbers = true)]
+    pub noise_deg: Option<f64>,
+    /// Hold the simulated wheel during START..END seconds (repeatable), e.g.
+    /// `--hold 3..3.5`. On a brick, hold it by hand.
     #[arg(long, value_parser = parse_hold, allow_hyphen_values = true)]
     pub hold: Vec<HoldInterval>,
+}
+
+impl CommonRunArgs {
+    /// The simulator's motor profile.
+    pub fn profile(&self) -> ProfileName {
+        self.profile.unwrap_or(ProfileName::Paper000)
+    }
+
+    /// The simulator's seed.
+    pub fn seed(&self) -> u64 {
+        self.seed.unwrap_or(0)
+    }
+
+    /// The simulated battery, in volts.
+    pub fn battery_v(&self) -> f64 {
+        self.battery.unwrap_or(PAPER_BATTERY_V)
+    }
+
+    /// The simulated encoder noise, in degrees.
+    pub fn noise_deg(&self) -> f64 {
+        self.noise_deg.unwrap_or(0.0)
+    }
+
+    /// The options given that only the simulator has, by their flags, each with what
+    /// to do on a brick instead.
+    pub fn sim_only_given(&self) -> Vec<(&'static str, &'static str)> {
+        let mut given = Vec::new();
+        if !self.hold.is_empty() {
+            given.push(("--hold", "hold the wheel by hand"));
+        }
+        if self.friction {
+            given.push(("--friction", "a real motor has its own"));
+        }
+        if self.noise_deg.is_some() {
+            given.push(("--noise-deg", "a real encoder has its own"));
+        }
+        if self.battery.is_some() {
+            given.push(("--battery", "the brick's battery is measured"));
+        }
+        if self.profile.is_some() {
+            given.push(("--profile", "the motor is the one on the brick"));
+        }
+        if self.seed.is_some() {
+            given.push(("--seed", "a brick has no simulated noise to seed"));
+        }
+        given
+    }
 }
 
 fn parse_hold(s: &str) -> Result<HoldInterval, String> {
@@ -636,6 +687,16 @@ pub enum CliError {
     Json(#[from] serde_json::Error),
     #[error("--{name}: {why}")]
     BadArg { name: &'static str, why: String },
+    /// Options that only the simulator has, given for a brick.
+    #[error(
+        "{} only for the simulator, not for --backend {backend}: {}",
+        if .options.len() == 1 { format!("{} is", .options[0].0) } else { format!("{} are", .options.iter().map(|o| o.0).collect::<Vec<_>>().join(", ")) },
+        .options.iter().map(|o| format!("{} ({})", o.0, o.1)).collect::<Vec<_>>().join("; ")
+    )]
+    SimOnly {
+        backend: BackendSpec,
+        options: Vec<(&'static str, &'static str)>,
+    },
     #[error("{0}")]
     BadInput(String),
     #[error("{source}\n  (the datalog {} and its sidecar keep every sample up to the failure)", .out.display())]

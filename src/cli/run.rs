@@ -8,8 +8,9 @@ use std::path::Path;
 use serde_json::json;
 
 use super::{CliError, CommonRunArgs, ModelArgs, PidArgs, RunCommand, SpecArgs, ZetaArg};
-use crate::backend::Port;
+use crate::backend::link::PeriodChoice;
 use crate::backend::sim::SimConfig;
+use crate::backend::{BackendSpec, Port};
 use crate::control::design;
 use crate::control::ident::{self, Zeta};
 use crate::control::lti::Tf;
@@ -219,10 +220,20 @@ pub(super) fn run_experiment(cmd: RunCommand, stdout: &mut dyn Write) -> Result<
         // A figure name that cannot be written is said before the motor moves.
         crate::figure::check_out(f)?;
     }
-    if !(c.period_ms.is_finite() && c.period_ms >= 1.0) {
+    if let PeriodChoice::Ms(ms) = c.period_ms
+        && !(ms.is_finite() && ms >= 1.0)
+    {
         return Err(CliError::BadArg {
             name: "period-ms",
-            why: format!("{} ms: the period must be at least 1 ms", c.period_ms),
+            why: format!("{ms} ms: the period must be at least 1 ms"),
+        });
+    }
+    // A brick is the brick it is: what only the simulator can change is refused, named.
+    let given = c.sim_only_given();
+    if c.backend != BackendSpec::Sim && !given.is_empty() {
+        return Err(CliError::SimOnly {
+            backend: c.backend.clone(),
+            options: given,
         });
     }
     if !(duration_s.is_finite() && duration_s > 0.0) {
@@ -243,14 +254,29 @@ pub(super) fn run_experiment(cmd: RunCommand, stdout: &mut dyn Write) -> Result<
         }
     }
     let sim_config = SimConfig {
-        profile: c.profile.profile(),
-        battery_v: c.battery,
+        profile: c.profile().profile(),
+        battery_v: c.battery_v(),
         friction: c.friction,
-        noise_deg: c.noise_deg,
-        seed: c.seed,
+        noise_deg: c.noise_deg(),
+        seed: c.seed(),
         holds: c.hold.iter().map(|h| (c.port, *h)).collect(),
     };
-    let mut brick = crate::backend::open(&c.backend, sim_config)?;
+    let opened =
+        crate::backend::open_for_loop(&c.backend, sim_config, c.period_ms, &experiment.ports())?;
+    let mut brick = opened.backend;
+    let pace = Pace {
+        period_ms: opened.period_s * 1e3,
+        // Any brick lives in real time: only the simulator can run in virtual time.
+        realtime: c.realtime || !brick.info().simulated,
+        simulated: brick.info().simulated,
+        link: opened.link,
+        // The battery the prediction and the sidecar use: on a brick, the one measured.
+        battery_v: if brick.info().simulated {
+            c.battery_v()
+        } else {
+            brick.battery_v()?
+        },
+    };
     if let Analysis::RegPid(pid) = analysis
         && pid != [96, 32, 32]
     {
@@ -267,7 +293,7 @@ pub(super) fn run_experiment(cmd: RunCommand, stdout: &mut dyn Write) -> Result<
             model,
             *gains,
             *d_filter_s,
-            c,
+            &pace,
             *setpoint_deg,
             duration_s,
         )?),
@@ -299,9 +325,9 @@ pub(super) fn run_experiment(cmd: RunCommand, stdout: &mut dyn Write) -> Result<
 
     let stop = engine::stop_on_signals().map_err(CliError::Signal)?;
     let engine_config = EngineConfig {
-        period_s: c.period_ms / 1000.0,
+        period_s: pace.period_ms / 1000.0,
         duration_s,
-        clock: if c.realtime {
+        clock: if pace.realtime {
             Clock::Real
         } else {
             Clock::Virtual
@@ -333,17 +359,17 @@ pub(super) fn run_experiment(cmd: RunCommand, stdout: &mut dyn Write) -> Result<
     let mut sidecar = Sidecar::new(
         experiment.name(),
         info.name.clone(),
-        c.period_ms,
-        c.realtime,
+        pace.period_ms,
+        pace.realtime,
     );
     sidecar.profile = info.profile.clone();
-    sidecar.seed = Some(c.seed);
+    sidecar.seed = pace.simulated.then(|| c.seed());
     sidecar.ports = experiment.ports();
     sidecar.params = experiment.params();
     sidecar.params["duration_s"] = json!(duration_s);
-    sidecar.params["battery_v"] = json!(c.battery);
+    sidecar.params["battery_v"] = json!(pace.battery_v);
     sidecar.params["friction"] = json!(c.friction);
-    sidecar.params["noise_deg"] = json!(c.noise_deg);
+    sidecar.params["noise_deg"] = json!(c.noise_deg());
     sidecar.params["hold_s"] = json!(
         c.hold
             .iter()
@@ -378,6 +404,9 @@ pub(super) fn run_experiment(cmd: RunCommand, stdout: &mut dyn Write) -> Result<
             if let Some(l) = brick.link_stats() {
                 sidecar.results["link"] = json!(l);
             }
+            if let Some(check) = &pace.link {
+                sidecar.results["link_check"] = json!(check);
+            }
             sidecar.results["samples"] = json!(report.samples);
             sidecar.results["stopped_early"] = json!(report.stopped);
         }
@@ -392,7 +421,14 @@ pub(super) fn run_experiment(cmd: RunCommand, stdout: &mut dyn Write) -> Result<
         source: Box::new(e),
     })?;
 
-    let mut summary = summary_json(experiment.name(), &csv_path, &sidecar_path, &report, c);
+    let mut summary = summary_json(
+        experiment.name(),
+        &csv_path,
+        &sidecar_path,
+        &report,
+        c,
+        &pace,
+    );
     if let Some(path) = &c.figure {
         let ctx = crate::figure::build::Context::from_sidecar(Some(&sidecar), &csv_path);
         let kind = crate::figure::build::auto_kind(experiment.name());
@@ -409,17 +445,35 @@ pub(super) fn run_experiment(cmd: RunCommand, stdout: &mut dyn Write) -> Result<
     if let Some(l) = brick.link_stats() {
         summary["link"] = json!(l);
     }
+    if let Some(check) = &pace.link {
+        summary["link_check"] = json!(check);
+    }
     merge(&mut summary, &extra);
     if c.json {
         serde_json::to_writer(&mut *stdout, &summary)?;
         writeln!(stdout)?;
     } else {
-        write_readable(stdout, experiment.name(), &summary, &report, c)?;
+        write_readable(stdout, experiment.name(), &summary, &report, &pace)?;
     }
     if report.stopped {
         return Err(CliError::Interrupted { out: csv_path });
     }
     Ok(())
+}
+
+/// Whether the summary's run had its period picked by `--period-ms auto`.
+fn c_auto(s: &serde_json::Value) -> bool {
+    s["period_auto"].as_bool() == Some(true)
+}
+
+/// How the run goes once its brick is open: the period it runs at (asked for, or picked
+/// by `auto`), its clock, and the battery its analysis uses.
+struct Pace {
+    period_ms: f64,
+    realtime: bool,
+    simulated: bool,
+    link: Option<crate::backend::link::LinkCheck>,
+    battery_v: f64,
 }
 
 /// Copy the keys of `from` (an object) into `into` (an object).
@@ -438,18 +492,18 @@ fn predict(
     model: &ModelArgs,
     gains: PidGains,
     d_filter_s: f64,
-    c: &CommonRunArgs,
+    pace: &Pace,
     setpoint_deg: f64,
     duration_s: f64,
 ) -> Result<Option<Trace>, CliError> {
-    let ts_s = c.period_ms / 1000.0;
+    let ts_s = pace.period_ms / 1000.0;
     if (model.ts - ts_s).abs() > 1e-12 {
         return Err(CliError::BadArg {
             name: "ts",
             why: format!(
                 "{} s differs from the loop period {} ms (--period-ms): the prediction must \
                  use the period the loop runs at",
-                model.ts, c.period_ms
+                model.ts, pace.period_ms
             ),
         });
     }
@@ -457,7 +511,7 @@ fn predict(
     Ok(design::predicted_position_step(
         &plant,
         gains,
-        c.battery,
+        pace.battery_v,
         ts_s,
         d_filter_s,
         setpoint_deg,
@@ -578,6 +632,7 @@ fn summary_json(
     sidecar: &Path,
     report: &RunReport,
     c: &CommonRunArgs,
+    pace: &Pace,
 ) -> serde_json::Value {
     let mut v = json!({
         "experiment": name,
@@ -585,12 +640,13 @@ fn summary_json(
         "sidecar": sidecar.display().to_string(),
         "samples": report.samples,
         "loop": report.loop_stats,
-        "profile": c.profile.profile().name,
-        "seed": c.seed,
+        "profile": c.profile().profile().name,
+        "seed": c.seed(),
         "ports": report.last.iter().map(|r| r.port).collect::<Vec<_>>(),
-        "period_ms": c.period_ms,
+        "period_ms": pace.period_ms,
+        "period_auto": c.period_ms == PeriodChoice::Auto,
         "duration_s": report.end_s,
-        "realtime": c.realtime,
+        "realtime": pace.realtime,
         "stopped_early": report.stopped,
     });
     merge(&mut v, &report.results);
@@ -610,21 +666,26 @@ fn write_readable(
     name: &str,
     s: &serde_json::Value,
     report: &RunReport,
-    c: &CommonRunArgs,
+    pace: &Pace,
 ) -> Result<(), CliError> {
-    let clock = if c.realtime {
-        "wall clock"
-    } else {
-        "virtual time"
+    let clock = match (pace.simulated, pace.realtime) {
+        (false, _) => "wall clock (brick)",
+        (true, true) => "wall clock",
+        (true, false) => "virtual time",
     };
-    let backend = match s["backend"].as_str() {
-        Some("sim") | None => format!("sim ({})", c.profile.profile().name),
-        Some(b) => b.to_string(),
+    let backend = match (pace.simulated, s["backend"].as_str()) {
+        (true, _) => format!(
+            "sim ({})",
+            s["profile"]
+                .as_str()
+                .unwrap_or(crate::backend::sim::MotorProfile::paper000().name)
+        ),
+        (false, b) => b.unwrap_or("brick").to_string(),
     };
     writeln!(
         out,
         "{name} on {backend}, {} ms loop, {:.3} s of {clock}{}",
-        c.period_ms,
+        pace.period_ms,
         report.end_s,
         if report.stopped {
             " (stopped early)"
@@ -651,12 +712,42 @@ fn write_readable(
         l.period_ms_p50,
         l.period_err_ms_p99,
         l.period_err_ms_max,
-        match (c.realtime, l.realtime_priority) {
+        match (pace.realtime, l.realtime_priority) {
             (true, true) => ", real-time priority",
             (true, false) => ", normal priority",
             _ => "",
         }
     )?;
+    if pace.realtime {
+        writeln!(
+            out,
+            "  overruns: {} tick{} more than half a period late (worst start {:+.1} ms late){}",
+            l.overruns,
+            if l.overruns == 1 { "" } else { "s" },
+            l.worst_late_ms,
+            if l.overruns > 0 {
+                ": the loop did not keep its period; use a longer --period-ms, or USB"
+            } else {
+                ""
+            }
+        )?;
+    }
+    if let Some(check) = &pace.link {
+        writeln!(
+            out,
+            "  link check: {} round trip p50 {:.1} ms, p90 {:.1} ms over {} trips: this link holds {} ms and longer{}",
+            check.kind,
+            check.rtt_ms_p50,
+            check.rtt_ms_p90,
+            check.round_trips,
+            check.min_period_ms,
+            if c_auto(s) {
+                format!("; --period-ms auto picked {} ms", pace.period_ms)
+            } else {
+                String::new()
+            }
+        )?;
+    }
     let step = |out: &mut dyn Write, label: &str, m: &serde_json::Value| -> std::io::Result<()> {
         writeln!(
             out,

@@ -44,8 +44,17 @@ pub struct Reading {
 pub struct Tick<'a> {
     /// Time since the run started, in seconds.
     pub t_s: f64,
-    /// Time since the previous tick, in seconds (the nominal period at the first tick).
+    /// Time since the previous tick, in seconds (the nominal period at the first tick):
+    /// measured on the wall clock. What measurements use (speed, peak times).
     pub dt_s: f64,
+    /// The controller's sampling interval, in seconds: the scheduled time since the
+    /// previous tick, i.e. the nominal period (a multiple of it after the engine skipped
+    /// ticks it was too late for). What a sampled controller uses: the PID is the
+    /// discrete `C(z)` at this Ts, as lab 4 designs it, so a link's jitter (a tick that
+    /// starts a few ms late, a reply that comes late) does not turn into noise on the
+    /// derivative (one encoder degree over 15 ms or 25 ms instead of 20) or the integral.
+    /// In virtual time it equals `dt_s`.
+    pub sample_period_s: f64,
     /// One reading per port of [`Experiment::ports`], in that order.
     pub readings: &'a [Reading],
     /// The latest round trip to the brick, in ms (real bricks only).

@@ -80,7 +80,11 @@ impl Experiment for PositionExperiment {
         let r = tick.require(self.port)?;
         self.last_angle_deg = Some(r.angle_deg);
         self.trace.push((tick.t_s, r.angle_deg));
-        let u_pct = self.pid.update(self.setpoint_deg, r.angle_deg, tick.dt_s)?;
+        // The sampled controller runs on its schedule's period, not the jittery measured
+        // one (see `Tick::sample_period_s`).
+        let u_pct = self
+            .pid
+            .update(self.setpoint_deg, r.angle_deg, tick.sample_period_s)?;
         // The brick takes whole percent: round to nearest.
         let mut a = Actuation::new(self.port, OutputCommand::pwm(u_pct.round() as i32));
         a.setpoint_deg = Some(self.setpoint_deg);

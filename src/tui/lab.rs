@@ -425,6 +425,7 @@ impl Experiment for Lab {
         let rel = Tick {
             t_s: tick.t_s - t0,
             dt_s: tick.dt_s,
+            sample_period_s: tick.sample_period_s,
             readings: &self.shifted,
             link_rtt_ms: tick.link_rtt_ms,
         };

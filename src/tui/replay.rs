@@ -815,6 +815,8 @@ fn rerun(
         let tick = Tick {
             t_s: t,
             dt_s: dt,
+            // A recording's rows are its ticks: their spacing is the loop's period.
+            sample_period_s: dt,
             readings: &[reading],
             link_rtt_ms: None,
         };

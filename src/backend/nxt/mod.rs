@@ -7,6 +7,7 @@
 
 pub mod brick;
 pub mod codec;
+pub mod deadman;
 pub mod emulate;
 pub mod probe;
 pub mod serial;
