@@ -692,6 +692,9 @@ impl Stepper {
         if clock == Clock::Real {
             stepper.realtime_priority = try_realtime_priority();
         }
+        // The schedule starts once the brick is ready: the set-up's round trips (the
+        // battery, the tacho resets) must not make the first tick late.
+        stepper.start = Instant::now();
         Ok(stepper)
     }
 

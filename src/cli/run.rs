@@ -641,7 +641,7 @@ fn summary_json(
         "samples": report.samples,
         "loop": report.loop_stats,
         "profile": c.profile().profile().name,
-        "seed": c.seed(),
+        "seed": pace.simulated.then(|| c.seed()),
         "ports": report.last.iter().map(|r| r.port).collect::<Vec<_>>(),
         "period_ms": pace.period_ms,
         "period_auto": c.period_ms == PeriodChoice::Auto,

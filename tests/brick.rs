@@ -1,0 +1,233 @@
+//! Runs on a brick, honestly: `nxtscope run` against the virtual brick over a
+//! pseudo-terminal goes on the wall clock whatever the flags say, measures the link and
+//! refuses a period it cannot hold, counts overruns, and refuses what only the
+//! simulator can do, naming the option.
+
+mod common;
+
+use std::time::{Duration, Instant};
+
+use common::{Brick, run_err, run_json};
+use nxtscope::backend::nxt::emulate::EmulatorConfig;
+
+fn serial(brick: &Brick) -> String {
+    format!("serial:{}", brick.path.display())
+}
+
+/// The same lab 2 run in virtual time on the simulator.
+fn on_sim(dir: &std::path::Path, name: &str, period_ms: &str, duration: &str) -> serde_json::Value {
+    run_json(&[
+        "run",
+        "position",
+        "--kp",
+        "1",
+        "--kd",
+        "0.02",
+        "--duration",
+        duration,
+        "--period-ms",
+        period_ms,
+        "--out",
+        &common::arg(dir, name),
+    ])
+}
+
+#[test]
+fn a_run_on_a_brick_goes_on_the_wall_clock_without_being_asked() {
+    let brick = Brick::start(EmulatorConfig::default());
+    let dir = tempfile::tempdir().unwrap();
+    let start = Instant::now();
+    let v = run_json(&[
+        "run",
+        "position",
+        "--kp",
+        "1",
+        "--kd",
+        "0.02",
+        "--backend",
+        &serial(&brick),
+        "--duration",
+        "3",
+        "--out",
+        &common::arg(dir.path(), "brick.csv"),
+    ]);
+    let wall_s = start.elapsed().as_secs_f64();
+    // 3 s of run take 3 s: the brick lives in real time, so the run does too.
+    assert!(wall_s >= 3.0, "a 3 s run took {wall_s:.3} s of wall time");
+    assert_eq!(v["realtime"], true, "{v}");
+    let final_deg = v["final_deg"].as_f64().unwrap();
+    assert!((final_deg - 500.0).abs() <= 2.0, "final angle {final_deg}");
+    // 151 ticks of 20 ms (t = 0 … 3 s), give or take a skipped late one.
+    let samples = v["samples"].as_u64().unwrap();
+    assert!((145..=151).contains(&samples), "{samples} samples");
+    // The link was measured before the run, and the summary and sidecar say so.
+    assert_eq!(v["link_check"]["kind"], "bluetooth", "{v}");
+    assert!(v["link_check"]["min_period_ms"].as_f64().unwrap() <= 20.0);
+    assert!(v["loop"]["overruns"].is_u64(), "{v}");
+    let side: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("brick.json")).unwrap())
+            .unwrap();
+    assert_eq!(side["realtime"], true);
+    assert!(side["seed"].is_null(), "a brick has no seed: {side}");
+    assert!(side["results"]["loop"]["worst_late_ms"].is_f64(), "{side}");
+
+    // The same step on the simulator, in virtual time.
+    let sim = on_sim(dir.path(), "sim.csv", "20", "3");
+    for key in ["rise_time_s", "settling_time_s"] {
+        let (b, s) = (
+            v["step"][key].as_f64().unwrap(),
+            sim["step"][key].as_f64().unwrap(),
+        );
+        assert!((b - s).abs() <= 0.1 * s, "{key}: brick {b} vs sim {s}");
+    }
+}
+
+#[test]
+fn the_readable_summary_says_wall_clock_brick() {
+    let brick = Brick::start(EmulatorConfig::default());
+    let dir = tempfile::tempdir().unwrap();
+    let argv = [
+        "nxtscope",
+        "run",
+        "step",
+        "--power",
+        "50",
+        "--backend",
+        &serial(&brick),
+        "--duration",
+        "0.5",
+        "--out",
+        &common::arg(dir.path(), "s.csv"),
+    ];
+    use clap::Parser;
+    let parsed = nxtscope::cli::Cli::try_parse_from(argv).unwrap();
+    let mut out = Vec::new();
+    nxtscope::cli::run(parsed, &mut out).unwrap();
+    let text = String::from_utf8(out).unwrap();
+    assert!(text.contains("s of wall clock (brick)"), "{text}");
+    assert!(text.contains("overruns: "), "{text}");
+    assert!(text.contains("link check: Bluetooth round trip"), "{text}");
+}
+
+#[test]
+fn a_slow_link_refuses_a_20_ms_loop_naming_the_period_it_holds() {
+    let brick = Brick::start(EmulatorConfig {
+        latency: Duration::from_millis(30),
+        ..EmulatorConfig::default()
+    });
+    let dir = tempfile::tempdir().unwrap();
+    let out = common::arg(dir.path(), "refused.csv");
+    let e = run_err(&[
+        "run",
+        "position",
+        "--backend",
+        &serial(&brick),
+        "--duration",
+        "2",
+        "--out",
+        &out,
+    ]);
+    // 30 ms of latency and the pty's fraction of a ms (more on a loaded machine):
+    // 40 ms holds, 20 ms does not.
+    let (rtt, rest) = e
+        .strip_prefix("Bluetooth round trip ")
+        .and_then(|r| r.split_once(" ms: a 20 ms loop cannot run here; use --period-ms "))
+        .unwrap_or_else(|| panic!("{e}"));
+    let rtt: f64 = rtt.parse().unwrap();
+    assert!((30.0..=36.0).contains(&rtt), "{e}");
+    let (period, tail) = rest.split_once(", or USB").unwrap_or_else(|| panic!("{e}"));
+    let period: f64 = period.parse().unwrap();
+    assert!([40.0, 45.0].contains(&period), "{e}");
+    assert_eq!(tail, "");
+    // Refused before anything was written.
+    assert!(!std::path::Path::new(&out).exists());
+}
+
+#[test]
+fn auto_picks_the_period_the_link_holds_and_the_step_agrees_with_the_simulator() {
+    let brick = Brick::start(EmulatorConfig {
+        latency: Duration::from_millis(30),
+        ..EmulatorConfig::default()
+    });
+    let dir = tempfile::tempdir().unwrap();
+    let v = run_json(&[
+        "run",
+        "position",
+        "--kp",
+        "1",
+        "--kd",
+        "0.02",
+        "--backend",
+        &serial(&brick),
+        "--period-ms",
+        "auto",
+        "--duration",
+        "3",
+        "--out",
+        &common::arg(dir.path(), "auto.csv"),
+    ]);
+    // The smallest period over 30 ms round trips: 40 ms, 45 on a loaded machine.
+    let period = v["period_ms"].as_f64().unwrap();
+    assert!([40.0, 45.0].contains(&period), "{v}");
+    assert_eq!(v["period_auto"], true);
+    let sim = on_sim(dir.path(), "sim40.csv", &period.to_string(), "3");
+    for key in ["rise_time_s", "settling_time_s"] {
+        let (b, s) = (
+            v["step"][key].as_f64().unwrap(),
+            sim["step"][key].as_f64().unwrap(),
+        );
+        assert!(
+            (b - s).abs() <= 0.1 * s,
+            "{key}: brick {b} vs sim {s} at {period} ms"
+        );
+    }
+    let (ob, os) = (
+        v["step"]["overshoot_pct"].as_f64().unwrap(),
+        sim["step"]["overshoot_pct"].as_f64().unwrap(),
+    );
+    // Overshoot in percentage points (it is near 0 on both).
+    assert!(
+        (ob - os).abs() <= 1.0,
+        "overshoot brick {ob} % vs sim {os} %"
+    );
+    assert_eq!(v["loop"]["overruns"], 0, "{v}");
+}
+
+#[test]
+fn what_only_the_simulator_has_is_refused_on_a_brick_by_name() {
+    let brick = Brick::start(EmulatorConfig::default());
+    let b = serial(&brick);
+    let e = run_err(&["run", "speed-reg", "--backend", &b, "--hold", "3..3.5"]);
+    assert_eq!(
+        e,
+        format!(
+            "--hold is only for the simulator, not for --backend {b}: --hold (hold the wheel by hand)"
+        )
+    );
+    let e = run_err(&[
+        "run",
+        "position",
+        "--backend",
+        &b,
+        "--battery",
+        "7.2",
+        "--seed",
+        "3",
+        "--friction",
+    ]);
+    assert_eq!(
+        e,
+        format!(
+            "--friction, --battery, --seed are only for the simulator, not for --backend {b}: \
+             --friction (a real motor has its own); --battery (the brick's battery is measured); \
+             --seed (a brick has no simulated noise to seed)"
+        )
+    );
+    for (flag, value) in [("--noise-deg", "0.5"), ("--profile", "paper001")] {
+        let e = run_err(&["run", "step", "--backend", &b, flag, value]);
+        assert!(
+            e.starts_with(&format!("{flag} is only for the simulator")),
+            "{e}"
+        );
+    }
+}
