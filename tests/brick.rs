@@ -14,8 +14,15 @@ fn serial(brick: &Brick) -> String {
     format!("serial:{}", brick.path.display())
 }
 
-/// The same lab 2 run in virtual time on the simulator.
-fn on_sim(dir: &std::path::Path, name: &str, period_ms: &str, duration: &str) -> serde_json::Value {
+/// The same lab 2 run in virtual time on the simulator, its commands delayed by
+/// `delay_ms` as a link delays them.
+fn on_sim(
+    dir: &std::path::Path,
+    name: &str,
+    period_ms: &str,
+    duration: &str,
+    delay_ms: u32,
+) -> serde_json::Value {
     run_json(&[
         "run",
         "position",
@@ -27,6 +34,8 @@ fn on_sim(dir: &std::path::Path, name: &str, period_ms: &str, duration: &str) ->
         duration,
         "--period-ms",
         period_ms,
+        "--link-delay-ms",
+        &delay_ms.to_string(),
         "--out",
         &common::arg(dir, name),
     ])
@@ -72,7 +81,7 @@ fn a_run_on_a_brick_goes_on_the_wall_clock_without_being_asked() {
     assert!(side["results"]["loop"]["worst_late_ms"].is_f64(), "{side}");
 
     // The same step on the simulator, in virtual time.
-    let sim = on_sim(dir.path(), "sim.csv", "20", "3");
+    let sim = on_sim(dir.path(), "sim.csv", "20", "3", 0);
     for key in ["rise_time_s", "settling_time_s"] {
         let (b, s) = (
             v["step"][key].as_f64().unwrap(),
@@ -170,7 +179,13 @@ fn auto_picks_the_period_the_link_holds_and_the_step_agrees_with_the_simulator()
     let period = v["period_ms"].as_f64().unwrap();
     assert!([40.0, 45.0].contains(&period), "{v}");
     assert_eq!(v["period_auto"], true);
-    let sim = on_sim(dir.path(), "sim40.csv", &period.to_string(), "3");
+    // A reading's reply comes 30 ms after the brick sampled it, and so does the output
+    // computed from it: the simulator at the same period, with the link's delay, is the
+    // loop that ran. (Without the delay it settles in 0.64 s with no overshoot; with
+    // it, 0.80 s and 3.4 %: what a Bluetooth link costs a 40 ms loop.)
+    let delay_ms = v["link"]["rtt_ms_p50"].as_f64().unwrap().round() as u32;
+    assert!((30..=34).contains(&delay_ms), "{v}");
+    let sim = on_sim(dir.path(), "sim40.csv", &period.to_string(), "3", delay_ms);
     for key in ["rise_time_s", "settling_time_s"] {
         let (b, s) = (
             v["step"][key].as_f64().unwrap(),

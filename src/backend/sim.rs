@@ -194,6 +194,11 @@ pub struct SimConfig {
     pub seed: u64,
     /// Scheduled holds of the wheel, per port.
     pub holds: Vec<(Port, HoldInterval)>,
+    /// The time from a command to its taking effect on the motor, in whole ms (0 =
+    /// at once): what a link to a real brick adds. Over Bluetooth a reading's reply comes
+    /// about 30 ms after the brick sampled it, so the output computed from it reaches the
+    /// motor that much later; `--link-delay-ms 30` shows what that does to a loop.
+    pub actuation_delay_ms: u32,
 }
 
 impl Default for SimConfig {
@@ -205,6 +210,7 @@ impl Default for SimConfig {
             noise_deg: 0.0,
             seed: 0,
             holds: Vec::new(),
+            actuation_delay_ms: 0,
         }
     }
 }
@@ -376,6 +382,9 @@ pub struct SimBrick {
     motors: Vec<SimMotor>,
     noise: Option<Normal<f64>>,
     now_ms: u64,
+    /// Commands on their way to the motors (with an actuation delay): when each takes
+    /// effect (ms), in the order they were given.
+    pending: std::collections::VecDeque<(u64, Port, OutputCommand)>,
 }
 
 impl SimBrick {
@@ -438,6 +447,7 @@ impl SimBrick {
             motors,
             noise,
             now_ms: 0,
+            pending: std::collections::VecDeque::new(),
         })
     }
 
@@ -475,8 +485,30 @@ impl SimBrick {
                 .any(|(p, h)| *p == port && h.contains(t_s))
     }
 
-    /// One 1 ms cycle: the firmware's output logic, then the physics.
+    /// A command takes effect on `port`'s output stage (the speed regulator restarts
+    /// when it is switched on).
+    fn apply(&mut self, port: Port, command: &OutputCommand) {
+        let m = &mut self.motors[port.index()];
+        let was_regulated = m.command.mode.contains(ModeBits::REGULATED)
+            && m.command.regulation == RegulationMode::MotorSpeed;
+        let regulated = command.mode.contains(ModeBits::REGULATED)
+            && command.regulation == RegulationMode::MotorSpeed;
+        if regulated && !was_regulated {
+            let count = m.count();
+            m.regulator.restart(count);
+        }
+        m.command = *command;
+    }
+
+    /// One 1 ms cycle: the commands due, the firmware's output logic, then the physics.
     fn step_1ms(&mut self) {
+        while let Some(&(due, port, command)) = self.pending.front() {
+            if due > self.now_ms {
+                break;
+            }
+            self.pending.pop_front();
+            self.apply(port, &command);
+        }
         let t_s = self.now_s();
         let battery_v = self.config.battery_v;
         for port in Port::ALL {
@@ -576,16 +608,12 @@ impl Backend for SimBrick {
                 detail: format!("{} % on port {port} (allowed -100..100)", command.power_pct),
             });
         }
-        let m = &mut self.motors[port.index()];
-        let was_regulated = m.command.mode.contains(ModeBits::REGULATED)
-            && m.command.regulation == RegulationMode::MotorSpeed;
-        let regulated = command.mode.contains(ModeBits::REGULATED)
-            && command.regulation == RegulationMode::MotorSpeed;
-        if regulated && !was_regulated {
-            let count = m.count();
-            m.regulator.restart(count);
+        if self.config.actuation_delay_ms > 0 {
+            let due = self.now_ms + u64::from(self.config.actuation_delay_ms);
+            self.pending.push_back((due, port, *command));
+        } else {
+            self.apply(port, command);
         }
-        m.command = *command;
         Ok(())
     }
 
@@ -597,6 +625,16 @@ impl Backend for SimBrick {
 
     fn battery_v(&mut self) -> Result<f64, BackendError> {
         Ok(self.config.battery_v)
+    }
+
+    fn stop_all(&mut self) -> Result<(), BackendError> {
+        // A stop is not a command on its way: it takes effect at once, and nothing still
+        // on its way may start a motor again.
+        self.pending.clear();
+        for port in Port::ALL {
+            self.apply(port, &OutputCommand::COAST);
+        }
+        Ok(())
     }
 
     fn set_regulator_pid(&mut self, port: Port, pid: [u8; 3]) -> Result<(), BackendError> {
@@ -706,5 +744,35 @@ mod tests {
         sim.set_output(Port::A, &OutputCommand::pwm(4)).unwrap();
         sim.advance_to(2.0).unwrap();
         assert!(sim.true_angle_deg(Port::A) > 1.0);
+    }
+
+    #[test]
+    fn a_link_delay_holds_each_command_back_and_a_stop_is_at_once() {
+        let mut sim = SimBrick::new(SimConfig {
+            actuation_delay_ms: 30,
+            ..SimConfig::default()
+        })
+        .unwrap();
+        sim.set_output(Port::A, &OutputCommand::pwm(100)).unwrap();
+        sim.advance_to(0.030).unwrap();
+        // For 30 ms the command is on its way: nothing applied, the motor still.
+        assert_eq!(sim.read_port(Port::A).unwrap().actual_pwm_pct, 0);
+        assert_eq!(sim.true_angle_deg(Port::A), 0.0);
+        sim.advance_to(0.031).unwrap();
+        assert_eq!(sim.read_port(Port::A).unwrap().actual_pwm_pct, 100);
+        let mut undelayed = SimBrick::new(SimConfig::default()).unwrap();
+        undelayed
+            .set_output(Port::A, &OutputCommand::pwm(100))
+            .unwrap();
+        undelayed.advance_to(0.100).unwrap();
+        sim.advance_to(0.130).unwrap();
+        // Shifted by exactly 30 ms, the same motion.
+        assert!((sim.true_angle_deg(Port::A) - undelayed.true_angle_deg(Port::A)).abs() < 1e-9);
+        // A command still on its way when the motors are stopped never arrives.
+        sim.set_output(Port::A, &OutputCommand::pwm(-100)).unwrap();
+        sim.stop_all().unwrap();
+        sim.advance_to(0.200).unwrap();
+        let st = sim.read_port(Port::A).unwrap();
+        assert_eq!(st.command, OutputCommand::COAST);
     }
 }

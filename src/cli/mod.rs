@@ -593,6 +593,10 @@ pub struct CommonRunArgs {
     /// `--hold 3..3.5`. On a brick, hold it by hand.
     #[arg(long, value_parser = parse_hold, allow_hyphen_values = true)]
     pub hold: Vec<HoldInterval>,
+    /// Delay every command to the simulated motor by this many ms, as a link to a
+    /// brick does (Bluetooth: about 30), to see what it does to the loop [default: 0].
+    #[arg(long)]
+    pub link_delay_ms: Option<u32>,
 }
 
 impl CommonRunArgs {
@@ -637,6 +641,9 @@ impl CommonRunArgs {
         }
         if self.seed.is_some() {
             given.push(("--seed", "a brick has no simulated noise to seed"));
+        }
+        if self.link_delay_ms.is_some() {
+            given.push(("--link-delay-ms", "a brick's link has its own delay"));
         }
         given
     }

@@ -260,6 +260,7 @@ pub(super) fn run_experiment(cmd: RunCommand, stdout: &mut dyn Write) -> Result<
         noise_deg: c.noise_deg(),
         seed: c.seed(),
         holds: c.hold.iter().map(|h| (c.port, *h)).collect(),
+        actuation_delay_ms: c.link_delay_ms.unwrap_or(0),
     };
     let opened =
         crate::backend::open_for_loop(&c.backend, sim_config, c.period_ms, &experiment.ports())?;
@@ -370,6 +371,9 @@ pub(super) fn run_experiment(cmd: RunCommand, stdout: &mut dyn Write) -> Result<
     sidecar.params["battery_v"] = json!(pace.battery_v);
     sidecar.params["friction"] = json!(c.friction);
     sidecar.params["noise_deg"] = json!(c.noise_deg());
+    if pace.simulated {
+        sidecar.params["link_delay_ms"] = json!(c.link_delay_ms.unwrap_or(0));
+    }
     sidecar.params["hold_s"] = json!(
         c.hold
             .iter()
