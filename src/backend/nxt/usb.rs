@@ -7,6 +7,11 @@
 //! the classic "brick not found, but it works under sudo" is reported as
 //! [`UsbError::PermissionDenied`], which names the udev rule in [`UDEV_RULE_FILE`] and
 //! how to install it.
+//!
+//! The bulk endpoints are behind [`BulkEndpoints`], so that everything above them (no
+//! framing, the 64-byte reply buffer, short writes, libusb errors as typed
+//! [`LinkError`]s) runs in tests without a brick: [`UsbTransport::with_endpoints`] takes
+//! any implementation, e.g. the fake brick of [`super::usb_fake`].
 
 use std::io;
 use std::path::PathBuf;
@@ -102,24 +107,55 @@ fn to_io(e: rusb::Error) -> io::Error {
     io::Error::new(io_kind(e), e)
 }
 
+/// What went wrong in a transfer, beyond libusb's one-word name: the source of the
+/// [`LinkError::Read`]/[`LinkError::Write`] a stall, an unplug or an oversized reply gives
+/// (`io::Error::get_ref` and `downcast_ref` find it).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum TransferFault {
+    #[error(
+        "the brick was unplugged or switched off (libusb: no such device): plug it in, \
+         switch it on and start again"
+    )]
+    Unplugged,
+    #[error(
+        "endpoint {endpoint:#04x} stalled (libusb: pipe error): the brick refused the \
+         transfer; if it keeps happening, unplug the brick and plug it in again"
+    )]
+    Stalled { endpoint: u8 },
+    #[error(
+        "the brick sent more than the {PACKET_LEN} bytes asked for (libusb: overflow): \
+         no NXT reply is longer than one packet"
+    )]
+    Overflow,
+}
+
 /// A libusb error during a transfer as a [`LinkError`]: a time-out is
-/// [`LinkError::Timeout`], a brick that went away [`LinkError::Closed`], the rest a read
-/// or write failure.
+/// [`LinkError::Timeout`] (naming `timeout`); the rest is a read or a write failure whose
+/// source has the closest `io` kind and, for an unplug (`NoDevice`), a stall (`Pipe`) or
+/// an oversized reply (`Overflow`), a [`TransferFault`] that says what happened.
 fn link_error(e: rusb::Error, path: PathBuf, timeout: Duration, reading: bool) -> LinkError {
-    match e {
-        rusb::Error::Timeout => LinkError::Timeout {
+    if e == rusb::Error::Timeout {
+        return LinkError::Timeout {
             path,
             timeout_ms: u64::try_from(timeout.as_millis()).unwrap_or(u64::MAX),
-        },
-        rusb::Error::NoDevice => LinkError::Closed { path },
-        e if reading => LinkError::Read {
-            path,
-            source: to_io(e),
-        },
-        e => LinkError::Write {
-            path,
-            source: to_io(e),
-        },
+        };
+    }
+    let fault = match e {
+        rusb::Error::NoDevice => Some(TransferFault::Unplugged),
+        rusb::Error::Pipe => Some(TransferFault::Stalled {
+            endpoint: if reading { ENDPOINT_IN } else { ENDPOINT_OUT },
+        }),
+        rusb::Error::Overflow => Some(TransferFault::Overflow),
+        _ => None,
+    };
+    let source = match fault {
+        Some(f) => io::Error::new(io_kind(e), f),
+        None => to_io(e),
+    };
+    if reading {
+        LinkError::Read { path, source }
+    } else {
+        LinkError::Write { path, source }
     }
 }
 
@@ -157,9 +193,72 @@ fn nxt_devices(
     Ok(found)
 }
 
-/// A brick on USB, opened and with its interface claimed.
-pub struct UsbTransport {
+/// The two bulk endpoints of a brick, as libusb gives them: what [`UsbTransport`] needs
+/// of a device. The real one is a libusb handle with interface 0 claimed (released when it
+/// is dropped); [`super::usb_fake::FakeUsbNxt`] is a test double.
+pub trait BulkEndpoints: Send {
+    /// Write `data` to `endpoint` in one bulk transfer, waiting at most `timeout`
+    /// (libusb: 0 means for ever); the number of bytes written.
+    fn write_bulk(
+        &mut self,
+        endpoint: u8,
+        data: &[u8],
+        timeout: Duration,
+    ) -> Result<usize, rusb::Error>;
+    /// Read one bulk transfer of at most `buf.len()` bytes from `endpoint` into `buf`,
+    /// waiting at most `timeout`; the number of bytes read.
+    fn read_bulk(
+        &mut self,
+        endpoint: u8,
+        buf: &mut [u8],
+        timeout: Duration,
+    ) -> Result<usize, rusb::Error>;
+    /// A short name for messages, e.g. "usb bus 1 dev 5".
+    fn describe(&self) -> String;
+}
+
+/// A brick's libusb handle with interface 0 claimed; the interface is released on drop.
+struct ClaimedNxt {
     handle: rusb::DeviceHandle<rusb::Context>,
+    bus: u8,
+    address: u8,
+}
+
+impl BulkEndpoints for ClaimedNxt {
+    fn write_bulk(
+        &mut self,
+        endpoint: u8,
+        data: &[u8],
+        timeout: Duration,
+    ) -> Result<usize, rusb::Error> {
+        self.handle.write_bulk(endpoint, data, timeout)
+    }
+
+    fn read_bulk(
+        &mut self,
+        endpoint: u8,
+        buf: &mut [u8],
+        timeout: Duration,
+    ) -> Result<usize, rusb::Error> {
+        self.handle.read_bulk(endpoint, buf, timeout)
+    }
+
+    fn describe(&self) -> String {
+        format!("usb bus {} dev {}", self.bus, self.address)
+    }
+}
+
+impl Drop for ClaimedNxt {
+    fn drop(&mut self) {
+        // The brick may be gone already: nothing to do about an error here.
+        let _ = self.handle.release_interface(INTERFACE);
+    }
+}
+
+/// A brick on USB: telegrams as bulk transfers on its [`BulkEndpoints`] (a real brick,
+/// opened and with its interface claimed, or a test double).
+pub struct UsbTransport {
+    endpoints: Box<dyn BulkEndpoints>,
     bus: u8,
     address: u8,
     timeout: Duration,
@@ -168,6 +267,7 @@ pub struct UsbTransport {
 impl std::fmt::Debug for UsbTransport {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("UsbTransport")
+            .field("endpoints", &self.endpoints.describe())
             .field("bus", &self.bus)
             .field("address", &self.address)
             .field("timeout", &self.timeout)
@@ -176,6 +276,18 @@ impl std::fmt::Debug for UsbTransport {
 }
 
 impl UsbTransport {
+    /// A transport on any bulk endpoints (a test double, or a device opened elsewhere),
+    /// with the default time-out [`TIMEOUT`]. Its [`UsbTransport::bus`] and
+    /// [`UsbTransport::address`] are 0 (no bus: real USB numbers both from 1).
+    pub fn with_endpoints(endpoints: impl BulkEndpoints + 'static) -> UsbTransport {
+        UsbTransport {
+            endpoints: Box::new(endpoints),
+            bus: 0,
+            address: 0,
+            timeout: TIMEOUT,
+        }
+    }
+
     /// Every NXT on the bus, opened (reset, configuration 1, claim interface 0), in bus
     /// order. Bricks that cannot be opened are left out as long as one can; when none
     /// can, the first brick's error is returned ([`UsbError::NotFound`] when there is
@@ -218,12 +330,12 @@ impl UsbTransport {
         open_devices(false)
     }
 
-    /// The bus number.
+    /// The bus number (0 for [`UsbTransport::with_endpoints`]).
     pub fn bus(&self) -> u8 {
         self.bus
     }
 
-    /// The device address on the bus.
+    /// The device address on the bus (0 for [`UsbTransport::with_endpoints`]).
     pub fn address(&self) -> u8 {
         self.address
     }
@@ -312,7 +424,11 @@ fn open_device(
         .claim_interface(INTERFACE)
         .map_err(|e| classify(e, "claiming interface 0", bus, address))?;
     Ok(UsbTransport {
-        handle,
+        endpoints: Box::new(ClaimedNxt {
+            handle,
+            bus,
+            address,
+        }),
         bus,
         address,
         timeout: TIMEOUT,
@@ -321,7 +437,7 @@ fn open_device(
 
 impl Transport for UsbTransport {
     fn name(&self) -> String {
-        format!("usb bus {} dev {}", self.bus, self.address)
+        self.endpoints.describe()
     }
 
     fn send(&mut self, telegram: &[u8]) -> Result<(), LinkError> {
@@ -339,7 +455,7 @@ impl Transport for UsbTransport {
         }
         let timeout = at_least_1ms(self.timeout);
         let written = self
-            .handle
+            .endpoints
             .write_bulk(ENDPOINT_OUT, telegram, timeout)
             .map_err(|e| link_error(e, PathBuf::from(self.name()), timeout, false))?;
         if written != telegram.len() {
@@ -358,18 +474,11 @@ impl Transport for UsbTransport {
         let timeout = at_least_1ms(timeout);
         let mut buf = vec![0u8; PACKET_LEN];
         let n = self
-            .handle
+            .endpoints
             .read_bulk(ENDPOINT_IN, &mut buf, timeout)
             .map_err(|e| link_error(e, PathBuf::from(self.name()), timeout, true))?;
         buf.truncate(n);
         Ok(buf)
-    }
-}
-
-impl Drop for UsbTransport {
-    fn drop(&mut self) {
-        // The brick may be gone already: nothing to do about an error here.
-        let _ = self.handle.release_interface(INTERFACE);
     }
 }
 
@@ -453,10 +562,19 @@ mod tests {
             link_error(rusb::Error::Timeout, p(), t, false),
             LinkError::Timeout { .. }
         ));
-        assert!(matches!(
-            link_error(rusb::Error::NoDevice, p(), t, true),
-            LinkError::Closed { .. }
-        ));
+        // An unplug, a stall and an oversized reply say what happened, as a typed source.
+        let fault = |e: &LinkError| match e {
+            LinkError::Read { source, .. } | LinkError::Write { source, .. } => source
+                .get_ref()
+                .and_then(|s| s.downcast_ref::<TransferFault>())
+                .copied(),
+            _ => None,
+        };
+        for reading in [true, false] {
+            let e = link_error(rusb::Error::NoDevice, p(), t, reading);
+            assert_eq!(fault(&e), Some(TransferFault::Unplugged), "{e:?}");
+            assert!(e.to_string().contains("the brick was unplugged"), "{e}");
+        }
         match link_error(rusb::Error::Pipe, p(), t, true) {
             LinkError::Read { path, source } => {
                 assert_eq!(path, p());
@@ -464,6 +582,19 @@ mod tests {
             }
             other => panic!("{other:?}"),
         }
+        let stall = link_error(rusb::Error::Pipe, p(), t, false);
+        assert_eq!(
+            fault(&stall),
+            Some(TransferFault::Stalled { endpoint: 0x01 }),
+            "{stall:?}"
+        );
+        assert!(
+            stall.to_string().contains("endpoint 0x01 stalled"),
+            "{stall}"
+        );
+        let over = link_error(rusb::Error::Overflow, p(), t, true);
+        assert_eq!(fault(&over), Some(TransferFault::Overflow), "{over:?}");
+        assert!(fault(&link_error(rusb::Error::Io, p(), t, true)).is_none());
         match link_error(rusb::Error::Io, p(), t, false) {
             LinkError::Write { path, .. } => assert_eq!(path, p()),
             other => panic!("{other:?}"),
