@@ -11,3 +11,4 @@ pub mod emulate;
 pub mod probe;
 pub mod serial;
 pub mod usb;
+pub mod usb_fake;
