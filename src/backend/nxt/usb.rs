@@ -112,10 +112,7 @@ fn to_io(e: rusb::Error) -> io::Error {
 /// (`io::Error::get_ref` and `downcast_ref` find it).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
 pub enum TransferFault {
-    #[error(
-        "the brick was unplugged or switched off (libusb: no such device): plug it in, \
-         switch it on and start again"
-    )]
+    #[error("the brick was unplugged or switched off (libusb: no such device)")]
     Unplugged,
     #[error(
         "endpoint {endpoint:#04x} stalled (libusb: pipe error): the brick refused the \
