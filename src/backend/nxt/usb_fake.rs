@@ -19,7 +19,7 @@
 //! Clones of a [`FakeUsbNxt`] are the same device: give one to the transport and keep
 //! another to look at the transfers, unplug the brick or read its motors.
 //!
-//! The [`EmulatorConfig`](super::emulate::EmulatorConfig) link faults (latency, drop,
+//! The [`EmulatorConfig`] link faults (latency, drop,
 //! garbage, truncate) belong to the pseudo-terminal server and are not applied here.
 //!
 //! [`UsbTransport`]: super::usb::UsbTransport
