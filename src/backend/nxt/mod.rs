@@ -12,3 +12,4 @@ pub mod emulate;
 pub mod probe;
 pub mod serial;
 pub mod usb;
+pub mod usb_fake;
