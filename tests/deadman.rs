@@ -1,0 +1,131 @@
+//! The dead-man stop, end to end: the nxtscope binary drives a motor on the virtual brick
+//! (which runs the stock firmware's output module), is SIGKILLed mid-motion — no signal
+//! handler, no destructor, no last telegram — and a second client then reads the motor:
+//! it has stopped moving within 1 s, on its own, by the tacho limit nxtscope re-arms with
+//! every command (`backend::nxt::deadman`).
+
+mod common;
+
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use common::Brick;
+use nix::sys::signal::{Signal, kill};
+use nix::unistd::Pid;
+use nxtscope::backend::nxt::brick::NxtBackend;
+use nxtscope::backend::nxt::emulate::EmulatorConfig;
+use nxtscope::backend::{Backend, Port, RunState};
+
+const EXE: &str = env!("CARGO_BIN_EXE_nxtscope");
+
+/// A second client on the brick's link. The killed one may have left half a telegram on
+/// the line, which the brick drops after a second of silence: try again until then.
+fn second_client(brick: &Brick) -> NxtBackend {
+    let t0 = Instant::now();
+    loop {
+        let t = nxtscope::backend::nxt::serial::SerialTransport::open(&brick.path).unwrap();
+        match NxtBackend::connect(Box::new(t)) {
+            Ok(b) => return b,
+            Err(e) if t0.elapsed() < Duration::from_secs(4) => {
+                eprintln!("second client: {e}; again");
+            }
+            Err(e) => panic!("no second client: {e}"),
+        }
+    }
+}
+
+/// What the second client sees after the kill: the angle right after it, 1 s after it
+/// and 0.2 s later, and the run state then.
+fn watch_after_kill(brick: &Brick, port: Port, killed: Instant) -> (i32, i32, i32, RunState) {
+    let mut b = second_client(brick);
+    let at_kill = b.read_port(port).unwrap().tacho_deg;
+    let since = killed.elapsed();
+    assert!(
+        since < Duration::from_millis(900),
+        "the first read came {since:?} after the kill"
+    );
+    std::thread::sleep(Duration::from_secs(1).saturating_sub(killed.elapsed()));
+    let at_1s = b.read_port(port).unwrap().tacho_deg;
+    std::thread::sleep(Duration::from_millis(200));
+    let st = b.read_port(port).unwrap();
+    (at_kill, at_1s, st.tacho_deg, st.command.run_state)
+}
+
+fn sigkill(child: &mut Child) -> Instant {
+    kill(Pid::from_raw(child.id() as i32), Signal::SIGKILL).unwrap();
+    let t = Instant::now();
+    let _ = child.wait();
+    t
+}
+
+#[test]
+fn a_killed_headless_lab_1_run_leaves_a_motor_that_stops_by_itself() {
+    let brick = Brick::start(EmulatorConfig::default());
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("speed.csv");
+    let mut child = Command::new(EXE)
+        .args(["run", "speed-reg", "--speed", "50", "--duration", "60"])
+        .arg("--backend")
+        .arg(format!("serial:{}", brick.path.display()))
+        .arg("--out")
+        .arg(&out)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    // Let the firmware's regulation bring the motor up to speed (500 deg/s).
+    std::thread::sleep(Duration::from_millis(1800));
+    let killed = sigkill(&mut child);
+    let (at_kill, at_1s, later, state) = watch_after_kill(&brick, Port::A, killed);
+    // Still moving when killed (500 deg/s would be 500° in that second)…
+    assert!(at_kill > 300, "the motor had turned {at_kill}° at the kill");
+    // …then it coasts to a stop within its dead-man travel: 68° at 500 deg/s, plus the
+    // coast.
+    let after = at_1s - at_kill;
+    assert!(
+        (1..=200).contains(&after),
+        "it went on {after}° in the second after the kill"
+    );
+    assert!(
+        (later - at_1s).abs() <= 1,
+        "still moving 1 s after the kill: {at_1s}° then {later}°"
+    );
+    assert_eq!(state, RunState::Idle, "the firmware stopped it");
+}
+
+#[test]
+fn a_killed_tui_mid_step_leaves_a_motor_that_stops_by_itself() {
+    let brick = Brick::start(EmulatorConfig::default());
+    let dir = tempfile::tempdir().unwrap();
+    let args = [
+        "--backend".to_string(),
+        format!("serial:{}", brick.path.display()),
+        "--logs".to_string(),
+        dir.path().display().to_string(),
+    ];
+    let mut tui = common::TuiInPty::start(&args, None);
+    std::thread::sleep(Duration::from_millis(1500));
+    // Lab 2's 500° step: at full power for its first few tenths of a second.
+    tui.keys(b"s");
+    std::thread::sleep(Duration::from_millis(150));
+    let killed = sigkill(&mut tui.child);
+    let (at_kill, at_1s, later, state) = watch_after_kill(&brick, Port::A, killed);
+    // On its way to 500° when killed; without the dead-man it would run on at 100 %
+    // for ever (hundreds of degrees a second).
+    assert!(
+        (20..450).contains(&at_kill),
+        "{at_kill}° at the kill: not mid-step"
+    );
+    let after = at_1s - at_kill;
+    assert!(
+        after <= 250,
+        "it went on {after}° in the second after the kill"
+    );
+    assert!(
+        (later - at_1s).abs() <= 1,
+        "still moving 1 s after the kill: {at_1s}° then {later}°"
+    );
+    assert_eq!(state, RunState::Idle, "the firmware stopped it");
+    let (status, _) = tui.finish();
+    assert!(!status.success(), "SIGKILL: {status}");
+}
