@@ -1,13 +1,15 @@
 //! A real NXT brick: the direct-command protocol codec ([`codec`], pure), the transports
 //! ([`serial`]: Bluetooth serial or a pseudo-terminal), the client and the [`Backend`]
-//! on top of any transport ([`brick`]), and the virtual brick that speaks the protocol
-//! with the simulated motors behind it ([`emulate`]).
+//! on top of any transport ([`brick`]), the stock firmware's output module as a pure
+//! state machine ([`firmware`]), and the virtual brick that speaks the protocol with that
+//! firmware and the simulated motors behind it ([`emulate`]).
 //!
 //! [`Backend`]: crate::backend::Backend
 
 pub mod brick;
 pub mod codec;
 pub mod emulate;
+pub mod firmware;
 pub mod probe;
 pub mod serial;
 pub mod usb;
