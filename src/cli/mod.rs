@@ -704,6 +704,7 @@ pub fn run(cli: Cli, stdout: &mut dyn Write) -> Result<(), CliError> {
                 drop_after,
                 garbage_after,
                 truncate_after,
+                ..crate::backend::nxt::emulate::EmulatorConfig::default()
             },
             stdout,
         ),
