@@ -12,16 +12,25 @@ use common::Brick;
 use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
 use nxtscope::backend::nxt::emulate::{Emulator, EmulatorConfig};
-use nxtscope::backend::{Backend, Port, RunState};
+use nxtscope::backend::{Port, RunState};
 
 const EXE: &str = env!("CARGO_BIN_EXE_nxtscope");
 
-/// The motor is stopped: power 0, no mode, idle.
+/// The motors are stopped, in the firmware's own view: the set-point power the host left
+/// in the IO map is 0 and the run state is idle; and, the idle ramp (ActualSpeed steps to
+/// 0 by 1 per ms, `dOutputMotorIdleControl`) given its 100 ms, the output stage drives no
+/// motor: ActualSpeed, the PWM applied, is 0.
 fn assert_stopped(emu: &mut Emulator, how: &str) {
+    emu.brick_mut().advance_ms(150);
     for port in Port::ALL {
-        let st = emu.sim_mut().read_port(port).unwrap();
-        assert_eq!(st.command.power_pct, 0, "{how}: port {port} power");
-        assert_eq!(st.command.run_state, RunState::Idle, "{how}: port {port}");
+        let b = emu.brick().output(port);
+        assert_eq!(b.speed, 0, "{how}: port {port} power");
+        assert_eq!(
+            RunState::from_code(b.run_state),
+            RunState::Idle,
+            "{how}: port {port} run state"
+        );
+        assert_eq!(b.actual_speed, 0, "{how}: port {port} PWM applied");
     }
 }
 
