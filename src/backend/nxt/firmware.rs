@@ -25,8 +25,11 @@
 //!
 //! # Not modelled
 //! - The AVR co-processor's side of the output stage: the PWM frequency (`PwnFreq` is a
-//!   plain byte here) and what the brake bit does to the PWM off-phase. [`Drive`] reports
-//!   both; the physics behind the virtual brick applies the duty as a voltage either way.
+//!   plain byte here) and what the brake bit does to the PWM off-phase. LEGO's AVR source
+//!   (`Ioctrl/Firmware/Source/d_output.c`, `dOutputUpdate`) writes the duty and the brake
+//!   mask separately, so a non-zero duty drives the motor in float mode too; [`Drive`]
+//!   reports both, and the physics behind the virtual brick applies the duty as a voltage
+//!   either way (it does not tell braking from floating).
 //! - The VM (`c_cmd.c`'s bytecode interpreter, `cCmdResetDevices` at program end): no
 //!   program ever runs on the virtual brick.
 //! - A motor whose encoder never reaches its tacho limit (a blocked wheel) is driven for
