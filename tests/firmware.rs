@@ -657,8 +657,8 @@ fn time_passes_on_the_brick_while_nobody_talks_to_it() {
     std::thread::sleep(Duration::from_millis(1500));
     let waited = t0.elapsed();
     let emu = served.finish();
-    // The brick ran its cycles in the idle wait: up to the wall clock (within the wait's
-    // 10 ms tick), no telegram needed.
+    // No telegram came after the first, yet the brick's time followed the wall clock
+    // and the motor ran to its limit and went idle: a silent host's motor coasts.
     let now = emu.brick().now_ms();
     assert!(
         now + 100 >= u64::try_from(waited.as_millis()).unwrap(),

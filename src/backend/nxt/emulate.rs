@@ -254,7 +254,8 @@ impl Emulator {
     }
 
     /// Serve telegrams until `stop` is set. The brick's time follows the wall clock while
-    /// waiting, so the firmware keeps running when no telegram comes.
+    /// waiting, so the firmware keeps running when no telegram comes; when serving stops,
+    /// the brick is brought up to now and any update flags still pending are applied.
     pub fn serve(&mut self, stop: &AtomicBool) -> Result<(), EmulateError> {
         let mut deframer = BtDeframer::default();
         let mut buf = [0u8; 512];
@@ -307,6 +308,12 @@ impl Emulator {
                 };
                 self.master.write_all(&out)?;
             }
+        }
+        // Handed back up to date: the cycles up to now, and what the last telegrams
+        // wrote applied (a real brick applies it within its next millisecond).
+        self.brick.advance_to_wall_time();
+        if self.brick.firmware.flags_pending() {
+            self.brick.step_ms();
         }
         Ok(())
     }
