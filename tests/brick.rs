@@ -8,7 +8,7 @@ mod common;
 use std::time::{Duration, Instant};
 
 use common::{Brick, run_err, run_json};
-use nxtscope::backend::nxt::emulate::EmulatorConfig;
+use nxtscope::backend::nxt::emulate::{EmulatorConfig, LinkProfile};
 
 fn serial(brick: &Brick) -> String {
     format!("serial:{}", brick.path.display())
@@ -121,7 +121,7 @@ fn the_readable_summary_says_wall_clock_brick() {
 #[test]
 fn a_slow_link_refuses_a_20_ms_loop_naming_the_period_it_holds() {
     let brick = Brick::start(EmulatorConfig {
-        latency: Duration::from_millis(30),
+        link_profile: LinkProfile::Bluetooth,
         ..EmulatorConfig::default()
     });
     let dir = tempfile::tempdir().unwrap();
@@ -136,7 +136,8 @@ fn a_slow_link_refuses_a_20_ms_loop_naming_the_period_it_holds() {
         "--out",
         &out,
     ]);
-    // 30 ms of latency and the pty's fraction of a ms (more on a loaded machine):
+    // The Bluetooth profile's 30 ms a reply and the pty's fraction of a ms (more on a
+    // loaded machine):
     // 40 ms holds, 20 ms does not.
     let (rtt, rest) = e
         .strip_prefix("Bluetooth round trip ")
@@ -155,7 +156,7 @@ fn a_slow_link_refuses_a_20_ms_loop_naming_the_period_it_holds() {
 #[test]
 fn auto_picks_the_period_the_link_holds_and_the_step_agrees_with_the_simulator() {
     let brick = Brick::start(EmulatorConfig {
-        latency: Duration::from_millis(30),
+        link_profile: LinkProfile::Bluetooth,
         ..EmulatorConfig::default()
     });
     let dir = tempfile::tempdir().unwrap();
@@ -245,4 +246,47 @@ fn what_only_the_simulator_has_is_refused_on_a_brick_by_name() {
             "{e}"
         );
     }
+}
+
+#[test]
+fn overruns_are_counted_when_the_link_slows_down_mid_run() {
+    use std::sync::atomic::Ordering;
+    let brick = Brick::start(EmulatorConfig::default());
+    let dir = tempfile::tempdir().unwrap();
+    let latency = std::sync::Arc::clone(&brick.latency_us);
+    // 1 s into the 3 s run, every reply starts to take 35 ms: more than the 20 ms tick.
+    let slow = std::thread::spawn(move || {
+        std::thread::sleep(Duration::from_millis(1000));
+        latency.store(35_000, Ordering::Relaxed);
+    });
+    let v = run_json(&[
+        "run",
+        "position",
+        "--kp",
+        "1",
+        "--kd",
+        "0.02",
+        "--backend",
+        &serial(&brick),
+        "--duration",
+        "3",
+        "--out",
+        &common::arg(dir.path(), "slow.csv"),
+    ]);
+    slow.join().unwrap();
+    // Measured fast before the run: 20 ms was allowed.
+    assert_eq!(v["period_ms"], 20.0);
+    // From 1 s on, each tick takes a 35 ms round trip: about 2 s / 35 ms ≈ 57 late ticks,
+    // each more than half a period late, the worst by at least the extra 15 ms.
+    let overruns = v["loop"]["overruns"].as_u64().unwrap();
+    assert!((40..=70).contains(&overruns), "{overruns} overruns: {v}");
+    let worst = v["loop"]["worst_late_ms"].as_f64().unwrap();
+    assert!(worst >= 15.0, "worst {worst} ms late");
+    // The run kept its length: late ticks are not made up, they are skipped.
+    let end = v["duration_s"].as_f64().unwrap();
+    assert!((3.0..3.1).contains(&end), "ended at {end} s");
+    let side: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("slow.json")).unwrap())
+            .unwrap();
+    assert_eq!(side["results"]["loop"]["overruns"], overruns);
 }

@@ -142,10 +142,10 @@ fn a_link_fault_stops_the_motors_and_exits_non_zero() {
         .unwrap()
         .read_to_string(&mut err)
         .unwrap();
-    assert!(
-        err.contains("GETOUTPUTSTATE") && err.contains("0x55"),
-        "{err}"
-    );
+    assert!(err.contains("READ IO MAP") && err.contains("0x55"), "{err}");
+    // The stop's reply is garbage too: it was sent, but not confirmed, and the message
+    // says what that means.
+    assert!(err.contains("may still run"), "{err}");
     assert!(err.contains("keep every sample up to the failure"), "{err}");
     let rows = nxtscope::datalog::read_log(&out).unwrap();
     assert!(rows.len() >= 30, "{} rows kept", rows.len());

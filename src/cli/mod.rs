@@ -137,7 +137,12 @@ pub enum Command {
         /// Also make a symbolic link to the pseudo-terminal here (replaced if it is one).
         #[arg(long)]
         link: Option<PathBuf>,
-        /// Delay before each reply, in ms (a Bluetooth link adds about 30).
+        /// The link to behave like: ideal (the pseudo-terminal as it is), usb (3 ms a
+        /// reply) or bluetooth (30 ms a reply: the brick's cost of turning from
+        /// listening to answering; a no-reply telegram pays nothing).
+        #[arg(long, default_value = "ideal")]
+        link_profile: crate::backend::nxt::emulate::LinkProfile,
+        /// Extra delay before each reply, in ms, on top of the link profile's.
         #[arg(long, default_value_t = 0)]
         latency_ms: u64,
         /// Fault: stop answering after this many telegrams (the link drops).
@@ -754,6 +759,7 @@ pub fn run(cli: Cli, stdout: &mut dyn Write) -> Result<(), CliError> {
         Command::Probe { serial, json } => offline::probe(&serial, json, stdout),
         Command::Emulate {
             link,
+            link_profile,
             latency_ms,
             drop_after,
             garbage_after,
@@ -768,11 +774,11 @@ pub fn run(cli: Cli, stdout: &mut dyn Write) -> Result<(), CliError> {
                     seed,
                     ..crate::backend::sim::SimConfig::default()
                 },
+                link_profile,
                 latency: std::time::Duration::from_millis(latency_ms),
                 drop_after,
                 garbage_after,
                 truncate_after,
-                ..crate::backend::nxt::emulate::EmulatorConfig::default()
             },
             stdout,
         ),

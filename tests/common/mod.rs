@@ -38,6 +38,8 @@ pub fn arg(dir: &Path, name: &str) -> String {
 /// A virtual brick serving on a pseudo-terminal from a thread of the test.
 pub struct Brick {
     pub path: std::path::PathBuf,
+    /// The extra delay before each reply, in µs, changeable while it serves.
+    pub latency_us: std::sync::Arc<std::sync::atomic::AtomicU64>,
     stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
     thread: Option<std::thread::JoinHandle<nxtscope::backend::nxt::emulate::Emulator>>,
 }
@@ -46,6 +48,7 @@ impl Brick {
     pub fn start(config: nxtscope::backend::nxt::emulate::EmulatorConfig) -> Brick {
         let mut emu = nxtscope::backend::nxt::emulate::Emulator::open(config).unwrap();
         let path = emu.path().to_path_buf();
+        let latency_us = emu.latency_handle();
         let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
         let s = std::sync::Arc::clone(&stop);
         let thread = std::thread::spawn(move || {
@@ -54,6 +57,7 @@ impl Brick {
         });
         Brick {
             path,
+            latency_us,
             stop,
             thread: Some(thread),
         }

@@ -141,10 +141,24 @@ impl NxtClient {
 
 /// An NXT brick as a [`Backend`]. Per tick a port costs one round trip (GETOUTPUTSTATE,
 /// or a READ IO MAP of the motor's block when the firmware regulates its speed, for the
-/// PWM it applies) plus one no-reply SETOUTPUTSTATE when the output changes.
+/// PWM it applies) plus, for a motor that runs, one no-reply WRITE IO MAP that sets its
+/// output and re-arms its dead-man tacho limit ([`deadman`](super::deadman)); a motor
+/// told to coast gets a plain no-reply SETOUTPUTSTATE.
 pub struct NxtBackend {
     client: NxtClient,
     commands: [OutputCommand; 3],
+    /// Whether each port got its command in the tick under way.
+    commanded: [bool; 3],
+    /// The firmware regulator's RegP/RegI/RegD of each port, as last set.
+    reg_pid: [[u8; 3]; 3],
+    /// The last RotationCount read of each port and when, for its speed.
+    last_read: [Option<(i32, Instant)>; 3],
+    /// The speed of each port between its last two reads, in deg/s.
+    speed_dps: [f64; 3],
+    /// The control period the commands come at, in s (sizes the dead-man).
+    period_s: f64,
+    /// The last battery reading, in V (the dead-man's full speed).
+    battery_v: f64,
     last_keepalive: Instant,
 }
 
@@ -167,6 +181,13 @@ impl NxtBackend {
         Ok(NxtBackend {
             client,
             commands: [OutputCommand::COAST; 3],
+            commanded: [false; 3],
+            reg_pid: [[96, 32, 32]; 3],
+            last_read: [None; 3],
+            speed_dps: [0.0; 3],
+            period_s: crate::engine::DEFAULT_PERIOD_S,
+            // Until it is read: a fresh set of six AA cells, the fastest a motor runs.
+            battery_v: 9.6,
             last_keepalive: Instant::now(),
         })
     }
@@ -193,6 +214,79 @@ impl NxtBackend {
         };
         codec::MotorBlock::decode(&data)
             .map_err(|e| BackendError::Link(format!("READ IO MAP: {e}")))
+    }
+
+    /// Note a port's RotationCount as just read, for its speed.
+    fn note_read(&mut self, port: Port, count: i32) {
+        let i = port.index();
+        let now = Instant::now();
+        if let Some((prev, at)) = self.last_read[i] {
+            let dt = (now - at).as_secs_f64();
+            if dt > 0.0 {
+                self.speed_dps[i] = f64::from(count.wrapping_sub(prev)) / dt;
+            }
+        }
+        self.last_read[i] = Some((count, now));
+    }
+
+    /// Send `command` to `port` with its dead-man: one no-reply WRITE IO MAP of the
+    /// block's TachoLimit..RegMode (offsets 12..=26) with `UPDATE_RESET_COUNT |
+    /// UPDATE_MODE | UPDATE_SPEED | UPDATE_TACHO_LIMIT`, the tacho limit from
+    /// [`deadman::travel_deg`](super::deadman::travel_deg). A coast needs no dead-man:
+    /// it is a plain SETOUTPUTSTATE.
+    fn send_armed(&mut self, port: Port, command: &OutputCommand) -> Result<(), BackendError> {
+        use super::deadman::{Drive, travel_deg};
+        let runs = command.mode.contains(ModeBits::MOTORON) && command.run_state != RunState::Idle;
+        if !runs {
+            return self
+                .client
+                .send(&set_output_cmd(port.index() as u8, command))
+                .map_err(link_err);
+        }
+        let i = port.index();
+        let drive = if command.mode.contains(ModeBits::REGULATED)
+            && command.regulation == RegulationMode::MotorSpeed
+        {
+            Drive::Regulated {
+                speed_pct: f64::from(command.power_pct),
+            }
+        } else {
+            Drive::Pwm {
+                power_pct: f64::from(command.power_pct),
+                battery_v: self.battery_v,
+            }
+        };
+        let block = codec::MotorBlock {
+            tacho_count: 0,
+            block_tacho_count: 0,
+            rotation_count: 0,
+            tacho_limit: travel_deg(drive, self.speed_dps[i], self.period_s),
+            flags: iomap::UPDATE_RESET_COUNT
+                | iomap::UPDATE_MODE
+                | iomap::UPDATE_SPEED
+                | iomap::UPDATE_TACHO_LIMIT,
+            mode: command.mode.0,
+            speed: command.power_pct,
+            // Written by the firmware every ms; what is sent here is overwritten.
+            actual_speed: 0,
+            reg_p: self.reg_pid[i][0],
+            reg_i: self.reg_pid[i][1],
+            reg_d: self.reg_pid[i][2],
+            run_state: command.run_state as u8,
+            reg_mode: command.regulation as u8,
+            overloaded: false,
+            sync_turn: 0,
+        };
+        let bytes = block.encode();
+        let from = usize::from(iomap::TACHO_LIMIT);
+        let to = usize::from(iomap::REG_MODE) + 1;
+        self.client
+            .send(&Command::WriteIoMap {
+                module: OUTPUT_MODULE_ID,
+                offset: iomap::BLOCK_LEN * port.index() as u16 + iomap::TACHO_LIMIT,
+                data: bytes[from..to].to_vec(),
+            })
+            .map_err(link_err)
     }
 
     /// The client, for commands the trait does not cover.
@@ -242,52 +336,50 @@ impl Backend for NxtBackend {
     }
 
     fn read_port(&mut self, port: Port) -> Result<PortState, BackendError> {
-        let cmd = self.commands[port.index()];
-        if cmd.mode.contains(ModeBits::REGULATED) {
-            // Under firmware regulation only the IO map tells the PWM it applies, and the
-            // motor's block has everything else too: one round trip.
-            let b = self.read_block(port)?;
-            return Ok(PortState {
-                tacho_deg: b.rotation_count,
-                actual_pwm_pct: b.actual_speed,
-                command: OutputCommand {
-                    power_pct: b.speed,
-                    mode: ModeBits(b.mode),
-                    regulation: RegulationMode::from_code(b.reg_mode),
-                    run_state: RunState::from_code(b.run_state),
-                },
-                overloaded: b.overloaded,
-            });
-        }
-        let reply = self
-            .client
-            .call(&Command::GetOutputState {
-                port: port.index() as u8,
-            })
-            .map_err(link_err)?;
-        let Reply::OutputState(st) = reply else {
-            return Err(BackendError::Link(format!(
-                "GETOUTPUTSTATE: unexpected reply {reply:?}"
-            )));
-        };
+        // The motor's IO-map block, in one round trip: RotationCount (the angle; the
+        // dead-man resets TachoCount), and ActualSpeed, the PWM the firmware really
+        // applies. GETOUTPUTSTATE would give the set-point power instead, which is not
+        // what is applied under speed regulation, while the idle control ramps a stopped
+        // motor down, in HOLD, or after a tacho limit (`dOutputMotorIdleControl`).
+        let b = self.read_block(port)?;
+        self.note_read(port, b.rotation_count);
         Ok(PortState {
-            tacho_deg: st.rotation_count,
-            actual_pwm_pct: st.power,
+            tacho_deg: b.rotation_count,
+            actual_pwm_pct: b.actual_speed,
             command: OutputCommand {
-                power_pct: st.power,
-                mode: ModeBits(st.mode),
-                regulation: RegulationMode::from_code(st.regulation),
-                run_state: RunState::from_code(st.run_state),
+                power_pct: b.speed,
+                mode: ModeBits(b.mode),
+                regulation: RegulationMode::from_code(b.reg_mode),
+                run_state: RunState::from_code(b.run_state),
             },
-            overloaded: false,
+            overloaded: b.overloaded,
         })
     }
 
     fn set_output(&mut self, port: Port, command: &OutputCommand) -> Result<(), BackendError> {
-        self.client
-            .send(&set_output_cmd(port.index() as u8, command))
-            .map_err(link_err)?;
+        self.send_armed(port, command)?;
         self.commands[port.index()] = *command;
+        self.commanded[port.index()] = true;
+        Ok(())
+    }
+
+    fn set_command_period(&mut self, period_s: f64) {
+        if period_s.is_finite() && period_s > 0.0 {
+            self.period_s = period_s;
+        }
+    }
+
+    fn end_tick(&mut self) -> Result<(), BackendError> {
+        // Re-arm the dead-man of every motor that runs and got no command this tick.
+        for port in Port::ALL {
+            let i = port.index();
+            let c = self.commands[i];
+            let runs = c.mode.contains(ModeBits::MOTORON) && c.run_state != RunState::Idle;
+            if runs && !self.commanded[i] {
+                self.send_armed(port, &c)?;
+            }
+        }
+        self.commanded = [false; 3];
         Ok(())
     }
 
@@ -314,7 +406,13 @@ impl Backend for NxtBackend {
             .call(&Command::GetBatteryLevel)
             .map_err(link_err)?
         {
-            Reply::Battery { millivolts } => Ok(f64::from(millivolts) / 1000.0),
+            Reply::Battery { millivolts } => {
+                let v = f64::from(millivolts) / 1000.0;
+                if v > 0.0 {
+                    self.battery_v = v;
+                }
+                Ok(v)
+            }
             other => Err(BackendError::Link(format!(
                 "GETBATTERYLEVEL: unexpected reply {other:?}"
             ))),
@@ -322,19 +420,23 @@ impl Backend for NxtBackend {
     }
 
     fn set_regulator_pid(&mut self, port: Port, pid: [u8; 3]) -> Result<(), BackendError> {
-        // Read the motor's block, set the gains and UPDATE_PID_VALUES, write it back.
-        let offset = iomap::BLOCK_LEN * port.index() as u16;
+        // Read the motor's block, set the gains and UPDATE_PID_VALUES, and write back
+        // Flags..RegD only (offsets 18..=24): writing the whole block would write the
+        // TachoLimit again, and a limit still pending (its flag read back with it) would
+        // be added twice (`dOutputSetTachoLimit` accumulates).
         let mut block = self.read_block(port)?;
         block.reg_p = pid[0];
         block.reg_i = pid[1];
         block.reg_d = pid[2];
+        self.reg_pid[port.index()] = pid;
         block.flags |= iomap::UPDATE_PID_VALUES;
+        let (from, to) = (usize::from(iomap::FLAGS), usize::from(iomap::REG_D) + 1);
         match self
             .client
             .call(&Command::WriteIoMap {
                 module: OUTPUT_MODULE_ID,
-                offset,
-                data: block.encode().to_vec(),
+                offset: iomap::BLOCK_LEN * port.index() as u16 + iomap::FLAGS,
+                data: block.encode()[from..to].to_vec(),
             })
             .map_err(link_err)?
         {
@@ -354,7 +456,20 @@ impl Backend for NxtBackend {
     }
 
     fn stop_all(&mut self) -> Result<(), BackendError> {
-        // One telegram for all ports (0xFF), with a reply: the stop is confirmed.
+        // A coast alone lets the firmware's idle control ramp the PWM down by 1 % a ms
+        // (`dOutputMotorIdleControl`: up to 0.1 s of drive from 100 %). Power 0 RUNNING
+        // first (`dOutputSetSpeed` → HOLD: the duty is 0 at the next ms, braked), then
+        // the coast, one telegram each for all ports (0xFF), the coast with a reply: the
+        // stop is confirmed. The brake's own failure shows in the coast's.
+        let _ = self.client.send(&set_output_cmd(
+            0xFF,
+            &OutputCommand {
+                power_pct: 0,
+                mode: ModeBits::MOTORON | ModeBits::BRAKE,
+                regulation: RegulationMode::Idle,
+                run_state: RunState::Running,
+            },
+        ));
         let reply = self
             .client
             .call(&set_output_cmd(0xFF, &OutputCommand::COAST))
