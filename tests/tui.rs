@@ -196,8 +196,29 @@ fn help_overlay_and_too_small() {
     r.run(0.5).key(KeyCode::Char('?'));
     assert!(r.app.help);
     insta::assert_snapshot!("help_120x40", r.screen(120, 40).backend());
+    // At 80×24 it scrolls: End shows its last line, the title says where it stands.
+    let top = format!("{:?}", r.screen(80, 24).backend());
+    assert!(top.contains("help 1–18 of"), "{top}");
+    assert!(!top.contains("steady-state"));
+    r.key(KeyCode::End);
+    let end = r.screen(80, 24);
+    let text = format!("{:?}", end.backend());
+    assert!(
+        text.contains("settling min/max"),
+        "the last definition shows: {text}"
+    );
+    assert!(!text.contains("mode: speed regulation"));
+    insta::assert_snapshot!("help_end_80x24", end.backend());
+    // Up scrolls back by one line from the end, Home to the top; still open.
+    let max = r.app.help_max_scroll.get();
+    assert_eq!(r.app.help_scroll, max);
+    r.key(KeyCode::Up);
+    assert_eq!(r.app.help_scroll, max - 1);
+    r.key(KeyCode::Home);
+    assert_eq!(r.app.help_scroll, 0);
+    assert!(r.app.help);
     r.key(KeyCode::Char('x'));
-    assert!(!r.app.help, "any key closes the help");
+    assert!(!r.app.help, "any other key closes the help");
     insta::assert_snapshot!("too_small_60x20", r.screen(60, 20).backend());
 }
 

@@ -668,7 +668,8 @@ pub fn run(cli: Cli, stdout: &mut dyn Write) -> Result<(), CliError> {
             theme: t.theme.clone(),
             logs: t.logs.clone(),
             fps: t.fps,
-            period_s: t.period_ms / 1000.0,
+            // --period-ms is a number here (a run's too); the TUI takes a PeriodChoice.
+            period: crate::backend::link::PeriodChoice::Ms(t.period_ms),
         })?);
     };
     match command {

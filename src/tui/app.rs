@@ -12,6 +12,7 @@ use super::plot::TraceBuf;
 use super::replay::{Analysis, ReplayCmd, ReplayStatus, SEEK_STEP_S};
 use super::theme::{Theme, ThemeSet};
 use crate::backend::Port;
+use crate::backend::link::{self, LinkCheck};
 use crate::control::design::{self, Design, DesignTarget};
 use crate::control::ident::PositionFit;
 use crate::control::lti::{self, Tf};
@@ -36,6 +37,12 @@ pub enum Action {
     Replay(ReplayCmd),
     Quit,
 }
+
+/// What `d` says on a brick: only the simulator can hold a wheel.
+pub const HOLD_BY_HAND: &str = "the simulator alone can hold the wheel: hold it by hand";
+
+/// What the keys that drive or record say once the session's brick is gone.
+pub const NO_BRICK: &str = "no brick: R reconnects first";
 
 /// The rows of the gains panel (mode 2 and 4).
 pub const GAIN_ROWS: [&str; 4] = ["Kp", "Ki", "Kd", "step"];
@@ -174,9 +181,23 @@ pub struct App {
     /// The link's round trips over the last second, (p50, p99) ms.
     pub rtt_ms: Option<(f64, f64)>,
     pub battery_v: f64,
+    /// Ticks of the live loop that started more than half a period late, and the worst
+    /// lateness (ms), as last read from the engine (once a second).
+    pub overruns: u64,
+    pub worst_late_ms: f64,
+    /// Whether the brick is the simulator (the only one that can hold a wheel).
+    pub simulated: bool,
+    /// What the round trips to the brick measured when it was opened (a brick only).
+    pub link: Option<LinkCheck>,
+    /// The session's engine ended (why): no brick behind the screen until `R`.
+    pub lost: Option<String>,
     pub recording: Option<PathBuf>,
     pub message: Option<Message>,
     pub help: bool,
+    /// The first help line shown (↑ ↓ scroll the help).
+    pub help_scroll: usize,
+    /// The largest useful `help_scroll` at the size last drawn (the view sets it).
+    pub help_max_scroll: std::cell::Cell<usize>,
     pub themes: ThemeSet,
     pub theme: Theme,
     pub fps: f64,
@@ -260,9 +281,16 @@ impl App {
             jitter_p99_ms: 0.0,
             rtt_ms: None,
             battery_v: 0.0,
+            overruns: 0,
+            worst_late_ms: 0.0,
+            simulated: true,
+            link: None,
+            lost: None,
             recording: None,
             message: None,
             help: false,
+            help_scroll: 0,
+            help_max_scroll: std::cell::Cell::new(0),
             themes,
             theme,
             fps: 0.0,
@@ -280,6 +308,37 @@ impl App {
             text: text.into(),
             error,
         });
+    }
+
+    /// The session's engine ended (a brick error, a link that dropped): nothing records
+    /// or is driven any more. `saved` is the log the recorder closed on the way out.
+    pub fn brick_lost(&mut self, why: &str, saved: Option<(&std::path::Path, u64)>) {
+        self.recording = None;
+        self.progress = Progress::None;
+        self.lost = Some(why.to_string());
+        let saved = saved.map_or(String::new(), |(path, rows)| {
+            format!(
+                " The recording is saved: {rows} rows in {}.",
+                path.display()
+            )
+        });
+        self.say(format!("{why}.{saved} R reconnects, q quits"), true);
+    }
+
+    /// The recorder closed `path` (after `w`, or at the end of the session).
+    pub fn log_saved(&mut self, path: &std::path::Path, rows: u64) {
+        if self.recording.as_deref() == Some(path) {
+            self.recording = None;
+        }
+        let text = format!("saved {rows} rows to {}", path.display());
+        match &self.lost {
+            // The brick's error stays in view.
+            Some(why) => {
+                let why = why.clone();
+                self.say(format!("{why}. {text}. R reconnects, q quits"), true);
+            }
+            None => self.say(text, false),
+        }
     }
 
     /// A sample from the engine.
@@ -678,7 +737,20 @@ impl App {
             return vec![Action::Quit];
         }
         if self.help {
-            self.help = false;
+            // The help scrolls; any other key closes it.
+            let max = self.help_max_scroll.get();
+            let page = 10;
+            match key.code {
+                KeyCode::Up => self.help_scroll = self.help_scroll.saturating_sub(1),
+                KeyCode::Down => self.help_scroll = (self.help_scroll + 1).min(max),
+                KeyCode::PageUp => self.help_scroll = self.help_scroll.saturating_sub(page),
+                KeyCode::PageDown | KeyCode::Char(' ') => {
+                    self.help_scroll = (self.help_scroll + page).min(max)
+                }
+                KeyCode::Home => self.help_scroll = 0,
+                KeyCode::End => self.help_scroll = max,
+                _ => self.help = false,
+            }
             return Vec::new();
         }
         // Typing a value for the selected row.
@@ -718,6 +790,12 @@ impl App {
             }
             KeyCode::Char('?') => {
                 self.help = true;
+                self.help_scroll = 0;
+                Vec::new()
+            }
+            // Nothing to drive or record until R brings a brick back.
+            KeyCode::Char('w' | 's' | 'd' | 'r' | 'z') if self.lost.is_some() => {
+                self.say(NO_BRICK, true);
                 Vec::new()
             }
             KeyCode::Esc => {
@@ -831,6 +909,21 @@ impl App {
         Some(vec![Action::Replay(cmd)])
     }
 
+    /// Why mode 5's test cannot run at this period on this link, if it cannot: it reads
+    /// two ports (B and C) each tick, the session was opened for one.
+    pub fn cross_too_slow(&self) -> Option<String> {
+        let c = self.link?;
+        let need_ms = link::min_period_ms(c.rtt_ms_p90, 2);
+        let period_ms = self.period_s * 1e3;
+        (need_ms > period_ms + 1e-9).then(|| {
+            format!(
+                "the cross-coupled test reads B and C each tick: on this {} link (round trip {:.0} ms) \
+                 a {period_ms} ms loop cannot run it; restart with --period-ms {need_ms}",
+                c.kind, c.rtt_ms_p90
+            )
+        })
+    }
+
     fn mode_key(&mut self, key: KeyEvent, shift: bool) -> Vec<Action> {
         match (self.mode, key.code) {
             (LabMode::SpeedReg, KeyCode::Up | KeyCode::Right) => {
@@ -841,7 +934,12 @@ impl App {
                 self.speed_pct = (self.speed_pct - 5).max(-100);
                 vec![Action::Lab(LabCommand::Speed(self.speed_pct))]
             }
-            (LabMode::SpeedReg, KeyCode::Char('d')) | (_, KeyCode::Char('d')) => {
+            // A brick would refuse it (and the engine end on the refusal): say what to do.
+            (_, KeyCode::Char('d')) if !self.simulated => {
+                self.say(HOLD_BY_HAND, true);
+                Vec::new()
+            }
+            (_, KeyCode::Char('d')) => {
                 vec![Action::Engine(Control::Hold {
                     port: self.port,
                     held: !self.held,
@@ -899,6 +997,11 @@ impl App {
                 self.run_design();
                 vec![Action::Lab(LabCommand::Gains(self.gains))]
             }
+            (LabMode::CrossCoupled, KeyCode::Char('s')) if self.cross_too_slow().is_some() => {
+                let text = self.cross_too_slow().unwrap_or_default();
+                self.say(text, true);
+                Vec::new()
+            }
             (LabMode::CrossCoupled, KeyCode::Char('s')) => {
                 self.cross = None;
                 vec![Action::Lab(LabCommand::StartCrossCoupled(
@@ -907,5 +1010,141 @@ impl App {
             }
             _ => Vec::new(),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::backend::link::LinkKind;
+
+    fn app() -> App {
+        let themes = ThemeSet::load(None);
+        let theme = themes.default_theme().clone();
+        App::new(
+            Port::A,
+            "serial:/dev/rfcomm0",
+            0.02,
+            crate::tui::START_GAINS,
+            themes,
+            theme,
+        )
+    }
+
+    fn key(app: &mut App, c: char) -> Vec<Action> {
+        app.on_key(KeyEvent::new(KeyCode::Char(c), KeyModifiers::NONE))
+    }
+
+    #[test]
+    fn d_on_a_brick_sends_nothing_and_says_to_hold_the_wheel_by_hand() {
+        let mut a = app();
+        a.simulated = false;
+        for mode in ['1', '2', '3', '4', '5'] {
+            key(&mut a, mode);
+            assert_eq!(key(&mut a, 'd'), Vec::<Action>::new(), "mode {mode}");
+            let m = a.message.clone().expect("a message");
+            assert_eq!(m.text, HOLD_BY_HAND);
+            assert!(m.error);
+            assert!(!a.held);
+        }
+        // The session goes on: the next keys still act.
+        key(&mut a, '2');
+        assert_eq!(
+            key(&mut a, 's'),
+            vec![Action::Lab(LabCommand::Setpoint(500.0))]
+        );
+    }
+
+    #[test]
+    fn d_on_the_simulator_toggles_the_hold() {
+        let mut a = app();
+        key(&mut a, '1');
+        assert_eq!(
+            key(&mut a, 'd'),
+            vec![Action::Engine(Control::Hold {
+                port: Port::A,
+                held: true
+            })]
+        );
+        assert!(a.message.is_none());
+    }
+
+    #[test]
+    fn once_the_brick_is_lost_w_and_the_driving_keys_say_reconnect_first() {
+        let mut a = app();
+        a.recording = Some(PathBuf::from("logs/x.csv"));
+        a.brick_lost(
+            "brick error at t = 3.000 s: link to the brick failed",
+            Some((std::path::Path::new("logs/x.csv"), 150)),
+        );
+        assert_eq!(a.recording, None, "the recorder closed the log");
+        let m = a.message.clone().unwrap();
+        assert_eq!(
+            m.text,
+            "brick error at t = 3.000 s: link to the brick failed. The recording is saved: \
+             150 rows in logs/x.csv. R reconnects, q quits"
+        );
+        for c in ['w', 's', 'd', 'r', 'z'] {
+            assert_eq!(key(&mut a, c), Vec::<Action>::new(), "{c}");
+            assert_eq!(a.message.as_ref().unwrap().text, NO_BRICK, "{c}");
+        }
+        assert_eq!(a.recording, None);
+        // A mode can still be chosen (the next session starts in it).
+        assert_eq!(
+            key(&mut a, '1'),
+            vec![Action::Lab(LabCommand::Mode(LabMode::SpeedReg))]
+        );
+        // After a reconnect (lost cleared), w records, and w again stops.
+        a.lost = None;
+        assert_eq!(key(&mut a, 'w'), vec![Action::StartRecording]);
+        a.recording = Some(PathBuf::from("logs/y.csv"));
+        assert_eq!(key(&mut a, 'w'), vec![Action::StopRecording]);
+    }
+
+    #[test]
+    fn a_log_saved_later_keeps_the_brick_error_in_view() {
+        let mut a = app();
+        a.brick_lost("brick error at t = 1.000 s: x", None);
+        a.log_saved(std::path::Path::new("logs/z.csv"), 7);
+        let m = a.message.clone().unwrap();
+        assert!(m.error);
+        assert_eq!(
+            m.text,
+            "brick error at t = 1.000 s: x. saved 7 rows to logs/z.csv. R reconnects, q quits"
+        );
+        // A log saved while the brick is there: only that, and the indicator off.
+        let mut b = app();
+        b.recording = Some(PathBuf::from("logs/z.csv"));
+        b.log_saved(std::path::Path::new("logs/z.csv"), 7);
+        assert_eq!(b.recording, None);
+        assert_eq!(b.message.unwrap().text, "saved 7 rows to logs/z.csv");
+        // Not the log that records now: the indicator stays.
+        let mut c = app();
+        c.recording = Some(PathBuf::from("logs/new.csv"));
+        c.log_saved(std::path::Path::new("logs/old.csv"), 3);
+        assert_eq!(c.recording, Some(PathBuf::from("logs/new.csv")));
+    }
+
+    #[test]
+    fn mode_5_on_a_link_too_slow_for_two_ports_says_the_period_it_needs() {
+        let mut a = app();
+        a.period_s = 0.040;
+        let mut rtt = vec![31.0; 12];
+        a.link = Some(link::check_from(LinkKind::Bluetooth, &mut rtt, 1));
+        key(&mut a, '5');
+        assert_eq!(key(&mut a, 's'), Vec::<Action>::new());
+        let m = a.message.clone().unwrap();
+        assert!(m.error);
+        assert_eq!(
+            m.text,
+            "the cross-coupled test reads B and C each tick: on this Bluetooth link (round \
+             trip 31 ms) a 40 ms loop cannot run it; restart with --period-ms 80"
+        );
+        // At 80 ms it runs.
+        a.period_s = 0.080;
+        assert!(matches!(
+            key(&mut a, 's').as_slice(),
+            [Action::Lab(LabCommand::StartCrossCoupled(_))]
+        ));
     }
 }

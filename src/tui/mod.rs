@@ -24,10 +24,12 @@ use crossterm::event::{self, Event, KeyEventKind};
 use crossterm::terminal::{BeginSynchronizedUpdate, EndSynchronizedUpdate};
 
 use crate::backend::Port;
+use crate::backend::link::PeriodChoice;
 use crate::backend::sim::{SimConfig, SimError};
 use crate::control::pid::PidGains;
-use crate::engine::Clock;
+use crate::engine::{Clock, Control};
 use app::{Action, App, Message};
+use lab::{LabCommand, LabEvent};
 use session::{RecorderEvent, Session, SessionConfig, SessionError};
 use theme::{Theme, ThemeSet};
 
@@ -39,7 +41,10 @@ pub struct TuiOptions {
     pub theme: Option<String>,
     pub logs: PathBuf,
     pub fps: f64,
-    pub period_s: f64,
+    /// The control period: milliseconds, or `auto`, the shortest the link holds (20 ms
+    /// when it can). On a brick the link is timed first and a period it cannot hold is
+    /// refused before the terminal is taken.
+    pub period: PeriodChoice,
 }
 
 /// Why the TUI could not run.
@@ -86,10 +91,21 @@ pub fn pick_theme(themes: &ThemeSet, name: Option<&str>) -> Result<Theme, TuiErr
     }
 }
 
-/// Carry out what a key asked for.
+/// Carry out what a key asked for. Once the engine has ended nothing is sent to it (the
+/// screen says so: R reconnects), and a brick is never asked to hold a wheel (it would
+/// refuse, and the engine end on the refusal).
 pub fn apply(app: &mut App, session: &Session, actions: Vec<Action>) {
+    let ended = session.engine_ended();
     for a in actions {
         match a {
+            // A new session gets the app's mode and gains when R brings it.
+            Action::Lab(LabCommand::Mode(_) | LabCommand::Gains(_)) if ended => {}
+            Action::Lab(_) | Action::Engine(_) | Action::StartRecording if ended => {
+                app.say(app::NO_BRICK, true);
+            }
+            Action::Engine(Control::Hold { .. }) if !session.info.simulated => {
+                app.say(app::HOLD_BY_HAND, true);
+            }
             Action::Lab(c) => {
                 let _ = session.lab.send(c);
             }
@@ -117,25 +133,37 @@ pub fn apply(app: &mut App, session: &Session, actions: Vec<Action>) {
     }
 }
 
-/// Hand everything that arrived from the engine to the app.
+/// Hand everything that arrived from the engine to the app: samples, the lab's events,
+/// the recorder's word, the loop's overruns (once a second, with the lab's figures), and
+/// the end of the engine (a brick error), with the log the recorder saved on its way out.
 pub fn pump(app: &mut App, session: &Session) {
+    // Seen before the channels are read: what the engine sent before it ended (the
+    // recorder closes its log first) is then all in them.
+    let ended = session.engine_ended();
     for s in session.samples.try_iter() {
         app.on_sample(&s);
     }
+    let mut stats = false;
     for e in session.events.try_iter() {
+        stats |= matches!(e, LabEvent::Stats { .. });
         app.on_event(e);
     }
+    let ending = ended && app.lost.is_none();
+    let mut saved: Option<(std::path::PathBuf, u64)> = None;
     for e in session.recorder_events.try_iter() {
         match e {
             RecorderEvent::Started(_) => {}
-            RecorderEvent::Stopped { path, rows } => {
-                app.message = Some(Message {
-                    text: format!("saved {rows} rows to {}", path.display()),
-                    error: false,
-                });
+            RecorderEvent::Stopped { path, rows } if ending => {
+                // The log that was recording is the one to name.
+                if saved.is_none() || app.recording.as_deref() == Some(path.as_path()) {
+                    saved = Some((path, rows));
+                }
             }
+            RecorderEvent::Stopped { path, rows } => app.log_saved(&path, rows),
             RecorderEvent::Failed { path, why } => {
-                app.recording = None;
+                if app.recording.as_deref() == Some(path.as_path()) {
+                    app.recording = None;
+                }
                 app.message = Some(Message {
                     text: format!("recording to {} stopped: {why}", path.display()),
                     error: true,
@@ -143,6 +171,70 @@ pub fn pump(app: &mut App, session: &Session) {
             }
         }
     }
+    if stats || ending {
+        let h = session.health();
+        app.overruns = h.overruns();
+        app.worst_late_ms = h.worst_late_ms();
+    }
+    if ending {
+        let why = session
+            .failure()
+            .unwrap_or_else(|| "the engine stopped".to_string());
+        app.brick_lost(&why, saved.as_ref().map(|(p, r)| (p.as_path(), *r)));
+    }
+}
+
+/// What the status line says about the period `auto` picked, and why.
+fn period_note(choice: PeriodChoice, opened: &crate::backend::Opened) -> Option<String> {
+    if choice != PeriodChoice::Auto {
+        return None;
+    }
+    let ms = opened.period_s * 1e3;
+    Some(match &opened.link {
+        None => format!("period auto: {ms} ms, the labs' period (the simulator has no link)"),
+        Some(c) if ms <= crate::engine::DEFAULT_PERIOD_S * 1e3 + 1e-9 => format!(
+            "period auto: {ms} ms, the labs' period: the {} round trip ({:.1} ms) holds down to {} ms",
+            c.kind, c.rtt_ms_p90, c.min_period_ms
+        ),
+        Some(c) => format!(
+            "period auto: {ms} ms, the shortest this {} link holds (round trip {:.0} ms); 20 ms cannot run here",
+            c.kind, c.rtt_ms_p90
+        ),
+    })
+}
+
+/// Open the brick of `opts` for the TUI's loop at `period` (on a brick: its link timed,
+/// a period it cannot hold refused) and start a session on it. Also what the status
+/// line should say about the period, and the link's figures.
+fn open_session(
+    opts: &TuiOptions,
+    period: PeriodChoice,
+    gains: PidGains,
+) -> Result<
+    (
+        Session,
+        Option<String>,
+        Option<crate::backend::link::LinkCheck>,
+    ),
+    TuiError,
+> {
+    // Modes 1 to 4 read the TUI's port each tick; mode 5 reads B and C, which the App
+    // checks against the link when its test is asked for (App::cross_too_slow).
+    let opened =
+        crate::backend::open_for_loop(&opts.backend, SimConfig::default(), period, &[opts.port])?;
+    let note = period_note(period, &opened);
+    let link = opened.link;
+    let session = Session::start(
+        opened.backend,
+        SessionConfig {
+            port: opts.port,
+            period_s: opened.period_s,
+            gains,
+            logs_dir: opts.logs.clone(),
+            clock: Clock::Real,
+        },
+    )?;
+    Ok((session, note, link))
 }
 
 /// Open the TUI on the simulated brick and run it until the user quits. The motors are
@@ -158,25 +250,22 @@ pub fn run(opts: &TuiOptions) -> Result<(), TuiError> {
     if let crate::backend::BackendSpec::Replay(path) = &opts.backend {
         return run_replay(opts, path, themes, theme, warning);
     }
-    let brick = crate::backend::open(&opts.backend, SimConfig::default())?;
-    let mut session = Session::start(
-        brick,
-        SessionConfig {
-            port: opts.port,
-            period_s: opts.period_s,
-            gains: START_GAINS,
-            logs_dir: opts.logs.clone(),
-            clock: Clock::Real,
-        },
-    )?;
+    // Before the terminal is taken: a period the link cannot hold is refused here, in
+    // words, on the plain terminal.
+    let (mut session, note, link) = open_session(opts, opts.period, START_GAINS)?;
     let mut app = App::new(
         opts.port,
         &session.info.name,
-        opts.period_s,
+        session.period_s,
         START_GAINS,
         themes,
         theme,
     );
+    app.simulated = session.info.simulated;
+    app.link = link;
+    if let Some(n) = note {
+        app.say(n, false);
+    }
     let (signal, mut terminal, keys) = match open_terminal(&mut app, warning) {
         Ok(t) => t,
         Err(e) => {
@@ -184,14 +273,9 @@ pub fn run(opts: &TuiOptions) -> Result<(), TuiError> {
             return Err(e);
         }
     };
-    // No brick behind the session (a reconnect failed): R may try again.
-    let mut dead = false;
     let outcome = catch_unwind(AssertUnwindSafe(|| {
         loop {
-            let source = Source::Live {
-                session: &session,
-                dead,
-            };
+            let source = Source::Live { session: &session };
             match ui_loop(
                 &mut terminal,
                 &mut app,
@@ -205,52 +289,34 @@ pub fn run(opts: &TuiOptions) -> Result<(), TuiError> {
                 LoopEnd::Reconnect => {
                     // The old session ended on its error; let go of its brick (a USB
                     // interface cannot be claimed twice) before opening it again.
-                    let placeholder = Session::start(
-                        Box::new(crate::backend::sim::SimBrick::new(SimConfig::default())?),
-                        SessionConfig {
-                            port: opts.port,
-                            period_s: opts.period_s,
-                            gains: app.gains,
-                            logs_dir: opts.logs.clone(),
-                            clock: Clock::Virtual,
-                        },
-                    )?;
-                    let _ = std::mem::replace(&mut session, placeholder).shutdown();
-                    let fresh = crate::backend::open(&opts.backend, SimConfig::default())
-                        .map_err(TuiError::from)
-                        .and_then(|b| {
-                            Session::start(
-                                b,
-                                SessionConfig {
-                                    port: opts.port,
-                                    period_s: opts.period_s,
-                                    gains: app.gains,
-                                    logs_dir: opts.logs.clone(),
-                                    clock: Clock::Real,
-                                },
-                            )
-                            .map_err(TuiError::from)
-                        });
-                    match fresh {
-                        Ok(s) => {
-                            dead = false;
+                    let old = std::mem::replace(
+                        &mut session,
+                        Session::detached(app.period_s, opts.logs.clone()),
+                    );
+                    let _ = old.shutdown();
+                    // The same period as before: the app's traces and designs are in it.
+                    let period = PeriodChoice::Ms(app.period_s * 1e3);
+                    match open_session(opts, period, app.gains) {
+                        Ok((s, _, link)) => {
                             session = s;
-                            // A new session's clock starts at 0, in the app's mode.
+                            // A new session's clock starts at 0, in the app's mode; it
+                            // records only when w asks.
                             app.clear_traces();
                             app.recording = None;
-                            let _ = session.lab.send(lab::LabCommand::Mode(app.mode));
-                            app.message = Some(Message {
-                                text: format!("reconnected to {}", session.info.name),
-                                error: false,
-                            });
+                            app.lost = None;
+                            app.overruns = 0;
+                            app.worst_late_ms = 0.0;
+                            app.simulated = session.info.simulated;
+                            app.link = link;
+                            let _ = session.lab.send(LabCommand::Mode(app.mode));
+                            let _ = session.lab.send(LabCommand::Speed(app.speed_pct));
+                            app.say(format!("reconnected to {}", session.info.name), false);
                         }
-                        Err(e) => {
-                            dead = true;
-                            app.message = Some(Message {
-                                text: format!("reconnect failed: {e}; R tries again, q quits"),
-                                error: true,
-                            });
-                        }
+                        // Still no brick: the app stays lost, R may try again.
+                        Err(e) => app.say(
+                            format!("reconnect failed: {e}; R tries again, q quits"),
+                            true,
+                        ),
                     }
                 }
             }
@@ -336,7 +402,10 @@ fn run_replay(
 ) -> Result<(), TuiError> {
     let mut player = replay::Replay::open(path)?;
     let port = player.choose_port(opts.port);
-    let period_s = player.period_s().unwrap_or(opts.period_s);
+    let period_s = player.period_s().unwrap_or(match opts.period {
+        PeriodChoice::Ms(ms) => ms / 1e3,
+        PeriodChoice::Auto => crate::engine::DEFAULT_PERIOD_S,
+    });
     let mut app = App::new(port, "replay", period_s, START_GAINS, themes, theme);
     player.attach(&mut app);
     let (signal, mut terminal, keys) = open_terminal(&mut app, warning)?;
@@ -361,11 +430,7 @@ fn run_replay(
 
 /// What the UI loop shows: a live session, or a saved log played back.
 enum Source<'a> {
-    Live {
-        session: &'a Session,
-        /// No brick behind the session (a reconnect failed).
-        dead: bool,
-    },
+    Live { session: &'a Session },
     Replay(&'a mut replay::Replay),
 }
 
@@ -404,19 +469,10 @@ fn ui_loop(
             panic!("NXTSCOPE_TEST_PANIC_AFTER_S: a panic on purpose");
         }
         let ended = match &mut source {
-            Source::Live { session, dead } => {
+            Source::Live { session } => {
+                // The end of the engine (a brick error) is the app's to show: see pump.
                 pump(app, session);
-                let ended = *dead || session.engine_ended();
-                if ended && app.message.as_ref().is_none_or(|m| !m.text.contains("R ")) {
-                    let why = session
-                        .failure()
-                        .unwrap_or_else(|| "the engine stopped".to_string());
-                    app.message = Some(Message {
-                        text: format!("{why}. R reconnects, q quits"),
-                        error: true,
-                    });
-                }
-                ended
+                app.lost.is_some()
             }
             Source::Replay(r) => {
                 let now = Instant::now();
@@ -447,7 +503,7 @@ fn ui_loop(
                     }
                     let mut actions = app.on_key(k);
                     match &mut source {
-                        Source::Live { session, .. } => apply(app, session, actions),
+                        Source::Live { session } => apply(app, session, actions),
                         Source::Replay(r) => {
                             // A replay's figure goes to the logs folder too.
                             if actions.contains(&Action::Figure) {
@@ -472,5 +528,46 @@ fn ui_loop(
         if app.quit || signal.load(Ordering::Relaxed) {
             return Ok(LoopEnd::Quit);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::backend::link::{LinkKind, check_from};
+    use crate::backend::{Opened, sim::SimBrick};
+
+    fn opened(period_s: f64, link: Option<crate::backend::link::LinkCheck>) -> Opened {
+        Opened {
+            backend: Box::new(SimBrick::new(SimConfig::default()).unwrap()),
+            period_s,
+            link,
+        }
+    }
+
+    #[test]
+    fn auto_says_which_period_it_picked_and_why() {
+        let mut bt = vec![31.0; 12];
+        let bt = check_from(LinkKind::Bluetooth, &mut bt, 1);
+        assert_eq!(
+            period_note(PeriodChoice::Auto, &opened(0.040, Some(bt))).unwrap(),
+            "period auto: 40 ms, the shortest this Bluetooth link holds (round trip 31 ms); \
+             20 ms cannot run here"
+        );
+        let mut usb = vec![1.2; 12];
+        let usb = check_from(LinkKind::Usb, &mut usb, 1);
+        assert_eq!(
+            period_note(PeriodChoice::Auto, &opened(0.020, Some(usb))).unwrap(),
+            "period auto: 20 ms, the labs' period: the USB round trip (1.2 ms) holds down to 5 ms"
+        );
+        assert_eq!(
+            period_note(PeriodChoice::Auto, &opened(0.020, None)).unwrap(),
+            "period auto: 20 ms, the labs' period (the simulator has no link)"
+        );
+        // A period asked for in ms needs no word.
+        assert_eq!(
+            period_note(PeriodChoice::Ms(20.0), &opened(0.020, Some(usb))),
+            None
+        );
     }
 }

@@ -5,6 +5,7 @@
 
 use std::fs::File;
 use std::path::PathBuf;
+use std::sync::Arc;
 use std::sync::mpsc::{self, Receiver, Sender};
 
 use super::lab::{Lab, LabCommand, LabEvent};
@@ -12,8 +13,8 @@ use crate::backend::{Backend, BackendInfo, Port};
 use crate::control::pid::PidGains;
 use crate::datalog::{self, DatalogError, DatalogWriter, Sample, Sidecar};
 use crate::engine::{
-    self, ChannelSink, Clock, Control, EngineConfig, EngineError, EngineHandle, SampleSink, Step,
-    Stepper, ThreadedSink,
+    self, ChannelSink, Clock, Control, EngineConfig, EngineError, EngineHandle, LoopHealth,
+    SampleSink, Step, Stepper, ThreadedSink,
 };
 use crate::experiment::ExperimentError;
 
@@ -31,40 +32,106 @@ pub enum RecorderEvent {
     Failed { path: PathBuf, why: String },
 }
 
+/// A log being written: where, its writer thread, and the loop's overrun count when it
+/// started (its sidecar counts those of the recording).
+struct ActiveLog {
+    path: PathBuf,
+    sink: ThreadedSink<DatalogWriter<File>>,
+    overruns_at_start: u64,
+}
+
+/// What a log's sidecar says about the session it came from.
+#[derive(Clone)]
+struct LogContext {
+    backend: String,
+    period_ms: f64,
+    clock: Clock,
+    health: Arc<LoopHealth>,
+}
+
 /// A sink whose datalog is started and stopped live. Rows go to a [`ThreadedSink`], so
 /// the disk never delays the loop; closing a log happens on a thread of its own too.
+/// When the engine ends (`q`, or a brick error) its [`flush`](SampleSink::flush) closes
+/// the log at once, with its sidecar, and says so ([`RecorderEvent::Stopped`]).
 pub struct Recorder {
     cmds: Receiver<RecorderCmd>,
     events: Sender<RecorderEvent>,
-    active: Option<(PathBuf, ThreadedSink<DatalogWriter<File>>)>,
-    period_ms: f64,
-    backend: String,
+    active: Option<ActiveLog>,
+    context: LogContext,
 }
 
 impl Recorder {
     fn close(&mut self) {
-        if let Some((path, sink)) = self.active.take() {
+        if let Some(log) = self.active.take() {
             let events = self.events.clone();
-            let (backend, period_ms) = (self.backend.clone(), self.period_ms);
+            let context = self.context.clone();
             // Joining the writer thread waits for the disk: not on the loop's thread.
             std::thread::spawn(move || {
-                let _ = events.send(close_log(path, sink, backend, period_ms));
+                let _ = events.send(close_log(log, &context));
             });
+        }
+    }
+
+    /// Close the log here and now, waiting for the disk (the end of a run only).
+    fn close_now(&mut self) {
+        if let Some(log) = self.active.take() {
+            let _ = self.events.send(close_log(log, &self.context));
+        }
+    }
+
+    fn open(&mut self, path: PathBuf, writer: DatalogWriter<File>) {
+        self.close();
+        match ThreadedSink::spawn(writer) {
+            Ok(sink) => {
+                let _ = self.events.send(RecorderEvent::Started(path.clone()));
+                self.active = Some(ActiveLog {
+                    path,
+                    sink,
+                    overruns_at_start: self.context.health.overruns(),
+                });
+            }
+            Err(e) => {
+                let _ = self.events.send(RecorderEvent::Failed {
+                    path,
+                    why: e.to_string(),
+                });
+            }
+        }
+    }
+
+    fn take_commands(&mut self) {
+        while let Ok(c) = self.cmds.try_recv() {
+            match c {
+                RecorderCmd::Start(path, writer) => self.open(path, *writer),
+                RecorderCmd::Stop => self.close(),
+            }
         }
     }
 }
 
-/// Finish a log (every row written) and write its sidecar.
-fn close_log(
-    path: PathBuf,
-    sink: ThreadedSink<DatalogWriter<File>>,
-    backend: String,
-    period_ms: f64,
-) -> RecorderEvent {
+/// Finish a log (every row written) and write its sidecar: the rows, and on the wall
+/// clock the loop's overruns while it recorded and the session's worst lateness so far.
+fn close_log(log: ActiveLog, context: &LogContext) -> RecorderEvent {
+    let ActiveLog {
+        path,
+        sink,
+        overruns_at_start,
+    } = log;
     let (writer, result) = sink.finish();
     let rows = writer.as_ref().map_or(0, DatalogWriter::rows);
-    let mut side = Sidecar::new("tui", backend, period_ms, true);
+    let realtime = context.clock == Clock::Real;
+    let mut side = Sidecar::new("tui", context.backend.clone(), context.period_ms, realtime);
     side.results = serde_json::json!({ "samples": rows });
+    if realtime {
+        let h = &context.health;
+        side.results["loop"] = serde_json::json!({
+            // Ticks that started more than half a period late while this log recorded.
+            "overruns": h.overruns().saturating_sub(overruns_at_start),
+            // The whole session's, up to the end of this log.
+            "session_overruns": h.overruns(),
+            "session_worst_late_ms": h.worst_late_ms(),
+        });
+    }
     let side_result = datalog::write_sidecar(&datalog::sidecar_path(&path), &side);
     match result.and(side_result) {
         Ok(()) => RecorderEvent::Stopped { path, rows },
@@ -77,32 +144,13 @@ fn close_log(
 
 impl SampleSink for Recorder {
     fn push(&mut self, sample: &Sample) -> Result<(), DatalogError> {
-        while let Ok(c) = self.cmds.try_recv() {
-            match c {
-                RecorderCmd::Start(path, writer) => {
-                    self.close();
-                    match ThreadedSink::spawn(*writer) {
-                        Ok(sink) => {
-                            let _ = self.events.send(RecorderEvent::Started(path.clone()));
-                            self.active = Some((path, sink));
-                        }
-                        Err(e) => {
-                            let _ = self.events.send(RecorderEvent::Failed {
-                                path,
-                                why: e.to_string(),
-                            });
-                        }
-                    }
-                }
-                RecorderCmd::Stop => self.close(),
-            }
-        }
-        if let Some((path, sink)) = &mut self.active
-            && let Err(e) = sink.push(sample)
+        self.take_commands();
+        if let Some(log) = &mut self.active
+            && let Err(e) = log.sink.push(sample)
         {
             // A failing disk stops the recording, never the motor loop.
             let _ = self.events.send(RecorderEvent::Failed {
-                path: path.clone(),
+                path: log.path.clone(),
                 why: e.to_string(),
             });
             self.active = None;
@@ -111,12 +159,17 @@ impl SampleSink for Recorder {
     }
 
     fn flush(&mut self) -> Result<(), DatalogError> {
-        // The end of the run: close any open log here and now, so that nothing is lost
-        // when the program exits right after.
-        if let Some((path, sink)) = self.active.take() {
-            let e = close_log(path, sink, self.backend.clone(), self.period_ms);
-            let _ = self.events.send(e);
+        // The end of the run (q, or a brick error): close any open log here and now, so
+        // that nothing is lost when the program exits right after. A recording asked
+        // for after the last tick is closed too (no rows), so that every log started
+        // is also reported stopped.
+        while let Ok(c) = self.cmds.try_recv() {
+            self.close_now();
+            if let RecorderCmd::Start(path, writer) = c {
+                self.open(path, *writer);
+            }
         }
+        self.close_now();
         Ok(())
     }
 }
@@ -170,6 +223,8 @@ pub struct Session {
     pub info: BackendInfo,
     pub logs_dir: PathBuf,
     pub period_s: f64,
+    /// The engine's live overruns and lateness (the `EngineConfig`'s).
+    health: Arc<LoopHealth>,
     driver: Driver,
 }
 
@@ -183,17 +238,24 @@ impl Session {
         let (recev_tx, recev_rx) = mpsc::channel();
         let info = backend.info();
         let lab = Lab::new(cfg.port, cfg.period_s, cfg.gains, lab_rx, ev_tx)?;
+        let health = Arc::new(LoopHealth::default());
         let recorder = Recorder {
             cmds: rec_rx,
             events: recev_tx,
             active: None,
-            period_ms: cfg.period_s * 1e3,
-            backend: info.name.clone(),
+            context: LogContext {
+                backend: info.name.clone(),
+                period_ms: cfg.period_s * 1e3,
+                clock: cfg.clock,
+                health: Arc::clone(&health),
+            },
         };
         let channel = ChannelSink::new(s_tx);
         let (controls, driver) = match cfg.clock {
             Clock::Real => {
-                let config = EngineConfig::new(cfg.period_s, engine::MAX_DURATION_S, Clock::Real);
+                let mut config =
+                    EngineConfig::new(cfg.period_s, engine::MAX_DURATION_S, Clock::Real);
+                config.health = Arc::clone(&health);
                 let handle = engine::spawn(
                     backend,
                     Box::new(lab),
@@ -205,7 +267,9 @@ impl Session {
             }
             Clock::Virtual => {
                 let mut backend = backend;
-                let stepper = Stepper::new(backend.as_mut(), &lab, cfg.period_s, Clock::Virtual)?;
+                // Virtual time is never late: the health stays at zero.
+                let stepper = Stepper::new(backend.as_mut(), &lab, cfg.period_s, Clock::Virtual)?
+                    .with_health(Arc::clone(&health));
                 let (c_tx, c_rx) = mpsc::channel();
                 (
                     c_tx,
@@ -230,8 +294,43 @@ impl Session {
             info,
             logs_dir: cfg.logs_dir,
             period_s: cfg.period_s,
+            health,
             driver,
         })
+    }
+
+    /// A session with no brick and no engine behind it (between a brick error and a
+    /// reconnect, or after a reconnect failed): [`engine_ended`](Session::engine_ended)
+    /// is true, nothing records, nothing is driven.
+    pub fn detached(period_s: f64, logs_dir: PathBuf) -> Session {
+        let (lab, _) = mpsc::channel();
+        let (_, events) = mpsc::channel();
+        let (_, samples) = mpsc::sync_channel(1);
+        let (controls, _) = mpsc::channel();
+        let (recorder, _) = mpsc::channel();
+        let (_, recorder_events) = mpsc::channel();
+        Session {
+            lab,
+            events,
+            samples,
+            controls,
+            recorder,
+            recorder_events,
+            info: BackendInfo {
+                name: "no brick".to_string(),
+                profile: None,
+                simulated: false,
+            },
+            logs_dir,
+            period_s,
+            health: Arc::new(LoopHealth::default()),
+            driver: Driver::Live(None),
+        }
+    }
+
+    /// The loop's overruns and worst lateness, live (zero in virtual time).
+    pub fn health(&self) -> &LoopHealth {
+        &self.health
     }
 
     /// Virtual time: run the engine for `seconds` more. Live: time passes by itself.
@@ -279,7 +378,7 @@ impl Session {
         if self.engine_ended() {
             return Err(DatalogError::Io {
                 path: self.logs_dir.clone(),
-                source: std::io::Error::other("the engine has stopped: reconnect (R) first"),
+                source: std::io::Error::other("no brick: R reconnects first"),
             });
         }
         let (path, writer) = datalog::create_timestamped(&self.logs_dir, "tui")?;

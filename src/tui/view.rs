@@ -41,7 +41,7 @@ pub fn draw(app: &App, f: &mut Frame) {
         Constraint::Length(1),
         Constraint::Min(8),
         Constraint::Length(panel_h),
-        Constraint::Length(1),
+        Constraint::Length(status_height(app, area.width)),
         Constraint::Length(1),
     ])
     .areas(area);
@@ -60,12 +60,87 @@ pub fn draw(app: &App, f: &mut Frame) {
     }
 }
 
-fn draw_header(app: &App, f: &mut Frame, area: Rect) {
+/// The live header's items, at a level of detail: level 0 is everything; each level
+/// above drops or shortens the next least important item (the frame rate and `? help`,
+/// the link's round trips, the jitter and the recording's folder, the backend's full
+/// name, the loop rate, the recording's file name), so that the rest fits the width. The title, the mode, the
+/// overruns and whether it records are never dropped.
+fn header_items(app: &App, narrow: bool, level: u8) -> Vec<Span<'static>> {
     let th = &app.theme;
-    let narrow = area.width < 110;
-    let rec = match &app.recording {
+    let freeze = if app.frozen_at_s.is_some() {
+        "  ❚❚ FROZEN"
+    } else {
+        ""
+    };
+    let backend = if level >= 4 {
+        short_backend(&app.backend_name)
+    } else {
+        app.backend_name.clone()
+    };
+    let mut items = vec![
+        Span::styled(
+            " nxtscope ",
+            th.style(th.title).add_modifier(Modifier::BOLD),
+        ),
+        Span::styled(format!(" {backend} {} ", app.port), th.style(th.text)),
+        Span::styled(
+            format!("▸{} {} ", app.mode as u8, app.mode.title()),
+            th.style(th.highlight).add_modifier(Modifier::BOLD),
+        ),
+    ];
+    if app.lost.is_some() {
+        // No loop runs: no rate, jitter or battery to show.
+        items.push(Span::styled(
+            if narrow {
+                "✗ no brick "
+            } else {
+                " ✗ no brick  "
+            },
+            th.style(th.error).add_modifier(Modifier::BOLD),
+        ));
+    } else {
+        let rate = match (narrow, level) {
+            (_, 5..) => String::new(),
+            (true, 3..) => format!("{:.0} Hz ", app.rate_hz),
+            (true, _) => format!("{:.0} Hz p99 {:.2} ms ", app.rate_hz, app.jitter_p99_ms),
+            (false, 3..) => format!(" {:.1} Hz  ", app.rate_hz),
+            (false, _) => format!(
+                " {:.1} Hz  jitter p99 {:.2} ms  ",
+                app.rate_hz, app.jitter_p99_ms
+            ),
+        };
+        let battery = if narrow || level >= 5 {
+            format!("{:.2} V ", app.battery_v)
+        } else {
+            format!("{:.2} V  ", app.battery_v)
+        };
+        items.push(Span::styled(format!("{rate}{battery}"), th.style(th.text)));
+        if level < 2
+            && let Some((p50, p99)) = app.rtt_ms
+        {
+            items.push(Span::styled(
+                format!("rtt {p50:.2}/{p99:.2} ms  "),
+                th.style(th.text),
+            ));
+        }
+    }
+    if app.overruns > 0 {
+        items.push(Span::styled(
+            if narrow {
+                format!("overruns {} (+{:.0} ms) ", app.overruns, app.worst_late_ms)
+            } else {
+                format!(
+                    "overruns {} (worst +{:.0} ms)  ",
+                    app.overruns, app.worst_late_ms
+                )
+            },
+            th.style(th.warn).add_modifier(Modifier::BOLD),
+        ));
+    }
+    items.push(match &app.recording {
+        Some(_) if level >= 6 => Span::styled("● REC", th.style(th.error)),
         Some(p) => {
-            let name = if narrow {
+            let name = if narrow || level >= 3 {
                 p.file_name()
                     .map_or(p.display().to_string(), |n| n.to_string_lossy().to_string())
             } else {
@@ -75,60 +150,58 @@ fn draw_header(app: &App, f: &mut Frame, area: Rect) {
         }
         None if narrow => Span::styled("○ rec off", th.style(th.border)),
         None => Span::styled("○ not recording", th.style(th.border)),
+    });
+    let tail = match (narrow, level) {
+        (_, 2..) | (true, 1) => freeze.to_string(),
+        (true, 0) => format!("{freeze} {:.0} fps", app.fps),
+        (false, 1) => format!("{freeze}  {:.0} fps", app.fps),
+        (false, 0) => format!("{freeze}  {:.0} fps  ? help", app.fps),
     };
-    let freeze = if app.frozen_at_s.is_some() {
-        "  ❚❚ FROZEN"
-    } else {
-        ""
-    };
+    if !tail.is_empty() {
+        items.push(Span::styled(tail, th.style(th.text)));
+    }
+    items
+}
+
+/// A brick's name for a narrow header: `serial:/dev/rfcomm0` → `serial:rfcomm0`.
+fn short_backend(name: &str) -> String {
+    match name.strip_prefix("serial:") {
+        Some(path) => {
+            let short = path.strip_prefix("/dev/").unwrap_or_else(|| {
+                std::path::Path::new(path)
+                    .file_name()
+                    .and_then(|n| n.to_str())
+                    .unwrap_or(path)
+            });
+            format!("serial:{short}")
+        }
+        None => name.to_string(),
+    }
+}
+
+/// The header's spans that fit `width`: the most detailed level that fits.
+fn header_line(app: &App, width: u16) -> Line<'static> {
+    let narrow = width < 110;
+    let mut line = Line::default();
+    for level in 0..=6 {
+        line = Line::from(header_items(app, narrow, level));
+        if line.width() <= usize::from(width) {
+            break;
+        }
+    }
+    line
+}
+
+fn draw_header(app: &App, f: &mut Frame, area: Rect) {
     if let Some(r) = &app.replay {
+        let freeze = if app.frozen_at_s.is_some() {
+            "  ❚❚ FROZEN"
+        } else {
+            ""
+        };
         return draw_replay_header(app, r, f, area, freeze);
     }
-    let line = Line::from(vec![
-        Span::styled(
-            " nxtscope ",
-            th.style(th.title).add_modifier(Modifier::BOLD),
-        ),
-        Span::styled(
-            format!(" {} {} ", app.backend_name, app.port),
-            th.style(th.text),
-        ),
-        Span::styled(
-            format!("▸{} {} ", app.mode as u8, app.mode.title()),
-            th.style(th.highlight).add_modifier(Modifier::BOLD),
-        ),
-        Span::styled(
-            if narrow {
-                format!(
-                    "{:.0} Hz p99 {:.2} ms {:.2} V ",
-                    app.rate_hz, app.jitter_p99_ms, app.battery_v
-                )
-            } else {
-                format!(
-                    " {:.1} Hz  jitter p99 {:.2} ms  {:.2} V  ",
-                    app.rate_hz, app.jitter_p99_ms, app.battery_v
-                )
-            },
-            th.style(th.text),
-        ),
-        Span::styled(
-            match app.rtt_ms {
-                Some((p50, p99)) => format!("rtt {p50:.2}/{p99:.2} ms  "),
-                None => String::new(),
-            },
-            th.style(th.text),
-        ),
-        rec,
-        Span::styled(
-            if narrow {
-                format!("{freeze} {:.0} fps", app.fps)
-            } else {
-                format!("{freeze}  {:.0} fps  ? help", app.fps)
-            },
-            th.style(th.text),
-        ),
-    ]);
-    f.render_widget(Paragraph::new(line), area);
+    f.render_widget(Paragraph::new(header_line(app, area.width)), area);
 }
 
 /// `name` cut to `max` characters at most, keeping its end (the experiment and `.csv`).
@@ -609,7 +682,10 @@ fn draw_speed(app: &App, f: &mut Frame, body: Rect, panel: Rect) {
             match (app.held, app.replay.is_some()) {
                 (true, false) => "wheel HELD (d lets go): watch the firmware raise the PWM",
                 (true, true) => "wheel HELD in the log: watch the firmware raise the PWM",
-                (false, false) => "wheel free: d holds it (simulator)",
+                (false, false) if app.simulated => "wheel free: d holds it (simulator)",
+                (false, false) => {
+                    "wheel free: hold it by hand to load the motor (d: simulator only)"
+                }
                 (false, true) => "wheel free",
             },
             th.style(if app.held { th.warn } else { th.text }),
@@ -962,20 +1038,38 @@ fn draw_cross(app: &App, f: &mut Frame, body: Rect, panel: Rect) {
     );
 }
 
+/// The status line is one row; once the brick is gone it takes up to three, so that
+/// the error, the log saved and what to do all show.
+fn status_height(app: &App, width: u16) -> u16 {
+    match (&app.lost, &app.message) {
+        (Some(_), Some(m)) => {
+            let chars = m.text.chars().count() + 1;
+            chars.div_ceil(usize::from(width.max(1))).clamp(1, 3) as u16
+        }
+        _ => 1,
+    }
+}
+
 fn draw_status(app: &App, f: &mut Frame, area: Rect) {
     let th = &app.theme;
     if let Some(m) = &app.message {
         let style = th.style(if m.error { th.error } else { th.ok });
-        f.render_widget(
-            Paragraph::new(Span::styled(format!(" {}", m.text), style)),
-            area,
-        );
+        let p = Paragraph::new(Span::styled(format!(" {}", m.text), style));
+        let p = if area.height > 1 {
+            p.wrap(Wrap { trim: false })
+        } else {
+            p
+        };
+        f.render_widget(p, area);
     }
 }
 
 fn draw_keys(app: &App, f: &mut Frame, area: Rect) {
     let th = &app.theme;
     let keys = match app.mode {
+        _ if app.lost.is_some() => {
+            "R reconnect  q quit  1-5 mode  t theme  ? help     no brick: nothing is driven or recorded"
+        }
         _ if app.replay.is_some() => match app.mode {
             LabMode::Position => {
                 "k play/pause  < > speed  [ ] ±5 s  Home End  r/z Ku, Tu  ? help  q quit"
@@ -1017,10 +1111,17 @@ pub const HELP_KEYS: &[(&str, &str)] = &[
         "1 … 5",
         "mode: speed regulation, position PID, identify, model design, cross-coupled",
     ),
-    ("?", "this help (any key closes it)"),
+    (
+        "?",
+        "this help (↑ ↓ PgUp PgDn scroll it, any other key closes it)",
+    ),
     (
         "q, Ctrl-C",
         "quit: the motors stop and the terminal is restored",
+    ),
+    (
+        "R",
+        "after a brick error: reconnect (a new session, not recording until w)",
     ),
     (
         "Esc",
@@ -1063,7 +1164,10 @@ pub const HELP_KEYS: &[(&str, &str)] = &[
         "a",
         "apply the selected tuning rule (Z-N PID if none is selected)",
     ),
-    ("d", "hold the wheel / let go (simulator)"),
+    (
+        "d",
+        "hold the wheel / let go (simulator only: on a brick, hold it by hand)",
+    ),
     ("D", "design a PID for the model to the spec (mode 4)"),
     (
         "replay",
@@ -1086,7 +1190,10 @@ pub const REPLAY_HELP_KEYS: &[(&str, &str)] = &[
         "1 … 5",
         "mode: speed regulation, position PID, identify, model design, cross-coupled",
     ),
-    ("?", "this help (any key closes it)"),
+    (
+        "?",
+        "this help (↑ ↓ PgUp PgDn scroll it, any other key closes it)",
+    ),
     (
         "q, Ctrl-C",
         "quit: the terminal is restored (no brick is driven)",
@@ -1118,41 +1225,232 @@ pub const REPLAY_HELP_KEYS: &[(&str, &str)] = &[
     ),
 ];
 
-fn draw_help(app: &App, f: &mut Frame, area: Rect) {
+/// The "On a brick" section of the live help: what stops a motor whose host is gone,
+/// and what only the simulator can do.
+pub const ON_A_BRICK: &[&str] = &[
+    "dead-man stop: every command carries a tacho limit: a motor whose host goes silent \
+     (killed, unplugged, out of Bluetooth range) coasts by itself after a short travel \
+     (about 0.1 s at full speed); it cannot stop a stalled or held motor, nor one on a \
+     brick that never got a command from nxtscope.",
+    "d holds the wheel in the simulator only: on a brick, hold it by hand.",
+    "overruns N (worst +M ms) in the header: ticks of the loop that started more than \
+     half a period late (the link or the machine too slow); a longer --period-ms, or \
+     USB, keeps them away.",
+    "after a brick error (a link that dropped) the log being recorded is closed and \
+     saved; R reconnects, and the new session records when w asks.",
+];
+
+/// `text` in lines of at most `first` characters, then `rest` (words kept whole).
+fn wrap_words(text: &str, first: usize, rest: usize) -> Vec<String> {
+    let mut out = Vec::new();
+    let mut line = String::new();
+    for word in text.split_whitespace() {
+        let max = if out.is_empty() { first } else { rest }.max(8);
+        let len = line.chars().count();
+        if len > 0 && len + 1 + word.chars().count() > max {
+            out.push(std::mem::take(&mut line));
+        }
+        if !line.is_empty() {
+            line.push(' ');
+        }
+        line.push_str(word);
+    }
+    if !line.is_empty() || out.is_empty() {
+        out.push(line);
+    }
+    out
+}
+
+/// A help row: the name in its column, the text wrapped beside it.
+fn help_row<'a>(app: &App, name: &str, text: &str, width: usize, out: &mut Vec<Line<'a>>) {
     let th = &app.theme;
-    let w = area.width.saturating_sub(8).min(100);
-    let h = area.height.saturating_sub(4);
-    let r = Rect::new(area.x + (area.width - w) / 2, area.y + 2, w, h);
-    f.render_widget(Clear, r);
+    let head = format!(" {name:<10} ");
+    let indent = 12;
+    let first = width.saturating_sub(head.chars().count());
+    for (i, part) in wrap_words(text, first, width.saturating_sub(indent))
+        .into_iter()
+        .enumerate()
+    {
+        let lead = if i == 0 {
+            Span::styled(head.clone(), th.style(th.highlight))
+        } else {
+            Span::raw(" ".repeat(indent))
+        };
+        out.push(Line::from(vec![
+            lead,
+            Span::styled(part, th.style(th.text)),
+        ]));
+    }
+}
+
+/// A help section's paragraph, as a bullet.
+fn help_text<'a>(app: &App, text: &str, width: usize, out: &mut Vec<Line<'a>>) {
+    let th = &app.theme;
+    let w = width.saturating_sub(4);
+    for (i, part) in wrap_words(text, w, w).into_iter().enumerate() {
+        let lead = if i == 0 { " • " } else { "   " };
+        out.push(Line::styled(format!("{lead}{part}"), th.style(th.text)));
+    }
+}
+
+/// Every line of the help, wrapped to `width`.
+fn help_lines(app: &App, width: usize) -> Vec<Line<'static>> {
+    let th = &app.theme;
     let keys = if app.replay.is_some() {
         REPLAY_HELP_KEYS
     } else {
         HELP_KEYS
     };
-    let mut lines: Vec<Line> = keys
-        .iter()
-        .map(|(k, d)| {
-            Line::from(vec![
-                Span::styled(format!(" {k:<10} "), th.style(th.highlight)),
-                Span::styled(d.to_string(), th.style(th.text)),
-            ])
-        })
-        .collect();
+    let mut lines = Vec::new();
+    for (k, d) in keys {
+        help_row(app, k, d, width, &mut lines);
+    }
+    if app.replay.is_none() {
+        lines.push(Line::raw(""));
+        lines.push(Line::styled(" On a brick:", th.style(th.title)));
+        for t in ON_A_BRICK {
+            help_text(app, t, width, &mut lines);
+        }
+    }
     lines.push(Line::raw(""));
     lines.push(Line::styled(
         " step metrics (python-control step_info):",
         th.style(th.title),
     ));
     for (name, def) in metrics::definitions() {
-        lines.push(Line::from(vec![
-            Span::styled(format!(" {name:<10} "), th.style(th.highlight)),
-            Span::styled(def.to_string(), th.style(th.text)),
-        ]));
+        help_row(app, name, def, width, &mut lines);
     }
-    f.render_widget(
-        Paragraph::new(lines)
-            .wrap(Wrap { trim: false })
-            .block(panel_block(app, "help")),
-        r,
-    );
+    lines
+}
+
+fn draw_help(app: &App, f: &mut Frame, area: Rect) {
+    let w = area.width.saturating_sub(8).min(100);
+    let h = area.height.saturating_sub(4);
+    let r = Rect::new(area.x + (area.width - w) / 2, area.y + 2, w, h);
+    f.render_widget(Clear, r);
+    let lines = help_lines(app, usize::from(w.saturating_sub(2)));
+    let visible = usize::from(h.saturating_sub(2));
+    let max = lines.len().saturating_sub(visible);
+    app.help_max_scroll.set(max);
+    let first = app.help_scroll.min(max);
+    let title = if max == 0 {
+        "help".to_string()
+    } else {
+        format!(
+            "help {}–{} of {}: ↑↓ PgUp PgDn scroll, any other key closes",
+            first + 1,
+            (first + visible).min(lines.len()),
+            lines.len()
+        )
+    };
+    let shown: Vec<Line> = lines.into_iter().skip(first).take(visible).collect();
+    f.render_widget(Paragraph::new(shown).block(panel_block(app, &title)), r);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::backend::Port;
+    use crate::tui::theme::ThemeSet;
+
+    fn brick_app() -> App {
+        let themes = ThemeSet::load(None);
+        let theme = themes.default_theme().clone();
+        let mut app = App::new(
+            Port::A,
+            "serial:/dev/rfcomm0",
+            0.04,
+            crate::tui::START_GAINS,
+            themes,
+            theme,
+        );
+        app.simulated = false;
+        app.rate_hz = 24.6;
+        app.jitter_p99_ms = 3.21;
+        app.battery_v = 7.94;
+        app.rtt_ms = Some((30.12, 41.5));
+        app.fps = 30.0;
+        app
+    }
+
+    #[test]
+    fn the_header_keeps_overruns_and_recording_and_drops_the_rest_to_fit() {
+        let mut app = brick_app();
+        app.overruns = 3;
+        app.worst_late_ms = 27.4;
+        app.recording = Some(std::path::PathBuf::from("logs/20250301T101500Z_tui.csv"));
+        let line = header_line(&app, 80);
+        let text: String = line.spans.iter().map(|s| s.content.as_ref()).collect();
+        assert!(line.width() <= 80, "{} columns: {text}", line.width());
+        assert_eq!(
+            text,
+            " nxtscope  serial:rfcomm0 A ▸2 Position PID 7.94 V overruns 3 (+27 ms) ● REC"
+        );
+        // The overruns in the warning colour.
+        let o = line
+            .spans
+            .iter()
+            .find(|s| s.content.starts_with("overruns"))
+            .unwrap();
+        assert_eq!(o.style.fg, Some(app.theme.warn));
+        // At 120 columns there is room for the rest.
+        let wide: String = header_line(&app, 120)
+            .spans
+            .iter()
+            .map(|s| s.content.to_string())
+            .collect();
+        assert!(wide.contains("overruns 3 (worst +27 ms)"), "{wide}");
+        assert!(wide.contains("24.6 Hz"), "{wide}");
+        // Without overruns nothing is said of them.
+        app.overruns = 0;
+        let none: String = header_line(&app, 120)
+            .spans
+            .iter()
+            .map(|s| s.content.to_string())
+            .collect();
+        assert!(!none.contains("overruns"), "{none}");
+    }
+
+    #[test]
+    fn a_header_that_fits_is_drawn_whole() {
+        let mut app = brick_app();
+        app.backend_name = "sim".to_string();
+        app.rtt_ms = None;
+        let text: String = header_line(&app, 80)
+            .spans
+            .iter()
+            .map(|s| s.content.to_string())
+            .collect();
+        assert_eq!(
+            text,
+            " nxtscope  sim A ▸2 Position PID 25 Hz p99 3.21 ms 7.94 V ○ rec off 30 fps"
+        );
+    }
+
+    #[test]
+    fn without_a_brick_the_header_says_so_and_not_recording() {
+        let mut app = brick_app();
+        app.recording = Some(std::path::PathBuf::from("logs/x.csv"));
+        app.brick_lost("brick error at t = 2.000 s: link to the brick failed", None);
+        let text: String = header_line(&app, 80)
+            .spans
+            .iter()
+            .map(|s| s.content.to_string())
+            .collect();
+        assert!(text.contains("✗ no brick"), "{text}");
+        assert!(text.contains("○ rec off"), "{text}");
+        assert!(!text.contains("REC"), "{text}");
+    }
+
+    #[test]
+    fn words_wrap_whole() {
+        assert_eq!(
+            wrap_words("aaa bbb ccc dddd", 8, 9),
+            vec!["aaa bbb", "ccc dddd"]
+        );
+        assert_eq!(wrap_words("", 10, 10), vec![""]);
+        assert_eq!(short_backend("serial:/dev/pts/3"), "serial:pts/3");
+        assert_eq!(short_backend("serial:/tmp/x/nxt.link"), "serial:nxt.link");
+        assert_eq!(short_backend("usb"), "usb");
+    }
 }
