@@ -539,3 +539,176 @@ fn the_settling_verdict_waits_for_its_limit() {
     let screen = format!("{:?}", r.screen(120, 40).backend());
     assert!(screen.contains("≤ 1 ✓"), "settled in 0.66 s");
 }
+
+/// A brick whose link drops after `reads` port reads: the simulator behind a link that
+/// goes silent, as a Bluetooth brick carried out of range does.
+struct DroppingBrick {
+    sim: SimBrick,
+    reads: u32,
+}
+
+impl nxtscope::backend::Backend for DroppingBrick {
+    fn info(&self) -> nxtscope::backend::BackendInfo {
+        nxtscope::backend::BackendInfo {
+            name: "serial:/dev/rfcomm0".to_string(),
+            profile: None,
+            simulated: false,
+        }
+    }
+    fn advance_to(&mut self, t_s: f64) -> Result<(), nxtscope::backend::BackendError> {
+        self.sim.advance_to(t_s)
+    }
+    fn read_port(
+        &mut self,
+        port: Port,
+    ) -> Result<nxtscope::backend::PortState, nxtscope::backend::BackendError> {
+        if self.reads == 0 {
+            return Err(nxtscope::backend::BackendError::Link(
+                "GETOUTPUTSTATE: no reply within 1000 ms".to_string(),
+            ));
+        }
+        self.reads -= 1;
+        self.sim.read_port(port)
+    }
+    fn set_output(
+        &mut self,
+        port: Port,
+        command: &nxtscope::backend::OutputCommand,
+    ) -> Result<(), nxtscope::backend::BackendError> {
+        self.sim.set_output(port, command)
+    }
+    fn reset_tacho(&mut self, port: Port) -> Result<(), nxtscope::backend::BackendError> {
+        self.sim.reset_tacho(port)
+    }
+    fn battery_v(&mut self) -> Result<f64, nxtscope::backend::BackendError> {
+        self.sim.battery_v()
+    }
+}
+
+fn header(term: &Terminal<TestBackend>) -> String {
+    let buf = term.backend().buffer();
+    (0..buf.area.width)
+        .map(|x| buf[(x, 0)].symbol().to_string())
+        .collect()
+}
+
+#[test]
+fn a_brick_error_closes_the_recording_and_the_screen_says_which_file_was_saved() {
+    use nxtscope::backend::Backend;
+    let logs = tempfile::tempdir().unwrap();
+    // 40 reads at 20 ms: the link drops 0.8 s in.
+    let brick = DroppingBrick {
+        sim: SimBrick::new(SimConfig::default()).unwrap(),
+        reads: 40,
+    };
+    assert!(!brick.info().simulated);
+    let session = Session::start(
+        Box::new(brick),
+        SessionConfig {
+            port: Port::A,
+            period_s: 0.02,
+            gains: START_GAINS,
+            logs_dir: logs.path().to_path_buf(),
+            clock: Clock::Real,
+        },
+    )
+    .unwrap();
+    let themes = ThemeSet::load(None);
+    let theme = themes.default_theme().clone();
+    let mut app = App::new(
+        Port::A,
+        &session.info.name,
+        0.02,
+        START_GAINS,
+        themes,
+        theme,
+    );
+    app.simulated = session.info.simulated;
+    let press = |app: &mut App, c: char| {
+        let actions = app.on_key(KeyEvent::new(KeyCode::Char(c), KeyModifiers::NONE));
+        tui::apply(app, &session, actions);
+    };
+    std::thread::sleep(std::time::Duration::from_millis(200));
+    tui::pump(&mut app, &session);
+    press(&mut app, 'w');
+    let path = app.recording.clone().expect("recording");
+    let mut term = Terminal::new(TestBackend::new(120, 40)).unwrap();
+    term.draw(|f| view::draw(&app, f)).unwrap();
+    assert!(header(&term).contains("● REC"), "{}", header(&term));
+    // d on this brick: nothing sent (a brick refuses it), the session goes on.
+    press(&mut app, 'd');
+    assert_eq!(app.message.as_ref().unwrap().text, tui::app::HOLD_BY_HAND);
+    let start = std::time::Instant::now();
+    while app.lost.is_none() {
+        assert!(start.elapsed().as_secs() < 10, "the engine did not end");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+        tui::pump(&mut app, &session);
+    }
+    // The engine ended on the link's error, not on the d.
+    let why = app.lost.clone().unwrap();
+    assert!(why.contains("GETOUTPUTSTATE: no reply"), "{why}");
+    assert_eq!(app.recording, None);
+    let rows = nxtscope::datalog::read_log(&path).unwrap();
+    // Recorded from 0.2 s to the drop at 0.8 s: 30 ticks, give or take the start.
+    assert!((20..=32).contains(&rows.len()), "{} rows", rows.len());
+    let m = app.message.clone().unwrap();
+    assert!(m.error);
+    assert!(
+        m.text.contains(&format!(
+            "The recording is saved: {} rows in {}.",
+            rows.len(),
+            path.display()
+        )),
+        "{}",
+        m.text
+    );
+    assert!(m.text.ends_with("R reconnects, q quits"), "{}", m.text);
+    // Its sidecar: every row, and the loop's overruns on the wall clock.
+    let side: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(nxtscope::datalog::sidecar_path(&path)).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(side["results"]["samples"], rows.len() as u64);
+    assert_eq!(side["realtime"], true);
+    assert!(side["results"]["loop"]["overruns"].is_u64(), "{side}");
+    assert!(side["results"]["loop"]["session_worst_late_ms"].is_f64());
+    // The screen: not recording, no brick, the saved file named in the status line.
+    term.draw(|f| view::draw(&app, f)).unwrap();
+    let head = header(&term);
+    assert!(head.contains("○ not recording"), "{head}");
+    assert!(head.contains("✗ no brick"), "{head}");
+    let screen = format!("{:?}", term.backend());
+    assert!(screen.contains("The recording is saved"), "{screen}");
+    assert!(screen.contains("R reconnect  q quit"), "{screen}");
+    // w does not pretend: nothing starts, nothing is written.
+    press(&mut app, 'w');
+    assert_eq!(app.message.as_ref().unwrap().text, tui::app::NO_BRICK);
+    assert_eq!(app.recording, None);
+    let files = std::fs::read_dir(logs.path()).unwrap().count();
+    assert_eq!(files, 2, "the one log and its sidecar");
+    session.shutdown().unwrap_err();
+}
+
+#[test]
+fn the_header_shows_overruns_in_the_warning_colour_at_80x24() {
+    let mut r = Rig::new();
+    r.run(1.5);
+    // The simulator in virtual time is never late: nothing to show.
+    assert_eq!(r.session.health().overruns(), 0);
+    assert_eq!(r.app.overruns, 0);
+    assert!(!header(&r.screen(80, 24)).contains("overruns"));
+    // As a brick over Bluetooth would report it.
+    r.app.backend_name = "serial:/dev/rfcomm0".to_string();
+    r.app.simulated = false;
+    r.app.rtt_ms = Some((30.4, 44.9));
+    r.app.overruns = 3;
+    r.app.worst_late_ms = 27.2;
+    let term = r.screen(80, 24);
+    let head = header(&term);
+    assert!(head.contains("overruns 3 (+27 ms)"), "{head}");
+    assert!(head.contains("○ rec off"), "{head}");
+    let x = head.find("overruns").unwrap();
+    let col = head[..x].chars().count() as u16;
+    assert_eq!(term.backend().buffer()[(col, 0)].fg, r.app.theme.warn);
+    insta::assert_snapshot!("header_overruns_80x24", term.backend());
+}
