@@ -1038,13 +1038,15 @@ fn draw_cross(app: &App, f: &mut Frame, body: Rect, panel: Rect) {
     );
 }
 
-/// The status line is one row; once the brick is gone it takes up to three, so that
+/// The status line is one row; once the brick is gone it takes up to four, so that
 /// the error, the log saved and what to do all show.
 fn status_height(app: &App, width: u16) -> u16 {
     match (&app.lost, &app.message) {
         (Some(_), Some(m)) => {
-            let chars = m.text.chars().count() + 1;
-            chars.div_ceil(usize::from(width.max(1))).clamp(1, 3) as u16
+            let w = usize::from(width.saturating_sub(1));
+            wrap_words(&m.text, w.saturating_sub(1), w)
+                .len()
+                .clamp(1, 4) as u16
         }
         _ => 1,
     }
