@@ -712,3 +712,20 @@ fn the_header_shows_overruns_in_the_warning_colour_at_80x24() {
     assert_eq!(term.backend().buffer()[(col, 0)].fg, r.app.theme.warn);
     insta::assert_snapshot!("header_overruns_80x24", term.backend());
 }
+
+#[test]
+fn at_80_columns_a_brick_recording_with_overruns_still_shows_both() {
+    let mut r = Rig::new();
+    r.key(KeyCode::Char('1')).run(1.5);
+    r.app.backend_name = "serial:nxt.link".to_string();
+    r.app.simulated = false;
+    r.app.rtt_ms = Some((0.31, 0.52));
+    r.app.overruns = 1;
+    r.app.worst_late_ms = 26.0;
+    r.app.recording = Some(std::path::PathBuf::from("logs/20250301T101500Z_tui.csv"));
+    let head = header(&r.screen(80, 24));
+    assert_eq!(
+        head.trim_end(),
+        " nxtscope  serial:nxt.link A ▸1 8.28 V overruns 1 (+26 ms) ● REC"
+    );
+}

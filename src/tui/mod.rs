@@ -98,8 +98,10 @@ pub fn apply(app: &mut App, session: &Session, actions: Vec<Action>) {
     let ended = session.engine_ended();
     for a in actions {
         match a {
-            // A new session gets the app's mode and gains when R brings it.
-            Action::Lab(LabCommand::Mode(_) | LabCommand::Gains(_)) if ended => {}
+            // A new session gets the app's mode and gains when R brings it; nothing runs
+            // that Esc could abort.
+            Action::Lab(LabCommand::Mode(_) | LabCommand::Gains(_) | LabCommand::Abort)
+                if ended => {}
             Action::Lab(_) | Action::Engine(_) | Action::StartRecording if ended => {
                 app.say(app::NO_BRICK, true);
             }

@@ -63,8 +63,9 @@ pub fn draw(app: &App, f: &mut Frame) {
 /// The live header's items, at a level of detail: level 0 is everything; each level
 /// above drops or shortens the next least important item (the frame rate and `? help`,
 /// the link's round trips, the jitter and the recording's folder, the backend's full
-/// name, the loop rate, the recording's file name), so that the rest fits the width. The title, the mode, the
-/// overruns and whether it records are never dropped.
+/// name, the loop rate, the recording's file name, the mode's title), so that the rest
+/// fits the width. The title, the mode's number, the overruns and whether it records are
+/// never dropped.
 fn header_items(app: &App, narrow: bool, level: u8) -> Vec<Span<'static>> {
     let th = &app.theme;
     let freeze = if app.frozen_at_s.is_some() {
@@ -77,16 +78,19 @@ fn header_items(app: &App, narrow: bool, level: u8) -> Vec<Span<'static>> {
     } else {
         app.backend_name.clone()
     };
+    // The mode's number alone, at the last: its panels name it too.
+    let mode = if level >= 7 {
+        format!("▸{} ", app.mode as u8)
+    } else {
+        format!("▸{} {} ", app.mode as u8, app.mode.title())
+    };
     let mut items = vec![
         Span::styled(
             " nxtscope ",
             th.style(th.title).add_modifier(Modifier::BOLD),
         ),
         Span::styled(format!(" {backend} {} ", app.port), th.style(th.text)),
-        Span::styled(
-            format!("▸{} {} ", app.mode as u8, app.mode.title()),
-            th.style(th.highlight).add_modifier(Modifier::BOLD),
-        ),
+        Span::styled(mode, th.style(th.highlight).add_modifier(Modifier::BOLD)),
     ];
     if app.lost.is_some() {
         // No loop runs: no rate, jitter or battery to show.
@@ -183,7 +187,7 @@ fn short_backend(name: &str) -> String {
 fn header_line(app: &App, width: u16) -> Line<'static> {
     let narrow = width < 110;
     let mut line = Line::default();
-    for level in 0..=6 {
+    for level in 0..=7 {
         line = Line::from(header_items(app, narrow, level));
         if line.width() <= usize::from(width) {
             break;
@@ -1070,7 +1074,7 @@ fn draw_keys(app: &App, f: &mut Frame, area: Rect) {
     let th = &app.theme;
     let keys = match app.mode {
         _ if app.lost.is_some() => {
-            "R reconnect  q quit  1-5 mode  t theme  ? help     no brick: nothing is driven or recorded"
+            "R reconnect  q quit  1-5 mode  ? help  no brick: nothing runs or records"
         }
         _ if app.replay.is_some() => match app.mode {
             LabMode::Position => {
