@@ -90,12 +90,24 @@ fn the_virtual_brick_answers_with_the_firmwares_status_codes() {
         Reply::FirmwareVersion { firmware, .. } => assert_eq!(firmware, (1, 29)),
         other => panic!("{other:?}"),
     }
-    // Speed regulation reads ActualSpeed through the IO map.
+    // Speed regulation reads ActualSpeed through the IO map; each 20 ms "tick" ends
+    // with the dead-man re-armed, as the engine's do.
     nxt.set_output(Port::B, &OutputCommand::speed_regulated(50))
         .unwrap();
-    std::thread::sleep(Duration::from_millis(400));
+    for _ in 0..20 {
+        std::thread::sleep(Duration::from_millis(20));
+        nxt.read_port(Port::B).unwrap();
+        nxt.end_tick().unwrap();
+    }
     let st = nxt.read_port(Port::B).unwrap();
     assert!(st.actual_pwm_pct > 30, "{st:?}");
+    assert_eq!(st.command.run_state, RunState::Running);
+    // A host that stops re-arming it: the motor stops by itself, within its limit.
+    let at = st.tacho_deg;
+    std::thread::sleep(Duration::from_millis(500));
+    let st = nxt.read_port(Port::B).unwrap();
+    assert_eq!(st.command.run_state, RunState::Idle, "{st:?}");
+    assert!(st.tacho_deg - at < 150, "{} then {}", at, st.tacho_deg);
     nxt.stop_all().unwrap();
 }
 
@@ -138,7 +150,7 @@ fn garbage_on_the_line_is_a_named_error() {
     });
     let mut nxt = brick.connect();
     let e = nxt.read_port(Port::A).unwrap_err();
-    assert!(e.to_string().contains("GETOUTPUTSTATE"), "{e}");
+    assert!(e.to_string().contains("READ IO MAP"), "{e}");
 }
 
 #[test]
@@ -149,9 +161,9 @@ fn a_truncated_reply_is_a_named_error() {
     });
     let mut nxt = brick.connect();
     let e = nxt.read_port(Port::A).unwrap_err().to_string();
-    // GETOUTPUTSTATE's reply is 25 bytes; the link delivered 13.
+    // READ IO MAP's reply of a 32-byte block is 41 bytes; the link delivered 21.
     assert!(
-        e.contains("GETOUTPUTSTATE") && e.contains("25") && e.contains("13"),
+        e.contains("READ IO MAP") && e.contains("41") && e.contains("21"),
         "{e}"
     );
 }

@@ -4,8 +4,7 @@
 //! `--period-ms auto` takes it. The simulator has no link: any period fits it.
 //!
 //! What one tick costs on a brick ([`NxtBackend`](crate::backend::nxt::brick::NxtBackend)):
-//! one round trip per port read (GETOUTPUTSTATE, or READ IO MAP under the firmware's speed
-//! regulation), plus one no-reply telegram per port driven (the output and its dead-man
+//! one round trip per port read (a READ IO MAP of the motor's block), plus one no-reply telegram per port driven (the output and its dead-man
 //! tacho limit), which costs only its sending. The battery is read in a tick only when
 //! the tick has the slack for one more round trip (`engine`), so it never makes a tick
 //! late. The feasible period is therefore `ports × round trip (90th percentile) × 1.25`,

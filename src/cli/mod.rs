@@ -58,9 +58,10 @@ pub struct TuiArgs {
     /// Frame rate cap, in frames per second.
     #[arg(long, default_value_t = 30.0)]
     pub fps: f64,
-    /// Control period, in milliseconds.
-    #[arg(long, default_value_t = 20.0)]
-    pub period_ms: f64,
+    /// Control period, in milliseconds (5 to 1000), or `auto`: on a brick the smallest
+    /// period its link holds (measured at the start), on the simulator 20 ms.
+    #[arg(long, default_value = "20")]
+    pub period_ms: PeriodChoice,
 }
 
 #[derive(Debug, Subcommand)]
@@ -729,10 +730,12 @@ pub enum CliError {
 pub fn run(cli: Cli, stdout: &mut dyn Write) -> Result<(), CliError> {
     let Some(command) = cli.command else {
         let t = &cli.tui;
-        if !(t.period_ms.is_finite() && (5.0..=1000.0).contains(&t.period_ms)) {
+        if let PeriodChoice::Ms(ms) = t.period_ms
+            && !(ms.is_finite() && (5.0..=1000.0).contains(&ms))
+        {
             return Err(CliError::BadArg {
                 name: "period-ms",
-                why: format!("{} ms: the TUI runs the loop at 5 to 1000 ms", t.period_ms),
+                why: format!("{ms} ms: the TUI runs the loop at 5 to 1000 ms"),
             });
         }
         return Ok(crate::tui::run(&crate::tui::TuiOptions {
@@ -741,8 +744,7 @@ pub fn run(cli: Cli, stdout: &mut dyn Write) -> Result<(), CliError> {
             theme: t.theme.clone(),
             logs: t.logs.clone(),
             fps: t.fps,
-            // --period-ms is a number here (a run's too); the TUI takes a PeriodChoice.
-            period: crate::backend::link::PeriodChoice::Ms(t.period_ms),
+            period: t.period_ms,
         })?);
     };
     match command {

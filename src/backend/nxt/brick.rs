@@ -139,9 +139,9 @@ impl NxtClient {
     }
 }
 
-/// An NXT brick as a [`Backend`]. Per tick a port costs one round trip (GETOUTPUTSTATE,
-/// or a READ IO MAP of the motor's block when the firmware regulates its speed, for the
-/// PWM it applies) plus, for a motor that runs, one no-reply WRITE IO MAP that sets its
+/// An NXT brick as a [`Backend`]. Per tick a port costs one round trip (a READ IO MAP of
+/// the motor's block: its angle and the PWM the firmware applies) plus, for a motor
+/// that runs, one no-reply WRITE IO MAP that sets its
 /// output and re-arms its dead-man tacho limit ([`deadman`](super::deadman)); a motor
 /// told to coast gets a plain no-reply SETOUTPUTSTATE.
 pub struct NxtBackend {
@@ -155,6 +155,9 @@ pub struct NxtBackend {
     last_read: [Option<(i32, Instant)>; 3],
     /// The speed of each port between its last two reads, in deg/s.
     speed_dps: [f64; 3],
+    /// The ActualSpeed last read of each port, written back with each command (the
+    /// firmware overwrites it within a ms; a read before that sees this, not a 0).
+    actual_pwm: [i8; 3],
     /// The control period the commands come at, in s (sizes the dead-man).
     period_s: f64,
     /// The last battery reading, in V (the dead-man's full speed).
@@ -185,6 +188,7 @@ impl NxtBackend {
             reg_pid: [[96, 32, 32]; 3],
             last_read: [None; 3],
             speed_dps: [0.0; 3],
+            actual_pwm: [0; 3],
             period_s: crate::engine::DEFAULT_PERIOD_S,
             // Until it is read: a fresh set of six AA cells, the fastest a motor runs.
             battery_v: 9.6,
@@ -267,8 +271,9 @@ impl NxtBackend {
                 | iomap::UPDATE_TACHO_LIMIT,
             mode: command.mode.0,
             speed: command.power_pct,
-            // Written by the firmware every ms; what is sent here is overwritten.
-            actual_speed: 0,
+            // Written by the firmware every ms (`cOutputUpdateIomap`): what is sent here is
+            // overwritten, and until then it is the value last read.
+            actual_speed: self.actual_pwm[i],
             reg_p: self.reg_pid[i][0],
             reg_i: self.reg_pid[i][1],
             reg_d: self.reg_pid[i][2],
@@ -343,6 +348,7 @@ impl Backend for NxtBackend {
         // motor down, in HOLD, or after a tacho limit (`dOutputMotorIdleControl`).
         let b = self.read_block(port)?;
         self.note_read(port, b.rotation_count);
+        self.actual_pwm[port.index()] = b.actual_speed;
         Ok(PortState {
             tacho_deg: b.rotation_count,
             actual_pwm_pct: b.actual_speed,

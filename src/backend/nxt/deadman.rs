@@ -5,9 +5,10 @@
 //!
 //! With every command nxtscope sends a motor (once a tick, whether the power changed or
 //! not), it writes the motor's IO-map block in one no-reply WRITE IO MAP with
-//! `UPDATE_RESET_COUNT | UPDATE_SPEED | UPDATE_MODE | UPDATE_TACHO_LIMIT` in Flags and a
+//! `UPDATE_RESET_COUNT | UPDATE_SPEED | UPDATE_TACHO_LIMIT | UPDATE_MODE` in Flags and a
 //! small tacho limit `L`. The firmware's `cOutputCtrl` (c_output.c) applies those flags
-//! in that order at its next 1 ms cycle:
+//! at its next 1 ms cycle in that order (stock 1.29 sets the limit before the mode;
+//! later community firmware swaps the two, which changes nothing here):
 //! - `dOutputResetTachoLimit` (d_output.c) zeroes TachoCount (`CurrentCaptureCount`) and
 //!   the count to run. It leaves RotationCount, which is the angle nxtscope reads, and
 //!   `DeltaCaptureCount`, which the firmware's speed regulation runs on
@@ -16,8 +17,11 @@
 //! - `dOutputSetSpeed` changes nothing when power, run state and turn ratio are as
 //!   before (the same command again), so resending it every tick does not restart the
 //!   motor or its regulation.
-//! - `dOutputSetTachoLimit` sets the count to run to ±`L` (from the zero just made: the
-//!   limits do not accumulate).
+//! - `dOutputSetTachoLimit` sets the count to run to ±`L`, with the sign of the power
+//!   just set (from the zero just made: the limits do not accumulate, as repeated
+//!   SETOUTPUTSTATEs with a limit would).
+//! - The mode's `dOutputEnableRegulation` resets the regulator's state only for a set
+//!   speed of 0, so lab 1's regulation goes on undisturbed.
 //! - Then every ms `dOutputTachoLimitControl` sets the run state (and the regulation) to
 //!   IDLE once TachoCount passes `L` in the direction of the power, and
 //!   `dOutputMotorIdleControl` coasts the motor.
