@@ -139,3 +139,67 @@ impl Experiment for PositionExperiment {
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::control::pid::{Pid, PidConfig, PidGains};
+    use crate::experiment::{Reading, Tick};
+
+    fn reading(angle_deg: f64) -> Reading {
+        Reading {
+            port: Port::A,
+            angle_deg,
+            speed_dps: 0.0,
+            actual_pwm_pct: 0.0,
+            battery_v: 8.28,
+            held: false,
+        }
+    }
+
+    #[test]
+    fn the_pid_samples_at_its_schedule_not_at_the_jittery_measured_time() {
+        let gains = PidGains {
+            kp: 0.5,
+            ki: 2.0,
+            kd: 0.05,
+        };
+        let mut exp = PositionExperiment::new(Port::A, 500.0, PidConfig::new(gains)).unwrap();
+        let mut reference = Pid::new(PidConfig::new(gains)).unwrap();
+        let mut on_measured = Pid::new(PidConfig::new(gains)).unwrap();
+        let mut differ = 0;
+        let mut out = Vec::new();
+        // A jittery link: the ticks start 20 ± 6 ms apart; the schedule says 20 ms, and
+        // once (a skipped tick) 40 ms.
+        let measured = [0.020, 0.014, 0.026, 0.017, 0.023, 0.041, 0.019];
+        let scheduled = [0.020, 0.020, 0.020, 0.020, 0.020, 0.040, 0.020];
+        let mut t = 0.0;
+        for (k, (&dt, &ts)) in measured.iter().zip(&scheduled).enumerate() {
+            t += dt;
+            // Near the set-point, so that nothing saturates.
+            let angle = 480.0 + 3.0 * k as f64;
+            out.clear();
+            exp.tick(
+                &Tick {
+                    t_s: t,
+                    dt_s: dt,
+                    sample_period_s: ts,
+                    readings: &[reading(angle)],
+                    link_rtt_ms: Some(5.0),
+                },
+                &mut out,
+            )
+            .unwrap();
+            let want = reference.update(500.0, angle, ts).unwrap().round() as i8;
+            assert_eq!(out[0].command.power_pct, want, "tick {k}");
+            let jittery = on_measured.update(500.0, angle, dt).unwrap().round() as i8;
+            differ += usize::from(jittery != want);
+        }
+        // The measured time would have given other outputs (the derivative over 14 ms
+        // instead of 20): the choice is seen.
+        assert!(differ >= 3, "only {differ} outputs differ");
+        // And the trace keeps the measured times, for the metrics.
+        assert!((exp.trace()[2].0 - 0.060).abs() < 1e-12);
+        assert!((exp.trace()[6].0 - 0.160).abs() < 1e-12);
+    }
+}
