@@ -1,6 +1,11 @@
 //! Lab 2's automatic tuning: the Åström–Hägglund relay test on the position loop. The
 //! relay drives the motor around the set-point until the limit cycle is steady; the
 //! result is Ku, Tu and the table of tuning rules.
+//!
+//! Time: the relay switches on the measured angle and times its peaks with each
+//! sample's measured time (`Tick::t_s`, the wall clock on a brick), so Tu is the period
+//! the motor really oscillated with, whatever the link's jitter; a relay has no
+//! sampling interval to use.
 
 use serde_json::json;
 

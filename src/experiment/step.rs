@@ -1,4 +1,8 @@
 //! Paper 000 §IV (lab 3's data): an open-loop step of constant PWM, the motor free.
+//!
+//! Time: the datalog's samples carry their measured time (`Tick::t_s`, the wall clock on
+//! a brick), and the identification fits the model at those times (`control::ident`),
+//! so a jittery link moves the samples, not the model.
 
 use serde_json::json;
 

@@ -2,6 +2,9 @@
 //! raised geometrically, each level judged by the ratio of successive peak amplitudes
 //! after a small set-point step, until the oscillation is sustained; the bracket between
 //! the last damped and the first growing level is then refined by bisection.
+//!
+//! Time: the P-only loop needs no sampling interval; the peaks, their amplitudes and Tu
+//! are timed with each sample's measured time (`Tick::t_s`, the wall clock on a brick).
 
 use serde::{Deserialize, Serialize};
 use serde_json::json;
