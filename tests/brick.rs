@@ -14,16 +14,11 @@ fn serial(brick: &Brick) -> String {
     format!("serial:{}", brick.path.display())
 }
 
-/// The same lab 2 run in virtual time on the simulator, its commands delayed by
-/// `delay_ms` as a link delays them.
-fn on_sim(
-    dir: &std::path::Path,
-    name: &str,
-    period_ms: &str,
-    duration: &str,
-    delay_ms: u32,
-) -> serde_json::Value {
-    run_json(&[
+/// Lab 2 (`run position --kp 1 --kd 0.02`, 500°) for 3 s into `dir/name`, with `extra`
+/// options (the backend, the period, …): its JSON summary.
+fn lab2(dir: &std::path::Path, name: &str, extra: &[&str]) -> serde_json::Value {
+    let out = common::arg(dir, name);
+    let mut argv = vec![
         "run",
         "position",
         "--kp",
@@ -31,14 +26,27 @@ fn on_sim(
         "--kd",
         "0.02",
         "--duration",
-        duration,
-        "--period-ms",
-        period_ms,
-        "--link-delay-ms",
-        &delay_ms.to_string(),
+        "3",
         "--out",
-        &common::arg(dir, name),
-    ])
+        &out,
+    ];
+    argv.extend_from_slice(extra);
+    run_json(&argv)
+}
+
+/// The same lab 2 run in virtual time on the simulator at `period_ms`, its commands
+/// delayed by `delay_ms` as a link delays them.
+fn on_sim(dir: &std::path::Path, name: &str, period_ms: &str, delay_ms: u32) -> serde_json::Value {
+    lab2(
+        dir,
+        name,
+        &[
+            "--period-ms",
+            period_ms,
+            "--link-delay-ms",
+            &delay_ms.to_string(),
+        ],
+    )
 }
 
 #[test]
@@ -46,20 +54,7 @@ fn a_run_on_a_brick_goes_on_the_wall_clock_without_being_asked() {
     let brick = Brick::start(EmulatorConfig::default());
     let dir = tempfile::tempdir().unwrap();
     let start = Instant::now();
-    let v = run_json(&[
-        "run",
-        "position",
-        "--kp",
-        "1",
-        "--kd",
-        "0.02",
-        "--backend",
-        &serial(&brick),
-        "--duration",
-        "3",
-        "--out",
-        &common::arg(dir.path(), "brick.csv"),
-    ]);
+    let v = lab2(dir.path(), "brick.csv", &["--backend", &serial(&brick)]);
     let wall_s = start.elapsed().as_secs_f64();
     // 3 s of run take 3 s: the brick lives in real time, so the run does too.
     assert!(wall_s >= 3.0, "a 3 s run took {wall_s:.3} s of wall time");
@@ -81,7 +76,7 @@ fn a_run_on_a_brick_goes_on_the_wall_clock_without_being_asked() {
     assert!(side["results"]["loop"]["worst_late_ms"].is_f64(), "{side}");
 
     // The same step on the simulator, in virtual time.
-    let sim = on_sim(dir.path(), "sim.csv", "20", "3", 0);
+    let sim = on_sim(dir.path(), "sim.csv", "20", 0);
     for key in ["rise_time_s", "settling_time_s"] {
         let (b, s) = (
             v["step"][key].as_f64().unwrap(),
@@ -160,22 +155,11 @@ fn auto_picks_the_period_the_link_holds_and_the_step_agrees_with_the_simulator()
         ..EmulatorConfig::default()
     });
     let dir = tempfile::tempdir().unwrap();
-    let v = run_json(&[
-        "run",
-        "position",
-        "--kp",
-        "1",
-        "--kd",
-        "0.02",
-        "--backend",
-        &serial(&brick),
-        "--period-ms",
-        "auto",
-        "--duration",
-        "3",
-        "--out",
-        &common::arg(dir.path(), "auto.csv"),
-    ]);
+    let v = lab2(
+        dir.path(),
+        "auto.csv",
+        &["--backend", &serial(&brick), "--period-ms", "auto"],
+    );
     // The smallest period over 30 ms round trips: 40 ms, 45 on a loaded machine.
     let period = v["period_ms"].as_f64().unwrap();
     assert!([40.0, 45.0].contains(&period), "{v}");
@@ -186,7 +170,7 @@ fn auto_picks_the_period_the_link_holds_and_the_step_agrees_with_the_simulator()
     // it, 0.80 s and 3.4 %: what a Bluetooth link costs a 40 ms loop.)
     let delay_ms = v["link"]["rtt_ms_p50"].as_f64().unwrap().round() as u32;
     assert!((30..=34).contains(&delay_ms), "{v}");
-    let sim = on_sim(dir.path(), "sim40.csv", &period.to_string(), "3", delay_ms);
+    let sim = on_sim(dir.path(), "sim40.csv", &period.to_string(), delay_ms);
     for key in ["rise_time_s", "settling_time_s"] {
         let (b, s) = (
             v["step"][key].as_f64().unwrap(),
@@ -259,20 +243,7 @@ fn overruns_are_counted_when_the_link_slows_down_mid_run() {
         std::thread::sleep(Duration::from_millis(1000));
         latency.store(35_000, Ordering::Relaxed);
     });
-    let v = run_json(&[
-        "run",
-        "position",
-        "--kp",
-        "1",
-        "--kd",
-        "0.02",
-        "--backend",
-        &serial(&brick),
-        "--duration",
-        "3",
-        "--out",
-        &common::arg(dir.path(), "slow.csv"),
-    ]);
+    let v = lab2(dir.path(), "slow.csv", &["--backend", &serial(&brick)]);
     slow.join().unwrap();
     // Measured fast before the run: 20 ms was allowed.
     assert_eq!(v["period_ms"], 20.0);

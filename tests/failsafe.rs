@@ -8,31 +8,12 @@ use std::io::Read;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use common::Brick;
+use common::{Brick, assert_stopped};
 use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
-use nxtscope::backend::nxt::emulate::{Emulator, EmulatorConfig};
-use nxtscope::backend::{Port, RunState};
+use nxtscope::backend::nxt::emulate::EmulatorConfig;
 
 const EXE: &str = env!("CARGO_BIN_EXE_nxtscope");
-
-/// The motors are stopped, in the firmware's own view: the set-point power the host left
-/// in the IO map is 0 and the run state is idle; and, the idle ramp (ActualSpeed steps to
-/// 0 by 1 per ms, `dOutputMotorIdleControl`) given its 100 ms, the output stage drives no
-/// motor: ActualSpeed, the PWM applied, is 0.
-fn assert_stopped(emu: &mut Emulator, how: &str) {
-    emu.brick_mut().advance_ms(150);
-    for port in Port::ALL {
-        let b = emu.brick().output(port);
-        assert_eq!(b.speed, 0, "{how}: port {port} power");
-        assert_eq!(
-            RunState::from_code(b.run_state),
-            RunState::Idle,
-            "{how}: port {port} run state"
-        );
-        assert_eq!(b.actual_speed, 0, "{how}: port {port} PWM applied");
-    }
-}
 
 /// Start a long headless position run on the brick; wait until the motor moves.
 fn headless(brick: &Brick, out: &std::path::Path) -> Child {

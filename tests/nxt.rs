@@ -13,41 +13,17 @@ use nxtscope::backend::nxt::codec::{Command, Reply};
 use nxtscope::backend::nxt::emulate::EmulatorConfig;
 use nxtscope::backend::sim::{SimBrick, SimConfig};
 use nxtscope::backend::{Backend, OutputCommand, Port, RunState};
-use nxtscope::control::metrics;
 use nxtscope::control::pid::{PidConfig, PidGains};
-use nxtscope::datalog::Sample;
 use nxtscope::engine::{self, Clock, EngineConfig, EngineError, MemorySink, SampleSink};
 use nxtscope::experiment::PositionExperiment;
-
-fn position_run(backend: &mut dyn Backend, clock: Clock, seconds: f64) -> Vec<Sample> {
-    let gains = PidGains {
-        kp: 1.0,
-        ki: 0.0,
-        kd: 0.02,
-    };
-    let mut exp = PositionExperiment::new(Port::A, 500.0, PidConfig::new(gains)).unwrap();
-    let config = EngineConfig::new(0.02, seconds, clock);
-    let mut mem = MemorySink::default();
-    {
-        let mut sinks: [&mut dyn SampleSink; 1] = [&mut mem];
-        engine::run(backend, &mut exp, &config, &mut sinks).unwrap();
-    }
-    mem.0
-}
-
-fn step(samples: &[Sample]) -> metrics::StepMetrics {
-    let t: Vec<f64> = samples.iter().map(|s| s.t_s).collect();
-    let a: Vec<f64> = samples.iter().map(|s| s.angle_deg).collect();
-    metrics::step_metrics(&t, &a, 0.0, 0.0, 500.0, 0.02).unwrap()
-}
 
 #[test]
 fn lab_2_on_the_virtual_brick_matches_the_in_process_simulator() {
     let brick = Brick::start(EmulatorConfig::default());
     let mut nxt = brick.connect();
-    let on_brick = step(&position_run(&mut nxt, Clock::Real, 2.0));
+    let on_brick = common::lab2_step(&common::lab2_run(&mut nxt, Clock::Real, 2.0));
     let mut sim = SimBrick::new(SimConfig::default()).unwrap();
-    let in_process = step(&position_run(&mut sim, Clock::Virtual, 2.0));
+    let in_process = common::lab2_step(&common::lab2_run(&mut sim, Clock::Virtual, 2.0));
     let close = |a: f64, b: f64| (a - b).abs() <= 0.10 * b.abs().max(0.05);
     let (rb, rs) = (
         on_brick.rise_time_s.unwrap(),

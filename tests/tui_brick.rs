@@ -1,254 +1,18 @@
 //! The TUI on the virtual brick, end to end: the nxtscope binary in a pseudo-terminal,
 //! talking the real protocol to `nxtscope emulate`'s brick served from a thread of the
-//! test, its screen read back as a person would see it (the terminal's output replayed
-//! into a grid of cells). `d` on a brick, and a link that drops while recording.
+//! test, its screen read back as a person would see it (a vt100 terminal parses the
+//! output). `d` on a brick, and a link that drops while recording.
 
 mod common;
 
-use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
-use std::sync::{Arc, Mutex};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
-use common::Brick;
-use nxtscope::backend::nxt::emulate::{Emulator, EmulatorConfig};
-use nxtscope::backend::{Backend, Port, RunState};
+use common::{Brick, assert_stopped};
+use nxtscope::backend::nxt::emulate::EmulatorConfig;
 
-const W: usize = 120;
+/// The terminal's height (`TuiInPty` is 120×40).
 const H: usize = 40;
-
-/// Enough of a terminal to see what the TUI drew: cursor moves, clears and text (SGR
-/// colours and modes are ignored).
-struct Vt {
-    grid: Vec<Vec<char>>,
-    row: usize,
-    col: usize,
-    state: VtState,
-    params: String,
-    utf8: Vec<u8>,
-}
-
-#[derive(Clone, Copy, PartialEq)]
-enum VtState {
-    Ground,
-    Esc,
-    Csi,
-    Osc,
-    OscEsc,
-}
-
-impl Vt {
-    fn new() -> Vt {
-        Vt {
-            grid: vec![vec![' '; W]; H],
-            row: 0,
-            col: 0,
-            state: VtState::Ground,
-            params: String::new(),
-            utf8: Vec::new(),
-        }
-    }
-
-    fn put(&mut self, c: char) {
-        if self.row < H && self.col < W {
-            self.grid[self.row][self.col] = c;
-        }
-        self.col += 1;
-    }
-
-    fn csi(&mut self, end: u8) {
-        let nums: Vec<usize> = self
-            .params
-            .trim_start_matches('?')
-            .split(';')
-            .map(|p| p.parse().unwrap_or(0))
-            .collect();
-        let n = |i: usize| nums.get(i).copied().unwrap_or(0);
-        match end {
-            b'H' | b'f' => {
-                self.row = n(0).max(1) - 1;
-                self.col = n(1).max(1) - 1;
-            }
-            b'G' => self.col = n(0).max(1) - 1,
-            b'C' => self.col += n(0).max(1),
-            b'J' if self.params.is_empty() || n(0) >= 2 => {
-                self.grid = vec![vec![' '; W]; H];
-            }
-            b'K' if self.row < H => {
-                for c in self.col.min(W)..W {
-                    self.grid[self.row][c] = ' ';
-                }
-            }
-            _ => {}
-        }
-    }
-
-    fn feed(&mut self, bytes: &[u8]) {
-        for &b in bytes {
-            match self.state {
-                VtState::Ground if !self.utf8.is_empty() || b >= 0x80 => {
-                    self.utf8.push(b);
-                    match std::str::from_utf8(&self.utf8) {
-                        Ok(s) => {
-                            let c = s.chars().next().unwrap_or(' ');
-                            self.utf8.clear();
-                            self.put(c);
-                        }
-                        Err(e) if e.error_len().is_some() => self.utf8.clear(),
-                        Err(_) => {}
-                    }
-                }
-                VtState::Ground => match b {
-                    0x1b => self.state = VtState::Esc,
-                    b'\r' => self.col = 0,
-                    b'\n' => self.row = (self.row + 1).min(H - 1),
-                    0x08 => self.col = self.col.saturating_sub(1),
-                    0x20..=0x7e => self.put(char::from(b)),
-                    _ => {}
-                },
-                VtState::Esc => {
-                    self.state = match b {
-                        b'[' => {
-                            self.params.clear();
-                            VtState::Csi
-                        }
-                        b']' => VtState::Osc,
-                        _ => VtState::Ground,
-                    }
-                }
-                VtState::Csi => {
-                    if (0x40..=0x7e).contains(&b) {
-                        self.csi(b);
-                        self.state = VtState::Ground;
-                    } else {
-                        self.params.push(char::from(b));
-                    }
-                }
-                VtState::Osc => match b {
-                    0x07 => self.state = VtState::Ground,
-                    0x1b => self.state = VtState::OscEsc,
-                    _ => {}
-                },
-                VtState::OscEsc => self.state = VtState::Ground,
-            }
-        }
-    }
-
-    fn lines(&self) -> Vec<String> {
-        self.grid.iter().map(|r| r.iter().collect()).collect()
-    }
-}
-
-/// The nxtscope TUI in a 120×40 pseudo-terminal whose screen can be read while it runs.
-struct Tui {
-    child: std::process::Child,
-    master: std::fs::File,
-    out: Arc<Mutex<Vec<u8>>>,
-    drain: Option<std::thread::JoinHandle<()>>,
-    vt: Vt,
-    fed: usize,
-}
-
-impl Tui {
-    fn start(args: &[String]) -> Tui {
-        let winsize = nix::pty::Winsize {
-            ws_row: H as u16,
-            ws_col: W as u16,
-            ws_xpixel: 0,
-            ws_ypixel: 0,
-        };
-        let pty = nix::pty::openpty(&winsize, None).unwrap();
-        let slave = std::fs::File::from(pty.slave);
-        let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_nxtscope"));
-        let child = cmd
-            .args(args)
-            .stdin(slave.try_clone().unwrap())
-            .stdout(slave.try_clone().unwrap())
-            .stderr(slave)
-            .spawn()
-            .unwrap();
-        // The builder holds the slave side: dropped, so that the drain sees the end.
-        drop(cmd);
-        let master = std::fs::File::from(pty.master);
-        let mut reader = master.try_clone().unwrap();
-        let out = Arc::new(Mutex::new(Vec::new()));
-        let sink = Arc::clone(&out);
-        let drain = std::thread::spawn(move || {
-            let mut buf = [0u8; 65536];
-            while let Ok(n) = reader.read(&mut buf) {
-                if n == 0 {
-                    break;
-                }
-                sink.lock().unwrap().extend_from_slice(&buf[..n]);
-            }
-        });
-        Tui {
-            child,
-            master,
-            out,
-            drain: Some(drain),
-            vt: Vt::new(),
-            fed: 0,
-        }
-    }
-
-    fn keys(&mut self, keys: &[u8]) {
-        self.master.write_all(keys).unwrap();
-    }
-
-    /// The screen now, one string a row.
-    fn screen(&mut self) -> Vec<String> {
-        let out = self.out.lock().unwrap();
-        self.vt.feed(&out[self.fed..]);
-        self.fed = out.len();
-        drop(out);
-        self.vt.lines()
-    }
-
-    /// Bytes the TUI has written so far.
-    fn written(&self) -> usize {
-        self.out.lock().unwrap().len()
-    }
-
-    /// Wait up to `limit` for the screen to satisfy `ok`; the screen it had.
-    fn wait_for(&mut self, what: &str, limit: Duration, ok: impl Fn(&[String]) -> bool) {
-        let start = Instant::now();
-        loop {
-            let s = self.screen();
-            if ok(&s) {
-                return;
-            }
-            if start.elapsed() > limit {
-                panic!(
-                    "{what}: not on the screen after {limit:?}:\n{}",
-                    s.join("\n")
-                );
-            }
-            std::thread::sleep(Duration::from_millis(50));
-        }
-    }
-
-    /// Wait for the exit; its status and everything written after the screen.
-    fn finish(mut self) -> (std::process::ExitStatus, String) {
-        let status = common::wait_exit(&mut self.child, Duration::from_secs(15));
-        if let Some(d) = self.drain.take() {
-            // The drain ends when the terminal's last writer is gone.
-            let _ = d.join();
-        }
-        let out = self.out.lock().unwrap();
-        (status, String::from_utf8_lossy(&out).into_owned())
-    }
-}
-
-impl Drop for Tui {
-    fn drop(&mut self) {
-        // A test that failed must not leave the TUI running.
-        if matches!(self.child.try_wait(), Ok(None)) {
-            let _ = self.child.kill();
-            let _ = self.child.wait();
-        }
-    }
-}
 
 fn has(s: &[String], text: &str) -> bool {
     s.iter().any(|l| l.contains(text))
@@ -271,22 +35,6 @@ fn header_rate_hz(s: &[String]) -> Option<f64> {
     head[..end].split_whitespace().last()?.parse().ok()
 }
 
-/// Every motor is stopped: coast commanded (power 0, idle), and a second later the
-/// wheels stand still.
-fn assert_stopped(emu: &mut Emulator, how: &str) {
-    for port in Port::ALL {
-        let st = emu.sim_mut().read_port(port).unwrap();
-        assert_eq!(st.command.power_pct, 0, "{how}: port {port} power");
-        assert_eq!(st.command.run_state, RunState::Idle, "{how}: port {port}");
-    }
-    let t = emu.sim().now_s() + 1.0;
-    emu.sim_mut().advance_to(t).unwrap();
-    for port in Port::ALL {
-        let v = emu.sim().true_speed_dps(port);
-        assert!(v.abs() < 1.0, "{how}: port {port} still turns at {v} deg/s");
-    }
-}
-
 fn args(link: &Path, logs: &Path) -> Vec<String> {
     vec![
         "--backend".to_string(),
@@ -300,7 +48,7 @@ fn args(link: &Path, logs: &Path) -> Vec<String> {
 fn d_on_the_virtual_brick_says_hold_it_by_hand_and_the_session_goes_on() {
     let brick = Brick::start(EmulatorConfig::default());
     let dir = tempfile::tempdir().unwrap();
-    let mut tui = Tui::start(&args(&brick.path, dir.path()));
+    let mut tui = common::TuiInPty::start(&args(&brick.path, dir.path()), None);
     // Mode 1: the firmware regulates the motor at 50 %.
     tui.wait_for("the loop's rate", Duration::from_secs(15), |s| {
         header_rate_hz(s).is_some_and(|r| r > 30.0)
@@ -378,7 +126,7 @@ fn a_link_that_drops_while_recording_saves_the_log_and_r_starts_afresh() {
         ..EmulatorConfig::default()
     });
     point(&link, &first.path);
-    let mut tui = Tui::start(&args(&link, &logs));
+    let mut tui = common::TuiInPty::start(&args(&link, &logs), None);
     tui.wait_for("the loop's rate", Duration::from_secs(15), |s| {
         header_rate_hz(s).is_some_and(|r| r > 30.0)
     });
@@ -482,7 +230,7 @@ fn a_period_the_link_cannot_hold_is_refused_before_the_terminal_is_taken() {
         ..EmulatorConfig::default()
     });
     let dir = tempfile::tempdir().unwrap();
-    let tui = Tui::start(&args(&brick.path, dir.path()));
+    let tui = common::TuiInPty::start(&args(&brick.path, dir.path()), None);
     let (status, text) = tui.finish();
     assert_eq!(status.code(), Some(1), "{text}");
     assert!(

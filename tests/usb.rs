@@ -3,6 +3,8 @@
 //! NXT of `usb_fake`, which a virtual brick serves. Lab 2 over it gives the same step as
 //! the in-process simulator, and a time-out, a stall and an unplug are named errors.
 
+mod common;
+
 use std::time::{Duration, Instant};
 
 use nxtscope::backend::nxt::brick::{NxtBackend, NxtClient, NxtError};
@@ -15,9 +17,7 @@ use nxtscope::backend::nxt::usb::{
 use nxtscope::backend::nxt::usb_fake::{FakeFaults, FakeUsbNxt};
 use nxtscope::backend::sim::{SimBrick, SimConfig};
 use nxtscope::backend::{Backend, OutputCommand, Port, RunState};
-use nxtscope::control::metrics;
 use nxtscope::control::pid::{PidConfig, PidGains};
-use nxtscope::datalog::Sample;
 use nxtscope::engine::{self, Clock, EngineConfig, EngineError, MemorySink, SampleSink};
 use nxtscope::experiment::PositionExperiment;
 
@@ -55,36 +55,13 @@ fn link(e: NxtError) -> LinkError {
     }
 }
 
-/// Lab 2 as tests/nxt.rs runs it: a 500° step on port A, Kp 1, Ki 0, Kd 0.02, 20 ms.
-fn position_run(backend: &mut dyn Backend, clock: Clock, seconds: f64) -> Vec<Sample> {
-    let gains = PidGains {
-        kp: 1.0,
-        ki: 0.0,
-        kd: 0.02,
-    };
-    let mut exp = PositionExperiment::new(Port::A, 500.0, PidConfig::new(gains)).unwrap();
-    let config = EngineConfig::new(0.02, seconds, clock);
-    let mut mem = MemorySink::default();
-    {
-        let mut sinks: [&mut dyn SampleSink; 1] = [&mut mem];
-        engine::run(backend, &mut exp, &config, &mut sinks).unwrap();
-    }
-    mem.0
-}
-
-fn step(samples: &[Sample]) -> metrics::StepMetrics {
-    let t: Vec<f64> = samples.iter().map(|s| s.t_s).collect();
-    let a: Vec<f64> = samples.iter().map(|s| s.angle_deg).collect();
-    metrics::step_metrics(&t, &a, 0.0, 0.0, 500.0, 0.02).unwrap()
-}
-
 #[test]
 fn lab_2_over_fake_usb_matches_the_in_process_simulator() {
     let dev = fake(FakeFaults::default());
     let mut nxt = connect(&dev);
-    let on_usb = step(&position_run(&mut nxt, Clock::Real, 2.0));
+    let on_usb = common::lab2_step(&common::lab2_run(&mut nxt, Clock::Real, 2.0));
     let mut sim = SimBrick::new(SimConfig::default()).unwrap();
-    let in_process = step(&position_run(&mut sim, Clock::Virtual, 2.0));
+    let in_process = common::lab2_step(&common::lab2_run(&mut sim, Clock::Virtual, 2.0));
     eprintln!("over fake USB: {on_usb:?}\nin process:    {in_process:?}");
     // The serial test's tolerances (tests/nxt.rs): rise and settling within 10 %, the
     // final error within 1°. It asserts no overshoot; here within 10 % of the simulator's
@@ -226,7 +203,7 @@ fn a_brick_that_stops_answering_times_out_after_1000_ms() {
     let e = nxt.read_port(Port::A).unwrap_err().to_string();
     let waited = start.elapsed();
     assert!(
-        e.contains("GETOUTPUTSTATE") && e.contains("usb fake NXT: no reply within 1000 ms"),
+        e.contains("READ IO MAP") && e.contains("usb fake NXT: no reply within 1000 ms"),
         "{e}"
     );
     assert!(
@@ -353,7 +330,12 @@ fn wrong_endpoints_are_invalid() {
     let mut nxt = connect(&dev);
     nxt.set_output(Port::B, &OutputCommand::speed_regulated(50))
         .unwrap();
-    std::thread::sleep(Duration::from_millis(300));
+    // 20 ms ticks, each ending with the dead-man re-armed, as the engine's do.
+    for _ in 0..15 {
+        std::thread::sleep(Duration::from_millis(20));
+        nxt.read_port(Port::B).unwrap();
+        nxt.end_tick().unwrap();
+    }
     let st = nxt.read_port(Port::B).unwrap();
     assert!(st.actual_pwm_pct > 30, "{st:?}");
     nxt.stop_all().unwrap();

@@ -84,21 +84,36 @@ impl Drop for Brick {
     }
 }
 
-/// The nxtscope binary's TUI in a pseudo-terminal of 120×40, its screen drained on a
-/// thread so that it never blocks on a full terminal.
+/// The nxtscope binary's TUI in a pseudo-terminal (120×40 unless sized), everything it
+/// writes drained on a thread so that it never blocks on a full terminal, and kept: the
+/// screen can be read at any time (a vt100 terminal parses it).
 pub struct TuiInPty {
     pub child: std::process::Child,
     master: std::fs::File,
-    drain: std::thread::JoinHandle<Vec<u8>>,
+    out: std::sync::Arc<std::sync::Mutex<Vec<u8>>>,
+    drain: Option<std::thread::JoinHandle<()>>,
+    parser: vt100::Parser,
+    fed: usize,
 }
 
 impl TuiInPty {
-    /// Start `nxtscope ARGS…`; with `panic_after_s`, the TUI panics on purpose then.
+    /// Start `nxtscope ARGS…` at 120×40; with `panic_after_s`, the TUI panics on purpose
+    /// then.
     pub fn start(args: &[String], panic_after_s: Option<f64>) -> TuiInPty {
+        TuiInPty::start_sized(args, panic_after_s, 120, 40)
+    }
+
+    /// Start `nxtscope ARGS…` in a terminal of `cols`×`rows`.
+    pub fn start_sized(
+        args: &[String],
+        panic_after_s: Option<f64>,
+        cols: u16,
+        rows: u16,
+    ) -> TuiInPty {
         use std::io::Read;
         let winsize = nix::pty::Winsize {
-            ws_row: 40,
-            ws_col: 120,
+            ws_row: rows,
+            ws_col: cols,
             ws_xpixel: 0,
             ws_ypixel: 0,
         };
@@ -120,21 +135,28 @@ impl TuiInPty {
         drop(cmd);
         let master = std::fs::File::from(pty.master);
         let mut reader = master.try_clone().unwrap();
+        let out = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+        let sink = std::sync::Arc::clone(&out);
         let drain = std::thread::spawn(move || {
             let mut buf = [0u8; 65536];
-            let mut all = Vec::new();
             while let Ok(n) = reader.read(&mut buf) {
                 if n == 0 {
                     break;
                 }
-                all.extend_from_slice(&buf[..n]);
+                sink.lock().unwrap().extend_from_slice(&buf[..n]);
             }
-            all
         });
         TuiInPty {
             child,
             master,
-            drain,
+            out,
+            drain: Some(drain),
+            parser: vt100::Parser::new(
+                std::num::NonZeroU16::new(rows.max(1)).unwrap(),
+                std::num::NonZeroU16::new(cols.max(1)).unwrap(),
+                0,
+            ),
+            fed: 0,
         }
     }
 
@@ -150,13 +172,68 @@ impl TuiInPty {
         nix::sys::signal::kill(pid, sig).unwrap();
     }
 
-    /// Wait up to 10 s for the exit; the exit status and everything written to the
+    /// Bytes the TUI has written so far.
+    pub fn written(&self) -> usize {
+        self.out.lock().unwrap().len()
+    }
+
+    /// The screen now, one string a row.
+    pub fn screen(&mut self) -> Vec<String> {
+        let out = self.out.lock().unwrap();
+        self.parser.process(&out[self.fed..]);
+        self.fed = out.len();
+        drop(out);
+        let (rows, cols) = self.parser.screen().size();
+        self.parser
+            .screen()
+            .rows(0, cols.get())
+            .take(usize::from(rows.get()))
+            .collect()
+    }
+
+    /// Wait up to `limit` for the screen to satisfy `ok`; fail with the screen it had.
+    pub fn wait_for(
+        &mut self,
+        what: &str,
+        limit: std::time::Duration,
+        ok: impl Fn(&[String]) -> bool,
+    ) {
+        let start = std::time::Instant::now();
+        loop {
+            let s = self.screen();
+            if ok(&s) {
+                return;
+            }
+            if start.elapsed() > limit {
+                panic!(
+                    "{what}: not on the screen after {limit:?}:\n{}",
+                    s.join("\n")
+                );
+            }
+            std::thread::sleep(std::time::Duration::from_millis(50));
+        }
+    }
+
+    /// Wait up to 15 s for the exit; the exit status and everything written to the
     /// terminal.
     pub fn finish(mut self) -> (std::process::ExitStatus, String) {
-        let status = wait_exit(&mut self.child, std::time::Duration::from_secs(10));
-        drop(self.master);
-        let screen = self.drain.join().unwrap();
-        (status, String::from_utf8_lossy(&screen).into_owned())
+        let status = wait_exit(&mut self.child, std::time::Duration::from_secs(15));
+        if let Some(d) = self.drain.take() {
+            // The drain ends when the terminal's last writer is gone.
+            let _ = d.join();
+        }
+        let out = self.out.lock().unwrap();
+        (status, String::from_utf8_lossy(&out).into_owned())
+    }
+}
+
+impl Drop for TuiInPty {
+    fn drop(&mut self) {
+        // A test that failed must not leave the TUI running.
+        if matches!(self.child.try_wait(), Ok(None)) {
+            let _ = self.child.kill();
+            let _ = self.child.wait();
+        }
     }
 }
 
@@ -176,4 +253,63 @@ pub fn wait_exit(
         }
         std::thread::sleep(std::time::Duration::from_millis(20));
     }
+}
+
+/// The motors are stopped, in the firmware's own view: the set-point power the host left
+/// in the IO map is 0 and the run state is idle; and, the idle ramp (ActualSpeed steps to
+/// 0 by 1 per ms, `dOutputMotorIdleControl`) given its 100 ms, the output stage drives no
+/// motor: ActualSpeed, the PWM applied, is 0. A second later the wheels stand still.
+pub fn assert_stopped(emu: &mut nxtscope::backend::nxt::emulate::Emulator, how: &str) {
+    use nxtscope::backend::{Port, RunState};
+    emu.brick_mut().advance_ms(150);
+    for port in Port::ALL {
+        let b = emu.brick().output(port);
+        assert_eq!(b.speed, 0, "{how}: port {port} power");
+        assert_eq!(
+            RunState::from_code(b.run_state),
+            RunState::Idle,
+            "{how}: port {port} run state"
+        );
+        assert_eq!(b.actual_speed, 0, "{how}: port {port} PWM applied");
+    }
+    emu.brick_mut().advance_ms(1000);
+    for port in Port::ALL {
+        let v = emu.sim().true_speed_dps(port);
+        assert!(v.abs() < 1.0, "{how}: port {port} still turns at {v} deg/s");
+    }
+}
+
+/// Lab 2 as the brick tests run it: a 500° step on port A, Kp 1, Ki 0, Kd 0.02, 20 ms,
+/// for `seconds` on `backend` with `clock`; every sample.
+pub fn lab2_run(
+    backend: &mut dyn nxtscope::backend::Backend,
+    clock: nxtscope::engine::Clock,
+    seconds: f64,
+) -> Vec<nxtscope::datalog::Sample> {
+    use nxtscope::engine::{self, EngineConfig, MemorySink, SampleSink};
+    let gains = nxtscope::control::pid::PidGains {
+        kp: 1.0,
+        ki: 0.0,
+        kd: 0.02,
+    };
+    let mut exp = nxtscope::experiment::PositionExperiment::new(
+        nxtscope::backend::Port::A,
+        500.0,
+        nxtscope::control::pid::PidConfig::new(gains),
+    )
+    .unwrap();
+    let config = EngineConfig::new(0.02, seconds, clock);
+    let mut mem = MemorySink::default();
+    {
+        let mut sinks: [&mut dyn SampleSink; 1] = [&mut mem];
+        engine::run(backend, &mut exp, &config, &mut sinks).unwrap();
+    }
+    mem.0
+}
+
+/// The step metrics (2 % band) of a lab 2 run's 500° step.
+pub fn lab2_step(samples: &[nxtscope::datalog::Sample]) -> nxtscope::control::metrics::StepMetrics {
+    let t: Vec<f64> = samples.iter().map(|s| s.t_s).collect();
+    let a: Vec<f64> = samples.iter().map(|s| s.angle_deg).collect();
+    nxtscope::control::metrics::step_metrics(&t, &a, 0.0, 0.0, 500.0, 0.02).unwrap()
 }
