@@ -632,6 +632,9 @@ pub struct Stepper {
     clock: Clock,
     tracks: Vec<PortTrack>,
     readings: Vec<Reading>,
+    /// The ports read each tick and what they said (kept to read without allocating).
+    ports: Vec<Port>,
+    states: Vec<crate::backend::PortState>,
     actuations: Vec<Actuation>,
     periods_s: Vec<f64>,
     battery_v: f64,
@@ -673,6 +676,8 @@ impl Stepper {
             clock,
             tracks: Vec::new(),
             readings: Vec::new(),
+            ports: Vec::new(),
+            states: Vec::new(),
             actuations: Vec::new(),
             periods_s: Vec::new(),
             battery_v,
@@ -851,8 +856,19 @@ impl Stepper {
         }
         self.sync_ports(backend, experiment, t_s)?;
         self.readings.clear();
-        for track in self.tracks.iter_mut() {
-            let st = backend.read_port(track.port).map_err(backend_err(t_s))?;
+        self.ports.clear();
+        self.ports.extend(self.tracks.iter().map(|t| t.port));
+        backend
+            .read_ports(&self.ports, &mut self.states)
+            .map_err(backend_err(t_s))?;
+        if self.states.len() != self.ports.len() {
+            return Err(backend_err(t_s)(BackendError::Link(format!(
+                "asked for {} ports, the brick answered for {}",
+                self.ports.len(),
+                self.states.len()
+            ))));
+        }
+        for (track, st) in self.tracks.iter_mut().zip(&self.states) {
             let speed_dps = match track.prev_tacho {
                 // Rounded to 1e-6 deg/s: 17 counts in 20 ms is 850, not 849.9999999999999.
                 Some(prev) if k > 0 => (f64::from(st.tacho_deg - prev) / dt_s * 1e6).round() / 1e6,

@@ -261,3 +261,84 @@ fn overruns_are_counted_when_the_link_slows_down_mid_run() {
             .unwrap();
     assert_eq!(side["results"]["loop"]["overruns"], overruns);
 }
+
+#[test]
+fn cross_coupled_and_lab_1_on_a_brick_match_the_simulator() {
+    let brick = Brick::start(EmulatorConfig::default());
+    let dir = tempfile::tempdir().unwrap();
+    let run = |backend: &str, exp: &[&str], name: &str| {
+        let out = common::arg(dir.path(), name);
+        let mut argv = vec!["run"];
+        argv.extend_from_slice(exp);
+        argv.extend_from_slice(&["--backend", backend, "--out", &out]);
+        run_json(&argv)
+    };
+    let b = serial(&brick);
+    // Paper 001's two motors, B and C, read together in one round trip each tick (at one
+    // instant, as the simulator reads them), and each re-armed by its dead-man.
+    let on_brick = run(&b, &["cross-coupled"], "cc-brick.csv");
+    let on_sim = run("sim", &["cross-coupled"], "cc-sim.csv");
+    for key in ["without", "with"] {
+        let (eb, es) = (
+            on_brick[key]["e_rms_dps"].as_f64().unwrap(),
+            on_sim[key]["e_rms_dps"].as_f64().unwrap(),
+        );
+        assert!(
+            (eb - es).abs() <= 0.15 * es,
+            "{key}: E rms {eb} on the brick, {es} on the sim"
+        );
+    }
+    // The runs start from a RotationCount the firmware has really reset: both motors
+    // read 0 at the first tick (a read sooner than the firmware's next ms would not).
+    let rows = nxtscope::datalog::read_log(&dir.path().join("cc-brick.csv")).unwrap();
+    assert!(
+        rows[..2].iter().all(|r| r.angle_deg == 0.0),
+        "{:?}",
+        &rows[..2]
+    );
+    assert_eq!(on_brick["link_check"]["ports"], 2);
+
+    // Lab 1: the firmware's regulation at 50 is the simulator's, dead-man or not.
+    let sb = run(
+        &b,
+        &["speed-reg", "--speed", "50", "--duration", "3"],
+        "sr-brick.csv",
+    );
+    let ss = run(
+        "sim",
+        &["speed-reg", "--speed", "50", "--duration", "3"],
+        "sr-sim.csv",
+    );
+    let (vb, vs) = (
+        sb["free_mean_speed_dps"].as_f64().unwrap(),
+        ss["free_mean_speed_dps"].as_f64().unwrap(),
+    );
+    assert!(
+        (vb - vs).abs() <= 0.01 * vs,
+        "lab 1: {vb} deg/s on the brick, {vs} on the sim"
+    );
+}
+
+#[test]
+fn b_and_c_cost_one_round_trip_on_bluetooth() {
+    let brick = Brick::start(EmulatorConfig {
+        link_profile: LinkProfile::Bluetooth,
+        ..EmulatorConfig::default()
+    });
+    let dir = tempfile::tempdir().unwrap();
+    let e = run_err(&[
+        "run",
+        "cross-coupled",
+        "--backend",
+        &serial(&brick),
+        "--out",
+        &common::arg(dir.path(), "cc.csv"),
+    ]);
+    // Two ports, one READ IO MAP: the period is the one-port one (40 ms, 45 on a loaded
+    // machine), not twice it.
+    assert!(
+        e.contains("a 20 ms loop cannot run here; use --period-ms 40, or USB")
+            || e.contains("a 20 ms loop cannot run here; use --period-ms 45, or USB"),
+        "{e}"
+    );
+}

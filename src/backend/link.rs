@@ -4,10 +4,12 @@
 //! `--period-ms auto` takes it. The simulator has no link: any period fits it.
 //!
 //! What one tick costs on a brick ([`NxtBackend`](crate::backend::nxt::brick::NxtBackend)):
-//! one round trip per port read (a READ IO MAP of the motor's block), plus one no-reply telegram per port driven (the output and its dead-man
-//! tacho limit), which costs only its sending. The battery is read in a tick only when
-//! the tick has the slack for one more round trip (`engine`), so it never makes a tick
-//! late. The feasible period is therefore `ports × round trip (90th percentile) × 1.25`,
+//! the reads of its ports (one round trip: a READ IO MAP of the motor's block, or of the
+//! two blocks of B and C together; other pairs port by port), plus one no-reply
+//! telegram per port driven (the output and its dead-man tacho limit), which costs only
+//! its sending. The battery is read in a tick only when the tick has the slack for one
+//! more round trip (`engine`), so it never makes a tick late. The check times the tick's
+//! reads themselves, and the feasible period is `their time (90th percentile) × 1.25`,
 //! rounded up to whole 5 ms: the 25 % is the margin for the link's jitter.
 
 use std::fmt;
@@ -98,8 +100,9 @@ impl fmt::Display for LinkKind {
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct LinkCheck {
     pub kind: LinkKind,
-    /// Round trips timed.
+    /// Times the tick's reads were timed.
     pub round_trips: usize,
+    /// The time of the tick's reads (one round trip for one port, or for B and C).
     pub rtt_ms_p50: f64,
     pub rtt_ms_p90: f64,
     /// Ports read in each tick.
@@ -111,11 +114,10 @@ pub struct LinkCheck {
 /// The loop does not fit the link.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error(
-    "{kind} round trip {rtt_ms:.0} ms: a {period_ms} ms loop cannot run here{ports}; use --period-ms {min_period_ms}{usb}",
+    "{kind} round trip {rtt_ms:.0} ms: a {period_ms} ms loop cannot run here; use --period-ms {min_period_ms}{usb}",
     rtt_ms = .check.rtt_ms_p90,
     kind = .check.kind,
     min_period_ms = .check.min_period_ms,
-    ports = if .check.ports > 1 { format!(" ({} ports a tick)", .check.ports) } else { String::new() },
     usb = if .check.kind == LinkKind::Bluetooth { ", or USB" } else { "" },
 )]
 pub struct PeriodTooShort {
@@ -123,28 +125,28 @@ pub struct PeriodTooShort {
     pub check: LinkCheck,
 }
 
-/// The smallest period, in ms, for `ports` round trips of `rtt_ms` each: with the margin,
+/// The smallest period, in ms, for a tick whose reads take `read_ms`: with the margin,
 /// rounded up to whole 5 ms.
-pub fn min_period_ms(rtt_ms: f64, ports: usize) -> f64 {
-    let need = rtt_ms * ports.max(1) as f64 * MARGIN;
+pub fn min_period_ms(read_ms: f64) -> f64 {
+    let need = read_ms * MARGIN;
     ((need / 5.0).ceil() * 5.0).max(5.0)
 }
 
-/// Time [`PROBE_ROUND_TRIPS`] reads of `port` on `backend` (each one round trip) and
-/// work out the smallest period for a loop that reads `ports` ports each tick.
+/// Time [`PROBE_ROUND_TRIPS`] times the reads of `ports` a tick makes on `backend`, and
+/// work out the smallest period for the loop.
 pub fn measure(
     backend: &mut dyn Backend,
     kind: LinkKind,
-    port: Port,
-    ports: usize,
+    ports: &[Port],
 ) -> Result<LinkCheck, BackendError> {
     let mut rtt_ms = Vec::with_capacity(PROBE_ROUND_TRIPS);
+    let mut states = Vec::with_capacity(ports.len());
     for _ in 0..PROBE_ROUND_TRIPS {
         let start = Instant::now();
-        backend.read_port(port)?;
+        backend.read_ports(ports, &mut states)?;
         rtt_ms.push(start.elapsed().as_secs_f64() * 1e3);
     }
-    Ok(check_from(kind, &mut rtt_ms, ports))
+    Ok(check_from(kind, &mut rtt_ms, ports.len()))
 }
 
 /// The check from measured round trips (ms).
@@ -158,7 +160,7 @@ pub fn check_from(kind: LinkKind, rtt_ms: &mut [f64], ports: usize) -> LinkCheck
         rtt_ms_p50: p50,
         rtt_ms_p90: p90,
         ports,
-        min_period_ms: min_period_ms(p90, ports),
+        min_period_ms: min_period_ms(p90),
     }
 }
 
@@ -193,15 +195,15 @@ mod tests {
     }
 
     #[test]
-    fn the_feasible_period_is_the_round_trips_with_a_quarter_margin_in_5_ms_steps() {
-        // Bluetooth, one port: 31 ms × 1.25 = 38.75 → 40 ms.
-        assert_eq!(min_period_ms(31.0, 1), 40.0);
-        // USB, one port: 1.1 ms × 1.25 = 1.375 → 5 ms.
-        assert_eq!(min_period_ms(1.1, 1), 5.0);
-        // Two ports over Bluetooth: 2 × 31 × 1.25 = 77.5 → 80 ms.
-        assert_eq!(min_period_ms(31.0, 2), 80.0);
+    fn the_feasible_period_is_the_reads_with_a_quarter_margin_in_5_ms_steps() {
+        // Bluetooth, one round trip: 31 ms × 1.25 = 38.75 → 40 ms.
+        assert_eq!(min_period_ms(31.0), 40.0);
+        // USB: 1.1 ms × 1.25 = 1.375 → 5 ms.
+        assert_eq!(min_period_ms(1.1), 5.0);
+        // Two ports read one by one over Bluetooth: 62 × 1.25 = 77.5 → 80 ms.
+        assert_eq!(min_period_ms(62.0), 80.0);
         // Exactly on a step stays there: 16 × 1.25 = 20.
-        assert_eq!(min_period_ms(16.0, 1), 20.0);
+        assert_eq!(min_period_ms(16.0), 20.0);
     }
 
     #[test]

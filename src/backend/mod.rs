@@ -311,7 +311,7 @@ impl std::fmt::Debug for Opened {
     }
 }
 
-/// Open the brick `spec` names for a loop that reads `ports` (the first is timed) at
+/// Open the brick `spec` names for a loop that reads `ports` (timed as a tick reads them) at
 /// `period`: on a brick, a few round trips are timed first and a period the link cannot
 /// hold is refused with the one it can ([`link::PeriodTooShort`]); `auto` picks it.
 pub fn open_for_loop(
@@ -332,8 +332,7 @@ pub fn open_for_loop(
             link: None,
         });
     };
-    let first = ports.first().copied().unwrap_or(Port::A);
-    let check = link::measure(backend.as_mut(), kind, first, ports.len())?;
+    let check = link::measure(backend.as_mut(), kind, ports)?;
     let ms = link::choose(period, &check)?;
     Ok(Opened {
         backend,
@@ -373,6 +372,17 @@ pub trait Backend: Send {
 
     /// Read one port: tacho count, applied PWM, output setting.
     fn read_port(&mut self, port: Port) -> Result<PortState, BackendError>;
+
+    /// Read the `ports` a tick needs, in that order, into `out` (cleared first). A brick
+    /// reads two neighbouring ports (B and C: the cross-coupled pair) in one round trip,
+    /// taken at one instant; others read port by port.
+    fn read_ports(&mut self, ports: &[Port], out: &mut Vec<PortState>) -> Result<(), BackendError> {
+        out.clear();
+        for &p in ports {
+            out.push(self.read_port(p)?);
+        }
+        Ok(())
+    }
 
     /// Set one output (SETOUTPUTSTATE).
     fn set_output(&mut self, port: Port, command: &OutputCommand) -> Result<(), BackendError>;

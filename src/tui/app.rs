@@ -12,7 +12,7 @@ use super::plot::TraceBuf;
 use super::replay::{Analysis, ReplayCmd, ReplayStatus, SEEK_STEP_S};
 use super::theme::{Theme, ThemeSet};
 use crate::backend::Port;
-use crate::backend::link::{self, LinkCheck};
+use crate::backend::link::LinkCheck;
 use crate::control::design::{self, Design, DesignTarget};
 use crate::control::ident::PositionFit;
 use crate::control::lti::{self, Tf};
@@ -909,21 +909,6 @@ impl App {
         Some(vec![Action::Replay(cmd)])
     }
 
-    /// Why mode 5's test cannot run at this period on this link, if it cannot: it reads
-    /// two ports (B and C) each tick, the session was opened for one.
-    pub fn cross_too_slow(&self) -> Option<String> {
-        let c = self.link?;
-        let need_ms = link::min_period_ms(c.rtt_ms_p90, 2);
-        let period_ms = self.period_s * 1e3;
-        (need_ms > period_ms + 1e-9).then(|| {
-            format!(
-                "the cross-coupled test reads B and C each tick: on this {} link (round trip {:.0} ms) \
-                 a {period_ms} ms loop cannot run it; restart with --period-ms {need_ms}",
-                c.kind, c.rtt_ms_p90
-            )
-        })
-    }
-
     fn mode_key(&mut self, key: KeyEvent, shift: bool) -> Vec<Action> {
         match (self.mode, key.code) {
             (LabMode::SpeedReg, KeyCode::Up | KeyCode::Right) => {
@@ -997,11 +982,6 @@ impl App {
                 self.run_design();
                 vec![Action::Lab(LabCommand::Gains(self.gains))]
             }
-            (LabMode::CrossCoupled, KeyCode::Char('s')) if self.cross_too_slow().is_some() => {
-                let text = self.cross_too_slow().unwrap_or_default();
-                self.say(text, true);
-                Vec::new()
-            }
             (LabMode::CrossCoupled, KeyCode::Char('s')) => {
                 self.cross = None;
                 vec![Action::Lab(LabCommand::StartCrossCoupled(
@@ -1016,7 +996,6 @@ impl App {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::backend::link::LinkKind;
 
     fn app() -> App {
         let themes = ThemeSet::load(None);
@@ -1123,28 +1102,5 @@ mod tests {
         c.recording = Some(PathBuf::from("logs/new.csv"));
         c.log_saved(std::path::Path::new("logs/old.csv"), 3);
         assert_eq!(c.recording, Some(PathBuf::from("logs/new.csv")));
-    }
-
-    #[test]
-    fn mode_5_on_a_link_too_slow_for_two_ports_says_the_period_it_needs() {
-        let mut a = app();
-        a.period_s = 0.040;
-        let mut rtt = vec![31.0; 12];
-        a.link = Some(link::check_from(LinkKind::Bluetooth, &mut rtt, 1));
-        key(&mut a, '5');
-        assert_eq!(key(&mut a, 's'), Vec::<Action>::new());
-        let m = a.message.clone().unwrap();
-        assert!(m.error);
-        assert_eq!(
-            m.text,
-            "the cross-coupled test reads B and C each tick: on this Bluetooth link (round \
-             trip 31 ms) a 40 ms loop cannot run it; restart with --period-ms 80"
-        );
-        // At 80 ms it runs.
-        a.period_s = 0.080;
-        assert!(matches!(
-            key(&mut a, 's').as_slice(),
-            [Action::Lab(LabCommand::StartCrossCoupled(_))]
-        ));
     }
 }

@@ -220,8 +220,8 @@ fn open_session(
     ),
     TuiError,
 > {
-    // Modes 1 to 4 read the TUI's port each tick; mode 5 reads B and C, which the App
-    // checks against the link when its test is asked for (App::cross_too_slow).
+    // Modes 1 to 4 read the TUI's port each tick; mode 5 reads B and C, which a brick
+    // reads together in one round trip: the TUI's port tells what the link holds.
     let opened =
         crate::backend::open_for_loop(&opts.backend, SimConfig::default(), period, &[opts.port])?;
     let note = period_note(period, &opened);

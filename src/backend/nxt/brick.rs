@@ -14,6 +14,9 @@ use crate::backend::{
 /// Time-out of a reply: the RWTH toolbox's default (Bluetooth can take 30 ms and more).
 pub const REPLY_TIMEOUT: Duration = Duration::from_millis(1000);
 
+/// How many reads wait for a reset of the RotationCount to be applied (1 ms apart).
+const RESET_POLLS: usize = 50;
+
 /// How often the brick is told to stay awake.
 const KEEPALIVE_EVERY: Duration = Duration::from_secs(30);
 
@@ -220,6 +223,60 @@ impl NxtBackend {
             .map_err(|e| BackendError::Link(format!("READ IO MAP: {e}")))
     }
 
+    /// Two neighbouring ports (A and B, or B and C) in one READ IO MAP: from the first
+    /// block's RotationCount (offset 8) to the second's Overloaded (offset 27), 52 bytes,
+    /// within the 55 the firmware gives over USB. Both are taken at the same instant.
+    fn read_pair(&mut self, first: Port) -> Result<[codec::MotorBlock; 2], BackendError> {
+        const FROM: u16 = iomap::ROTATION_COUNT;
+        const TO: u16 = iomap::OVERLOADED + 1;
+        let count = iomap::BLOCK_LEN + TO - FROM;
+        let reply = self
+            .client
+            .call(&Command::ReadIoMap {
+                module: OUTPUT_MODULE_ID,
+                offset: iomap::BLOCK_LEN * first.index() as u16 + FROM,
+                count,
+            })
+            .map_err(link_err)?;
+        let Reply::IoMapRead { data, .. } = reply else {
+            return Err(BackendError::Link(format!(
+                "READ IO MAP: unexpected reply {reply:?}"
+            )));
+        };
+        if data.len() != usize::from(count) {
+            return Err(BackendError::Link(format!(
+                "READ IO MAP: {} bytes of the two motors' blocks, not {count}",
+                data.len()
+            )));
+        }
+        // Each block's bytes 8..28, in a whole block (the counts before it read as 0).
+        let block = |at: usize| {
+            let mut whole = [0u8; iomap::BLOCK_LEN as usize];
+            let (from, to) = (usize::from(FROM), usize::from(TO));
+            whole[from..to].copy_from_slice(&data[at..at + to - from]);
+            codec::MotorBlock::decode(&whole)
+                .map_err(|e| BackendError::Link(format!("READ IO MAP: {e}")))
+        };
+        Ok([block(0)?, block(usize::from(iomap::BLOCK_LEN))?])
+    }
+
+    /// What a port's block says, noted for its speed and its dead-man.
+    fn state_of(&mut self, port: Port, b: &codec::MotorBlock) -> PortState {
+        self.note_read(port, b.rotation_count);
+        self.actual_pwm[port.index()] = b.actual_speed;
+        PortState {
+            tacho_deg: b.rotation_count,
+            actual_pwm_pct: b.actual_speed,
+            command: OutputCommand {
+                power_pct: b.speed,
+                mode: ModeBits(b.mode),
+                regulation: RegulationMode::from_code(b.reg_mode),
+                run_state: RunState::from_code(b.run_state),
+            },
+            overloaded: b.overloaded,
+        }
+    }
+
     /// Note a port's RotationCount as just read, for its speed.
     fn note_read(&mut self, port: Port, count: i32) {
         let i = port.index();
@@ -347,19 +404,24 @@ impl Backend for NxtBackend {
         // what is applied under speed regulation, while the idle control ramps a stopped
         // motor down, in HOLD, or after a tacho limit (`dOutputMotorIdleControl`).
         let b = self.read_block(port)?;
-        self.note_read(port, b.rotation_count);
-        self.actual_pwm[port.index()] = b.actual_speed;
-        Ok(PortState {
-            tacho_deg: b.rotation_count,
-            actual_pwm_pct: b.actual_speed,
-            command: OutputCommand {
-                power_pct: b.speed,
-                mode: ModeBits(b.mode),
-                regulation: RegulationMode::from_code(b.reg_mode),
-                run_state: RunState::from_code(b.run_state),
-            },
-            overloaded: b.overloaded,
-        })
+        Ok(self.state_of(port, &b))
+    }
+
+    fn read_ports(&mut self, ports: &[Port], out: &mut Vec<PortState>) -> Result<(), BackendError> {
+        out.clear();
+        // Neighbours (B and C, the cross-coupled pair) in one round trip.
+        if let [a, b] = *ports
+            && b.index() == a.index() + 1
+        {
+            let [ba, bb] = self.read_pair(a)?;
+            out.push(self.state_of(a, &ba));
+            out.push(self.state_of(b, &bb));
+            return Ok(());
+        }
+        for &p in ports {
+            out.push(self.read_port(p)?);
+        }
+        Ok(())
     }
 
     fn set_output(&mut self, port: Port, command: &OutputCommand) -> Result<(), BackendError> {
@@ -399,11 +461,28 @@ impl Backend for NxtBackend {
             })
             .map_err(link_err)?
         {
-            Reply::Ok => Ok(()),
-            other => Err(BackendError::Link(format!(
-                "RESETMOTORPOSITION: unexpected reply {other:?}"
-            ))),
+            Reply::Ok => {}
+            other => {
+                return Err(BackendError::Link(format!(
+                    "RESETMOTORPOSITION: unexpected reply {other:?}"
+                )));
+            }
         }
+        // The command only sets UPDATE_RESET_ROTATION_COUNT (`c_cmd.c`); the output
+        // module applies and clears it at its next 1 ms cycle (`cOutputCtrl`). A read
+        // that comes sooner (a fast link) would still see the old count: wait until the
+        // flag is cleared.
+        for _ in 0..RESET_POLLS {
+            let b = self.read_block(port)?;
+            if b.flags & iomap::UPDATE_RESET_ROTATION_COUNT == 0 {
+                self.last_read[port.index()] = None;
+                return Ok(());
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        Err(BackendError::Link(format!(
+            "RESETMOTORPOSITION: port {port}'s RotationCount was not reset within {RESET_POLLS} reads"
+        )))
     }
 
     fn battery_v(&mut self) -> Result<f64, BackendError> {
