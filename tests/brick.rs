@@ -342,3 +342,31 @@ fn b_and_c_cost_one_round_trip_on_bluetooth() {
         "{e}"
     );
 }
+
+#[test]
+fn a_run_after_a_run_starts_from_zero_on_the_same_brick() {
+    // The brick keeps its motors' counts between clients; each run resets RotationCount
+    // and must not read the old count in its first tick (the reset is the firmware's
+    // next millisecond's work).
+    let brick = Brick::start(EmulatorConfig::default());
+    let dir = tempfile::tempdir().unwrap();
+    let first = lab2(dir.path(), "first.csv", &["--backend", &serial(&brick)]);
+    let second = lab2(dir.path(), "second.csv", &["--backend", &serial(&brick)]);
+    let rows = nxtscope::datalog::read_log(&dir.path().join("second.csv")).unwrap();
+    assert_eq!(
+        rows[0].angle_deg, 0.0,
+        "the second run started at {}°",
+        rows[0].angle_deg
+    );
+    assert!(
+        rows.iter().all(|r| r.speed_dps.abs() < 1500.0),
+        "an impossible speed"
+    );
+    for key in ["rise_time_s", "settling_time_s"] {
+        let (a, b) = (
+            first["step"][key].as_f64().unwrap(),
+            second["step"][key].as_f64().unwrap(),
+        );
+        assert!((a - b).abs() <= 0.1 * a, "{key}: {a} then {b}");
+    }
+}
