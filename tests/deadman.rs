@@ -129,3 +129,49 @@ fn a_killed_tui_mid_step_leaves_a_motor_that_stops_by_itself() {
     let (status, _) = tui.finish();
     assert!(!status.success(), "SIGKILL: {status}");
 }
+
+#[test]
+fn a_run_frozen_past_its_dead_man_ends_with_the_reason_instead_of_driving_on() {
+    // A laptop lid closed for a second, or a Ctrl-Z: the process stops, the brick's
+    // dead-man coasts the motor; when the process goes on, its run must not drive the
+    // motor again as if nothing happened.
+    let brick = Brick::start(EmulatorConfig::default());
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("frozen.csv");
+    let mut child = Command::new(EXE)
+        .args([
+            "run",
+            "position",
+            "--setpoint",
+            "100000",
+            "--duration",
+            "20",
+        ])
+        .arg("--backend")
+        .arg(format!("serial:{}", brick.path.display()))
+        .arg("--out")
+        .arg(&out)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(1500));
+    let pid = Pid::from_raw(child.id() as i32);
+    kill(pid, Signal::SIGSTOP).unwrap();
+    std::thread::sleep(Duration::from_millis(1000));
+    kill(pid, Signal::SIGCONT).unwrap();
+    let status = common::wait_exit(&mut child, Duration::from_secs(10));
+    let mut err = String::new();
+    std::io::Read::read_to_string(&mut child.stderr.take().unwrap(), &mut err).unwrap();
+    assert_eq!(status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("the brick's dead-man stopped motor A") && err.contains("the loop stalled"),
+        "{err}"
+    );
+    assert!(err.contains("keep every sample up to the failure"), "{err}");
+    // Whatever the run recorded before the freeze is kept, whole.
+    let rows = nxtscope::datalog::read_log(&out).unwrap();
+    assert!(rows.len() > 50, "{} rows", rows.len());
+    let mut emu = brick.finish();
+    common::assert_stopped(&mut emu, "after the freeze");
+}

@@ -353,6 +353,15 @@ pub enum BackendError {
     /// The link to the brick failed.
     #[error("link to the brick failed: {0}")]
     Link(String),
+    /// The brick's dead-man stopped a motor the loop drives: it ran its tacho limit
+    /// without a new command, so the loop was late (the process was stopped or starved);
+    /// what the loop does after it would not be the experiment.
+    #[error(
+        "the brick's dead-man stopped motor {port} after {limit_deg}° without a new command: \
+         the loop stalled (the process was stopped or starved); the run after it would not \
+         be the experiment"
+    )]
+    DeadMan { port: Port, limit_deg: u32 },
 }
 
 /// A brick with motors: the one interface the engine and the experiments see.

@@ -158,6 +158,9 @@ pub struct NxtBackend {
     last_read: [Option<(i32, Instant)>; 3],
     /// The speed of each port between its last two reads, in deg/s.
     speed_dps: [f64; 3],
+    /// The dead-man tacho limit each running motor was last sent, in degrees (`None`: not
+    /// running, no limit armed).
+    armed_deg: [Option<u32>; 3],
     /// The ActualSpeed last read of each port, written back with each command (the
     /// firmware overwrites it within a ms; a read before that sees this, not a 0).
     actual_pwm: [i8; 3],
@@ -192,6 +195,7 @@ impl NxtBackend {
             last_read: [None; 3],
             speed_dps: [0.0; 3],
             actual_pwm: [0; 3],
+            armed_deg: [None; 3],
             period_s: crate::engine::DEFAULT_PERIOD_S,
             // Until it is read: a fresh set of six AA cells, the fastest a motor runs.
             battery_v: 9.6,
@@ -298,13 +302,14 @@ impl NxtBackend {
     fn send_armed(&mut self, port: Port, command: &OutputCommand) -> Result<(), BackendError> {
         use super::deadman::{Drive, travel_deg};
         let runs = command.mode.contains(ModeBits::MOTORON) && command.run_state != RunState::Idle;
+        let i = port.index();
         if !runs {
+            self.armed_deg[i] = None;
             return self
                 .client
                 .send(&set_output_cmd(port.index() as u8, command))
                 .map_err(link_err);
         }
-        let i = port.index();
         let drive = if command.mode.contains(ModeBits::REGULATED)
             && command.regulation == RegulationMode::MotorSpeed
         {
@@ -317,11 +322,13 @@ impl NxtBackend {
                 battery_v: self.battery_v,
             }
         };
+        let limit_deg = travel_deg(drive, self.speed_dps[i], self.period_s);
+        self.armed_deg[i] = Some(limit_deg);
         let block = codec::MotorBlock {
             tacho_count: 0,
             block_tacho_count: 0,
             rotation_count: 0,
-            tacho_limit: travel_deg(drive, self.speed_dps[i], self.period_s),
+            tacho_limit: limit_deg,
             flags: iomap::UPDATE_RESET_COUNT
                 | iomap::UPDATE_MODE
                 | iomap::UPDATE_SPEED
@@ -416,10 +423,19 @@ impl Backend for NxtBackend {
             let [ba, bb] = self.read_pair(a)?;
             out.push(self.state_of(a, &ba));
             out.push(self.state_of(b, &bb));
-            return Ok(());
+        } else {
+            for &p in ports {
+                out.push(self.read_port(p)?);
+            }
         }
-        for &p in ports {
-            out.push(self.read_port(p)?);
+        // A motor the loop runs that the firmware put into IDLE ran its dead-man limit:
+        // the loop came too late to re-arm it (`dOutputTachoLimitControl`).
+        for (&p, st) in ports.iter().zip(out.iter()) {
+            if let Some(limit_deg) = self.armed_deg[p.index()]
+                && st.command.run_state == RunState::Idle
+            {
+                return Err(BackendError::DeadMan { port: p, limit_deg });
+            }
         }
         Ok(())
     }
@@ -555,6 +571,7 @@ impl Backend for NxtBackend {
                 run_state: RunState::Running,
             },
         ));
+        self.armed_deg = [None; 3];
         let reply = self
             .client
             .call(&set_output_cmd(0xFF, &OutputCommand::COAST))
