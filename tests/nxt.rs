@@ -219,3 +219,26 @@ fn an_unknown_opcode_gets_the_firmwares_status_0xbe() {
     let reply = t.recv(Duration::from_secs(1)).unwrap();
     assert_eq!(reply, vec![0x02, 0x04, 0xBF]);
 }
+
+#[test]
+fn a_second_client_on_a_busy_link_is_told_so() {
+    use nxtscope::backend::nxt::serial::{LinkError, SerialTransport};
+    let brick = Brick::start(EmulatorConfig::default());
+    let first = brick.connect();
+    let start = std::time::Instant::now();
+    let Err(e) = SerialTransport::open(&brick.path) else {
+        panic!("two clients on one link");
+    };
+    assert!(matches!(e, LinkError::Busy { .. }), "{e}");
+    assert!(
+        e.to_string()
+            .ends_with("in use by another program (another nxtscope?) for 3 s: one client at a time on a brick's link"),
+        "{e}"
+    );
+    // It waited for the first client to leave, in case it was on its way out.
+    assert!(start.elapsed() >= Duration::from_secs(3));
+    // Once the first has gone, the link is free at once.
+    drop(first);
+    let mut second = brick.connect();
+    assert!(second.battery_v().unwrap() > 8.0);
+}

@@ -47,6 +47,11 @@ pub enum LinkError {
     Closed { path: PathBuf },
     #[error("{}: garbage on the line: {why}", .path.display())]
     Garbage { path: PathBuf, why: String },
+    #[error(
+        "{}: in use by another program (another nxtscope?) for {waited_s} s: one client at a time on a brick's link",
+        .path.display()
+    )]
+    Busy { path: PathBuf, waited_s: f64 },
 }
 
 /// A way to move telegrams to a brick and back.
@@ -81,6 +86,7 @@ impl SerialTransport {
                 path: path.to_path_buf(),
                 source,
             })?;
+        lock(&file, path)?;
         set_raw(&file).map_err(|source| LinkError::Raw {
             path: path.to_path_buf(),
             source,
@@ -90,6 +96,33 @@ impl SerialTransport {
             file,
             deframer: BtDeframer::default(),
         })
+    }
+}
+
+/// How long a client waits for one that is leaving the link (its last stop in flight).
+const LOCK_WAIT: Duration = Duration::from_secs(3);
+
+/// Take the link for this client alone: an exclusive advisory lock (`flock`) on the
+/// port, which goes with the process, however it ends. Two clients on one serial link
+/// take each other's replies and both fail with time-outs; the second is told instead.
+/// A client that is just leaving (its motors' stop still in flight) is waited for.
+fn lock(file: &File, path: &Path) -> Result<(), LinkError> {
+    let start = Instant::now();
+    loop {
+        match file.try_lock() {
+            Ok(()) => return Ok(()),
+            Err(std::fs::TryLockError::WouldBlock) if start.elapsed() < LOCK_WAIT => {
+                std::thread::sleep(Duration::from_millis(20));
+            }
+            Err(std::fs::TryLockError::WouldBlock) => {
+                return Err(LinkError::Busy {
+                    path: path.to_path_buf(),
+                    waited_s: LOCK_WAIT.as_secs_f64(),
+                });
+            }
+            // A port that cannot be locked (some filesystems) is used without it.
+            Err(std::fs::TryLockError::Error(_)) => return Ok(()),
+        }
     }
 }
 
