@@ -207,9 +207,7 @@ fn what_only_the_simulator_has_is_refused_on_a_brick_by_name() {
     let e = run_err(&["run", "speed-reg", "--backend", &b, "--hold", "3..3.5"]);
     assert_eq!(
         e,
-        format!(
-            "--hold is only for the simulator, not for --backend {b}: --hold (hold the wheel by hand)"
-        )
+        format!("--hold is only for the simulator, not for --backend {b}: hold the wheel by hand")
     );
     let e = run_err(&[
         "run",

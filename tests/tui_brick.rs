@@ -62,6 +62,12 @@ fn d_on_the_virtual_brick_says_hold_it_by_hand_and_the_session_goes_on() {
     tui.wait_for("the simulator-only word", Duration::from_secs(5), |s| {
         bottom(s).contains("the simulator alone can hold the wheel: hold it by hand")
     });
+    // No key offers what the brick cannot do.
+    let keys_line = tui.screen()[H - 1].clone();
+    assert!(
+        keys_line.contains("↑↓ speed") && !keys_line.contains("d hold"),
+        "{keys_line}"
+    );
     let after_d = tui.written();
     // Two seconds on: the screen still updates, the loop still runs at its rate, the
     // motor still turns (the last second's speed in the panel), and no error came.

@@ -9,8 +9,12 @@
 //! telegram per port driven (the output and its dead-man tacho limit), which costs only
 //! its sending. The battery is read in a tick only when the tick has the slack for one
 //! more round trip (`engine`), so it never makes a tick late. The check times the tick's
-//! reads themselves, and the feasible period is `their time (90th percentile) × 1.25`,
-//! rounded up to whole 5 ms: the 25 % is the margin for the link's jitter.
+//! reads themselves. The period `auto` picks, and the one a refusal names, is `their time
+//! (90th percentile) × 1.25`, rounded up to whole 5 ms: the 25 % is the margin for the
+//! link's jitter. A period asked for is refused only below `their median time × 1.1`,
+//! where the reads cannot fit in it at all: between the two it runs, and its overruns are
+//! counted. So a period once named by a refusal is never refused the next time because
+//! a few round trips came late on a busy machine.
 
 use std::fmt;
 use std::str::FromStr;
@@ -21,8 +25,11 @@ use super::{Backend, BackendError, BackendSpec, Port};
 /// How many round trips are timed before a run.
 pub const PROBE_ROUND_TRIPS: usize = 12;
 
-/// The margin over the measured I/O of a tick.
+/// The margin over the measured I/O of a tick (its 90th percentile) for `auto`.
 const MARGIN: f64 = 1.25;
+
+/// The margin over the tick's median I/O below which a period is refused.
+const FLOOR_MARGIN: f64 = 1.1;
 
 /// The control period asked for: a number of milliseconds, or the smallest the link holds.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -107,8 +114,10 @@ pub struct LinkCheck {
     pub rtt_ms_p90: f64,
     /// Ports read in each tick.
     pub ports: usize,
-    /// The smallest control period this link holds, in ms.
+    /// The period this link holds with its jitter's margin, in ms (what `auto` picks).
     pub min_period_ms: f64,
+    /// The shortest period the reads fit in at all, in ms: a shorter one is refused.
+    pub floor_ms: f64,
 }
 
 /// The loop does not fit the link.
@@ -161,15 +170,17 @@ pub fn check_from(kind: LinkKind, rtt_ms: &mut [f64], ports: usize) -> LinkCheck
         rtt_ms_p90: p90,
         ports,
         min_period_ms: min_period_ms(p90),
+        floor_ms: p50 * FLOOR_MARGIN,
     }
 }
 
-/// The period to run at: `choice`, if the link holds it; for `Auto` the labs' 20 ms if
-/// the link holds it, else the smallest it holds.
+/// The period to run at: `choice`, unless the tick's reads cannot fit in it at all (below
+/// [`LinkCheck::floor_ms`]); for `Auto` the labs' 20 ms if the link holds it, else the
+/// smallest it holds with its margin.
 pub fn choose(choice: PeriodChoice, check: &LinkCheck) -> Result<f64, PeriodTooShort> {
     match choice {
         PeriodChoice::Auto => Ok(check.min_period_ms.max(20.0)),
-        PeriodChoice::Ms(ms) if ms >= check.min_period_ms => Ok(ms),
+        PeriodChoice::Ms(ms) if ms >= check.floor_ms => Ok(ms),
         PeriodChoice::Ms(ms) => Err(PeriodTooShort {
             period_ms: ms,
             check: *check,
@@ -219,6 +230,25 @@ mod tests {
         );
         assert_eq!(choose(PeriodChoice::Auto, &check), Ok(40.0));
         assert_eq!(choose(PeriodChoice::Ms(50.0), &check), Ok(50.0));
+        // The median is 30.9 ms: 33.99 ms is the floor. 35 ms runs (tight: its overruns
+        // are counted), 33 does not.
+        assert!((check.floor_ms - 33.99).abs() < 1e-9);
+        assert_eq!(choose(PeriodChoice::Ms(35.0), &check), Ok(35.0));
+        assert!(choose(PeriodChoice::Ms(33.0), &check).is_err());
+    }
+
+    #[test]
+    fn a_period_named_by_a_refusal_is_not_refused_next_time_on_a_busier_machine() {
+        // Told 40 ms on a quiet link…
+        let mut quiet = vec![30.5, 30.6, 30.7, 30.8, 30.9, 31.0, 31.1, 31.0, 30.6, 30.7];
+        let q = check_from(LinkKind::Bluetooth, &mut quiet, 1);
+        assert_eq!(q.min_period_ms, 40.0);
+        // …then a busier machine puts a few round trips at 36 ms: auto would now say 50,
+        // but the 40 the student was told still runs.
+        let mut busy = vec![30.5, 30.6, 30.7, 30.8, 36.1, 31.0, 31.1, 36.3, 30.6, 36.2];
+        let b = check_from(LinkKind::Bluetooth, &mut busy, 1);
+        assert_eq!(b.min_period_ms, 50.0);
+        assert_eq!(choose(PeriodChoice::Ms(40.0), &b), Ok(40.0));
     }
 
     #[test]

@@ -297,6 +297,8 @@ pub struct Opened {
     pub backend: Box<dyn Backend>,
     /// The control period, in seconds: the one asked for, or for `auto` the one picked.
     pub period_s: f64,
+    /// The same, in ms, as asked for or picked (no round trip through seconds).
+    pub period_ms: f64,
     /// What the round trips measured before the run (a brick only).
     pub link: Option<link::LinkCheck>,
 }
@@ -329,6 +331,7 @@ pub fn open_for_loop(
         return Ok(Opened {
             backend,
             period_s: ms / 1e3,
+            period_ms: ms,
             link: None,
         });
     };
@@ -337,6 +340,7 @@ pub fn open_for_loop(
     Ok(Opened {
         backend,
         period_s: ms / 1e3,
+        period_ms: ms,
         link: Some(check),
     })
 }

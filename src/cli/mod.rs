@@ -704,7 +704,7 @@ pub enum CliError {
     #[error(
         "{} only for the simulator, not for --backend {backend}: {}",
         if .options.len() == 1 { format!("{} is", .options[0].0) } else { format!("{} are", .options.iter().map(|o| o.0).collect::<Vec<_>>().join(", ")) },
-        .options.iter().map(|o| format!("{} ({})", o.0, o.1)).collect::<Vec<_>>().join("; ")
+        if .options.len() == 1 { .options[0].1.to_string() } else { .options.iter().map(|o| format!("{} ({})", o.0, o.1)).collect::<Vec<_>>().join("; ") }
     )]
     SimOnly {
         backend: BackendSpec,

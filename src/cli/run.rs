@@ -220,13 +220,20 @@ pub(super) fn run_experiment(cmd: RunCommand, stdout: &mut dyn Write) -> Result<
         // A figure name that cannot be written is said before the motor moves.
         crate::figure::check_out(f)?;
     }
-    if let PeriodChoice::Ms(ms) = c.period_ms
-        && !(ms.is_finite() && ms >= 1.0)
-    {
-        return Err(CliError::BadArg {
-            name: "period-ms",
-            why: format!("{ms} ms: the period must be at least 1 ms"),
-        });
+    if let PeriodChoice::Ms(ms) = c.period_ms {
+        if !(ms.is_finite() && (1.0..=1000.0).contains(&ms)) {
+            return Err(CliError::BadArg {
+                name: "period-ms",
+                why: format!("{ms} ms: a run's loop runs at 1 to 1000 ms"),
+            });
+        }
+        // Said before the brick is opened and anything is written.
+        if ms / 1000.0 > duration_s {
+            return Err(CliError::BadArg {
+                name: "period-ms",
+                why: format!("{ms} ms is longer than the run ({duration_s} s)"),
+            });
+        }
     }
     // A brick is the brick it is: what only the simulator can change is refused, named.
     let given = c.sim_only_given();
@@ -266,7 +273,7 @@ pub(super) fn run_experiment(cmd: RunCommand, stdout: &mut dyn Write) -> Result<
         crate::backend::open_for_loop(&c.backend, sim_config, c.period_ms, &experiment.ports())?;
     let mut brick = opened.backend;
     let pace = Pace {
-        period_ms: opened.period_s * 1e3,
+        period_ms: opened.period_ms,
         // Any brick lives in real time: only the simulator can run in virtual time.
         realtime: c.realtime || !brick.info().simulated,
         simulated: brick.info().simulated,
@@ -368,10 +375,11 @@ pub(super) fn run_experiment(cmd: RunCommand, stdout: &mut dyn Write) -> Result<
     sidecar.ports = experiment.ports();
     sidecar.params = experiment.params();
     sidecar.params["duration_s"] = json!(duration_s);
+    // On a brick, the battery it measured; the rest is the simulator's alone.
     sidecar.params["battery_v"] = json!(pace.battery_v);
-    sidecar.params["friction"] = json!(c.friction);
-    sidecar.params["noise_deg"] = json!(c.noise_deg());
     if pace.simulated {
+        sidecar.params["friction"] = json!(c.friction);
+        sidecar.params["noise_deg"] = json!(c.noise_deg());
         sidecar.params["link_delay_ms"] = json!(c.link_delay_ms.unwrap_or(0));
     }
     sidecar.params["hold_s"] = json!(
@@ -417,6 +425,13 @@ pub(super) fn run_experiment(cmd: RunCommand, stdout: &mut dyn Write) -> Result<
         Err(e) => {
             sidecar.results = json!({ "error": e.to_string(), "samples": rows });
             merge(&mut sidecar.results, &experiment.results());
+            // The link as it was, for whoever reads why the run failed.
+            if let Some(l) = brick.link_stats() {
+                sidecar.results["link"] = json!(l);
+            }
+            if let Some(check) = &pace.link {
+                sidecar.results["link_check"] = json!(check);
+            }
         }
     }
     datalog::write_sidecar(&sidecar_path, &sidecar)?;

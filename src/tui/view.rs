@@ -1093,8 +1093,12 @@ fn draw_keys(app: &App, f: &mut Frame, area: Rect) {
                 "k play/pause  < > speed  [ ] ±5 s  Home End  space freeze  ? help  q quit"
             }
         },
-        LabMode::SpeedReg => {
+        LabMode::SpeedReg if app.simulated => {
             "↑↓ speed  d hold  space freeze  +- time  w record  p figure  ? help  q quit"
+        }
+        // On a brick the wheel is held by hand: no key offers it.
+        LabMode::SpeedReg => {
+            "↑↓ speed  space freeze  +- time  w record  p figure  1-5 mode  ? help  q quit"
         }
         LabMode::Position => {
             "↑↓ select ←→ adjust ⏎ type/apply s step r relay z Z-N a apply w rec ? help q quit"
