@@ -543,6 +543,7 @@ mod tests {
         Opened {
             backend: Box::new(SimBrick::new(SimConfig::default()).unwrap()),
             period_s,
+            period_ms: period_s * 1e3,
             link,
         }
     }
