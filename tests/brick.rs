@@ -51,6 +51,7 @@ fn on_sim(dir: &std::path::Path, name: &str, period_ms: &str, delay_ms: u32) -> 
 
 #[test]
 fn a_run_on_a_brick_goes_on_the_wall_clock_without_being_asked() {
+    let _one_at_a_time = common::realtime_lock();
     let brick = Brick::start(EmulatorConfig::default());
     let dir = tempfile::tempdir().unwrap();
     let start = Instant::now();
@@ -88,6 +89,7 @@ fn a_run_on_a_brick_goes_on_the_wall_clock_without_being_asked() {
 
 #[test]
 fn the_readable_summary_says_wall_clock_brick() {
+    let _one_at_a_time = common::realtime_lock();
     let brick = Brick::start(EmulatorConfig::default());
     let dir = tempfile::tempdir().unwrap();
     let argv = [
@@ -115,6 +117,7 @@ fn the_readable_summary_says_wall_clock_brick() {
 
 #[test]
 fn a_slow_link_refuses_a_20_ms_loop_naming_the_period_it_holds() {
+    let _one_at_a_time = common::realtime_lock();
     let brick = Brick::start(EmulatorConfig {
         link_profile: LinkProfile::Bluetooth,
         ..EmulatorConfig::default()
@@ -150,6 +153,7 @@ fn a_slow_link_refuses_a_20_ms_loop_naming_the_period_it_holds() {
 
 #[test]
 fn auto_picks_the_period_the_link_holds_and_the_step_agrees_with_the_simulator() {
+    let _one_at_a_time = common::realtime_lock();
     let brick = Brick::start(EmulatorConfig {
         link_profile: LinkProfile::Bluetooth,
         ..EmulatorConfig::default()
@@ -202,6 +206,7 @@ fn auto_picks_the_period_the_link_holds_and_the_step_agrees_with_the_simulator()
 
 #[test]
 fn what_only_the_simulator_has_is_refused_on_a_brick_by_name() {
+    let _one_at_a_time = common::realtime_lock();
     let brick = Brick::start(EmulatorConfig::default());
     let b = serial(&brick);
     let e = run_err(&["run", "speed-reg", "--backend", &b, "--hold", "3..3.5"]);
@@ -239,6 +244,7 @@ fn what_only_the_simulator_has_is_refused_on_a_brick_by_name() {
 
 #[test]
 fn overruns_are_counted_when_the_link_slows_down_mid_run() {
+    let _one_at_a_time = common::realtime_lock();
     use std::sync::atomic::Ordering;
     let brick = Brick::start(EmulatorConfig::default());
     let dir = tempfile::tempdir().unwrap();
@@ -269,6 +275,7 @@ fn overruns_are_counted_when_the_link_slows_down_mid_run() {
 
 #[test]
 fn cross_coupled_and_lab_1_on_a_brick_match_the_simulator() {
+    let _one_at_a_time = common::realtime_lock();
     let brick = Brick::start(EmulatorConfig::default());
     let dir = tempfile::tempdir().unwrap();
     let run = |backend: &str, exp: &[&str], name: &str| {
@@ -283,16 +290,25 @@ fn cross_coupled_and_lab_1_on_a_brick_match_the_simulator() {
     // instant, as the simulator reads them), and each re-armed by its dead-man.
     let on_brick = run(&b, &["cross-coupled"], "cc-brick.csv");
     let on_sim = run("sim", &["cross-coupled"], "cc-sim.csv");
-    for key in ["without", "with"] {
-        let (eb, es) = (
-            on_brick[key]["e_rms_dps"].as_f64().unwrap(),
-            on_sim[key]["e_rms_dps"].as_f64().unwrap(),
-        );
-        assert!(
-            (eb - es).abs() <= 0.15 * es,
-            "{key}: E rms {eb} on the brick, {es} on the sim"
-        );
-    }
+    let e = |v: &serde_json::Value, key: &str| v[key]["e_rms_dps"].as_f64().unwrap();
+    // Without coupling E is the two motors' difference in gain: the same on both.
+    let (wb, ws) = (e(&on_brick, "without"), e(&on_sim, "without"));
+    assert!(
+        (wb - ws).abs() <= 0.15 * ws,
+        "without: E rms {wb} on the brick, {ws} on the sim"
+    );
+    // With it, E is what is left of that (0.30 of it on the simulator); on the wall clock
+    // the ticks' jitter adds to the 50 deg/s steps of a 1° encoder over 20 ms, run to
+    // run (8 to 12 deg/s measured on a loaded machine).
+    let (cb, cs) = (e(&on_brick, "with"), e(&on_sim, "with"));
+    assert!(
+        cb <= 0.45 * wb,
+        "with: E rms {cb} on the brick against {wb} without"
+    );
+    assert!(
+        (cb - cs).abs() <= 0.4 * cs,
+        "with: E rms {cb} on the brick, {cs} on the sim"
+    );
     // The runs start from a RotationCount the firmware has really reset: both motors
     // read 0 at the first tick (a read sooner than the firmware's next ms would not).
     let rows = nxtscope::datalog::read_log(&dir.path().join("cc-brick.csv")).unwrap();
@@ -326,6 +342,7 @@ fn cross_coupled_and_lab_1_on_a_brick_match_the_simulator() {
 
 #[test]
 fn b_and_c_cost_one_round_trip_on_bluetooth() {
+    let _one_at_a_time = common::realtime_lock();
     let brick = Brick::start(EmulatorConfig {
         link_profile: LinkProfile::Bluetooth,
         ..EmulatorConfig::default()
@@ -350,6 +367,7 @@ fn b_and_c_cost_one_round_trip_on_bluetooth() {
 
 #[test]
 fn a_run_after_a_run_starts_from_zero_on_the_same_brick() {
+    let _one_at_a_time = common::realtime_lock();
     // The brick keeps its motors' counts between clients; each run resets RotationCount
     // and must not read the old count in its first tick (the reset is the firmware's
     // next millisecond's work).

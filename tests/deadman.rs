@@ -60,6 +60,7 @@ fn sigkill(child: &mut Child) -> Instant {
 
 #[test]
 fn a_killed_headless_lab_1_run_leaves_a_motor_that_stops_by_itself() {
+    let _one_at_a_time = common::realtime_lock();
     let brick = Brick::start(EmulatorConfig::default());
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("speed.csv");
@@ -95,6 +96,7 @@ fn a_killed_headless_lab_1_run_leaves_a_motor_that_stops_by_itself() {
 
 #[test]
 fn a_killed_tui_mid_step_leaves_a_motor_that_stops_by_itself() {
+    let _one_at_a_time = common::realtime_lock();
     let brick = Brick::start(EmulatorConfig::default());
     let dir = tempfile::tempdir().unwrap();
     let args = [
@@ -132,6 +134,7 @@ fn a_killed_tui_mid_step_leaves_a_motor_that_stops_by_itself() {
 
 #[test]
 fn a_run_frozen_past_its_dead_man_ends_with_the_reason_instead_of_driving_on() {
+    let _one_at_a_time = common::realtime_lock();
     // A laptop lid closed for a second, or a Ctrl-Z: the process stops, the brick's
     // dead-man coasts the motor; when the process goes on, its run must not drive the
     // motor again as if nothing happened.

@@ -19,6 +19,7 @@ use nxtscope::experiment::PositionExperiment;
 
 #[test]
 fn lab_2_on_the_virtual_brick_matches_the_in_process_simulator() {
+    let _one_at_a_time = common::realtime_lock();
     let brick = Brick::start(EmulatorConfig::default());
     let mut nxt = brick.connect();
     let on_brick = common::lab2_step(&common::lab2_run(&mut nxt, Clock::Real, 2.0));

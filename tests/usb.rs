@@ -57,6 +57,7 @@ fn link(e: NxtError) -> LinkError {
 
 #[test]
 fn lab_2_over_fake_usb_matches_the_in_process_simulator() {
+    let _one_at_a_time = common::realtime_lock();
     let dev = fake(FakeFaults::default());
     let mut nxt = connect(&dev);
     let on_usb = common::lab2_step(&common::lab2_run(&mut nxt, Clock::Real, 2.0));

@@ -313,3 +313,12 @@ pub fn lab2_step(samples: &[nxtscope::datalog::Sample]) -> nxtscope::control::me
     let a: Vec<f64> = samples.iter().map(|s| s.angle_deg).collect();
     nxtscope::control::metrics::step_metrics(&t, &a, 0.0, 0.0, 500.0, 0.02).unwrap()
 }
+
+/// Held by each test of a binary that runs a loop on the wall clock and judges its
+/// timing or its step: one at a time, so that the loops of parallel tests do not starve
+/// each other on a 2-core machine (a poisoned lock, from a failed test, still locks).
+pub fn realtime_lock() -> std::sync::MutexGuard<'static, ()> {
+    static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    LOCK.lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+}
