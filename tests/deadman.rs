@@ -99,12 +99,7 @@ fn a_killed_tui_mid_step_leaves_a_motor_that_stops_by_itself() {
     let _one_at_a_time = common::realtime_lock();
     let brick = Brick::start(EmulatorConfig::default());
     let dir = tempfile::tempdir().unwrap();
-    let args = [
-        "--backend".to_string(),
-        format!("serial:{}", brick.path.display()),
-        "--logs".to_string(),
-        dir.path().display().to_string(),
-    ];
+    let args = common::tui_args(&brick.path, dir.path());
     let mut tui = common::TuiInPty::start(&args, None);
     std::thread::sleep(Duration::from_millis(1500));
     // Lab 2's 500° step: at full power for its first few tenths of a second.

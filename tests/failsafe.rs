@@ -143,12 +143,7 @@ fn tui_quit_stops_the_motors(keys: &[u8], how: &str) {
 fn tui_ends_with_the_motors_stopped(keys: &[u8], how: &str, panic_after_s: Option<f64>) {
     let brick = Brick::start(EmulatorConfig::default());
     let dir = tempfile::tempdir().unwrap();
-    let args = [
-        "--backend".to_string(),
-        format!("serial:{}", brick.path.display()),
-        "--logs".to_string(),
-        dir.path().display().to_string(),
-    ];
+    let args = common::tui_args(&brick.path, dir.path());
     let mut tui = common::TuiInPty::start(&args, panic_after_s);
     std::thread::sleep(Duration::from_millis(1500));
     tui.keys(b"s");

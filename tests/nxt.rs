@@ -12,7 +12,7 @@ use common::Brick;
 use nxtscope::backend::nxt::codec::{Command, Reply};
 use nxtscope::backend::nxt::emulate::EmulatorConfig;
 use nxtscope::backend::sim::{SimBrick, SimConfig};
-use nxtscope::backend::{Backend, OutputCommand, Port, RunState};
+use nxtscope::backend::{Backend, Port, RunState};
 use nxtscope::control::pid::{PidConfig, PidGains};
 use nxtscope::engine::{self, Clock, EngineConfig, EngineError, MemorySink, SampleSink};
 use nxtscope::experiment::PositionExperiment;
@@ -69,14 +69,7 @@ fn the_virtual_brick_answers_with_the_firmwares_status_codes() {
     }
     // Speed regulation reads ActualSpeed through the IO map; each 20 ms "tick" ends
     // with the dead-man re-armed, as the engine's do.
-    nxt.set_output(Port::B, &OutputCommand::speed_regulated(50))
-        .unwrap();
-    for _ in 0..20 {
-        std::thread::sleep(Duration::from_millis(20));
-        nxt.read_port(Port::B).unwrap();
-        nxt.end_tick().unwrap();
-    }
-    let st = nxt.read_port(Port::B).unwrap();
+    let st = common::regulate_b(&mut nxt, 20);
     assert!(st.actual_pwm_pct > 30, "{st:?}");
     assert_eq!(st.command.run_state, RunState::Running);
     // A host that stops re-arming it: the motor stops by itself, within its limit.

@@ -35,20 +35,11 @@ fn header_rate_hz(s: &[String]) -> Option<f64> {
     head[..end].split_whitespace().last()?.parse().ok()
 }
 
-fn args(link: &Path, logs: &Path) -> Vec<String> {
-    vec![
-        "--backend".to_string(),
-        format!("serial:{}", link.display()),
-        "--logs".to_string(),
-        logs.display().to_string(),
-    ]
-}
-
 #[test]
 fn d_on_the_virtual_brick_says_hold_it_by_hand_and_the_session_goes_on() {
     let brick = Brick::start(EmulatorConfig::default());
     let dir = tempfile::tempdir().unwrap();
-    let mut tui = common::TuiInPty::start(&args(&brick.path, dir.path()), None);
+    let mut tui = common::TuiInPty::start(&common::tui_args(&brick.path, dir.path()), None);
     // Mode 1: the firmware regulates the motor at 50 %.
     tui.wait_for("the loop's rate", Duration::from_secs(15), |s| {
         header_rate_hz(s).is_some_and(|r| r > 30.0)
@@ -132,7 +123,7 @@ fn a_link_that_drops_while_recording_saves_the_log_and_r_starts_afresh() {
         ..EmulatorConfig::default()
     });
     point(&link, &first.path);
-    let mut tui = common::TuiInPty::start(&args(&link, &logs), None);
+    let mut tui = common::TuiInPty::start(&common::tui_args(&link, &logs), None);
     tui.wait_for("the loop's rate", Duration::from_secs(15), |s| {
         header_rate_hz(s).is_some_and(|r| r > 30.0)
     });
@@ -236,7 +227,7 @@ fn a_period_the_link_cannot_hold_is_refused_before_the_terminal_is_taken() {
         ..EmulatorConfig::default()
     });
     let dir = tempfile::tempdir().unwrap();
-    let tui = common::TuiInPty::start(&args(&brick.path, dir.path()), None);
+    let tui = common::TuiInPty::start(&common::tui_args(&brick.path, dir.path()), None);
     let (status, text) = tui.finish();
     assert_eq!(status.code(), Some(1), "{text}");
     assert!(

@@ -16,7 +16,7 @@ use nxtscope::backend::nxt::usb::{
 };
 use nxtscope::backend::nxt::usb_fake::{FakeFaults, FakeUsbNxt};
 use nxtscope::backend::sim::{SimBrick, SimConfig};
-use nxtscope::backend::{Backend, OutputCommand, Port, RunState};
+use nxtscope::backend::{Backend, Port, RunState};
 use nxtscope::control::pid::{PidConfig, PidGains};
 use nxtscope::engine::{self, Clock, EngineConfig, EngineError, MemorySink, SampleSink};
 use nxtscope::experiment::PositionExperiment;
@@ -329,15 +329,7 @@ fn wrong_endpoints_are_invalid() {
     assert_eq!(dev.telegrams(), 0);
     // The right ones work, and speed regulation (READ IO MAP) goes through too.
     let mut nxt = connect(&dev);
-    nxt.set_output(Port::B, &OutputCommand::speed_regulated(50))
-        .unwrap();
-    // 20 ms ticks, each ending with the dead-man re-armed, as the engine's do.
-    for _ in 0..15 {
-        std::thread::sleep(Duration::from_millis(20));
-        nxt.read_port(Port::B).unwrap();
-        nxt.end_tick().unwrap();
-    }
-    let st = nxt.read_port(Port::B).unwrap();
+    let st = common::regulate_b(&mut nxt, 15);
     assert!(st.actual_pwm_pct > 30, "{st:?}");
     nxt.stop_all().unwrap();
 }

@@ -322,3 +322,30 @@ pub fn realtime_lock() -> std::sync::MutexGuard<'static, ()> {
     LOCK.lock()
         .unwrap_or_else(std::sync::PoisonError::into_inner)
 }
+
+/// The TUI's arguments for the brick at `link`, recording into `logs`.
+pub fn tui_args(link: &Path, logs: &Path) -> Vec<String> {
+    vec![
+        "--backend".to_string(),
+        format!("serial:{}", link.display()),
+        "--logs".to_string(),
+        logs.display().to_string(),
+    ]
+}
+
+/// Run port B under the firmware's speed regulation at 50 for `ticks` ticks of 20 ms,
+/// each ending with the dead-man re-armed, as the engine's do; its state after them.
+pub fn regulate_b(
+    nxt: &mut nxtscope::backend::nxt::brick::NxtBackend,
+    ticks: usize,
+) -> nxtscope::backend::PortState {
+    use nxtscope::backend::{Backend, OutputCommand, Port};
+    nxt.set_output(Port::B, &OutputCommand::speed_regulated(50))
+        .unwrap();
+    for _ in 0..ticks {
+        std::thread::sleep(std::time::Duration::from_millis(20));
+        nxt.read_port(Port::B).unwrap();
+        nxt.end_tick().unwrap();
+    }
+    nxt.read_port(Port::B).unwrap()
+}
