@@ -140,6 +140,14 @@ pub enum EngineError {
         #[source]
         source: DatalogError,
     },
+    #[error(
+        "the run ended at t = {t_s:.3} s, but stopping the motors failed ({source}): they may still run"
+    )]
+    StopUnconfirmed {
+        t_s: f64,
+        #[source]
+        source: BackendError,
+    },
     #[error("{first}; stopping the motors failed too ({stop}): they may still run")]
     StopFailed {
         first: Box<EngineError>,
@@ -452,8 +460,10 @@ pub fn run_controlled(
     }
     let report = match (result, stopped) {
         (Ok(r), Ok(())) => r,
+        // The run went well but its final stop did not reach the brick: the motors may
+        // still run, and the message must say so.
         (Ok(r), Err(source)) => {
-            return Err(EngineError::Backend {
+            return Err(EngineError::StopUnconfirmed {
                 t_s: r.end_s,
                 source,
             });

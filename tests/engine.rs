@@ -327,3 +327,56 @@ fn a_port_the_experiment_stops_driving_is_left_stopped_at_once() {
         "coasted at the switch, not at the end"
     );
 }
+
+/// A simulated brick whose link dies just when the motors are to be stopped.
+struct StopFails {
+    sim: SimBrick,
+}
+
+impl Backend for StopFails {
+    fn info(&self) -> BackendInfo {
+        self.sim.info()
+    }
+    fn advance_to(&mut self, t_s: f64) -> Result<(), BackendError> {
+        self.sim.advance_to(t_s)
+    }
+    fn read_port(&mut self, port: Port) -> Result<PortState, BackendError> {
+        self.sim.read_port(port)
+    }
+    fn set_output(&mut self, port: Port, command: &OutputCommand) -> Result<(), BackendError> {
+        self.sim.set_output(port, command)
+    }
+    fn reset_tacho(&mut self, port: Port) -> Result<(), BackendError> {
+        self.sim.reset_tacho(port)
+    }
+    fn battery_v(&mut self) -> Result<f64, BackendError> {
+        self.sim.battery_v()
+    }
+    fn stop_all(&mut self) -> Result<(), BackendError> {
+        Err(BackendError::Link(
+            "SETOUTPUTSTATE: no reply within 1000 ms".to_string(),
+        ))
+    }
+}
+
+#[test]
+fn a_run_whose_final_stop_fails_says_the_motors_may_still_run() {
+    let mut brick = StopFails {
+        sim: SimBrick::new(SimConfig::default()).unwrap(),
+    };
+    let mut exp = StepExperiment::new(Port::A, 100).unwrap();
+    let config = EngineConfig::new(0.02, 1.0, Clock::Virtual);
+    let mut mem = MemorySink::default();
+    let err = {
+        let mut sinks: [&mut dyn SampleSink; 1] = [&mut mem];
+        engine::run(&mut brick, &mut exp, &config, &mut sinks).unwrap_err()
+    };
+    assert!(matches!(err, EngineError::StopUnconfirmed { .. }), "{err}");
+    assert_eq!(
+        err.to_string(),
+        "the run ended at t = 1.000 s, but stopping the motors failed (link to the brick \
+         failed: SETOUTPUTSTATE: no reply within 1000 ms): they may still run"
+    );
+    // The whole run was recorded before the stop.
+    assert_eq!(mem.0.len(), 51);
+}
