@@ -41,19 +41,72 @@ pub enum Clock {
     Real,
 }
 
-/// A flag that Ctrl-C (SIGINT), SIGTERM and SIGHUP (an SSH session that drops) set:
-/// a run given it as its [`EngineConfig::stop`] ends at the next tick, and the engine
-/// then stops the motors and flushes the datalog.
+/// The signals that end a run (or the TUI) at its next tick, the motors stopped and the
+/// datalog flushed: Ctrl-C (SIGINT), SIGTERM, SIGHUP (an SSH session that drops), Ctrl-\
+/// (SIGQUIT, whose default would dump core with the motors running) and Ctrl-Z
+/// (SIGTSTP, whose default would suspend the process with the motors running: nxtscope
+/// ends the run instead, and says so).
+pub const STOP_SIGNALS: [i32; 5] = [
+    signal_hook::consts::SIGINT,
+    signal_hook::consts::SIGTERM,
+    signal_hook::consts::SIGHUP,
+    signal_hook::consts::SIGQUIT,
+    signal_hook::consts::SIGTSTP,
+];
+
+/// The last of [`STOP_SIGNALS`] that arrived (0: none), for the exit code and the message.
+fn last_stop_signal() -> &'static Arc<std::sync::atomic::AtomicUsize> {
+    static LAST: std::sync::OnceLock<Arc<std::sync::atomic::AtomicUsize>> =
+        std::sync::OnceLock::new();
+    LAST.get_or_init(|| Arc::new(std::sync::atomic::AtomicUsize::new(0)))
+}
+
+/// The stop signal that arrived, if one did (its number).
+pub fn stop_signal() -> Option<i32> {
+    match last_stop_signal().load(Ordering::Relaxed) {
+        0 => None,
+        n => i32::try_from(n).ok(),
+    }
+}
+
+/// A signal's name, for messages: "SIGTERM".
+pub fn signal_name(sig: i32) -> String {
+    match sig {
+        signal_hook::consts::SIGINT => "SIGINT (Ctrl-C)".to_string(),
+        signal_hook::consts::SIGTERM => "SIGTERM".to_string(),
+        signal_hook::consts::SIGHUP => "SIGHUP (the terminal hung up)".to_string(),
+        signal_hook::consts::SIGQUIT => "SIGQUIT (Ctrl-\\)".to_string(),
+        signal_hook::consts::SIGTSTP => "SIGTSTP (Ctrl-Z)".to_string(),
+        n => format!("signal {n}"),
+    }
+}
+
+/// A flag that every one of [`STOP_SIGNALS`] sets (and records, [`stop_signal`]): a run
+/// given it as its [`EngineConfig::stop`] ends at the next tick, and the engine then stops
+/// the motors and flushes the datalog.
 pub fn stop_on_signals() -> std::io::Result<Arc<AtomicBool>> {
     let flag = Arc::new(AtomicBool::new(false));
-    for sig in [
-        signal_hook::consts::SIGINT,
-        signal_hook::consts::SIGTERM,
-        signal_hook::consts::SIGHUP,
-    ] {
+    for sig in STOP_SIGNALS {
         signal_hook::flag::register(sig, Arc::clone(&flag))?;
+        signal_hook::flag::register_usize(
+            sig,
+            Arc::clone(last_stop_signal()),
+            usize::try_from(sig).unwrap_or(0),
+        )?;
     }
     Ok(flag)
+}
+
+/// Keep the signals that would kill the process in the middle of a write from doing so:
+/// SIGXFSZ (a file-size limit reached: the write then fails with EFBIG, and the run ends
+/// through its datalog error, its motors stopped) and SIGPIPE (a closed pipe: the write
+/// fails with EPIPE). The binary calls this first thing.
+pub fn survive_write_signals() -> std::io::Result<()> {
+    for sig in [signal_hook::consts::SIGXFSZ, signal_hook::consts::SIGPIPE] {
+        // A handler that does nothing replaces the default action (terminate).
+        signal_hook::flag::register(sig, Arc::new(AtomicBool::new(false)))?;
+    }
+    Ok(())
 }
 
 /// The loop's health while it runs, shared with whoever watches it (the TUI's header):

@@ -57,7 +57,8 @@ fn signal_stops_the_motors(sig: Signal) {
     );
     kill(Pid::from_raw(child.id() as i32), sig).unwrap();
     let status = common::wait_exit(&mut child, Duration::from_secs(10));
-    assert_eq!(status.code(), Some(130), "{sig}: exit status");
+    // The conventional 128 + the signal's number.
+    assert_eq!(status.code(), Some(128 + sig as i32), "{sig}: exit status");
     let mut err = String::new();
     child
         .stderr
@@ -65,7 +66,10 @@ fn signal_stops_the_motors(sig: Signal) {
         .unwrap()
         .read_to_string(&mut err)
         .unwrap();
-    assert!(err.contains("stopped early by a signal"), "{err}");
+    assert!(
+        err.contains(&format!("stopped early by {sig}")) && err.contains("the motors were stopped"),
+        "{err}"
+    );
     // Every sample up to the stop is in the log, and it reads back.
     let rows = nxtscope::datalog::read_log(&out).unwrap();
     assert!(rows.len() > 25);
@@ -86,6 +90,71 @@ fn sighup_stops_the_motors() {
 #[test]
 fn ctrl_c_stops_the_motors() {
     signal_stops_the_motors(Signal::SIGINT);
+}
+
+#[test]
+fn ctrl_backslash_stops_the_motors() {
+    // SIGQUIT's default would dump core with the motor at full power.
+    signal_stops_the_motors(Signal::SIGQUIT);
+}
+
+#[test]
+fn ctrl_z_stops_the_motors_instead_of_suspending_them_running() {
+    // SIGTSTP's default would suspend the process with the motor at full power.
+    signal_stops_the_motors(Signal::SIGTSTP);
+}
+
+#[test]
+fn a_file_size_limit_fails_the_run_through_its_datalog_with_the_motors_stopped() {
+    use std::os::unix::process::CommandExt;
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("limited.csv");
+    let brick = Brick::start(EmulatorConfig::default());
+    let mut cmd = Command::new(EXE);
+    cmd.args([
+        "run",
+        "position",
+        "--setpoint",
+        "20000",
+        "--duration",
+        "10",
+        "--backend",
+    ])
+    .arg(format!("serial:{}", brick.path.display()))
+    .arg("--out")
+    .arg(&out)
+    .stdout(Stdio::null())
+    .stderr(Stdio::piped());
+    // SAFETY: setrlimit is async-signal-safe, and the closure touches nothing but the
+    // child's own limit (a local struct).
+    unsafe {
+        cmd.pre_exec(|| {
+            let lim = libc::rlimit {
+                rlim_cur: 8192,
+                rlim_max: 8192,
+            };
+            if libc::setrlimit(libc::RLIMIT_FSIZE, &lim) == 0 {
+                Ok(())
+            } else {
+                Err(std::io::Error::last_os_error())
+            }
+        });
+    }
+    let mut child = cmd.spawn().unwrap();
+    let status = common::wait_exit(&mut child, Duration::from_secs(20));
+    let mut err = String::new();
+    child
+        .stderr
+        .take()
+        .unwrap()
+        .read_to_string(&mut err)
+        .unwrap();
+    // Not killed by SIGXFSZ (exit 153): the write failed, and the run said so.
+    assert_eq!(status.code(), Some(1), "{err}");
+    assert!(err.contains("limited.csv"), "{err}");
+    assert!(std::fs::metadata(&out).unwrap().len() <= 8192);
+    let mut emu = brick.finish();
+    assert_stopped(&mut emu, "file-size limit");
 }
 
 #[test]
@@ -185,4 +254,39 @@ fn ctrl_c_in_the_tui_stops_the_motors() {
 fn a_panic_in_the_tui_stops_the_motors_and_restores_the_terminal() {
     // Keys are not needed: the TUI panics 2 s in, after the step at 1.5 s.
     tui_ends_with_the_motors_stopped(b"", "panic", Some(2.0));
+}
+
+/// The TUI on the brick, a step under way, ended by `sig`: the motors stopped, the
+/// terminal restored, the signal said and in the exit code.
+fn tui_signal_stops_the_motors(sig: Signal) {
+    let brick = Brick::start(EmulatorConfig::default());
+    let dir = tempfile::tempdir().unwrap();
+    let args = common::tui_args(&brick.path, dir.path());
+    let mut tui = common::TuiInPty::start(&args, None);
+    std::thread::sleep(Duration::from_millis(1500));
+    tui.keys(b"s");
+    std::thread::sleep(Duration::from_millis(300));
+    tui.signal(sig);
+    let (status, text) = tui.finish();
+    assert!(text.contains("\x1b[?1049l"), "{sig}: terminal restored");
+    assert!(text.contains("motors stopped"), "{sig}: {text}");
+    assert!(text.contains(&format!("ended by {sig}")), "{sig}");
+    assert_eq!(status.code(), Some(128 + sig as i32), "{sig}: {status}");
+    let mut emu = brick.finish();
+    assert_stopped(&mut emu, sig.as_ref());
+}
+
+#[test]
+fn sigterm_to_the_tui_stops_the_motors() {
+    tui_signal_stops_the_motors(Signal::SIGTERM);
+}
+
+#[test]
+fn ctrl_backslash_to_the_tui_stops_the_motors() {
+    tui_signal_stops_the_motors(Signal::SIGQUIT);
+}
+
+#[test]
+fn ctrl_z_to_the_tui_stops_the_motors_instead_of_suspending_them_running() {
+    tui_signal_stops_the_motors(Signal::SIGTSTP);
 }

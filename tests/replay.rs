@@ -414,6 +414,10 @@ fn every_way_out_of_a_replay_restores_the_terminal() {
         if panic_after_s.is_some() {
             assert_eq!(status.code(), Some(101), "{how}: a panic exits 101");
             assert!(text.contains("a panic on purpose"), "{how}");
+        } else if let Some(sig) = signal {
+            // Ended by a signal: the conventional 128 + its number, and said.
+            assert_eq!(status.code(), Some(128 + sig as i32), "{how}: {status}");
+            assert!(text.contains(&format!("ended by {sig}")), "{how}");
         } else {
             assert!(status.success(), "{how}: {status}");
         }

@@ -718,8 +718,12 @@ pub enum CliError {
         #[source]
         source: Box<CliError>,
     },
-    #[error("stopped early by a signal; the datalog {} keeps every sample up to the stop", .out.display())]
-    Interrupted { out: PathBuf },
+    #[error(
+        "stopped early by {}: the motors were stopped, and the datalog {} keeps every sample up to the stop",
+        .signal.map_or("a signal".to_string(), crate::engine::signal_name),
+        .out.display()
+    )]
+    Interrupted { out: PathBuf, signal: Option<i32> },
     #[error("cannot start the datalog thread: {0}")]
     Thread(std::io::Error),
     #[error("cannot install the signal handler: {0}")]

@@ -475,7 +475,10 @@ pub(super) fn run_experiment(cmd: RunCommand, stdout: &mut dyn Write) -> Result<
         write_readable(stdout, experiment.name(), &summary, &report, &pace)?;
     }
     if report.stopped {
-        return Err(CliError::Interrupted { out: csv_path });
+        return Err(CliError::Interrupted {
+            out: csv_path,
+            signal: engine::stop_signal(),
+        });
     }
     Ok(())
 }
