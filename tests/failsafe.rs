@@ -290,3 +290,30 @@ fn ctrl_backslash_to_the_tui_stops_the_motors() {
 fn ctrl_z_to_the_tui_stops_the_motors_instead_of_suspending_them_running() {
     tui_signal_stops_the_motors(Signal::SIGTSTP);
 }
+
+#[test]
+fn a_failed_reconnect_keeps_the_warning_that_the_motors_may_still_run() {
+    // The link drops mid-step: the stop cannot reach the brick. R finds no brick, q quits:
+    // the way out must still say that the motor may run, and not exit 0.
+    let brick = Brick::start(EmulatorConfig {
+        drop_after: Some(110),
+        ..EmulatorConfig::default()
+    });
+    let dir = tempfile::tempdir().unwrap();
+    let args = common::tui_args(&brick.path, dir.path());
+    let mut tui = common::TuiInPty::start(&args, None);
+    std::thread::sleep(Duration::from_millis(1000));
+    tui.keys(b"2s");
+    tui.wait_for("the brick error", Duration::from_secs(15), |s| {
+        s.iter().any(|l| l.contains("no brick"))
+    });
+    tui.keys(b"R");
+    tui.wait_for("the failed reconnect", Duration::from_secs(15), |s| {
+        s.iter().any(|l| l.contains("reconnect failed"))
+    });
+    tui.keys(b"q");
+    let (status, text) = tui.finish();
+    assert_eq!(status.code(), Some(1), "{status}");
+    let tail = &text[text.rfind("\x1b[?1049l").unwrap_or(0)..];
+    assert!(tail.contains("may still run"), "{tail}");
+}

@@ -27,7 +27,7 @@ use crate::backend::Port;
 use crate::backend::link::PeriodChoice;
 use crate::backend::sim::{SimConfig, SimError};
 use crate::control::pid::PidGains;
-use crate::engine::{Clock, Control};
+use crate::engine::{Clock, Control, EngineError};
 use app::{Action, App, Message};
 use lab::{LabCommand, LabEvent};
 use session::{RecorderEvent, Session, SessionConfig, SessionError};
@@ -275,6 +275,9 @@ pub fn run(opts: &TuiOptions) -> Result<(), TuiError> {
             return Err(e);
         }
     };
+    // A session given up for a reconnect whose stop did not reach the brick: its
+    // warning (the motors may still run) is kept to the end and said on the way out.
+    let mut unconfirmed: Option<SessionError> = None;
     let outcome = catch_unwind(AssertUnwindSafe(|| {
         loop {
             let source = Source::Live { session: &session };
@@ -295,7 +298,18 @@ pub fn run(opts: &TuiOptions) -> Result<(), TuiError> {
                         &mut session,
                         Session::detached(app.period_s, opts.logs.clone()),
                     );
-                    let _ = old.shutdown();
+                    // An error whose stop reached the brick needs no more words: the
+                    // session said it when it ended.
+                    if let Err(
+                        e @ (SessionError::Engine(
+                            EngineError::StopFailed { .. } | EngineError::StopUnconfirmed { .. },
+                        )
+                        | SessionError::EnginePanicked),
+                    ) = old.shutdown()
+                    {
+                        app.say(e.to_string(), true);
+                        unconfirmed = Some(e);
+                    }
                     // The same period as before: the app's traces and designs are in it.
                     let period = PeriodChoice::Ms(app.period_s * 1e3);
                     match open_session(opts, period, app.gains) {
@@ -330,7 +344,12 @@ pub fn run(opts: &TuiOptions) -> Result<(), TuiError> {
     match outcome {
         Ok(r) => {
             r?;
-            if let Some(l) = stopped? {
+            let stats = stopped?;
+            // The brick of a session given up on: its stop was never confirmed.
+            if let Some(e) = unconfirmed {
+                return Err(e.into());
+            }
+            if let Some(l) = stats {
                 eprintln!(
                     "nxtscope: motors stopped; session loop: period p50 {:.3} ms, |error| p99 {:.3} ms, max {:.3} ms{}",
                     l.period_ms_p50,
