@@ -20,6 +20,9 @@ pub struct PositionExperiment {
     trace: Vec<(f64, f64)>,
 }
 
+/// The largest set-point a position loop takes, in degrees.
+pub const MAX_SETPOINT_DEG: f64 = 1e7;
+
 impl PositionExperiment {
     /// A step to `setpoint_deg` on `port`, under the PID `config`.
     pub fn new(
@@ -31,6 +34,16 @@ impl PositionExperiment {
             return Err(ExperimentError::BadParameter {
                 name: "setpoint",
                 why: format!("{setpoint_deg} is not a finite angle in degrees"),
+            });
+        }
+        // 10⁷° is a day at full speed: more than any run can turn, and far inside what the
+        // brick's 32-bit counters and a figure's axis can hold.
+        if setpoint_deg.abs() > MAX_SETPOINT_DEG {
+            return Err(ExperimentError::BadParameter {
+                name: "setpoint",
+                why: format!(
+                    "{setpoint_deg:e}° is beyond ±{MAX_SETPOINT_DEG}° (a day at the motor's full speed)"
+                ),
             });
         }
         Ok(PositionExperiment {
@@ -201,5 +214,21 @@ mod tests {
         // And the trace keeps the measured times, for the metrics.
         assert!((exp.trace()[2].0 - 0.060).abs() < 1e-12);
         assert!((exp.trace()[6].0 - 0.160).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_set_point_beyond_what_a_day_can_turn_is_refused() {
+        let c = PidConfig::new(PidGains {
+            kp: 1.0,
+            ki: 0.0,
+            kd: 0.0,
+        });
+        let e = PositionExperiment::new(Port::A, 1e308, c).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "bad parameter setpoint: 1e308° is beyond ±10000000° (a day at the motor's full speed)"
+        );
+        assert!(PositionExperiment::new(Port::A, -1e7, c).is_ok());
+        assert!(PositionExperiment::new(Port::A, f64::NAN, c).is_err());
     }
 }

@@ -133,8 +133,19 @@ fn probe_serial(path: &Path, report: &mut ProbeReport) {
             let link = t.name();
             match describe(Box::new(t)) {
                 Ok(info) => report.bricks.push(info),
-                Err(e) => report.problems.push(format!(
+                // Nothing came back at all: the brick is not there.
+                Err(
+                    e @ NxtError::Link {
+                        source: super::serial::LinkError::Timeout { .. },
+                        ..
+                    },
+                ) => report.problems.push(format!(
                     "{link}: no brick answered (is it switched on, paired and in range?): {e}"
+                )),
+                // Something answered, but not as an NXT does.
+                Err(e) => report.problems.push(format!(
+                    "{link}: something answered, but not as an NXT brick does (another device \
+                     on this port, or a link that garbles): {e}"
                 )),
             }
         }
@@ -281,5 +292,44 @@ mod tests {
             !report.problems.iter().any(|p| p.contains("serial:")),
             "{report:?}"
         );
+    }
+
+    #[test]
+    fn a_port_that_answers_garbage_is_not_called_silent() {
+        for (config, says) in [
+            (
+                EmulatorConfig {
+                    garbage_after: Some(0),
+                    ..EmulatorConfig::default()
+                },
+                "something answered, but not as an NXT brick does",
+            ),
+            (
+                EmulatorConfig {
+                    drop_after: Some(0),
+                    ..EmulatorConfig::default()
+                },
+                "no brick answered (is it switched on, paired and in range?)",
+            ),
+        ] {
+            let mut emu = Emulator::open(config).unwrap();
+            let path = emu.path().to_path_buf();
+            let stop = Arc::new(AtomicBool::new(false));
+            let server = {
+                let stop = Arc::clone(&stop);
+                std::thread::spawn(move || emu.serve(&stop))
+            };
+            let report = probe(std::slice::from_ref(&path));
+            stop.store(true, Ordering::Relaxed);
+            let _ = server.join();
+            let link = format!("serial:{}: ", path.display());
+            assert!(
+                report
+                    .problems
+                    .iter()
+                    .any(|p| p.starts_with(&link) && p.contains(says)),
+                "{says}: {report:?}"
+            );
+        }
     }
 }
