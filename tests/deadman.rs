@@ -48,6 +48,10 @@ fn watch_after_kill(brick: &Brick, port: Port, killed: Instant) -> (i32, i32, i3
     let at_1s = b.read_port(port).unwrap().tacho_deg;
     std::thread::sleep(Duration::from_millis(200));
     let st = b.read_port(port).unwrap();
+    eprintln!(
+        "after the kill: {at_kill}° at once, {at_1s}° 1 s on, {}° 0.2 s later, {:?}",
+        st.tacho_deg, st.command.run_state
+    );
     (at_kill, at_1s, st.tacho_deg, st.command.run_state)
 }
 
