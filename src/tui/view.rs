@@ -1240,8 +1240,10 @@ pub const REPLAY_HELP_KEYS: &[(&str, &str)] = &[
 pub const ON_A_BRICK: &[&str] = &[
     "dead-man stop: every command carries a tacho limit: a motor whose host goes silent \
      (killed, unplugged, out of Bluetooth range) coasts by itself after a short travel \
-     (about 0.1 s at full speed); it cannot stop a stalled or held motor, nor one on a \
-     brick that never got a command from nxtscope.",
+     (0.1 to 0.3 s after the last command at full speed); it cannot stop a stalled, held \
+     or hand-turned motor, one creeping slower than its limit a second, nor one another \
+     program commands. A loop stalled long enough for it to act ends with that reason.",
+    "Ctrl-Z and Ctrl-\\ quit with the motors stopped rather than leave them running.",
     "d holds the wheel in the simulator only: on a brick, hold it by hand.",
     "overruns N (worst +M ms) in the header: ticks of the loop that started more than \
      half a period late (the link or the machine too slow); a longer --period-ms, or \
