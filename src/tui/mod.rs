@@ -315,6 +315,9 @@ pub fn run(opts: &TuiOptions) -> Result<(), TuiError> {
                     match open_session(opts, period, app.gains) {
                         Ok((s, _, link)) => {
                             session = s;
+                            // The brick answers again: its motors are this session's to
+                            // stop now (and it stops them on its way out).
+                            unconfirmed = None;
                             // A new session's clock starts at 0, in the app's mode; it
                             // records only when w asks.
                             app.clear_traces();
