@@ -15,7 +15,7 @@
 mod common;
 
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 use common::Brick;
@@ -69,12 +69,15 @@ fn still_running(emu: &mut Emulator) -> Option<String> {
     None
 }
 
+/// What runs alongside a run: told when it ends, holding the brick's latency (µs).
+type During = Box<dyn FnOnce(&AtomicBool, &AtomicU64) + Send>;
+
 /// One run on a brick with `config`; `during` runs on a thread alongside (it may change
 /// the brick's latency) until the run ends. The broken promise, if any.
 fn one_run(
     what: &str,
     config: EmulatorConfig,
-    during: Option<Box<dyn FnOnce(&AtomicBool, &std::sync::atomic::AtomicU64) + Send>>,
+    during: Option<During>,
 ) -> (Result<(), String>, String) {
     let brick = Brick::start(config);
     let mut nxt = brick.connect();
@@ -186,20 +189,18 @@ fn a_delay_spike_at_any_time_keeps_the_promise() {
     let mut broken = Vec::new();
     let mut outcomes = std::collections::BTreeMap::<&str, u64>::new();
     for at_ms in (0..=360).step_by(20) {
-        let spike = Box::new(
-            move |done: &AtomicBool, latency: &std::sync::atomic::AtomicU64| {
-                let t0 = Instant::now();
-                while t0.elapsed() < Duration::from_millis(at_ms) {
-                    if done.load(Ordering::Relaxed) {
-                        return;
-                    }
-                    std::thread::sleep(Duration::from_millis(1));
+        let spike = Box::new(move |done: &AtomicBool, latency: &AtomicU64| {
+            let t0 = Instant::now();
+            while t0.elapsed() < Duration::from_millis(at_ms) {
+                if done.load(Ordering::Relaxed) {
+                    return;
                 }
-                latency.store(250_000, Ordering::Relaxed);
-                std::thread::sleep(Duration::from_millis(200));
-                latency.store(0, Ordering::Relaxed);
-            },
-        );
+                std::thread::sleep(Duration::from_millis(1));
+            }
+            latency.store(250_000, Ordering::Relaxed);
+            std::thread::sleep(Duration::from_millis(200));
+            latency.store(0, Ordering::Relaxed);
+        });
         let (verdict, outcome) = one_run(
             &format!("delay spike at {at_ms} ms"),
             EmulatorConfig::default(),
