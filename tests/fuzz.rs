@@ -792,30 +792,22 @@ fn sidecar_reader() {
             datalog::write_sidecar(&path, &s).unwrap();
             let back = datalog::read_sidecar(&path);
             let _ = std::fs::remove_file(&path);
-            let mut back = back.unwrap();
-            // serde_json parses floats without `float_roundtrip`: the period may come back
-            // one ulp off (see `sidecar_period_round_trips_exactly`, ignored); compare
-            // the rest exactly.
-            let (a, b) = (back.period_ms, s.period_ms);
-            prop_assert!(
-                a == b || (a - b).abs() <= 4.0 * f64::EPSILON * b.abs(),
-                "period {b} came back as {a}"
-            );
-            back.period_ms = s.period_ms;
+            let back = back.unwrap();
+            // serde_json's `float_roundtrip` parses floats exactly: the period comes back
+            // to the bit (see `sidecar_period_round_trips_exactly`).
+            prop_assert_eq!(back.period_ms.to_bits(), s.period_ms.to_bits());
             prop_assert_eq!(back, s);
             Ok(())
         },
     );
 }
 
-/// FOUND BY FUZZING (sidecar round trip): a sidecar's `period_ms` does not read back
+/// FOUND BY FUZZING (sidecar round trip): a sidecar's `period_ms` did not read back
 /// exactly: `write_sidecar` writes -94.44006406658247 (the shortest round-trip form) but
-/// `read_sidecar` (`serde_json::from_slice`) parses it as -94.44006406658248, one ulp
-/// off, because serde_json's default float parser is not exact (its `float_roundtrip`
-/// feature is). Ignored until the lead decides (src/datalog.rs, `read_sidecar`, or
-/// Cargo.toml's serde_json features).
+/// `read_sidecar` (`serde_json::from_slice`) parsed it as -94.44006406658248, one ulp
+/// off, because serde_json's default float parser is not exact. Fixed by its
+/// `float_roundtrip` feature (Cargo.toml).
 #[test]
-#[ignore = "found by fuzzing: serde_json without float_roundtrip reads period_ms one ulp off"]
 fn sidecar_period_round_trips_exactly() {
     let s = Sidecar::new("position", "sim", -94.44006406658247, false);
     let path = scratch("sidecar-ulp", "json");
