@@ -10,7 +10,7 @@
 
 use std::fmt::{self, Write as _};
 use std::fs::{self, File, OpenOptions};
-use std::io::{self, Read, Write};
+use std::io::{self, Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant, SystemTime};
 
@@ -61,6 +61,46 @@ const KI: usize = 10;
 const KD: usize = 11;
 const HOLD: usize = 12;
 const EVENT: usize = 13;
+
+/// The values a datalog may hold: beyond them, no NXT motor (or battery) produced the
+/// value, so the writer refuses to write it and the reader refuses the file, naming the
+/// line and the column ([`DatalogError::OutOfRange`]). They also keep every figure's axes
+/// far from where floating point breaks down.
+pub mod limits {
+    /// `t_s`: |t| at most 10⁹ s (about 31 years).
+    pub const MAX_TIME_S: f64 = 1e9;
+    /// `t_s`: at most a day between one row and the next (a run lasts at most 24 h).
+    pub const MAX_TIME_STEP_S: f64 = 86_400.0;
+    /// `angle_deg`, `setpoint_deg`: |θ| at most 10⁹ ° (2.8 million turns).
+    pub const MAX_ANGLE_DEG: f64 = 1e9;
+    /// `speed_dps`, `setpoint_dps`: |ω| at most 10⁶ °/s (an NXT motor runs below 1000).
+    pub const MAX_SPEED_DPS: f64 = 1e6;
+    /// `pwm_pct`, `actual_pwm_pct`: |u| at most 100 %.
+    pub const MAX_PWM_PCT: f64 = 100.0;
+    /// `battery_v`: 0 to 1000 V.
+    pub const MAX_BATTERY_V: f64 = 1000.0;
+    /// `kp`, `ki`, `kd`: |gain| at most 10⁶.
+    pub const MAX_GAIN: f64 = 1e6;
+    /// The largest sidecar read: 16 MiB.
+    pub const MAX_SIDECAR_BYTES: u64 = 16 << 20;
+    /// The largest datalog read: 2 GiB.
+    pub const MAX_LOG_BYTES: u64 = 2 << 30;
+}
+
+/// The limit `v` breaks in column `col`, as said in the error, if it breaks one.
+fn out_of_range(col: usize, v: f64) -> Option<&'static str> {
+    use limits::*;
+    let (ok, limit) = match col {
+        T_S => (v.abs() <= MAX_TIME_S, "|t| at most 1e9 s"),
+        SETPOINT_DEG | ANGLE_DEG => (v.abs() <= MAX_ANGLE_DEG, "|angle| at most 1e9 deg"),
+        SETPOINT_DPS | SPEED_DPS => (v.abs() <= MAX_SPEED_DPS, "|speed| at most 1e6 deg/s"),
+        PWM_PCT | ACTUAL_PWM_PCT => (v.abs() <= MAX_PWM_PCT, "|PWM| at most 100 %"),
+        BATTERY_V => ((0.0..=MAX_BATTERY_V).contains(&v), "0 to 1000 V"),
+        KP | KI | KD => (v.abs() <= MAX_GAIN, "|gain| at most 1e6"),
+        _ => (true, ""),
+    };
+    (!ok).then_some(limit)
+}
 
 /// One row of the datalog: the state of one motor port at one instant.
 #[derive(Debug, Clone, PartialEq)]
@@ -197,6 +237,76 @@ pub enum DatalogError {
         column: &'static str,
         value: f64,
     },
+    /// A value beyond what a motor (or its battery) can produce: see [`limits`].
+    #[error(
+        "{}: line {line}, column '{column}': {text} is beyond what a motor can produce ({limit})",
+        .path.display()
+    )]
+    OutOfRange {
+        path: PathBuf,
+        line: u64,
+        column: &'static str,
+        text: String,
+        limit: &'static str,
+    },
+    /// A row's time is earlier than the row before it.
+    #[error(
+        "{}: line {line}, column 't_s': time {t_s} s goes back (the row before is at {previous} s)",
+        .path.display()
+    )]
+    TimeBack {
+        path: PathBuf,
+        line: u64,
+        t_s: f64,
+        previous: f64,
+    },
+    /// A row's time is more than a day after the row before it.
+    #[error(
+        "{}: line {line}, column 't_s': time {t_s} s jumps more than a day after the row before ({previous} s)",
+        .path.display()
+    )]
+    TimeJump {
+        path: PathBuf,
+        line: u64,
+        t_s: f64,
+        previous: f64,
+    },
+    /// A row could not be written whole (a full disk, a file-size limit): the file was cut
+    /// back to the last whole row, so it ends with line `line - 1`.
+    #[error(
+        "{}: line {line} could not be written: {source}; {}",
+        .path.display(),
+        Kept(*.kept_rows, .cut_failed.as_deref())
+    )]
+    WriteRow {
+        path: PathBuf,
+        line: u64,
+        kept_rows: u64,
+        /// Why the file could not be cut back to its last whole row, if it could not.
+        cut_failed: Option<String>,
+        #[source]
+        source: io::Error,
+    },
+    /// The path is a symbolic link: a datalog or a sidecar is never written through one.
+    #[error("{}: is a symbolic link (refusing to write through it)", .path.display())]
+    Symlink { path: PathBuf },
+    /// The path is not a regular file (a FIFO, a device, a folder, a socket).
+    #[error("{}: not a regular file ({kind}): only regular files are read", .path.display())]
+    NotRegular { path: PathBuf, kind: &'static str },
+    /// The file is larger than nxtscope reads.
+    #[error("{}: {size} bytes is more than the {cap} a {what} may have", .path.display())]
+    TooLarge {
+        path: PathBuf,
+        size: u64,
+        what: &'static str,
+        cap: &'static str,
+    },
+    /// The sidecar is of a newer format than this version reads.
+    #[error(
+        "{}: written by a newer nxtscope (format {format}); this one reads format 1 ('{SIDECAR_FORMAT}'): update nxtscope",
+        .path.display()
+    )]
+    SidecarNewer { path: PathBuf, format: u64 },
     /// A CSV-level error (e.g. invalid UTF-8).
     #[error("{}: {}{source}", .path.display(), LineAt(*.line))]
     Csv {
@@ -232,6 +342,22 @@ impl fmt::Display for LineAt {
     }
 }
 
+/// The end of a [`DatalogError::WriteRow`] message: what the file keeps.
+struct Kept<'a>(u64, Option<&'a str>);
+
+impl fmt::Display for Kept<'_> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self.1 {
+            None => write!(f, "the file keeps its {} whole rows", self.0),
+            Some(why) => write!(
+                f,
+                "the file could not be cut back to its {} whole rows ({why}): its last line may be cut",
+                self.0
+            ),
+        }
+    }
+}
+
 fn quote_list(names: &[String]) -> String {
     let quoted: Vec<String> = names.iter().map(|n| format!("'{n}'")).collect();
     quoted.join(", ")
@@ -260,81 +386,172 @@ fn csv_err(path: &Path, source: csv::Error) -> DatalogError {
     }
 }
 
-/// Open `path` for writing, creating parent directories, never overwriting.
+/// Whether a datalog or a sidecar could be created at `path`: nothing is there, not even
+/// a symbolic link (a dangling one included, which `Path::exists` does not see). Call it
+/// for every file a run will write, before anything runs.
+pub fn check_free(path: &Path) -> Result<(), DatalogError> {
+    match fs::symlink_metadata(path) {
+        Ok(m) if m.file_type().is_symlink() => Err(DatalogError::Symlink {
+            path: path.to_path_buf(),
+        }),
+        Ok(_) => Err(DatalogError::Exists {
+            path: path.to_path_buf(),
+        }),
+        Err(e) if e.kind() == io::ErrorKind::NotFound => Ok(()),
+        Err(e) => Err(io_err(path, e)),
+    }
+}
+
+/// Open `path` for writing, creating parent directories, never overwriting nor following
+/// a symbolic link.
 fn create_new_file(path: &Path) -> Result<File, DatalogError> {
     if let Some(parent) = path.parent()
         && !parent.as_os_str().is_empty()
     {
         fs::create_dir_all(parent).map_err(|e| io_err(parent, e))?;
     }
+    check_free(path)?;
     OpenOptions::new()
         .write(true)
         .create_new(true)
         .open(path)
         .map_err(|e| {
             if e.kind() == io::ErrorKind::AlreadyExists {
-                DatalogError::Exists {
+                // Made in between: say what it is.
+                check_free(path).err().unwrap_or(DatalogError::Exists {
                     path: path.to_path_buf(),
-                }
+                })
             } else {
                 io_err(path, e)
             }
         })
 }
 
-/// Streaming CSV writer: one [`Sample`] per call to [`write`](Self::write). The output is
-/// buffered and handed to the OS at least once per second of wall time, so a crash loses at
-/// most about a second of data.
+/// Streaming CSV writer: one [`Sample`] per call to [`write`](Self::write). Each row is
+/// formatted whole into a buffer of whole rows, which is handed to the OS at least once
+/// per second of wall time (or when it holds 8 KiB), so a crash loses at most about a
+/// second of data — or, with [`set_flush_every_row`](Self::set_flush_every_row), at most
+/// the row in progress. The file never ends in part of a row: when the OS takes only
+/// part of the buffer (a full disk, a file-size limit), the file is cut back to the last
+/// whole row it holds ([`DatalogError::WriteRow`] says which line was not written).
 pub struct DatalogWriter<W: Write> {
-    csv: csv::Writer<W>,
+    inner: Option<W>,
     path: PathBuf,
+    /// Rows accepted and not lost (in the file or in `pending`).
     rows: u64,
+    /// Rows known to be whole in the inner writer.
+    rows_written: u64,
+    /// Bytes known to be whole rows (the header included) in the inner writer.
+    bytes_written: u64,
+    /// Whole rows not yet handed to the inner writer.
+    pending: Vec<u8>,
+    /// The end of each row in `pending`.
+    row_ends: Vec<usize>,
     last_flush: Instant,
+    flush_every_row: bool,
+    /// Cuts the inner writer back to a length (files); `None`: it cannot be cut.
+    cut: Option<fn(&mut W, u64) -> io::Result<()>>,
     /// Reused formatting buffer for numbers (no allocation per field once it has grown).
     buf: String,
 }
+
+/// How much of whole rows is buffered before it is handed to the OS at the latest.
+const PENDING_LIMIT: usize = 8 * 1024;
 
 impl<W: Write> fmt::Debug for DatalogWriter<W> {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.debug_struct("DatalogWriter")
             .field("path", &self.path)
             .field("rows", &self.rows)
+            .field("flush_every_row", &self.flush_every_row)
             .finish_non_exhaustive()
     }
 }
 
+/// Cut a file back to `len` bytes and go on writing there.
+fn cut_file(file: &mut File, len: u64) -> io::Result<()> {
+    file.set_len(len)?;
+    file.seek(SeekFrom::Start(len)).map(|_| ())
+}
+
 impl DatalogWriter<File> {
     /// Create a new datalog file at `path` and write the header. Never overwrites an
-    /// existing file ([`DatalogError::Exists`]); creates missing parent directories.
+    /// existing file ([`DatalogError::Exists`]) nor follows a symbolic link
+    /// ([`DatalogError::Symlink`]); creates missing parent directories. If the header
+    /// cannot be written, the file is removed again (no empty datalog is left).
     pub fn create(path: &Path) -> Result<Self, DatalogError> {
         let file = create_new_file(path)?;
-        DatalogWriter::new(file, path)
+        DatalogWriter::with_file(file, path.to_path_buf())
+    }
+
+    fn with_file(file: File, path: PathBuf) -> Result<Self, DatalogError> {
+        match DatalogWriter::build(file, path.clone(), Some(cut_file)) {
+            Ok(w) => Ok(w),
+            Err(e) => {
+                let _ = fs::remove_file(&path);
+                Err(e)
+            }
+        }
     }
 }
 
 impl<W: Write> DatalogWriter<W> {
     /// Wrap `inner` and write the header row (flushed at once). `name` is the path used in
-    /// error messages and returned by [`path`](Self::path).
+    /// error messages and returned by [`path`](Self::path). A writer that is not a file
+    /// cannot be cut back after a partial write; use [`create`](DatalogWriter::create)
+    /// for files.
     pub fn new(inner: W, name: impl Into<PathBuf>) -> Result<Self, DatalogError> {
-        let path = name.into();
-        let mut csv = csv::WriterBuilder::new()
-            .has_headers(false)
-            .from_writer(inner);
-        csv.write_record(COLUMNS).map_err(|e| csv_err(&path, e))?;
-        csv.flush().map_err(|e| io_err(&path, e))?;
-        Ok(DatalogWriter {
-            csv,
-            path,
-            rows: 0,
-            last_flush: Instant::now(),
-            buf: String::with_capacity(32),
-        })
+        DatalogWriter::build(inner, name.into(), None)
     }
 
-    /// Write one row. Non-finite numbers are refused ([`DatalogError::NonFinite`]) before
-    /// anything is written, so the file stays readable. Flushes to the OS if at least one
-    /// second of wall time has passed since the last flush.
+    fn build(
+        inner: W,
+        path: PathBuf,
+        cut: Option<fn(&mut W, u64) -> io::Result<()>>,
+    ) -> Result<Self, DatalogError> {
+        let mut w = DatalogWriter {
+            inner: Some(inner),
+            path,
+            rows: 0,
+            rows_written: 0,
+            bytes_written: 0,
+            pending: Vec::with_capacity(PENDING_LIMIT + 512),
+            row_ends: Vec::new(),
+            last_flush: Instant::now(),
+            flush_every_row: false,
+            cut,
+            buf: String::with_capacity(32),
+        };
+        w.pending.extend_from_slice(COLUMNS.join(",").as_bytes());
+        w.pending.push(b'\n');
+        w.row_ends.push(w.pending.len());
+        // The header is not a data row: `write_pending` counts it out.
+        w.write_pending(true)?;
+        Ok(w)
+    }
+
+    /// Hand every row to the OS as soon as it is written (one `write` call a row), so that
+    /// a crash (SIGKILL, a panic elsewhere) loses at most the row in progress. Off by
+    /// default: rows are then handed over once a second or every 8 KiB. It is not an
+    /// `fsync`: a power cut may still lose what the OS had not stored.
+    pub fn set_flush_every_row(&mut self, on: bool) {
+        self.flush_every_row = on;
+    }
+
+    /// Whether every row is handed to the OS at once (see
+    /// [`set_flush_every_row`](Self::set_flush_every_row)).
+    pub fn flush_every_row(&self) -> bool {
+        self.flush_every_row
+    }
+
+    /// Write one row. Non-finite numbers ([`DatalogError::NonFinite`]) and values beyond
+    /// what a motor can produce ([`DatalogError::OutOfRange`], the limits
+    /// [`read_log`] checks) are refused before anything is written, so the file stays
+    /// readable. Hands the buffered rows to the OS when the row is to be flushed at once,
+    /// when a second of wall time has passed since the last flush, or when 8 KiB are
+    /// buffered.
     pub fn write(&mut self, s: &Sample) -> Result<(), DatalogError> {
+        let line = self.rows + 2;
         let numbers = [
             (T_S, Some(s.t_s)),
             (SETPOINT_DEG, s.setpoint_deg),
@@ -349,75 +566,178 @@ impl<W: Write> DatalogWriter<W> {
             (KD, s.kd),
         ];
         for (col, value) in numbers {
-            if let Some(v) = value
-                && !v.is_finite()
-            {
+            let Some(v) = value else { continue };
+            if !v.is_finite() {
                 return Err(DatalogError::NonFinite {
                     path: self.path.clone(),
-                    line: self.rows + 2,
+                    line,
                     column: COLUMNS[col],
                     value: v,
                 });
             }
+            if let Some(limit) = out_of_range(col, v) {
+                return Err(DatalogError::OutOfRange {
+                    path: self.path.clone(),
+                    line,
+                    column: COLUMNS[col],
+                    text: format!("{v}"),
+                    limit,
+                });
+            }
         }
 
+        let start = self.pending.len();
         let mut port = [0u8; 4];
         let port = s.port.letter().encode_utf8(&mut port);
-        self.number(s.t_s)?;
-        self.field(port.as_bytes())?;
-        self.opt_number(s.setpoint_deg)?;
-        self.opt_number(s.setpoint_dps)?;
-        self.number(s.angle_deg)?;
-        self.number(s.speed_dps)?;
-        self.number(s.pwm_pct)?;
-        self.number(s.actual_pwm_pct)?;
-        self.number(s.battery_v)?;
-        self.opt_number(s.kp)?;
-        self.opt_number(s.ki)?;
-        self.opt_number(s.kd)?;
-        self.field(if s.hold { b"1" } else { b"0" })?;
-        self.field(s.event.as_bytes())?;
-        self.csv
-            .write_record(None::<&[u8]>)
-            .map_err(|e| csv_err(&self.path, e))?;
+        self.number(s.t_s);
+        self.field(port.as_bytes());
+        self.opt_number(s.setpoint_deg);
+        self.opt_number(s.setpoint_dps);
+        self.number(s.angle_deg);
+        self.number(s.speed_dps);
+        self.number(s.pwm_pct);
+        self.number(s.actual_pwm_pct);
+        self.number(s.battery_v);
+        self.opt_number(s.kp);
+        self.opt_number(s.ki);
+        self.opt_number(s.kd);
+        self.field(if s.hold { b"1" } else { b"0" });
+        self.text_field(&s.event);
+        // The last field has no comma after it: the row's end replaces it.
+        if self.pending.len() > start {
+            self.pending.pop();
+        }
+        self.pending.push(b'\n');
+        self.row_ends.push(self.pending.len());
         self.rows += 1;
 
-        if self.last_flush.elapsed() >= FLUSH_INTERVAL {
+        if self.flush_every_row
+            || self.pending.len() >= PENDING_LIMIT
+            || self.last_flush.elapsed() >= FLUSH_INTERVAL
+        {
             self.flush()?;
         }
         Ok(())
     }
 
-    fn field(&mut self, bytes: &[u8]) -> Result<(), DatalogError> {
-        self.csv
-            .write_field(bytes)
-            .map_err(|e| csv_err(&self.path, e))
+    fn field(&mut self, bytes: &[u8]) {
+        self.pending.extend_from_slice(bytes);
+        self.pending.push(b',');
     }
 
-    fn number(&mut self, v: f64) -> Result<(), DatalogError> {
+    /// A text cell, quoted as CSV needs (a comma, a quote or a line break in it).
+    fn text_field(&mut self, text: &str) {
+        if text.contains([',', '"', '\n', '\r']) {
+            self.pending.push(b'"');
+            for b in text.bytes() {
+                if b == b'"' {
+                    self.pending.push(b'"');
+                }
+                self.pending.push(b);
+            }
+            self.pending.push(b'"');
+            self.pending.push(b',');
+        } else {
+            self.field(text.as_bytes());
+        }
+    }
+
+    fn number(&mut self, v: f64) {
         self.buf.clear();
         // Writing into a String cannot fail.
         let _ = write!(self.buf, "{v}");
-        self.csv
-            .write_field(self.buf.as_bytes())
-            .map_err(|e| csv_err(&self.path, e))
+        self.pending.extend_from_slice(self.buf.as_bytes());
+        self.pending.push(b',');
     }
 
-    fn opt_number(&mut self, v: Option<f64>) -> Result<(), DatalogError> {
+    fn opt_number(&mut self, v: Option<f64>) {
         match v {
             Some(v) => self.number(v),
             None => self.field(b""),
         }
     }
 
+    /// Hand the buffered rows to the inner writer. On an error, the inner writer is cut
+    /// back to the last whole row it holds, the rows not written are dropped, and the
+    /// error names the first of them. `header`: the only pending row is the header.
+    fn write_pending(&mut self, header: bool) -> Result<(), DatalogError> {
+        if self.pending.is_empty() {
+            return Ok(());
+        }
+        let Some(inner) = self.inner.as_mut() else {
+            return Err(io_err(
+                &self.path,
+                io::Error::other("the datalog is closed"),
+            ));
+        };
+        let mut done = 0;
+        let mut failure = None;
+        while done < self.pending.len() {
+            match inner.write(&self.pending[done..]) {
+                Ok(0) => {
+                    failure = Some(io::Error::from(io::ErrorKind::WriteZero));
+                    break;
+                }
+                Ok(n) => done += n,
+                Err(e) if e.kind() == io::ErrorKind::Interrupted => {}
+                Err(e) => {
+                    failure = Some(e);
+                    break;
+                }
+            }
+        }
+        let whole = self.row_ends.partition_point(|&end| end <= done);
+        let whole_bytes = if whole == 0 {
+            0
+        } else {
+            self.row_ends[whole - 1]
+        };
+        let data_rows = |n: usize| if header { 0 } else { n as u64 };
+        let Some(source) = failure else {
+            self.bytes_written += done as u64;
+            self.rows_written += data_rows(whole);
+            self.pending.clear();
+            self.row_ends.clear();
+            return Ok(());
+        };
+        let line = self.rows_written + data_rows(whole) + 2;
+        let keep = self.bytes_written + whole_bytes as u64;
+        let cut = if done > whole_bytes {
+            match self.cut {
+                Some(cut) => Some(cut(inner, keep).err()),
+                None => Some(Some(io::Error::other(
+                    "this writer cannot be cut back to the last whole row",
+                ))),
+            }
+        } else {
+            None
+        };
+        self.bytes_written = keep;
+        self.rows_written += data_rows(whole);
+        self.rows = self.rows_written;
+        self.pending.clear();
+        self.row_ends.clear();
+        Err(DatalogError::WriteRow {
+            path: self.path.clone(),
+            line: if header { 1 } else { line },
+            kept_rows: self.rows_written,
+            cut_failed: cut.flatten().map(|e| e.to_string()),
+            source,
+        })
+    }
+
     /// Hand everything buffered to the inner writer and flush it.
     pub fn flush(&mut self) -> Result<(), DatalogError> {
-        self.csv.flush().map_err(|e| io_err(&self.path, e))?;
+        self.write_pending(false)?;
+        if let Some(inner) = self.inner.as_mut() {
+            inner.flush().map_err(|e| io_err(&self.path, e))?;
+        }
         self.last_flush = Instant::now();
         Ok(())
     }
 
-    /// Number of data rows written so far (the header not counted).
+    /// Number of data rows written so far (the header not counted); after a failed write,
+    /// the rows the file holds whole.
     pub fn rows(&self) -> u64 {
         self.rows
     }
@@ -428,11 +748,21 @@ impl<W: Write> DatalogWriter<W> {
     }
 
     /// Flush and give back the inner writer.
-    pub fn finish(self) -> Result<W, DatalogError> {
-        let path = self.path;
-        self.csv
-            .into_inner()
-            .map_err(|e| io_err(&path, e.into_error()))
+    pub fn finish(mut self) -> Result<W, DatalogError> {
+        self.flush()?;
+        self.inner
+            .take()
+            .ok_or_else(|| io_err(&self.path, io::Error::other("the datalog is closed")))
+    }
+}
+
+impl<W: Write> Drop for DatalogWriter<W> {
+    /// Whatever is buffered is written out (errors are for [`flush`](Self::flush) and
+    /// [`finish`](Self::finish) to report).
+    fn drop(&mut self) {
+        if self.inner.is_some() && !std::thread::panicking() {
+            let _ = self.flush();
+        }
     }
 }
 
@@ -486,16 +816,16 @@ pub fn create_timestamped(
         } else {
             dir.join(format!("{stem}_{n}.csv"))
         };
-        if sidecar_path(&path).exists() {
+        if check_free(&sidecar_path(&path)).is_err() {
             last = path;
             continue;
         }
         match create_new_file(&path) {
             Ok(file) => {
-                let writer = DatalogWriter::new(file, path.clone())?;
+                let writer = DatalogWriter::with_file(file, path.clone())?;
                 return Ok((path, writer));
             }
-            Err(DatalogError::Exists { .. }) => last = path,
+            Err(DatalogError::Exists { .. } | DatalogError::Symlink { .. }) => last = path,
             Err(e) => return Err(e),
         }
     }
@@ -567,26 +897,187 @@ impl Sidecar {
     }
 }
 
-/// Write `s` as pretty JSON to a new file at `path` (never overwrites: [`DatalogError::Exists`]).
+/// Write `s` as pretty JSON to a new file at `path`: never over anything
+/// ([`DatalogError::Exists`], [`DatalogError::Symlink`]), and never in part. The JSON goes
+/// to a temporary file in the same folder first, which then takes the name (a hard link,
+/// or a rename where the file system has no hard links), so that `path` either does not
+/// exist or holds the whole sidecar; a failed write leaves nothing behind.
 pub fn write_sidecar(path: &Path, s: &Sidecar) -> Result<(), DatalogError> {
-    // Serialize first so that a serialization failure leaves no empty file behind.
+    // Serialize first so that a serialization failure leaves no file behind.
     let mut json = serde_json::to_vec_pretty(s).map_err(|e| DatalogError::Json {
         path: path.to_path_buf(),
         source: e,
     })?;
     json.push(b'\n');
-    let mut file = create_new_file(path)?;
-    file.write_all(&json).map_err(|e| io_err(path, e))?;
-    file.flush().map_err(|e| io_err(path, e))
+    check_free(path)?;
+    let tmp = temp_beside(path)?;
+    let result = write_then_name(&tmp.1, tmp.0, &json, path);
+    // Whatever happened, the temporary name goes (after a hard link, `path` keeps it).
+    let _ = fs::remove_file(&tmp.1);
+    result
 }
 
-/// Read a sidecar written by [`write_sidecar`].
+/// A new temporary file next to `path`: `.<name>.tmp<pid>_<n>`.
+fn temp_beside(path: &Path) -> Result<(File, PathBuf), DatalogError> {
+    let name = path
+        .file_name()
+        .map_or_else(|| "sidecar".into(), |n| n.to_string_lossy().into_owned());
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    fs::create_dir_all(&dir).map_err(|e| io_err(&dir, e))?;
+    let pid = std::process::id();
+    for n in 0..1000u32 {
+        let tmp = dir.join(format!(".{name}.tmp{pid}_{n}"));
+        match OpenOptions::new().write(true).create_new(true).open(&tmp) {
+            Ok(f) => return Ok((f, tmp)),
+            Err(e) if e.kind() == io::ErrorKind::AlreadyExists => continue,
+            Err(e) => return Err(io_err(path, e)),
+        }
+    }
+    Err(io_err(
+        path,
+        io::Error::other("no free temporary name in its folder"),
+    ))
+}
+
+fn write_then_name(
+    tmp: &Path,
+    mut file: File,
+    bytes: &[u8],
+    path: &Path,
+) -> Result<(), DatalogError> {
+    file.write_all(bytes).map_err(|e| io_err(path, e))?;
+    file.sync_all().map_err(|e| io_err(path, e))?;
+    drop(file);
+    match fs::hard_link(tmp, path) {
+        Ok(()) => Ok(()),
+        Err(e) if e.kind() == io::ErrorKind::AlreadyExists => {
+            Err(check_free(path).err().unwrap_or(DatalogError::Exists {
+                path: path.to_path_buf(),
+            }))
+        }
+        // No hard links here (e.g. FAT on a USB stick): a rename, once more checked free.
+        Err(_) => {
+            check_free(path)?;
+            fs::rename(tmp, path).map_err(|e| io_err(path, e))
+        }
+    }
+}
+
+/// What kind of file a non-regular one is, for [`DatalogError::NotRegular`].
+fn file_kind(t: fs::FileType) -> &'static str {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::FileTypeExt;
+        if t.is_fifo() {
+            return "a FIFO";
+        }
+        if t.is_char_device() || t.is_block_device() {
+            return "a device";
+        }
+        if t.is_socket() {
+            return "a socket";
+        }
+    }
+    if t.is_dir() { "a folder" } else { "not a file" }
+}
+
+/// Open `path` for reading if it is a regular file of at most `cap` bytes (the link
+/// followed, if it is one). A FIFO is never opened (opening one waits for a writer).
+fn open_regular(
+    path: &Path,
+    cap: u64,
+    what: &'static str,
+    cap_text: &'static str,
+) -> Result<(File, u64), DatalogError> {
+    let check = |m: &fs::Metadata| -> Result<u64, DatalogError> {
+        if !m.is_file() {
+            return Err(DatalogError::NotRegular {
+                path: path.to_path_buf(),
+                kind: file_kind(m.file_type()),
+            });
+        }
+        if m.len() > cap {
+            return Err(DatalogError::TooLarge {
+                path: path.to_path_buf(),
+                size: m.len(),
+                what,
+                cap: cap_text,
+            });
+        }
+        Ok(m.len())
+    };
+    check(&fs::metadata(path).map_err(|e| io_err(path, e))?)?;
+    let mut options = OpenOptions::new();
+    options.read(true);
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::OpenOptionsExt;
+        // Should it have become a FIFO since: do not wait for a writer.
+        options.custom_flags(libc::O_NONBLOCK);
+    }
+    let file = options.open(path).map_err(|e| io_err(path, e))?;
+    let len = check(&file.metadata().map_err(|e| io_err(path, e))?)?;
+    Ok((file, len))
+}
+
+/// Read all of an opened regular file, at most `cap` bytes.
+fn read_capped(
+    file: File,
+    len: u64,
+    path: &Path,
+    cap: u64,
+    what: &'static str,
+    cap_text: &'static str,
+) -> Result<Vec<u8>, DatalogError> {
+    let mut bytes = Vec::with_capacity(usize::try_from(len).unwrap_or(0).min(1 << 24));
+    file.take(cap + 1)
+        .read_to_end(&mut bytes)
+        .map_err(|e| io_err(path, e))?;
+    if bytes.len() as u64 > cap {
+        return Err(DatalogError::TooLarge {
+            path: path.to_path_buf(),
+            size: bytes.len() as u64,
+            what,
+            cap: cap_text,
+        });
+    }
+    Ok(bytes)
+}
+
+/// Read a sidecar written by [`write_sidecar`]: a regular file of at most 16 MiB. A
+/// sidecar of a newer format says so ([`DatalogError::SidecarNewer`]) rather than which
+/// field it lacks.
 pub fn read_sidecar(path: &Path) -> Result<Sidecar, DatalogError> {
-    let bytes = fs::read(path).map_err(|e| io_err(path, e))?;
-    let sidecar: Sidecar = serde_json::from_slice(&bytes).map_err(|e| DatalogError::Json {
+    let (cap, what, cap_text) = (limits::MAX_SIDECAR_BYTES, "sidecar", "16 MiB");
+    let (file, len) = open_regular(path, cap, what, cap_text)?;
+    let bytes = read_capped(file, len, path, cap, what, cap_text)?;
+    let json_err = |e| DatalogError::Json {
         path: path.to_path_buf(),
         source: e,
-    })?;
+    };
+    let value: serde_json::Value = serde_json::from_slice(&bytes).map_err(json_err)?;
+    if let Some(format) = value.get("format").and_then(serde_json::Value::as_str)
+        && format != SIDECAR_FORMAT
+    {
+        let newer = format
+            .strip_prefix("nxtscope-datalog/")
+            .and_then(|n| n.parse::<u64>().ok())
+            .filter(|n| *n > 1);
+        return Err(match newer {
+            Some(format) => DatalogError::SidecarNewer {
+                path: path.to_path_buf(),
+                format,
+            },
+            None => DatalogError::SidecarFormat {
+                path: path.to_path_buf(),
+                found: format.to_string(),
+            },
+        });
+    }
+    let sidecar: Sidecar = serde_json::from_value(value).map_err(json_err)?;
     if sidecar.format != SIDECAR_FORMAT {
         return Err(DatalogError::SidecarFormat {
             path: path.to_path_buf(),
@@ -596,21 +1087,89 @@ pub fn read_sidecar(path: &Path) -> Result<Sidecar, DatalogError> {
     Ok(sidecar)
 }
 
-/// Read a whole datalog file.
+/// Something the reader let pass but the reader's caller should say.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ReadWarning {
+    /// The file's last row is cut short (it does not end with a line break and cannot be
+    /// read): the run that wrote it was interrupted. The row was left out.
+    #[error(
+        "{}: line {line}: the last row is cut short (the run was interrupted?): left out ({why})",
+        .path.display()
+    )]
+    CutLastRow {
+        path: PathBuf,
+        line: u64,
+        /// What is wrong with it.
+        why: String,
+    },
+}
+
+/// A datalog as read: its rows and what the reader let pass.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct LogRead {
+    pub samples: Vec<Sample>,
+    /// To be shown to the user (e.g. on stderr or the status line).
+    pub warnings: Vec<ReadWarning>,
+}
+
+/// Read a whole datalog file; see [`read_log_checked`]. A warning (a cut last row) is
+/// not returned: callers that can show one should call [`read_log_checked`].
 pub fn read_log(path: &Path) -> Result<Vec<Sample>, DatalogError> {
-    let file = File::open(path).map_err(|e| io_err(path, e))?;
-    read_log_from(file, path)
+    read_log_checked(path).map(|r| r.samples)
+}
+
+/// Read a whole datalog file, with the warnings to show: only a regular file of at most
+/// 2 GiB ([`DatalogError::NotRegular`], [`DatalogError::TooLarge`]; a FIFO is refused at
+/// once, not waited on). See [`read_log_from_checked`] for what is read.
+pub fn read_log_checked(path: &Path) -> Result<LogRead, DatalogError> {
+    let (file, _) = open_regular(path, limits::MAX_LOG_BYTES, "datalog", "2 GiB")?;
+    read_log_from_checked(
+        io::BufReader::new(file).take(limits::MAX_LOG_BYTES + 1),
+        path,
+    )
+}
+
+/// Read a datalog from any reader; see [`read_log_from_checked`] (the warnings are
+/// dropped).
+pub fn read_log_from<R: Read>(reader: R, name: &Path) -> Result<Vec<Sample>, DatalogError> {
+    read_log_from_checked(reader, name).map(|r| r.samples)
+}
+
+/// Remembers the last byte read, to tell whether the file ends with a line break.
+struct LastByte<R> {
+    inner: R,
+    last: Option<u8>,
+}
+
+impl<R: Read> Read for LastByte<R> {
+    fn read(&mut self, buf: &mut [u8]) -> io::Result<usize> {
+        let n = self.inner.read(buf)?;
+        if n > 0 {
+            self.last = Some(buf[n - 1]);
+        }
+        Ok(n)
+    }
 }
 
 /// Read a datalog from any reader; `name` is the path used in error messages. Columns may
 /// be in any order, unknown columns are ignored, fields are trimmed of whitespace, blank
 /// lines are skipped, and a UTF-8 byte-order mark (as Excel writes) is accepted.
-pub fn read_log_from<R: Read>(reader: R, name: &Path) -> Result<Vec<Sample>, DatalogError> {
+///
+/// Refused, naming the line and the column: a row with another number of fields than the
+/// header, a cell that is not a finite number, a value beyond [`limits`]
+/// ([`DatalogError::OutOfRange`]), a time earlier than the row before
+/// ([`DatalogError::TimeBack`]) or more than a day after it ([`DatalogError::TimeJump`]).
+/// Let pass with a [`ReadWarning::CutLastRow`]: a last row that does not end with a line
+/// break and cannot be read (what a crash or a full disk leaves); it is left out.
+pub fn read_log_from_checked<R: Read>(reader: R, name: &Path) -> Result<LogRead, DatalogError> {
     let mut rdr = csv::ReaderBuilder::new()
         .has_headers(true)
         .flexible(true)
         .trim(csv::Trim::All)
-        .from_reader(reader);
+        .from_reader(LastByte {
+            inner: reader,
+            last: None,
+        });
 
     let headers = rdr.headers().map_err(|e| csv_err(name, e))?.clone();
     if headers.is_empty() || (headers.len() == 1 && clean_header(&headers[0]).is_empty()) {
@@ -647,47 +1206,127 @@ pub fn read_log_from<R: Read>(reader: R, name: &Path) -> Result<Vec<Sample>, Dat
     let index: [usize; COLUMNS.len()] = index.map(|i| i.unwrap_or(0));
 
     let expected = headers.len();
-    let mut samples = Vec::new();
-    let mut record = csv::StringRecord::new();
-    loop {
-        match rdr.read_record(&mut record) {
-            Ok(true) => {}
-            Ok(false) => break,
+    let mut out = LogRead::default();
+    // One row of look-ahead: only the last row may be a cut one.
+    let mut current = csv::StringRecord::new();
+    let mut next = csv::StringRecord::new();
+    let mut have = match rdr.read_record(&mut current) {
+        Ok(more) => more,
+        Err(e) => return Err(csv_err(name, e)),
+    };
+    let mut previous_t: Option<f64> = None;
+    while have {
+        let more = match rdr.read_record(&mut next) {
+            Ok(more) => more,
             Err(e) => return Err(csv_err(name, e)),
-        }
-        let line = record.position().map_or(0, |p| p.line());
-        if record.len() != expected {
-            return Err(DatalogError::FieldCount {
-                path: name.to_path_buf(),
-                line,
-                expected,
-                found: record.len(),
-            });
-        }
-        let row = Row {
-            record: &record,
-            index: &index,
-            path: name,
-            line,
         };
-        samples.push(Sample {
-            t_s: row.number(T_S)?,
-            port: row.port(PORT)?,
-            setpoint_deg: row.opt_number(SETPOINT_DEG)?,
-            setpoint_dps: row.opt_number(SETPOINT_DPS)?,
-            angle_deg: row.number(ANGLE_DEG)?,
-            speed_dps: row.number(SPEED_DPS)?,
-            pwm_pct: row.number(PWM_PCT)?,
-            actual_pwm_pct: row.number(ACTUAL_PWM_PCT)?,
-            battery_v: row.number(BATTERY_V)?,
-            kp: row.opt_number(KP)?,
-            ki: row.opt_number(KI)?,
-            kd: row.opt_number(KD)?,
-            hold: row.flag(HOLD)?,
-            event: row.text(EVENT).to_string(),
+        let line = current.position().map_or(0, |p| p.line());
+        let decoded = decode_row(&current, &index, expected, name, line, previous_t);
+        match decoded {
+            Ok(sample) => {
+                previous_t = Some(sample.t_s);
+                out.samples.push(sample);
+            }
+            Err(e) => {
+                let cut = !more && !matches!(rdr.get_ref().last, Some(b'\n' | b'\r'));
+                let time_error = matches!(
+                    e,
+                    DatalogError::TimeBack { .. } | DatalogError::TimeJump { .. }
+                );
+                if cut && !time_error {
+                    out.warnings.push(ReadWarning::CutLastRow {
+                        path: name.to_path_buf(),
+                        line,
+                        why: cut_reason(&e),
+                    });
+                } else {
+                    return Err(e);
+                }
+            }
+        }
+        std::mem::swap(&mut current, &mut next);
+        have = more;
+    }
+    Ok(out)
+}
+
+/// What is wrong with a cut row, without the path and line the warning says already.
+fn cut_reason(e: &DatalogError) -> String {
+    match e {
+        DatalogError::FieldCount {
+            expected, found, ..
+        } => format!("{found} of {expected} fields"),
+        DatalogError::MissingValue { column, .. } => format!("column '{column}' is empty"),
+        DatalogError::BadNumber { column, text, .. }
+        | DatalogError::BadFlag { column, text, .. }
+        | DatalogError::BadPort { column, text, .. } => {
+            format!("column '{column}' holds '{text}'")
+        }
+        DatalogError::OutOfRange { column, text, .. } => {
+            format!("column '{column}' holds {text}")
+        }
+        other => other.to_string(),
+    }
+}
+
+/// Decode and check one data record.
+fn decode_row(
+    record: &csv::StringRecord,
+    index: &[usize; COLUMNS.len()],
+    expected: usize,
+    name: &Path,
+    line: u64,
+    previous_t: Option<f64>,
+) -> Result<Sample, DatalogError> {
+    if record.len() != expected {
+        return Err(DatalogError::FieldCount {
+            path: name.to_path_buf(),
+            line,
+            expected,
+            found: record.len(),
         });
     }
-    Ok(samples)
+    let row = Row {
+        record,
+        index,
+        path: name,
+        line,
+    };
+    let sample = Sample {
+        t_s: row.number(T_S)?,
+        port: row.port(PORT)?,
+        setpoint_deg: row.opt_number(SETPOINT_DEG)?,
+        setpoint_dps: row.opt_number(SETPOINT_DPS)?,
+        angle_deg: row.number(ANGLE_DEG)?,
+        speed_dps: row.number(SPEED_DPS)?,
+        pwm_pct: row.number(PWM_PCT)?,
+        actual_pwm_pct: row.number(ACTUAL_PWM_PCT)?,
+        battery_v: row.number(BATTERY_V)?,
+        kp: row.opt_number(KP)?,
+        ki: row.opt_number(KI)?,
+        kd: row.opt_number(KD)?,
+        hold: row.flag(HOLD)?,
+        event: row.text(EVENT).to_string(),
+    };
+    if let Some(previous) = previous_t {
+        if sample.t_s < previous {
+            return Err(DatalogError::TimeBack {
+                path: name.to_path_buf(),
+                line,
+                t_s: sample.t_s,
+                previous,
+            });
+        }
+        if sample.t_s - previous > limits::MAX_TIME_STEP_S {
+            return Err(DatalogError::TimeJump {
+                path: name.to_path_buf(),
+                line,
+                t_s: sample.t_s,
+                previous,
+            });
+        }
+    }
+    Ok(sample)
 }
 
 /// A header name without surrounding whitespace or a leading byte-order mark.
@@ -714,7 +1353,16 @@ impl Row<'_> {
             return Ok(None);
         }
         match text.parse::<f64>() {
-            Ok(v) if v.is_finite() => Ok(Some(v)),
+            Ok(v) if v.is_finite() => match out_of_range(col, v) {
+                None => Ok(Some(v)),
+                Some(limit) => Err(DatalogError::OutOfRange {
+                    path: self.path.to_path_buf(),
+                    line: self.line,
+                    column: COLUMNS[col],
+                    text: text.to_string(),
+                    limit,
+                }),
+            },
             _ => Err(DatalogError::BadNumber {
                 path: self.path.to_path_buf(),
                 line: self.line,

@@ -5,8 +5,9 @@ use std::path::{Path, PathBuf};
 
 use nxtscope::backend::Port;
 use nxtscope::datalog::{
-    COLUMNS, DatalogError, DatalogWriter, SIDECAR_FORMAT, Sample, Sidecar, create_timestamped,
-    read_log, read_log_from, read_sidecar, sidecar_path, write_sidecar,
+    COLUMNS, DatalogError, DatalogWriter, ReadWarning, SIDECAR_FORMAT, Sample, Sidecar,
+    create_timestamped, read_log, read_log_from, read_log_from_checked, read_sidecar, sidecar_path,
+    write_sidecar,
 };
 
 fn sample(t_s: f64, port: Port) -> Sample {
@@ -47,7 +48,7 @@ fn samples() -> Vec<Sample> {
 
     let mut c = sample(1.0 / 3.0, Port::C);
     c.angle_deg = 1e-7;
-    c.speed_dps = 123_456_789.123;
+    c.speed_dps = 123_456.789_123;
     c.battery_v = f64::MIN_POSITIVE;
     c.kd = Some(-0.0);
     c.event = "hold_on".to_string();
@@ -302,7 +303,7 @@ fn empty_file_is_an_error() {
 }
 
 #[test]
-fn truncated_last_line_reports_line_and_counts() {
+fn truncated_last_line_is_left_out_with_a_warning() {
     let text = format!(
         "{}\n{}\n{}\n{}\n0.06,A,90,,10,2",
         header(),
@@ -310,13 +311,49 @@ fn truncated_last_line_reports_line_and_counts() {
         row("0.02"),
         row("0.04")
     );
+    let read = read_log_from_checked(text.as_bytes(), Path::new("crash.csv")).unwrap();
+    assert_eq!(read.samples.len(), 3);
+    assert_eq!(read.warnings.len(), 1);
+    let ReadWarning::CutLastRow { line, .. } = &read.warnings[0];
+    assert_eq!(*line, 5);
+    assert_eq!(
+        read.warnings[0].to_string(),
+        "crash.csv: line 5: the last row is cut short (the run was interrupted?): left out \
+         (6 of 14 fields)"
+    );
+    // The old entry point reads the same rows.
+    assert_eq!(read_str(&text, "crash.csv").unwrap(), read.samples);
+
+    // Cut after the comma of the hold column: it still has 14 fields, but no hold.
+    let text = format!(
+        "{}\n{}\n0.02,A,90,,10,20,30,31,8.1,1,0,0.5,,",
+        header(),
+        row("0")
+    );
+    let read = read_log_from_checked(text.as_bytes(), Path::new("c.csv")).unwrap();
+    assert_eq!(read.samples.len(), 1);
+    assert!(
+        read.warnings[0].to_string().contains("line 3")
+            && read.warnings[0].to_string().contains("'hold'"),
+        "{}",
+        read.warnings[0]
+    );
+
+    // A short row that is not the last, or a last one that ends with a line break, is
+    // an error as before.
+    let text = format!(
+        "{}\n{}\n0.06,A,90,,10,2\n{}\n",
+        header(),
+        row("0"),
+        row("0.08")
+    );
     let err = read_str(&text, "crash.csv").unwrap_err();
     let msg = err.to_string();
     assert!(
         matches!(
             err,
             DatalogError::FieldCount {
-                line: 5,
+                line: 3,
                 expected: 14,
                 found: 6,
                 ..
@@ -324,10 +361,12 @@ fn truncated_last_line_reports_line_and_counts() {
         ),
         "{msg}"
     );
-    assert!(msg.contains("crash.csv"), "{msg}");
-    assert!(msg.contains("line 5"), "{msg}");
-    assert!(msg.contains("expected 14"), "{msg}");
-    assert!(msg.contains("found 6"), "{msg}");
+    assert_eq!(
+        msg,
+        "crash.csv: line 3: expected 14 fields (as in the header), found 6"
+    );
+    let text = format!("{}\n{}\n0.06,A,90,,10,2\n", header(), row("0"));
+    assert!(read_str(&text, "crash.csv").is_err());
 
     // Too many fields is reported the same way.
     let text = format!("{}\n{},extra\n", header(), row("0"));
@@ -498,7 +537,17 @@ fn bad_sidecars_name_the_file() {
     write_sidecar(&p, &s).unwrap();
     let msg = read_sidecar(&p).unwrap_err().to_string();
     assert!(
-        msg.contains("future.json") && msg.contains("nxtscope-datalog/2"),
+        msg.contains("future.json") && msg.contains("written by a newer nxtscope (format 2)"),
+        "{msg}"
+    );
+    // A format that is not a newer one of ours is named as it is.
+    let p = dir.path().join("other.json");
+    let mut s = Sidecar::new("position", "sim", 20.0, false);
+    s.format = "something-else".to_string();
+    write_sidecar(&p, &s).unwrap();
+    let msg = read_sidecar(&p).unwrap_err().to_string();
+    assert!(
+        msg.contains("unsupported sidecar format 'something-else'"),
         "{msg}"
     );
 }
