@@ -635,3 +635,107 @@ fn a_step_figures_legend_keeps_clear_of_where_the_step_settles() {
         }
     }
 }
+
+/// Run `f` on a thread of its own and fail if it takes longer than `secs` (a figure that
+/// loops for ever fails the test instead of hanging it).
+fn within<T: Send + 'static>(secs: u64, what: &str, f: impl FnOnce() -> T + Send + 'static) -> T {
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let _ = tx.send(f());
+    });
+    rx.recv_timeout(std::time::Duration::from_secs(secs))
+        .unwrap_or_else(|_| panic!("{what} did not finish within {secs} s"))
+}
+
+fn huge_samples(amplitude: f64) -> Vec<nxtscope::datalog::Sample> {
+    (0..200)
+        .map(|i| {
+            let sign = if i % 2 == 0 { 1.0 } else { -1.0 };
+            nxtscope::datalog::Sample {
+                t_s: f64::from(i) * 0.01,
+                port: nxtscope::backend::Port::A,
+                setpoint_deg: Some(sign * amplitude),
+                setpoint_dps: Some(-sign * amplitude),
+                angle_deg: sign * amplitude,
+                speed_dps: -sign * amplitude,
+                pwm_pct: sign * amplitude,
+                actual_pwm_pct: sign * amplitude,
+                battery_v: amplitude,
+                kp: Some(amplitude),
+                ki: Some(amplitude),
+                kd: Some(amplitude),
+                hold: i % 3 == 0,
+                event: if i == 10 {
+                    "step".into()
+                } else {
+                    String::new()
+                },
+            }
+        })
+        .collect()
+}
+
+#[test]
+fn figures_of_huge_but_finite_values_finish_quickly() {
+    use nxtscope::figure::{self, FigureKind, build};
+    for amplitude in [1e12, 1e300, f64::MAX] {
+        within(60, &format!("figures of ±{amplitude:e}"), move || {
+            let samples = huge_samples(amplitude);
+            let ctx = build::Context::bare("huge.csv");
+            for kind in [
+                FigureKind::SpeedPwm,
+                FigureKind::Oscillation,
+                FigureKind::Step,
+                FigureKind::ModelFit,
+                FigureKind::ClosedLoop,
+                FigureKind::Trace,
+            ] {
+                // A builder may refuse such data; it must not hang, nor may drawing.
+                if let Ok(f) = build::figure(kind, &samples, nxtscope::backend::Port::A, &ctx) {
+                    let _ = figure::render_svg(&f, (800, 500));
+                    let _ = figure::render_rgb(&f, (800, 500));
+                }
+            }
+        });
+    }
+}
+
+#[test]
+fn a_figure_with_impossible_ranges_is_drawn_with_finite_axes() {
+    use nxtscope::figure::{self, Figure, FigureKind, Line, Panel, Rgb, Stroke};
+    within(60, "a figure of ±1e308", || {
+        let mut p = Panel::new("time (s)", "angle (deg)");
+        p.lines.push(Line::new(
+            "angle",
+            vec![(0.0, 1e308), (1.0, -1e308), (2.0, f64::NAN), (1e308, 5.0)],
+            Rgb::BLUE,
+        ));
+        p.lines.push(
+            Line::new(
+                "set-point",
+                vec![(0.0, 1e308), (1.0, 1e308)],
+                Rgb::VERMILLION,
+            )
+            .stroked(Stroke::Dashed),
+        );
+        // A fixed range that is not one, and a flat one far from zero.
+        p.y_range = Some((f64::NEG_INFINITY, f64::INFINITY));
+        let mut q = Panel::new("time (s)", "flat");
+        q.lines.push(Line::new(
+            "flat",
+            vec![(0.0, 1e14), (1.0, 1e14 + 1e-3)],
+            Rgb::BLUE,
+        ));
+        let fig = Figure {
+            kind: FigureKind::Trace,
+            title: "impossible".into(),
+            subtitle: String::new(),
+            panels: vec![p, q],
+            log_x: false,
+            x_max: Some(1.0 + 1e-300),
+        };
+        let svg = figure::render_svg(&fig, (800, 500)).expect("drawn");
+        assert!(svg.contains("impossible"));
+        figure::render_rgb(&fig, (800, 500)).expect("drawn");
+    });
+}

@@ -436,6 +436,7 @@ fn draw_on<DB: DrawingBackend>(
         Some(m) if m > x0 => x1.min(m),
         _ => x1,
     };
+    let (x0, x1) = axis_range(x0, x1, false);
 
     let total: u32 = fig.panels.iter().map(|p| p.weight.max(1)).sum();
     let (_, h) = body.dim_in_pixel();
@@ -470,7 +471,13 @@ fn x_axis(x: f64, log_x: bool) -> Option<f64> {
     }
 }
 
-/// The range of `v`, with 4 % room each side for y (`pad`), exact for x.
+/// The largest magnitude an axis reaches: beyond it values are drawn at the edge. Far
+/// beyond any datalog's [`crate::datalog::limits`], and far from where `f64` spans
+/// overflow or ticks stop being distinct numbers.
+const AXIS_LIMIT: f64 = 1e15;
+
+/// The range of `v`, with 4 % room each side for y (`pad`), exact for x; finite by
+/// construction (see [`axis_range`]). `None`: no finite value.
 fn padded(v: impl Iterator<Item = f64>, pad: bool) -> Option<(f64, f64)> {
     let (lo, hi) = v
         .filter(|v| v.is_finite())
@@ -480,22 +487,150 @@ fn padded(v: impl Iterator<Item = f64>, pad: bool) -> Option<(f64, f64)> {
     if lo > hi {
         return None;
     }
-    let span = hi - lo;
-    let span = if span > 1e-12 {
-        span
-    } else {
-        lo.abs().max(1.0) * 0.1
+    Some(axis_range(lo, hi, pad))
+}
+
+/// An axis range plotters can always draw (its tick search ends): both ends finite and
+/// within ±[`AXIS_LIMIT`], in order, and a span of at least 10⁻⁹ of the ends' magnitude
+/// (a flatter range is widened around its middle), with 4 % room each side if `pad`.
+/// A non-finite end is taken as the other one; neither finite: −1 to 1.
+fn axis_range(lo: f64, hi: f64, pad: bool) -> (f64, f64) {
+    let (lo, hi) = match (lo.is_finite(), hi.is_finite()) {
+        (true, true) => (lo, hi),
+        (true, false) => (lo, lo),
+        (false, true) => (hi, hi),
+        (false, false) => (-1.0, 1.0),
     };
-    let (lo, hi) = if hi - lo > 1e-12 {
-        (lo, hi)
+    let (lo, hi) = (
+        lo.clamp(-AXIS_LIMIT, AXIS_LIMIT),
+        hi.clamp(-AXIS_LIMIT, AXIS_LIMIT),
+    );
+    let (lo, hi) = if lo <= hi { (lo, hi) } else { (hi, lo) };
+    let flat = (lo.abs().max(hi.abs()) * 1e-9).max(1e-12);
+    let (lo, hi, span) = if hi - lo > flat {
+        (lo, hi, hi - lo)
     } else {
-        (lo - span / 2.0, hi + span / 2.0)
+        let mid = lo / 2.0 + hi / 2.0;
+        let span = mid.abs().max(1.0) * 0.1;
+        (mid - span / 2.0, mid + span / 2.0, span)
     };
-    Some(if pad {
+    if pad {
         (lo - 0.04 * span, hi + 0.04 * span)
     } else {
         (lo, hi)
-    })
+    }
+}
+
+/// A box a few spans around a chart's axes: what is drawn is first clipped to it, so
+/// that no point plotters maps is far enough out to overflow its pixel arithmetic, and
+/// no dashed line is dashed along millions of pixels out of view. Clipping to a box that
+/// holds the plot area keeps what is seen exactly as it was.
+#[derive(Debug, Clone, Copy)]
+struct ClipBox {
+    x: (f64, f64),
+    y: (f64, f64),
+}
+
+impl ClipBox {
+    /// How many spans of room each side.
+    const ROOM: f64 = 2.0;
+
+    fn around(x: (f64, f64), y: (f64, f64)) -> ClipBox {
+        let widen = |(a, b): (f64, f64)| {
+            let (a, b) = (a.min(b), a.max(b));
+            let w = b - a;
+            (a - Self::ROOM * w, b + Self::ROOM * w)
+        };
+        ClipBox {
+            x: widen(x),
+            y: widen(y),
+        }
+    }
+
+    /// `p` moved into the box (for rules, bands, markers: out of view either way).
+    fn clamp(&self, (x, y): (f64, f64)) -> (f64, f64) {
+        let c = |v: f64, (a, b): (f64, f64)| if v.is_nan() { a } else { v.clamp(a, b) };
+        (c(x, self.x), c(y, self.y))
+    }
+
+    /// The part of the segment `p`–`q` inside the box (Liang–Barsky), if any.
+    fn segment(&self, p: (f64, f64), q: (f64, f64)) -> Option<((f64, f64), (f64, f64))> {
+        let (dx, dy) = (q.0 - p.0, q.1 - p.1);
+        let (mut t0, mut t1) = (0.0f64, 1.0f64);
+        for (num_lo, num_hi, d) in [
+            (p.0 - self.x.0, self.x.1 - p.0, dx),
+            (p.1 - self.y.0, self.y.1 - p.1, dy),
+        ] {
+            if !d.is_finite() {
+                return None;
+            }
+            if d == 0.0 {
+                if num_lo < 0.0 || num_hi < 0.0 {
+                    return None;
+                }
+                continue;
+            }
+            // Entering through one side, leaving through the other.
+            let (a, b) = ((-num_lo) / d, num_hi / d);
+            let (enter, leave) = if d > 0.0 { (a, b) } else { (b, a) };
+            t0 = t0.max(enter);
+            t1 = t1.min(leave);
+            if t0 > t1 {
+                return None;
+            }
+        }
+        let at = |t: f64| {
+            if t == 0.0 {
+                p
+            } else if t == 1.0 {
+                q
+            } else {
+                self.clamp((p.0 + t * dx, p.1 + t * dy))
+            }
+        };
+        Some((at(t0), at(t1)))
+    }
+
+    fn holds(&self, (x, y): (f64, f64)) -> bool {
+        (self.x.0..=self.x.1).contains(&x) && (self.y.0..=self.y.1).contains(&y)
+    }
+
+    /// The parts of the polyline inside the box, each a polyline.
+    fn polyline(&self, pts: &[(f64, f64)]) -> Vec<Vec<(f64, f64)>> {
+        let mut pieces = Vec::new();
+        let mut cur: Vec<(f64, f64)> = Vec::new();
+        if let [only] = pts {
+            if self.holds(*only) {
+                pieces.push(vec![*only]);
+            }
+            return pieces;
+        }
+        for w in pts.windows(2) {
+            match self.segment(w[0], w[1]) {
+                Some((a, b)) => {
+                    if cur.last() != Some(&a) {
+                        if !cur.is_empty() {
+                            pieces.push(std::mem::take(&mut cur));
+                        }
+                        cur.push(a);
+                    }
+                    cur.push(b);
+                    if b != w[1] {
+                        pieces.push(std::mem::take(&mut cur));
+                    }
+                }
+                None => {
+                    if !cur.is_empty() {
+                        pieces.push(std::mem::take(&mut cur));
+                    }
+                }
+            }
+        }
+        if !cur.is_empty() {
+            pieces.push(cur);
+        }
+        pieces
+    }
 }
 
 /// A linear axis's tick label: no float noise, no "-0".
@@ -546,7 +681,7 @@ fn draw_panel<DB: DrawingBackend>(
         .chain(panel.spans.iter().map(|s| s.y))
         .chain(panel.markers.iter().map(|m| m.y));
     let (y0, y1) = match panel.y_range {
-        Some(r) => r,
+        Some((lo, hi)) => axis_range(lo, hi, false),
         None => padded(ys, true).unwrap_or((-1.0, 1.0)),
     };
     let mut chart = ChartBuilder::on(area)
@@ -586,6 +721,7 @@ fn draw_panel<DB: DrawingBackend>(
         mesh.x_desc(&panel.x_label);
     }
     mesh.draw().map_err(draw_err)?;
+    let clip = ClipBox::around((x0, x1), (y0, y1));
 
     let legend_box = |c: RGBColor, filled: bool| {
         let s = sc.px(10.0) as i32;
@@ -605,7 +741,7 @@ fn draw_panel<DB: DrawingBackend>(
         let c = b.color.rgb();
         let s = chart
             .draw_series(std::iter::once(Rectangle::new(
-                [(a.max(x0), y0), (z.min(x1), y1)],
+                [clip.clamp((a.max(x0), y0)), clip.clamp((z.min(x1), y1))],
                 c.mix(0.22).filled(),
             )))
             .map_err(draw_err)?;
@@ -617,7 +753,7 @@ fn draw_panel<DB: DrawingBackend>(
         let c = b.color.rgb();
         let s = chart
             .draw_series(std::iter::once(Rectangle::new(
-                [(x0, b.from), (x1, b.to)],
+                [clip.clamp((x0, b.from)), clip.clamp((x1, b.to))],
                 c.mix(0.22).filled(),
             )))
             .map_err(draw_err)?;
@@ -658,17 +794,18 @@ fn draw_panel<DB: DrawingBackend>(
         };
         let st = style(s.color, 2, sc);
         let tick = 0.025 * (y1 - y0);
+        let ((a, y), (z, _)) = (clip.clamp((a, s.y)), clip.clamp((z, s.y)));
         chart
             .draw_series([
-                PathElement::new(vec![(a, s.y), (z, s.y)], st),
-                PathElement::new(vec![(a, s.y - tick), (a, s.y + tick)], st),
-                PathElement::new(vec![(z, s.y - tick), (z, s.y + tick)], st),
+                PathElement::new(vec![(a, y), (z, y)], st),
+                PathElement::new(vec![(a, y - tick), (a, y + tick)], st),
+                PathElement::new(vec![(z, y - tick), (z, y + tick)], st),
             ])
             .map_err(draw_err)?;
         chart
             .draw_series(std::iter::once(Text::new(
                 s.label.clone(),
-                ((a + z) / 2.0, s.y + 1.5 * tick),
+                ((a + z) / 2.0, y + 1.5 * tick),
                 font.clone()
                     .color(&s.color.rgb())
                     .pos(Pos::new(HPos::Center, VPos::Bottom)),
@@ -677,10 +814,11 @@ fn draw_panel<DB: DrawingBackend>(
     }
     for m in &panel.markers {
         let Some(x) = tx(m.x) else { continue };
+        let (x, my) = clip.clamp((x, m.y));
         let c = m.color.rgb();
         let r = sc.px(8.0);
         let s = chart
-            .draw_series(std::iter::once(Circle::new((x, m.y), r, c.filled())))
+            .draw_series(std::iter::once(Circle::new((x, my), r, c.filled())))
             .map_err(draw_err)?;
         if !m.label.is_empty() {
             s.label(&m.label)
@@ -695,7 +833,7 @@ fn draw_panel<DB: DrawingBackend>(
                 .map_err(draw_err)?;
             let (tw, th) = (tw as i32, th as i32);
             let (dx, dy, pad) = (r as i32 + 6, r as i32 + 4, 4);
-            let card = EmptyElement::at((x, m.y))
+            let card = EmptyElement::at((x, my))
                 + Rectangle::new(
                     [(dx - pad, dy - pad), (dx + tw + pad, dy + th + pad)],
                     WHITE.mix(0.85).filled(),
@@ -756,15 +894,26 @@ fn draw_line<'a, DB: DrawingBackend + 'a>(
     if pts.is_empty() {
         return Ok(());
     }
+    let (xr, yr) = (chart.x_range(), chart.y_range());
+    let clip = ClipBox::around((xr.start, xr.end), (yr.start, yr.end));
+    let pieces = clip.polyline(&pts);
     let st = style(l.color, l.width, sc);
-    let ann = match l.stroke {
-        Stroke::Solid => chart.draw_series(LineSeries::new(pts, st)),
-        Stroke::Dashed => {
-            chart.draw_series(DashedLineSeries::new(pts, sc.px(14.0), sc.px(9.0), st))
+    let dash = match l.stroke {
+        Stroke::Solid => None,
+        Stroke::Dashed => Some((sc.px(14.0), sc.px(9.0))),
+        Stroke::Dotted => Some((sc.px(4.0), sc.px(6.0))),
+    };
+    for piece in pieces {
+        match dash {
+            None => chart.draw_series(LineSeries::new(piece, st)),
+            Some((on, off)) => chart.draw_series(DashedLineSeries::new(piece, on, off, st)),
         }
-        Stroke::Dotted => chart.draw_series(DashedLineSeries::new(pts, sc.px(4.0), sc.px(6.0), st)),
+        .map_err(draw_err)?;
     }
-    .map_err(draw_err)?;
+    // The legend entry, on a series of its own (the line may be in pieces, or out of view).
+    let ann = chart
+        .draw_series(LineSeries::new(Vec::<(f64, f64)>::new(), st))
+        .map_err(draw_err)?;
     if !l.label.is_empty() {
         let c = l.color.rgb();
         let w = sc.stroke(l.width);
