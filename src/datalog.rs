@@ -580,7 +580,7 @@ impl<W: Write> DatalogWriter<W> {
                     path: self.path.clone(),
                     line,
                     column: COLUMNS[col],
-                    text: format!("{v}"),
+                    text: format!("{v:e}"),
                     limit,
                 });
             }

@@ -332,6 +332,68 @@ pub fn save(fig: &Figure, path: &Path, size: (u32, u32)) -> Result<Format, Figur
     Ok(format)
 }
 
+/// `fig` as the bytes of a PNG or SVG file, `size` pixels.
+pub fn encode(fig: &Figure, format: Format, size: (u32, u32)) -> Result<Vec<u8>, FigureError> {
+    check_size(size)?;
+    match format {
+        Format::Png => {
+            let rgb = render_rgb(fig, size)?;
+            let img = image::RgbImage::from_raw(size.0, size.1, rgb)
+                .ok_or_else(|| FigureError::Draw("the image buffer has the wrong size".into()))?;
+            let mut out = std::io::Cursor::new(Vec::new());
+            img.write_to(&mut out, image::ImageFormat::Png)
+                .map_err(|e| FigureError::Draw(e.to_string()))?;
+            Ok(out.into_inner())
+        }
+        Format::Svg => render_svg(fig, size).map(String::into_bytes),
+    }
+}
+
+/// Write `fig` as PNG to the first free name of `dir/<stem>.png`, `dir/<stem>_2.png`,
+/// `dir/<stem>_3.png`, ...: each name is claimed with `create_new`, so nothing is ever
+/// overwritten (a symbolic link included), however many figures are there already.
+/// Returns the name written.
+pub fn save_new_png(
+    fig: &Figure,
+    dir: &Path,
+    stem: &str,
+    size: (u32, u32),
+) -> Result<std::path::PathBuf, FigureError> {
+    use std::io::Write as _;
+    let bytes = encode(fig, Format::Png, size)?;
+    for n in 1..=u32::MAX {
+        let path = if n == 1 {
+            dir.join(format!("{stem}.png"))
+        } else {
+            dir.join(format!("{stem}_{n}.png"))
+        };
+        let write_err = |e: std::io::Error| FigureError::Write {
+            path: path.clone(),
+            why: e.to_string(),
+        };
+        let mut file = match std::fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(&path)
+        {
+            Ok(f) => f,
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
+            Err(e) => return Err(write_err(e)),
+        };
+        if let Err(e) = file.write_all(&bytes).and_then(|()| file.flush()) {
+            drop(file);
+            // No half figure is left under the name.
+            let _ = std::fs::remove_file(&path);
+            return Err(write_err(e));
+        }
+        return Ok(path);
+    }
+    Err(FigureError::Write {
+        path: dir.join(format!("{stem}.png")),
+        why: "every numbered name is taken".to_string(),
+    })
+}
+
 /// Draw `fig` into an RGB buffer (3 bytes a pixel, rows top to bottom).
 pub fn render_rgb(fig: &Figure, size: (u32, u32)) -> Result<Vec<u8>, FigureError> {
     check_size(size)?;

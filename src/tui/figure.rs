@@ -170,22 +170,6 @@ pub fn screen_figures(app: &App) -> Result<Vec<Figure>, ScreenFigureError> {
     })
 }
 
-/// A name in `dir` that is not taken: `stem.png`, else `stem_2.png`, `stem_3.png`, ...
-fn free_path(dir: &Path, stem: &str) -> PathBuf {
-    let mut n = 1;
-    loop {
-        let p = if n == 1 {
-            dir.join(format!("{stem}.png"))
-        } else {
-            dir.join(format!("{stem}_{n}.png"))
-        };
-        if !p.exists() || n >= 1000 {
-            return p;
-        }
-        n += 1;
-    }
-}
-
 /// Write the screen's figures to `dir` as PNG: named after the log being replayed or
 /// recorded (`<its name>_<kind>.png`), else `<UTC time>_<mode>_<kind>.png`; never over
 /// a file.
@@ -210,8 +194,13 @@ pub fn write_screen_figures(app: &App, dir: &Path) -> Result<Vec<PathBuf>, Scree
     };
     let mut out = Vec::new();
     for f in figs {
-        let path = free_path(dir, &format!("{base}_{}", f.kind.name()));
-        figure::save(&f, &path, DEFAULT_SIZE_PX)?;
+        // The first free name, claimed with `create_new`: never over a file.
+        let path = figure::save_new_png(
+            &f,
+            dir,
+            &format!("{base}_{}", f.kind.name()),
+            DEFAULT_SIZE_PX,
+        )?;
         out.push(path);
     }
     Ok(out)
