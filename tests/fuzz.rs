@@ -730,12 +730,34 @@ fn datalog_reader_on_mutated_real_logs() {
     });
 }
 
+/// Samples a run can produce: every value within `datalog::limits` (clamped there, so
+/// the limits themselves are tried), the times sorted and less than a day apart.
+fn within_limits(mut samples: Vec<Sample>) -> Vec<Sample> {
+    use nxtscope::datalog::limits::*;
+    let c = |v: f64, m: f64| v.clamp(-m, m);
+    for s in samples.iter_mut() {
+        s.t_s = s.t_s.abs() % 1000.0;
+        s.setpoint_deg = s.setpoint_deg.map(|v| c(v, MAX_ANGLE_DEG));
+        s.setpoint_dps = s.setpoint_dps.map(|v| c(v, MAX_SPEED_DPS));
+        s.angle_deg = c(s.angle_deg, MAX_ANGLE_DEG);
+        s.speed_dps = c(s.speed_dps, MAX_SPEED_DPS);
+        s.pwm_pct = c(s.pwm_pct, MAX_PWM_PCT);
+        s.actual_pwm_pct = c(s.actual_pwm_pct, MAX_PWM_PCT);
+        s.battery_v = s.battery_v.abs().min(MAX_BATTERY_V);
+        for g in [&mut s.kp, &mut s.ki, &mut s.kd] {
+            *g = g.map(|v| c(v, MAX_GAIN));
+        }
+    }
+    samples.sort_by(|a, b| a.t_s.total_cmp(&b.t_s));
+    samples
+}
+
 #[test]
 fn datalog_round_trip() {
     fuzz(
         "datalog round trip",
         4,
-        vec(any_sample(), 0..20),
+        vec(any_sample(), 0..20).prop_map(within_limits),
         |samples| {
             let mut w = DatalogWriter::new(Vec::new(), "rt.csv").unwrap();
             for s in &samples {

@@ -449,7 +449,6 @@ fn a_dangling_symlink_is_never_written_through() {
 /// Needs `cli/run.rs` to check the sidecar with `datalog::check_free` (it uses
 /// `Path::exists`, which a dangling link passes).
 #[test]
-#[ignore = "needs cli/run.rs to call datalog::check_free on the sidecar before the run"]
 fn a_dangling_symlink_as_the_sidecar_is_refused_before_the_run() {
     let dir = tempfile::tempdir().unwrap();
     let csv = dir.path().join("run.csv");

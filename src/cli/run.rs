@@ -317,16 +317,16 @@ pub(super) fn run_experiment(cmd: RunCommand, stdout: &mut dyn Write) -> Result<
                 });
             }
             // The sidecar must be free too, before anything runs.
-            let side = datalog::sidecar_path(path);
-            if side.exists() {
-                return Err(CliError::Datalog(datalog::DatalogError::Exists {
-                    path: side,
-                }));
-            }
+            // (`check_free` refuses a dangling symbolic link too, which `exists` misses.)
+            datalog::check_free(&datalog::sidecar_path(path))?;
             (path.clone(), DatalogWriter::create(path)?)
         }
         None => datalog::create_timestamped(&c.logs, experiment.name())?,
     };
+    let mut writer = writer;
+    // On a brick every row is handed to the OS as it is made: a SIGKILL then loses at
+    // most the tick in progress (about 0.8 µs a row more).
+    writer.set_flush_every_row(!pace.simulated);
     // The datalog is written on a thread of its own, so a slow disk never delays a tick.
     let mut log = ThreadedSink::spawn(writer).map_err(CliError::Thread)?;
     let mut memory = MemorySink::default();
@@ -434,11 +434,27 @@ pub(super) fn run_experiment(cmd: RunCommand, stdout: &mut dyn Write) -> Result<
             }
         }
     }
-    datalog::write_sidecar(&sidecar_path, &sidecar)?;
-    let (report, extra) = analysed.map_err(|e| CliError::RunFailed {
-        out: csv_path.clone(),
-        source: Box::new(e),
-    })?;
+    let side = datalog::write_sidecar(&sidecar_path, &sidecar);
+    // The run's own failure (a full disk's datalog error, say) is the first thing said;
+    // a sidecar that could not be written either comes after it.
+    let (report, extra) = match (analysed, side) {
+        (Ok(done), Ok(())) => done,
+        (Ok(_), Err(side)) => return Err(side.into()),
+        (Err(e), Ok(())) => {
+            return Err(CliError::RunFailed {
+                out: csv_path.clone(),
+                source: Box::new(e),
+            });
+        }
+        (Err(e), Err(side)) => {
+            return Err(CliError::RunFailed {
+                out: csv_path.clone(),
+                source: Box::new(CliError::BadInput(format!(
+                    "{e}; the sidecar could not be written either: {side}"
+                ))),
+            });
+        }
+    };
 
     let mut summary = summary_json(
         experiment.name(),

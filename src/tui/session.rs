@@ -381,7 +381,10 @@ impl Session {
                 source: std::io::Error::other("no brick: R reconnects first"),
             });
         }
-        let (path, writer) = datalog::create_timestamped(&self.logs_dir, "tui")?;
+        let (path, mut writer) = datalog::create_timestamped(&self.logs_dir, "tui")?;
+        // On a brick every row is handed to the OS as it is made (a SIGKILL loses at
+        // most the tick in progress).
+        writer.set_flush_every_row(!self.info.simulated);
         let _ = self
             .recorder
             .send(RecorderCmd::Start(path.clone(), Box::new(writer)));
