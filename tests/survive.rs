@@ -323,10 +323,12 @@ fn a_cut_last_row_is_left_out_with_a_warning_naming_its_line() {
         .args(["plot", p.to_str().unwrap(), "-o", svg.to_str().unwrap()])
         .output()
         .unwrap();
+    let err = String::from_utf8_lossy(&plot.stderr);
+    assert!(plot.status.success(), "{err}");
+    // …and says what it left out.
     assert!(
-        plot.status.success(),
-        "{}",
-        String::from_utf8_lossy(&plot.stderr)
+        err.contains("nxtscope: warning: ") && err.contains("line 4: the last row is cut short"),
+        "{err}"
     );
 }
 

@@ -342,12 +342,17 @@ impl ImportArgs {
 
 /// Read `file` as nxtscope's datalog; a file with other columns is told how to map them.
 fn read_nxtscope_log(file: &std::path::Path) -> Result<Vec<crate::datalog::Sample>, CliError> {
-    crate::datalog::read_log(file).map_err(|e| match e {
+    let read = crate::datalog::read_log_checked(file).map_err(|e| match e {
         DatalogError::MissingColumns { .. } => CliError::BadInput(format!(
             "{e}\n  (for another tool's CSV, name its columns with --time-col and --angle-col)"
         )),
         e => CliError::Datalog(e),
-    })
+    })?;
+    // A cut last row (a run that was killed) is left out, and said.
+    for w in &read.warnings {
+        eprintln!("nxtscope: warning: {w}");
+    }
+    Ok(read.samples)
 }
 
 #[derive(Debug, Clone, Args)]

@@ -302,9 +302,11 @@ impl Replay {
     /// Read the nxtscope datalog at `path` and its sidecar (`x.csv` → `x.json`) if there
     /// is one. A sidecar that cannot be read is reported in the notes and left out.
     pub fn open(path: &Path) -> Result<Replay, ReplayError> {
-        let samples = datalog::read_log(path)?;
+        let read = datalog::read_log_checked(path)?;
+        let samples = read.samples;
         let side_path = datalog::sidecar_path(path);
-        let mut notes = Vec::new();
+        // A cut last row (a crash) was left out: said with the replay's notes.
+        let mut notes: Vec<String> = read.warnings.iter().map(ToString::to_string).collect();
         let sidecar = if side_path.exists() {
             match datalog::read_sidecar(&side_path) {
                 Ok(s) => Some(s),
