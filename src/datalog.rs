@@ -1023,6 +1023,19 @@ fn open_regular(
     Ok((file, len))
 }
 
+/// Read all of the regular file at `path`, at most `cap` bytes (`what` and `cap_text`
+/// name it and its cap in the errors): a FIFO, a device or a folder is refused at once,
+/// without waiting on it, and a file over the cap is refused, named.
+pub fn read_regular_file(
+    path: &Path,
+    cap: u64,
+    what: &'static str,
+    cap_text: &'static str,
+) -> Result<Vec<u8>, DatalogError> {
+    let (file, len) = open_regular(path, cap, what, cap_text)?;
+    read_capped(file, len, path, cap, what, cap_text)
+}
+
 /// Read all of an opened regular file, at most `cap` bytes.
 fn read_capped(
     file: File,

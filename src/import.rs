@@ -48,6 +48,9 @@ impl AngleUnit {
 /// Why a foreign CSV could not be read.
 #[derive(Debug, thiserror::Error)]
 pub enum ImportError {
+    /// Not a regular file, too large, or unreadable.
+    #[error(transparent)]
+    File(#[from] crate::datalog::DatalogError),
     #[error("{}: {source}", .path.display())]
     Io {
         path: PathBuf,
@@ -98,11 +101,19 @@ pub enum ImportError {
 /// or tabs separate fields (whichever the header line uses); whitespace around fields
 /// and a UTF-8 byte-order mark are accepted.
 pub fn read_columns(path: &Path, columns: &[&str]) -> Result<Vec<Vec<f64>>, ImportError> {
-    let bytes = std::fs::read(path).map_err(|source| ImportError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let bytes = read_file(path)?;
     read_columns_from(&bytes, path, columns)
+}
+
+/// Another tool's CSV, whole: a regular file of at most 2 GiB (a FIFO or a device is
+/// refused at once, as the datalog reader refuses them).
+fn read_file(path: &Path) -> Result<Vec<u8>, ImportError> {
+    Ok(crate::datalog::read_regular_file(
+        path,
+        crate::datalog::limits::MAX_LOG_BYTES,
+        "CSV file",
+        "2 GiB",
+    )?)
 }
 
 /// [`read_columns`] on bytes already read; `path` names them in errors.
@@ -218,10 +229,7 @@ pub fn read_mapped(
     port: crate::backend::Port,
     battery_v: f64,
 ) -> Result<Vec<crate::datalog::Sample>, ImportError> {
-    let bytes = std::fs::read(path).map_err(|source| ImportError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let bytes = read_file(path)?;
     read_mapped_from(&bytes, path, map, port, battery_v)
 }
 

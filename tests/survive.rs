@@ -485,3 +485,30 @@ fn a_sidecar_write_leaves_no_temporary_file() {
     assert_eq!(names, vec!["s.json".to_string()]);
     assert_eq!(datalog::read_sidecar(&p).unwrap().experiment, "position");
 }
+
+#[test]
+fn another_tools_csv_that_is_a_fifo_is_refused_at_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let fifo = dir.path().join("nxc.csv");
+    nix::unistd::mkfifo(&fifo, nix::sys::stat::Mode::S_IRWXU).unwrap();
+    let f = fifo.clone();
+    let err = within(Duration::from_secs(5), "importing a FIFO", move || {
+        let map = nxtscope::import::ColumnMap {
+            time_col: "t".to_string(),
+            angle_col: "deg".to_string(),
+            pwm_col: None,
+            time_unit: nxtscope::import::TimeUnit::Ms,
+            angle_unit: nxtscope::import::AngleUnit::Deg,
+        };
+        nxtscope::import::read_mapped(&f, &map, nxtscope::backend::Port::A, 8.28)
+            .unwrap_err()
+            .to_string()
+    });
+    assert_eq!(
+        err,
+        format!(
+            "{}: not a regular file (a FIFO): only regular files are read",
+            fifo.display()
+        )
+    );
+}
