@@ -576,7 +576,11 @@ fn plot_options_choose_the_range_the_title_and_the_gains() {
     run_json(&["plot", &csv, "-o", &out]);
     let svg = std::fs::read_to_string(&out).unwrap();
     assert!(svg.contains("Kp 1 %/deg, Ki 0.2 %/(deg·s), Kd 0.02 %·s/deg"));
+    // A figure is never drawn over an existing file.
+    let e = run_err(&["plot", &csv, "-o", &out]);
+    assert!(e.ends_with("a.svg: already exists: a figure never overwrites a file (give another name, or remove it)"), "{e}");
     // Gains given on purpose: the prediction for them, against the same measurement.
+    let out = arg(dir.path(), "b.svg");
     run_json(&[
         "plot", &csv, "-o", &out, "--kp", "1.0728", "--kd", "0.085983",
     ]);
@@ -585,6 +589,7 @@ fn plot_options_choose_the_range_the_title_and_the_gains() {
     let measured = r["measured"]["rise_time_s"].as_f64().unwrap();
     assert!(svg.contains(&format!("measured: rise {measured:.2} s")));
     // A title and the first 0.5 s only.
+    let out = arg(dir.path(), "c.svg");
     run_json(&[
         "plot",
         &csv,
@@ -602,7 +607,14 @@ fn plot_options_choose_the_range_the_title_and_the_gains() {
         t.iter().any(|x| x == "0.5") && !t.iter().any(|x| x == "1.5"),
         "ticks up to 0.5 s"
     );
-    let e = run_err(&["plot", &csv, "-o", &out, "--x-max", "0"]);
+    let e = run_err(&[
+        "plot",
+        &csv,
+        "-o",
+        &arg(dir.path(), "d.svg"),
+        "--x-max",
+        "0",
+    ]);
     assert!(e.contains("--x-max: 0 must be a positive time"), "{e}");
 }
 

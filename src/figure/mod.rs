@@ -69,6 +69,11 @@ pub enum FigureError {
         path: std::path::PathBuf,
         why: String,
     },
+    #[error(
+        "{}: already exists: a figure never overwrites a file (give another name, or remove it)",
+        .0.display()
+    )]
+    Exists(std::path::PathBuf),
     #[error("figure size {0}×{1}: give 200×150 to 8000×8000 pixels")]
     Size(u32, u32),
     #[error("drawing the figure failed: {0}")]
@@ -292,6 +297,10 @@ fn check_size(size: (u32, u32)) -> Result<(), FigureError> {
 /// folder that exists.
 pub fn check_out(path: &Path) -> Result<Format, FigureError> {
     let format = Format::of(path)?;
+    // A file, or a link (even a dangling one), is never written over.
+    if std::fs::symlink_metadata(path).is_ok() {
+        return Err(FigureError::Exists(path.to_path_buf()));
+    }
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d,
         _ => Path::new("."),
@@ -307,27 +316,27 @@ pub fn check_out(path: &Path) -> Result<Format, FigureError> {
 
 /// Write `fig` to `path` as PNG or SVG (by the extension), `size` pixels.
 pub fn save(fig: &Figure, path: &Path, size: (u32, u32)) -> Result<Format, FigureError> {
+    use std::io::Write as _;
     let format = check_out(path)?;
-    check_size(size)?;
-    let write_err = |why: String| FigureError::Write {
-        path: path.to_path_buf(),
-        why,
+    let bytes = encode(fig, format, size)?;
+    let write_err = |e: std::io::Error| match e.kind() {
+        std::io::ErrorKind::AlreadyExists => FigureError::Exists(path.to_path_buf()),
+        _ => FigureError::Write {
+            path: path.to_path_buf(),
+            why: e.to_string(),
+        },
     };
-    match format {
-        Format::Png => {
-            let rgb = render_rgb(fig, size)?;
-            let img = image::RgbImage::from_raw(size.0, size.1, rgb)
-                .ok_or_else(|| FigureError::Draw("the image buffer has the wrong size".into()))?;
-            img.save_with_format(path, image::ImageFormat::Png)
-                .map_err(|e| match e {
-                    image::ImageError::IoError(io) => write_err(io.to_string()),
-                    e => write_err(e.to_string()),
-                })?;
-        }
-        Format::Svg => {
-            let svg = render_svg(fig, size)?;
-            std::fs::write(path, svg).map_err(|e| write_err(e.to_string()))?;
-        }
+    // Claimed with `create_new`: a file that appeared since the check is not overwritten.
+    let mut file = std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(path)
+        .map_err(write_err)?;
+    if let Err(e) = file.write_all(&bytes).and_then(|()| file.flush()) {
+        // Half a figure is no figure.
+        drop(file);
+        let _ = std::fs::remove_file(path);
+        return Err(write_err(e));
     }
     Ok(format)
 }
