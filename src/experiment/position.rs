@@ -17,7 +17,6 @@ pub struct PositionExperiment {
     started: bool,
     pending_event: &'static str,
     last_angle_deg: Option<f64>,
-    trace: Vec<(f64, f64)>,
 }
 
 /// The largest set-point a position loop takes, in degrees.
@@ -54,7 +53,6 @@ impl PositionExperiment {
             started: false,
             pending_event: "",
             last_angle_deg: None,
-            trace: Vec::new(),
         })
     }
 
@@ -73,11 +71,6 @@ impl PositionExperiment {
     pub fn set_gains(&mut self, gains: PidGains) -> Result<(), ExperimentError> {
         Ok(self.pid.set_gains(gains)?)
     }
-
-    /// The (time s, angle deg) trace so far.
-    pub fn trace(&self) -> &[(f64, f64)] {
-        &self.trace
-    }
 }
 
 impl Experiment for PositionExperiment {
@@ -92,7 +85,6 @@ impl Experiment for PositionExperiment {
     fn tick(&mut self, tick: &Tick<'_>, out: &mut Vec<Actuation>) -> Result<Flow, ExperimentError> {
         let r = tick.require(self.port)?;
         self.last_angle_deg = Some(r.angle_deg);
-        self.trace.push((tick.t_s, r.angle_deg));
         // The sampled controller runs on its schedule's period, not the jittery measured
         // one (see `Tick::sample_period_s`).
         let u_pct = self
@@ -211,9 +203,6 @@ mod tests {
         // The measured time would have given other outputs (the derivative over 14 ms
         // instead of 20): the choice is seen.
         assert!(differ >= 3, "only {differ} outputs differ");
-        // And the trace keeps the measured times, for the metrics.
-        assert!((exp.trace()[2].0 - 0.060).abs() < 1e-12);
-        assert!((exp.trace()[6].0 - 0.160).abs() < 1e-12);
     }
 
     #[test]
