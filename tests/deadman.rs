@@ -84,11 +84,11 @@ fn a_killed_headless_lab_1_run_leaves_a_motor_that_stops_by_itself() {
     let (at_kill, at_1s, later, state) = watch_after_kill(&brick, Port::A, killed);
     // Still moving when killed (500 deg/s would be 500° in that second)…
     assert!(at_kill > 300, "the motor had turned {at_kill}° at the kill");
-    // …then it coasts to a stop within its dead-man travel: 68° at 500 deg/s, plus the
-    // coast.
+    // …then it coasts to a stop within its dead-man travel: 193° at 500 deg/s, plus the
+    // coast (without the dead-man: 500° in that second, and on).
     let after = at_1s - at_kill;
     assert!(
-        (1..=200).contains(&after),
+        (1..=300).contains(&after),
         "it went on {after}° in the second after the kill"
     );
     assert!(
@@ -117,9 +117,11 @@ fn a_killed_tui_mid_step_leaves_a_motor_that_stops_by_itself() {
         (20..450).contains(&at_kill),
         "{at_kill}° at the kill: not mid-step"
     );
+    // The limit at full power is 350°, plus the coast (without the dead-man: 916° in
+    // that second, and on).
     let after = at_1s - at_kill;
     assert!(
-        after <= 250,
+        after <= 450,
         "it went on {after}° in the second after the kill"
     );
     assert!(

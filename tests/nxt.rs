@@ -73,11 +73,12 @@ fn the_virtual_brick_answers_with_the_firmwares_status_codes() {
     assert!(st.actual_pwm_pct > 30, "{st:?}");
     assert_eq!(st.command.run_state, RunState::Running);
     // A host that stops re-arming it: the motor stops by itself, within its limit.
+    // (Its limit at 50 % regulated is 193°: 0.39 s at 500 deg/s.)
     let at = st.tacho_deg;
-    std::thread::sleep(Duration::from_millis(500));
+    std::thread::sleep(Duration::from_millis(800));
     let st = nxt.read_port(Port::B).unwrap();
     assert_eq!(st.command.run_state, RunState::Idle, "{st:?}");
-    assert!(st.tacho_deg - at < 150, "{} then {}", at, st.tacho_deg);
+    assert!(st.tacho_deg - at < 260, "{} then {}", at, st.tacho_deg);
     nxt.stop_all().unwrap();
 }
 

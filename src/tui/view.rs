@@ -1240,7 +1240,7 @@ pub const REPLAY_HELP_KEYS: &[(&str, &str)] = &[
 pub const ON_A_BRICK: &[&str] = &[
     "dead-man stop: every command carries a tacho limit: a motor whose host goes silent \
      (killed, unplugged, out of Bluetooth range) coasts by itself after a short travel \
-     (0.1 to 0.3 s after the last command at full speed); it cannot stop a stalled, held \
+     (0.4 to 0.7 s after the last command at full speed); it cannot stop a stalled, held \
      or hand-turned motor, one creeping slower than its limit a second, nor one another \
      program commands. A loop stalled long enough for it to act ends with that reason.",
     "Ctrl-Z and Ctrl-\\ quit with the motors stopped rather than leave them running.",

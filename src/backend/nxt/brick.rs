@@ -48,6 +48,9 @@ pub struct RttStats {
     pub rtt_ms_p50: f64,
     pub rtt_ms_p99: f64,
     pub count: usize,
+    /// Dead-man limits a motor reached although its commands kept coming (re-armed at
+    /// once; each is a brief coast in the record). Always 0 from the client alone.
+    pub deadman_trips: u64,
 }
 
 /// The brick's commands, written once on top of any transport.
@@ -138,6 +141,7 @@ impl NxtClient {
             rtt_ms_p50: p50,
             rtt_ms_p99: p99,
             count: v.len(),
+            deadman_trips: 0,
         }
     }
 }
@@ -158,9 +162,12 @@ pub struct NxtBackend {
     last_read: [Option<(i32, Instant)>; 3],
     /// The speed of each port between its last two reads, in deg/s.
     speed_dps: [f64; 3],
-    /// The dead-man tacho limit each running motor was last sent, in degrees (`None`: not
-    /// running, no limit armed).
+    /// The dead-man tacho limit each running motor was last sent, in degrees, and when
+    /// (`None`: not running, no limit armed).
     armed_deg: [Option<u32>; 3],
+    armed_at: [Option<Instant>; 3],
+    /// Limits reached while the commands kept coming (see [`RttStats::deadman_trips`]).
+    deadman_trips: u64,
     /// The ActualSpeed last read of each port, written back with each command (the
     /// firmware overwrites it within a ms; a read before that sees this, not a 0).
     actual_pwm: [i8; 3],
@@ -196,6 +203,8 @@ impl NxtBackend {
             speed_dps: [0.0; 3],
             actual_pwm: [0; 3],
             armed_deg: [None; 3],
+            armed_at: [None; 3],
+            deadman_trips: 0,
             period_s: crate::engine::DEFAULT_PERIOD_S,
             // Until it is read: a fresh set of six AA cells, the fastest a motor runs.
             battery_v: 9.6,
@@ -324,6 +333,7 @@ impl NxtBackend {
         };
         let limit_deg = travel_deg(drive, self.speed_dps[i], self.period_s);
         self.armed_deg[i] = Some(limit_deg);
+        self.armed_at[i] = Some(Instant::now());
         let block = codec::MotorBlock {
             tacho_count: 0,
             block_tacho_count: 0,
@@ -428,13 +438,24 @@ impl Backend for NxtBackend {
                 out.push(self.read_port(p)?);
             }
         }
-        // A motor the loop runs that the firmware put into IDLE ran its dead-man limit:
-        // the loop came too late to re-arm it (`dOutputTachoLimitControl`).
+        // A motor the loop runs that the firmware put into IDLE ran its dead-man limit
+        // (`dOutputTachoLimitControl`). If the host was silent for half the dead-man's
+        // window, the loop stalled: the run is over. If not, the limit was too short for
+        // the motion (a motor sped up by hand, say): counted, and re-armed by this tick's
+        // command (the firmware restarts a motor whose run state changes).
+        let stalled_s = super::deadman::window_s(self.period_s) / 2.0;
         for (&p, st) in ports.iter().zip(out.iter()) {
-            if let Some(limit_deg) = self.armed_deg[p.index()]
+            let i = p.index();
+            if let Some(limit_deg) = self.armed_deg[i]
                 && st.command.run_state == RunState::Idle
             {
-                return Err(BackendError::DeadMan { port: p, limit_deg });
+                let silent_s = self.armed_at[i].map_or(0.0, |at| at.elapsed().as_secs_f64());
+                if silent_s >= stalled_s {
+                    return Err(BackendError::DeadMan { port: p, limit_deg });
+                }
+                self.deadman_trips += 1;
+                // This tick re-arms it whatever the experiment commands.
+                self.commanded[i] = false;
             }
         }
         Ok(())
@@ -549,7 +570,10 @@ impl Backend for NxtBackend {
     }
 
     fn link_stats(&self) -> Option<RttStats> {
-        Some(self.client.rtt())
+        Some(RttStats {
+            deadman_trips: self.deadman_trips,
+            ..self.client.rtt()
+        })
     }
 
     fn last_rtt_ms(&self) -> Option<f64> {

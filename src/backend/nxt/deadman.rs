@@ -30,7 +30,7 @@
 //! there; when it goes silent, the motor coasts after at most `L` degrees. `L` is worked
 //! out here from the power, the measured speed and the control period ([`travel_deg`]),
 //! so that a healthy loop never reaches it (not even with a tick or two late) and a
-//! silent host's motor stops within about 0.1–0.5 s, well inside 1 s.
+//! silent host's motor stops within about 0.3–0.7 s, inside 1 s.
 //!
 //! What it cannot cover, said in the README and in the TUI's help:
 //! - a stalled or held motor, or one that creeps slower than `L` per second: the limit
@@ -52,9 +52,9 @@ const K_DPS_PER_V: f64 = 1.9356 * 180.0 / std::f64::consts::PI;
 const SPEED_MARGIN: f64 = 1.25;
 
 /// The motor's mechanical time constant, in s: paper 000's double pole at 45 rad/s gives
-/// 2/45 = 0.044 s; 0.05 s is the time over which a motor that is faster than its power
+/// 2/45 = 0.044 s; 0.1 s, twice that, is the time over which a motor that is faster than its power
 /// holds slows to that power's speed.
-const SLOW_DOWN_S: f64 = 0.05;
+const SLOW_DOWN_S: f64 = 0.1;
 
 /// How the motor is driven, for the speed its power leads to.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -80,14 +80,16 @@ impl Drive {
     }
 }
 
-/// The dead-man window for a control period: five periods, at least 0.1 s and at most
-/// 0.5 s. A motor that keeps the speed its power gives covers its limit in this time.
+/// The dead-man window for a control period: ten periods, at least 0.3 s and at most
+/// 0.6 s. A motor that keeps the speed its power gives covers its limit in this time, so
+/// it stops within about 0.7 s of the last command, and a healthy loop must stall for
+/// 0.3 s (a machine that is very busy) before the limit is reached.
 pub fn window_s(period_s: f64) -> f64 {
-    (5.0 * period_s).clamp(0.1, 0.5)
+    (10.0 * period_s).clamp(0.3, 0.6)
 }
 
 /// The tacho limit for one command, in degrees:
-/// `L = 5° + W·ω_P + max(0.05 s, 3T)·max(0, |ω| − ω_P)`, where `W` is
+/// `L = 5° + W·ω_P + max(0.1 s, 3T)·max(0, |ω| − ω_P)`, where `W` is
 /// [`window_s`], `ω_P` the speed the drive leads to (with a 25 % margin) and `ω` the
 /// measured speed. The first term covers the power's own travel for `W`, the second the
 /// extra travel of a motor that is faster than its new power (braking from full speed)
@@ -114,24 +116,24 @@ mod tests {
     const V: f64 = 8.28;
 
     #[test]
-    fn full_power_at_20_ms_stops_within_a_seventh_of_a_second() {
-        // ω_P = 8.28 V × 110.90 deg/s/V × 1.25 = 1147.8 deg/s; W = 0.1 s.
+    fn full_power_at_20_ms_stops_within_four_tenths_of_a_second() {
+        // ω_P = 8.28 V × 110.90 deg/s/V × 1.25 = 1147.8 deg/s; W = 0.3 s.
         let d = Drive::Pwm {
             power_pct: 100.0,
             battery_v: V,
         };
         assert!((d.speed_dps() - 1147.8).abs() < 0.1, "{}", d.speed_dps());
         let l = travel_deg(d, 900.0, 0.020);
-        assert_eq!(l, 120); // 5 + 114.8 → 120
-        // At the motor's 918 deg/s the limit is reached 0.13 s after the last command…
-        assert!(f64::from(l) / 918.0 < 0.14);
-        // …and a healthy loop travels 18° a tick: three ticks late still fit.
-        assert!(4.0 * 918.0 * 0.020 < f64::from(l));
+        assert_eq!(l, 350); // 5 + 344.3 → 350
+        // At the motor's 918 deg/s the limit is reached 0.38 s after the last command…
+        assert!(f64::from(l) / 918.0 < 0.39);
+        // …and a healthy loop travels 18° a tick: it must stall for 0.3 s to reach it.
+        assert!(15.0 * 918.0 * 0.020 < f64::from(l));
     }
 
     #[test]
     fn braking_from_full_speed_allows_for_the_slow_down() {
-        // Power 5 % at 900 deg/s: ω_P = 57.4; 5 + 5.7 + 0.06 × 842.6 = 61.3 → 62.
+        // Power 5 % at 900 deg/s: ω_P = 57.4; 5 + 17.2 + 0.1 × 842.6 = 106.5 → 107.
         let l = travel_deg(
             Drive::Pwm {
                 power_pct: 5.0,
@@ -140,7 +142,7 @@ mod tests {
             900.0,
             0.020,
         );
-        assert_eq!(l, 62);
+        assert_eq!(l, 107);
         // One tick at 900 deg/s is 18°, two 36°: a late tick does not trip it.
         assert!(2.0 * 900.0 * 0.020 < f64::from(l));
     }
@@ -160,18 +162,18 @@ mod tests {
 
     #[test]
     fn lab_1_regulation_at_50_percent() {
-        // Target 500 deg/s, ×1.25 = 625 deg/s; W = 0.1 s → 5 + 62.5 = 67.5 → 68.
+        // Target 500 deg/s, ×1.25 = 625 deg/s; W = 0.3 s → 5 + 187.5 = 192.5 → 193.
         let l = travel_deg(Drive::Regulated { speed_pct: 50.0 }, 500.0, 0.020);
-        assert_eq!(l, 68);
-        // A host that stops at 500 deg/s leaves a motor that coasts after 0.14 s.
-        assert!(f64::from(l) / 500.0 < 0.14);
+        assert_eq!(l, 193);
+        // A host that stops at 500 deg/s leaves a motor that coasts after 0.39 s.
+        assert!(f64::from(l) / 500.0 < 0.39);
     }
 
     #[test]
     fn a_slow_bluetooth_loop_gets_a_longer_window_but_still_stops_well_within_a_second() {
-        assert_eq!(window_s(0.040), 0.2);
-        assert_eq!(window_s(0.200), 0.5);
-        assert_eq!(window_s(0.005), 0.1);
+        assert_eq!(window_s(0.040), 0.4);
+        assert_eq!(window_s(0.200), 0.6);
+        assert_eq!(window_s(0.005), 0.3);
         let l = travel_deg(
             Drive::Pwm {
                 power_pct: 100.0,
@@ -180,9 +182,9 @@ mod tests {
             918.0,
             0.040,
         );
-        // 5 + 0.2 × 1147.8 = 234.6 → 235°: 0.26 s at 918 deg/s.
-        assert_eq!(l, 235);
-        assert!(f64::from(l) / 918.0 < 0.3);
+        // 5 + 0.4 × 1147.8 = 464.1 → 465°: 0.51 s at 918 deg/s.
+        assert_eq!(l, 465);
+        assert!(f64::from(l) / 918.0 < 0.51);
     }
 
     #[test]
