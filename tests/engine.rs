@@ -19,6 +19,8 @@ struct FlakyBrick {
     fail_at_s: f64,
     now_s: f64,
     stop_calls: u32,
+    /// The link dies just when the motors are to be stopped.
+    stop_fails: bool,
 }
 
 impl Backend for FlakyBrick {
@@ -48,6 +50,11 @@ impl Backend for FlakyBrick {
     }
     fn stop_all(&mut self) -> Result<(), BackendError> {
         self.stop_calls += 1;
+        if self.stop_fails {
+            return Err(BackendError::Link(
+                "SETOUTPUTSTATE: no reply within 1000 ms".to_string(),
+            ));
+        }
         self.sim.stop_all()
     }
 }
@@ -70,6 +77,7 @@ fn a_brick_error_mid_run_stops_the_motors_and_keeps_the_log() {
         fail_at_s: 1.0,
         now_s: 0.0,
         stop_calls: 0,
+        stop_fails: false,
     };
     let mut writer = DatalogWriter::create(&path).unwrap();
     let mut exp = position();
@@ -328,41 +336,14 @@ fn a_port_the_experiment_stops_driving_is_left_stopped_at_once() {
     );
 }
 
-/// A simulated brick whose link dies just when the motors are to be stopped.
-struct StopFails {
-    sim: SimBrick,
-}
-
-impl Backend for StopFails {
-    fn info(&self) -> BackendInfo {
-        self.sim.info()
-    }
-    fn advance_to(&mut self, t_s: f64) -> Result<(), BackendError> {
-        self.sim.advance_to(t_s)
-    }
-    fn read_port(&mut self, port: Port) -> Result<PortState, BackendError> {
-        self.sim.read_port(port)
-    }
-    fn set_output(&mut self, port: Port, command: &OutputCommand) -> Result<(), BackendError> {
-        self.sim.set_output(port, command)
-    }
-    fn reset_tacho(&mut self, port: Port) -> Result<(), BackendError> {
-        self.sim.reset_tacho(port)
-    }
-    fn battery_v(&mut self) -> Result<f64, BackendError> {
-        self.sim.battery_v()
-    }
-    fn stop_all(&mut self) -> Result<(), BackendError> {
-        Err(BackendError::Link(
-            "SETOUTPUTSTATE: no reply within 1000 ms".to_string(),
-        ))
-    }
-}
-
 #[test]
 fn a_run_whose_final_stop_fails_says_the_motors_may_still_run() {
-    let mut brick = StopFails {
+    let mut brick = FlakyBrick {
         sim: SimBrick::new(SimConfig::default()).unwrap(),
+        fail_at_s: f64::INFINITY,
+        now_s: 0.0,
+        stop_calls: 0,
+        stop_fails: true,
     };
     let mut exp = StepExperiment::new(Port::A, 100).unwrap();
     let config = EngineConfig::new(0.02, 1.0, Clock::Virtual);

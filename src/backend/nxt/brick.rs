@@ -453,9 +453,8 @@ impl Backend for NxtBackend {
                 if silent_s >= stalled_s {
                     return Err(BackendError::DeadMan { port: p, limit_deg });
                 }
+                // This tick's command or `end_tick` re-arms it.
                 self.deadman_trips += 1;
-                // This tick re-arms it whatever the experiment commands.
-                self.commanded[i] = false;
             }
         }
         Ok(())

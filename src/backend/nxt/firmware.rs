@@ -50,11 +50,13 @@ pub const PWN_FREQ: usize = 96;
 /// leaves its RunState alone. The firmware never clears it.
 pub const PENDING_UPDATES: u8 = 0x80;
 
-/// Mode bits (`c_output.iom`).
+/// Mode bits (`c_output.iom`): the backend's own [`ModeBits`](crate::backend::ModeBits),
+/// as the IO map's bytes.
 pub mod mode {
-    pub const MOTORON: u8 = 0x01;
-    pub const BRAKE: u8 = 0x02;
-    pub const REGULATED: u8 = 0x04;
+    use crate::backend::ModeBits;
+    pub const MOTORON: u8 = ModeBits::MOTORON.0;
+    pub const BRAKE: u8 = ModeBits::BRAKE.0;
+    pub const REGULATED: u8 = ModeBits::REGULATED.0;
 }
 
 /// Internal regulation states (`d_output.h`); the IO map's RegMode codes map onto them
@@ -68,10 +70,12 @@ pub mod regstate {
 /// Run states (`d_output.h`). HOLD exists only inside `MOTORDATA`, for the rest of one
 /// millisecond: `dOutputCtrl` turns it into RUNNING the cycle it is set in.
 pub mod run_state {
-    pub const IDLE: u8 = 0x00;
-    pub const RAMPUP: u8 = 0x10;
-    pub const RUNNING: u8 = 0x20;
-    pub const RAMPDOWN: u8 = 0x40;
+    use crate::backend::RunState;
+    pub const IDLE: u8 = RunState::Idle as u8;
+    pub const RAMPUP: u8 = RunState::RampUp as u8;
+    pub const RUNNING: u8 = RunState::Running as u8;
+    pub const RAMPDOWN: u8 = RunState::RampDown as u8;
+    /// Not a state a host sees (the backend's [`RunState`] has no HOLD).
     pub const HOLD: u8 = 0x60;
 }
 
