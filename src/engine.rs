@@ -21,7 +21,7 @@ use crate::datalog::{DatalogError, DatalogWriter, Sample};
 use crate::experiment::{
     Actuation, Experiment, ExperimentControl, ExperimentError, Flow, Reading, Tick,
 };
-use crate::stats::percentile_sorted;
+use crate::stats::StreamPercentiles;
 
 /// The default control period of both labs, in seconds (20 ms).
 pub const DEFAULT_PERIOD_S: f64 = 0.020;
@@ -227,13 +227,77 @@ impl<W: std::io::Write> SampleSink for DatalogWriter<W> {
     }
 }
 
-/// Keeps every sample in memory (tests, benchmarks, and the TUI's own history).
+/// Keeps every sample in memory (tests and benchmarks; a run keeps a
+/// [`DecimatingSink`]).
 #[derive(Debug, Default, Clone)]
 pub struct MemorySink(pub Vec<Sample>);
 
 impl SampleSink for MemorySink {
     fn push(&mut self, sample: &Sample) -> Result<(), DatalogError> {
         self.0.push(sample.clone());
+        Ok(())
+    }
+}
+
+/// Keeps at most `max_rows` samples of a run of any length, for a figure: every tick's
+/// rows while they fit, then every second tick's, then every fourth's, and so on (the
+/// stride doubles and the rows kept are thinned to it each time the limit is reached),
+/// so that the samples kept always cover the whole run evenly, all ports of a tick kept
+/// or none.
+#[derive(Debug, Clone)]
+pub struct DecimatingSink {
+    max_rows: usize,
+    /// Keep the ticks whose index is a multiple of this.
+    stride: u64,
+    /// The index of the tick of the latest sample, and its time.
+    tick: Option<(u64, f64)>,
+    rows: Vec<(u64, Sample)>,
+}
+
+impl DecimatingSink {
+    /// Keep at most `max_rows` rows (at least one tick's).
+    pub fn new(max_rows: usize) -> DecimatingSink {
+        DecimatingSink {
+            max_rows: max_rows.max(2),
+            stride: 1,
+            tick: None,
+            rows: Vec::new(),
+        }
+    }
+
+    /// The stride the samples were kept at: 1 = every tick.
+    pub fn stride(&self) -> u64 {
+        self.stride
+    }
+
+    /// The samples kept, in order.
+    pub fn samples(&self) -> Vec<Sample> {
+        self.rows.iter().map(|(_, s)| s.clone()).collect()
+    }
+}
+
+impl SampleSink for DecimatingSink {
+    fn push(&mut self, sample: &Sample) -> Result<(), DatalogError> {
+        // The rows of one tick share its time.
+        let k = match self.tick {
+            Some((k, t)) if t == sample.t_s => k,
+            Some((k, _)) => k + 1,
+            None => 0,
+        };
+        self.tick = Some((k, sample.t_s));
+        if k % self.stride != 0 {
+            return Ok(());
+        }
+        if self.rows.len() >= self.max_rows && self.rows.last().is_some_and(|(last, _)| *last != k)
+        {
+            self.stride *= 2;
+            let stride = self.stride;
+            self.rows.retain(|(k, _)| k % stride == 0);
+            if k % stride != 0 {
+                return Ok(());
+            }
+        }
+        self.rows.push((k, sample.clone()));
         Ok(())
     }
 }
@@ -269,7 +333,7 @@ impl SampleSink for ChannelSink {
 /// error of the inner sink is reported at the next [`push`](SampleSink::push) or
 /// [`flush`](SampleSink::flush), and by [`finish`](ThreadedSink::finish).
 pub struct ThreadedSink<S: SampleSink + Send + 'static> {
-    tx: Option<mpsc::Sender<SinkMsg>>,
+    tx: Option<SyncSender<SinkMsg>>,
     worker: Option<JoinHandle<S>>,
     error: std::sync::Arc<Mutex<Option<DatalogError>>>,
 }
@@ -279,10 +343,22 @@ enum SinkMsg {
     Flush,
 }
 
+/// The samples a [`ThreadedSink`] queues for its worker at most (about 10 MB): the
+/// loop waits for the disk only past this, and a run's memory is bounded by it.
+pub const SINK_QUEUE_SAMPLES: usize = 1 << 16;
+
+/// The error of a sink whose worker thread is gone (it panicked).
+fn worker_gone() -> DatalogError {
+    DatalogError::Io {
+        path: std::path::PathBuf::from("<datalog thread>"),
+        source: std::io::Error::other("the datalog thread stopped (it panicked)"),
+    }
+}
+
 impl<S: SampleSink + Send + 'static> ThreadedSink<S> {
     /// Start the worker thread that owns `inner`.
     pub fn spawn(mut inner: S) -> std::io::Result<ThreadedSink<S>> {
-        let (tx, rx) = mpsc::channel::<SinkMsg>();
+        let (tx, rx) = mpsc::sync_channel::<SinkMsg>(SINK_QUEUE_SAMPLES);
         let error = Arc::new(Mutex::new(None));
         let worker_error = Arc::clone(&error);
         let worker = std::thread::Builder::new()
@@ -348,8 +424,10 @@ impl<S: SampleSink + Send + 'static> SampleSink for ThreadedSink<S> {
     fn push(&mut self, sample: &Sample) -> Result<(), DatalogError> {
         self.take_error()?;
         if let Some(tx) = &self.tx {
-            // A send fails only if the worker is gone; finish() reports why.
-            let _ = tx.send(SinkMsg::Sample(Box::new(sample.clone())));
+            // Waits only when the worker is a whole queue behind (a disk stalled for
+            // minutes, or a virtual-time run outpacing it): memory stays bounded.
+            tx.send(SinkMsg::Sample(Box::new(sample.clone())))
+                .map_err(|_| worker_gone())?;
         }
         Ok(())
     }
@@ -357,7 +435,7 @@ impl<S: SampleSink + Send + 'static> SampleSink for ThreadedSink<S> {
     fn flush(&mut self) -> Result<(), DatalogError> {
         self.take_error()?;
         if let Some(tx) = &self.tx {
-            let _ = tx.send(SinkMsg::Flush);
+            tx.send(SinkMsg::Flush).map_err(|_| worker_gone())?;
         }
         Ok(())
     }
@@ -390,21 +468,42 @@ pub struct LoopStats {
 
 /// Timing statistics of the periods between tick starts, in seconds.
 pub fn loop_stats(periods_s: &[f64], nominal_s: f64) -> LoopStats {
-    let mut p: Vec<f64> = periods_s.to_vec();
-    p.sort_by(f64::total_cmp);
-    let mut e: Vec<f64> = periods_s.iter().map(|x| (x - nominal_s).abs()).collect();
-    e.sort_by(f64::total_cmp);
-    LoopStats {
-        period_ms_p50: if p.is_empty() {
-            nominal_s * 1e3
-        } else {
-            percentile_sorted(&p, 0.5) * 1e3
-        },
-        period_err_ms_p99: percentile_sorted(&e, 0.99) * 1e3,
-        period_err_ms_max: e.last().copied().unwrap_or(0.0) * 1e3,
-        realtime_priority: false,
-        overruns: 0,
-        worst_late_ms: 0.0,
+    let mut timing = LoopTiming::default();
+    for &p in periods_s {
+        timing.record(p, nominal_s);
+    }
+    timing.stats(nominal_s)
+}
+
+/// The periods between tick starts as they come, in bounded memory for a run of any
+/// length ([`StreamPercentiles`]: nearest rank, to 0.01 %).
+#[derive(Debug, Clone, Default)]
+pub struct LoopTiming {
+    periods: StreamPercentiles,
+    errors: StreamPercentiles,
+}
+
+impl LoopTiming {
+    /// One period, s, of a loop whose nominal period is `nominal_s`.
+    pub fn record(&mut self, period_s: f64, nominal_s: f64) {
+        self.periods.record_s(period_s);
+        self.errors.record_s((period_s - nominal_s).abs());
+    }
+
+    /// The median period and the spread of |period − nominal| so far.
+    pub fn stats(&self, nominal_s: f64) -> LoopStats {
+        LoopStats {
+            period_ms_p50: if self.periods.is_empty() {
+                nominal_s * 1e3
+            } else {
+                self.periods.percentile_s(0.5) * 1e3
+            },
+            period_err_ms_p99: self.errors.percentile_s(0.99) * 1e3,
+            period_err_ms_max: self.errors.max_s() * 1e3,
+            realtime_priority: false,
+            overruns: 0,
+            worst_late_ms: 0.0,
+        }
     }
 }
 
@@ -699,7 +798,7 @@ pub struct Stepper {
     ports: Vec<Port>,
     states: Vec<crate::backend::PortState>,
     actuations: Vec<Actuation>,
-    periods_s: Vec<f64>,
+    timing: LoopTiming,
     battery_v: f64,
     battery_at_s: f64,
     samples: u64,
@@ -742,7 +841,7 @@ impl Stepper {
             ports: Vec::new(),
             states: Vec::new(),
             actuations: Vec::new(),
-            periods_s: Vec::new(),
+            timing: LoopTiming::default(),
             battery_v,
             battery_at_s: 0.0,
             samples: 0,
@@ -901,11 +1000,8 @@ impl Stepper {
             None => period_s,
         };
         if self.prev_tick.is_some() && self.clock == Clock::Real {
-            // Kept for the statistics; bounded, as a run can last a day.
-            if self.periods_s.len() >= 1 << 20 {
-                self.periods_s.drain(..1 << 19);
-            }
-            self.periods_s.push(dt_s);
+            // Streamed into bounded statistics: a run can last a day.
+            self.timing.record(dt_s, self.period_s);
         }
         self.prev_tick = Some((now.unwrap_or(self.start), t_s));
         self.end_s = t_s;
@@ -1054,7 +1150,7 @@ impl Stepper {
                 realtime_priority: self.realtime_priority,
                 overruns: self.health.overruns(),
                 worst_late_ms: self.health.worst_late_ms(),
-                ..loop_stats(&self.periods_s, self.period_s)
+                ..self.timing.stats(self.period_s)
             },
         }
     }
@@ -1137,6 +1233,40 @@ mod tests {
         assert_eq!(got, vec![0.0, 1.0, 2.0]);
     }
 
+    use crate::stats::percentile_sorted;
+
+    #[test]
+    fn decimating_sink_covers_the_run_in_bounded_rows() {
+        let row = |t_s: f64, port: Port| Sample {
+            port,
+            ..sample(t_s)
+        };
+        let mut sink = DecimatingSink::new(100);
+        // 1000 ticks of two ports: 2000 rows into at most 100.
+        for k in 0..1000u32 {
+            let t = f64::from(k) * 0.02;
+            sink.push(&row(t, Port::B)).unwrap();
+            sink.push(&row(t, Port::C)).unwrap();
+        }
+        let kept = sink.samples();
+        assert!(kept.len() <= 100, "{}", kept.len());
+        // 2000 rows / 100 → every 32nd tick (the first power of two keeping ≤ 50 ticks
+        // of 1000): ticks 0, 32, …, 992, both ports of each.
+        assert_eq!(sink.stride(), 32);
+        assert_eq!(kept.len(), 2 * 32);
+        assert_eq!(kept[0].t_s, 0.0);
+        assert_eq!((kept[0].port, kept[1].port), (Port::B, Port::C));
+        assert_eq!(kept[1].t_s, 0.0);
+        assert!((kept[2].t_s - 32.0 * 0.02).abs() < 1e-12);
+        assert!((kept[kept.len() - 1].t_s - 992.0 * 0.02).abs() < 1e-12);
+        // A short run is kept whole.
+        let mut short = DecimatingSink::new(100);
+        for k in 0..50u32 {
+            short.push(&row(f64::from(k), Port::A)).unwrap();
+        }
+        assert_eq!((short.samples().len(), short.stride()), (50, 1));
+    }
+
     #[test]
     fn percentiles_nearest_rank() {
         let v: Vec<f64> = (1..=100).map(f64::from).collect();
@@ -1144,7 +1274,8 @@ mod tests {
         assert_eq!(percentile_sorted(&v, 0.99), 99.0);
         assert_eq!(percentile_sorted(&v, 1.0), 100.0);
         let s = loop_stats(&[0.020, 0.021, 0.019, 0.0205], 0.020);
-        assert!((s.period_ms_p50 - 20.0).abs() < 1e-9);
+        // Streamed: the median to 0.01 % (2 µs of 20 ms), the maximum exactly.
+        assert!((s.period_ms_p50 - 20.0).abs() < 20.0 * 1e-4, "{s:?}");
         assert!((s.period_err_ms_max - 1.0).abs() < 1e-9);
     }
 }

@@ -17,9 +17,10 @@ use crate::control::lti::Tf;
 use crate::control::metrics::{self, DesignSpec};
 use crate::control::pid::{DerivativeOn, PidConfig, PidGains};
 use crate::control::relay::RelayConfig;
-use crate::datalog::{self, DatalogWriter, Sample, Sidecar};
+use crate::control::step_stream::StepMetricsStream;
+use crate::datalog::{self, DatalogError, DatalogWriter, Sample, Sidecar};
 use crate::engine::{
-    self, Clock, EngineConfig, EngineError, MemorySink, RunReport, SampleSink, ThreadedSink,
+    self, Clock, DecimatingSink, EngineConfig, EngineError, RunReport, SampleSink, ThreadedSink,
 };
 use crate::experiment::{
     CrossCoupledConfig, CrossCoupledExperiment, Experiment, PositionExperiment, RelayExperiment,
@@ -55,6 +56,96 @@ enum Analysis {
     },
 }
 
+/// The longest identification run: the fit keeps its step's trace in memory (24 bytes a
+/// tick), which for a step of the paper's seconds is nothing and for a day would not be.
+const IDENTIFY_MAX_S: f64 = 600.0;
+
+/// The most rows kept for `--figure` (about 8 MB): a longer run's figure is drawn from
+/// every second, fourth, … tick ([`DecimatingSink`]).
+const FIGURE_MAX_ROWS: usize = 50_000;
+
+/// What a run keeps of its samples for the analysis and the figure: in memory bounded
+/// whatever the run's length, but for identification's own step (a run of at most
+/// [`IDENTIFY_MAX_S`]).
+struct Kept {
+    port: Port,
+    /// Position and validation: the step metrics, streamed.
+    step: Option<StepMetricsStream>,
+    /// Validation: the samples at ±100 % PWM, and the first two times (the period).
+    saturated: u64,
+    first_t: (Option<f64>, Option<f64>),
+    /// The first sample's battery (identification's voltage).
+    battery_v: Option<f64>,
+    /// Identification: (t s, angle deg) of the port.
+    trace: Option<(Vec<f64>, Vec<f64>)>,
+    /// `--figure`: the samples of every port, thinned to a bound.
+    figure: Option<DecimatingSink>,
+}
+
+impl Kept {
+    fn for_run(analysis: &Analysis, port: Port, figure: bool) -> Kept {
+        let step = match analysis {
+            Analysis::Position { setpoint_deg, spec } => {
+                Some(StepMetricsStream::new(0.0, 0.0, *setpoint_deg, spec.band))
+            }
+            Analysis::Validate { setpoint_deg, .. } => {
+                Some(StepMetricsStream::new(0.0, 0.0, *setpoint_deg, 0.02))
+            }
+            _ => None,
+        };
+        let trace = matches!(
+            analysis,
+            Analysis::Identify { .. } | Analysis::SpeedIdentify { .. }
+        )
+        .then(|| (Vec::new(), Vec::new()));
+        Kept {
+            port,
+            step,
+            saturated: 0,
+            first_t: (None, None),
+            battery_v: None,
+            trace,
+            figure: figure.then(|| DecimatingSink::new(FIGURE_MAX_ROWS)),
+        }
+    }
+
+    /// The time between the port's first two samples, s (0 with fewer).
+    fn period_s(&self) -> f64 {
+        match self.first_t {
+            (Some(a), Some(b)) => b - a,
+            _ => 0.0,
+        }
+    }
+}
+
+impl SampleSink for Kept {
+    fn push(&mut self, sample: &Sample) -> Result<(), DatalogError> {
+        if let Some(f) = &mut self.figure {
+            f.push(sample)?;
+        }
+        if sample.port != self.port {
+            return Ok(());
+        }
+        self.battery_v.get_or_insert(sample.battery_v);
+        match self.first_t {
+            (None, _) => self.first_t.0 = Some(sample.t_s),
+            (Some(_), None) => self.first_t.1 = Some(sample.t_s),
+            _ => {}
+        }
+        if sample.pwm_pct.abs() >= 100.0 {
+            self.saturated += 1;
+        }
+        if let Some(step) = &mut self.step {
+            step.push(sample.t_s, sample.angle_deg);
+        }
+        if let Some((t, a)) = &mut self.trace {
+            t.push(sample.t_s);
+            a.push(sample.angle_deg);
+        }
+        Ok(())
+    }
+}
+
 fn pid_config(p: &PidArgs) -> PidConfig {
     let mut config = PidConfig::new(PidGains {
         kp: p.kp,
@@ -71,6 +162,21 @@ fn pid_config(p: &PidArgs) -> PidConfig {
 }
 
 type Plan = (Box<dyn Experiment>, CommonRunArgs, f64, Analysis);
+
+/// An identification run's duration: `default_s` unless given, at most [`IDENTIFY_MAX_S`].
+fn identify_duration(given_s: Option<f64>, default_s: f64) -> Result<f64, CliError> {
+    let d = given_s.unwrap_or(default_s);
+    if d > IDENTIFY_MAX_S {
+        return Err(CliError::BadArg {
+            name: "duration",
+            why: format!(
+                "{d} s: identification fits one step of a few seconds, and keeps it in \
+                 memory to do so; give at most {IDENTIFY_MAX_S} s"
+            ),
+        });
+    }
+    Ok(d)
+}
 
 fn plan(cmd: RunCommand) -> Result<Plan, CliError> {
     Ok(match cmd {
@@ -154,7 +260,7 @@ fn plan(cmd: RunCommand) -> Result<Plan, CliError> {
             zeta,
             common,
         } => {
-            let d = common.duration.unwrap_or(10.0);
+            let d = identify_duration(common.duration, 10.0)?;
             let e = StepExperiment::new(common.port, power)?.with_name("identify");
             let zeta = match zeta {
                 ZetaArg::Fixed => Zeta::Fixed1,
@@ -167,7 +273,7 @@ fn plan(cmd: RunCommand) -> Result<Plan, CliError> {
             (Box::new(e), common, d, a)
         }
         RunCommand::SpeedIdentify { power, common } => {
-            let d = common.duration.unwrap_or(1.0);
+            let d = identify_duration(common.duration, 1.0)?;
             let e = StepExperiment::new(common.port, power)?.with_name("speed-identify");
             let a = Analysis::SpeedIdentify {
                 power_pct: f64::from(power),
@@ -329,7 +435,7 @@ pub(super) fn run_experiment(cmd: RunCommand, stdout: &mut dyn Write) -> Result<
     writer.set_flush_every_row(!pace.simulated);
     // The datalog is written on a thread of its own, so a slow disk never delays a tick.
     let mut log = ThreadedSink::spawn(writer).map_err(CliError::Thread)?;
-    let mut memory = MemorySink::default();
+    let mut kept = Kept::for_run(&analysis, c.port, c.figure.is_some());
 
     let stop = engine::stop_on_signals().map_err(CliError::Signal)?;
     let engine_config = EngineConfig {
@@ -344,7 +450,7 @@ pub(super) fn run_experiment(cmd: RunCommand, stdout: &mut dyn Write) -> Result<
         health: Default::default(),
     };
     let outcome = {
-        let mut sinks: [&mut dyn SampleSink; 2] = [&mut log, &mut memory];
+        let mut sinks: [&mut dyn SampleSink; 2] = [&mut log, &mut kept];
         engine::run(
             brick.as_mut(),
             experiment.as_mut(),
@@ -405,7 +511,7 @@ pub(super) fn run_experiment(cmd: RunCommand, stdout: &mut dyn Write) -> Result<
 
     // Analyse; a failure here is reported like a failed run, after the sidecar.
     let analysed = outcome.map_err(CliError::from).and_then(|report| {
-        let extra = analyse(&analysis, &memory.0, c.port, &report, prediction.as_ref())?;
+        let extra = analyse(&analysis, &kept, &report, prediction.as_ref())?;
         Ok((report, extra))
     });
     match &analysed {
@@ -467,7 +573,12 @@ pub(super) fn run_experiment(cmd: RunCommand, stdout: &mut dyn Write) -> Result<
     if let Some(path) = &c.figure {
         let ctx = crate::figure::build::Context::from_sidecar(Some(&sidecar), &csv_path);
         let kind = crate::figure::build::auto_kind(experiment.name());
-        crate::figure::build::figure(kind, &memory.0, c.port, &ctx)
+        let samples = kept
+            .figure
+            .as_ref()
+            .map(DecimatingSink::samples)
+            .unwrap_or_default();
+        crate::figure::build::figure(kind, &samples, c.port, &ctx)
             .and_then(|f| crate::figure::save(&f, path, crate::figure::DEFAULT_SIZE_PX))
             .map_err(|e| CliError::RunFailed {
                 out: csv_path.clone(),
@@ -557,28 +668,21 @@ fn predict(
     )?)
 }
 
-/// The samples of one port, as (t, angle, pwm).
-fn port_trace(samples: &[Sample], port: Port) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
-    let mut t = Vec::new();
-    let mut a = Vec::new();
-    let mut u = Vec::new();
-    for s in samples.iter().filter(|s| s.port == port) {
-        t.push(s.t_s);
-        a.push(s.angle_deg);
-        u.push(s.pwm_pct);
-    }
-    (t, a, u)
-}
-
 fn analyse(
     analysis: &Analysis,
-    samples: &[Sample],
-    port: Port,
+    kept: &Kept,
     report: &RunReport,
     prediction: Option<&Option<Trace>>,
 ) -> Result<serde_json::Value, CliError> {
-    let (t, angle, pwm) = port_trace(samples, port);
-    let battery_v = samples.first().map_or(0.0, |s| s.battery_v);
+    let no_trace = || CliError::BadInput("the run kept no trace to identify".to_string());
+    let step = || {
+        kept.step
+            .as_ref()
+            .ok_or_else(|| CliError::BadInput("the run kept no step metrics".to_string()))?
+            .finish()
+            .map_err(CliError::from)
+    };
+    let battery_v = kept.battery_v.unwrap_or(0.0);
     Ok(match analysis {
         Analysis::None => json!({}),
         Analysis::RegPid(pid) => json!({ "reg_pid": pid }),
@@ -591,8 +695,8 @@ fn analyse(
             }
             json!({})
         }
-        Analysis::Position { setpoint_deg, spec } => {
-            let m = metrics::step_metrics(&t, &angle, 0.0, 0.0, *setpoint_deg, spec.band)?;
+        Analysis::Position { spec, .. } => {
+            let m = step()?;
             let mut v = json!({ "step": m });
             let ds = DesignSpec {
                 max_overshoot_pct: spec.max_overshoot,
@@ -610,7 +714,8 @@ fn analyse(
             v
         }
         Analysis::Identify { power_pct, zeta } => {
-            let fit = ident::fit_position_step(&t, &angle, *power_pct, battery_v, *zeta)?;
+            let (t, angle) = kept.trace.as_ref().ok_or_else(no_trace)?;
+            let fit = ident::fit_position_step(t, angle, *power_pct, battery_v, *zeta)?;
             json!({
                 "model": fit.model,
                 "initial_k_rad_per_s_per_v": fit.initial_k_rad_per_s_per_v,
@@ -619,7 +724,8 @@ fn analyse(
             })
         }
         Analysis::SpeedIdentify { power_pct } => {
-            let fit = ident::fit_speed_step(&t, &angle, *power_pct)?;
+            let (t, angle) = kept.trace.as_ref().ok_or_else(no_trace)?;
+            let fit = ident::fit_speed_step(t, angle, *power_pct)?;
             json!({
                 "model": fit.least_squares,
                 "point_632": fit.point_632,
@@ -627,7 +733,7 @@ fn analyse(
             })
         }
         Analysis::Validate { setpoint_deg, .. } => {
-            let measured = metrics::step_metrics(&t, &angle, 0.0, 0.0, *setpoint_deg, 0.02)?;
+            let measured = step()?;
             let prediction = prediction
                 .ok_or_else(|| CliError::BadInput("validation without a prediction".to_string()))?;
             let Some((pt, py)) = prediction else {
@@ -640,8 +746,7 @@ fn analyse(
                 }));
             };
             let predicted = metrics::step_metrics(pt, py, 0.0, 0.0, *setpoint_deg, 0.02)?;
-            let dt = t.get(1).map_or(0.0, |t1| t1 - t[0]);
-            let saturated_s = pwm.iter().filter(|u| u.abs() >= 100.0).count() as f64 * dt;
+            let saturated_s = kept.saturated as f64 * kept.period_s();
             let note = if saturated_s > 0.0 {
                 format!(
                     "the PWM was saturated at ±100 % for {saturated_s:.2} s: the linear model \

@@ -3,6 +3,8 @@
 //! `pow_B = P − K_L·err`, `pow_C = P + K_R·err`), comparing the speed difference
 //! `E = Ω_R − Ω_L` (right motor C, left motor B) of the two runs.
 
+use std::collections::VecDeque;
+
 use serde::{Deserialize, Serialize};
 use serde_json::json;
 
@@ -59,49 +61,62 @@ enum Phase {
     Coupled,
 }
 
-/// One run's record: (t since run start, angle B, angle C) and E samples.
+/// One run's record, in memory bounded by the speed window whatever the run's length:
+/// the (t since run start, angle B, angle C) of the last window, and E's running sums.
 #[derive(Debug, Clone, Default)]
 struct RunTrace {
     start: Option<(f64, f64, f64)>,
-    hist: Vec<(f64, f64, f64)>,
-    e: Vec<(f64, f64)>,
+    /// From the newest sample at least a window old (or the run's first, early on) to
+    /// the newest.
+    window: VecDeque<(f64, f64, f64)>,
+    e_count: u64,
+    e_sum_sq: f64,
+    e_max_abs: f64,
+    /// Every (t s, E deg/s), kept only for a figure (the TUI's, a log's).
+    e_trace: Option<Vec<(f64, f64)>>,
 }
 
 impl RunTrace {
     fn push(&mut self, t: f64, b: f64, c: f64, window_s: f64) {
         let (t0, b0, c0) = *self.start.get_or_insert((t, b, c));
         let (t, b, c) = (t - t0, b - b0, c - c0);
-        self.hist.push((t, b, c));
+        self.window.push_back((t, b, c));
         if t <= 0.0 {
             return;
         }
-        // Ω over the last window (or since the start, early in the run).
-        let from = self
-            .hist
-            .iter()
-            .rev()
-            .find(|h| t - h.0 >= window_s - 1e-9)
-            .copied()
-            .unwrap_or(self.hist[0]);
+        // Ω over the last window (or since the start, early in the run): the newest
+        // sample at least a window old, which stays at the front once the one after it
+        // is too old as well.
+        let old_enough = |h: &(f64, f64, f64)| t - h.0 >= window_s - 1e-9;
+        while self.window.len() >= 2 && self.window.get(1).is_some_and(old_enough) {
+            self.window.pop_front();
+        }
+        let Some(&from) = self.window.front() else {
+            return;
+        };
         let dt = t - from.0;
         if dt > 0.0 {
             let w_l = (b - from.1) / dt;
             let w_r = (c - from.2) / dt;
-            self.e.push((t, w_r - w_l));
+            let e = w_r - w_l;
+            self.e_count += 1;
+            self.e_sum_sq += e * e;
+            self.e_max_abs = self.e_max_abs.max(e.abs());
+            if let Some(trace) = &mut self.e_trace {
+                trace.push((t, e));
+            }
         }
     }
 
     fn summary(&self) -> Option<SpeedDifference> {
-        if self.e.is_empty() {
+        if self.e_count == 0 {
             return None;
         }
-        let n = self.e.len() as f64;
-        let rms = (self.e.iter().map(|(_, e)| e * e).sum::<f64>() / n).sqrt();
-        let max = self.e.iter().fold(0.0f64, |m, (_, e)| m.max(e.abs()));
-        let last = self.hist.last().map_or(0.0, |h| h.1 - h.2);
+        let rms = (self.e_sum_sq / self.e_count as f64).sqrt();
+        let last = self.window.back().map_or(0.0, |h| h.1 - h.2);
         Some(SpeedDifference {
             e_rms_dps: rms,
-            e_max_dps: max,
+            e_max_dps: self.e_max_abs,
             final_diff_deg: last,
         })
     }
@@ -169,13 +184,24 @@ impl CrossCoupledExperiment {
     }
 
     /// E = Ω_R − Ω_L of the independent run, (t since the run's start s, E deg/s).
+    /// Empty unless kept ([`keeping_traces`](Self::keeping_traces)).
     pub fn e_without(&self) -> &[(f64, f64)] {
-        &self.without.e
+        self.without.e_trace.as_deref().unwrap_or_default()
     }
 
     /// E = Ω_R − Ω_L of the cross-coupled run, (t since the run's start s, E deg/s).
+    /// Empty unless kept ([`keeping_traces`](Self::keeping_traces)).
     pub fn e_with(&self) -> &[(f64, f64)] {
-        &self.with.e
+        self.with.e_trace.as_deref().unwrap_or_default()
+    }
+
+    /// Keep both runs' E traces for a figure ([`e_without`](Self::e_without),
+    /// [`e_with`](Self::e_with)): 16 bytes a tick, where the summaries alone keep a
+    /// speed window whatever the run's length.
+    pub fn keeping_traces(mut self) -> CrossCoupledExperiment {
+        self.without.e_trace = Some(Vec::new());
+        self.with.e_trace = Some(Vec::new());
+        self
     }
 
     /// Account the angles of B and C at run time `t_s` to the run they belong to.
@@ -215,7 +241,7 @@ impl CrossCoupledExperiment {
         config: CrossCoupledConfig,
         rows: &[(f64, f64, f64)],
     ) -> Result<CrossCoupledExperiment, ExperimentError> {
-        let mut e = CrossCoupledExperiment::new(config)?;
+        let mut e = CrossCoupledExperiment::new(config)?.keeping_traces();
         for &(t, b, c) in rows {
             if e.record(t, b, c).is_none() {
                 break;

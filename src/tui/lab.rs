@@ -305,7 +305,7 @@ impl Lab {
                 self.start("identify", proc, t_s);
             }
             LabCommand::StartCrossCoupled(cfg) => {
-                let e = CrossCoupledExperiment::new(cfg)?;
+                let e = CrossCoupledExperiment::new(cfg)?.keeping_traces();
                 self.start("cross-coupled", Proc::Cross(Box::new(e)), t_s);
             }
             LabCommand::Abort => {
