@@ -796,6 +796,44 @@ mod tests {
         assert_eq!(keys.len(), 6);
     }
 
+    #[test]
+    fn step_metrics_rise_is_10_to_90_not_10_to_80() {
+        // A first-order step from 100° to 600° at t0 = 0.5 s, τ = 0.5 s, sampled every
+        // 20 ms (t = k/50): y' = 500·(1 − e^{−t'/τ}) for t' = t − 0.5 ≥ 0.
+        // By hand (python-control: first sample at or past each fraction of yf = 500):
+        //   10 % (50°):  τ·ln(10/9) = 0.0527 s → t' 0.04: 500·(1 − e^−0.08) = 38.4 < 50,
+        //                t' 0.06: 500·(1 − e^−0.12) = 56.5 ≥ 50 → 0.06 s.
+        //   90 % (450°): τ·ln 10 = 1.1513 s → t' 1.14: 500·(1 − e^−2.28) = 448.9 < 450,
+        //                t' 1.16: 500·(1 − e^−2.32) = 450.9 ≥ 450 → 1.16 s.
+        //   80 % (400°): τ·ln 5 = 0.8047 s → t' 0.80: 399.05 < 400, t' 0.82: 403.0 → 0.82 s.
+        // Rise 10–90 % = 1.16 − 0.06 = 1.10 s; 10–80 % would be 0.76 s: 17 samples apart.
+        // Settling 2 %: e^{−t'/τ} < 0.02 from τ·ln 50 = 1.956 s → t' 1.94 (0.0206) is the
+        //   last out, settled at 1.96 s (0.0198).
+        // No overshoot; peak at the last sample t' = 3.5 s; error 500·e^−7 = 0.456°.
+        let t: Vec<f64> = (0..=200).map(|k| f64::from(k) / 50.0).collect();
+        let a: Vec<f64> = t
+            .iter()
+            .map(|&t| {
+                if t < 0.5 {
+                    100.0
+                } else {
+                    100.0 + 500.0 * (1.0 - (-(t - 0.5) / 0.5).exp())
+                }
+            })
+            .collect();
+        let m = step_metrics(&t, &a, 0.5, 100.0, 600.0, 0.02).unwrap();
+        assert_close("rise 10–90 %", m.rise_time_s.unwrap(), 1.10, 1e-9);
+        assert_close("settling", m.settling_time_s.unwrap(), 1.96, 1e-9);
+        assert_eq!(m.overshoot_pct, 0.0);
+        assert_close("peak time", m.peak_time_s, 3.5, 1e-9);
+        assert_close("peak", m.peak_deg, 600.0 - 500.0 * (-7f64).exp(), 1e-9);
+        assert_close("error", m.steady_state_error_deg, 0.456, 1e-3);
+        // The same response going down (600° → 100°) has the same rise.
+        let down: Vec<f64> = a.iter().map(|v| 700.0 - v).collect();
+        let m = step_metrics(&t, &down, 0.5, 600.0, 100.0, 0.02).unwrap();
+        assert_close("rise down", m.rise_time_s.unwrap(), 1.10, 1e-9);
+    }
+
     fn metrics(os: f64, ts: Option<f64>, tr: f64) -> StepMetrics {
         StepMetrics {
             rise_time_s: Some(tr),
