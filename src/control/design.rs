@@ -925,6 +925,39 @@ mod tests {
         assert_eq!(m, d.margins);
         assert!(m.gain_margin.is_none_or(|gm| gm > 1.0), "{m:?}");
         assert!(m.phase_margin_deg.unwrap() > 0.0, "{m:?}");
+        // The values, from python-control 0.10.2 on this loop (not from our code):
+        //   G = ct.c2d(ct.tf([3920], [1, 90, 2025, 0]), 0.02, 'zoh')
+        //   C = ct.tf([kp + kd/Ts, -kd/Ts], [1, 0], 0.02)  # kp 5.124264, kd 0.403931 V/rad
+        //   ct.margin(C*G) → GM 3.2932975 at 57.531453 rad/s, PM 90.000000° at 14.520054
+        // Both margins are found by root-finding, so they agree to far better than the
+        // tolerances here, which only allow for the last digits printed.
+        assert!((d.gains_model_units.kp - 5.124264).abs() < 1e-6, "{d:?}");
+        assert!((d.gains_model_units.kd - 0.403931).abs() < 1e-6, "{d:?}");
+        assert_eq!(d.gains_model_units.ki, 0.0);
+        let gm = m.gain_margin.unwrap();
+        let w180 = m.phase_crossover_rad_s.unwrap();
+        let pm = m.phase_margin_deg.unwrap();
+        let wc = m.gain_crossover_rad_s.unwrap();
+        assert!((gm - 3.293_297_5).abs() < 1e-6, "GM {gm}");
+        assert!((w180 - 57.531_453).abs() < 1e-5, "ω180 {w180}");
+        assert!((pm - 90.0).abs() < 1e-6, "PM {pm}");
+        assert!((wc - 14.520_054).abs() < 1e-5, "ωc {wc}");
+        // Independently again, by hand: L(z) = C(z)·G(z) at z = e^{jωTs} with paper 000's
+        // eq. (7) coefficients to 8 digits (control.md) and C = kp + kd·(z − 1)/(Ts·z):
+        // |L| = 1/GM and ∠L = −180° at ω180; |L| = 1 and ∠L = −90° at ωc.
+        let hand = |w: f64| {
+            let z = nalgebra::Complex::from_polar(1.0, w * TS);
+            let g = (z * z * 0.003_400_65 + z * 0.008_850_98 + 0.001_382_60)
+                / (z * z * z - z * z * 1.813_139_32 + z * 0.978_438_21 - 0.165_298_89);
+            let c = (z - 1.0) / (z * TS) * 0.403_931 + 5.124_264;
+            c * g
+        };
+        let l180 = hand(57.531_453);
+        assert!((l180.norm() - 1.0 / 3.293_297_5).abs() < 1e-5, "{l180}");
+        assert!(l180.im.abs() < 1e-5 && l180.re < 0.0, "{l180}");
+        let lc = hand(14.520_054);
+        assert!((lc.norm() - 1.0).abs() < 1e-5, "{lc}");
+        assert!((lc.arg().to_degrees() + 90.0).abs() < 1e-3, "{lc}");
         // The imposed crossover holds.
         let l = c.series(&g).unwrap().freq_response(d.crossover_rad_s);
         assert!((l.norm() - 1.0).abs() < 1e-9);
