@@ -204,25 +204,116 @@ mod tests {
         assert_eq!(rfcomm_number("rfcomm"), None);
         assert_eq!(rfcomm_number("rfcommx"), None);
         assert_eq!(rfcomm_number("ttyS0"), None);
-        let paths = rfcomm_paths();
-        assert!(paths.iter().all(|p| p.starts_with("/dev")));
+        // rfcomm_paths against a listing of /dev made here without rfcomm_number: every
+        // "rfcomm" + digits entry, in numeric order. On a machine without Bluetooth
+        // serial ports both are empty, and an rfcomm_paths that let anything else through
+        // (ttyS0, rfcommx, …) fails.
+        let mut expected: Vec<(u32, PathBuf)> = std::fs::read_dir("/dev")
+            .unwrap()
+            .filter_map(Result::ok)
+            .filter_map(|e| {
+                let name = e.file_name().into_string().ok()?;
+                let digits = name.strip_prefix("rfcomm")?;
+                if digits.is_empty() || !digits.chars().all(|c| c.is_ascii_digit()) {
+                    return None;
+                }
+                Some((digits.parse().ok()?, e.path()))
+            })
+            .collect();
+        expected.sort();
+        let expected: Vec<PathBuf> = expected.into_iter().map(|(_, p)| p).collect();
+        assert_eq!(rfcomm_paths(), expected);
+        // The order is numeric, not by name: rfcomm2 before rfcomm10.
+        assert!(rfcomm_number("rfcomm2") < rfcomm_number("rfcomm10"));
+        assert!("rfcomm10" < "rfcomm2", "so a sort by name would be wrong");
+    }
+
+    /// Whether `p` is one of the messages [`probe_usb`] gives when it finds no brick
+    /// it can use.
+    fn is_usb_problem(p: &str) -> bool {
+        p.starts_with("libusb unavailable: ")
+            || p.starts_with("no NXT brick on USB")
+            || p.contains("permission denied")
+            || p.contains("busy")
+            || p.starts_with("USB: ")
+            || p.starts_with("usb ")
+    }
+
+    #[test]
+    fn every_link_probed_is_accounted_for_once() {
+        // Two serial ports that do not exist, given explicitly (so /dev/rfcomm* plays no
+        // part): each is exactly one problem naming it, in the order given, after what USB
+        // said. USB says something on every machine: a brick per NXT found, else one
+        // problem (libusb missing, or no NXT on USB).
+        let missing = [
+            PathBuf::from("/dev/nxtscope-missing-1"),
+            PathBuf::from("/dev/nxtscope-missing-2"),
+        ];
+        let report = probe(&missing);
+        println!("probe of two missing ports on this machine: {report:#?}");
+        let names_missing = |p: &str| p.contains("nxtscope-missing-");
+        let serial: Vec<&String> = report
+            .problems
+            .iter()
+            .filter(|p| names_missing(p))
+            .collect();
+        assert_eq!(serial.len(), 2, "{report:?}");
+        assert!(serial[0].contains("/dev/nxtscope-missing-1") && serial[0].contains("cannot open"));
+        assert!(serial[1].contains("/dev/nxtscope-missing-2") && serial[1].contains("cannot open"));
+        // The serial problems come last, after USB's.
+        let n = report.problems.len();
+        assert!(names_missing(&report.problems[n - 1]) && names_missing(&report.problems[n - 2]));
+        let usb_problems = &report.problems[..n - 2];
+        assert!(usb_problems.iter().all(|p| is_usb_problem(p)), "{report:?}");
+        assert!(
+            report.bricks.iter().all(|b| b.link.starts_with("usb")),
+            "{report:?}"
+        );
+        assert!(
+            usb_problems.len() + report.bricks.len() >= 1,
+            "USB said nothing: {report:?}"
+        );
     }
 
     #[test]
     fn probe_without_bricks_explains_why() {
         let report = probe(&[]);
         println!("probe(&[]) on this machine: {report:#?}");
-        if report.bricks.is_empty() {
-            assert!(!report.problems.is_empty(), "{report:?}");
-            let usb = &report.problems[0];
-            assert!(
-                usb.starts_with("libusb unavailable: ")
-                    || usb.starts_with("no NXT brick on USB")
-                    || usb.contains("permission denied")
-                    || usb.contains("busy"),
-                "{usb}"
-            );
+        // USB first: a brick, or a message saying why there is none. (Was: only checked
+        // when no brick answered, so a machine with a brick skipped it.)
+        let usb_bricks = report
+            .bricks
+            .iter()
+            .filter(|b| b.link.starts_with("usb"))
+            .count();
+        assert!(
+            usb_bricks > 0 || report.problems.first().is_some_and(|p| is_usb_problem(p)),
+            "{report:?}"
+        );
+        // With no serial path given, the /dev/rfcomm* that exist are probed: each one is a
+        // brick or a problem naming it, and nothing else is there.
+        let rfcomm = rfcomm_paths();
+        for path in &rfcomm {
+            let shown = path.display().to_string();
+            let bricks = report.bricks.iter().filter(|b| b.link.contains(&shown));
+            let problems = report.problems.iter().filter(|p| p.contains(&shown));
+            assert_eq!(bricks.count() + problems.count(), 1, "{shown}: {report:?}");
         }
+        // Everything else in the report is USB's.
+        let names_rfcomm = |s: &str| rfcomm.iter().any(|p| s.contains(&p.display().to_string()));
+        let rest: Vec<&String> = report
+            .problems
+            .iter()
+            .filter(|p| !names_rfcomm(p))
+            .collect();
+        assert!(rest.iter().all(|p| is_usb_problem(p)), "{report:?}");
+        assert!(
+            report
+                .bricks
+                .iter()
+                .all(|b| b.link.starts_with("usb") || names_rfcomm(&b.link)),
+            "{report:?}"
+        );
         for p in &report.problems {
             assert!(!p.is_empty());
         }
