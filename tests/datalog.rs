@@ -556,6 +556,32 @@ fn bad_sidecars_name_the_file() {
 fn error_is_send_sync_static() {
     fn check<T: std::error::Error + Send + Sync + 'static>() {}
     check::<DatalogError>();
+    // And at run time: a real error made on another thread, handed back as the boxed
+    // `dyn Error + Send + Sync` an application passes around, comes back whole: the same
+    // variant (downcast), the message naming the file, and the cause in its source chain.
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("cut.json");
+    fs::write(&p, "{\"format\": \"nxtscope-datalog/1\",").unwrap();
+    let boxed: Box<dyn std::error::Error + Send + Sync + 'static> =
+        std::thread::spawn(move || -> Box<dyn std::error::Error + Send + Sync> {
+            read_sidecar(&p).unwrap_err().into()
+        })
+        .join()
+        .unwrap();
+    let msg = boxed.to_string();
+    assert!(
+        msg.contains("cut.json") && msg.contains("invalid sidecar JSON"),
+        "{msg}"
+    );
+    let cause = boxed
+        .source()
+        .expect("the JSON error as the source")
+        .to_string();
+    assert!(cause.contains("EOF"), "{cause}");
+    let err = boxed
+        .downcast::<DatalogError>()
+        .expect("still a DatalogError");
+    assert!(matches!(*err, DatalogError::Json { .. }), "{err}");
 }
 
 #[test]
