@@ -57,7 +57,25 @@ fn position_fit_zeta_one_meets_the_papers_model() {
         fit.iterations
     );
     assert_eq!(m.kind, "integrator+second-order");
-    assert_eq!(m.zeta, 1.0);
+    // ζ is held at 1, so `m.zeta == 1` cannot fail; what can is that the model really is
+    // the critically damped one: its trace is the closed-form step response of
+    // K ωn²/(s(s + ωn)²) (control.md), θ = K·V·(t − 2/ωn + (t + 2/ωn)·e^{−ωn t}) rad, with
+    // V = 100 % of 8.28 V, computed here from the fitted K and ωn alone.
+    let v = BATTERY_V;
+    for (&tk, &mk) in t.iter().zip(&fit.model_deg) {
+        let (k, wn) = (m.k_rad_per_s_per_v, m.wn_rad_per_s);
+        let theta = k * v * (tk - 2.0 / wn + (tk + 2.0 / wn) * (-wn * tk).exp());
+        assert!(
+            (theta.to_degrees() - mk).abs() < 1e-6,
+            "t {tk}: closed form {} vs the model's {mk}",
+            theta.to_degrees()
+        );
+    }
+    // And its transfer function is 2ζωn = 2ωn, ωn², K ωn² (the form python-control takes).
+    let (num, den) = m.num_den_rad_per_v();
+    let wn = m.wn_rad_per_s;
+    assert!((den[1] - 2.0 * wn).abs() < 1e-12 && (den[2] - wn * wn).abs() < 1e-9);
+    assert!((num[0] - m.k_rad_per_s_per_v * wn * wn).abs() < 1e-9);
     assert!(
         rel(m.k_rad_per_s_per_v, PAPER_K) < 0.03,
         "K {}",
@@ -215,18 +233,34 @@ fn position_fit_accepts_a_sample_at_the_step_as_the_zero() {
 fn position_model_serializes_with_both_unit_forms() {
     let (t, y) = paper000_log();
     let fit = fit_position_step(&t, &y, 100.0, BATTERY_V, Zeta::Fixed1).expect("fit");
-    let v = serde_json::to_value(fit.model).expect("json");
-    for key in [
-        "kind",
-        "k_rad_per_s_per_v",
-        "k_dps_per_pct",
-        "wn_rad_per_s",
-        "zeta",
-        "rmse_deg",
-    ] {
-        assert!(v.get(key).is_some(), "{key} missing from {v}");
-    }
-    let _: PositionModel = fit.model;
+    let m: PositionModel = fit.model;
+    let v = serde_json::to_value(m).expect("json");
+    // Exactly these keys, each the model's own number (not just present).
+    let obj = v.as_object().expect("an object");
+    assert_eq!(obj.len(), 6, "{v}");
+    assert_eq!(v["kind"], "integrator+second-order");
+    let num = |key: &str| {
+        v[key]
+            .as_f64()
+            .unwrap_or_else(|| panic!("{key} missing or not a number in {v}"))
+    };
+    assert_eq!(num("k_rad_per_s_per_v"), m.k_rad_per_s_per_v);
+    assert_eq!(num("wn_rad_per_s"), m.wn_rad_per_s);
+    assert_eq!(num("zeta"), 1.0);
+    assert_eq!(num("rmse_deg"), m.rmse_deg);
+    // Both unit forms, related by the log's battery: deg/s per % = rad/s/V · 8.28/100 ·
+    // 180/π, recomputed here; and both near paper 000's K (1.9356 rad/s/V, 9.18 deg/s/%).
+    let k = num("k_rad_per_s_per_v");
+    assert!(
+        (num("k_dps_per_pct") - k * BATTERY_V / 100.0 * 180.0 / std::f64::consts::PI).abs() < 1e-9,
+        "{v}"
+    );
+    assert!(rel(k, PAPER_K) < 0.03, "{v}");
+    assert!(rel(num("k_dps_per_pct"), 9.183) < 0.03, "{v}");
+    // The RMSE is the residual's, recomputed from the trace.
+    let n = fit.residual_deg.len() as f64;
+    let rmse = (fit.residual_deg.iter().map(|r| r * r).sum::<f64>() / n).sqrt();
+    assert!((num("rmse_deg") - rmse).abs() < 1e-9, "{rmse} vs {v}");
 }
 
 #[test]
