@@ -161,7 +161,24 @@ fn identify_run_fits_model_6() {
     let m = &v["model"];
     assert!(within(f(&m["k_rad_per_s_per_v"]), 1.9356, 0.03), "{m}");
     assert!(within(f(&m["wn_rad_per_s"]), 45.0, 0.05), "{m}");
-    assert_eq!(f(&m["zeta"]), 1.0);
+    // ζ is held at 1, so its value cannot fail; what can is the model the residuals were
+    // taken against. From the CSV the run wrote: residual = angle − the closed-form step
+    // of K ωn²/(s(s + ωn)²) (control.md), θ = K·V·(t − 2/ωn + (t + 2/ωn)·e^{−ωn t}) rad
+    // with V = PWM/100 × battery, from the JSON's K and ωn alone; and the RMSE is theirs.
+    let rows = nxtscope::datalog::read_log(std::path::Path::new(&out)).unwrap();
+    let res = v["residual_deg"].as_array().unwrap();
+    assert_eq!(rows.len(), res.len());
+    let (k, wn) = (f(&m["k_rad_per_s_per_v"]), f(&m["wn_rad_per_s"]));
+    let mut sq = 0.0;
+    for (row, r) in rows.iter().zip(res) {
+        let (t, volts) = (row.t_s, row.pwm_pct / 100.0 * row.battery_v);
+        let theta = k * volts * (t - 2.0 / wn + (t + 2.0 / wn) * (-wn * t).exp());
+        let want = row.angle_deg - theta.to_degrees();
+        assert!((f(r) - want).abs() < 1e-6, "t {t}: residual {r} vs {want}");
+        sq += want * want;
+    }
+    let rmse = (sq / rows.len() as f64).sqrt();
+    assert!((f(&m["rmse_deg"]) - rmse).abs() < 1e-6, "{rmse} vs {m}");
     assert!(f(&m["rmse_deg"]) < 1.0);
     // K in deg/s per %: 1.9358 rad/s/V · 0.0828 V/% · 57.2958 = 9.18 deg/s/%.
     assert!(within(f(&m["k_dps_per_pct"]), 9.183, 0.03), "{m}");
