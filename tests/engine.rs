@@ -101,11 +101,48 @@ fn a_brick_error_mid_run_stops_the_motors_and_keeps_the_log() {
     let rows = datalog::read_log(&path).unwrap();
     assert_eq!(rows.len(), 50);
     assert!((rows[49].t_s - 0.98).abs() < 1e-9);
+    // The run had driven the motor up to the fault (Kp 1 on a 500° step: 100 %), so the
+    // COAST above is the stop's doing, not the fresh simulator's.
+    assert_eq!(rows[0].pwm_pct, 100.0);
+    assert!(rows[49].angle_deg > 100.0, "{:?}", rows[49]);
+}
+
+/// A sink that raises the run's stop flag once it has seen a sample at `at_s` or later
+/// (what a signal handler does in the middle of a run), keeping every sample.
+struct StopAt {
+    at_s: f64,
+    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    seen: Vec<nxtscope::datalog::Sample>,
+}
+
+impl SampleSink for StopAt {
+    fn push(&mut self, s: &nxtscope::datalog::Sample) -> Result<(), datalog::DatalogError> {
+        if s.t_s >= self.at_s {
+            self.stop.store(true, Ordering::Relaxed);
+        }
+        self.seen.push(s.clone());
+        Ok(())
+    }
+}
+
+/// The motor is driven: a PWM command in force and the wheel turning (a fresh simulator
+/// coasts at rest, so a COAST check after a run means nothing without this first).
+fn assert_driven(brick: &mut SimBrick, what: &str) {
+    let st = brick.read_port(Port::A).unwrap();
+    assert_ne!(st.command, OutputCommand::COAST, "{what}: not driven");
+    assert_ne!(st.command.power_pct, 0, "{what}: {:?}", st.command);
+    let v = brick.true_speed_dps(Port::A);
+    assert!(v.abs() > 100.0, "{what}: the wheel turns at only {v} deg/s");
 }
 
 #[test]
 fn a_stop_request_ends_the_run_with_the_motors_stopped() {
     let mut brick = SimBrick::new(SimConfig::default()).unwrap();
+    // Driven before the run (a previous command still in force): a stop raised before
+    // the first tick must still stop it.
+    brick.set_output(Port::A, &OutputCommand::pwm(80)).unwrap();
+    brick.advance_to(0.5).unwrap();
+    assert_driven(&mut brick, "before the run");
     let mut exp = StepExperiment::new(Port::A, 100).unwrap();
     let config = EngineConfig::new(0.02, 10.0, Clock::Virtual);
     config.stop.store(true, Ordering::Relaxed);
@@ -120,6 +157,36 @@ fn a_stop_request_ends_the_run_with_the_motors_stopped() {
         brick.read_port(Port::A).unwrap().command,
         OutputCommand::COAST
     );
+}
+
+#[test]
+fn a_stop_request_mid_run_stops_the_motor_the_run_was_driving() {
+    let mut brick = SimBrick::new(SimConfig::default()).unwrap();
+    let mut exp = StepExperiment::new(Port::A, 100).unwrap();
+    let config = EngineConfig::new(0.02, 10.0, Clock::Virtual);
+    let mut sink = StopAt {
+        at_s: 0.5,
+        stop: std::sync::Arc::clone(&config.stop),
+        seen: Vec::new(),
+    };
+    let report = {
+        let mut sinks: [&mut dyn SampleSink; 1] = [&mut sink];
+        engine::run(&mut brick, &mut exp, &config, &mut sinks).unwrap()
+    };
+    assert!(report.stopped);
+    // Ticks 0.00 .. 0.50 s ran (26), each at 100 %, and the wheel was turning fast at
+    // the last one: the run drove the motor until the stop.
+    assert_eq!(sink.seen.len(), 26);
+    assert!(sink.seen.iter().all(|s| s.pwm_pct == 100.0));
+    let last = sink.seen.last().unwrap();
+    assert!(last.speed_dps > 500.0, "{last:?}");
+    // Then: coasting, and the wheel comes to rest within half a second.
+    assert_eq!(
+        brick.read_port(Port::A).unwrap().command,
+        OutputCommand::COAST
+    );
+    brick.advance_to(1.1).unwrap();
+    assert!(brick.true_speed_dps(Port::A).abs() < 1.0);
 }
 
 #[test]
@@ -202,7 +269,13 @@ fn live_controls_change_gains_set_point_and_hold_at_the_next_tick() {
     assert_eq!(first.pwm_pct, -100.0);
     assert!(mem.0.iter().all(|s| s.hold));
 
-    // A stop control ends the run with the motors stopped.
+    // A stop control ends the run with the motors stopped. The first run ended with a
+    // coast, so drive the motor first, or COAST afterwards would prove nothing.
+    brick.set_hold(Port::A, false).unwrap();
+    brick.set_output(Port::A, &OutputCommand::pwm(-70)).unwrap();
+    let t = brick.now_s();
+    brick.advance_to(t + 0.5).unwrap();
+    assert_driven(&mut brick, "before the stop control");
     let (tx, rx) = std::sync::mpsc::channel();
     tx.send(Control::Stop).unwrap();
     let mut mem = MemorySink::default();
