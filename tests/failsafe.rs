@@ -203,6 +203,80 @@ fn a_link_fault_stops_the_motors_and_exits_non_zero() {
     assert_stopped(&mut emu, "link fault");
 }
 
+/// The rows of the datalog the TUI records in `logs` (the one CSV there), as
+/// (event, pwm_pct, actual_pwm_pct, angle_deg); a row still being written is left out.
+fn recorded(logs: &std::path::Path) -> Vec<(String, f64, f64, f64)> {
+    let Some(csv) = std::fs::read_dir(logs).ok().and_then(|d| {
+        d.filter_map(Result::ok)
+            .map(|e| e.path())
+            .find(|p| p.extension().is_some_and(|x| x == "csv"))
+    }) else {
+        return Vec::new();
+    };
+    let text = std::fs::read_to_string(csv).unwrap_or_default();
+    let mut lines = text.lines();
+    let Some(header) = lines.next() else {
+        return Vec::new();
+    };
+    let cols: Vec<&str> = header.split(',').collect();
+    let col = |name: &str| cols.iter().position(|c| *c == name).unwrap();
+    let (ev, pwm, actual, angle) = (
+        col("event"),
+        col("pwm_pct"),
+        col("actual_pwm_pct"),
+        col("angle_deg"),
+    );
+    let num = |s: &str| s.parse::<f64>().unwrap_or(f64::NAN);
+    lines
+        .map(|l| l.split(',').collect::<Vec<_>>())
+        .filter(|f| f.len() == cols.len())
+        .map(|f| {
+            (
+                f[ev].to_string(),
+                num(f[pwm]),
+                num(f[actual]),
+                num(f[angle]),
+            )
+        })
+        .collect()
+}
+
+/// Whether the recorded rows show the step driving the motor: after the `step` row, the
+/// host commanded power, the firmware applied it (ActualSpeed, read back from the
+/// brick), and the wheel turned more than 20°.
+fn driven(rows: &[(String, f64, f64, f64)]) -> bool {
+    let Some(i) = rows.iter().position(|r| r.0 == "step") else {
+        return false;
+    };
+    let a0 = rows[i].3;
+    rows[i..]
+        .iter()
+        .any(|r| r.1 > 50.0 && r.2 > 50.0 && r.3 - a0 > 20.0)
+}
+
+/// Record (`w`) and step (`s`) in the TUI, then wait until its datalog shows the step
+/// driving the motor, so that the way out tested next has a running motor to stop.
+fn record_and_step(tui: &mut common::TuiInPty, logs: &std::path::Path, how: &str) {
+    tui.keys(b"w");
+    let start = Instant::now();
+    while std::fs::read_dir(logs).map_or(0, |d| d.count()) == 0 {
+        assert!(
+            start.elapsed() < Duration::from_secs(10),
+            "{how}: no recording"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    tui.keys(b"s");
+    while !driven(&recorded(logs)) {
+        assert!(
+            start.elapsed() < Duration::from_secs(10),
+            "{how}: the step never drove the motor: {:?}",
+            recorded(logs).last()
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
 /// Run the TUI on the brick in a pseudo-terminal, step the motor, then send `keys`
 /// (with `panic_after_s`, the TUI panics on purpose instead).
 fn tui_quit_stops_the_motors(keys: &[u8], how: &str) {
@@ -215,8 +289,7 @@ fn tui_ends_with_the_motors_stopped(keys: &[u8], how: &str, panic_after_s: Optio
     let args = common::tui_args(&brick.path, dir.path());
     let mut tui = common::TuiInPty::start(&args, panic_after_s);
     std::thread::sleep(Duration::from_millis(1500));
-    tui.keys(b"s");
-    std::thread::sleep(Duration::from_millis(300));
+    record_and_step(&mut tui, dir.path(), how);
     tui.keys(keys);
     let (status, text) = tui.finish();
     assert!(text.contains("Position PID"), "{how}: the TUI drew");
@@ -252,8 +325,9 @@ fn ctrl_c_in_the_tui_stops_the_motors() {
 
 #[test]
 fn a_panic_in_the_tui_stops_the_motors_and_restores_the_terminal() {
-    // Keys are not needed: the TUI panics 2 s in, after the step at 1.5 s.
-    tui_ends_with_the_motors_stopped(b"", "panic", Some(2.0));
+    // Keys are not needed: the TUI panics 4 s in, after the step at 1.5 s has been seen
+    // driving the motor.
+    tui_ends_with_the_motors_stopped(b"", "panic", Some(4.0));
 }
 
 /// The TUI on the brick, a step under way, ended by `sig`: the motors stopped, the
@@ -264,8 +338,7 @@ fn tui_signal_stops_the_motors(sig: Signal) {
     let args = common::tui_args(&brick.path, dir.path());
     let mut tui = common::TuiInPty::start(&args, None);
     std::thread::sleep(Duration::from_millis(1500));
-    tui.keys(b"s");
-    std::thread::sleep(Duration::from_millis(300));
+    record_and_step(&mut tui, dir.path(), sig.as_ref());
     tui.signal(sig);
     let (status, text) = tui.finish();
     assert!(text.contains("\x1b[?1049l"), "{sig}: terminal restored");
