@@ -135,8 +135,43 @@ fn a_replayed_position_run_has_the_sidecars_step_metrics() {
         m.steady_state_error_deg,
         num(&want["steady_state_error_deg"])
     );
-    // Kp 1, Ki 0.2, Kd 0.02: 0.40 % overshoot, rise 0.46 s, settling 0.66 s.
+    // Independently, from the CSV the run wrote, by the definitions (python-control's
+    // step_info, control.md) done the plain way: the step's row gives t0, the angle then
+    // and the set-point; rise = first time at ≥ 90 % of the step − first at ≥ 10 %;
+    // settling = the sample after the last one outside ±2 % of the step; overshoot =
+    // 100·(max − set-point)/step. The encoder's whole degrees make these exact.
+    let rows = nxtscope::datalog::read_log(&r.csv).unwrap();
+    let k0 = rows.iter().position(|s| s.event == "step").unwrap();
+    let (t0, y0) = (rows[k0].t_s, rows[k0].angle_deg);
+    let sp = rows[k0].setpoint_deg.unwrap();
+    let after = &rows[k0..];
+    let first_at = |frac: f64| {
+        let s = after
+            .iter()
+            .find(|s| s.angle_deg - y0 >= frac * (sp - y0))
+            .unwrap();
+        s.t_s - t0
+    };
+    let rise = first_at(0.9) - first_at(0.1);
+    let last_out = after
+        .iter()
+        .rposition(|s| ((s.angle_deg - y0) / (sp - y0) - 1.0).abs() >= 0.02)
+        .unwrap();
+    let settling = after[last_out + 1].t_s - t0;
+    let max = after.iter().map(|s| s.angle_deg).fold(f64::MIN, f64::max);
+    let overshoot = (100.0 * (max - sp) / (sp - y0)).max(0.0);
+    assert!((m.overshoot_pct - overshoot).abs() < 1e-9, "{overshoot}");
+    assert!((m.rise_time_s.unwrap() - rise).abs() < 1e-9, "{rise}");
+    assert!(
+        (m.settling_time_s.unwrap() - settling).abs() < 1e-9,
+        "{settling}"
+    );
+    assert_eq!(m.peak_deg, max);
+    // Kp 1, Ki 0.2, Kd 0.02: 0.40 % overshoot (a peak of 502°), rise 0.46 s, settling
+    // 0.66 s. Our own output, pinned to catch change (the checks above are the
+    // independent ones).
     assert!((m.overshoot_pct - 0.4).abs() < 1e-9);
+    assert!((rise - 0.46).abs() < 1e-9 && (settling - 0.66).abs() < 1e-9);
     assert!(p.app.spec.passes(&m));
     // The gains panel shows the gains the run had.
     assert_eq!(
