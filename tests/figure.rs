@@ -124,6 +124,42 @@ fn oscillation_figures_mark_ku_and_tu_of_the_run() {
         r["ku_pct_per_deg"].as_f64().unwrap(),
         r["tu_s"].as_f64().unwrap(),
     );
+    // Independently, from the CSV the run wrote, by a plain reference of the relay
+    // method (Åström–Hägglund, control.md): d = half the relay's peak-to-peak PWM; the
+    // last two maxima and minima of the angle (local extrema of the samples) give
+    // a = half the mean peak-to-peak and Tu = the mean spacing of successive maxima and
+    // of successive minima; Ku = 4d/(πa). Sample peaks are not interpolated, so a may be
+    // off by the encoder's 1° at most (here it is not), Tu by one 20 ms sample at most.
+    let rows = nxtscope::datalog::read_log(Path::new(&csv)).unwrap();
+    let pwm_max = rows.iter().map(|s| s.pwm_pct).fold(f64::MIN, f64::max);
+    let pwm_min = rows.iter().map(|s| s.pwm_pct).fold(f64::MAX, f64::min);
+    let d = (pwm_max - pwm_min) / 2.0;
+    assert_eq!(d, 40.0, "the default relay amplitude");
+    let (mut maxima, mut minima) = (Vec::new(), Vec::new());
+    for w in rows.windows(3) {
+        let (p, c, n) = (w[0].angle_deg, w[1].angle_deg, w[2].angle_deg);
+        if c > p && c >= n {
+            maxima.push((w[1].t_s, c));
+        } else if c < p && c <= n {
+            minima.push((w[1].t_s, c));
+        }
+    }
+    assert!(
+        maxima.len() >= 3 && minima.len() >= 3,
+        "{maxima:?} {minima:?}"
+    );
+    let last2 = |v: &[(f64, f64)]| (v[v.len() - 2], v[v.len() - 1]);
+    let ((tmax1, ymax1), (tmax2, ymax2)) = last2(&maxima);
+    let ((tmin1, ymin1), (tmin2, ymin2)) = last2(&minima);
+    let a_ref = ((ymax1 + ymax2) / 2.0 - (ymin1 + ymin2) / 2.0) / 2.0;
+    let tu_ref = ((tmax2 - tmax1) + (tmin2 - tmin1)) / 2.0;
+    let ku_ref = 4.0 * d / (std::f64::consts::PI * a_ref);
+    let a_run = r["amplitude_deg"].as_f64().unwrap();
+    assert!((a_run - a_ref).abs() <= 1.0, "a {a_run} vs {a_ref}");
+    assert!((tu - tu_ref).abs() <= 0.02 + 1e-9, "Tu {tu} vs {tu_ref}");
+    assert!((ku - ku_ref).abs() <= 0.1 * ku_ref, "Ku {ku} vs {ku_ref}");
+    // Our own output (Ku 5.093 %/deg, Tu 0.200 s, the README's numbers), pinned to catch
+    // change.
     assert!(
         (ku - 5.09).abs() < 0.05 && (tu - 0.2).abs() < 0.01,
         "{ku} {tu}"
