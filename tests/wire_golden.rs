@@ -17,9 +17,12 @@
 //! nxt-python (github.com/schodet/nxt-python, `tests/test_brick.py`, classes `TestDirect`
 //! and `TestSystem`), whose expected telegrams were written from the same LEGO documents.
 
-use nxtscope::backend::Port;
+use nxtscope::backend::nxt::brick::NxtBackend;
 use nxtscope::backend::nxt::codec::{Command, OUTPUT_MODULE_ID, OutputState, Reply, decode_reply};
 use nxtscope::backend::nxt::emulate::{EmulatorConfig, VirtualBrick};
+use nxtscope::backend::nxt::usb::UsbTransport;
+use nxtscope::backend::nxt::usb_fake::{FakeFaults, FakeUsbNxt};
+use nxtscope::backend::{Backend, OutputCommand, Port};
 
 /// `0x12 0x34 …` hex (spaces ignored) as bytes, so a golden string reads as the
 /// published one does.
@@ -481,4 +484,168 @@ fn the_virtual_brick_answers_battery_and_keepalive_as_documented() {
     assert_eq!(b.handle(&hex("800d")), None);
     // An opcode the brick does not know (0x02 STARTPROGRAM here): 0xBE.
     assert_eq!(ask(&mut b, &hex("0002")), hex("0202be"));
+}
+
+// ---- the client on the wire: what it sends and how it reads the reply ----------------
+
+/// The bytes of the host's writes to the bulk OUT endpoint since transfer `after`, and
+/// the replies it read, in order.
+fn wire(fake: &FakeUsbNxt, after: u64) -> (Vec<Vec<u8>>, Vec<Vec<u8>>) {
+    let t: Vec<_> = fake
+        .transfers()
+        .into_iter()
+        .filter(|t| t.number > after)
+        .collect();
+    let out = t.iter().filter(|t| t.is_out()).map(|t| t.data.clone());
+    let inn = t.iter().filter(|t| t.is_in()).map(|t| t.data.clone());
+    (out.collect(), inn.collect())
+}
+
+fn last_transfer(fake: &FakeUsbNxt) -> u64 {
+    fake.transfers().last().map_or(0, |t| t.number)
+}
+
+#[test]
+fn the_client_sends_documented_telegrams_and_reads_rotationcount_at_its_offset() {
+    // The real client (NxtBackend) through the real USB transport on the fake device
+    // (one telegram per bulk transfer, no length prefix), the virtual brick behind it.
+    let fake = FakeUsbNxt::open(EmulatorConfig::default(), FakeFaults::default()).unwrap();
+    let mut nxt =
+        NxtBackend::connect(Box::new(UsbTransport::with_endpoints(fake.clone()))).unwrap();
+    // Connecting asks KEEPALIVE, and the brick answers its 10 min sleep time-out.
+    let (out, inn) = wire(&fake, 0);
+    assert_eq!(out[0], hex("000d"));
+    assert_eq!(inn[0], hex("020d00 c0270900"));
+
+    // A PWM command on B: one WRITE IO MAP without a reply of B's bytes 12..26, the
+    // dead-man (nxt-protocol.md: TachoLimit, MotorRPM, Flags RESET_COUNT | MODE | SPEED |
+    // TACHO_LIMIT, Mode, Speed, ActualSpeed, RegP/I/D, RunState, RegMode).
+    let mark = last_transfer(&fake);
+    nxt.set_output(Port::B, &OutputCommand::pwm(60)).unwrap();
+    let (out, inn) = wire(&fake, mark);
+    assert_eq!(out.len(), 1, "{out:02X?}");
+    assert!(inn.is_empty(), "no reply asked for");
+    let t = &out[0];
+    assert_eq!(t.len(), 10 + 15, "{t:02X?}");
+    assert_eq!(
+        &t[..2],
+        &[0x81, 0x95],
+        "system command, no reply, WRITE IO MAP"
+    );
+    assert_eq!(le_u32(t, 2), 0x0002_0001, "the output module");
+    assert_eq!(le_u16(t, 6), 32 + 12, "B's TachoLimit");
+    assert_eq!(le_u16(t, 8), 15, "count");
+    assert!(le_u32(t, 10) > 0, "a dead-man limit: {}", le_u32(t, 10));
+    assert_eq!(&t[14..16], &[0, 0], "MotorRPM");
+    assert_eq!(t[16], 0x08 | 0x01 | 0x02 | 0x04, "Flags");
+    assert_eq!(t[17], 0x03, "Mode MOTORON | BRAKE");
+    assert_eq!(t[18] as i8, 60, "Speed");
+    assert_eq!(&t[20..23], &[96, 32, 32], "RegP/I/D as they are");
+    assert_eq!(t[23], 0x20, "RunState RUNNING");
+    assert_eq!(t[24], 0x00, "RegMode IDLE");
+
+    // Commanded again every 20 ms for 0.3 s, as the loop does (each re-arms the dead-man
+    // and so resets TachoCount; a host silent that long would see the motor coast).
+    for _ in 0..15 {
+        std::thread::sleep(std::time::Duration::from_millis(20));
+        nxt.set_output(Port::B, &OutputCommand::pwm(60)).unwrap();
+    }
+    // A few of the firmware's 1 ms cycles, so that the last command's flags are applied
+    // and ActualSpeed is the firmware's own again (the write carries the last value read).
+    std::thread::sleep(std::time::Duration::from_millis(5));
+    // Reading B: READ IO MAP of B's whole block (offset 32, 32 bytes), reply wanted.
+    let mark = last_transfer(&fake);
+    let st = nxt.read_port(Port::B).unwrap();
+    let (out, inn) = wire(&fake, mark);
+    assert_eq!(out, vec![hex("0194 01000200 2000 2000")]);
+    let r = &inn[0];
+    assert_eq!(r.len(), 9 + 32);
+    assert_eq!(&r[..9], &hex("029400 01000200 2000")[..]);
+    // The angle the client reports is RotationCount, bytes +8..11 of the block (the
+    // dead-man resets TachoCount, +0..3, every command), and it is the motor's own angle.
+    assert_eq!(st.tacho_deg, le_i32(r, 9 + 8), "{r:02X?}");
+    assert!(
+        le_i32(r, 9) < le_i32(r, 9 + 8) / 2,
+        "TachoCount (+0), reset by each command, is well below RotationCount: {r:02X?}"
+    );
+    let angle = fake.with_brick(|b| b.sim().true_angle_deg(Port::B));
+    assert!(
+        (f64::from(st.tacho_deg) - angle).abs() <= 2.0,
+        "{} vs {angle:.1}",
+        st.tacho_deg
+    );
+    assert!(st.tacho_deg > 50, "B turned: {}", st.tacho_deg);
+    assert_eq!(st.actual_pwm_pct, r[9 + 21] as i8, "ActualSpeed at +21");
+    assert_eq!(st.actual_pwm_pct, 60);
+    assert_eq!(st.command.power_pct, r[9 + 20] as i8, "Speed at +20");
+    assert_eq!(st.command.mode.0, r[9 + 19], "Mode at +19");
+
+    // B and C together: one READ IO MAP from B's RotationCount (32 + 8 = 40) to C's
+    // Overloaded (64 + 27), 52 bytes; B's angle at data 0..3, C's at 32..35.
+    let mark = last_transfer(&fake);
+    let mut both = Vec::new();
+    nxt.read_ports(&[Port::B, Port::C], &mut both).unwrap();
+    let (out, inn) = wire(&fake, mark);
+    assert_eq!(out, vec![hex("0194 01000200 2800 3400")]);
+    let r = &inn[0];
+    assert_eq!(r.len(), 9 + 52);
+    assert_eq!(both[0].tacho_deg, le_i32(r, 9));
+    assert_eq!(both[1].tacho_deg, le_i32(r, 9 + 32));
+    assert_eq!(both[1].tacho_deg, 0, "C never moved");
+    assert!(both[0].tacho_deg >= st.tacho_deg);
+}
+
+#[test]
+fn the_virtual_brick_on_its_terminal_frames_each_telegram_with_its_length() {
+    use std::io::{Read, Write};
+    use std::sync::Arc;
+    use std::sync::atomic::{AtomicBool, Ordering};
+    use std::time::{Duration, Instant};
+    // Bluetooth framing (BDK, nxt-protocol.md): each telegram preceded by its length, 2
+    // bytes LE, not counting themselves. Hand-framed bytes on the pseudo-terminal the
+    // emulator serves (raw on its side), its answer read back as bytes.
+    let mut emu =
+        nxtscope::backend::nxt::emulate::Emulator::open(EmulatorConfig::default()).unwrap();
+    let path = emu.path().to_path_buf();
+    let stop = Arc::new(AtomicBool::new(false));
+    let server = {
+        let stop = Arc::clone(&stop);
+        std::thread::spawn(move || emu.serve(&stop))
+    };
+    let mut tty = std::fs::OpenOptions::new()
+        .read(true)
+        .write(true)
+        .open(&path)
+        .unwrap();
+    nxtscope::backend::nxt::serial::set_raw(&tty).unwrap();
+    let mut exchange = |framed: &[u8], want: usize| {
+        tty.write_all(framed).unwrap();
+        let mut got = Vec::new();
+        let deadline = Instant::now() + Duration::from_secs(5);
+        while got.len() < want {
+            assert!(
+                nxtscope::backend::nxt::serial::wait_readable(&tty, deadline).unwrap(),
+                "only {got:02X?} within 5 s"
+            );
+            let mut buf = [0u8; 64];
+            let n = tty.read(&mut buf).unwrap();
+            got.extend_from_slice(&buf[..n]);
+        }
+        got
+    };
+    // KEEPALIVE, 2 bytes: "0200 000d" → 7 bytes back: "0700 020d00 c0270900".
+    assert_eq!(exchange(&hex("0200 000d"), 9), hex("0700 020d00 c0270900"));
+    // GETBATTERYLEVEL and GETOUTPUTSTATE of C in one write: two framed replies, in order.
+    let mut two = hex("0200 000b");
+    two.extend(hex("0300 0006 02"));
+    let got = exchange(&two, 7 + 27);
+    assert_eq!(&got[..7], &hex("0500 020b00 5820")[..]);
+    assert_eq!(le_u16(&got, 7), 25, "GETOUTPUTSTATE's length prefix");
+    assert_eq!(
+        &got[9..13],
+        &[0x02, 0x06, 0x00, 0x02],
+        "reply, opcode, ok, port C"
+    );
+    stop.store(true, Ordering::Relaxed);
+    server.join().unwrap().unwrap();
 }
