@@ -349,3 +349,47 @@ pub fn regulate_b(
     }
     nxt.read_port(Port::B).unwrap()
 }
+
+/// Run `nxtscope ARGS...` in-process (no `--json`) and return what it printed.
+pub fn run_text(args: &[&str]) -> String {
+    let mut argv = vec!["nxtscope"];
+    argv.extend_from_slice(args);
+    let parsed = Cli::try_parse_from(&argv).unwrap_or_else(|e| panic!("{argv:?}: {e}"));
+    let mut out = Vec::new();
+    cli::run(parsed, &mut out).unwrap_or_else(|e| panic!("{argv:?}: {e}"));
+    String::from_utf8(out).expect("UTF-8 on stdout")
+}
+
+/// The rows of a datalog the run wrote, as the reader gives them.
+pub fn rows(csv: &Path) -> Vec<nxtscope::datalog::Sample> {
+    nxtscope::datalog::read_log(csv).unwrap_or_else(|e| panic!("{}: {e}", csv.display()))
+}
+
+/// The rows of one port.
+pub fn port_rows(
+    rows: &[nxtscope::datalog::Sample],
+    port: nxtscope::backend::Port,
+) -> Vec<nxtscope::datalog::Sample> {
+    rows.iter().filter(|s| s.port == port).cloned().collect()
+}
+
+/// The angle at time `t` (the first row at or after it), in degrees.
+pub fn angle_at(rows: &[nxtscope::datalog::Sample], t: f64) -> f64 {
+    rows.iter()
+        .find(|s| s.t_s >= t - 1e-9)
+        .unwrap_or_else(|| panic!("no row at {t} s"))
+        .angle_deg
+}
+
+/// The mean speed between `t1` and `t2` from the angles of the rows, in deg/s.
+pub fn mean_speed(rows: &[nxtscope::datalog::Sample], t1: f64, t2: f64) -> f64 {
+    (angle_at(rows, t2) - angle_at(rows, t1)) / (t2 - t1)
+}
+
+/// Paper 000's model (6) as the simulator runs it: K = 3920/2025 rad/s/V, in deg/s per V.
+pub const K_DPS_PER_V: f64 = 3920.0 / 2025.0 * 180.0 / std::f64::consts::PI;
+
+/// A temporary folder and the path of a datalog in it.
+pub fn out_in(dir: &tempfile::TempDir, name: &str) -> String {
+    arg(dir.path(), name)
+}
