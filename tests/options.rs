@@ -1,0 +1,889 @@
+//! Every command-line option that no other test exercised, each with the effect its
+//! `--help` gives, in numbers. The expected numbers come from the simulator's model as
+//! README and docs/…/control.md give it (paper 000's model (6): K = 3920/2025 rad/s/V, two
+//! lags at 45 rad/s, volts = PWM/100 × battery; port C's gain 0.96 of A's, Coulomb
+//! friction 25/20/30 rad/s² on A/B/C; the firmware regulator's integer P/I/D), or from
+//! the rows of the CSV the same run wrote: never from the program's own summary.
+
+mod common;
+
+use std::io::{BufRead, BufReader};
+use std::process::{Command, Stdio};
+use std::time::Duration;
+
+use common::{K_DPS_PER_V, mean_speed, out_in, port_rows, rows, run_err, run_json};
+use nxtscope::backend::Port;
+use nxtscope::datalog::Sample;
+
+fn f(v: &serde_json::Value, key: &str) -> f64 {
+    v[key]
+        .as_f64()
+        .unwrap_or_else(|| panic!("{key} is not a number in {v}"))
+}
+
+/// `run ARGS --out DIR/NAME.csv` with `--json`: the summary and the rows it wrote.
+fn run_rows(
+    dir: &tempfile::TempDir,
+    name: &str,
+    args: &[&str],
+) -> (serde_json::Value, Vec<Sample>) {
+    let csv = out_in(dir, &format!("{name}.csv"));
+    let mut a = vec!["run"];
+    a.extend_from_slice(args);
+    a.extend_from_slice(&["--out", &csv]);
+    let v = run_json(&a);
+    (v, rows(csv.as_ref()))
+}
+
+/// The open-loop speed of a 100 % step from 1 s to 3 s, from the angles the CSV holds.
+fn open_loop_speed(dir: &tempfile::TempDir, name: &str, extra: &[&str]) -> (f64, Vec<Sample>) {
+    let mut a = vec!["step", "--power", "100", "--duration", "3"];
+    a.extend_from_slice(extra);
+    let (_, r) = run_rows(dir, name, &a);
+    (mean_speed(&r, 1.0, 3.0), r)
+}
+
+// ---------------------------------------------------------------- the simulated brick
+
+#[test]
+fn battery_scales_the_open_loop_speed_by_the_voltage() {
+    let dir = tempfile::tempdir().unwrap();
+    let (v828, _) = open_loop_speed(&dir, "a", &[]);
+    let (v72, r) = open_loop_speed(&dir, "b", &["--battery", "7.2"]);
+    // Model (6) at steady state: ω = K·V, V = 100 % × battery. The angles are whole
+    // degrees: 1° over the 2 s window is 0.5 deg/s.
+    let expect = |battery: f64| K_DPS_PER_V * battery;
+    assert!(
+        (v828 - expect(8.28)).abs() <= 1.0,
+        "8.28 V: {v828} deg/s, model {}",
+        expect(8.28)
+    );
+    assert!(
+        (v72 - expect(7.2)).abs() <= 1.0,
+        "--battery 7.2: {v72} deg/s, model {} (8.28 V gives {v828})",
+        expect(7.2)
+    );
+    assert!(
+        (v72 / v828 - 7.2 / 8.28).abs() < 0.002,
+        "ratio {}",
+        v72 / v828
+    );
+    // The rows record the battery given.
+    assert!(r.iter().all(|s| s.battery_v == 7.2));
+    // Out of range is refused by value.
+    let e = run_err(&[
+        "run",
+        "step",
+        "--battery",
+        "13",
+        "--out",
+        &out_in(&dir, "c.csv"),
+    ]);
+    assert!(e.contains("13 V is outside 0 V < battery <= 12 V"), "{e}");
+}
+
+#[test]
+fn port_b_and_c_drive_their_own_motor_with_their_gain_and_friction() {
+    let dir = tempfile::tempdir().unwrap();
+    let (va, _) = open_loop_speed(&dir, "a", &[]);
+    let (vb, rb) = open_loop_speed(&dir, "b", &["--port", "B"]);
+    let (vc, rc) = open_loop_speed(&dir, "c", &["--port", "C"]);
+    assert!(rb.iter().all(|s| s.port == Port::B), "rows on port B");
+    assert!(rc.iter().all(|s| s.port == Port::C), "rows on port C");
+    // B is the nominal motor without friction; C has 0.96 of its gain.
+    assert!((vb - va).abs() <= 1.0, "B {vb} vs A {va}");
+    let c_model = 0.96 * K_DPS_PER_V * 8.28;
+    assert!((vc - c_model).abs() <= 1.0, "C {vc} vs {c_model}");
+    // With friction, the steady speed loses fc/p (the deceleration over the lag's pole,
+    // 45 rad/s): A 25 rad/s², B 20 rad/s².
+    let (fa, _) = open_loop_speed(&dir, "fa", &["--friction"]);
+    let (fb, _) = open_loop_speed(&dir, "fb", &["--friction", "--port", "B"]);
+    let free = K_DPS_PER_V * 8.28;
+    let loss = |fc: f64| (fc / 45.0_f64).to_degrees();
+    assert!(
+        (fa - (free - loss(25.0))).abs() <= 1.0,
+        "A with friction {fa}, model {}",
+        free - loss(25.0)
+    );
+    assert!(
+        (fb - (free - loss(20.0))).abs() <= 1.0,
+        "B with friction {fb}, model {}",
+        free - loss(20.0)
+    );
+}
+
+// ---------------------------------------------------------------- lab 1
+
+/// The firmware's first regulation period (at 101 ms) from rest, as its integer
+/// arithmetic gives it (`dOutputCalculateMotorPosition`): err = 50 counts, P = RegP/32 …,
+/// pv = clamp(err·P, ±100), dv = err·D, acc = err/4, iv = acc·I, PWM = (pv + iv + dv)/2.
+fn first_regulated_pwm(p: i32, i: i32, d: i32) -> f64 {
+    let err = 50;
+    let pv = (err * (p / 32)).clamp(-100, 100);
+    let dv = err * (d / 32);
+    let iv = (err / 4) * (i / 32);
+    f64::from(((pv + iv + dv) / 2).clamp(-100, 100))
+}
+
+#[test]
+fn reg_pid_sets_the_firmware_regulators_gains() {
+    let dir = tempfile::tempdir().unwrap();
+    for (pid, (p, i, d)) in [
+        ("96,32,32", (96, 32, 32)),
+        ("32,0,0", (32, 0, 0)),
+        ("64,32,0", (64, 32, 0)),
+        ("0,0,0", (0, 0, 0)),
+    ] {
+        let name = pid.replace(',', "_");
+        let (v, r) = run_rows(
+            &dir,
+            &name,
+            &["speed-reg", "--reg-pid", pid, "--duration", "1"],
+        );
+        // Rows 0.12 … 0.20 s read the PWM the first period set.
+        let at = r.iter().find(|s| (s.t_s - 0.12).abs() < 1e-9).unwrap();
+        let expect = first_regulated_pwm(p, i, d);
+        assert_eq!(
+            at.actual_pwm_pct, expect,
+            "--reg-pid {pid}: the first regulated PWM {} vs {expect}",
+            at.actual_pwm_pct
+        );
+        if pid != "96,32,32" {
+            assert_eq!(v["reg_pid"], serde_json::json!([p, i, d]), "{v}");
+        }
+    }
+    // All zero: the firmware applies nothing and the wheel stays.
+    let (_, r) = run_rows(
+        &dir,
+        "zero",
+        &["speed-reg", "--reg-pid", "0,0,0", "--duration", "1"],
+    );
+    assert!(
+        r.iter()
+            .all(|s| s.actual_pwm_pct == 0.0 && s.angle_deg == 0.0)
+    );
+    let e = run_err(&[
+        "run",
+        "speed-reg",
+        "--reg-pid",
+        "1,2",
+        "--out",
+        &out_in(&dir, "x.csv"),
+    ]);
+    assert!(e.contains("--reg-pid: give three values P,I,D"), "{e}");
+}
+
+// ---------------------------------------------------------------- lab 2
+
+#[test]
+fn d_on_measurement_and_d_filter_change_the_first_outputs_as_the_pid_equations_say() {
+    let dir = tempfile::tempdir().unwrap();
+    // A 20° step with Kp 0.5, Kd 0.1 at 20 ms: the motor has not moved at the first two
+    // ticks (the first tick's PWM acts from it on), so e = 20 at both.
+    let base = [
+        "position",
+        "--setpoint",
+        "20",
+        "--kp",
+        "0.5",
+        "--kd",
+        "0.1",
+        "--duration",
+        "1",
+    ];
+    let first = |name: &str, extra: &[&str]| {
+        let mut a = base.to_vec();
+        a.extend_from_slice(extra);
+        let (_, r) = run_rows(&dir, name, &a);
+        (r[0].pwm_pct, r[1].pwm_pct, r)
+    };
+    // On error: P 10 + D kd·Δe/dt = 0.1·20/0.02 = 100: 110, clamped to 100.
+    let (u0, _, _) = first("err", &[]);
+    assert_eq!(u0, 100.0);
+    // On measurement: no kick, P alone, 10 %, as long as the angle has not moved.
+    let (u0, u1, r) = first("meas", &["--d-on-measurement"]);
+    assert_eq!((u0, u1), (10.0, 10.0));
+    assert_eq!(r[1].angle_deg, 0.0);
+    // Filtered, Tf = 0.06 s: D = (Tf·D_prev + kd·Δe)/(Tf + dt): D0 = 2/0.08 = 25, then
+    // D1 = 0.06·25/0.08 = 18.75: PWM 35 and 28.75 → 29 (whole percent).
+    let (u0, u1, r) = first("filt", &["--d-filter", "0.06"]);
+    assert_eq!(r[1].angle_deg, 0.0);
+    assert_eq!((u0, u1), (35.0, 29.0));
+}
+
+/// The first time after which every angle stays within `band` of the 500° step.
+fn settling(r: &[Sample], band: f64) -> f64 {
+    let out = r
+        .iter()
+        .rposition(|s| (s.angle_deg - 500.0).abs() > band * 500.0)
+        .unwrap();
+    r[out + 1].t_s
+}
+
+/// 10 %–90 % rise time, from the first samples at or past each level.
+fn rise(r: &[Sample]) -> f64 {
+    let at = |lvl: f64| r.iter().find(|s| s.angle_deg >= lvl).unwrap().t_s;
+    at(450.0) - at(50.0)
+}
+
+#[test]
+fn band_and_max_rise_judge_the_step_of_the_csv() {
+    let dir = tempfile::tempdir().unwrap();
+    let args = ["position", "--kp", "1", "--kd", "0.02", "--max-rise", "0.3"];
+    let (v2, r) = run_rows(&dir, "two", &args);
+    let mut a5 = args.to_vec();
+    a5.extend_from_slice(&["--band", "0.05"]);
+    let (v5, _) = run_rows(&dir, "five", &a5);
+    let ts2 = f(&v2["step"], "settling_time_s");
+    let ts5 = f(&v5["step"], "settling_time_s");
+    // Within one sample of the CSV's own last exit from the band (the metric
+    // interpolates the crossing).
+    assert!((ts2 - settling(&r, 0.02)).abs() <= 0.02, "{ts2}");
+    assert!((ts5 - settling(&r, 0.05)).abs() <= 0.02, "{ts5}");
+    assert!(ts5 < ts2, "a wider band settles sooner: {ts5} vs {ts2}");
+    // --max-rise: a spec item "rise", judged on the rise time of the CSV.
+    let tr = f(&v2["step"], "rise_time_s");
+    assert!((tr - rise(&r)).abs() <= 0.02, "{tr} vs {}", rise(&r));
+    let spec = v2["spec"].as_array().unwrap();
+    let item = spec
+        .iter()
+        .find(|c| c["item"] == "rise")
+        .expect("a rise item");
+    assert_eq!(f(item, "limit"), 0.3);
+    assert_eq!(item["pass"], tr <= 0.3);
+    assert!((f(item, "margin") - (0.3 - tr)).abs() < 1e-12);
+    assert_eq!(v2["spec_pass"], false, "rise {tr} > 0.3");
+    // A limit above the rise passes.
+    let (v, _) = run_rows(
+        &dir,
+        "ok",
+        &["position", "--kp", "1", "--kd", "0.02", "--max-rise", "0.6"],
+    );
+    assert_eq!(v["spec_pass"], true, "{v}");
+}
+
+/// The half peak-to-peak of the angle around the set-point over the last `secs` of rows.
+fn half_p2p(r: &[Sample], secs: f64) -> f64 {
+    let t_end = r.last().unwrap().t_s;
+    let w = r.iter().filter(|s| s.t_s >= t_end - secs);
+    let (lo, hi) = w.fold((f64::MAX, f64::MIN), |(lo, hi), s| {
+        (lo.min(s.angle_deg), hi.max(s.angle_deg))
+    });
+    (hi - lo) / 2.0
+}
+
+#[test]
+fn relay_hysteresis_lengthens_the_cycle_and_excursion_bounds_the_angle() {
+    let dir = tempfile::tempdir().unwrap();
+    let (v0, r0) = run_rows(&dir, "h0", &["relay"]);
+    let (v2, r2) = run_rows(&dir, "h2", &["relay", "--hysteresis", "2"]);
+    // Ku = 4d/(πa), a the amplitude of the angle in the CSV (whole degrees, ±1°).
+    for (v, r) in [(&v0, &r0), (&v2, &r2)] {
+        let a = half_p2p(r, 0.4);
+        let ku = 4.0 * 40.0 / (std::f64::consts::PI * a);
+        assert!(
+            (f(v, "ku_pct_per_deg") - ku).abs() <= 0.12 * ku,
+            "Ku {} vs 4d/(πa) {ku} with a = {a}",
+            f(v, "ku_pct_per_deg")
+        );
+    }
+    // With hysteresis ε the cycle sits where the loop's phase is −180° + asin(ε/a)
+    // (control.md): model (6) with the ZOH's half sample, −90° − 2·atan(ω/45) − ω·Ts/2,
+    // gives ω = 28.5 rad/s for ε = 2, a = 12.7°: Tu 0.220 s, longer than without
+    // (0.194 s). The relay's cycle locks to whole samples: within 10 %.
+    let a2 = f(&v2, "amplitude_deg");
+    let target = (-180.0 + (2.0 / a2).asin().to_degrees()).to_radians();
+    let phase = |w: f64| -std::f64::consts::FRAC_PI_2 - 2.0 * (w / 45.0).atan() - w * 0.01;
+    let (mut lo, mut hi) = (1.0, 45.0);
+    for _ in 0..60 {
+        let mid = 0.5 * (lo + hi);
+        if phase(mid) > target {
+            lo = mid
+        } else {
+            hi = mid
+        }
+    }
+    let tu_model = 2.0 * std::f64::consts::PI / lo;
+    let tu2 = f(&v2, "tu_s");
+    assert!(
+        (tu2 - tu_model).abs() <= 0.1 * tu_model,
+        "Tu with --hysteresis 2: {tu2} vs {tu_model}"
+    );
+    assert!(tu2 > f(&v0, "tu_s") + 0.02, "{tu2} vs {}", f(&v0, "tu_s"));
+    assert!(a2 > f(&v0, "amplitude_deg"));
+    // --excursion 5: the first relay half-cycle leaves the set-point by more; the run
+    // ends at once, naming the limit; 90 (the default) lets the cycle form.
+    let e = run_err(&[
+        "run",
+        "relay",
+        "--excursion",
+        "5",
+        "--out",
+        &out_in(&dir, "x.csv"),
+    ]);
+    assert!(
+        e.contains("(limit 5°)") && e.contains("left the set-point"),
+        "{e}"
+    );
+    assert!(half_p2p(&r0, 0.4) < 90.0);
+}
+
+/// The gains of each level, in order, from the CSV's kp column.
+fn levels_kp(r: &[Sample]) -> Vec<(f64, f64)> {
+    let mut out: Vec<(f64, f64)> = Vec::new();
+    for s in r {
+        if let Some(kp) = s.kp
+            && out.last().is_none_or(|l| l.1 != kp)
+        {
+            out.push((s.t_s, kp));
+        }
+    }
+    out
+}
+
+#[test]
+fn zn_search_kp_start_factor_level_and_step_set_its_levels() {
+    let dir = tempfile::tempdir().unwrap();
+    // --kp-start 2 --factor 1.5: the levels run Kp 2, 3, 4.5, 6.75 … in the CSV, each
+    // watched for --level 1 s, excited by a --step 20 set-point step.
+    let (v, r) = run_rows(
+        &dir,
+        "zn",
+        &[
+            "zn-search",
+            "--kp-start",
+            "2",
+            "--factor",
+            "1.5",
+            "--level",
+            "1",
+            "--step",
+            "20",
+        ],
+    );
+    let lv = levels_kp(&r);
+    assert!(lv.len() >= 3, "{lv:?}");
+    for (i, (_, kp)) in lv.iter().take(3).enumerate() {
+        let expect = 2.0 * 1.5_f64.powi(i as i32);
+        assert!((kp - expect).abs() < 1e-9, "level {i}: Kp {kp} vs {expect}");
+    }
+    // Each level lasts the same time, --level plus the search's own settling between
+    // levels; one second more per level with --level 2.
+    let gaps: Vec<f64> = lv.windows(2).take(2).map(|w| w[1].0 - w[0].0).collect();
+    let (_, r2) = run_rows(
+        &dir,
+        "zn2",
+        &[
+            "zn-search",
+            "--kp-start",
+            "2",
+            "--factor",
+            "1.5",
+            "--level",
+            "2",
+            "--step",
+            "20",
+        ],
+    );
+    let lv2 = levels_kp(&r2);
+    let gaps2: Vec<f64> = lv2.windows(2).take(2).map(|w| w[1].0 - w[0].0).collect();
+    assert!(gaps[0] >= 1.0 - 1e-9, "{gaps:?}");
+    for (g, g2) in gaps.iter().zip(&gaps2) {
+        assert!((g2 - g - 1.0).abs() < 0.05, "{gaps:?} vs {gaps2:?}");
+    }
+    // The set-point moves by --step at each level's start.
+    let sps: Vec<f64> = r.iter().filter_map(|s| s.setpoint_deg).collect();
+    let moves: Vec<f64> = sps
+        .windows(2)
+        .map(|w| (w[1] - w[0]).abs())
+        .filter(|d| *d > 1e-9)
+        .collect();
+    assert!(!moves.is_empty());
+    assert!(
+        moves.iter().all(|d| (d - 20.0).abs() < 1e-9),
+        "set-point moves {moves:?}"
+    );
+    // Ku is the gain of the level judged sustained, a gain the CSV's rows ran with.
+    let ku = f(&v, "ku_pct_per_deg");
+    let sustained = v["levels"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|l| l["verdict"] == "sustained")
+        .expect("a sustained level");
+    assert_eq!(f(sustained, "kp"), ku);
+    assert!(
+        lv.iter().any(|l| l.1 == ku),
+        "Ku {ku} in the CSV's kp column"
+    );
+}
+
+// ---------------------------------------------------------------- paper 001
+
+#[test]
+fn kl_and_kr_feed_the_count_difference_to_each_motor() {
+    let dir = tempfile::tempdir().unwrap();
+    for (kl, kr) in [(1.0, 0.0), (0.0, 2.0), (0.5, 0.5)] {
+        let (kls, krs) = (kl.to_string(), kr.to_string());
+        let (_, r) = run_rows(
+            &dir,
+            &format!("cc_{kls}_{krs}"),
+            &["cross-coupled", "--kl", &kls, "--kr", &krs],
+        );
+        let b = port_rows(&r, Port::B);
+        let c = port_rows(&r, Port::C);
+        let from = b.iter().position(|s| s.event == "cross-coupled").unwrap();
+        let (b0, c0) = (b[from].angle_deg, c[from].angle_deg);
+        // Paper 001: pow_B = 90 − K_L·err, pow_C = 90 + K_R·err, err = count_B − count_C
+        // from the run's start; each tick's power from that tick's counts (whole %).
+        let mut checked = 0;
+        for k in from..b.len() - 1 {
+            let err = (b[k].angle_deg - b0) - (c[k].angle_deg - c0);
+            let pb = (90.0 - kl * err).round().clamp(-100.0, 100.0);
+            let pc = (90.0 + kr * err).round().clamp(-100.0, 100.0);
+            assert_eq!(
+                (b[k].pwm_pct, c[k].pwm_pct),
+                (pb, pc),
+                "--kl {kl} --kr {kr} at {} s, err {err}",
+                b[k].t_s
+            );
+            checked += 1;
+        }
+        assert!(checked > 50);
+    }
+}
+
+#[test]
+fn rest_is_the_pause_between_the_two_runs() {
+    let dir = tempfile::tempdir().unwrap();
+    let (v, r) = run_rows(
+        &dir,
+        "rest",
+        &["cross-coupled", "--rest", "0.5", "--duration", "1"],
+    );
+    let b = port_rows(&r, Port::B);
+    let t = |ev: &str| b.iter().find(|s| s.event == ev).unwrap().t_s;
+    assert_eq!(t("rest"), 1.0);
+    assert_eq!(t("cross-coupled"), 1.5);
+    assert_eq!(f(&v, "duration_s"), 2.5);
+}
+
+// ---------------------------------------------------------------- another tool's CSV
+
+/// Model (6)'s response to a 100 % step at 0.1 s, at 8.28 V, as another tool would log
+/// it: `Tick` in ms, `Angle` in radians, `Power` in %.
+fn foreign_csv_rad(path: &std::path::Path) {
+    let k = 3920.0 / 2025.0 * 8.28;
+    let w = 45.0_f64;
+    let mut s = String::from("Tick,Angle,Power\n");
+    for i in 0..=500 {
+        let t = f64::from(i) * 0.02;
+        let ts = t - 0.1;
+        let th = if ts <= 0.0 {
+            0.0
+        } else {
+            k * (ts - 2.0 / w + (ts + 2.0 / w) * (-w * ts).exp())
+        };
+        let p = if ts < 0.0 { 0 } else { 100 };
+        s.push_str(&format!("{:.0},{th:.9},{p}\n", t * 1000.0));
+    }
+    std::fs::write(path, s).unwrap();
+}
+
+#[test]
+fn angle_unit_rad_imports_radians_as_radians() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("nxc.csv");
+    foreign_csv_rad(&csv);
+    let csv = csv.display().to_string();
+    let map = [
+        "--time-col",
+        "Tick",
+        "--angle-col",
+        "Angle",
+        "--pwm-col",
+        "Power",
+        "--time-unit",
+        "ms",
+    ];
+    let mut a = vec!["identify", csv.as_str()];
+    a.extend_from_slice(&map);
+    a.extend_from_slice(&["--angle-unit", "rad"]);
+    let v = run_json(&a);
+    // The data are model (6): K = 3920/2025 = 1.9358 rad/s/V, ωn = 45 rad/s.
+    let k = f(&v["model"], "k_rad_per_s_per_v");
+    assert!(
+        (k - 3920.0 / 2025.0).abs() < 1e-3,
+        "--angle-unit rad: K {k} rad/s/V, the data are model (6)'s 1.9358"
+    );
+    assert!((f(&v["model"], "wn_rad_per_s") - 45.0).abs() < 0.05, "{v}");
+    // The same numbers read as degrees are 180/π times smaller.
+    let mut a = vec!["identify", csv.as_str()];
+    a.extend_from_slice(&map);
+    a.extend_from_slice(&["--angle-unit", "deg"]);
+    let kd = f(&run_json(&a)["model"], "k_rad_per_s_per_v");
+    assert!(
+        (k / kd - 180.0 / std::f64::consts::PI).abs() < 0.01,
+        "rad {k} vs deg {kd}"
+    );
+}
+
+// ---------------------------------------------------------------- plot's overrides
+
+fn svg_of(dir: &tempfile::TempDir, name: &str, args: &[&str]) -> (serde_json::Value, String) {
+    let out = out_in(dir, name);
+    let mut a = vec!["plot"];
+    a.extend_from_slice(args);
+    a.extend_from_slice(&["-o", &out]);
+    let v = run_json(&a);
+    (v, std::fs::read_to_string(&out).unwrap())
+}
+
+#[test]
+fn plot_overrides_change_the_figure_as_help_says() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = out_in(&dir, "pos.csv");
+    let run = run_json(&[
+        "run",
+        "position",
+        "--kp",
+        "1",
+        "--kd",
+        "0.02",
+        "--max-overshoot",
+        "5",
+        "--max-settling",
+        "1",
+        "--out",
+        &csv,
+    ]);
+    let r = rows(csv.as_ref());
+    let ts = f(&run["step"], "settling_time_s");
+    // The sidecar's spec and 2 % band, as the run judged.
+    let (_, svg) = svg_of(&dir, "a.svg", &[&csv]);
+    assert!(svg.contains("settling band ±2 %"));
+    assert!(svg.contains(&format!("settling limit 1 s (measured {ts:.2} s: pass)")));
+    // --max-settling 0.5: the same run fails against it.
+    let (_, svg) = svg_of(&dir, "b.svg", &[&csv, "--max-settling", "0.5"]);
+    assert!(svg.contains(&format!("settling limit 0.5 s (measured {ts:.2} s: FAIL)")));
+    assert!(svg.contains("does NOT meet the design spec"));
+    // --max-rise 0.3: a rise limit appears, judged on the CSV's rise time.
+    let tr = rise(&r);
+    let (_, svg) = svg_of(&dir, "c.svg", &[&csv, "--max-rise", "0.3"]);
+    let label = format!(
+        "rise limit 0.3 s (measured {:.2} s: FAIL)",
+        f(&run["step"], "rise_time_s")
+    );
+    assert!(svg.contains(&label), "{label} (CSV rise {tr})");
+    // --band 0.05: the band and the settling time with it (as the CSV gives it).
+    let (_, svg) = svg_of(&dir, "d.svg", &[&csv, "--band", "0.05"]);
+    assert!(svg.contains("settling band ±5 %"));
+    let t5 = settling(&r, 0.05);
+    assert!(t5 < ts);
+    assert!(
+        !svg.contains(&format!("(measured {ts:.2} s")),
+        "the settling time is the 5 % band's"
+    );
+    // --title and --size.
+    let (v, svg) = svg_of(
+        &dir,
+        "e.svg",
+        &[&csv, "--title", "Lab 2, group 3", "--size", "800x500"],
+    );
+    assert_eq!(v["title"], "Lab 2, group 3");
+    assert_eq!(v["size_px"], serde_json::json!([800, 500]));
+    assert!(svg.contains("width=\"800\"") && svg.contains("height=\"500\""));
+    assert!(svg.contains("Lab 2, group 3"));
+    // --kind trace on a position log: the trace figure, with the CSV's row count.
+    let (v, svg) = svg_of(&dir, "f.svg", &[&csv, "--kind", "trace"]);
+    assert_eq!(v["kind"], "trace");
+    assert!(svg.contains(&format!("{} samples", r.len())));
+}
+
+#[test]
+fn plot_ku_and_bode_gains_are_what_is_drawn() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = out_in(&dir, "relay.csv");
+    run_json(&["run", "relay", "--out", &csv]);
+    let (_, svg) = svg_of(&dir, "osc.svg", &[&csv, "--ku", "6"]);
+    assert!(svg.contains("Ku = 6.000 %/deg"), "--ku 6 is marked");
+    // --kind bode with gains: the loop's margins are the `margins` command's for them.
+    let m = run_json(&["margins", "--kp", "1", "--ki", "0.2", "--kd", "0.02"]);
+    let d = &m["discrete"];
+    let (v, _) = svg_of(
+        &dir,
+        "bode.svg",
+        &["--kind", "bode", "--kp", "1", "--ki", "0.2", "--kd", "0.02"],
+    );
+    let title = v["title"].as_str().unwrap();
+    assert!(
+        title.contains(&format!("PM {:.2}°", f(d, "phase_margin_deg")))
+            || title.contains(&format!("PM {:.1}°", f(d, "phase_margin_deg"))),
+        "{title} vs {m}"
+    );
+    // Without gains: the plant alone, model (6)'s GM of the ZOH plant.
+    let (v0, _) = svg_of(&dir, "bode0.svg", &["--kind", "bode"]);
+    assert_ne!(v0["title"], v["title"]);
+}
+
+// ---------------------------------------------------------------- no brick there
+
+#[test]
+fn a_missing_serial_port_or_no_usb_brick_fails_before_anything_is_written() {
+    let dir = tempfile::tempdir().unwrap();
+    let logs = dir.path().join("logs");
+    let logs_s = logs.display().to_string();
+    for backend in ["serial:/missing/nxt", "usb"] {
+        let e = run_err(&[
+            "run",
+            "step",
+            "--backend",
+            backend,
+            "--duration",
+            "1",
+            "--logs",
+            &logs_s,
+        ]);
+        assert!(
+            e.starts_with("link to the brick failed: "),
+            "{backend}: {e}"
+        );
+        if backend.starts_with("serial") {
+            assert!(e.contains("/missing/nxt: cannot open"), "{e}");
+        }
+        assert!(!logs.exists(), "{backend}: nothing written");
+        // The TUI: the same error, before the terminal is taken (exit 1).
+        let out = Command::new(env!("CARGO_BIN_EXE_nxtscope"))
+            .args(["--backend", backend, "--logs", &logs_s])
+            .stdin(Stdio::null())
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{backend}: {err}");
+        assert!(
+            err.starts_with("nxtscope: error: link to the brick failed: "),
+            "{backend}: {err}"
+        );
+        assert!(!logs.exists());
+    }
+    // A simulator-only option on a brick is refused by name before it is opened.
+    let e = run_err(&[
+        "run",
+        "step",
+        "--backend",
+        "serial:/missing/nxt",
+        "--battery",
+        "7.2",
+    ]);
+    assert!(e.contains("--battery is only for the simulator"), "{e}");
+}
+
+#[test]
+fn tui_options_out_of_range_are_refused_before_the_terminal_is_taken() {
+    for (args, msg) in [
+        (
+            &["--fps", "0"][..],
+            "--fps 0: give 1 to 120 frames per second",
+        ),
+        (
+            &["--fps", "121"][..],
+            "--fps 121: give 1 to 120 frames per second",
+        ),
+        (
+            &["--period-ms", "2"][..],
+            "--period-ms: 2 ms: the TUI runs the loop at 5 to 1000 ms",
+        ),
+        (
+            &["--theme", "nosuch"][..],
+            "--theme nosuch: no such theme (themes: dark, light, high-contrast, monochrome)",
+        ),
+    ] {
+        let out = Command::new(env!("CARGO_BIN_EXE_nxtscope"))
+            .args(args)
+            .env("HOME", "/nonexistent")
+            .stdin(Stdio::null())
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{args:?}: {err}");
+        assert_eq!(err.trim(), format!("nxtscope: error: {msg}"), "{args:?}");
+    }
+}
+
+// ---------------------------------------------------------------- probe and emulate
+
+/// `nxtscope emulate ARGS --link LINK`, its first line (the pseudo-terminal) read.
+struct Emulate {
+    child: std::process::Child,
+    pty: String,
+}
+
+impl Emulate {
+    fn start(link: &std::path::Path, args: &[&str]) -> Emulate {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_nxtscope"))
+            .arg("emulate")
+            .args(args)
+            .arg("--link")
+            .arg(link)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let mut line = String::new();
+        BufReader::new(child.stdout.take().unwrap())
+            .read_line(&mut line)
+            .unwrap();
+        Emulate {
+            child,
+            pty: line.trim().to_string(),
+        }
+    }
+
+    /// Ctrl-C: the exit status and what it said.
+    fn stop(mut self) -> (std::process::ExitStatus, String) {
+        let pid = nix::unistd::Pid::from_raw(self.child.id() as i32);
+        nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGINT).unwrap();
+        let st = common::wait_exit(&mut self.child, Duration::from_secs(10));
+        let mut err = String::new();
+        std::io::Read::read_to_string(self.child.stderr.as_mut().unwrap(), &mut err).unwrap();
+        (st, err)
+    }
+}
+
+impl Drop for Emulate {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+#[test]
+fn emulate_serves_a_brick_that_probe_finds_and_a_run_drives() {
+    let dir = tempfile::tempdir().unwrap();
+    let link = dir.path().join("nxt");
+    let emu = Emulate::start(&link, &["--link-profile", "bluetooth"]);
+    assert!(emu.pty.starts_with("/dev/pts/"), "{}", emu.pty);
+    // --link: a symbolic link to the pseudo-terminal it printed.
+    assert_eq!(
+        std::fs::read_link(&link).unwrap().display().to_string(),
+        emu.pty
+    );
+    let l = link.display().to_string();
+    // probe --serial: the virtual brick with the simulator's battery (8.28 V).
+    let p = run_json(&["probe", "--serial", &l]);
+    let b = &p["bricks"][0];
+    assert_eq!(b["link"], format!("serial:{l}"));
+    assert_eq!(b["firmware"], "1.29");
+    assert_eq!(f(b, "battery_v"), 8.28);
+    // The bluetooth profile: 30 ms a reply; the round trips and the period auto picks
+    // show it (p90 × 1.25 in whole 5 ms: 40 or 45 ms).
+    let backend = format!("serial:{l}");
+    let v = run_json(&[
+        "run",
+        "step",
+        "--backend",
+        &backend,
+        "--period-ms",
+        "auto",
+        "--duration",
+        "0.5",
+        "--out",
+        &out_in(&dir, "bt.csv"),
+    ]);
+    let rtt = f(&v["link"], "rtt_ms_p50");
+    assert!((30.0..36.0).contains(&rtt), "round trip {rtt} ms");
+    assert!((40.0..=50.0).contains(&f(&v, "period_ms")), "{v}");
+    let (st, err) = emu.stop();
+    assert_eq!(st.code(), Some(130), "{err}");
+    assert!(err.contains("SIGINT"), "{err}");
+    // probe where there is nothing: the reason, per place tried, and exit non-zero.
+    let e = run_err(&["probe", "--serial", &l]);
+    assert!(e.contains("no NXT brick found"), "{e}");
+}
+
+#[test]
+fn emulate_latency_and_faults_do_what_they_say() {
+    let dir = tempfile::tempdir().unwrap();
+    // --latency-ms 15 on the ideal link: every round trip at least 15 ms.
+    let link = dir.path().join("lat");
+    let emu = Emulate::start(&link, &["--latency-ms", "15"]);
+    let backend = format!("serial:{}", link.display());
+    let v = run_json(&[
+        "run",
+        "step",
+        "--backend",
+        &backend,
+        "--period-ms",
+        "40",
+        "--duration",
+        "0.4",
+        "--out",
+        &out_in(&dir, "lat.csv"),
+    ]);
+    let rtt = f(&v["link"], "rtt_ms_p50");
+    assert!(
+        (15.0..21.0).contains(&rtt),
+        "--latency-ms 15: round trip {rtt} ms"
+    );
+    drop(emu);
+    // --drop-after, --garbage-after, --truncate-after: the run ends with the link's
+    // error, after the link check's telegrams and some ticks.
+    for (flag, what) in [
+        ("--drop-after", "no reply"),
+        ("--garbage-after", ""),
+        ("--truncate-after", ""),
+    ] {
+        let link = dir.path().join(flag.trim_start_matches('-'));
+        let _emu = Emulate::start(&link, &[flag, "60"]);
+        let backend = format!("serial:{}", link.display());
+        let csv = out_in(&dir, &format!("{}.csv", flag.trim_start_matches('-')));
+        let e = run_err(&[
+            "run",
+            "step",
+            "--backend",
+            &backend,
+            "--duration",
+            "3",
+            "--out",
+            &csv,
+        ]);
+        assert!(
+            e.contains("keep every sample up to the failure"),
+            "{flag}: {e}"
+        );
+        assert!(e.contains(what), "{flag}: {e}");
+        let n = rows(csv.as_ref()).len();
+        assert!(n > 0 && n < 150, "{flag}: {n} rows before the fault");
+    }
+}
+
+#[test]
+fn emulate_profile_paper001_is_the_speed_model_behind_the_link() {
+    let dir = tempfile::tempdir().unwrap();
+    let link = dir.path().join("p1");
+    let _emu = Emulate::start(&link, &["--profile", "paper001"]);
+    let backend = format!("serial:{}", link.display());
+    let csv = out_in(&dir, "p1.csv");
+    run_json(&[
+        "run",
+        "step",
+        "--power",
+        "90",
+        "--backend",
+        &backend,
+        "--duration",
+        "1",
+        "--out",
+        &csv,
+    ]);
+    let r = rows(csv.as_ref());
+    // Paper 001's model (8): 90 % → 133 rpm = 798 deg/s at steady state; paper 000's
+    // would give 0.9·K·8.28 = 826.6 deg/s. Over the last 0.4 s (τ = 0.084 s is long past).
+    let t_end = r.last().unwrap().t_s;
+    let v = mean_speed(&r, t_end - 0.4, t_end);
+    let v001 = 133.0 * 6.0;
+    assert!(
+        (v - v001).abs() <= 0.015 * v001,
+        "{v} deg/s vs paper 001's {v001}"
+    );
+}
