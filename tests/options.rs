@@ -887,3 +887,102 @@ fn emulate_profile_paper001_is_the_speed_model_behind_the_link() {
         "{v} deg/s vs paper 001's {v001}"
     );
 }
+
+/// The 256-colour index a theme file gives `key` (`key = "ansi:N"`), read from the file.
+fn theme_ansi(theme: &str, key: &str) -> u8 {
+    let text = std::fs::read_to_string(format!("themes/{theme}.toml")).unwrap();
+    text.lines()
+        .find_map(|l| {
+            let (k, v) = l.split_once('=')?;
+            (k.trim() == key).then(|| {
+                let v = v.split('#').next().unwrap().trim().trim_matches('"');
+                v.strip_prefix("ansi:").unwrap().parse().unwrap()
+            })
+        })
+        .unwrap_or_else(|| panic!("{key} in {theme}.toml"))
+}
+
+/// The header's number before `unit` (e.g. "25.0 Hz", "10 fps").
+fn header_number(header: &str, unit: &str) -> Option<f64> {
+    let i = header.find(unit)?;
+    header[..i].split_whitespace().last()?.parse().ok()
+}
+
+#[test]
+fn tui_port_period_fps_and_theme_options_take_effect() {
+    let dir = tempfile::tempdir().unwrap();
+    let logs = dir.path().join("logs");
+    let args: Vec<String> = [
+        "--port",
+        "B",
+        "--period-ms",
+        "40",
+        "--fps",
+        "10",
+        "--theme",
+        "light",
+        "--logs",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .chain([logs.display().to_string()])
+    .collect();
+    let mut tui = common::TuiInPty::start(&args, None);
+    // The header: port B, the loop at 1/40 ms = 25 Hz, the frames capped at 10 a second.
+    tui.wait_for("the header's rates", Duration::from_secs(15), |s| {
+        header_number(&s[0], " Hz").is_some_and(|hz| hz > 0.0)
+            && header_number(&s[0], " fps").is_some_and(|f| f > 0.0)
+    });
+    std::thread::sleep(Duration::from_millis(1500));
+    let s = tui.screen();
+    assert!(s[0].contains("sim B "), "{}", s[0]);
+    let hz = header_number(&s[0], " Hz").unwrap();
+    assert!((hz - 25.0).abs() <= 0.5, "--period-ms 40: {}", s[0]);
+    let fps = header_number(&s[0], " fps").unwrap();
+    assert!(fps <= 10.5, "--fps 10: {}", s[0]);
+    // --theme light: the title in light.toml's title colour on its background.
+    let (fg, bg) = tui.colours(0, 1);
+    assert_eq!(
+        (fg, bg),
+        (
+            vt100::Color::Idx(theme_ansi("light", "title")),
+            vt100::Color::Idx(theme_ansi("light", "background"))
+        )
+    );
+    // A recording of a step: every row on port B, 40 ms apart, and motor B went there.
+    tui.keys(b"w");
+    tui.wait_for("recording", Duration::from_secs(5), |s| {
+        s[0].contains("REC")
+    });
+    tui.keys(b"s");
+    std::thread::sleep(Duration::from_millis(2000));
+    tui.keys(b"w");
+    tui.wait_for("saved", Duration::from_secs(5), |s| {
+        s[0].contains("not recording")
+    });
+    tui.keys(b"q");
+    let (status, _) = tui.finish();
+    assert!(status.success());
+    let csv = std::fs::read_dir(&logs)
+        .unwrap()
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .find(|p| p.extension().is_some_and(|x| x == "csv"))
+        .expect("the recording");
+    let r = rows(&csv);
+    assert!(r.len() > 20, "{} rows", r.len());
+    assert!(r.iter().all(|s| s.port == Port::B));
+    // The median spacing (a busy machine may delay a tick now and then).
+    let mut gaps: Vec<f64> = r.windows(2).map(|w| w[1].t_s - w[0].t_s).collect();
+    gaps.sort_by(f64::total_cmp);
+    let median = gaps[gaps.len() / 2];
+    assert!(
+        (median - 0.04).abs() < 0.002,
+        "--period-ms 40: rows {median} s apart"
+    );
+    let last = r.last().unwrap();
+    assert!(
+        (last.angle_deg - 500.0).abs() <= 5.0,
+        "motor B at {}",
+        last.angle_deg
+    );
+}

@@ -191,6 +191,13 @@ impl TuiInPty {
             .collect()
     }
 
+    /// The foreground and background colours of the cell at `row`, `col` now.
+    pub fn colours(&mut self, row: u16, col: u16) -> (vt100::Color, vt100::Color) {
+        self.screen();
+        let c = self.parser.screen().cell(row, col).expect("a cell there");
+        (c.fgcolor(), c.bgcolor())
+    }
+
     /// Wait up to `limit` for the screen to satisfy `ok`; fail with the screen it had.
     pub fn wait_for(
         &mut self,

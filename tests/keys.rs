@@ -1,0 +1,408 @@
+//! Every TUI key that no other test pressed, each with the effect `? help` gives: on the
+//! app's state, on what the session's loop then does (the samples it records), and on
+//! the screen (ratatui's TestBackend), driven by the simulated brick in virtual time.
+//! The brick fault inside the TUI and `R`'s reconnect run in a pseudo-terminal against
+//! the virtual brick in `tests/tui_brick.rs`
+//! (`a_link_that_drops_while_recording_saves_the_log_and_r_starts_afresh`).
+
+use crossterm::event::{KeyCode, KeyEvent, KeyModifiers};
+use nxtscope::backend::Port;
+use nxtscope::backend::sim::{SimBrick, SimConfig};
+use nxtscope::engine::Clock;
+use nxtscope::tui::app::{Action, App, EDIT_ROWS, Progress};
+use nxtscope::tui::session::{Session, SessionConfig};
+use nxtscope::tui::theme::ThemeSet;
+use nxtscope::tui::{self, START_GAINS, view};
+use ratatui::Terminal;
+use ratatui::backend::TestBackend;
+
+struct Rig {
+    app: App,
+    session: Session,
+    _logs: tempfile::TempDir,
+}
+
+impl Rig {
+    fn new() -> Rig {
+        let logs = tempfile::tempdir().unwrap();
+        let session = Session::start(
+            Box::new(SimBrick::new(SimConfig::default()).unwrap()),
+            SessionConfig {
+                port: Port::A,
+                period_s: 0.02,
+                gains: START_GAINS,
+                logs_dir: logs.path().to_path_buf(),
+                clock: Clock::Virtual,
+            },
+        )
+        .unwrap();
+        let themes = ThemeSet::load(None);
+        let theme = themes.default_theme().clone();
+        let app = App::new(Port::A, "sim", 0.02, START_GAINS, themes, theme);
+        Rig {
+            app,
+            session,
+            _logs: logs,
+        }
+    }
+
+    fn key(&mut self, code: KeyCode) -> Vec<Action> {
+        self.key_mod(code, KeyModifiers::NONE)
+    }
+
+    fn key_mod(&mut self, code: KeyCode, m: KeyModifiers) -> Vec<Action> {
+        let actions = self.app.on_key(KeyEvent::new(code, m));
+        tui::apply(&mut self.app, &self.session, actions.clone());
+        actions
+    }
+
+    fn ch(&mut self, c: char) -> Vec<Action> {
+        self.key(KeyCode::Char(c))
+    }
+
+    fn run(&mut self, seconds: f64) -> &mut Rig {
+        let mut left = seconds;
+        while left > 1e-9 {
+            let dt = left.min(0.1);
+            self.session.advance(dt).unwrap();
+            tui::pump(&mut self.app, &self.session);
+            left -= dt;
+        }
+        self
+    }
+
+    fn screen(&mut self) -> Terminal<TestBackend> {
+        self.app.refresh();
+        let mut term = Terminal::new(TestBackend::new(120, 40)).unwrap();
+        term.draw(|f| view::draw(&self.app, f)).unwrap();
+        term
+    }
+
+    fn lines(&mut self) -> Vec<String> {
+        let term = self.screen();
+        let buf = term.backend().buffer();
+        (0..40)
+            .map(|y| (0..120).map(|x| buf[(x, y)].symbol()).collect())
+            .collect()
+    }
+
+    /// The gains the loop ran with at its last sample (the kp, ki, kd columns).
+    fn gains_in_force(&self) -> (f64, f64, f64) {
+        let s = self.app.history.back().expect("a sample");
+        (s.kp.unwrap(), s.ki.unwrap(), s.kd.unwrap())
+    }
+
+    /// The mean speed over the last `secs`, from the recorded angles.
+    fn speed_over(&self, secs: f64) -> f64 {
+        let h = &self.app.history;
+        let last = h.back().unwrap();
+        let first = h.iter().find(|s| s.t_s >= last.t_s - secs - 1e-9).unwrap();
+        (last.angle_deg - first.angle_deg) / (last.t_s - first.t_s)
+    }
+}
+
+fn close(a: f64, b: f64) -> bool {
+    (a - b).abs() <= 1e-12 * b.abs().max(1.0)
+}
+
+#[test]
+fn t_steps_through_the_themes_and_the_screen_takes_their_colours() {
+    let mut r = Rig::new();
+    r.run(0.5);
+    let names: Vec<String> = r.app.themes.names().iter().map(|s| s.to_string()).collect();
+    assert_eq!(r.app.theme.name, "dark");
+    for k in 1..=names.len() {
+        assert!(r.ch('t').is_empty());
+        let want = &names[k % names.len()];
+        assert_eq!(&r.app.theme.name, want, "after {k} t");
+        let theme = r.app.themes.get(want).unwrap().clone();
+        let term = r.screen();
+        let cell = &term.backend().buffer()[(1, 0)];
+        assert_eq!(cell.symbol(), "n");
+        assert_eq!(
+            (cell.fg, cell.bg),
+            (theme.title, theme.background),
+            "{want}"
+        );
+    }
+    assert_eq!(r.app.theme.name, "dark", "t comes round to the first");
+}
+
+/// The x axis's labels of the angle chart (its row), e.g. "-10 … -5 … 0 s".
+fn x_axis(lines: &[String]) -> String {
+    lines
+        .iter()
+        .find(|l| l.contains(" s│"))
+        .cloned()
+        .expect("the angle chart's time axis")
+}
+
+#[test]
+fn plus_equals_and_minus_step_the_time_base() {
+    let mut r = Rig::new();
+    r.run(1.0);
+    assert_eq!(r.app.timebase_s, 10.0);
+    assert!(x_axis(&r.lines()).contains("-10"));
+    // + and = go one up, - one down, among 2, 5, 10, 20, 30, 45, 60 s.
+    r.ch('+');
+    assert_eq!(r.app.timebase_s, 20.0);
+    let axis = x_axis(&r.lines());
+    assert!(axis.contains("-20") && axis.contains("-10"), "{axis}");
+    r.ch('=');
+    assert_eq!(r.app.timebase_s, 30.0);
+    assert!(x_axis(&r.lines()).contains("-30"));
+    for want in [20.0, 10.0, 5.0, 2.0, 2.0] {
+        r.ch('-');
+        assert_eq!(r.app.timebase_s, want);
+    }
+    assert!(x_axis(&r.lines()).contains("-2"));
+    for want in [5.0, 10.0, 20.0, 30.0, 45.0, 60.0, 60.0] {
+        r.ch('+');
+        assert_eq!(r.app.timebase_s, want);
+    }
+    assert!(x_axis(&r.lines()).contains("-60"));
+}
+
+/// The y labels of the angle chart: the numbers left of its axis.
+fn angle_labels(lines: &[String]) -> Vec<String> {
+    lines[2..14]
+        .iter()
+        .filter_map(|l| {
+            let t = l
+                .trim_start_matches('│')
+                .split('│')
+                .next()?
+                .trim()
+                .to_string();
+            (!t.is_empty()).then_some(t)
+        })
+        .collect()
+}
+
+#[test]
+fn capital_a_keeps_the_scale_until_pressed_again() {
+    let mut r = Rig::new();
+    r.run(1.0).ch('s');
+    r.run(2.0);
+    let before = r.app.current_bounds();
+    let labels = angle_labels(&r.lines());
+    assert!(labels.len() >= 2, "the angle chart's labels: {labels:?}");
+    assert!(r.ch('A').is_empty());
+    assert!(!r.app.autoscale);
+    assert_eq!(r.app.frozen_bounds, Some(before));
+    // The 2 s time base: the step scrolls out, autoscale would narrow to the flat 500°.
+    for _ in 0..3 {
+        r.ch('-');
+    }
+    r.run(3.0);
+    let narrowed = r.app.current_bounds();
+    assert_ne!(
+        narrowed[0], before[0],
+        "autoscale would move the angle range"
+    );
+    assert_eq!(angle_labels(&r.lines()), labels, "A off keeps the scale");
+    r.ch('A');
+    assert!(r.app.autoscale && r.app.frozen_bounds.is_none());
+    assert_ne!(angle_labels(&r.lines()), labels, "A on scales again");
+}
+
+#[test]
+fn arrows_f_and_shift_adjust_the_selected_gain_and_the_loop_runs_with_it() {
+    let mut r = Rig::new();
+    r.run(0.2);
+    let kp0 = r.app.gains.kp;
+    assert_eq!(kp0, 1.0);
+    // ← divides by 1.1.
+    r.key(KeyCode::Left);
+    assert!(close(r.app.gains.kp, 1.0 / 1.1), "{}", r.app.gains.kp);
+    // f: fine, → multiplies by 1.01; f again: coarse.
+    r.ch('f');
+    assert!(r.app.fine);
+    r.key(KeyCode::Right);
+    assert!(close(r.app.gains.kp, 1.01 / 1.1), "{}", r.app.gains.kp);
+    r.ch('f');
+    assert!(!r.app.fine);
+    r.key(KeyCode::Right);
+    assert!(close(r.app.gains.kp, 1.01), "{}", r.app.gains.kp);
+    // Shift: fine for one press.
+    r.key_mod(KeyCode::Right, KeyModifiers::SHIFT);
+    assert!(close(r.app.gains.kp, 1.01 * 1.01), "{}", r.app.gains.kp);
+    r.key_mod(KeyCode::Left, KeyModifiers::SHIFT);
+    assert!(close(r.app.gains.kp, 1.01), "{}", r.app.gains.kp);
+    // The loop runs with the gain the screen shows.
+    r.run(0.2);
+    assert_eq!(r.gains_in_force().0, r.app.gains.kp);
+    let lines = r.lines();
+    assert!(
+        lines.iter().any(|l| l.contains("Kp   1.0100")),
+        "the gains panel shows 1.0100"
+    );
+}
+
+#[test]
+fn up_wraps_to_the_spec_limits_and_the_arrows_change_them() {
+    let mut r = Rig::new();
+    r.run(0.2);
+    assert_eq!(r.app.selected, 0);
+    // ↑ from Kp wraps to the last row: the settling-time limit (row 5).
+    r.key(KeyCode::Up);
+    assert_eq!(r.app.selected, EDIT_ROWS - 1);
+    r.key(KeyCode::Right);
+    assert!(close(r.app.spec.max_settling_time_s.unwrap(), 1.1));
+    // ↑ again: the overshoot limit; ← lowers it.
+    r.key(KeyCode::Up);
+    assert_eq!(r.app.selected, 4);
+    r.key(KeyCode::Left);
+    assert!(close(r.app.spec.max_overshoot_pct.unwrap(), 5.0 / 1.1));
+    // ↑ again: the step size; → makes the next step 550°.
+    r.key(KeyCode::Up);
+    assert_eq!(r.app.selected, 3);
+    r.key(KeyCode::Right);
+    r.ch('s');
+    r.run(3.0);
+    let last = r.app.history.back().unwrap();
+    assert!(close(last.setpoint_deg.unwrap(), 550.0));
+    assert!((last.angle_deg - 550.0).abs() <= 1.0, "{}", last.angle_deg);
+    let lines = r.lines().join("\n");
+    assert!(lines.contains("≤ 1.1"), "the settling limit shown");
+}
+
+#[test]
+fn a_applies_ziegler_nichols_pid_and_a_selected_rule_its_own() {
+    let mut r = Rig::new();
+    r.run(0.5).ch('r');
+    r.run(3.0);
+    let (ku, tu, _) = r.app.ku_tu.expect("the relay test converged");
+    // Z-N PID (control.md): Kp = 0.6 Ku, Ti = 0.5 Tu, Td = 0.125 Tu; Ki = Kp/Ti, Kd = Kp·Td.
+    let zn_pid = |kp: f64| (kp, kp / (0.5 * tu), kp * 0.125 * tu);
+    let (kp, ki, kd) = zn_pid(0.6 * ku);
+    let check = |r: &Rig, want: (f64, f64, f64), what: &str| {
+        let g = r.app.gains;
+        assert!(
+            close(g.kp, want.0) && close(g.ki, want.1) && close(g.kd, want.2),
+            "{what}: Kp {} Ki {} Kd {} vs {want:?}",
+            g.kp,
+            g.ki,
+            g.kd
+        );
+    };
+    // 1. a, with the row the relay selected (Z-N PID).
+    r.ch('a');
+    check(&r, (kp, ki, kd), "a after the relay test");
+    // 2. a with a gain row selected (no rule): Z-N PID too.
+    r.app.gains = START_GAINS;
+    while r.app.selected != 0 {
+        r.key(KeyCode::Down);
+    }
+    r.ch('a');
+    check(&r, (kp, ki, kd), "a with no rule selected");
+    // The loop runs with them: a step takes them.
+    r.ch('s');
+    r.run(0.5);
+    let g = r.gains_in_force();
+    assert!(close(g.0, kp) && close(g.1, ki) && close(g.2, kd), "{g:?}");
+    // 3. a with Z-N PI selected: Kp = 0.45 Ku, Ti = Tu/1.2, no D.
+    let pi = r.app.rules.iter().position(|x| x.rule == "Z-N PI").unwrap();
+    while r.app.selected != EDIT_ROWS + pi {
+        r.key(KeyCode::Up);
+    }
+    r.ch('a');
+    let kp_pi = 0.45 * ku;
+    check(&r, (kp_pi, kp_pi / (tu / 1.2), 0.0), "a on the Z-N PI row");
+}
+
+#[test]
+fn backspace_and_esc_while_typing_a_value() {
+    let mut r = Rig::new();
+    r.run(0.5);
+    // Ki's row; Enter, type 0.55, Backspace, Enter: 0.5.
+    r.key(KeyCode::Down);
+    r.key(KeyCode::Enter);
+    for c in "0.55".chars() {
+        r.ch(c);
+    }
+    r.key(KeyCode::Backspace);
+    assert_eq!(r.app.editing.as_deref(), Some("0.5"));
+    r.key(KeyCode::Enter);
+    assert_eq!(r.app.gains.ki, 0.5);
+    // Esc while typing drops the text, keeps the gain, and aborts nothing: a relay test
+    // that runs goes on to its result.
+    r.key(KeyCode::Up);
+    r.ch('r');
+    r.run(0.3);
+    assert!(matches!(r.app.progress, Progress::Relay { .. }));
+    r.key(KeyCode::Down);
+    r.key(KeyCode::Enter);
+    r.ch('9');
+    assert!(
+        r.key(KeyCode::Esc).is_empty(),
+        "Esc while typing sends nothing"
+    );
+    assert_eq!(r.app.editing, None);
+    assert_eq!(r.app.gains.ki, 0.5);
+    r.run(3.0);
+    assert!(r.app.ku_tu.is_some(), "the relay test finished");
+    // Esc outside typing aborts: a new relay test ends with no result, motor stopped.
+    r.app.ku_tu = None;
+    r.ch('r');
+    r.run(0.3);
+    r.key(KeyCode::Esc);
+    r.run(3.0);
+    assert!(r.app.ku_tu.is_none());
+    assert_eq!(r.app.history.back().unwrap().pwm_pct, 0.0);
+}
+
+#[test]
+fn mode_1_arrows_change_the_firmwares_speed_set_point() {
+    let mut r = Rig::new();
+    r.ch('1');
+    r.run(2.0);
+    // Speed 50: 50 counts per 101 ms.
+    let v = r.speed_over(1.0);
+    assert!((v - 50.0 / 0.101).abs() <= 0.02 * 495.0, "{v}");
+    for (key, pct) in [
+        (KeyCode::Up, 55),
+        (KeyCode::Right, 60),
+        (KeyCode::Down, 55),
+        (KeyCode::Left, 50),
+        (KeyCode::Left, 45),
+    ] {
+        r.key(key);
+        assert_eq!(r.app.speed_pct, pct, "{key:?}");
+    }
+    r.run(3.0);
+    let sp = 45.0 / 0.101;
+    let last = r.app.history.back().unwrap();
+    assert!(close(last.setpoint_dps.unwrap(), sp));
+    let v = r.speed_over(1.0);
+    assert!((v - sp).abs() <= 0.02 * sp, "speed 45: {v} deg/s vs {sp}");
+}
+
+#[test]
+fn space_freezes_the_display_while_acquisition_goes_on() {
+    let mut r = Rig::new();
+    r.run(1.0).ch('s');
+    r.run(0.5);
+    r.ch(' ');
+    let at = r.app.frozen_at_s.expect("frozen");
+    assert_eq!(at, r.app.now_s);
+    let frozen = r.lines();
+    let n = r.app.history.len();
+    r.run(1.0);
+    assert!(r.app.now_s > at + 0.99, "acquisition goes on");
+    assert!(r.app.history.len() >= n + 49);
+    // The charts (rows 1 to 32) stand still.
+    assert_eq!(r.lines()[1..32], frozen[1..32]);
+    r.ch(' ');
+    assert_eq!(r.app.frozen_at_s, None);
+    assert_ne!(r.lines()[1..32], frozen[1..32], "live again");
+}
+
+#[test]
+fn capital_r_with_the_brick_there_does_nothing() {
+    let mut r = Rig::new();
+    r.run(0.5);
+    assert!(r.ch('R').is_empty());
+    assert_eq!(r.app.message, None);
+    assert_eq!(r.app.lost, None);
+}
