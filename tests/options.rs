@@ -986,3 +986,78 @@ fn tui_port_period_fps_and_theme_options_take_effect() {
         last.angle_deg
     );
 }
+
+#[test]
+fn a_broken_log_or_sidecar_given_to_plot_or_identify_is_named_with_its_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let good = out_in(&dir, "good.csv");
+    run_json(&["run", "position", "--duration", "2", "--out", &good]);
+    let text = std::fs::read_to_string(&good).unwrap();
+    let sidecar = std::fs::read_to_string(dir.path().join("good.json")).unwrap();
+    let svg = out_in(&dir, "x.svg");
+    // A cell that is not a number: line 5 (the header is line 1), its column named.
+    let bad = dir.path().join("cell.csv");
+    let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
+    let mut cells: Vec<String> = lines[4].split(',').map(str::to_string).collect();
+    cells[4] = format!("x{}", cells[4]);
+    lines[4] = cells.join(",");
+    std::fs::write(&bad, lines.join("\n") + "\n").unwrap();
+    std::fs::write(dir.path().join("cell.json"), &sidecar).unwrap();
+    let b = bad.display().to_string();
+    let want = format!(
+        "{b}: line 5, column 'angle_deg': '{}' is not a finite number",
+        cells[4]
+    );
+    assert_eq!(run_err(&["identify", &b]), want);
+    assert_eq!(run_err(&["plot", &b, "-o", &svg]), want);
+    // A header without the columns: named, with what to do for another tool's CSV.
+    let cut = dir.path().join("cut.csv");
+    let three: Vec<String> = text
+        .lines()
+        .map(|l| l.split(',').take(3).collect::<Vec<_>>().join(","))
+        .collect();
+    std::fs::write(&cut, three.join("\n") + "\n").unwrap();
+    let c = cut.display().to_string();
+    for e in [
+        run_err(&["identify", &c]),
+        run_err(&["plot", &c, "-o", &svg]),
+    ] {
+        assert!(
+            e.starts_with(&format!(
+                "{c}: line 1: header is missing required column(s) 'setpoint_dps'"
+            )),
+            "{e}"
+        );
+        assert!(
+            e.ends_with("name its columns with --time-col and --angle-col)"),
+            "{e}"
+        );
+    }
+    // A sidecar cut short, and one of a newer format: plot reads it and says which.
+    for (name, json, msg) in [
+        (
+            "short",
+            "{\"format\": \"nxtscope-datalog/1\", ".to_string(),
+            "invalid sidecar JSON: EOF while parsing a value",
+        ),
+        (
+            "newer",
+            sidecar.replace("nxtscope-datalog/1", "nxtscope-datalog/9"),
+            "written by a newer nxtscope (format 9); this one reads format 1",
+        ),
+    ] {
+        let csv = dir.path().join(format!("{name}.csv"));
+        std::fs::write(&csv, &text).unwrap();
+        let side = dir.path().join(format!("{name}.json"));
+        std::fs::write(&side, json).unwrap();
+        let e = run_err(&["plot", &csv.display().to_string(), "-o", &svg]);
+        assert!(
+            e.starts_with(&format!("{}: {msg}", side.display())),
+            "{name}: {e}"
+        );
+    }
+    assert!(
+        !std::path::Path::new(&svg).exists(),
+        "no figure from a broken log"
+    );
+}
