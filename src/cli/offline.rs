@@ -186,6 +186,9 @@ pub(super) fn emulate(
 ) -> Result<(), CliError> {
     let mut emu = crate::backend::nxt::emulate::Emulator::open(config)?;
     let path = emu.path().to_path_buf();
+    // Before the path is said: a Ctrl-C as soon as a script has read it ends the serving
+    // (and takes the link away) rather than killing the process with the link left.
+    let stop = crate::engine::stop_on_signals().map_err(CliError::Signal)?;
     if let Some(link) = link {
         if std::fs::symlink_metadata(link).is_ok_and(|m| m.file_type().is_symlink()) {
             std::fs::remove_file(link).map_err(CliError::Stdout)?;
@@ -196,7 +199,6 @@ pub(super) fn emulate(
     }
     writeln!(out, "{}", path.display())?;
     out.flush()?;
-    let stop = crate::engine::stop_on_signals().map_err(CliError::Signal)?;
     let served = emu.serve(&stop);
     if let Some(link) = link {
         let _ = std::fs::remove_file(link);
