@@ -1061,3 +1061,153 @@ fn a_broken_log_or_sidecar_given_to_plot_or_identify_is_named_with_its_line() {
         "no figure from a broken log"
     );
 }
+
+/// The numbers an SVG writes as text (tick labels and the like), in order.
+fn svg_numbers(svg: &str) -> Vec<f64> {
+    svg.split("<text")
+        .skip(1)
+        .filter_map(|t| {
+            let inner = t.split_once('>')?.1.split('<').next()?;
+            inner.trim().parse().ok()
+        })
+        .collect()
+}
+
+/// The numerator of a title's model "θ/V = N/(s³ + …)".
+fn title_num(v: &serde_json::Value) -> f64 {
+    let t = v["title"].as_str().unwrap();
+    t.split("θ/V = ")
+        .nth(1)
+        .and_then(|x| x.split('/').next())
+        .and_then(|x| x.parse().ok())
+        .unwrap_or_else(|| panic!("{t}"))
+}
+
+#[test]
+fn plot_battery_zeta_model_gains_x_max_and_port_overrides() {
+    let dir = tempfile::tempdir().unwrap();
+    let ident = out_in(&dir, "ident.csv");
+    let fit = run_json(&["run", "identify", "--out", &ident]);
+    // --battery: the fit's K is rad/s per volt, volts = PWM × battery: the model's
+    // numerator K·ωn² scales by 8.28/7.2.
+    let (v0, _) = svg_of(&dir, "fit.svg", &[&ident, "--kind", "model-fit"]);
+    let (v1, _) = svg_of(
+        &dir,
+        "fit72.svg",
+        &[&ident, "--kind", "model-fit", "--battery", "7.2"],
+    );
+    let (n0, n1) = (title_num(&v0), title_num(&v1));
+    let k = f(&fit["model"], "k_rad_per_s_per_v");
+    let wn = f(&fit["model"], "wn_rad_per_s");
+    assert!(
+        (n0 - k * wn * wn).abs() <= 0.5,
+        "{n0} vs K ωn² {}",
+        k * wn * wn
+    );
+    assert!(
+        (n1 - n0 * 8.28 / 7.2).abs() <= 1.0,
+        "--battery 7.2: {n1} vs {}",
+        n0 * 8.28 / 7.2
+    );
+    // --zeta free: the fit `identify --zeta free` makes, 2ζωn in the title.
+    let free = run_json(&["identify", &ident, "--zeta", "free"]);
+    let (vz, _) = svg_of(
+        &dir,
+        "fitz.svg",
+        &[&ident, "--kind", "model-fit", "--zeta", "free"],
+    );
+    let two_zeta_wn = 2.0 * f(&free["model"], "zeta") * f(&free["model"], "wn_rad_per_s");
+    assert!(
+        vz["title"]
+            .as_str()
+            .unwrap()
+            .contains(&format!("{two_zeta_wn:.2}s²")),
+        "{} vs 2ζωn {two_zeta_wn}",
+        vz["title"]
+    );
+    // --x-max 0.5: the time axis ends at 0.5 s, the angle axis no higher than what
+    // the CSV reaches by 0.6 s.
+    let (_, svg) = svg_of(
+        &dir,
+        "fitx.svg",
+        &[&ident, "--kind", "model-fit", "--x-max", "0.5"],
+    );
+    let nums = svg_numbers(&svg);
+    assert!(nums.contains(&0.5) && !nums.contains(&10.0), "{nums:?}");
+    let r = rows(ident.as_ref());
+    let top = nums.iter().copied().fold(f64::MIN, f64::max);
+    assert!(top < common::angle_at(&r, 0.6), "{top}");
+    // --num/--den and --kp/--kd on a validate log: the loop gain is the product of the
+    // plant's gain and Kp, Kd: half the numerator predicts what half the gains do.
+    let val = out_in(&dir, "val.csv");
+    run_json(&[
+        "run", "validate", "--kp", "1.0801", "--kd", "0.08514", "--out", &val,
+    ]);
+    let predicted = |svg: &str| -> String {
+        svg.split("predicted by the ")
+            .nth(1)
+            .and_then(|s| s.split('<').next())
+            .and_then(|s| s.split(": ").nth(1))
+            .expect("the prediction's legend")
+            .to_string()
+    };
+    let (_, half_plant) = svg_of(
+        &dir,
+        "v1.svg",
+        &[&val, "--num", "1960", "--den", "1,90,2025,0"],
+    );
+    let (_, half_gains) = svg_of(
+        &dir,
+        "v2.svg",
+        &[&val, "--kp", "0.54005", "--kd", "0.04257"],
+    );
+    let (_, as_run) = svg_of(&dir, "v3.svg", &[&val]);
+    assert!(half_plant.contains("predicted by the model 1960/(s³ + 90s² + 2025s)"));
+    assert_eq!(predicted(&half_plant), predicted(&half_gains));
+    assert_ne!(predicted(&half_plant), predicted(&as_run));
+    // --port C on a cross-coupled log: C's trace.
+    let cc = out_in(&dir, "cc.csv");
+    run_json(&["run", "cross-coupled", "--out", &cc]);
+    let (v, svg) = svg_of(&dir, "c.svg", &[&cc, "--kind", "trace", "--port", "C"]);
+    assert_eq!(v["title"], "Motor C: angle, speed and PWM");
+    let n_c = port_rows(&rows(cc.as_ref()), Port::C).len();
+    assert!(svg.contains(&format!("{n_c} samples")));
+}
+
+#[test]
+fn identify_power_and_battery_of_another_tools_csv_scale_k() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("nxc.csv");
+    foreign_csv_rad(&csv);
+    let csv = csv.display().to_string();
+    let map = [
+        "--time-col",
+        "Tick",
+        "--angle-col",
+        "Angle",
+        "--time-unit",
+        "ms",
+        "--angle-unit",
+        "rad",
+    ];
+    let k = |extra: &[&str]| {
+        let mut a = vec!["identify", csv.as_str()];
+        a.extend_from_slice(&map);
+        a.extend_from_slice(extra);
+        f(&run_json(&a)["model"], "k_rad_per_s_per_v")
+    };
+    // The data are model (6) at 100 % and 8.28 V. Told it was 50 % (no PWM column), K
+    // is twice as large (volts = PWM × battery); told 9 V, 8.28/9 of it.
+    let k100 = k(&["--pwm-col", "Power"]);
+    let k50 = k(&["--power", "50"]);
+    let k9 = k(&["--pwm-col", "Power", "--battery", "9"]);
+    assert!((k100 - 3920.0 / 2025.0).abs() < 1e-3, "{k100}");
+    assert!(
+        (k50 / k100 - 2.0).abs() < 1e-3,
+        "--power 50: {k50} vs {k100}"
+    );
+    assert!(
+        (k9 / k100 - 8.28 / 9.0).abs() < 1e-3,
+        "--battery 9: {k9} vs {k100}"
+    );
+}
