@@ -45,7 +45,8 @@ pub enum Clock {
 /// datalog flushed: Ctrl-C (SIGINT), SIGTERM, SIGHUP (an SSH session that drops), Ctrl-\
 /// (SIGQUIT, whose default would dump core with the motors running) and Ctrl-Z
 /// (SIGTSTP, whose default would suspend the process with the motors running: nxtscope
-/// ends the run instead, and says so).
+/// stops the motors first, a run ending there with its log saved, then suspends itself,
+/// [`suspend_self`]; the TUI resumes with the motors stopped, [`take_suspend_request`]).
 pub const STOP_SIGNALS: [i32; 5] = [
     signal_hook::consts::SIGINT,
     signal_hook::consts::SIGTERM,
@@ -95,6 +96,56 @@ pub fn stop_on_signals() -> std::io::Result<Arc<AtomicBool>> {
         )?;
     }
     Ok(flag)
+}
+
+/// Whether any thread of the process has panicked (set by [`note_panic`]).
+static PANICKED: AtomicBool = AtomicBool::new(false);
+
+/// The first panic of the process: "thread 'NAME': MESSAGE".
+fn first_panic() -> &'static Mutex<Option<String>> {
+    static FIRST: std::sync::OnceLock<Mutex<Option<String>>> = std::sync::OnceLock::new();
+    FIRST.get_or_init(|| Mutex::new(None))
+}
+
+/// Record a panic on thread `thread` (the binary's panic hook calls this): every run, on
+/// whatever thread, ends at its next tick with the motors stopped
+/// ([`EngineError::Panicked`]), and the TUI leaves and says why. The first is kept.
+pub fn note_panic(thread: &str, message: &str) {
+    let mut first = first_panic().lock().unwrap_or_else(PoisonError::into_inner);
+    if first.is_none() {
+        *first = Some(format!("thread '{thread}': {message}"));
+    }
+    PANICKED.store(true, Ordering::Relaxed);
+}
+
+/// The first panic of the process, if one was recorded ([`note_panic`]).
+pub fn panic_elsewhere() -> Option<String> {
+    if !PANICKED.load(Ordering::Relaxed) {
+        return None;
+    }
+    first_panic()
+        .lock()
+        .unwrap_or_else(PoisonError::into_inner)
+        .clone()
+}
+
+/// Whether the stop signal that set `flag` was SIGTSTP (Ctrl-Z, or `kill -TSTP`), which
+/// asks to stop the motors and then suspend rather than to quit. Clears the flag and the
+/// signal when it was, so that the next stop signal is seen afresh.
+pub fn take_suspend_request(flag: &AtomicBool) -> bool {
+    if flag.load(Ordering::Relaxed) && stop_signal() == Some(signal_hook::consts::SIGTSTP) {
+        last_stop_signal().store(0, Ordering::Relaxed);
+        flag.store(false, Ordering::Relaxed);
+        return true;
+    }
+    false
+}
+
+/// Suspend the process as SIGTSTP's default action would (with SIGSTOP, so that the
+/// shell's job control sees the job stopped), once the motors are stopped; returns when
+/// the process is continued (`fg`, `bg`, SIGCONT).
+pub fn suspend_self() -> std::io::Result<()> {
+    nix::sys::signal::raise(nix::sys::signal::Signal::SIGSTOP).map_err(std::io::Error::from)
 }
 
 /// Keep the signals that would kill the process in the middle of a write from doing so:
@@ -208,6 +259,8 @@ pub enum EngineError {
     },
     #[error("the experiment drives port {0}, which it did not declare")]
     UndeclaredPort(Port),
+    #[error("a panic on {what}: the run ended at t = {t_s:.3} s")]
+    Panicked { t_s: f64, what: String },
 }
 
 /// Where samples go. Sinks must not block the loop.
@@ -762,6 +815,14 @@ fn run_inner(
         if config.stop.load(Ordering::Relaxed) {
             stopped = true;
             break;
+        }
+        // A panic on another thread (the datalog's, the keys'): end here, and the
+        // motors stop on the way out.
+        if let Some(what) = panic_elsewhere() {
+            return Err(EngineError::Panicked {
+                t_s: stepper.end_s,
+                what,
+            });
         }
         match stepper.tick(backend, experiment, sinks, controls)? {
             Step::Continue => {}

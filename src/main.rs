@@ -10,6 +10,36 @@ fn signal_exit(sig: Option<i32>) -> ExitCode {
     ExitCode::from(u8::try_from(code).unwrap_or(255))
 }
 
+/// Ctrl-Z ended a run, its motors stopped and its log saved: now suspend, as the user
+/// asked, and say on resuming that the run is over.
+fn suspend_after_the_run() {
+    eprintln!("nxtscope: suspended; `fg` resumes (the run is over: nothing will move)");
+    match nxtscope::engine::suspend_self() {
+        Ok(()) => eprintln!(
+            "nxtscope: resumed: the run ended when it was suspended, with its motors stopped"
+        ),
+        Err(e) => eprintln!("nxtscope: cannot suspend ({e}): ending instead"),
+    }
+}
+
+/// A test hook: `NXTSCOPE_TEST_PANIC_THREAD_AFTER_S=S` panics a thread of its own S
+/// seconds in, to check that a panic on any thread stops the motors (tests/failsafe.rs).
+fn test_panic_on_a_thread() {
+    let Some(after_s) = std::env::var("NXTSCOPE_TEST_PANIC_THREAD_AFTER_S")
+        .ok()
+        .and_then(|v| v.parse::<f64>().ok())
+        .filter(|s| s.is_finite() && *s >= 0.0)
+    else {
+        return;
+    };
+    let _ = std::thread::Builder::new()
+        .name("nxtscope-test-panic".to_string())
+        .spawn(move || {
+            std::thread::sleep(std::time::Duration::from_secs_f64(after_s));
+            panic!("NXTSCOPE_TEST_PANIC_THREAD_AFTER_S: a panic on purpose");
+        });
+}
+
 fn main() -> ExitCode {
     // A file-size limit or a closed pipe must fail a write, not kill the process with
     // the motors running.
@@ -17,9 +47,19 @@ fn main() -> ExitCode {
         eprintln!("nxtscope: error: cannot install the signal handlers: {e}");
         return ExitCode::FAILURE;
     }
+    // A panic on any thread ends every run at its next tick, the motors stopped.
+    let default_hook = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        let thread = std::thread::current();
+        let message = info.payload_as_str().unwrap_or("a panic");
+        nxtscope::engine::note_panic(thread.name().unwrap_or("unnamed"), message);
+        default_hook(info);
+    }));
+    test_panic_on_a_thread();
     let cli = nxtscope::cli::Cli::parse();
-    let stdout = std::io::stdout();
-    let mut out = stdout.lock();
+    // Not locked for the whole run: a panic on another thread while the TUI runs must be
+    // able to write to the terminal (ratatui's hook restores it), or it would hang there.
+    let mut out = std::io::stdout();
     match nxtscope::cli::run(cli, &mut out) {
         // The TUI (or the virtual brick) ended by a signal: said, with its exit code.
         Ok(()) => match nxtscope::engine::stop_signal() {
@@ -35,6 +75,9 @@ fn main() -> ExitCode {
         }
         Err(e @ nxtscope::cli::CliError::Interrupted { signal, .. }) => {
             eprintln!("nxtscope: {e}");
+            if signal == Some(nix::libc::SIGTSTP) {
+                suspend_after_the_run();
+            }
             signal_exit(signal)
         }
         // Every message already says what went wrong and where, causes included.

@@ -98,10 +98,69 @@ fn ctrl_backslash_stops_the_motors() {
     signal_stops_the_motors(Signal::SIGQUIT);
 }
 
+/// Wait until process `pid` is stopped (job control's "T" in /proc/PID/stat).
+fn wait_suspended(pid: u32, how: &str) {
+    let start = Instant::now();
+    loop {
+        let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
+        // "PID (comm) STATE …": the state follows the last ')'.
+        let state = stat
+            .rsplit(')')
+            .next()
+            .and_then(|r| r.split_whitespace().next());
+        if state == Some("T") {
+            return;
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(10),
+            "{how}: not suspended: {stat}"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
 #[test]
-fn ctrl_z_stops_the_motors_instead_of_suspending_them_running() {
-    // SIGTSTP's default would suspend the process with the motor at full power.
-    signal_stops_the_motors(Signal::SIGTSTP);
+fn ctrl_z_stops_the_motors_then_suspends_and_says_so_on_resuming() {
+    // SIGTSTP's default would suspend the process with the motor at full power: the run
+    // ends instead (motors stopped, log saved), and only then does it suspend.
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run.csv");
+    let brick = Brick::start(EmulatorConfig::default());
+    let mut child = headless(&brick, &out);
+    let log = std::fs::read_to_string(&out).unwrap();
+    assert!(
+        log.lines().skip(1).any(|l| l.contains(",100,")),
+        "the motor was driven"
+    );
+    kill(Pid::from_raw(child.id() as i32), Signal::SIGTSTP).unwrap();
+    wait_suspended(child.id(), "Ctrl-Z");
+    // While it is suspended: the motors are stopped, the log and its sidecar are whole.
+    let mut emu = brick.finish();
+    assert_stopped(&mut emu, "Ctrl-Z, suspended");
+    let rows = nxtscope::datalog::read_log(&out).unwrap();
+    assert!(rows.len() > 25);
+    assert!(
+        out.with_extension("json").is_file(),
+        "the sidecar is written"
+    );
+    // `fg`: it says that the run is over and exits as SIGTSTP ended it.
+    kill(Pid::from_raw(child.id() as i32), Signal::SIGCONT).unwrap();
+    let status = common::wait_exit(&mut child, Duration::from_secs(10));
+    assert_eq!(status.code(), Some(128 + Signal::SIGTSTP as i32));
+    let mut err = String::new();
+    child
+        .stderr
+        .take()
+        .unwrap()
+        .read_to_string(&mut err)
+        .unwrap();
+    assert!(
+        err.contains("stopped early by SIGTSTP")
+            && err.contains("suspended")
+            && err
+                .contains("resumed: the run ended when it was suspended, with its motors stopped"),
+        "{err}"
+    );
 }
 
 #[test]
@@ -359,9 +418,73 @@ fn ctrl_backslash_to_the_tui_stops_the_motors() {
     tui_signal_stops_the_motors(Signal::SIGQUIT);
 }
 
+/// The TUI on the brick, a step recorded, suspended by `suspend` (the Ctrl-Z key, or
+/// SIGTSTP): the motors stopped and the log saved before it suspends; on SIGCONT it takes
+/// the screen again on a new session, says the motors were stopped, and quits normally.
+fn tui_suspends_with_the_motors_stopped(how: &str, suspend: impl Fn(&mut common::TuiInPty)) {
+    use std::sync::Arc;
+    use std::sync::atomic::{AtomicBool, Ordering};
+    let brick = Brick::start(EmulatorConfig::default());
+    let dir = tempfile::tempdir().unwrap();
+    let args = common::tui_args(&brick.path, dir.path());
+    let mut tui = common::TuiInPty::start(&args, None);
+    std::thread::sleep(Duration::from_millis(1500));
+    record_and_step(&mut tui, dir.path(), how);
+    suspend(&mut tui);
+    wait_suspended(tui.child.id(), how);
+    let mut emu = brick.finish();
+    assert_stopped(&mut emu, how);
+    // The recording was closed whole before the suspension.
+    let log = std::fs::read_dir(dir.path())
+        .unwrap()
+        .filter_map(Result::ok)
+        .map(|e| e.path())
+        .find(|p| p.extension().is_some_and(|x| x == "csv"))
+        .unwrap();
+    let rows = nxtscope::datalog::read_log(&log).unwrap();
+    assert!(rows.iter().any(|r| r.pwm_pct != 0.0), "{how}: {rows:?}");
+    assert!(log.with_extension("json").is_file(), "{how}: sidecar");
+    // The brick serves again, and the TUI is continued.
+    let stop = Arc::new(AtomicBool::new(false));
+    let s = Arc::clone(&stop);
+    let server = std::thread::spawn(move || {
+        emu.serve(&s).unwrap();
+        emu
+    });
+    // `assert_stopped` ran the brick's clock 1.15 s ahead of the wall clock it serves
+    // by: let the wall catch up, or its firmware would stand still.
+    std::thread::sleep(Duration::from_millis(1300));
+    tui.signal(Signal::SIGCONT);
+    tui.wait_for(how, Duration::from_secs(10), |s| {
+        s.join(" ")
+            .contains("resumed after Ctrl-Z: the motors were stopped")
+    });
+    tui.keys(b"q");
+    let (status, text) = tui.finish();
+    assert!(
+        status.success(),
+        "{how}: {status}: {}",
+        &text[text.len().saturating_sub(400)..]
+    );
+    assert!(
+        text.contains("suspended (Ctrl-Z): the motors are stopped"),
+        "{how}: {}",
+        &text[text.len().saturating_sub(600)..]
+    );
+    stop.store(true, Ordering::Relaxed);
+    let mut emu = server.join().unwrap();
+    assert_stopped(&mut emu, how);
+}
+
 #[test]
-fn ctrl_z_to_the_tui_stops_the_motors_instead_of_suspending_them_running() {
-    tui_signal_stops_the_motors(Signal::SIGTSTP);
+fn ctrl_z_in_the_tui_stops_the_motors_then_suspends() {
+    // In raw mode Ctrl-Z arrives as the byte 0x1a, a key event.
+    tui_suspends_with_the_motors_stopped("Ctrl-Z", |t| t.keys(&[0x1a]));
+}
+
+#[test]
+fn sigtstp_to_the_tui_stops_the_motors_then_suspends() {
+    tui_suspends_with_the_motors_stopped("SIGTSTP", |t| t.signal(Signal::SIGTSTP));
 }
 
 #[test]
@@ -389,4 +512,91 @@ fn a_failed_reconnect_keeps_the_warning_that_the_motors_may_still_run() {
     assert_eq!(status.code(), Some(1), "{status}");
     let tail = &text[text.rfind("\x1b[?1049l").unwrap_or(0)..];
     assert!(tail.contains("may still run"), "{tail}");
+}
+
+#[test]
+fn a_panic_on_another_thread_ends_a_run_with_the_motors_stopped() {
+    // The binary's panic hook: a thread of its own panics 1 s into a 60 s run at 100 %.
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run.csv");
+    let brick = Brick::start(EmulatorConfig::default());
+    let mut child = Command::new(EXE)
+        .args([
+            "run",
+            "step",
+            "--power",
+            "100",
+            "--duration",
+            "60",
+            "--backend",
+        ])
+        .arg(format!("serial:{}", brick.path.display()))
+        .arg("--out")
+        .arg(&out)
+        .env("NXTSCOPE_TEST_PANIC_THREAD_AFTER_S", "1")
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let status = common::wait_exit(&mut child, Duration::from_secs(15));
+    let mut err = String::new();
+    child
+        .stderr
+        .take()
+        .unwrap()
+        .read_to_string(&mut err)
+        .unwrap();
+    assert_eq!(status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("a panic on thread 'nxtscope-test-panic'")
+            && err.contains("a panic on purpose"),
+        "{err}"
+    );
+    // The motor ran until the panic, and every row up to it is in the log.
+    let rows = nxtscope::datalog::read_log(&out).unwrap();
+    assert!(
+        rows.iter().any(|r| r.pwm_pct == 100.0),
+        "the motor was driven"
+    );
+    let last = rows.last().map_or(0.0, |r| r.t_s);
+    assert!(
+        (0.9..5.0).contains(&last),
+        "the run ended at the panic: {last} s"
+    );
+    let mut emu = brick.finish();
+    assert_stopped(&mut emu, "a panic on another thread");
+}
+
+#[test]
+fn a_panic_on_another_thread_ends_the_tui_with_the_motors_stopped() {
+    let brick = Brick::start(EmulatorConfig::default());
+    let dir = tempfile::tempdir().unwrap();
+    let args = common::tui_args(&brick.path, dir.path());
+    // SAFETY of the environment: the variable is read by the child only.
+    let mut tui = {
+        // SAFETY: set before the child is spawned, removed right after; the tests of
+        // this binary that read it run the child, never this process.
+        unsafe { std::env::set_var("NXTSCOPE_TEST_PANIC_THREAD_AFTER_S", "4") };
+        let t = common::TuiInPty::start(&args, None);
+        unsafe { std::env::remove_var("NXTSCOPE_TEST_PANIC_THREAD_AFTER_S") };
+        t
+    };
+    std::thread::sleep(Duration::from_millis(1500));
+    record_and_step(&mut tui, dir.path(), "a panic on another thread");
+    let (status, text) = tui.finish();
+    assert!(text.contains("\x1b[?1049l"), "terminal restored");
+    assert_eq!(
+        status.code(),
+        Some(1),
+        "{}",
+        &text[text.len().saturating_sub(400)..]
+    );
+    assert!(
+        text.contains("a panic on thread 'nxtscope-test-panic'")
+            && text.contains("the TUI ended, the motors stopped"),
+        "{}",
+        &text[text.len().saturating_sub(400)..]
+    );
+    let mut emu = brick.finish();
+    assert_stopped(&mut emu, "a panic on another thread, TUI");
 }

@@ -759,6 +759,8 @@ impl Drop for Emulate {
 
 #[test]
 fn emulate_serves_a_brick_that_probe_finds_and_a_run_drives() {
+    // Wall-clock measurements: one at a time in this binary.
+    let _rt = common::realtime_lock();
     let dir = tempfile::tempdir().unwrap();
     let link = dir.path().join("nxt");
     let emu = Emulate::start(&link, &["--link-profile", "bluetooth"]);
@@ -803,6 +805,8 @@ fn emulate_serves_a_brick_that_probe_finds_and_a_run_drives() {
 
 #[test]
 fn emulate_latency_and_faults_do_what_they_say() {
+    // Wall-clock measurements: one at a time in this binary.
+    let _rt = common::realtime_lock();
     let dir = tempfile::tempdir().unwrap();
     // --latency-ms 15 on the ideal link: every round trip at least 15 ms.
     let link = dir.path().join("lat");
@@ -859,6 +863,8 @@ fn emulate_latency_and_faults_do_what_they_say() {
 
 #[test]
 fn emulate_profile_paper001_is_the_speed_model_behind_the_link() {
+    // Wall-clock measurements: one at a time in this binary.
+    let _rt = common::realtime_lock();
     let dir = tempfile::tempdir().unwrap();
     let link = dir.path().join("p1");
     let _emu = Emulate::start(&link, &["--profile", "paper001"]);
@@ -872,15 +878,15 @@ fn emulate_profile_paper001_is_the_speed_model_behind_the_link() {
         "--backend",
         &backend,
         "--duration",
-        "1",
+        "1.5",
         "--out",
         &csv,
     ]);
     let r = rows(csv.as_ref());
     // Paper 001's model (8): 90 % → 133 rpm = 798 deg/s at steady state; paper 000's
-    // would give 0.9·K·8.28 = 826.6 deg/s. Over the last 0.4 s (τ = 0.084 s is long past).
+    // would give 0.9·K·8.28 = 826.6 deg/s. Over the last 0.6 s (τ = 0.084 s is long past).
     let t_end = r.last().unwrap().t_s;
-    let v = mean_speed(&r, t_end - 0.4, t_end);
+    let v = mean_speed(&r, t_end - 0.6, t_end);
     let v001 = 133.0 * 6.0;
     assert!(
         (v - v001).abs() <= 0.015 * v001,

@@ -62,6 +62,8 @@ pub enum TuiError {
     Terminal(#[from] std::io::Error),
     #[error("--fps {0}: give 1 to 120 frames per second")]
     BadFps(f64),
+    #[error("a panic on {0}: the TUI ended, the motors stopped")]
+    PanicElsewhere(String),
     #[error("--theme {name}: no such theme (themes: {known})")]
     UnknownTheme { name: String, known: String },
 }
@@ -300,42 +302,61 @@ pub fn run(opts: &TuiOptions) -> Result<(), TuiError> {
                     );
                     // An error whose stop reached the brick needs no more words: the
                     // session said it when it ended.
-                    if let Err(
-                        e @ (SessionError::Engine(
-                            EngineError::StopFailed { .. } | EngineError::StopUnconfirmed { .. },
-                        )
-                        | SessionError::EnginePanicked),
-                    ) = old.shutdown()
+                    if let Err(e) = old.shutdown()
+                        && may_still_run(&e)
                     {
                         app.say(e.to_string(), true);
                         unconfirmed = Some(e);
                     }
-                    // The same period as before: the app's traces and designs are in it.
-                    let period = PeriodChoice::Ms(app.period_s * 1e3);
-                    match open_session(opts, period, app.gains) {
-                        Ok((s, _, link)) => {
-                            session = s;
-                            // The brick answers again: its motors are this session's to
-                            // stop now (and it stops them on its way out).
-                            unconfirmed = None;
-                            // A new session's clock starts at 0, in the app's mode; it
-                            // records only when w asks.
-                            app.clear_traces();
-                            app.recording = None;
-                            app.lost = None;
-                            app.overruns = 0;
-                            app.worst_late_ms = 0.0;
-                            app.simulated = session.info.simulated;
-                            app.link = link;
-                            let _ = session.lab.send(LabCommand::Mode(app.mode));
-                            let _ = session.lab.send(LabCommand::Speed(app.speed_pct));
-                            app.say(format!("reconnected to {}", session.info.name), false);
+                    reopen(
+                        opts,
+                        &mut app,
+                        &mut session,
+                        &mut unconfirmed,
+                        "reconnected to",
+                    );
+                }
+                LoopEnd::Suspend => {
+                    // Stop the motors (the session ends, a recording is saved), give the
+                    // terminal back, suspend; on `fg`, a new session with them stopped.
+                    let old = std::mem::replace(
+                        &mut session,
+                        Session::detached(app.period_s, opts.logs.clone()),
+                    );
+                    let stopped = match old.shutdown() {
+                        Ok(_) => "the motors are stopped".to_string(),
+                        Err(e) if may_still_run(&e) => {
+                            let said = e.to_string();
+                            unconfirmed = Some(e);
+                            said
                         }
-                        // Still no brick: the app stays lost, R may try again.
-                        Err(e) => app.say(
-                            format!("reconnect failed: {e}; R tries again, q quits"),
-                            true,
-                        ),
+                        Err(e) => format!("{e}; the motors are stopped"),
+                    };
+                    let saved = app
+                        .recording
+                        .take()
+                        .map(|p| format!(", the log {} saved", p.display()))
+                        .unwrap_or_default();
+                    ratatui::restore();
+                    eprintln!("nxtscope: suspended (Ctrl-Z): {stopped}{saved}; `fg` resumes");
+                    crate::engine::suspend_self()?;
+                    retake(&mut terminal)?;
+                    reopen(
+                        opts,
+                        &mut app,
+                        &mut session,
+                        &mut unconfirmed,
+                        "resumed after Ctrl-Z on",
+                    );
+                    if app.lost.is_none() {
+                        app.say(
+                            format!(
+                                "resumed after Ctrl-Z: the motors were stopped before the \
+                                 suspension{saved}; {} afresh",
+                                session.info.name
+                            ),
+                            false,
+                        );
                     }
                 }
             }
@@ -346,8 +367,12 @@ pub fn run(opts: &TuiOptions) -> Result<(), TuiError> {
     ratatui::restore();
     match outcome {
         Ok(r) => {
-            r?;
-            let stats = stopped?;
+            let stats = match (r, stopped) {
+                // That the motors may still run is said first, whatever else went wrong.
+                (_, Err(s)) if may_still_run(&s) => return Err(s.into()),
+                (Err(e), _) => return Err(e),
+                (Ok(()), stopped) => stopped?,
+            };
             // The brick of a session given up on: its stop was never confirmed.
             if let Some(e) = unconfirmed {
                 return Err(e.into());
@@ -368,6 +393,78 @@ pub fn run(opts: &TuiOptions) -> Result<(), TuiError> {
             Ok(())
         }
         Err(panic) => resume_unwind(panic),
+    }
+}
+
+/// Take the terminal again after a suspension (`ratatui::restore` gave it back): raw
+/// mode, the alternate screen cleared, and a whole redraw at the next frame. (ratatui's
+/// `clear` and a new `Terminal` ask the terminal for the cursor's position, an answer
+/// that the key thread's pending read would swallow.)
+fn retake(terminal: &mut ratatui::DefaultTerminal) -> std::io::Result<()> {
+    crossterm::terminal::enable_raw_mode()?;
+    crossterm::execute!(
+        terminal.backend_mut(),
+        crossterm::terminal::EnterAlternateScreen,
+        crossterm::terminal::Clear(crossterm::terminal::ClearType::All),
+        crossterm::cursor::Hide
+    )?;
+    // Both of ratatui's buffers blank, as the screen now is: the next frame is drawn
+    // whole.
+    terminal.swap_buffers();
+    Ok(())
+}
+
+/// Whether a session's end left the motors perhaps running: its final stop did not reach
+/// the brick, or the engine's thread died.
+fn may_still_run(e: &SessionError) -> bool {
+    matches!(
+        e,
+        SessionError::Engine(EngineError::StopFailed { .. } | EngineError::StopUnconfirmed { .. })
+            | SessionError::EnginePanicked
+    )
+}
+
+/// Open the brick again for a session whose predecessor ended (a reconnect, a resume),
+/// at the app's period and gains and in its mode, and say so with `verb` ("reconnected
+/// to"); if it cannot be opened, the app stays without a brick and R may try again.
+fn reopen(
+    opts: &TuiOptions,
+    app: &mut App,
+    session: &mut Session,
+    unconfirmed: &mut Option<SessionError>,
+    verb: &str,
+) {
+    // The same period as before: the app's traces and designs are in it.
+    let period = PeriodChoice::Ms(app.period_s * 1e3);
+    match open_session(opts, period, app.gains) {
+        Ok((s, _, link)) => {
+            *session = s;
+            // The brick answers again: its motors are this session's to stop now (and
+            // it stops them on its way out).
+            *unconfirmed = None;
+            // A new session's clock starts at 0, in the app's mode; it records only
+            // when w asks.
+            app.clear_traces();
+            app.recording = None;
+            app.lost = None;
+            app.overruns = 0;
+            app.worst_late_ms = 0.0;
+            app.simulated = session.info.simulated;
+            app.link = link;
+            let _ = session.lab.send(LabCommand::Mode(app.mode));
+            let _ = session.lab.send(LabCommand::Speed(app.speed_pct));
+            app.say(format!("{verb} {}", session.info.name), false);
+        }
+        // Still no brick: the app stays lost, R may try again.
+        Err(e) => {
+            if app.lost.is_none() {
+                app.brick_lost(&format!("no brick: {e}"), None);
+            }
+            app.say(
+                format!("reconnect failed: {e}; R tries again, q quits"),
+                true,
+            );
+        }
     }
 }
 
@@ -434,20 +531,32 @@ fn run_replay(
     player.attach(&mut app);
     let (signal, mut terminal, keys) = open_terminal(&mut app, warning)?;
     let outcome = catch_unwind(AssertUnwindSafe(|| {
-        let source = Source::Replay(&mut player);
-        ui_loop(
-            &mut terminal,
-            &mut app,
-            source,
-            &keys,
-            opts.fps,
-            &signal,
-            &opts.logs,
-        )
+        loop {
+            let source = Source::Replay(&mut player);
+            match ui_loop(
+                &mut terminal,
+                &mut app,
+                source,
+                &keys,
+                opts.fps,
+                &signal,
+                &opts.logs,
+            )? {
+                // A replay drives no motor: suspend and resume where it was.
+                LoopEnd::Suspend => {
+                    ratatui::restore();
+                    eprintln!("nxtscope: suspended (Ctrl-Z); `fg` resumes the replay");
+                    crate::engine::suspend_self()?;
+                    retake(&mut terminal)?;
+                    app.say("resumed after Ctrl-Z", false);
+                }
+                LoopEnd::Quit | LoopEnd::Reconnect => return Ok::<(), TuiError>(()),
+            }
+        }
     }));
     ratatui::restore();
     match outcome {
-        Ok(r) => r.map(|_| ()),
+        Ok(r) => r,
         Err(panic) => resume_unwind(panic),
     }
 }
@@ -463,6 +572,8 @@ enum LoopEnd {
     Quit,
     /// The engine ended on an error and the user asked to reconnect (R).
     Reconnect,
+    /// Ctrl-Z (the key, or SIGTSTP): stop the motors, suspend, resume with them stopped.
+    Suspend,
 }
 
 fn ui_loop(
@@ -492,6 +603,11 @@ fn ui_loop(
         if panic_after.is_some_and(|p| opened.elapsed() >= p) {
             panic!("NXTSCOPE_TEST_PANIC_AFTER_S: a panic on purpose");
         }
+        // A panic on another thread (the keys', the recorder's): leave, which stops the
+        // motors, and say why.
+        if let Some(what) = crate::engine::panic_elsewhere() {
+            return Err(TuiError::PanicElsewhere(what));
+        }
         let ended = match &mut source {
             Source::Live { session } => {
                 // The end of the engine (a brick error) is the app's to show: see pump.
@@ -517,6 +633,9 @@ fn ui_loop(
         }
         // Keys until the next frame is due.
         while let Some(left) = frame.checked_sub(started.elapsed()) {
+            if crate::engine::take_suspend_request(signal) {
+                return Ok(LoopEnd::Suspend);
+            }
             if signal.load(Ordering::Relaxed) {
                 return Ok(LoopEnd::Quit);
             }
@@ -524,6 +643,13 @@ fn ui_loop(
                 Ok(Ok(Event::Key(k))) if k.kind == KeyEventKind::Press => {
                     if ended && k.code == crossterm::event::KeyCode::Char('R') {
                         return Ok(LoopEnd::Reconnect);
+                    }
+                    // Raw mode reads Ctrl-Z as a key, not as SIGTSTP.
+                    if k.code == crossterm::event::KeyCode::Char('z')
+                        && k.modifiers
+                            .contains(crossterm::event::KeyModifiers::CONTROL)
+                    {
+                        return Ok(LoopEnd::Suspend);
                     }
                     let mut actions = app.on_key(k);
                     match &mut source {
@@ -548,6 +674,9 @@ fn ui_loop(
             if app.quit {
                 return Ok(LoopEnd::Quit);
             }
+        }
+        if crate::engine::take_suspend_request(signal) {
+            return Ok(LoopEnd::Suspend);
         }
         if app.quit || signal.load(Ordering::Relaxed) {
             return Ok(LoopEnd::Quit);

@@ -1042,18 +1042,18 @@ fn draw_cross(app: &App, f: &mut Frame, body: Rect, panel: Rect) {
     );
 }
 
-/// The status line is one row; once the brick is gone it takes up to four, so that
-/// the error, the log saved and what to do all show.
+/// The status line is one row when its message fits; a longer message wraps to up to
+/// three (four once the brick is gone), so that a warning (the motors may still run),
+/// the log saved and what to do all show on a narrow screen.
 fn status_height(app: &App, width: u16) -> u16 {
-    match (&app.lost, &app.message) {
-        (Some(_), Some(m)) => {
-            let w = usize::from(width.saturating_sub(1));
-            wrap_words(&m.text, w.saturating_sub(1), w)
-                .len()
-                .clamp(1, 4) as u16
-        }
-        _ => 1,
-    }
+    let Some(m) = &app.message else {
+        return 1;
+    };
+    let most = if app.lost.is_some() { 4 } else { 3 };
+    let w = usize::from(width.saturating_sub(1));
+    wrap_words(&m.text, w.saturating_sub(1), w)
+        .len()
+        .clamp(1, most) as u16
 }
 
 fn draw_status(app: &App, f: &mut Frame, area: Rect) {
