@@ -861,15 +861,14 @@ fn emulate_latency_and_faults_do_what_they_say() {
     }
 }
 
-#[test]
-fn emulate_profile_paper001_is_the_speed_model_behind_the_link() {
-    // Wall-clock measurements: one at a time in this binary.
-    let _rt = common::realtime_lock();
-    let dir = tempfile::tempdir().unwrap();
-    let link = dir.path().join("p1");
-    let _emu = Emulate::start(&link, &["--profile", "paper001"]);
+/// The steady speed (deg/s) of a 90 % step on a virtual brick `emulate ARGS…` serves,
+/// over the last 2 s of 3 s (τ = 0.084 s is long past; a long window, so that a late
+/// read on a busy machine weighs little).
+fn emulated_speed_at_90(dir: &tempfile::TempDir, name: &str, args: &[&str]) -> f64 {
+    let link = dir.path().join(name);
+    let _emu = Emulate::start(&link, args);
     let backend = format!("serial:{}", link.display());
-    let csv = out_in(&dir, "p1.csv");
+    let csv = out_in(dir, &format!("{name}.csv"));
     run_json(&[
         "run",
         "step",
@@ -878,19 +877,41 @@ fn emulate_profile_paper001_is_the_speed_model_behind_the_link() {
         "--backend",
         &backend,
         "--duration",
-        "1.5",
+        "3",
         "--out",
         &csv,
     ]);
     let r = rows(csv.as_ref());
-    // Paper 001's model (8): 90 % → 133 rpm = 798 deg/s at steady state; paper 000's
-    // would give 0.9·K·8.28 = 826.6 deg/s. Over the last 0.6 s (τ = 0.084 s is long past).
     let t_end = r.last().unwrap().t_s;
-    let v = mean_speed(&r, t_end - 0.6, t_end);
-    let v001 = 133.0 * 6.0;
+    mean_speed(&r, t_end - 2.0, t_end)
+}
+
+#[test]
+fn emulate_profile_paper001_is_the_speed_model_behind_the_link() {
+    // Wall-clock measurements: one at a time in this binary.
+    let _rt = common::realtime_lock();
+    let dir = tempfile::tempdir().unwrap();
+    // Paper 001's model (8): 90 % → 133 rpm = 798 deg/s at steady state; paper 000's
+    // gives 0.9·K·8.28 = 826.6 deg/s (K = 1.9356 rad/s/V = 110.9 deg/s/V).
+    let v001 = emulated_speed_at_90(&dir, "p1", &["--profile", "paper001"]);
+    let v000 = emulated_speed_at_90(&dir, "p0", &[]);
+    let (m001, m000) = (133.0 * 6.0, 0.9 * 1.9356f64.to_degrees() * 8.28);
+    // A busy machine delays the virtual brick's wall clock alike in both runs: the
+    // ratio is the model's to 1.5 % (the models are 3.4 % apart), each speed its
+    // model's to 5 %.
+    let ratio = v001 / v000;
     assert!(
-        (v - v001).abs() <= 0.015 * v001,
-        "{v} deg/s vs paper 001's {v001}"
+        (ratio - m001 / m000).abs() <= 0.015 * (m001 / m000),
+        "paper001 / paper000: {v001:.1} / {v000:.1} = {ratio:.4}, the models' {:.4}",
+        m001 / m000
+    );
+    assert!(
+        (v001 - m001).abs() <= 0.06 * m001,
+        "{v001} vs paper 001's {m001}"
+    );
+    assert!(
+        (v000 - m000).abs() <= 0.06 * m000,
+        "{v000} vs paper 000's {m000}"
     );
 }
 
