@@ -414,6 +414,18 @@ fn sigterm_to_the_tui_stops_the_motors() {
 }
 
 #[test]
+fn sighup_to_the_tui_stops_the_motors() {
+    // An SSH session that drops.
+    tui_signal_stops_the_motors(Signal::SIGHUP);
+}
+
+#[test]
+fn sigint_to_the_tui_stops_the_motors() {
+    // `kill -INT`: in raw mode Ctrl-C is a key, but the signal can still come.
+    tui_signal_stops_the_motors(Signal::SIGINT);
+}
+
+#[test]
 fn ctrl_backslash_to_the_tui_stops_the_motors() {
     tui_signal_stops_the_motors(Signal::SIGQUIT);
 }
