@@ -98,27 +98,6 @@ fn ctrl_backslash_stops_the_motors() {
     signal_stops_the_motors(Signal::SIGQUIT);
 }
 
-/// Wait until process `pid` is stopped (job control's "T" in /proc/PID/stat).
-fn wait_suspended(pid: u32, how: &str) {
-    let start = Instant::now();
-    loop {
-        let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
-        // "PID (comm) STATE …": the state follows the last ')'.
-        let state = stat
-            .rsplit(')')
-            .next()
-            .and_then(|r| r.split_whitespace().next());
-        if state == Some("T") {
-            return;
-        }
-        assert!(
-            start.elapsed() < Duration::from_secs(10),
-            "{how}: not suspended: {stat}"
-        );
-        std::thread::sleep(Duration::from_millis(20));
-    }
-}
-
 #[test]
 fn ctrl_z_stops_the_motors_then_suspends_and_says_so_on_resuming() {
     // SIGTSTP's default would suspend the process with the motor at full power: the run
@@ -133,7 +112,7 @@ fn ctrl_z_stops_the_motors_then_suspends_and_says_so_on_resuming() {
         "the motor was driven"
     );
     kill(Pid::from_raw(child.id() as i32), Signal::SIGTSTP).unwrap();
-    wait_suspended(child.id(), "Ctrl-Z");
+    common::wait_suspended(child.id(), "Ctrl-Z");
     // While it is suspended: the motors are stopped, the log and its sidecar are whole.
     let mut emu = brick.finish();
     assert_stopped(&mut emu, "Ctrl-Z, suspended");
@@ -443,7 +422,7 @@ fn tui_suspends_with_the_motors_stopped(how: &str, suspend: impl Fn(&mut common:
     std::thread::sleep(Duration::from_millis(1500));
     record_and_step(&mut tui, dir.path(), how);
     suspend(&mut tui);
-    wait_suspended(tui.child.id(), how);
+    common::wait_suspended(tui.child.id(), how);
     let mut emu = brick.finish();
     assert_stopped(&mut emu, how);
     // The recording was closed whole before the suspension.

@@ -1,7 +1,8 @@
 //! The TUI on the virtual brick, end to end: the nxtscope binary in a pseudo-terminal,
 //! talking the real protocol to `nxtscope emulate`'s brick served from a thread of the
 //! test, its screen read back as a person would see it (a vt100 terminal parses the
-//! output). `d` on a brick, and a link that drops while recording.
+//! output). `d` on a brick, a link that drops while recording, and a brick opened
+//! slowly while the screen goes on.
 
 mod common;
 
@@ -252,4 +253,53 @@ fn a_period_the_link_cannot_hold_is_refused_before_the_terminal_is_taken() {
     // Nothing was driven.
     let mut emu = brick.finish();
     assert_stopped(&mut emu, "refused");
+}
+
+#[test]
+fn the_screen_answers_keys_while_a_slow_brick_is_being_opened() {
+    // Ctrl-Z, then `fg`: the TUI opens a new session on the brick, whose replies now
+    // take 0.7 s each. The screen must go on meanwhile: `?` opens the help before the
+    // brick has answered enough to be opened.
+    let _one_at_a_time = common::realtime_lock();
+    let brick = Brick::start(EmulatorConfig::default());
+    let dir = tempfile::tempdir().unwrap();
+    let args = common::tui_args(&brick.path, dir.path());
+    let mut tui = common::TuiInPty::start(&args, None);
+    tui.wait_for("the TUI", Duration::from_secs(10), |s| {
+        has(s, "Position PID")
+    });
+    tui.signal(nix::sys::signal::Signal::SIGTSTP);
+    common::wait_suspended(tui.child.id(), "Ctrl-Z");
+    brick
+        .latency_us
+        .store(700_000, std::sync::atomic::Ordering::Relaxed);
+    tui.signal(nix::sys::signal::Signal::SIGCONT);
+    tui.wait_for("opening", Duration::from_secs(5), |s| {
+        bottom(s).contains(&format!("opening serial:{}", brick.path.display()))
+    });
+    let asked = std::time::Instant::now();
+    tui.keys(b"?");
+    tui.wait_for("the help while opening", Duration::from_secs(2), |s| {
+        s.iter().take(3).any(|l| l.contains("help 1–"))
+    });
+    // A reply takes 0.7 s and opening takes a dozen: the help came first.
+    assert!(
+        asked.elapsed() < Duration::from_millis(1500),
+        "{:?}",
+        asked.elapsed()
+    );
+    assert!(!bottom(&tui.screen()).contains("resumed after Ctrl-Z"));
+    // The brick answers at once again: the open completes, the help closes on a key.
+    brick
+        .latency_us
+        .store(0, std::sync::atomic::Ordering::Relaxed);
+    tui.keys(b"x");
+    tui.wait_for("the resumed session", Duration::from_secs(15), |s| {
+        bottom(s).contains("resumed after Ctrl-Z: the motors were stopped")
+    });
+    tui.keys(b"q");
+    let (status, _) = tui.finish();
+    assert!(status.success(), "{status}");
+    let mut emu = brick.finish();
+    assert_stopped(&mut emu, "after the slow open");
 }

@@ -28,6 +28,9 @@ pub enum ScreenFigureError {
         #[source]
         source: std::io::Error,
     },
+    /// The thread writing the figure stopped before it was done.
+    #[error("the figure's writer stopped: {0}")]
+    Writer(String),
 }
 
 /// What the App knows of the run, as a figure's context.
@@ -174,11 +177,20 @@ pub fn screen_figures(app: &App) -> Result<Vec<Figure>, ScreenFigureError> {
 /// recorded (`<its name>_<kind>.png`), else `<UTC time>_<mode>_<kind>.png`; never over
 /// a file.
 pub fn write_screen_figures(app: &App, dir: &Path) -> Result<Vec<PathBuf>, ScreenFigureError> {
+    prepare(app, dir)?.write()
+}
+
+/// The figures of the screen, built from the app and ready to be drawn and written
+/// without it (on another thread: drawing a PNG takes milliseconds).
+pub struct FigureJob {
+    figs: Vec<crate::figure::Figure>,
+    dir: PathBuf,
+    base: String,
+}
+
+/// Build the figures of the screen now, to be written by [`FigureJob::write`].
+pub fn prepare(app: &App, dir: &Path) -> Result<FigureJob, ScreenFigureError> {
     let figs = screen_figures(app)?;
-    std::fs::create_dir_all(dir).map_err(|source| ScreenFigureError::Dir {
-        path: dir.to_path_buf(),
-        source,
-    })?;
     let stem = |p: &Path| {
         p.file_stem()
             .map_or_else(|| "tui".to_string(), |s| s.to_string_lossy().into())
@@ -192,18 +204,33 @@ pub fn write_screen_figures(app: &App, dir: &Path) -> Result<Vec<PathBuf>, Scree
             mode_name(app.mode)
         ),
     };
-    let mut out = Vec::new();
-    for f in figs {
-        // The first free name, claimed with `create_new`: never over a file.
-        let path = figure::save_new_png(
-            &f,
-            dir,
-            &format!("{base}_{}", f.kind.name()),
-            DEFAULT_SIZE_PX,
-        )?;
-        out.push(path);
+    Ok(FigureJob {
+        figs,
+        dir: dir.to_path_buf(),
+        base,
+    })
+}
+
+impl FigureJob {
+    /// Draw and write each figure under the first free name in the folder.
+    pub fn write(self) -> Result<Vec<PathBuf>, ScreenFigureError> {
+        std::fs::create_dir_all(&self.dir).map_err(|source| ScreenFigureError::Dir {
+            path: self.dir.clone(),
+            source,
+        })?;
+        let mut out = Vec::new();
+        for f in self.figs {
+            // The first free name, claimed with `create_new`: never over a file.
+            let path = figure::save_new_png(
+                &f,
+                &self.dir,
+                &format!("{}_{}", self.base, f.kind.name()),
+                DEFAULT_SIZE_PX,
+            )?;
+            out.push(path);
+        }
+        Ok(out)
     }
-    Ok(out)
 }
 
 fn mode_name(m: LabMode) -> &'static str {
@@ -219,7 +246,13 @@ fn mode_name(m: LabMode) -> &'static str {
 /// `p`: write the screen's figures to `dir` and say where (or why not) in the status
 /// line.
 pub fn write_and_say(app: &mut App, dir: &Path) {
-    let (text, error) = match write_screen_figures(app, dir) {
+    let written = write_screen_figures(app, dir);
+    say_written(app, written);
+}
+
+/// Say in the status line what writing the screen's figures gave.
+pub fn say_written(app: &mut App, written: Result<Vec<PathBuf>, ScreenFigureError>) {
+    let (text, error) = match written {
         Ok(paths) => (
             format!(
                 "figure written: {}",

@@ -2,10 +2,13 @@
 //! (pure), [`view`] draws it (draw only), [`lab`] is the experiment the session keeps
 //! running, [`session`] runs the engine on its own thread (or in virtual time for tests)
 //! with the recorder, [`replay`] plays a saved log instead of a session
-//! (`--backend replay:FILE`), [`plot`] prepares the traces, [`theme`] the colours.
-//! [`run`] opens the terminal, and on every way out stops the motors and restores it.
+//! (`--backend replay:FILE`), [`plot`] prepares the traces, [`theme`] the colours,
+//! `event_loop` is the UI's loop on tokio (keys, frames, signals, and the brick opened
+//! and figures written off the screen's thread). [`run`] opens the terminal, and on
+//! every way out stops the motors and restores it.
 
 pub mod app;
+mod event_loop;
 pub mod figure;
 pub mod lab;
 pub mod plot;
@@ -16,12 +19,7 @@ pub mod view;
 
 use std::panic::{AssertUnwindSafe, catch_unwind, resume_unwind};
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::mpsc;
-use std::time::{Duration, Instant};
-
-use crossterm::event::{self, Event, KeyEventKind};
-use crossterm::terminal::{BeginSynchronizedUpdate, EndSynchronizedUpdate};
+use std::sync::atomic::AtomicBool;
 
 use crate::backend::Port;
 use crate::backend::link::PeriodChoice;
@@ -29,6 +27,7 @@ use crate::backend::sim::{SimConfig, SimError};
 use crate::control::pid::PidGains;
 use crate::engine::{Clock, Control, EngineError};
 use app::{Action, App, Message};
+use event_loop::{LoopEnd, Opening, Source, ui_loop};
 use lab::{LabCommand, LabEvent};
 use session::{RecorderEvent, Session, SessionConfig, SessionError};
 use theme::{Theme, ThemeSet};
@@ -64,6 +63,8 @@ pub enum TuiError {
     BadFps(f64),
     #[error("a panic on {0}: the TUI ended, the motors stopped")]
     PanicElsewhere(String),
+    #[error("the TUI's background work stopped: {0}")]
+    Blocking(String),
     #[error("--theme {name}: no such theme (themes: {known})")]
     UnknownTheme { name: String, known: String },
 }
@@ -270,7 +271,7 @@ pub fn run(opts: &TuiOptions) -> Result<(), TuiError> {
     if let Some(n) = note {
         app.say(n, false);
     }
-    let (signal, mut terminal, keys) = match open_terminal(&mut app, warning) {
+    let (signal, mut terminal) = match open_terminal(&mut app, warning) {
         Ok(t) => t,
         Err(e) => {
             let _ = session.shutdown();
@@ -281,83 +282,30 @@ pub fn run(opts: &TuiOptions) -> Result<(), TuiError> {
     // warning (the motors may still run) is kept to the end and said on the way out.
     let mut unconfirmed: Option<SessionError> = None;
     let outcome = catch_unwind(AssertUnwindSafe(|| {
+        let mut opening = None;
         loop {
-            let source = Source::Live { session: &session };
+            let source = Source::Live {
+                session: &mut session,
+                opts,
+                unconfirmed: &mut unconfirmed,
+            };
             match ui_loop(
                 &mut terminal,
                 &mut app,
                 source,
-                &keys,
                 opts.fps,
                 &signal,
-                &opts.logs,
+                opening.take(),
             )? {
                 LoopEnd::Quit => return Ok::<(), TuiError>(()),
-                LoopEnd::Reconnect => {
-                    // The old session ended on its error; let go of its brick (a USB
-                    // interface cannot be claimed twice) before opening it again.
-                    let old = std::mem::replace(
-                        &mut session,
-                        Session::detached(app.period_s, opts.logs.clone()),
-                    );
-                    // An error whose stop reached the brick needs no more words: the
-                    // session said it when it ended.
-                    if let Err(e) = old.shutdown()
-                        && may_still_run(&e)
-                    {
-                        app.say(e.to_string(), true);
-                        unconfirmed = Some(e);
-                    }
-                    reopen(
-                        opts,
-                        &mut app,
-                        &mut session,
-                        &mut unconfirmed,
-                        "reconnected to",
-                    );
-                }
                 LoopEnd::Suspend => {
-                    // Stop the motors (the session ends, a recording is saved), give the
-                    // terminal back, suspend; on `fg`, a new session with them stopped.
-                    let old = std::mem::replace(
-                        &mut session,
-                        Session::detached(app.period_s, opts.logs.clone()),
-                    );
-                    let stopped = match old.shutdown() {
-                        Ok(_) => "the motors are stopped".to_string(),
-                        Err(e) if may_still_run(&e) => {
-                            let said = e.to_string();
-                            unconfirmed = Some(e);
-                            said
-                        }
-                        Err(e) => format!("{e}; the motors are stopped"),
-                    };
-                    let saved = app
-                        .recording
-                        .take()
-                        .map(|p| format!(", the log {} saved", p.display()))
-                        .unwrap_or_default();
-                    ratatui::restore();
-                    eprintln!("nxtscope: suspended (Ctrl-Z): {stopped}{saved}; `fg` resumes");
-                    crate::engine::suspend_self()?;
-                    retake(&mut terminal)?;
-                    reopen(
+                    opening = Some(suspend(
                         opts,
                         &mut app,
                         &mut session,
                         &mut unconfirmed,
-                        "resumed after Ctrl-Z on",
-                    );
-                    if app.lost.is_none() {
-                        app.say(
-                            format!(
-                                "resumed after Ctrl-Z: the motors were stopped before the \
-                                 suspension{saved}; {} afresh",
-                                session.info.name
-                            ),
-                            false,
-                        );
-                    }
+                        &mut terminal,
+                    )?);
                 }
             }
         }
@@ -424,60 +372,44 @@ fn may_still_run(e: &SessionError) -> bool {
     )
 }
 
-/// Open the brick again for a session whose predecessor ended (a reconnect, a resume),
-/// at the app's period and gains and in its mode, and say so with `verb` ("reconnected
-/// to"); if it cannot be opened, the app stays without a brick and R may try again.
-fn reopen(
+/// Ctrl-Z: stop the motors (the session ends, a recording is saved), give the terminal
+/// back and suspend; on `fg`, take the terminal again. The UI loop then opens a new
+/// session, with the motors stopped, while it draws.
+fn suspend(
     opts: &TuiOptions,
     app: &mut App,
     session: &mut Session,
     unconfirmed: &mut Option<SessionError>,
-    verb: &str,
-) {
-    // The same period as before: the app's traces and designs are in it.
-    let period = PeriodChoice::Ms(app.period_s * 1e3);
-    match open_session(opts, period, app.gains) {
-        Ok((s, _, link)) => {
-            *session = s;
-            // The brick answers again: its motors are this session's to stop now (and
-            // it stops them on its way out).
-            *unconfirmed = None;
-            // A new session's clock starts at 0, in the app's mode; it records only
-            // when w asks.
-            app.clear_traces();
-            app.recording = None;
-            app.lost = None;
-            app.overruns = 0;
-            app.worst_late_ms = 0.0;
-            app.simulated = session.info.simulated;
-            app.link = link;
-            let _ = session.lab.send(LabCommand::Mode(app.mode));
-            let _ = session.lab.send(LabCommand::Speed(app.speed_pct));
-            app.say(format!("{verb} {}", session.info.name), false);
+    terminal: &mut ratatui::DefaultTerminal,
+) -> Result<Opening, TuiError> {
+    let old = std::mem::replace(session, Session::detached(app.period_s, opts.logs.clone()));
+    let stopped = match old.shutdown() {
+        Ok(_) => "the motors are stopped".to_string(),
+        Err(e) if may_still_run(&e) => {
+            let said = e.to_string();
+            *unconfirmed = Some(e);
+            said
         }
-        // Still no brick: the app stays lost, R may try again.
-        Err(e) => {
-            if app.lost.is_none() {
-                app.brick_lost(&format!("no brick: {e}"), None);
-            }
-            app.say(
-                format!("reconnect failed: {e}; R tries again, q quits"),
-                true,
-            );
-        }
-    }
+        Err(e) => format!("{e}; the motors are stopped"),
+    };
+    let saved = app
+        .recording
+        .take()
+        .map(|p| format!(", the log {} saved", p.display()))
+        .unwrap_or_default();
+    ratatui::restore();
+    eprintln!("nxtscope: suspended (Ctrl-Z): {stopped}{saved}; `fg` resumes");
+    crate::engine::suspend_self()?;
+    retake(terminal)?;
+    Ok(Opening::Resume { saved })
 }
 
-/// Keys are read on a thread of their own: crossterm's poll can spin without returning
-/// when the terminal hangs up, and the UI loop must still see SIGHUP and leave.
-type Keys = mpsc::Receiver<std::io::Result<Event>>;
-
-/// Say a theme file's `warning` in the status line, stop on signals, take the terminal
-/// and start reading keys; the terminal is given back if the last fails.
+/// Say a theme file's `warning` in the status line, stop on signals and take the
+/// terminal.
 fn open_terminal(
     app: &mut App,
     warning: Option<String>,
-) -> Result<(std::sync::Arc<AtomicBool>, ratatui::DefaultTerminal, Keys), TuiError> {
+) -> Result<(std::sync::Arc<AtomicBool>, ratatui::DefaultTerminal), TuiError> {
     if let Some(w) = warning {
         app.message = Some(Message {
             text: format!("{w}; using the built-in theme"),
@@ -485,30 +417,7 @@ fn open_terminal(
         });
     }
     let signal = crate::engine::stop_on_signals()?;
-    let terminal = ratatui::init();
-    match spawn_keys() {
-        Ok(keys) => Ok((signal, terminal, keys)),
-        Err(e) => {
-            ratatui::restore();
-            Err(e.into())
-        }
-    }
-}
-
-fn spawn_keys() -> std::io::Result<mpsc::Receiver<std::io::Result<Event>>> {
-    let (key_tx, keys) = mpsc::channel();
-    std::thread::Builder::new()
-        .name("nxtscope-keys".to_string())
-        .spawn(move || {
-            loop {
-                let e = event::read();
-                let failed = e.is_err();
-                if key_tx.send(e).is_err() || failed {
-                    return;
-                }
-            }
-        })?;
-    Ok(keys)
+    Ok((signal, ratatui::init()))
 }
 
 /// Play the saved log at `path` in the TUI (`--backend replay:FILE`): no brick is
@@ -529,19 +438,14 @@ fn run_replay(
     });
     let mut app = App::new(port, "replay", period_s, START_GAINS, themes, theme);
     player.attach(&mut app);
-    let (signal, mut terminal, keys) = open_terminal(&mut app, warning)?;
+    let (signal, mut terminal) = open_terminal(&mut app, warning)?;
     let outcome = catch_unwind(AssertUnwindSafe(|| {
         loop {
-            let source = Source::Replay(&mut player);
-            match ui_loop(
-                &mut terminal,
-                &mut app,
-                source,
-                &keys,
-                opts.fps,
-                &signal,
-                &opts.logs,
-            )? {
+            let source = Source::Replay {
+                player: &mut player,
+                logs: &opts.logs,
+            };
+            match ui_loop(&mut terminal, &mut app, source, opts.fps, &signal, None)? {
                 // A replay drives no motor: suspend and resume where it was.
                 LoopEnd::Suspend => {
                     ratatui::restore();
@@ -550,7 +454,7 @@ fn run_replay(
                     retake(&mut terminal)?;
                     app.say("resumed after Ctrl-Z", false);
                 }
-                LoopEnd::Quit | LoopEnd::Reconnect => return Ok::<(), TuiError>(()),
+                LoopEnd::Quit => return Ok::<(), TuiError>(()),
             }
         }
     }));
@@ -558,129 +462,6 @@ fn run_replay(
     match outcome {
         Ok(r) => r,
         Err(panic) => resume_unwind(panic),
-    }
-}
-
-/// What the UI loop shows: a live session, or a saved log played back.
-enum Source<'a> {
-    Live { session: &'a Session },
-    Replay(&'a mut replay::Replay),
-}
-
-/// How the UI loop ended.
-enum LoopEnd {
-    Quit,
-    /// The engine ended on an error and the user asked to reconnect (R).
-    Reconnect,
-    /// Ctrl-Z (the key, or SIGTSTP): stop the motors, suspend, resume with them stopped.
-    Suspend,
-}
-
-fn ui_loop(
-    terminal: &mut ratatui::DefaultTerminal,
-    app: &mut App,
-    mut source: Source<'_>,
-    keys: &mpsc::Receiver<std::io::Result<Event>>,
-    fps: f64,
-    signal: &AtomicBool,
-    logs: &std::path::Path,
-) -> Result<LoopEnd, TuiError> {
-    let frame = Duration::from_secs_f64(1.0 / fps);
-    // A test hook: panic after this many seconds, to check that a panic still stops the
-    // motors and restores the terminal (tests/failsafe.rs).
-    let panic_after = std::env::var("NXTSCOPE_TEST_PANIC_AFTER_S")
-        .ok()
-        .and_then(|v| v.parse::<f64>().ok())
-        .map(Duration::from_secs_f64);
-    let opened = Instant::now();
-    let mut frames = 0u32;
-
-    let mut fps_since = Instant::now();
-    // The replay's clock: the wall time between frames.
-    let mut last_frame = Instant::now();
-    loop {
-        let started = Instant::now();
-        if panic_after.is_some_and(|p| opened.elapsed() >= p) {
-            panic!("NXTSCOPE_TEST_PANIC_AFTER_S: a panic on purpose");
-        }
-        // A panic on another thread (the keys', the recorder's): leave, which stops the
-        // motors, and say why.
-        if let Some(what) = crate::engine::panic_elsewhere() {
-            return Err(TuiError::PanicElsewhere(what));
-        }
-        let ended = match &mut source {
-            Source::Live { session } => {
-                // The end of the engine (a brick error) is the app's to show: see pump.
-                pump(app, session);
-                app.lost.is_some()
-            }
-            Source::Replay(r) => {
-                let now = Instant::now();
-                r.step(app, now.duration_since(last_frame).as_secs_f64());
-                last_frame = now;
-                false
-            }
-        };
-        app.refresh();
-        crossterm::execute!(terminal.backend_mut(), BeginSynchronizedUpdate)?;
-        terminal.draw(|f| view::draw(app, f))?;
-        crossterm::execute!(terminal.backend_mut(), EndSynchronizedUpdate)?;
-        frames += 1;
-        if fps_since.elapsed() >= Duration::from_secs(1) {
-            app.fps = f64::from(frames) / fps_since.elapsed().as_secs_f64();
-            frames = 0;
-            fps_since = Instant::now();
-        }
-        // Keys until the next frame is due.
-        while let Some(left) = frame.checked_sub(started.elapsed()) {
-            if crate::engine::take_suspend_request(signal) {
-                return Ok(LoopEnd::Suspend);
-            }
-            if signal.load(Ordering::Relaxed) {
-                return Ok(LoopEnd::Quit);
-            }
-            match keys.recv_timeout(left) {
-                Ok(Ok(Event::Key(k))) if k.kind == KeyEventKind::Press => {
-                    if ended && k.code == crossterm::event::KeyCode::Char('R') {
-                        return Ok(LoopEnd::Reconnect);
-                    }
-                    // Raw mode reads Ctrl-Z as a key, not as SIGTSTP.
-                    if k.code == crossterm::event::KeyCode::Char('z')
-                        && k.modifiers
-                            .contains(crossterm::event::KeyModifiers::CONTROL)
-                    {
-                        return Ok(LoopEnd::Suspend);
-                    }
-                    let mut actions = app.on_key(k);
-                    match &mut source {
-                        Source::Live { session } => apply(app, session, actions),
-                        Source::Replay(r) => {
-                            // A replay's figure goes to the logs folder too.
-                            if actions.contains(&Action::Figure) {
-                                actions.retain(|a| *a != Action::Figure);
-                                figure::write_and_say(app, logs);
-                            }
-                            r.apply(app, actions)
-                        }
-                    }
-                }
-                Ok(Ok(_)) => {}
-                // The terminal is gone (an SSH session that dropped): leave, which stops
-                // the motors.
-                Ok(Err(e)) => return Err(TuiError::Terminal(e)),
-                Err(mpsc::RecvTimeoutError::Timeout) => break,
-                Err(mpsc::RecvTimeoutError::Disconnected) => return Ok(LoopEnd::Quit),
-            }
-            if app.quit {
-                return Ok(LoopEnd::Quit);
-            }
-        }
-        if crate::engine::take_suspend_request(signal) {
-            return Ok(LoopEnd::Suspend);
-        }
-        if app.quit || signal.load(Ordering::Relaxed) {
-            return Ok(LoopEnd::Quit);
-        }
     }
 }
 

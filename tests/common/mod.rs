@@ -400,3 +400,24 @@ pub const K_DPS_PER_V: f64 = 3920.0 / 2025.0 * 180.0 / std::f64::consts::PI;
 pub fn out_in(dir: &tempfile::TempDir, name: &str) -> String {
     arg(dir.path(), name)
 }
+
+/// Wait until process `pid` is stopped (job control's "T" in /proc/PID/stat).
+pub fn wait_suspended(pid: u32, how: &str) {
+    let start = std::time::Instant::now();
+    loop {
+        let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
+        // "PID (comm) STATE …": the state follows the last ')'.
+        let state = stat
+            .rsplit(')')
+            .next()
+            .and_then(|r| r.split_whitespace().next());
+        if state == Some("T") {
+            return;
+        }
+        assert!(
+            start.elapsed() < std::time::Duration::from_secs(10),
+            "{how}: not suspended: {stat}"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+}

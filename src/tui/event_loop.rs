@@ -1,0 +1,436 @@
+//! The TUI's event loop, on a current-thread tokio runtime: one `tokio::select!` over
+//! the terminal's events (crossterm's `EventStream`), a frame interval (missed frames
+//! skipped, not made up), the signals that end or suspend the TUI, and the work that
+//! must not freeze the screen, which runs on tokio's blocking pool: opening a brick (a
+//! reconnect, a resume, whose link check takes round trips) and writing a figure (`p`).
+//!
+//! Only this module sees tokio. The 20 ms control loop runs on the engine's own thread
+//! (with its real-time priority where allowed); the session's channels are read here
+//! without waiting, once a frame.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use crossterm::event::{Event, EventStream, KeyCode, KeyEventKind, KeyModifiers};
+use crossterm::terminal::{BeginSynchronizedUpdate, EndSynchronizedUpdate};
+use tokio::signal::unix::{Signal, SignalKind, signal};
+use tokio::task::JoinHandle;
+use tokio::time::MissedTickBehavior;
+
+use super::app::{Action, App};
+use super::lab::LabCommand;
+use super::session::{Session, SessionError};
+use super::{TuiError, TuiOptions, figure, open_session, pump, replay, view};
+use crate::backend::link::{LinkCheck, PeriodChoice};
+
+/// What the UI loop shows: a live session (with what it takes to open it again), or a
+/// saved log played back.
+pub(super) enum Source<'a> {
+    Live {
+        session: &'a mut Session,
+        opts: &'a TuiOptions,
+        /// A session given up whose stop did not reach the brick: its warning is kept to
+        /// the end (the motors may still run), until a new session answers.
+        unconfirmed: &'a mut Option<SessionError>,
+    },
+    Replay {
+        player: &'a mut replay::Replay,
+        /// Where `p` writes its figures.
+        logs: &'a std::path::Path,
+    },
+}
+
+/// How the UI loop ended.
+pub(super) enum LoopEnd {
+    Quit,
+    /// Ctrl-Z (the key, or SIGTSTP): stop the motors, suspend, resume with them stopped.
+    Suspend,
+}
+
+/// Why a session is being opened while the screen goes on.
+#[derive(Debug, Clone)]
+pub(super) enum Opening {
+    /// `R` after the brick was lost.
+    Reconnect,
+    /// `fg` after Ctrl-Z; `saved` names the recording closed before the suspension.
+    Resume { saved: String },
+}
+
+type Opened = Result<(Session, Option<String>, Option<LinkCheck>), TuiError>;
+
+/// The signals that end the TUI (or suspend it), as streams the loop wakes on; the
+/// engine's flag (`stop_on_signals`) records which came.
+struct Signals([Signal; 5]);
+
+impl Signals {
+    fn new() -> std::io::Result<Signals> {
+        Ok(Signals([
+            signal(SignalKind::interrupt())?,
+            signal(SignalKind::terminate())?,
+            signal(SignalKind::hangup())?,
+            signal(SignalKind::quit())?,
+            signal(SignalKind::from_raw(nix::libc::SIGTSTP))?,
+        ]))
+    }
+
+    /// Wait for any of them.
+    async fn any(&mut self) {
+        let [a, b, c, d, e] = &mut self.0;
+        tokio::select! {
+            _ = a.recv() => {}
+            _ = b.recv() => {}
+            _ = c.recv() => {}
+            _ = d.recv() => {}
+            _ = e.recv() => {}
+        }
+    }
+}
+
+/// The next terminal event; `None` once the terminal is gone.
+async fn next_event(events: &mut EventStream) -> Option<std::io::Result<Event>> {
+    std::future::poll_fn(|cx| futures_core::Stream::poll_next(std::pin::Pin::new(&mut *events), cx))
+        .await
+}
+
+/// Run the UI until it quits or is suspended, on a runtime of its own for this call.
+/// With `opening`, a session is opened first while the screen draws.
+pub(super) fn ui_loop(
+    terminal: &mut ratatui::DefaultTerminal,
+    app: &mut App,
+    source: Source<'_>,
+    fps: f64,
+    stop: &AtomicBool,
+    opening: Option<Opening>,
+) -> Result<LoopEnd, TuiError> {
+    let rt = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()?;
+    let mut ui = Ui {
+        terminal,
+        app,
+        source,
+        fps,
+        stop,
+        opening: None,
+        figure: None,
+    };
+    rt.block_on(async move {
+        if let Some(why) = opening {
+            ui.start_open(why);
+        }
+        ui.run().await
+    })
+}
+
+/// The loop's state: what it draws, and the work under way on the blocking pool.
+struct Ui<'t, 'a> {
+    terminal: &'t mut ratatui::DefaultTerminal,
+    app: &'t mut App,
+    source: Source<'a>,
+    fps: f64,
+    stop: &'t AtomicBool,
+    opening: Option<(Opening, JoinHandle<Opened>)>,
+    figure: Option<JoinHandle<Result<Vec<std::path::PathBuf>, figure::ScreenFigureError>>>,
+}
+
+impl Ui<'_, '_> {
+    async fn run(&mut self) -> Result<LoopEnd, TuiError> {
+        let mut events = EventStream::new();
+        let mut signals = Signals::new()?;
+        let mut frames = tokio::time::interval(Duration::from_secs_f64(1.0 / self.fps));
+        frames.set_missed_tick_behavior(MissedTickBehavior::Skip);
+        let mut clock = FrameClock::new();
+        loop {
+            tokio::select! {
+                _ = frames.tick() => self.frame(&mut clock)?,
+                ev = next_event(&mut events) => match ev {
+                    Some(Ok(Event::Key(k))) if k.kind == KeyEventKind::Press => {
+                        if let Some(end) = self.key(k) {
+                            return self.end(end).await;
+                        }
+                    }
+                    Some(Ok(_)) => {}
+                    // The terminal is gone (an SSH session that dropped): leave, which
+                    // stops the motors.
+                    Some(Err(e)) => return Err(TuiError::Terminal(e)),
+                    None => return self.end(LoopEnd::Quit).await,
+                },
+                () = signals.any() => {}
+                opened = wait(&mut self.opening), if self.opening.is_some() => {
+                    self.install(opened);
+                }
+                written = wait_figure(&mut self.figure), if self.figure.is_some() => {
+                    figure::say_written(self.app, written);
+                }
+            }
+            if crate::engine::take_suspend_request(self.stop) {
+                return self.end(LoopEnd::Suspend).await;
+            }
+            if self.app.quit || self.stop.load(Ordering::Relaxed) {
+                return self.end(LoopEnd::Quit).await;
+            }
+        }
+    }
+
+    /// One frame: what arrived from the engine (or the replay's clock), then the screen.
+    fn frame(&mut self, clock: &mut FrameClock) -> Result<(), TuiError> {
+        if clock.panic_due() {
+            panic!("NXTSCOPE_TEST_PANIC_AFTER_S: a panic on purpose");
+        }
+        // A panic on another thread (the recorder's, tokio's): leave, which stops the
+        // motors, and say why.
+        if let Some(what) = crate::engine::panic_elsewhere() {
+            return Err(TuiError::PanicElsewhere(what));
+        }
+        let dt_s = clock.tick();
+        match &mut self.source {
+            // While a brick is being opened the session is a placeholder with nothing
+            // to say (its "engine" never ran).
+            Source::Live { .. } if self.opening.is_some() => {}
+            // The end of the engine (a brick error) is the app's to show: see pump.
+            Source::Live { session, .. } => pump(self.app, session),
+            Source::Replay { player, .. } => player.step(self.app, dt_s),
+        }
+        self.app.refresh();
+        crossterm::execute!(self.terminal.backend_mut(), BeginSynchronizedUpdate)?;
+        self.terminal.draw(|f| view::draw(self.app, f))?;
+        crossterm::execute!(self.terminal.backend_mut(), EndSynchronizedUpdate)?;
+        if let Some(fps) = clock.drawn() {
+            self.app.fps = fps;
+        }
+        Ok(())
+    }
+
+    /// A key: to the app, and what it asks for carried out; `Some` ends the loop.
+    fn key(&mut self, k: crossterm::event::KeyEvent) -> Option<LoopEnd> {
+        // Raw mode reads Ctrl-Z as a key, not as SIGTSTP.
+        if k.code == KeyCode::Char('z') && k.modifiers.contains(KeyModifiers::CONTROL) {
+            return Some(LoopEnd::Suspend);
+        }
+        let lost = self.app.lost.is_some();
+        if let Source::Live { .. } = self.source
+            && lost
+            && k.code == KeyCode::Char('R')
+        {
+            if self.opening.is_none() {
+                self.start_open(Opening::Reconnect);
+            }
+            return None;
+        }
+        let mut actions = self.app.on_key(k);
+        // `p` writes its figure off the UI's thread.
+        if actions.contains(&Action::Figure) {
+            actions.retain(|a| *a != Action::Figure);
+            self.start_figure();
+        }
+        match &mut self.source {
+            Source::Live { session, .. } => super::apply(self.app, session, actions),
+            Source::Replay { player, .. } => player.apply(self.app, actions),
+        }
+        self.app.quit.then_some(LoopEnd::Quit)
+    }
+
+    /// The figure of the screen, drawn and written on the blocking pool.
+    fn start_figure(&mut self) {
+        if self.figure.is_some() {
+            self.app.say("a figure is being written", false);
+            return;
+        }
+        let dir = match &self.source {
+            Source::Live { session, .. } => session.logs_dir.clone(),
+            Source::Replay { logs, .. } => logs.to_path_buf(),
+        };
+        match figure::prepare(self.app, &dir) {
+            Ok(job) => {
+                self.app.say("writing the figure…", false);
+                self.figure = Some(tokio::task::spawn_blocking(move || job.write()));
+            }
+            Err(e) => figure::say_written(self.app, Err(e)),
+        }
+    }
+
+    /// Give up the session that ended (or was stopped for a suspension) and open the
+    /// brick again on the blocking pool, while the screen goes on.
+    fn start_open(&mut self, why: Opening) {
+        let Source::Live {
+            session,
+            opts,
+            unconfirmed,
+        } = &mut self.source
+        else {
+            return;
+        };
+        // Let go of the old session's brick (a USB interface cannot be claimed twice)
+        // before opening it again. An error whose stop reached the brick needs no more
+        // words: the session said it when it ended.
+        let old = std::mem::replace(
+            *session,
+            Session::detached(self.app.period_s, opts.logs.clone()),
+        );
+        if let Err(e) = old.shutdown()
+            && super::may_still_run(&e)
+        {
+            self.app.say(e.to_string(), true);
+            **unconfirmed = Some(e);
+        }
+        let opts = (*opts).clone();
+        // The same period as before: the app's traces and designs are in it.
+        let period = PeriodChoice::Ms(self.app.period_s * 1e3);
+        let gains = self.app.gains;
+        self.app.say(format!("opening {} …", opts.backend), false);
+        let task = tokio::task::spawn_blocking(move || open_session(&opts, period, gains));
+        self.opening = Some((why, task));
+    }
+
+    /// A session opened on the blocking pool takes over, or the app stays without a
+    /// brick and R may try again.
+    fn install(&mut self, (why, opened): (Opening, Opened)) {
+        let Source::Live {
+            session,
+            unconfirmed,
+            ..
+        } = &mut self.source
+        else {
+            return;
+        };
+        match opened {
+            Ok((s, _, link)) => {
+                **session = s;
+                // The brick answers again: its motors are this session's to stop now
+                // (and it stops them on its way out).
+                **unconfirmed = None;
+                let app = &mut *self.app;
+                // A new session's clock starts at 0, in the app's mode; it records only
+                // when w asks.
+                app.clear_traces();
+                app.recording = None;
+                app.lost = None;
+                app.overruns = 0;
+                app.worst_late_ms = 0.0;
+                app.simulated = session.info.simulated;
+                app.link = link;
+                let _ = session.lab.send(LabCommand::Mode(app.mode));
+                let _ = session.lab.send(LabCommand::Speed(app.speed_pct));
+                let text = match why {
+                    Opening::Reconnect => format!("reconnected to {}", session.info.name),
+                    Opening::Resume { saved } => format!(
+                        "resumed after Ctrl-Z: the motors were stopped before the \
+                         suspension{saved}; {} afresh",
+                        session.info.name
+                    ),
+                };
+                app.say(text, false);
+            }
+            Err(e) => {
+                if self.app.lost.is_none() {
+                    self.app.brick_lost(&format!("no brick: {e}"), None);
+                }
+                self.app.say(
+                    format!("reconnect failed: {e}; R tries again, q quits"),
+                    true,
+                );
+            }
+        }
+    }
+
+    /// Leave with `end`, once the work under way is done: a session being opened is
+    /// taken over (so that the way out stops its motors), a figure being written is
+    /// finished.
+    async fn end(&mut self, end: LoopEnd) -> Result<LoopEnd, TuiError> {
+        if self.opening.is_some() {
+            let opened = wait(&mut self.opening).await;
+            self.install(opened);
+        }
+        if self.figure.is_some() {
+            let written = wait_figure(&mut self.figure).await;
+            figure::say_written(self.app, written);
+        }
+        Ok(end)
+    }
+}
+
+/// The result of the session being opened (the slot is emptied).
+async fn wait(slot: &mut Option<(Opening, JoinHandle<Opened>)>) -> (Opening, Opened) {
+    let Some((why, task)) = slot.as_mut() else {
+        return (
+            Opening::Reconnect,
+            Err(TuiError::Blocking("nothing was being opened".to_string())),
+        );
+    };
+    let opened = match task.await {
+        Ok(o) => o,
+        Err(e) => Err(TuiError::Blocking(e.to_string())),
+    };
+    let why = why.clone();
+    *slot = None;
+    (why, opened)
+}
+
+/// The result of the figure being written (the slot is emptied).
+async fn wait_figure(
+    slot: &mut Option<JoinHandle<Result<Vec<std::path::PathBuf>, figure::ScreenFigureError>>>,
+) -> Result<Vec<std::path::PathBuf>, figure::ScreenFigureError> {
+    let Some(task) = slot.as_mut() else {
+        return Ok(Vec::new());
+    };
+    let written = match task.await {
+        Ok(w) => w,
+        Err(e) => Err(figure::ScreenFigureError::Writer(e.to_string())),
+    };
+    *slot = None;
+    written
+}
+
+/// The frames' own clock: the replay's time step, the frame rate shown, and the test
+/// hook that panics on purpose.
+struct FrameClock {
+    opened: Instant,
+    last: Instant,
+    since: Instant,
+    frames: u32,
+    /// `NXTSCOPE_TEST_PANIC_AFTER_S`: panic after this long, to check that a panic still
+    /// stops the motors and restores the terminal (tests/failsafe.rs).
+    panic_after: Option<Duration>,
+}
+
+impl FrameClock {
+    fn new() -> FrameClock {
+        let now = Instant::now();
+        FrameClock {
+            opened: now,
+            last: now,
+            since: now,
+            frames: 0,
+            panic_after: std::env::var("NXTSCOPE_TEST_PANIC_AFTER_S")
+                .ok()
+                .and_then(|v| v.parse::<f64>().ok())
+                .filter(|s| s.is_finite() && *s >= 0.0)
+                .map(Duration::from_secs_f64),
+        }
+    }
+
+    fn panic_due(&self) -> bool {
+        self.panic_after.is_some_and(|p| self.opened.elapsed() >= p)
+    }
+
+    /// The seconds since the last frame.
+    fn tick(&mut self) -> f64 {
+        let now = Instant::now();
+        let dt_s = now.duration_since(self.last).as_secs_f64();
+        self.last = now;
+        dt_s
+    }
+
+    /// A frame was drawn: the frame rate, once a second.
+    fn drawn(&mut self) -> Option<f64> {
+        self.frames += 1;
+        let elapsed = self.since.elapsed();
+        if elapsed < Duration::from_secs(1) {
+            return None;
+        }
+        let fps = f64::from(self.frames) / elapsed.as_secs_f64();
+        self.frames = 0;
+        self.since = Instant::now();
+        Some(fps)
+    }
+}
