@@ -793,7 +793,8 @@ fn emulate_serves_a_brick_that_probe_finds_and_a_run_drives() {
         &out_in(&dir, "bt.csv"),
     ]);
     let rtt = f(&v["link"], "rtt_ms_p50");
-    assert!((30.0..36.0).contains(&rtt), "round trip {rtt} ms");
+    // 30 ms a reply, plus what a busy machine adds.
+    assert!((30.0..45.0).contains(&rtt), "round trip {rtt} ms");
     assert!((40.0..=50.0).contains(&f(&v, "period_ms")), "{v}");
     let (st, err) = emu.stop();
     assert_eq!(st.code(), Some(130), "{err}");

@@ -65,6 +65,11 @@ pub enum TuiError {
     PanicElsewhere(String),
     #[error("the TUI's background work stopped: {0}")]
     Blocking(String),
+    #[error(
+        "the TUI needs a terminal, and its {0} is not one: run it in a terminal (over SSH: \
+         `ssh -t host nxtscope`), or use `nxtscope run …`, which needs none"
+    )]
+    NoTerminal(&'static str),
     #[error("--theme {name}: no such theme (themes: {known})")]
     UnknownTheme { name: String, known: String },
 }
@@ -416,8 +421,22 @@ fn open_terminal(
             error: true,
         });
     }
+    // `nxtscope </dev/null | cat`, `ssh host nxtscope`: said, not a panic.
+    check_terminal()?;
     let signal = crate::engine::stop_on_signals()?;
-    Ok((signal, ratatui::init()))
+    Ok((signal, ratatui::try_init()?))
+}
+
+/// The TUI reads keys from stdin and draws on stdout: both must be a terminal.
+fn check_terminal() -> Result<(), TuiError> {
+    use std::io::IsTerminal;
+    if !std::io::stdin().is_terminal() {
+        return Err(TuiError::NoTerminal("input"));
+    }
+    if !std::io::stdout().is_terminal() {
+        return Err(TuiError::NoTerminal("output"));
+    }
+    Ok(())
 }
 
 /// Play the saved log at `path` in the TUI (`--backend replay:FILE`): no brick is
