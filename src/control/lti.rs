@@ -800,18 +800,8 @@ impl Tf {
     ) -> Result<(Vec<f64>, Vec<f64>), LtiError> {
         check_positive("t_final_s (s)", t_final_s)?;
         match self.ts_s {
-            Some(ts) => {
-                let n = sample_count(t_final_s, ts)?;
-                let y = self.forced_response(&vec![1.0; n])?;
-                Ok((time_vector(n, ts), y))
-            }
-            None => {
-                check_positive("dt_s (s)", dt_s)?;
-                let n = sample_count(t_final_s, dt_s)?;
-                let sys = self.to_ss().c2d_zoh(dt_s)?;
-                let y = sys.forced_response(&vec![1.0; n])?;
-                Ok((time_vector(n, dt_s), y))
-            }
+            Some(ts) => sampled_step(t_final_s, ts, |u| self.forced_response(u)),
+            None => self.to_ss().step_response(t_final_s, dt_s),
         }
     }
 
@@ -847,6 +837,19 @@ impl Tf {
         check_output(&y)?;
         Ok(y)
     }
+}
+
+/// The body of both `step_response`s: `(t, y)` of a unit step from rest at
+/// `t_k = k·dt_s`, `k = 0..=⌊t_final/dt_s⌋`, `y` from a discrete `forced_response`
+/// (called only once the sample count is known to be within [`MAX_SAMPLES`]).
+fn sampled_step(
+    t_final_s: f64,
+    dt_s: f64,
+    forced_response: impl FnOnce(&[f64]) -> Result<Vec<f64>, LtiError>,
+) -> Result<(Vec<f64>, Vec<f64>), LtiError> {
+    let n = sample_count(t_final_s, dt_s)?;
+    let y = forced_response(&vec![1.0; n])?;
+    Ok((time_vector(n, dt_s), y))
 }
 
 fn sample_count(t_final_s: f64, dt_s: f64) -> Result<usize, LtiError> {
@@ -1069,15 +1072,10 @@ impl Ss {
     ) -> Result<(Vec<f64>, Vec<f64>), LtiError> {
         check_positive("t_final_s (s)", t_final_s)?;
         match self.ts_s {
-            Some(ts) => {
-                let n = sample_count(t_final_s, ts)?;
-                Ok((time_vector(n, ts), self.forced_response(&vec![1.0; n])?))
-            }
+            Some(ts) => sampled_step(t_final_s, ts, |u| self.forced_response(u)),
             None => {
                 check_positive("dt_s (s)", dt_s)?;
-                let n = sample_count(t_final_s, dt_s)?;
-                let y = self.c2d_zoh(dt_s)?.forced_response(&vec![1.0; n])?;
-                Ok((time_vector(n, dt_s), y))
+                sampled_step(t_final_s, dt_s, |u| self.c2d_zoh(dt_s)?.forced_response(u))
             }
         }
     }
