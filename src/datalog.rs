@@ -18,24 +18,17 @@ use serde::{Deserialize, Serialize};
 
 use crate::backend::Port;
 
-/// The header row, in the order the writer emits it. The reader accepts the columns in any
-/// order and ignores extra columns, but requires all of these.
-pub const COLUMNS: [&str; 14] = [
-    "t_s",
-    "port",
-    "setpoint_deg",
-    "setpoint_dps",
-    "angle_deg",
-    "speed_dps",
-    "pwm_pct",
-    "actual_pwm_pct",
-    "battery_v",
-    "kp",
-    "ki",
-    "kd",
-    "hold",
-    "event",
-];
+/// The header row, in the order the writer emits it (the names of [`TABLE`]). The reader
+/// accepts the columns in any order and ignores extra columns, but requires all of these.
+pub const COLUMNS: [&str; 14] = {
+    let mut names = [""; 14];
+    let mut i = 0;
+    while i < names.len() {
+        names[i] = TABLE[i].name;
+        i += 1;
+    }
+    names
+};
 
 /// The value of [`Sidecar::format`] this version writes and reads.
 pub const SIDECAR_FORMAT: &str = "nxtscope-datalog/1";
@@ -45,22 +38,6 @@ const FLUSH_INTERVAL: Duration = Duration::from_secs(1);
 
 /// How many `_2`, `_3`, ... suffixes [`create_timestamped`] tries before giving up.
 const MAX_SUFFIX: u32 = 10_000;
-
-// Column indices into `COLUMNS`.
-const T_S: usize = 0;
-const PORT: usize = 1;
-const SETPOINT_DEG: usize = 2;
-const SETPOINT_DPS: usize = 3;
-const ANGLE_DEG: usize = 4;
-const SPEED_DPS: usize = 5;
-const PWM_PCT: usize = 6;
-const ACTUAL_PWM_PCT: usize = 7;
-const BATTERY_V: usize = 8;
-const KP: usize = 9;
-const KI: usize = 10;
-const KD: usize = 11;
-const HOLD: usize = 12;
-const EVENT: usize = 13;
 
 /// The values a datalog may hold: beyond them, no NXT motor (or battery) produced the
 /// value, so the writer refuses to write it and the reader refuses the file, naming the
@@ -87,20 +64,138 @@ pub mod limits {
     pub const MAX_LOG_BYTES: u64 = 2 << 30;
 }
 
-/// The limit `v` breaks in column `col`, as said in the error, if it breaks one.
-fn out_of_range(col: usize, v: f64) -> Option<&'static str> {
-    use limits::*;
-    let (ok, limit) = match col {
-        T_S => (v.abs() <= MAX_TIME_S, "|t| at most 1e9 s"),
-        SETPOINT_DEG | ANGLE_DEG => (v.abs() <= MAX_ANGLE_DEG, "|angle| at most 1e9 deg"),
-        SETPOINT_DPS | SPEED_DPS => (v.abs() <= MAX_SPEED_DPS, "|speed| at most 1e6 deg/s"),
-        PWM_PCT | ACTUAL_PWM_PCT => (v.abs() <= MAX_PWM_PCT, "|PWM| at most 100 %"),
-        BATTERY_V => ((0.0..=MAX_BATTERY_V).contains(&v), "0 to 1000 V"),
-        KP | KI | KD => (v.abs() <= MAX_GAIN, "|gain| at most 1e6"),
-        _ => (true, ""),
-    };
-    (!ok).then_some(limit)
+/// The range a number column's values must lie in, and how an error says it.
+#[derive(Debug, Clone, Copy)]
+struct Limit {
+    min: f64,
+    max: f64,
+    says: &'static str,
 }
+
+impl Limit {
+    /// `|v| <= max`.
+    const fn abs(max: f64, says: &'static str) -> Limit {
+        Limit {
+            min: -max,
+            max,
+            says,
+        }
+    }
+
+    /// The limit `v` (finite) breaks, as said in the error, if it breaks this one.
+    fn broken_by(self, v: f64) -> Option<&'static str> {
+        (!(self.min..=self.max).contains(&v)).then_some(self.says)
+    }
+}
+
+const TIME: Limit = Limit::abs(limits::MAX_TIME_S, "|t| at most 1e9 s");
+const ANGLE: Limit = Limit::abs(limits::MAX_ANGLE_DEG, "|angle| at most 1e9 deg");
+const SPEED: Limit = Limit::abs(limits::MAX_SPEED_DPS, "|speed| at most 1e6 deg/s");
+const PWM: Limit = Limit::abs(limits::MAX_PWM_PCT, "|PWM| at most 100 %");
+const BATTERY: Limit = Limit {
+    min: 0.0,
+    max: limits::MAX_BATTERY_V,
+    says: "0 to 1000 V",
+};
+const GAIN: Limit = Limit::abs(limits::MAX_GAIN, "|gain| at most 1e6");
+
+/// Where a column's value lives in a [`Sample`] (read it, set it) and what it may hold.
+#[derive(Clone, Copy)]
+enum Field {
+    /// A finite number within the limit, in every row.
+    Number(fn(&Sample) -> f64, fn(&mut Sample, f64), Limit),
+    /// A finite number within the limit, or an empty cell where it does not apply.
+    OptNumber(
+        fn(&Sample) -> Option<f64>,
+        fn(&mut Sample, Option<f64>),
+        Limit,
+    ),
+    /// The port letter.
+    Port(fn(&Sample) -> Port, fn(&mut Sample, Port)),
+    /// `0`/`1` (read also `true`/`false`).
+    Flag(fn(&Sample) -> bool, fn(&mut Sample, bool)),
+    /// Free text, quoted as CSV needs.
+    Text(fn(&Sample) -> &str, fn(&mut Sample, String)),
+}
+
+impl Field {
+    /// The number this column holds in `s`, if it is a number column and has one.
+    fn number(self, s: &Sample) -> Option<(f64, Limit)> {
+        match self {
+            Field::Number(get, _, limit) => Some((get(s), limit)),
+            Field::OptNumber(get, _, limit) => get(s).map(|v| (v, limit)),
+            Field::Port(..) | Field::Flag(..) | Field::Text(..) => None,
+        }
+    }
+}
+
+/// One column of the datalog: its name in the header and its field.
+#[derive(Clone, Copy)]
+struct Column {
+    name: &'static str,
+    field: Field,
+}
+
+/// The datalog's columns, in the order the writer emits them: the one place that names
+/// them, for the header ([`COLUMNS`]), the writer, the reader and the checks.
+const TABLE: [Column; 14] = [
+    Column {
+        name: "t_s",
+        field: Field::Number(|s| s.t_s, |s, v| s.t_s = v, TIME),
+    },
+    Column {
+        name: "port",
+        field: Field::Port(|s| s.port, |s, v| s.port = v),
+    },
+    Column {
+        name: "setpoint_deg",
+        field: Field::OptNumber(|s| s.setpoint_deg, |s, v| s.setpoint_deg = v, ANGLE),
+    },
+    Column {
+        name: "setpoint_dps",
+        field: Field::OptNumber(|s| s.setpoint_dps, |s, v| s.setpoint_dps = v, SPEED),
+    },
+    Column {
+        name: "angle_deg",
+        field: Field::Number(|s| s.angle_deg, |s, v| s.angle_deg = v, ANGLE),
+    },
+    Column {
+        name: "speed_dps",
+        field: Field::Number(|s| s.speed_dps, |s, v| s.speed_dps = v, SPEED),
+    },
+    Column {
+        name: "pwm_pct",
+        field: Field::Number(|s| s.pwm_pct, |s, v| s.pwm_pct = v, PWM),
+    },
+    Column {
+        name: "actual_pwm_pct",
+        field: Field::Number(|s| s.actual_pwm_pct, |s, v| s.actual_pwm_pct = v, PWM),
+    },
+    Column {
+        name: "battery_v",
+        field: Field::Number(|s| s.battery_v, |s, v| s.battery_v = v, BATTERY),
+    },
+    Column {
+        name: "kp",
+        field: Field::OptNumber(|s| s.kp, |s, v| s.kp = v, GAIN),
+    },
+    Column {
+        name: "ki",
+        field: Field::OptNumber(|s| s.ki, |s, v| s.ki = v, GAIN),
+    },
+    Column {
+        name: "kd",
+        field: Field::OptNumber(|s| s.kd, |s, v| s.kd = v, GAIN),
+    },
+    Column {
+        name: "hold",
+        field: Field::Flag(|s| s.hold, |s, v| s.hold = v),
+    },
+    Column {
+        name: "event",
+        field: Field::Text(|s| &s.event, |s, v| s.event = v),
+    },
+];
 
 /// One row of the datalog: the state of one motor port at one instant.
 #[derive(Debug, Clone, PartialEq)]
@@ -552,34 +647,23 @@ impl<W: Write> DatalogWriter<W> {
     /// buffered.
     pub fn write(&mut self, s: &Sample) -> Result<(), DatalogError> {
         let line = self.rows + 2;
-        let numbers = [
-            (T_S, Some(s.t_s)),
-            (SETPOINT_DEG, s.setpoint_deg),
-            (SETPOINT_DPS, s.setpoint_dps),
-            (ANGLE_DEG, Some(s.angle_deg)),
-            (SPEED_DPS, Some(s.speed_dps)),
-            (PWM_PCT, Some(s.pwm_pct)),
-            (ACTUAL_PWM_PCT, Some(s.actual_pwm_pct)),
-            (BATTERY_V, Some(s.battery_v)),
-            (KP, s.kp),
-            (KI, s.ki),
-            (KD, s.kd),
-        ];
-        for (col, value) in numbers {
-            let Some(v) = value else { continue };
+        for col in &TABLE {
+            let Some((v, limit)) = col.field.number(s) else {
+                continue;
+            };
             if !v.is_finite() {
                 return Err(DatalogError::NonFinite {
                     path: self.path.clone(),
                     line,
-                    column: COLUMNS[col],
+                    column: col.name,
                     value: v,
                 });
             }
-            if let Some(limit) = out_of_range(col, v) {
+            if let Some(limit) = limit.broken_by(v) {
                 return Err(DatalogError::OutOfRange {
                     path: self.path.clone(),
                     line,
-                    column: COLUMNS[col],
+                    column: col.name,
                     text: format!("{v:e}"),
                     limit,
                 });
@@ -587,22 +671,18 @@ impl<W: Write> DatalogWriter<W> {
         }
 
         let start = self.pending.len();
-        let mut port = [0u8; 4];
-        let port = s.port.letter().encode_utf8(&mut port);
-        self.number(s.t_s);
-        self.field(port.as_bytes());
-        self.opt_number(s.setpoint_deg);
-        self.opt_number(s.setpoint_dps);
-        self.number(s.angle_deg);
-        self.number(s.speed_dps);
-        self.number(s.pwm_pct);
-        self.number(s.actual_pwm_pct);
-        self.number(s.battery_v);
-        self.opt_number(s.kp);
-        self.opt_number(s.ki);
-        self.opt_number(s.kd);
-        self.field(if s.hold { b"1" } else { b"0" });
-        self.text_field(&s.event);
+        for col in &TABLE {
+            match col.field {
+                Field::Number(get, ..) => self.number(get(s)),
+                Field::OptNumber(get, ..) => self.opt_number(get(s)),
+                Field::Port(get, _) => {
+                    let mut port = [0u8; 4];
+                    self.field(get(s).letter().encode_utf8(&mut port).as_bytes());
+                }
+                Field::Flag(get, _) => self.field(if get(s) { b"1" } else { b"0" }),
+                Field::Text(get, _) => self.text_field(get(s)),
+            }
+        }
         // The last field has no comma after it: the row's end replaces it.
         if self.pending.len() > start {
             self.pending.pop();
@@ -1305,22 +1385,31 @@ fn decode_row(
         path: name,
         line,
     };
-    let sample = Sample {
-        t_s: row.number(T_S)?,
-        port: row.port(PORT)?,
-        setpoint_deg: row.opt_number(SETPOINT_DEG)?,
-        setpoint_dps: row.opt_number(SETPOINT_DPS)?,
-        angle_deg: row.number(ANGLE_DEG)?,
-        speed_dps: row.number(SPEED_DPS)?,
-        pwm_pct: row.number(PWM_PCT)?,
-        actual_pwm_pct: row.number(ACTUAL_PWM_PCT)?,
-        battery_v: row.number(BATTERY_V)?,
-        kp: row.opt_number(KP)?,
-        ki: row.opt_number(KI)?,
-        kd: row.opt_number(KD)?,
-        hold: row.flag(HOLD)?,
-        event: row.text(EVENT).to_string(),
+    let mut sample = Sample {
+        t_s: 0.0,
+        port: Port::A,
+        setpoint_deg: None,
+        setpoint_dps: None,
+        angle_deg: 0.0,
+        speed_dps: 0.0,
+        pwm_pct: 0.0,
+        actual_pwm_pct: 0.0,
+        battery_v: 0.0,
+        kp: None,
+        ki: None,
+        kd: None,
+        hold: false,
+        event: String::new(),
     };
+    for (col, c) in TABLE.iter().enumerate() {
+        match c.field {
+            Field::Number(_, set, limit) => set(&mut sample, row.number(col, limit)?),
+            Field::OptNumber(_, set, limit) => set(&mut sample, row.opt_number(col, limit)?),
+            Field::Port(_, set) => set(&mut sample, row.port(col)?),
+            Field::Flag(_, set) => set(&mut sample, row.flag(col)?),
+            Field::Text(_, set) => set(&mut sample, row.text(col).to_string()),
+        }
+    }
     if let Some(previous) = previous_t {
         if sample.t_s < previous {
             return Err(DatalogError::TimeBack {
@@ -1360,13 +1449,13 @@ impl Row<'_> {
         self.record.get(self.index[col]).map_or("", str::trim)
     }
 
-    fn opt_number(&self, col: usize) -> Result<Option<f64>, DatalogError> {
+    fn opt_number(&self, col: usize, limit: Limit) -> Result<Option<f64>, DatalogError> {
         let text = self.text(col);
         if text.is_empty() {
             return Ok(None);
         }
         match text.parse::<f64>() {
-            Ok(v) if v.is_finite() => match out_of_range(col, v) {
+            Ok(v) if v.is_finite() => match limit.broken_by(v) {
                 None => Ok(Some(v)),
                 Some(limit) => Err(DatalogError::OutOfRange {
                     path: self.path.to_path_buf(),
@@ -1385,8 +1474,8 @@ impl Row<'_> {
         }
     }
 
-    fn number(&self, col: usize) -> Result<f64, DatalogError> {
-        self.opt_number(col)?
+    fn number(&self, col: usize, limit: Limit) -> Result<f64, DatalogError> {
+        self.opt_number(col, limit)?
             .ok_or_else(|| DatalogError::MissingValue {
                 path: self.path.to_path_buf(),
                 line: self.line,
