@@ -93,13 +93,23 @@ impl std::ops::BitOr for ModeBits {
     }
 }
 
+/// The stock firmware's regulation period, in ms: `d_output.c` regulates when its 1 ms
+/// counter exceeds `REGULATION_TIME` (100), i.e. every 101 ms. A speed set-point of P %
+/// (`MotorSpeed`) is P encoder counts per period. The one definition: the firmware model
+/// ([`nxt::firmware::REGULATION_TIME`]) and the simulator's regulator
+/// ([`sim::FirmwareRegulator`]) derive theirs from it.
+pub const REGULATION_PERIOD_MS: u32 = 101;
+
+/// [`REGULATION_PERIOD_MS`] in seconds (0.101 s).
+pub const REGULATION_PERIOD_S: f64 = REGULATION_PERIOD_MS as f64 / 1000.0;
+
 /// The firmware's regulation modes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum RegulationMode {
     /// No regulation: the power is applied as PWM directly.
     #[default]
     Idle = 0,
-    /// The firmware's speed regulator (101 ms period, integer PID).
+    /// The firmware's speed regulator ([`REGULATION_PERIOD_MS`], integer PID).
     MotorSpeed = 1,
     /// Two motors kept in step by the firmware.
     MotorSync = 2,

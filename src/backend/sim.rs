@@ -29,8 +29,8 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 
 use super::{
-    Backend, BackendError, BackendInfo, ModeBits, OutputCommand, Port, PortState, RegulationMode,
-    RunState,
+    Backend, BackendError, BackendInfo, ModeBits, OutputCommand, Port, PortState,
+    REGULATION_PERIOD_MS, RegulationMode, RunState,
 };
 
 /// The simulator's integration step, in seconds (1 ms, the firmware's cycle).
@@ -300,9 +300,6 @@ impl Default for FirmwareRegulator {
 }
 
 impl FirmwareRegulator {
-    /// The regulation period: the firmware runs it when its 1 ms counter exceeds 100.
-    pub const PERIOD_MS: u32 = 101;
-
     /// Restart from rest at encoder count `count` (keeps the gains).
     pub fn restart(&mut self, count: i32) {
         self.counter = 0;
@@ -315,7 +312,7 @@ impl FirmwareRegulator {
     /// regulation period ran in this cycle.
     pub fn tick_1ms(&mut self, count: i32, target_pct: i8) -> Option<(i8, bool)> {
         self.counter += 1;
-        if self.counter < Self::PERIOD_MS {
+        if self.counter < REGULATION_PERIOD_MS {
             return None;
         }
         self.counter = 0;

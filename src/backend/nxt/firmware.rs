@@ -36,8 +36,8 @@
 //!   ever: the stock firmware has no stall time-out, and neither has this model.
 
 use super::codec::{MotorBlock, iomap};
-use crate::backend::Port;
 use crate::backend::sim::FirmwareRegulator;
+use crate::backend::{Port, REGULATION_PERIOD_MS};
 
 /// Size of the output module's IO map (`sizeof(IOMAPOUTPUT)` on the ARM: three 32-byte
 /// `OUTPUT` blocks, the `PwnFreq` byte, padding to a multiple of 4).
@@ -87,9 +87,9 @@ const MAX_CAPTURE_COUNT: i32 = 100;
 const INPUT_SCALE_FACTOR: i32 = 100;
 /// `MAX_COUNT_TO_RUN` (`d_output.c`): a run-forever TachoCount past this restarts at 0.
 const MAX_COUNT_TO_RUN: i32 = 10_000_000;
-/// `REGULATION_TIME` (`d_output.c`, 1.29): the regulation runs when its 1 ms counter
-/// exceeds this.
-pub const REGULATION_TIME: u8 = 100;
+/// `REGULATION_TIME` (`d_output.c`, 1.29, 100): the regulation runs when its 1 ms counter
+/// exceeds this (so it runs every [`REGULATION_PERIOD_MS`] ms).
+pub const REGULATION_TIME: u8 = (REGULATION_PERIOD_MS - 1) as u8;
 /// `REG_CONST_DIV` (`d_output.h`): the IO map's P/I/D parameters are divided by this.
 const REG_CONST_DIV: i32 = 32;
 
