@@ -49,6 +49,12 @@ pub const MAX_ZETA: f64 = 20.0;
 /// a few counts of encoder noise or a stalled motor carry no model.
 pub const MIN_TRAVEL_DEG: f64 = 3.0;
 
+/// Paper 000's position model (6), `3920 / (s (s² + 90 s + 2025))` rad/V, as continuous
+/// (num, den) in descending powers of s: a [`PositionModel`] of K = 3920/2025 rad/s/V,
+/// ωn = 45 rad/s, ζ = 1, and the model a figure or the TUI uses where no model was
+/// identified or given.
+pub const PAPER_MODEL: ([f64; 1], [f64; 4]) = ([3920.0], [1.0, 90.0, 2025.0, 0.0]);
+
 /// The time at which paper 000 reads its first gain estimate `K0 = θ(t)/(t·V)`, in s.
 pub const PAPER_K0_TIME_S: f64 = 2.0;
 

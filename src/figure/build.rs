@@ -10,17 +10,13 @@ use super::{
 };
 use crate::backend::Port;
 use crate::control::design;
-use crate::control::ident::{self, Zeta};
+use crate::control::ident::{self, PAPER_MODEL, Zeta};
 use crate::control::lti::{self, Tf};
 use crate::control::metrics::{self, DesignSpec};
 use crate::control::pid::PidGains;
 use crate::control::relay;
 use crate::datalog::{Sample, Sidecar};
 use crate::experiment::{CrossCoupledConfig, CrossCoupledExperiment, SpeedDifference};
-
-/// Paper 000's position model (6), `3920 / (s (s² + 90 s + 2025))` rad/V: the model when
-/// neither the log nor the command line names one.
-pub const PAPER_MODEL: ([f64; 1], [f64; 4]) = ([3920.0], [1.0, 90.0, 2025.0, 0.0]);
 
 /// What a run was, beyond its samples: the experiment, its settings and its results.
 #[derive(Debug, Clone, PartialEq)]
