@@ -18,7 +18,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::backend::Port;
 
-/// The header row, in the order the writer emits it (the names of [`TABLE`]). The reader
+/// The header row, in the order the writer emits it (the names of `TABLE`). The reader
 /// accepts the columns in any order and ignores extra columns, but requires all of these.
 pub const COLUMNS: [&str; 14] = {
     let mut names = [""; 14];
