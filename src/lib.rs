@@ -1,15 +1,32 @@
 //! nxtscope: a terminal oscilloscope and PID tuner for LEGO Mindstorms NXT motors.
 //!
-//! The crate is layered so that dependencies point down only:
+//! The crate is layered. Every module is listed here above the modules it uses, and the
+//! rule is that dependencies point down only: a module imports from modules below it in
+//! this list, never from one above it.
 //!
-//! - [`cli`]: the command line (clap); turns arguments into runs and prints results.
+//! - [`cli`]: the command line (clap): turns arguments into runs, offline computations
+//!   and figures, prints the results, and starts the TUI.
+//! - [`tui`]: the terminal user interface (ratatui): the live scope and tuner over a
+//!   running engine, and the replay of a saved datalog.
+//! - [`figure`]: the lab-report figures (plotters, PNG or SVG) of a run's samples and of
+//!   a model's Bode plot.
 //! - [`engine`]: the fixed-rate loop that connects a backend to an experiment, owns the
 //!   clock (virtual or real), keeps timing statistics and fans samples out.
 //! - [`experiment`]: the lab procedures as state machines (measurement in, actuation out).
-//! - [`control`]: pure numerics (PID, ...), with no I/O and no clock.
-//! - [`backend`]: the "brick with motors" trait and its implementations (the simulator).
+//! - [`import`]: other tools' CSV datalogs (NXC, ROBOTC, a spreadsheet) read as samples,
+//!   their units converted.
 //! - [`datalog`]: the CSV datalog schema, its streaming writer, its reader, and the JSON
 //!   sidecar.
+//! - [`backend`]: the "brick with motors" trait and its implementations: the simulator,
+//!   an NXT over USB or Bluetooth serial, and the virtual brick that speaks the NXT
+//!   protocol.
+//! - [`control`]: pure numerics (PID, step metrics, tuning rules, relay analysis, LTI
+//!   models, identification, design), with no I/O and no clock.
+//! - [`stats`]: small statistics (percentiles) shared by every layer.
+//!
+//! Only [`cli`] and [`tui`] see a terminal, only [`engine`] owns a clock, and [`control`]
+//! and [`stats`] import nothing from the crate. One import runs up today: [`backend`]
+//! reads the engine's default period ([`engine::DEFAULT_PERIOD_S`]).
 
 pub mod backend;
 pub mod cli;

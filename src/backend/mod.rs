@@ -1,11 +1,13 @@
 //! What any brick offers, whatever it is made of: the [`Backend`] trait (read a motor
 //! port, set an output, reset the tacho count, read the battery, stop everything), the
 //! NXT's own vocabulary for outputs (ports, mode bits, regulation modes, run states, with
-//! the firmware's numeric values), and the implementations. Today that is [`sim`], the
-//! simulated NXT motor that is the default backend; the USB and Bluetooth bricks implement
-//! the same trait, so every experiment runs on any of them unchanged. A `replay:FILE`
-//! [`BackendSpec`] names a saved datalog instead, which only the TUI plays
-//! (`tui::replay`).
+//! the firmware's numeric values), and the implementations: [`sim`], the simulated NXT
+//! motor that is the default backend, and [`nxt`], a real NXT brick on USB or over
+//! Bluetooth serial (and the virtual brick, `nxtscope emulate`, that speaks the NXT
+//! protocol on a pseudo-terminal with the simulated motors behind it). Every one
+//! implements the same trait, so every experiment runs on any of them unchanged; [`link`]
+//! checks that a brick's link can hold the control period. A `replay:FILE` [`BackendSpec`]
+//! names a saved datalog instead, which only the TUI plays (`tui::replay`).
 
 pub mod link;
 pub mod nxt;

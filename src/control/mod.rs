@@ -1,8 +1,9 @@
-//! Pure control numerics: the discrete PID controller, step-response metrics, the
-//! ultimate-gain tuning rules, the relay (Åström–Hägglund) limit-cycle analysis, linear
-//! time-invariant models (transfer functions, state space, ZOH discretisation, frequency
-//! response, margins), system identification from a step, and model-based PID design; step metrics of a stream of
-//! samples in constant memory.
+//! Pure control numerics: the discrete PID controller ([`pid`]), step-response metrics
+//! ([`metrics`], and of a stream of samples in constant memory, [`step_stream`]), the
+//! ultimate-gain tuning rules ([`tuning`]), the relay (Åström–Hägglund) limit-cycle
+//! analysis ([`relay`]), linear time-invariant models ([`lti`]: transfer functions, state
+//! space, ZOH discretisation, frequency response, margins), system identification from a
+//! step ([`ident`]), and model-based PID design ([`design`]).
 //! Nothing here sees a clock, a file or a terminal: every routine takes times and
 //! measurements as arguments, so the same code runs in the TUI, headless, in virtual
 //! time and against a real brick. Each routine's doc comment states its definition and
