@@ -729,14 +729,53 @@ fn style(color: Rgb, width: u32, sc: &Scale) -> ShapeStyle {
     color.rgb().stroke_width(sc.stroke(width))
 }
 
+/// One panel: its y range, its chart and mesh, then what it shows in the order it is
+/// layered (bands, rules, lines, spans, markers), and its legend last.
 fn draw_panel<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     panel: &Panel,
-    (x0, x1): (f64, f64),
+    x: (f64, f64),
     log_x: bool,
     sc: &Scale,
     last: bool,
 ) -> Result<(), FigureError> {
+    let y = panel_y_range(panel, x, log_x);
+    let mut chart = panel_chart(area, panel, x, y, log_x, sc, last)?;
+    let frame = Frame {
+        x,
+        y,
+        log_x,
+        clip: ClipBox::around(x, y),
+        sc,
+    };
+    draw_bands(&mut chart, panel, &frame)?;
+    draw_rules_and_lines(&mut chart, panel, &frame)?;
+    let font = TextStyle::from((FONT, sc.px(22.0)).into_font());
+    draw_spans(&mut chart, panel, &frame, &font)?;
+    draw_markers(&mut chart, panel, &frame, &font)?;
+    draw_legend(&mut chart, panel, sc)
+}
+
+/// A panel's axes as its drawing phases see them: the x and y ranges (x as drawn, log10
+/// on a logarithmic axis), the clip box around them, and the figure's scale.
+struct Frame<'s> {
+    x: (f64, f64),
+    y: (f64, f64),
+    log_x: bool,
+    clip: ClipBox,
+    sc: &'s Scale,
+}
+
+impl Frame<'_> {
+    /// x as drawn (see [`x_axis`]).
+    fn tx(&self, x: f64) -> Option<f64> {
+        x_axis(x, self.log_x)
+    }
+}
+
+/// The panel's y range: the one it asks for, or what its lines (inside the x range),
+/// bands, rules, spans and markers reach, padded.
+fn panel_y_range(panel: &Panel, (x0, x1): (f64, f64), log_x: bool) -> (f64, f64) {
     let tx = |x: f64| x_axis(x, log_x);
     let ys = panel
         .lines
@@ -751,10 +790,23 @@ fn draw_panel<DB: DrawingBackend>(
         .chain(panel.y_rules.iter().map(|r| r.at))
         .chain(panel.spans.iter().map(|s| s.y))
         .chain(panel.markers.iter().map(|m| m.y));
-    let (y0, y1) = match panel.y_range {
+    match panel.y_range {
         Some((lo, hi)) => axis_range(lo, hi, false),
         None => padded(ys, true).unwrap_or((-1.0, 1.0)),
-    };
+    }
+}
+
+/// The panel's chart on `area`, its mesh drawn: tick labels, the y label, and the x
+/// label under the last panel only.
+fn panel_chart<'a, DB: DrawingBackend + 'a>(
+    area: &'a DrawingArea<DB, Shift>,
+    panel: &Panel,
+    (x0, x1): (f64, f64),
+    (y0, y1): (f64, f64),
+    log_x: bool,
+    sc: &Scale,
+    last: bool,
+) -> Result<Chart<'a, DB>, FigureError> {
     let mut chart = ChartBuilder::on(area)
         .margin_left(sc.px(20.0))
         .margin_right(sc.px(40.0))
@@ -792,50 +844,64 @@ fn draw_panel<DB: DrawingBackend>(
         mesh.x_desc(&panel.x_label);
     }
     mesh.draw().map_err(draw_err)?;
-    let clip = ClipBox::around((x0, x1), (y0, y1));
+    Ok(chart)
+}
 
-    let legend_box = |c: RGBColor, filled: bool| {
-        let s = sc.px(10.0) as i32;
-        move |(x, y): (i32, i32)| {
-            let st = if filled {
-                c.mix(0.35).filled()
-            } else {
-                c.stroke_width(3)
-            };
-            Rectangle::new([(x, y - s / 2), (x + 2 * s, y + s / 2)], st)
-        }
-    };
-    for b in &panel.x_bands {
-        let (Some(a), Some(z)) = (tx(b.from), tx(b.to)) else {
-            continue;
+/// A band's legend entry: a box `side` pixels high, filled or outlined.
+fn legend_box(
+    c: RGBColor,
+    filled: bool,
+    side: i32,
+) -> impl Fn((i32, i32)) -> Rectangle<(i32, i32)> {
+    move |(x, y): (i32, i32)| {
+        let st = if filled {
+            c.mix(0.35).filled()
+        } else {
+            c.stroke_width(3)
         };
+        Rectangle::new([(x, y - side / 2), (x + 2 * side, y + side / 2)], st)
+    }
+}
+
+/// The shaded bands: across x (a time span) first, then across y (a tolerance).
+fn draw_bands<'a, DB: DrawingBackend + 'a>(
+    chart: &mut Chart<'a, DB>,
+    panel: &Panel,
+    f: &Frame<'_>,
+) -> Result<(), FigureError> {
+    let ((x0, x1), (y0, y1), clip) = (f.x, f.y, f.clip);
+    let side = f.sc.px(10.0) as i32;
+    let x_bands = panel.x_bands.iter().filter_map(|b| {
+        let (a, z) = (f.tx(b.from)?, f.tx(b.to)?);
+        Some((b, (a.max(x0), y0), (z.min(x1), y1)))
+    });
+    let y_bands = panel.y_bands.iter().map(|b| (b, (x0, b.from), (x1, b.to)));
+    for (b, from, to) in x_bands.chain(y_bands) {
         let c = b.color.rgb();
         let s = chart
             .draw_series(std::iter::once(Rectangle::new(
-                [clip.clamp((a.max(x0), y0)), clip.clamp((z.min(x1), y1))],
+                [clip.clamp(from), clip.clamp(to)],
                 c.mix(0.22).filled(),
             )))
             .map_err(draw_err)?;
         if !b.label.is_empty() {
-            s.label(&b.label).legend(legend_box(c, true));
+            s.label(&b.label).legend(legend_box(c, true, side));
         }
     }
-    for b in &panel.y_bands {
-        let c = b.color.rgb();
-        let s = chart
-            .draw_series(std::iter::once(Rectangle::new(
-                [clip.clamp((x0, b.from)), clip.clamp((x1, b.to))],
-                c.mix(0.22).filled(),
-            )))
-            .map_err(draw_err)?;
-        if !b.label.is_empty() {
-            s.label(&b.label).legend(legend_box(c, true));
-        }
-    }
+    Ok(())
+}
+
+/// The rules (vertical, then horizontal) as lines across the panel, then the lines.
+fn draw_rules_and_lines<'a, DB: DrawingBackend + 'a>(
+    chart: &mut Chart<'a, DB>,
+    panel: &Panel,
+    f: &Frame<'_>,
+) -> Result<(), FigureError> {
+    let ((x0, x1), (y0, y1)) = (f.x, f.y);
     let rules = panel
         .x_rules
         .iter()
-        .filter_map(|r| tx(r.at).map(|x| (r, vec![(x, y0), (x, y1)])))
+        .filter_map(|r| f.tx(r.at).map(|x| (r, vec![(x, y0), (x, y1)])))
         .chain(
             panel
                 .y_rules
@@ -850,22 +916,32 @@ fn draw_panel<DB: DrawingBackend>(
             stroke: r.stroke,
             width: 2,
         };
-        draw_line(&mut chart, &line, sc, Some)?;
+        draw_line(chart, &line, f.sc, Some)?;
     }
     for l in &panel.lines {
         // Only what is inside the x range (plus the point just past it).
-        draw_line(&mut chart, l, sc, |x| {
-            tx(x).filter(|x| *x <= x1 + (x1 - x0) * 0.01)
+        draw_line(chart, l, f.sc, |x| {
+            f.tx(x).filter(|x| *x <= x1 + (x1 - x0) * 0.01)
         })?;
     }
-    let font = TextStyle::from((FONT, sc.px(22.0)).into_font());
+    Ok(())
+}
+
+/// The spans: a horizontal bar with end ticks, its label centred above it.
+fn draw_spans<'a, DB: DrawingBackend + 'a>(
+    chart: &mut Chart<'a, DB>,
+    panel: &Panel,
+    f: &Frame<'_>,
+    font: &TextStyle<'_>,
+) -> Result<(), FigureError> {
+    let (y0, y1) = f.y;
     for s in &panel.spans {
-        let (Some(a), Some(z)) = (tx(s.x0), tx(s.x1)) else {
+        let (Some(a), Some(z)) = (f.tx(s.x0), f.tx(s.x1)) else {
             continue;
         };
-        let st = style(s.color, 2, sc);
+        let st = style(s.color, 2, f.sc);
         let tick = 0.025 * (y1 - y0);
-        let ((a, y), (z, _)) = (clip.clamp((a, s.y)), clip.clamp((z, s.y)));
+        let ((a, y), (z, _)) = (f.clip.clamp((a, s.y)), f.clip.clamp((z, s.y)));
         chart
             .draw_series([
                 PathElement::new(vec![(a, y), (z, y)], st),
@@ -883,11 +959,21 @@ fn draw_panel<DB: DrawingBackend>(
             )))
             .map_err(draw_err)?;
     }
+    Ok(())
+}
+
+/// The markers: a dot each, with its legend entry and its note on a card.
+fn draw_markers<'a, DB: DrawingBackend + 'a>(
+    chart: &mut Chart<'a, DB>,
+    panel: &Panel,
+    f: &Frame<'_>,
+    font: &TextStyle<'_>,
+) -> Result<(), FigureError> {
     for m in &panel.markers {
-        let Some(x) = tx(m.x) else { continue };
-        let (x, my) = clip.clamp((x, m.y));
+        let Some(x) = f.tx(m.x) else { continue };
+        let (x, my) = f.clip.clamp((x, m.y));
         let c = m.color.rgb();
-        let r = sc.px(8.0);
+        let r = f.sc.px(8.0);
         let s = chart
             .draw_series(std::iter::once(Circle::new((x, my), r, c.filled())))
             .map_err(draw_err)?;
@@ -896,51 +982,73 @@ fn draw_panel<DB: DrawingBackend>(
                 .legend(move |(x, y)| Circle::new((x + r as i32, y), r, c.filled()));
         }
         if !m.note.is_empty() {
-            // On a white card below and to the right of the point, so that no curve runs
-            // through the text.
-            let (tw, th) = chart
-                .plotting_area()
-                .estimate_text_size(&m.note, &font)
-                .map_err(draw_err)?;
-            let (tw, th) = (tw as i32, th as i32);
-            let (dx, dy, pad) = (r as i32 + 6, r as i32 + 4, 4);
-            let card = EmptyElement::at((x, my))
-                + Rectangle::new(
-                    [(dx - pad, dy - pad), (dx + tw + pad, dy + th + pad)],
-                    WHITE.mix(0.85).filled(),
-                )
-                + Text::new(
-                    m.note.clone(),
-                    (dx, dy),
-                    font.clone().color(&c).pos(Pos::new(HPos::Left, VPos::Top)),
-                );
-            chart.draw_series(std::iter::once(card)).map_err(draw_err)?;
+            draw_note(chart, &m.note, (x, my), r, c, font)?;
         }
     }
+    Ok(())
+}
+
+/// A marker's note, on a white card below and to the right of the point (of radius `r`
+/// pixels), so that no curve runs through the text.
+fn draw_note<'a, DB: DrawingBackend + 'a>(
+    chart: &mut Chart<'a, DB>,
+    note: &str,
+    at: (f64, f64),
+    r: u32,
+    c: RGBColor,
+    font: &TextStyle<'_>,
+) -> Result<(), FigureError> {
+    let (tw, th) = chart
+        .plotting_area()
+        .estimate_text_size(note, font)
+        .map_err(draw_err)?;
+    let (tw, th) = (tw as i32, th as i32);
+    let (dx, dy, pad) = (r as i32 + 6, r as i32 + 4, 4);
+    let card = EmptyElement::at(at)
+        + Rectangle::new(
+            [(dx - pad, dy - pad), (dx + tw + pad, dy + th + pad)],
+            WHITE.mix(0.85).filled(),
+        )
+        + Text::new(
+            note.to_string(),
+            (dx, dy),
+            font.clone().color(&c).pos(Pos::new(HPos::Left, VPos::Top)),
+        );
+    chart.draw_series(std::iter::once(card)).map_err(draw_err)?;
+    Ok(())
+}
+
+/// The legend of everything labelled, where the panel asks for it; none if nothing is.
+fn draw_legend<'a, DB: DrawingBackend + 'a>(
+    chart: &mut Chart<'a, DB>,
+    panel: &Panel,
+    sc: &Scale,
+) -> Result<(), FigureError> {
     let has_labels = panel.lines.iter().any(|l| !l.label.is_empty())
         || panel.x_bands.iter().any(|b| !b.label.is_empty())
         || panel.y_bands.iter().any(|b| !b.label.is_empty())
         || panel.x_rules.iter().any(|r| !r.label.is_empty())
         || panel.y_rules.iter().any(|r| !r.label.is_empty())
         || panel.markers.iter().any(|m| !m.label.is_empty());
-    if has_labels {
-        let pos = match panel.legend {
-            LegendAt::UpperRight => SeriesLabelPosition::UpperRight,
-            LegendAt::LowerRight => SeriesLabelPosition::LowerRight,
-            LegendAt::UpperLeft => SeriesLabelPosition::UpperLeft,
-            LegendAt::LowerLeft => SeriesLabelPosition::LowerLeft,
-        };
-        chart
-            .configure_series_labels()
-            .position(pos)
-            .margin(sc.px(12.0))
-            .legend_area_size(sc.px(40.0))
-            .label_font((FONT, sc.px(22.0)))
-            .background_style(WHITE.mix(0.9))
-            .border_style(RGBColor(120, 120, 120))
-            .draw()
-            .map_err(draw_err)?;
+    if !has_labels {
+        return Ok(());
     }
+    let pos = match panel.legend {
+        LegendAt::UpperRight => SeriesLabelPosition::UpperRight,
+        LegendAt::LowerRight => SeriesLabelPosition::LowerRight,
+        LegendAt::UpperLeft => SeriesLabelPosition::UpperLeft,
+        LegendAt::LowerLeft => SeriesLabelPosition::LowerLeft,
+    };
+    chart
+        .configure_series_labels()
+        .position(pos)
+        .margin(sc.px(12.0))
+        .legend_area_size(sc.px(40.0))
+        .label_font((FONT, sc.px(22.0)))
+        .background_style(WHITE.mix(0.9))
+        .border_style(RGBColor(120, 120, 120))
+        .draw()
+        .map_err(draw_err)?;
     Ok(())
 }
 
