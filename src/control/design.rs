@@ -533,163 +533,216 @@ pub fn design_pid_with(
     target: &DesignTarget,
     options: &DesignOptions,
 ) -> Result<Design, DesignError> {
-    let ts = plant.ts_s().ok_or(DesignError::ContinuousPlant)?;
-    if plant.num().iter().all(|&c| c == 0.0) {
-        return Err(DesignError::ZeroPlant);
-    }
-    let bad = |field, value, requirement| {
-        Err(DesignError::BadTarget {
-            field,
-            value,
-            requirement,
-        })
-    };
-    let tr = target.max_rise_time_s;
-    if !(tr.is_finite() && tr > 0.0) {
-        return bad("rise time (--rise, s)", tr, "finite and > 0");
-    }
-    let os = target.max_overshoot_pct;
-    if !(os.is_finite() && os >= 0.0) {
-        return bad("overshoot (--overshoot, %)", os, "finite and >= 0");
-    }
-    if let Some(st) = target.max_settling_time_s
-        && !(st.is_finite() && st > 0.0)
-    {
-        return bad("settling time (--settling, s)", st, "finite and > 0");
-    }
-    let tf = options.derivative_filter_s;
-    if !(tf.is_finite() && tf >= 0.0) {
-        return bad("derivative_filter_s (s)", tf, "finite and >= 0");
-    }
-    if tr < 2.0 * ts {
-        return Err(DesignError::RiseBelowSampling {
-            max_rise_time_s: tr,
-            ts_s: ts,
-            min_s: 2.0 * ts,
-        });
-    }
-
-    let t_sim_s = 5f64
-        .max(10.0 * tr)
-        .max(2.0 * target.max_settling_time_s.unwrap_or(0.0));
-    let spec = Spec {
-        target: *target,
-        ts_s: ts,
-        tf_s: tf,
-        t_sim_s,
-    };
-
-    let integrating = plant.dc_gain().is_infinite();
-    let mut alphas = Vec::new();
-    if integrating && !options.require_integral {
-        alphas.push(f64::INFINITY);
-    }
-    alphas.extend([40.0, 20.0, 10.0, 5.0]);
-    if !integrating {
-        alphas.extend([3.0, 2.0]);
-    }
-    let w_hi = (15.0 / tr).min(0.6 * std::f64::consts::PI / ts);
-    let w_lo = (0.5 / tr).min(w_hi / 10.0);
-    let n_w = 30;
-    let wcs: Vec<f64> = (0..n_w)
-        .map(|i| w_lo * (w_hi / w_lo).powf(i as f64 / (n_w - 1) as f64))
-        .collect();
-    let pms: Vec<f64> = (0..13).map(|i| 30.0 + 5.0 * i as f64).collect();
-
-    let mut feasible: Vec<Candidate> = Vec::new();
-    let mut best_bad: Option<(f64, Candidate)> = None;
-    let mut simulated = 0usize;
-    for &alpha in &alphas {
-        for &pm in &pms {
-            for &wc in &wcs {
-                let Some(c) = evaluate(plant, &spec, wc, pm, alpha) else {
-                    continue;
-                };
-                simulated += 1;
-                if c.stable && c.info.as_ref().is_some_and(|i| spec.meets(i)) {
-                    feasible.push(c);
-                } else {
-                    let v = spec.violation(&c);
-                    if best_bad.as_ref().is_none_or(|(bv, _)| v < *bv) {
-                        best_bad = Some((v, c));
-                    }
-                }
-            }
+    let spec = Spec::checked(plant, target, options)?;
+    let mut search = Search::run(plant, &spec, options);
+    for rank in 0..search.feasible.len() {
+        let mut chosen = search.feasible[rank].clone();
+        if rank == 0 {
+            chosen = refine(plant, &spec, chosen, &mut search.simulated);
+        }
+        if let Some(design) = accept(plant, &spec, &chosen, search.simulated)? {
+            return Ok(design);
         }
     }
-    let key = |c: &Candidate| {
-        let os = c.info.map_or(f64::INFINITY, |i| i.overshoot_pct);
-        (-(c.pm * 100.0).round(), (os * 100.0).round(), c.wc)
-    };
-    feasible.sort_by(|a, b| {
-        let (ka, kb) = (key(a), key(b));
-        ka.0.total_cmp(&kb.0)
-            .then(ka.1.total_cmp(&kb.1))
-            .then(ka.2.total_cmp(&kb.2))
-    });
-
-    for (rank, cand) in feasible.iter().enumerate() {
-        let mut chosen = cand.clone();
-        // Refinement: the largest feasible φm below the next grid value (first choice only).
-        if rank == 0 && chosen.pm < 90.0 {
-            let (mut lo, mut hi) = (chosen.pm, chosen.pm + 5.0);
-            for _ in 0..6 {
-                let mid = 0.5 * (lo + hi);
-                match evaluate(plant, &spec, chosen.wc, mid, chosen.alpha) {
-                    Some(c) if c.stable && c.info.as_ref().is_some_and(|i| spec.meets(i)) => {
-                        lo = mid;
-                        chosen = c;
-                    }
-                    _ => hi = mid,
-                }
-                simulated += 1;
-            }
-        }
-        let loop_tf = chosen.controller.series(plant)?;
-        let m = margins(&loop_tf)?;
-        let gm_ok = m.gain_margin.is_none_or(|g| g > 1.0);
-        let pm_ok = m.phase_margin_deg.is_some_and(|p| p > 0.0);
-        let Some(info) = chosen.info else { continue };
-        if !(gm_ok && pm_ok) {
-            continue;
-        }
-        let ti = if chosen.alpha.is_finite() {
-            format!("Ti = {}/ωc", chosen.alpha)
-        } else {
-            "no integral (the plant integrates)".to_string()
-        };
-        let method = format!(
-            "loop shaping at the gain crossover (|L| = 1, ∠L = −180° + φm at ωc), standard-form \
-             {} with {ti}, Td and kp solved from the phase and magnitude conditions; \
-             ωc = {:.3} rad/s, φm = {:.2}°, Tf = {} s; chosen by simulating {simulated} \
-             closed-loop unit steps over {} s at Ts = {} s",
-            chosen.kind(),
-            chosen.wc,
-            chosen.pm,
-            tf,
-            t_sim_s,
-            ts
-        );
-        return Ok(Design {
-            gains_model_units: chosen.gains,
-            derivative_filter_s: tf,
-            controller: chosen.controller.clone(),
-            predicted: info,
-            margins: m,
-            crossover_rad_s: chosen.wc,
-            target_phase_margin_deg: chosen.pm,
-            method,
-        });
-    }
-    let best = match best_bad {
+    let best = match search.best_bad {
         Some((_, c)) => c.describe(),
-        None if feasible.is_empty() => "nothing: no candidate could be shaped".into(),
+        None if search.feasible.is_empty() => "nothing: no candidate could be shaped".into(),
         None => "candidates meeting the step spec, but none with positive margins".into(),
     };
     Err(DesignError::SpecNotMet {
         spec: spec.describe(),
         best,
     })
+}
+
+impl Spec {
+    /// The design's spec, once the plant (discrete, not zero) and the target and options
+    /// (see [`design_pid_with`]'s errors) are checked; the step is simulated for
+    /// `max(5 s, 10·max_rise, 2·max_settling)`.
+    fn checked(
+        plant: &Tf,
+        target: &DesignTarget,
+        options: &DesignOptions,
+    ) -> Result<Spec, DesignError> {
+        let ts = plant.ts_s().ok_or(DesignError::ContinuousPlant)?;
+        if plant.num().iter().all(|&c| c == 0.0) {
+            return Err(DesignError::ZeroPlant);
+        }
+        let bad = |field, value, requirement| {
+            Err(DesignError::BadTarget {
+                field,
+                value,
+                requirement,
+            })
+        };
+        let tr = target.max_rise_time_s;
+        if !(tr.is_finite() && tr > 0.0) {
+            return bad("rise time (--rise, s)", tr, "finite and > 0");
+        }
+        let os = target.max_overshoot_pct;
+        if !(os.is_finite() && os >= 0.0) {
+            return bad("overshoot (--overshoot, %)", os, "finite and >= 0");
+        }
+        if let Some(st) = target.max_settling_time_s
+            && !(st.is_finite() && st > 0.0)
+        {
+            return bad("settling time (--settling, s)", st, "finite and > 0");
+        }
+        let tf = options.derivative_filter_s;
+        if !(tf.is_finite() && tf >= 0.0) {
+            return bad("derivative_filter_s (s)", tf, "finite and >= 0");
+        }
+        if tr < 2.0 * ts {
+            return Err(DesignError::RiseBelowSampling {
+                max_rise_time_s: tr,
+                ts_s: ts,
+                min_s: 2.0 * ts,
+            });
+        }
+        let t_sim_s = 5f64
+            .max(10.0 * tr)
+            .max(2.0 * target.max_settling_time_s.unwrap_or(0.0));
+        Ok(Spec {
+            target: *target,
+            ts_s: ts,
+            tf_s: tf,
+            t_sim_s,
+        })
+    }
+}
+
+/// The grid search of [`design_pid_with`] (step 2): the feasible candidates, best first,
+/// the closest infeasible one, and how many closed loops were simulated.
+struct Search {
+    feasible: Vec<Candidate>,
+    best_bad: Option<(f64, Candidate)>,
+    simulated: usize,
+}
+
+impl Search {
+    fn run(plant: &Tf, spec: &Spec, options: &DesignOptions) -> Search {
+        let (tr, ts) = (spec.target.max_rise_time_s, spec.ts_s);
+        let integrating = plant.dc_gain().is_infinite();
+        let mut alphas = Vec::new();
+        if integrating && !options.require_integral {
+            alphas.push(f64::INFINITY);
+        }
+        alphas.extend([40.0, 20.0, 10.0, 5.0]);
+        if !integrating {
+            alphas.extend([3.0, 2.0]);
+        }
+        let w_hi = (15.0 / tr).min(0.6 * std::f64::consts::PI / ts);
+        let w_lo = (0.5 / tr).min(w_hi / 10.0);
+        let n_w = 30;
+        let wcs: Vec<f64> = (0..n_w)
+            .map(|i| w_lo * (w_hi / w_lo).powf(i as f64 / (n_w - 1) as f64))
+            .collect();
+        let pms: Vec<f64> = (0..13).map(|i| 30.0 + 5.0 * i as f64).collect();
+
+        let mut s = Search {
+            feasible: Vec::new(),
+            best_bad: None,
+            simulated: 0,
+        };
+        for &alpha in &alphas {
+            for &pm in &pms {
+                for &wc in &wcs {
+                    let Some(c) = evaluate(plant, spec, wc, pm, alpha) else {
+                        continue;
+                    };
+                    s.simulated += 1;
+                    if c.stable && c.info.as_ref().is_some_and(|i| spec.meets(i)) {
+                        s.feasible.push(c);
+                    } else {
+                        let v = spec.violation(&c);
+                        if s.best_bad.as_ref().is_none_or(|(bv, _)| v < *bv) {
+                            s.best_bad = Some((v, c));
+                        }
+                    }
+                }
+            }
+        }
+        // The largest imposed φm first, then the least overshoot, then the lowest ωc.
+        let key = |c: &Candidate| {
+            let os = c.info.map_or(f64::INFINITY, |i| i.overshoot_pct);
+            (-(c.pm * 100.0).round(), (os * 100.0).round(), c.wc)
+        };
+        s.feasible.sort_by(|a, b| {
+            let (ka, kb) = (key(a), key(b));
+            ka.0.total_cmp(&kb.0)
+                .then(ka.1.total_cmp(&kb.1))
+                .then(ka.2.total_cmp(&kb.2))
+        });
+        s
+    }
+}
+
+/// Step 3 of [`design_pid_with`]: the largest feasible φm below the next grid value, by
+/// bisection at the candidate's ωc and α (6 steps, each one simulation more).
+fn refine(plant: &Tf, spec: &Spec, mut chosen: Candidate, simulated: &mut usize) -> Candidate {
+    if chosen.pm >= 90.0 {
+        return chosen;
+    }
+    let (mut lo, mut hi) = (chosen.pm, chosen.pm + 5.0);
+    for _ in 0..6 {
+        let mid = 0.5 * (lo + hi);
+        match evaluate(plant, spec, chosen.wc, mid, chosen.alpha) {
+            Some(c) if c.stable && c.info.as_ref().is_some_and(|i| spec.meets(i)) => {
+                lo = mid;
+                chosen = c;
+            }
+            _ => hi = mid,
+        }
+        *simulated += 1;
+    }
+    chosen
+}
+
+/// Step 4 of [`design_pid_with`]: the design of `chosen` if its loop's margins are
+/// positive (GM > 1 or infinite, PM > 0), with the method said in words.
+fn accept(
+    plant: &Tf,
+    spec: &Spec,
+    chosen: &Candidate,
+    simulated: usize,
+) -> Result<Option<Design>, DesignError> {
+    let loop_tf = chosen.controller.series(plant)?;
+    let m = margins(&loop_tf)?;
+    let gm_ok = m.gain_margin.is_none_or(|g| g > 1.0);
+    let pm_ok = m.phase_margin_deg.is_some_and(|p| p > 0.0);
+    let Some(info) = chosen.info else {
+        return Ok(None);
+    };
+    if !(gm_ok && pm_ok) {
+        return Ok(None);
+    }
+    let ti = if chosen.alpha.is_finite() {
+        format!("Ti = {}/ωc", chosen.alpha)
+    } else {
+        "no integral (the plant integrates)".to_string()
+    };
+    let method = format!(
+        "loop shaping at the gain crossover (|L| = 1, ∠L = −180° + φm at ωc), standard-form \
+         {} with {ti}, Td and kp solved from the phase and magnitude conditions; \
+         ωc = {:.3} rad/s, φm = {:.2}°, Tf = {} s; chosen by simulating {simulated} \
+         closed-loop unit steps over {} s at Ts = {} s",
+        chosen.kind(),
+        chosen.wc,
+        chosen.pm,
+        spec.tf_s,
+        spec.t_sim_s,
+        spec.ts_s
+    );
+    Ok(Some(Design {
+        gains_model_units: chosen.gains,
+        derivative_filter_s: spec.tf_s,
+        controller: chosen.controller.clone(),
+        predicted: info,
+        margins: m,
+        crossover_rad_s: chosen.wc,
+        target_phase_margin_deg: chosen.pm,
+        method,
+    }))
 }
 
 #[cfg(test)]
