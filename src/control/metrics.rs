@@ -214,11 +214,9 @@ fn check_finite(what: &'static str, value: f64) -> Result<(), MetricsError> {
     }
 }
 
-fn step_info_detailed(
-    t_s: &[f64],
-    y: &[f64],
-    opts: &StepInfoOptions,
-) -> Result<Detailed, MetricsError> {
+/// The samples [`step_info`] can measure: as many times as values, at least two, all
+/// finite, time strictly increasing.
+fn check_samples(t_s: &[f64], y: &[f64]) -> Result<(), MetricsError> {
     if t_s.len() != y.len() {
         return Err(MetricsError::LengthMismatch {
             t: t_s.len(),
@@ -241,6 +239,13 @@ fn step_info_detailed(
             next: t_s[i],
         });
     }
+    Ok(())
+}
+
+/// The options checked (a finite set-point, a band in (0, 1), rise limits
+/// `0 <= lo < hi <= 1`), and the final value they give for `y`: the one given (finite),
+/// else the last sample; never 0.
+fn checked_final_value(y: &[f64], opts: &StepInfoOptions) -> Result<f64, MetricsError> {
     check_finite("set-point", opts.setpoint)?;
     let band = opts.settling_band;
     if !(band.is_finite() && band > 0.0 && band < 1.0) {
@@ -250,15 +255,25 @@ fn step_info_detailed(
     if !(lo.is_finite() && hi.is_finite() && 0.0 <= lo && lo < hi && hi <= 1.0) {
         return Err(MetricsError::BadRiseLimits(lo, hi));
     }
-    let last = y.len() - 1;
     let yf = match opts.final_value {
         Some(v) if !v.is_finite() => return Err(MetricsError::NonFiniteFinalValue(v)),
         Some(v) => v,
-        None => y[last],
+        None => y[y.len() - 1],
     };
     if yf == 0.0 {
         return Err(MetricsError::NeverMoves(yf));
     }
+    Ok(yf)
+}
+
+fn step_info_detailed(
+    t_s: &[f64],
+    y: &[f64],
+    opts: &StepInfoOptions,
+) -> Result<Detailed, MetricsError> {
+    check_samples(t_s, y)?;
+    let yf = checked_final_value(y, opts)?;
+    let (band, (lo, hi)) = (opts.settling_band, opts.rise_limits);
     let s = yf.signum();
 
     // Rise time. With lo < hi, reaching the upper limit implies having reached the lower.
