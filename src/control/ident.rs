@@ -405,75 +405,9 @@ pub fn fit_position_step(
     }
     let y = relative_log(t_s, angle_deg, pwm_pct)?;
     let t = t_s;
-    let n = t.len();
     let volts = pwm_pct / 100.0 * battery_v;
-    let t_end = t[n - 1];
-
-    // 1. The paper's K0 = θ(t)/(t·V) at the sample nearest 2 s (t > 0).
-    let i0 = t
-        .iter()
-        .enumerate()
-        .filter(|(_, ti)| **ti > 0.0)
-        .min_by(|a, b| {
-            let da = (a.1 - PAPER_K0_TIME_S).abs();
-            let db = (b.1 - PAPER_K0_TIME_S).abs();
-            da.total_cmp(&db)
-        })
-        .map_or(n - 1, |(i, _)| i);
-    let k_paper = y[i0] / DEG_PER_RAD / (t[i0] * volts);
-
-    // 2. ωn0 from the ramp's time-axis intercept 2ζ/ωn (ζ = 1), over the last half.
-    let (slope, intercept) = line_fit(t, &y, t_end / 2.0);
-    let lag = if slope.abs() > 0.0 {
-        -intercept / slope
-    } else {
-        0.0
-    };
-    let min_dt = t.windows(2).map(|w| w[1] - w[0]).fold(t_end, f64::min);
-    let lag = if lag.is_finite() {
-        lag.clamp(min_dt / 4.0, t_end / MIN_POSITION_LAGS)
-    } else {
-        min_dt
-    };
-    let wn0 = 2.0 / lag;
-    let k0 = if k_paper.is_finite() && k_paper > 0.0 {
-        k_paper
-    } else {
-        (slope / DEG_PER_RAD / volts).abs()
-    };
-
-    // 3. Levenberg–Marquardt.
-    let free = zeta == Zeta::Free;
-    let mut p0 = vec![k0, wn0.ln()];
-    if free {
-        p0.push(0.0);
-    }
-    let problem = PositionProblem {
-        t,
-        y_deg: &y,
-        volts,
-        free_zeta: free,
-        p: DVector::from_vec(p0),
-        jacobians: Cell::new(0),
-    };
-    let (problem, report) = lm().minimize(problem);
-    check_report(&report.termination, report.number_of_evaluations)?;
-    let (k, wn, z) = problem.unpack();
-    let evaluations = report.number_of_evaluations;
-    if !(k.is_finite() && k > 0.0 && wn.is_finite() && z.is_finite()) {
-        return Err(IdentError::NoConvergence {
-            why: format!("it ended at a non-physical model K = {k}, ωn = {wn}, ζ = {z}"),
-            evaluations,
-        });
-    }
-    let model_lag = 2.0 * z / wn;
-    if t_end < MIN_POSITION_LAGS * model_lag {
-        return Err(IdentError::LogTooShort {
-            duration_s: t_end,
-            need_s: MIN_POSITION_LAGS * model_lag,
-            why: "at least 4 ramp lags 2ζ/ωn, so that the ramp is established",
-        });
-    }
+    let start = PositionStart::from_log(t, &y, volts);
+    let ((k, wn, z), iterations) = position_least_squares(t, &y, volts, zeta, &start)?;
 
     let mut model = PositionModel {
         kind: PositionModel::KIND,
@@ -503,14 +437,114 @@ pub fn fit_position_step(
     }
     Ok(PositionFit {
         model,
-        initial_k_rad_per_s_per_v: k_paper,
+        initial_k_rad_per_s_per_v: start.k_paper,
         residual_deg,
         t_s: t.to_vec(),
         model_deg,
-        iterations: problem.jacobians.get(),
+        iterations,
         battery_v,
         pwm_pct,
     })
+}
+
+/// Steps 1 and 2 of [`fit_position_step`]: the paper's K0 and the start of the least
+/// squares.
+struct PositionStart {
+    /// The paper's `K0 = θ(t)/(t·V)` at the sample nearest 2 s (t > 0), rad/s/V.
+    k_paper: f64,
+    /// The K the least squares starts from: `k_paper`, or the ramp's slope if that is
+    /// not positive.
+    k0: f64,
+    /// ωn from the ramp's time-axis intercept 2ζ/ωn (ζ = 1), over the last half.
+    wn0: f64,
+}
+
+impl PositionStart {
+    fn from_log(t: &[f64], y: &[f64], volts: f64) -> PositionStart {
+        let n = t.len();
+        let t_end = t[n - 1];
+        // 1. The paper's K0 = θ(t)/(t·V) at the sample nearest 2 s (t > 0).
+        let i0 = t
+            .iter()
+            .enumerate()
+            .filter(|(_, ti)| **ti > 0.0)
+            .min_by(|a, b| {
+                let da = (a.1 - PAPER_K0_TIME_S).abs();
+                let db = (b.1 - PAPER_K0_TIME_S).abs();
+                da.total_cmp(&db)
+            })
+            .map_or(n - 1, |(i, _)| i);
+        let k_paper = y[i0] / DEG_PER_RAD / (t[i0] * volts);
+
+        // 2. ωn0 from the ramp's time-axis intercept 2ζ/ωn (ζ = 1), over the last half.
+        let (slope, intercept) = line_fit(t, y, t_end / 2.0);
+        let lag = if slope.abs() > 0.0 {
+            -intercept / slope
+        } else {
+            0.0
+        };
+        let min_dt = t.windows(2).map(|w| w[1] - w[0]).fold(t_end, f64::min);
+        let lag = if lag.is_finite() {
+            lag.clamp(min_dt / 4.0, t_end / MIN_POSITION_LAGS)
+        } else {
+            min_dt
+        };
+        let k0 = if k_paper.is_finite() && k_paper > 0.0 {
+            k_paper
+        } else {
+            (slope / DEG_PER_RAD / volts).abs()
+        };
+        PositionStart {
+            k_paper,
+            k0,
+            wn0: 2.0 / lag,
+        }
+    }
+}
+
+/// Step 3 of [`fit_position_step`]: Levenberg–Marquardt from `start` (ζ = 1, held there
+/// for [`Zeta::Fixed1`]); `(K, ωn, ζ)` and the Jacobians evaluated, once the model is
+/// physical and the log lasts [`MIN_POSITION_LAGS`] of its ramp lags.
+fn position_least_squares(
+    t: &[f64],
+    y: &[f64],
+    volts: f64,
+    zeta: Zeta,
+    start: &PositionStart,
+) -> Result<((f64, f64, f64), usize), IdentError> {
+    let free = zeta == Zeta::Free;
+    let mut p0 = vec![start.k0, start.wn0.ln()];
+    if free {
+        p0.push(0.0);
+    }
+    let problem = PositionProblem {
+        t,
+        y_deg: y,
+        volts,
+        free_zeta: free,
+        p: DVector::from_vec(p0),
+        jacobians: Cell::new(0),
+    };
+    let (problem, report) = lm().minimize(problem);
+    check_report(&report.termination, report.number_of_evaluations)?;
+    let (k, wn, z) = problem.unpack();
+    let evaluations = report.number_of_evaluations;
+    if !(k.is_finite() && k > 0.0 && wn.is_finite() && z.is_finite()) {
+        return Err(IdentError::NoConvergence {
+            why: format!("it ended at a non-physical model K = {k}, ωn = {wn}, ζ = {z}"),
+            evaluations,
+        });
+    }
+    let t_end = t[t.len() - 1];
+    let model_lag = 2.0 * z / wn;
+    if t_end < MIN_POSITION_LAGS * model_lag {
+        return Err(IdentError::LogTooShort {
+            duration_s: t_end,
+            need_s: MIN_POSITION_LAGS * model_lag,
+            why: "at least 4 ramp lags 2ζ/ωn, so that the ramp is established",
+        });
+    }
+    Ok(((k, wn, z), problem.jacobians.get()))
 }
 
 // ---------------------------------------------------------------------------------------
@@ -669,68 +703,133 @@ pub fn fit_speed_step(
     check_command(power_pct)?;
     let y = relative_log(t_s, angle_deg, power_pct)?;
     let t = t_s;
-    let n = t.len();
-    let t_end = t[n - 1];
+    let trace = SpeedTrace::of(t, &y);
+    let (steady_dps, tau_632) = trace.point_632(power_pct)?;
+    let (w_ls, tau_ls) = speed_least_squares(t, &y, power_pct, steady_dps, tau_632, &trace)?;
 
-    // The speed trace, over intervals starting at the step (t = 0, θ = 0) unless the log
-    // itself starts there.
-    let (pt, py): (Vec<f64>, Vec<f64>) = if t[0] > 0.0 {
-        (
-            std::iter::once(0.0).chain(t.iter().copied()).collect(),
-            std::iter::once(0.0).chain(y.iter().copied()).collect(),
-        )
-    } else {
-        (t.to_vec(), y.clone())
+    let speed_rpm: Vec<f64> = trace.speed_dps.iter().map(|v| v / DPS_PER_RPM).collect();
+    let make = |method: &'static str, steady_dps: f64, tau_s: f64| {
+        let mut m = SpeedModel {
+            kind: SpeedModel::KIND,
+            method,
+            k_rpm_per_pct: steady_dps / DPS_PER_RPM / power_pct,
+            steady_rpm: steady_dps / DPS_PER_RPM,
+            tau_s,
+            rmse_rpm: 0.0,
+        };
+        let model: Vec<f64> = trace.mid.iter().map(|&tm| m.speed_rpm(tm)).collect();
+        let res: Vec<f64> = speed_rpm.iter().zip(&model).map(|(a, b)| a - b).collect();
+        m.rmse_rpm = rms(&res);
+        (m, model)
     };
-    let mid: Vec<f64> = pt.windows(2).map(|w| 0.5 * (w[0] + w[1])).collect();
-    let speed_dps: Vec<f64> = pt
-        .windows(2)
-        .zip(py.windows(2))
-        .map(|(tw, yw)| (yw[1] - yw[0]) / (tw[1] - tw[0]))
-        .collect();
+    let (point_632, _) = make(SpeedModel::METHOD_632, steady_dps, tau_632);
+    let (least_squares, model_rpm) = make(SpeedModel::METHOD_LS, w_ls, tau_ls);
+    Ok(SpeedFit {
+        point_632,
+        least_squares,
+        t_s: trace.mid,
+        speed_rpm,
+        model_rpm,
+    })
+}
 
-    // (a) Steady speed over the last half; τ at 63.2 %.
-    let j = pt.iter().position(|&ti| ti >= t_end / 2.0).unwrap_or(0);
-    let j = j.min(pt.len().saturating_sub(4));
-    let steady_dps = (py[py.len() - 1] - py[j]) / (t_end - pt[j]);
-    if steady_dps.is_nan() || steady_dps * power_pct <= 0.0 {
-        return Err(IdentError::NotSteady {
-            steady_dps,
-            command_pct: power_pct,
-        });
-    }
-    let target = FIRST_ORDER_TAU_FRACTION * steady_dps;
-    let crossing = speed_dps
-        .iter()
-        .position(|&v| v / steady_dps >= FIRST_ORDER_TAU_FRACTION);
-    let tau_632 = match crossing {
-        Some(k) if mid[k] < pt[j] => {
-            let (t_a, v_a) = if k == 0 {
-                (0.0, 0.0)
-            } else {
-                (mid[k - 1], speed_dps[k - 1])
-            };
-            let (t_b, v_b) = (mid[k], speed_dps[k]);
-            t_a + (target - v_a) / (v_b - v_a) * (t_b - t_a)
+/// The speed trace of [`fit_speed_step`]: over intervals starting at the step (t = 0,
+/// θ = 0) unless the log itself starts there.
+struct SpeedTrace {
+    /// The times and angles the intervals run between (the step's prepended).
+    pt: Vec<f64>,
+    py: Vec<f64>,
+    /// Each interval's midpoint, s.
+    mid: Vec<f64>,
+    /// The mean speed over each interval, deg/s.
+    speed_dps: Vec<f64>,
+}
+
+impl SpeedTrace {
+    fn of(t: &[f64], y: &[f64]) -> SpeedTrace {
+        let (pt, py): (Vec<f64>, Vec<f64>) = if t[0] > 0.0 {
+            (
+                std::iter::once(0.0).chain(t.iter().copied()).collect(),
+                std::iter::once(0.0).chain(y.iter().copied()).collect(),
+            )
+        } else {
+            (t.to_vec(), y.to_vec())
+        };
+        let mid: Vec<f64> = pt.windows(2).map(|w| 0.5 * (w[0] + w[1])).collect();
+        let speed_dps: Vec<f64> = pt
+            .windows(2)
+            .zip(py.windows(2))
+            .map(|(tw, yw)| (yw[1] - yw[0]) / (tw[1] - tw[0]))
+            .collect();
+        SpeedTrace {
+            pt,
+            py,
+            mid,
+            speed_dps,
         }
-        _ => {
-            return Err(IdentError::LogTooShort {
+    }
+
+    fn t_end(&self) -> f64 {
+        self.pt[self.pt.len() - 1]
+    }
+
+    /// (a) of [`fit_speed_step`], the paper's method: the steady speed over the last half
+    /// (deg/s), and τ where the speed first reaches 63.2 % of it (s).
+    fn point_632(&self, power_pct: f64) -> Result<(f64, f64), IdentError> {
+        let (pt, py, mid, speed_dps) = (&self.pt, &self.py, &self.mid, &self.speed_dps);
+        let t_end = self.t_end();
+        let j = pt.iter().position(|&ti| ti >= t_end / 2.0).unwrap_or(0);
+        let j = j.min(pt.len().saturating_sub(4));
+        let steady_dps = (py[py.len() - 1] - py[j]) / (t_end - pt[j]);
+        if steady_dps.is_nan() || steady_dps * power_pct <= 0.0 {
+            return Err(IdentError::NotSteady {
+                steady_dps,
+                command_pct: power_pct,
+            });
+        }
+        let target = FIRST_ORDER_TAU_FRACTION * steady_dps;
+        let crossing = speed_dps
+            .iter()
+            .position(|&v| v / steady_dps >= FIRST_ORDER_TAU_FRACTION);
+        match crossing {
+            Some(k) if mid[k] < pt[j] => {
+                let (t_a, v_a) = if k == 0 {
+                    (0.0, 0.0)
+                } else {
+                    (mid[k - 1], speed_dps[k - 1])
+                };
+                let (t_b, v_b) = (mid[k], speed_dps[k]);
+                Ok((steady_dps, t_a + (target - v_a) / (v_b - v_a) * (t_b - t_a)))
+            }
+            _ => Err(IdentError::LogTooShort {
                 duration_s: t_end,
                 need_s: 2.0 * t_end,
                 why: "the speed does not reach 63.2 % of its final value before the last half of the log, where the steady speed is averaged",
-            });
+            }),
         }
-    };
+    }
+}
 
-    // (b) Least squares on the angle, from (a).
+/// (b) of [`fit_speed_step`]: least squares on the angle from (a)'s steady speed and τ;
+/// `(ω∞ deg/s, τ s)`, once the model is physical and the log lasts [`MIN_SPEED_TAUS`] of
+/// its time constants.
+fn speed_least_squares(
+    t: &[f64],
+    y: &[f64],
+    power_pct: f64,
+    steady_dps: f64,
+    tau_632: f64,
+    trace: &SpeedTrace,
+) -> Result<(f64, f64), IdentError> {
+    let t_end = t[t.len() - 1];
     let tau0 = if tau_632.is_finite() && tau_632 > 0.0 {
         tau_632
     } else {
-        mid[0]
+        trace.mid[0]
     };
     let problem = SpeedProblem {
         t,
-        y_deg: &y,
+        y_deg: y,
         p: DVector::from_vec(vec![steady_dps, tau0.ln()]),
     };
     let (problem, report) = lm().minimize(problem);
@@ -751,31 +850,7 @@ pub fn fit_speed_step(
             why: "at least 6 time constants, so that the speed settles in the log's last half",
         });
     }
-
-    let speed_rpm: Vec<f64> = speed_dps.iter().map(|v| v / DPS_PER_RPM).collect();
-    let make = |method: &'static str, steady_dps: f64, tau_s: f64| {
-        let mut m = SpeedModel {
-            kind: SpeedModel::KIND,
-            method,
-            k_rpm_per_pct: steady_dps / DPS_PER_RPM / power_pct,
-            steady_rpm: steady_dps / DPS_PER_RPM,
-            tau_s,
-            rmse_rpm: 0.0,
-        };
-        let model: Vec<f64> = mid.iter().map(|&tm| m.speed_rpm(tm)).collect();
-        let res: Vec<f64> = speed_rpm.iter().zip(&model).map(|(a, b)| a - b).collect();
-        m.rmse_rpm = rms(&res);
-        (m, model)
-    };
-    let (point_632, _) = make(SpeedModel::METHOD_632, steady_dps, tau_632);
-    let (least_squares, model_rpm) = make(SpeedModel::METHOD_LS, w_ls, tau_ls);
-    Ok(SpeedFit {
-        point_632,
-        least_squares,
-        t_s: mid,
-        speed_rpm,
-        model_rpm,
-    })
+    Ok((w_ls, tau_ls))
 }
 
 // ---------------------------------------------------------------------------------------
