@@ -1174,82 +1174,133 @@ pub fn margins(loop_tf: &Tf) -> Result<Margins, LtiError> {
     if l.num.iter().all(|&c| c == 0.0) {
         return Ok(none);
     }
-    let freqs = characteristic_frequencies(l)?;
-    let nyquist = l.ts_s.map(|ts| std::f64::consts::PI / ts);
-    let (w_lo, w_hi) = match nyquist {
-        None => {
-            if freqs.is_empty() {
-                return Ok(none);
+    let Some(grid) = MarginGrid::of(l)? else {
+        return Ok(none);
+    };
+    let (phase_x, gain_x) = grid.crossings(l);
+    let best_gm = best_gain_margin(l, &phase_x);
+    let best_pm = best_phase_margin(l, &gain_x);
+    Ok(Margins {
+        gain_margin: best_gm.map(|g| g.0),
+        phase_margin_deg: best_pm.map(|p| p.0),
+        phase_crossover_rad_s: best_gm.map(|g| g.1),
+        gain_crossover_rad_s: best_pm.map(|p| p.1),
+    })
+}
+
+/// `(N(x), D(x))` of `l` at the point of frequency `w` (`s = jω` or `z = e^{jωTs}`).
+fn num_den_at(l: &Tf, w: f64) -> (Complex<f64>, Complex<f64>) {
+    let x = l.point(w);
+    (poly_eval(&l.num, x), poly_eval(&l.den, x))
+}
+
+/// `Im(N·D̄)`: zero where `L` is real (a phase crossover candidate).
+fn im_part(l: &Tf, w: f64) -> f64 {
+    let (nv, dv) = num_den_at(l, w);
+    (nv * dv.conj()).im
+}
+
+/// `|N|² − |D|²`: zero where `|L| = 1` (a gain crossover).
+fn mag_diff(l: &Tf, w: f64) -> f64 {
+    let (nv, dv) = num_den_at(l, w);
+    nv.norm_sqr() - dv.norm_sqr()
+}
+
+/// The log-spaced grid [`margins`] scans: three decades beyond the characteristic
+/// frequencies (to the Nyquist frequency for a discrete loop).
+struct MarginGrid {
+    w_lo: f64,
+    w_hi: f64,
+    n: usize,
+    ratio: f64,
+    /// `π/Ts` for a discrete loop.
+    nyquist: Option<f64>,
+}
+
+impl MarginGrid {
+    /// `None`: a continuous loop without characteristic frequencies (no crossings).
+    fn of(l: &Tf) -> Result<Option<MarginGrid>, LtiError> {
+        let freqs = characteristic_frequencies(l)?;
+        let nyquist = l.ts_s.map(|ts| std::f64::consts::PI / ts);
+        let (w_lo, w_hi) = match nyquist {
+            None => {
+                if freqs.is_empty() {
+                    return Ok(None);
+                }
+                let lo = freqs.iter().copied().fold(f64::INFINITY, f64::min);
+                let hi = freqs.iter().copied().fold(0.0, f64::max);
+                (lo * 1e-3, hi * 1e3)
             }
-            let lo = freqs.iter().copied().fold(f64::INFINITY, f64::min);
-            let hi = freqs.iter().copied().fold(0.0, f64::max);
-            (lo * 1e-3, hi * 1e3)
-        }
-        Some(wn) => {
-            let lo = freqs.iter().copied().fold(wn, f64::min);
-            ((lo * 1e-3).min(wn * 1e-6), wn)
-        }
-    };
-    let decades = (w_hi / w_lo).log10();
-    let n = ((decades * MARGIN_POINTS_PER_DECADE).ceil() as usize).clamp(10, 100_000) + 1;
-    let ratio = (w_hi / w_lo).powf(1.0 / (n - 1) as f64);
-
-    let nd = |w: f64| {
-        let x = l.point(w);
-        (poly_eval(&l.num, x), poly_eval(&l.den, x))
-    };
-    let im_part = |w: f64| {
-        let (nv, dv) = nd(w);
-        (nv * dv.conj()).im
-    };
-    let mag_diff = |w: f64| {
-        let (nv, dv) = nd(w);
-        nv.norm_sqr() - dv.norm_sqr()
-    };
-
-    let mut phase_x = Vec::new();
-    let mut gain_x = Vec::new();
-    let mut prev: Option<(f64, f64, f64)> = None;
-    for i in 0..n {
-        let w = if i == n - 1 {
-            w_hi
-        } else {
-            w_lo * ratio.powi(i as i32)
+            Some(wn) => {
+                let lo = freqs.iter().copied().fold(wn, f64::min);
+                ((lo * 1e-3).min(wn * 1e-6), wn)
+            }
         };
-        let (p, q) = (im_part(w), mag_diff(w));
-        // At the discrete Nyquist point Im L is zero up to rounding: handled separately.
-        let last_discrete = nyquist.is_some() && i == n - 1;
-        if let Some((w0, p0, q0)) = prev {
-            if !last_discrete {
-                if p == 0.0 {
+        let decades = (w_hi / w_lo).log10();
+        let n = ((decades * MARGIN_POINTS_PER_DECADE).ceil() as usize).clamp(10, 100_000) + 1;
+        let ratio = (w_hi / w_lo).powf(1.0 / (n - 1) as f64);
+        Ok(Some(MarginGrid {
+            w_lo,
+            w_hi,
+            n,
+            ratio,
+            nyquist,
+        }))
+    }
+
+    /// The phase crossovers (`Im L = 0`, the Nyquist frequency last for a discrete loop)
+    /// and the gain crossovers (`|L| = 1`): every sign change on the grid, refined by
+    /// Brent's method.
+    fn crossings(&self, l: &Tf) -> (Vec<f64>, Vec<f64>) {
+        let (n, nyquist) = (self.n, self.nyquist);
+        let mut phase_x = Vec::new();
+        let mut gain_x = Vec::new();
+        let mut prev: Option<(f64, f64, f64)> = None;
+        for i in 0..n {
+            let w = if i == n - 1 {
+                self.w_hi
+            } else {
+                self.w_lo * self.ratio.powi(i as i32)
+            };
+            let (p, q) = (im_part(l, w), mag_diff(l, w));
+            // At the discrete Nyquist point Im L is zero up to rounding: handled separately.
+            let last_discrete = nyquist.is_some() && i == n - 1;
+            if let Some((w0, p0, q0)) = prev {
+                if !last_discrete {
+                    if p == 0.0 {
+                        phase_x.push(w);
+                    } else if p0 * p < 0.0 {
+                        phase_x.push(brent(|w| im_part(l, w), w0, w, 1e-13 * w));
+                    }
+                }
+                if q == 0.0 {
+                    gain_x.push(w);
+                } else if q0 * q < 0.0 {
+                    gain_x.push(brent(|w| mag_diff(l, w), w0, w, 1e-13 * w));
+                }
+            } else {
+                if p == 0.0 && !last_discrete {
                     phase_x.push(w);
-                } else if p0 * p < 0.0 {
-                    phase_x.push(brent(im_part, w0, w, 1e-13 * w));
+                }
+                if q == 0.0 {
+                    gain_x.push(w);
                 }
             }
-            if q == 0.0 {
-                gain_x.push(w);
-            } else if q0 * q < 0.0 {
-                gain_x.push(brent(mag_diff, w0, w, 1e-13 * w));
-            }
-        } else {
-            if p == 0.0 && !last_discrete {
-                phase_x.push(w);
-            }
-            if q == 0.0 {
-                gain_x.push(w);
-            }
+            prev = Some((w, p, q));
         }
-        prev = Some((w, p, q));
+        if let Some(wn) = nyquist {
+            phase_x.push(wn);
+        }
+        (phase_x, gain_x)
     }
-    if let Some(wn) = nyquist {
-        phase_x.push(wn);
-    }
+}
 
-    // Phase crossovers: keep those on the negative real axis, away from poles and zeros.
+/// `(GM, ω)` of the phase crossover on the negative real axis (away from poles and
+/// zeros) whose gain margin is nearest 1 on a log scale.
+fn best_gain_margin(l: &Tf, phase_x: &[f64]) -> Option<(f64, f64)> {
     let mut best_gm: Option<(f64, f64)> = None;
-    for &w in &phase_x {
-        let (nv, dv) = nd(w);
+    for &w in phase_x {
+        let (nv, dv) = num_den_at(l, w);
         let re = (nv * dv.conj()).re;
         if re >= -1e-12 * (nv.norm_sqr() + dv.norm_sqr()) || re.is_nan() {
             continue;
@@ -1262,8 +1313,13 @@ pub fn margins(loop_tf: &Tf) -> Result<Margins, LtiError> {
             best_gm = Some((gm, w));
         }
     }
+    best_gm
+}
+
+/// `(PM °, ω)` of the gain crossover with the smallest |phase margin|.
+fn best_phase_margin(l: &Tf, gain_x: &[f64]) -> Option<(f64, f64)> {
     let mut best_pm: Option<(f64, f64)> = None;
-    for &w in &gain_x {
+    for &w in gain_x {
         let lv = l.freq_response(w);
         if !(lv.re.is_finite() && lv.im.is_finite()) {
             continue;
@@ -1273,12 +1329,7 @@ pub fn margins(loop_tf: &Tf) -> Result<Margins, LtiError> {
             best_pm = Some((pm, w));
         }
     }
-    Ok(Margins {
-        gain_margin: best_gm.map(|g| g.0),
-        phase_margin_deg: best_pm.map(|p| p.0),
-        phase_crossover_rad_s: best_gm.map(|g| g.1),
-        gain_crossover_rad_s: best_pm.map(|p| p.1),
-    })
+    best_pm
 }
 
 /// `n` log-spaced frequencies from `w_min` to `w_max` inclusive (numpy / MATLAB
