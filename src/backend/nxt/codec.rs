@@ -433,24 +433,7 @@ impl Command {
                     count: r.u16()?,
                 }
             }
-            (true, opcode::WRITE_IO_MAP) => {
-                const WHAT: &str = "WRITE IO MAP request";
-                let short = CodecError::Length {
-                    what: WHAT,
-                    expected: 10,
-                    got: bytes.len(),
-                };
-                let (head, _) = bytes.split_at_checked(10).ok_or(short)?;
-                let mut h = Reader::exact(head, 2, WHAT, 10)?;
-                let (module, offset, count) = (h.u32()?, h.u16()?, h.u16()?);
-                let r = req(WHAT, 10 + usize::from(count))?;
-                let data = r.rest().get(8..).unwrap_or_default().to_vec();
-                Command::WriteIoMap {
-                    module,
-                    offset,
-                    data,
-                }
-            }
+            (true, opcode::WRITE_IO_MAP) => write_io_map_request(bytes)?,
             (true, opcode::GET_FIRMWARE_VERSION) => {
                 req("GETFIRMWAREVERSION request", 2)?;
                 Command::GetFirmwareVersion
@@ -463,6 +446,27 @@ impl Command {
         };
         Ok((cmd, reply))
     }
+}
+
+/// A WRITE IO MAP request: the module, the offset, the count of bytes, then that many
+/// bytes.
+fn write_io_map_request(bytes: &[u8]) -> Result<Command, CodecError> {
+    const WHAT: &str = "WRITE IO MAP request";
+    let short = CodecError::Length {
+        what: WHAT,
+        expected: 10,
+        got: bytes.len(),
+    };
+    let (head, _) = bytes.split_at_checked(10).ok_or(short)?;
+    let mut h = Reader::exact(head, 2, WHAT, 10)?;
+    let (module, offset, count) = (h.u32()?, h.u16()?, h.u16()?);
+    let r = Reader::exact(bytes, 2, WHAT, 10 + usize::from(count))?;
+    let data = r.rest().get(8..).unwrap_or_default().to_vec();
+    Ok(Command::WriteIoMap {
+        module,
+        offset,
+        data,
+    })
 }
 
 /// What GETOUTPUTSTATE answers.
@@ -525,6 +529,13 @@ pub enum Reply {
 /// port of GETOUTPUTSTATE, the module of an IO map reply are returned as the brick sent
 /// them; a READ IO MAP reply may carry fewer bytes than asked for).
 pub fn decode_reply(cmd: &Command, bytes: &[u8]) -> Result<Reply, CodecError> {
+    check_reply_head(cmd, bytes)?;
+    decode_reply_payload(cmd, bytes)
+}
+
+/// A reply's first three bytes: a reply telegram, to `cmd`'s opcode, of status 0 (else
+/// the status, named).
+fn check_reply_head(cmd: &Command, bytes: &[u8]) -> Result<(), CodecError> {
     let &ty = bytes.first().ok_or(CodecError::Empty)?;
     if bytes.len() > MAX_TELEGRAM {
         return Err(CodecError::TooLong(bytes.len()));
@@ -545,9 +556,15 @@ pub fn decode_reply(cmd: &Command, bytes: &[u8]) -> Result<Reply, CodecError> {
         expected: 3,
         got: bytes.len(),
     })?;
-    if let Some(status) = Status::from_code(status) {
-        return Err(CodecError::Status(status));
+    match Status::from_code(status) {
+        Some(status) => Err(CodecError::Status(status)),
+        None => Ok(()),
     }
+}
+
+/// The payload of a successful reply to `cmd` (its head checked), of exactly the length
+/// the command's reply has.
+fn decode_reply_payload(cmd: &Command, bytes: &[u8]) -> Result<Reply, CodecError> {
     let rep = |what, expected| Reader::exact(bytes, 3, what, expected);
     Ok(match cmd {
         Command::StopProgram => {
@@ -591,20 +608,7 @@ pub fn decode_reply(cmd: &Command, bytes: &[u8]) -> Result<Reply, CodecError> {
             let mut r = rep("KEEPALIVE reply", 7)?;
             Reply::KeepAlive { sleep_ms: r.u32()? }
         }
-        Command::ReadIoMap { .. } => {
-            const WHAT: &str = "READ IO MAP reply";
-            let short = CodecError::Length {
-                what: WHAT,
-                expected: 9,
-                got: bytes.len(),
-            };
-            let (head, _) = bytes.split_at_checked(9).ok_or(short)?;
-            let mut h = Reader::exact(head, 3, WHAT, 9)?;
-            let (module, count) = (h.u32()?, h.u16()?);
-            let r = rep(WHAT, 9 + usize::from(count))?;
-            let data = r.rest().get(6..).unwrap_or_default().to_vec();
-            Reply::IoMapRead { module, data }
-        }
+        Command::ReadIoMap { .. } => read_io_map_reply(bytes)?,
         Command::WriteIoMap { .. } => {
             let mut r = rep("WRITE IO MAP reply", 9)?;
             Reply::IoMapWritten {
@@ -620,25 +624,45 @@ pub fn decode_reply(cmd: &Command, bytes: &[u8]) -> Result<Reply, CodecError> {
                 firmware: (fmaj, fmin),
             }
         }
-        Command::GetDeviceInfo => {
-            let mut r = rep("GETDEVICEINFO reply", 33)?;
-            let name: [u8; 15] = r.chunk()?;
-            let bt: [u8; 7] = r.chunk()?;
-            let (used, _) = bt.split_first_chunk::<6>().ok_or(CodecError::Length {
-                what: "GETDEVICEINFO reply",
-                expected: 33,
-                got: bytes.len(),
-            })?;
-            let end = name.iter().position(|&b| b == 0).unwrap_or(name.len());
-            let name = String::from_utf8_lossy(name.get(..end).unwrap_or_default()).into_owned();
-            Reply::DeviceInfo(DeviceInfo {
-                name,
-                bt_address: *used,
-                signal_strength: r.u32()?,
-                free_flash: r.u32()?,
-            })
-        }
+        Command::GetDeviceInfo => device_info_reply(bytes)?,
     })
+}
+
+/// A READ IO MAP reply: the module, the count of bytes read, then that many bytes.
+fn read_io_map_reply(bytes: &[u8]) -> Result<Reply, CodecError> {
+    const WHAT: &str = "READ IO MAP reply";
+    let short = CodecError::Length {
+        what: WHAT,
+        expected: 9,
+        got: bytes.len(),
+    };
+    let (head, _) = bytes.split_at_checked(9).ok_or(short)?;
+    let mut h = Reader::exact(head, 3, WHAT, 9)?;
+    let (module, count) = (h.u32()?, h.u16()?);
+    let r = Reader::exact(bytes, 3, WHAT, 9 + usize::from(count))?;
+    let data = r.rest().get(6..).unwrap_or_default().to_vec();
+    Ok(Reply::IoMapRead { module, data })
+}
+
+/// A GETDEVICEINFO reply: the name (15 bytes, NUL-padded), the Bluetooth address (6 of
+/// 7 bytes), the signal strength and the free flash.
+fn device_info_reply(bytes: &[u8]) -> Result<Reply, CodecError> {
+    let mut r = Reader::exact(bytes, 3, "GETDEVICEINFO reply", 33)?;
+    let name: [u8; 15] = r.chunk()?;
+    let bt: [u8; 7] = r.chunk()?;
+    let (used, _) = bt.split_first_chunk::<6>().ok_or(CodecError::Length {
+        what: "GETDEVICEINFO reply",
+        expected: 33,
+        got: bytes.len(),
+    })?;
+    let end = name.iter().position(|&b| b == 0).unwrap_or(name.len());
+    let name = String::from_utf8_lossy(name.get(..end).unwrap_or_default()).into_owned();
+    Ok(Reply::DeviceInfo(DeviceInfo {
+        name,
+        bt_address: *used,
+        signal_strength: r.u32()?,
+        free_flash: r.u32()?,
+    }))
 }
 
 /// The payload bytes (after the status byte) of a successful reply.
