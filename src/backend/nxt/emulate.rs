@@ -545,22 +545,7 @@ impl VirtualBrick {
                 }
                 Ok(Reply::Ok)
             }
-            Command::GetOutputState { port } => {
-                // RC_GET_OUT_STATE (`c_cmd.c`): the IO map's fields as they are.
-                let b = self.firmware.block(Self::port(*port)?);
-                Ok(Reply::OutputState(OutputState {
-                    port: *port,
-                    power: b.speed,
-                    mode: b.mode,
-                    regulation: b.reg_mode,
-                    turn_ratio: b.sync_turn,
-                    run_state: b.run_state,
-                    tacho_limit: b.tacho_limit,
-                    tacho_count: b.tacho_count,
-                    block_tacho_count: b.block_tacho_count,
-                    rotation_count: b.rotation_count,
-                }))
-            }
+            Command::GetOutputState { port } => self.output_state(*port),
             Command::ResetMotorPosition { port, relative } => {
                 self.firmware.reset_position(Self::port(*port)?, *relative);
                 Ok(Reply::Ok)
@@ -576,36 +561,12 @@ impl VirtualBrick {
                 module,
                 offset,
                 count,
-            } => {
-                if *module != OUTPUT_MODULE_ID {
-                    return Err(Status::System(0x90));
-                }
-                let n = usize::from(*count).min(IOMAP_READ_CAP_BT);
-                let data = self
-                    .firmware
-                    .read_iomap(usize::from(*offset), n)
-                    .map_err(|_| Status::System(0x91))?;
-                Ok(Reply::IoMapRead {
-                    module: *module,
-                    data: data.to_vec(),
-                })
-            }
+            } => self.read_iomap(*module, *offset, *count),
             Command::WriteIoMap {
                 module,
                 offset,
                 data,
-            } => {
-                if *module != OUTPUT_MODULE_ID {
-                    return Err(Status::System(0x90));
-                }
-                self.firmware
-                    .write_iomap(usize::from(*offset), data)
-                    .map_err(|_| Status::System(0x91))?;
-                Ok(Reply::IoMapWritten {
-                    module: *module,
-                    written: u16::try_from(data.len()).unwrap_or(u16::MAX),
-                })
-            }
+            } => self.write_iomap(*module, *offset, data),
             Command::GetFirmwareVersion => Ok(Reply::FirmwareVersion {
                 protocol: (1, 124),
                 firmware: (1, 29),
@@ -617,6 +578,54 @@ impl VirtualBrick {
                 free_flash: 64_000,
             })),
         }
+    }
+
+    /// GETOUTPUTSTATE: RC_GET_OUT_STATE (`c_cmd.c`), the IO map's fields as they are.
+    fn output_state(&self, port: u8) -> Result<Reply, Status> {
+        let b = self.firmware.block(Self::port(port)?);
+        Ok(Reply::OutputState(OutputState {
+            port,
+            power: b.speed,
+            mode: b.mode,
+            regulation: b.reg_mode,
+            turn_ratio: b.sync_turn,
+            run_state: b.run_state,
+            tacho_limit: b.tacho_limit,
+            tacho_count: b.tacho_count,
+            block_tacho_count: b.block_tacho_count,
+            rotation_count: b.rotation_count,
+        }))
+    }
+
+    /// READ IO MAP of the output module (another module: 0x90; out of the map: 0x91), at
+    /// most what one Bluetooth reply carries.
+    fn read_iomap(&self, module: u32, offset: u16, count: u16) -> Result<Reply, Status> {
+        if module != OUTPUT_MODULE_ID {
+            return Err(Status::System(0x90));
+        }
+        let n = usize::from(count).min(IOMAP_READ_CAP_BT);
+        let data = self
+            .firmware
+            .read_iomap(usize::from(offset), n)
+            .map_err(|_| Status::System(0x91))?;
+        Ok(Reply::IoMapRead {
+            module,
+            data: data.to_vec(),
+        })
+    }
+
+    /// WRITE IO MAP of the output module (another module: 0x90; out of the map: 0x91).
+    fn write_iomap(&mut self, module: u32, offset: u16, data: &[u8]) -> Result<Reply, Status> {
+        if module != OUTPUT_MODULE_ID {
+            return Err(Status::System(0x90));
+        }
+        self.firmware
+            .write_iomap(usize::from(offset), data)
+            .map_err(|_| Status::System(0x91))?;
+        Ok(Reply::IoMapWritten {
+            module,
+            written: u16::try_from(data.len()).unwrap_or(u16::MAX),
+        })
     }
 }
 
