@@ -774,6 +774,11 @@ mod tests {
             .collect()
     }
 
+    /// Parallel PID gains `(kp, ki, kd)`.
+    fn gains(kp: f64, ki: f64, kd: f64) -> PidGains {
+        PidGains { kp, ki, kd }
+    }
+
     #[test]
     fn pid_tf_matches_the_host_recurrences() {
         // e starts at 0, so the host's "no D on the first update" agrees with zero state.
@@ -788,62 +793,13 @@ mod tests {
             })
             .collect();
         let cases = [
-            (
-                PidGains {
-                    kp: 1.2,
-                    ki: 0.8,
-                    kd: 0.05,
-                },
-                0.0,
-            ),
-            (
-                PidGains {
-                    kp: 1.2,
-                    ki: 0.8,
-                    kd: 0.05,
-                },
-                0.01,
-            ),
-            (
-                PidGains {
-                    kp: 0.7,
-                    ki: 0.0,
-                    kd: 0.03,
-                },
-                0.0,
-            ),
-            (
-                PidGains {
-                    kp: 0.7,
-                    ki: 0.0,
-                    kd: 0.03,
-                },
-                0.05,
-            ),
-            (
-                PidGains {
-                    kp: 0.7,
-                    ki: 2.0,
-                    kd: 0.0,
-                },
-                0.0,
-            ),
-            (
-                PidGains {
-                    kp: 0.7,
-                    ki: 0.0,
-                    kd: 0.0,
-                },
-                0.0,
-            ),
-            (
-                PidGains {
-                    kp: 0.0,
-                    ki: 1.5,
-                    kd: 0.0,
-                },
-                0.0,
-            ),
+            (gains(1.2, 0.8, 0.05), 0.0),
+            (gains(1.2, 0.8, 0.05), 0.01),
+            (gains(0.7, 0.0, 0.03), 0.0),
+            (gains(0.7, 0.0, 0.03), 0.05),
+            (gains(0.7, 2.0, 0.0), 0.0),
+            (gains(0.7, 0.0, 0.0), 0.0),
+            (gains(0.0, 1.5, 0.0), 0.0),
         ];
         for (g, tf_s) in cases {
             let c = pid_tf(g, TS, tf_s).unwrap();
@@ -856,29 +812,13 @@ mod tests {
             }
         }
         // Structure: PI has den z − 1, PD z − p, P 1, PID (z − 1)(z − p).
-        let g = PidGains {
-            kp: 1.0,
-            ki: 1.0,
-            kd: 0.0,
-        };
+        let g = gains(1.0, 1.0, 0.0);
         assert_eq!(pid_tf(g, TS, 0.0).unwrap().den(), &[1.0, -1.0]);
-        let g = PidGains {
-            kp: 1.0,
-            ki: 0.0,
-            kd: 1.0,
-        };
+        let g = gains(1.0, 0.0, 1.0);
         assert_eq!(pid_tf(g, TS, 0.0).unwrap().den(), &[1.0, 0.0]);
-        let g = PidGains {
-            kp: 2.0,
-            ki: 0.0,
-            kd: 0.0,
-        };
+        let g = gains(2.0, 0.0, 0.0);
         assert_eq!(pid_tf(g, TS, 0.0).unwrap().den(), &[1.0]);
-        let g = PidGains {
-            kp: 1.0,
-            ki: 1.0,
-            kd: 1.0,
-        };
+        let g = gains(1.0, 1.0, 1.0);
         assert_eq!(pid_tf(g, TS, 0.0).unwrap().den(), &[1.0, -1.0, 0.0]);
         // Errors.
         assert_eq!(
@@ -889,11 +829,7 @@ mod tests {
             pid_tf(g, TS, -1.0),
             Err(LtiError::BadArgument { .. })
         ));
-        let nan = PidGains {
-            kp: f64::NAN,
-            ki: 0.0,
-            kd: 0.0,
-        };
+        let nan = gains(f64::NAN, 0.0, 0.0);
         assert!(matches!(
             pid_tf(nan, TS, 0.0),
             Err(LtiError::BadArgument { name: "kp", .. })

@@ -994,6 +994,12 @@ mod tests {
         let e = step_info(&t, &[0.0, 0.0, 0.0], &d).unwrap_err();
         assert_eq!(e, MetricsError::NeverMoves(0.0));
         assert!(e.to_string().contains("the response never moves"), "{e}");
+        option_errors(t, y, d);
+        step_metrics_errors(t, y);
+    }
+
+    /// [`errors`]: what `step_info`'s options can get wrong.
+    fn option_errors(t: [f64; 3], y: [f64; 3], d: StepInfoOptions) {
         let fv = |v| StepInfoOptions {
             final_value: Some(v),
             ..d
@@ -1057,8 +1063,10 @@ mod tests {
                 ..
             })
         ));
+    }
 
-        // step_metrics
+    /// [`errors`]: what `step_metrics` refuses, and the motor that never moved.
+    fn step_metrics_errors(t: [f64; 3], y: [f64; 3]) {
         assert!(matches!(
             step_metrics(&t, &y[..2], 0.0, 0.0, 1.0, 0.02),
             Err(MetricsError::LengthMismatch { .. })
