@@ -771,13 +771,7 @@ impl Tf {
     /// Errors: [`LtiError::NotContinuous`], [`LtiError::BadSampleTime`],
     /// [`LtiError::Numerical`].
     pub fn c2d_zoh(&self, ts_s: f64) -> Result<Tf, LtiError> {
-        if let Some(ts) = self.ts_s {
-            return Err(LtiError::NotContinuous {
-                operation: "ZOH discretisation",
-                ts_s: ts,
-            });
-        }
-        check_ts(Some(ts_s))?;
+        // The realisation keeps the sample time: `Ss::c2d_zoh` checks both.
         self.to_ss().c2d_zoh(ts_s)?.to_tf()
     }
 
