@@ -1265,38 +1265,7 @@ pub fn read_log_from_checked<R: Read>(reader: R, name: &Path) -> Result<LogRead,
         });
 
     let headers = rdr.headers().map_err(|e| csv_err(name, e))?.clone();
-    if headers.is_empty() || (headers.len() == 1 && clean_header(&headers[0]).is_empty()) {
-        return Err(DatalogError::Empty {
-            path: name.to_path_buf(),
-        });
-    }
-
-    let mut index: [Option<usize>; COLUMNS.len()] = [None; COLUMNS.len()];
-    for (i, h) in headers.iter().enumerate() {
-        let h = clean_header(h);
-        if let Some(col) = COLUMNS.iter().position(|c| *c == h) {
-            if index[col].is_some() {
-                return Err(DatalogError::DuplicateColumn {
-                    path: name.to_path_buf(),
-                    column: h.to_string(),
-                });
-            }
-            index[col] = Some(i);
-        }
-    }
-    let missing: Vec<String> = COLUMNS
-        .iter()
-        .zip(index.iter())
-        .filter(|(_, i)| i.is_none())
-        .map(|(c, _)| c.to_string())
-        .collect();
-    if !missing.is_empty() {
-        return Err(DatalogError::MissingColumns {
-            path: name.to_path_buf(),
-            missing,
-        });
-    }
-    let index: [usize; COLUMNS.len()] = index.map(|i| i.unwrap_or(0));
+    let index = column_index(&headers, name)?;
 
     let expected = headers.len();
     let mut out = LogRead::default();
@@ -1341,6 +1310,46 @@ pub fn read_log_from_checked<R: Read>(reader: R, name: &Path) -> Result<LogRead,
         have = more;
     }
     Ok(out)
+}
+
+/// Where each of [`COLUMNS`] is in the header (any order, other columns ignored): an
+/// empty header, a column twice or one missing is refused.
+fn column_index(
+    headers: &csv::StringRecord,
+    name: &Path,
+) -> Result<[usize; COLUMNS.len()], DatalogError> {
+    if headers.is_empty() || (headers.len() == 1 && clean_header(&headers[0]).is_empty()) {
+        return Err(DatalogError::Empty {
+            path: name.to_path_buf(),
+        });
+    }
+
+    let mut index: [Option<usize>; COLUMNS.len()] = [None; COLUMNS.len()];
+    for (i, h) in headers.iter().enumerate() {
+        let h = clean_header(h);
+        if let Some(col) = COLUMNS.iter().position(|c| *c == h) {
+            if index[col].is_some() {
+                return Err(DatalogError::DuplicateColumn {
+                    path: name.to_path_buf(),
+                    column: h.to_string(),
+                });
+            }
+            index[col] = Some(i);
+        }
+    }
+    let missing: Vec<String> = COLUMNS
+        .iter()
+        .zip(index.iter())
+        .filter(|(_, i)| i.is_none())
+        .map(|(c, _)| c.to_string())
+        .collect();
+    if !missing.is_empty() {
+        return Err(DatalogError::MissingColumns {
+            path: name.to_path_buf(),
+            missing,
+        });
+    }
+    Ok(index.map(|i| i.unwrap_or(0)))
 }
 
 /// What is wrong with a cut row, without the path and line the warning says already.
