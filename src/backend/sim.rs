@@ -665,6 +665,19 @@ mod tests {
     }
 
     #[test]
+    fn paper000_profile_is_the_paper_model() {
+        // K·p₁·p₂ / (s (s + p₁)(s + p₂)) is control::ident::PAPER_MODEL, the one
+        // definition of model (6) as a transfer function.
+        let p = MotorProfile::paper000();
+        let (num, den) = crate::control::ident::PAPER_MODEL;
+        let [a, b] = p.lag_poles_rad_per_s[..] else {
+            panic!("two lags")
+        };
+        assert!((p.k_rad_per_s_per_v * a * b - num[0]).abs() < 1e-9);
+        assert_eq!(den, [1.0, a + b, a * b, 0.0]);
+    }
+
+    #[test]
     fn exact_core_matches_model_6_without_quantisation() {
         let mut sim = SimBrick::new(SimConfig::default()).unwrap();
         sim.set_output(Port::A, &OutputCommand::pwm(100)).unwrap();
