@@ -792,10 +792,14 @@ impl Tf {
         t_final_s: f64,
         dt_s: f64,
     ) -> Result<(Vec<f64>, Vec<f64>), LtiError> {
-        check_positive("t_final_s (s)", t_final_s)?;
         match self.ts_s {
-            Some(ts) => sampled_step(t_final_s, ts, |u| self.forced_response(u)),
+            // Its realisation, discretised at `dt_s`.
             None => self.to_ss().step_response(t_final_s, dt_s),
+            // The difference equation.
+            Some(ts) => {
+                check_positive("t_final_s (s)", t_final_s)?;
+                sampled_step(t_final_s, ts, |u| self.forced_response(u))
+            }
         }
     }
 
