@@ -1,11 +1,13 @@
 //! What any brick offers, whatever it is made of: the [`Backend`] trait (read a motor
 //! port, set an output, reset the tacho count, read the battery, stop everything), the
 //! NXT's own vocabulary for outputs (ports, mode bits, regulation modes, run states, with
-//! the firmware's numeric values), and the implementations. Today that is [`sim`], the
-//! simulated NXT motor that is the default backend; the USB and Bluetooth bricks implement
-//! the same trait, so every experiment runs on any of them unchanged. A `replay:FILE`
-//! [`BackendSpec`] names a saved datalog instead, which only the TUI plays
-//! (`tui::replay`).
+//! the firmware's numeric values), and the implementations: [`sim`], the simulated NXT
+//! motor that is the default backend, and [`nxt`], a real NXT brick on USB or over
+//! Bluetooth serial (and the virtual brick, `nxtscope emulate`, that speaks the NXT
+//! protocol on a pseudo-terminal with the simulated motors behind it). Every one
+//! implements the same trait, so every experiment runs on any of them unchanged; [`link`]
+//! checks that a brick's link can hold the control period. A `replay:FILE` [`BackendSpec`]
+//! names a saved datalog instead, which only the TUI plays (`tui::replay`).
 
 pub mod link;
 pub mod nxt;
@@ -93,13 +95,23 @@ impl std::ops::BitOr for ModeBits {
     }
 }
 
+/// The stock firmware's regulation period, in ms: `d_output.c` regulates when its 1 ms
+/// counter exceeds `REGULATION_TIME` (100), i.e. every 101 ms. A speed set-point of P %
+/// (`MotorSpeed`) is P encoder counts per period. The one definition: the firmware model
+/// ([`nxt::firmware::REGULATION_TIME`]) and the simulator's regulator
+/// ([`sim::FirmwareRegulator`]) derive theirs from it.
+pub const REGULATION_PERIOD_MS: u32 = 101;
+
+/// [`REGULATION_PERIOD_MS`] in seconds (0.101 s).
+pub const REGULATION_PERIOD_S: f64 = REGULATION_PERIOD_MS as f64 / 1000.0;
+
 /// The firmware's regulation modes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum RegulationMode {
     /// No regulation: the power is applied as PWM directly.
     #[default]
     Idle = 0,
-    /// The firmware's speed regulator (101 ms period, integer PID).
+    /// The firmware's speed regulator ([`REGULATION_PERIOD_MS`], integer PID).
     MotorSpeed = 1,
     /// Two motors kept in step by the firmware.
     MotorSync = 2,

@@ -29,8 +29,8 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 
 use super::{
-    Backend, BackendError, BackendInfo, ModeBits, OutputCommand, Port, PortState, RegulationMode,
-    RunState,
+    Backend, BackendError, BackendInfo, ModeBits, OutputCommand, Port, PortState,
+    REGULATION_PERIOD_MS, RegulationMode, RunState,
 };
 
 /// The simulator's integration step, in seconds (1 ms, the firmware's cycle).
@@ -300,9 +300,6 @@ impl Default for FirmwareRegulator {
 }
 
 impl FirmwareRegulator {
-    /// The regulation period: the firmware runs it when its 1 ms counter exceeds 100.
-    pub const PERIOD_MS: u32 = 101;
-
     /// Restart from rest at encoder count `count` (keeps the gains).
     pub fn restart(&mut self, count: i32) {
         self.counter = 0;
@@ -315,7 +312,7 @@ impl FirmwareRegulator {
     /// regulation period ran in this cycle.
     pub fn tick_1ms(&mut self, count: i32, target_pct: i8) -> Option<(i8, bool)> {
         self.counter += 1;
-        if self.counter < Self::PERIOD_MS {
+        if self.counter < REGULATION_PERIOD_MS {
             return None;
         }
         self.counter = 0;
@@ -665,6 +662,19 @@ mod tests {
         let k = 3920.0 / 2025.0;
         let wn = 45.0;
         k * v * (t - 2.0 / wn + (t + 2.0 / wn) * (-wn * t).exp())
+    }
+
+    #[test]
+    fn paper000_profile_is_the_paper_model() {
+        // K·p₁·p₂ / (s (s + p₁)(s + p₂)) is control::ident::PAPER_MODEL, the one
+        // definition of model (6) as a transfer function.
+        let p = MotorProfile::paper000();
+        let (num, den) = crate::control::ident::PAPER_MODEL;
+        let [a, b] = p.lag_poles_rad_per_s[..] else {
+            panic!("two lags")
+        };
+        assert!((p.k_rad_per_s_per_v * a * b - num[0]).abs() < 1e-9);
+        assert_eq!(den, [1.0, a + b, a * b, 0.0]);
     }
 
     #[test]
