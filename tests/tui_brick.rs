@@ -303,3 +303,26 @@ fn the_screen_answers_keys_while_a_slow_brick_is_being_opened() {
     let mut emu = brick.finish();
     assert_stopped(&mut emu, "after the slow open");
 }
+
+#[test]
+fn without_a_terminal_the_tui_says_so_and_leaves_the_brick_stopped() {
+    // `ssh host nxtscope` without -t, or `nxtscope </dev/null | cat`: no panic (exit 101
+    // once), but the reason and what to do, with the brick it had opened left stopped.
+    let brick = Brick::start(EmulatorConfig::default());
+    let dir = tempfile::tempdir().unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_nxtscope"))
+        .args(common::tui_args(&brick.path, dir.path()))
+        .stdin(std::process::Stdio::null())
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("the TUI needs a terminal, and its input is not one")
+            && err.contains("ssh -t host nxtscope"),
+        "{err}"
+    );
+    assert!(out.stdout.is_empty(), "nothing drawn on a pipe");
+    let mut emu = brick.finish();
+    assert_stopped(&mut emu, "no terminal");
+}
