@@ -23,8 +23,9 @@ use crate::experiment::{
 };
 use crate::stats::StreamPercentiles;
 
-/// The default control period of both labs, in seconds (20 ms).
-pub const DEFAULT_PERIOD_S: f64 = 0.020;
+/// The default control period of both labs, in seconds (20 ms); defined with the link,
+/// which picks it for `--period-ms auto`.
+pub use crate::backend::link::DEFAULT_PERIOD_S;
 
 /// The longest run, in seconds (24 h).
 pub const MAX_DURATION_S: f64 = 86_400.0;

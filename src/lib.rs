@@ -25,8 +25,7 @@
 //! - [`stats`]: small statistics (percentiles) shared by every layer.
 //!
 //! Only [`cli`] and [`tui`] see a terminal, only [`engine`] owns a clock, and [`control`]
-//! and [`stats`] import nothing from the crate. One import runs up today: [`backend`]
-//! reads the engine's default period ([`engine::DEFAULT_PERIOD_S`]).
+//! and [`stats`] import nothing from the crate. No import runs up a layer.
 
 pub mod backend;
 pub mod cli;

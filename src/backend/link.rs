@@ -22,6 +22,10 @@ use std::time::Instant;
 
 use super::{Backend, BackendError, BackendSpec, Port};
 
+/// The labs' control period, in seconds (20 ms): what `--period-ms auto` picks when the
+/// link holds it, and the loop's default.
+pub const DEFAULT_PERIOD_S: f64 = 0.020;
+
 /// How many round trips are timed before a run.
 pub const PROBE_ROUND_TRIPS: usize = 12;
 

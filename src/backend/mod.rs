@@ -338,7 +338,7 @@ pub fn open_for_loop(
     let Some(kind) = link::LinkKind::of(spec) else {
         let ms = match period {
             link::PeriodChoice::Ms(ms) => ms,
-            link::PeriodChoice::Auto => crate::engine::DEFAULT_PERIOD_S * 1e3,
+            link::PeriodChoice::Auto => crate::backend::link::DEFAULT_PERIOD_S * 1e3,
         };
         return Ok(Opened {
             backend,

@@ -668,9 +668,10 @@ fn draw_speed(app: &App, f: &mut Frame, body: Rect, panel: Rect) {
     let _ = t0;
     let lines = vec![
         Line::raw(format!(
-            "speed set-point {} %  = {:.1} deg/s (counts per 101 ms)   {}",
+            "speed set-point {} %  = {:.1} deg/s (counts per {} ms)   {}",
             app.speed_pct,
-            f64::from(app.speed_pct) / 0.101,
+            f64::from(app.speed_pct) / crate::backend::REGULATION_PERIOD_S,
+            crate::backend::REGULATION_PERIOD_MS,
             if app.replay.is_some() {
                 "(the log's)"
             } else {

@@ -205,7 +205,7 @@ impl NxtBackend {
             armed_deg: [None; 3],
             armed_at: [None; 3],
             deadman_trips: 0,
-            period_s: crate::engine::DEFAULT_PERIOD_S,
+            period_s: crate::backend::link::DEFAULT_PERIOD_S,
             // Until it is read: a fresh set of six AA cells, the fastest a motor runs.
             battery_v: 9.6,
             last_keepalive: Instant::now(),
