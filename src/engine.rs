@@ -837,6 +837,15 @@ fn run_inner(
     Ok(stepper.report(experiment, stopped))
 }
 
+/// When a tick runs: its time, the time since the previous tick (measured on the wall
+/// clock), and the controller's sampling interval (the scheduled one), all in seconds.
+#[derive(Debug, Clone, Copy)]
+struct TickTime {
+    t_s: f64,
+    dt_s: f64,
+    sample_period_s: f64,
+}
+
 /// What one tick ended with.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Step {
@@ -1004,32 +1013,71 @@ impl Stepper {
         sinks: &mut [&mut dyn SampleSink],
         controls: &Receiver<Control>,
     ) -> Result<Step, EngineError> {
-        let k = self.k;
-        let period_s = self.period_s;
-        let nominal_t_s = self.next_t_s();
-        let backend_err = |t_s: f64| move |source| EngineError::Backend { t_s, source };
-        // Live changes, never waited for.
+        let first = self.k == 0;
+        if self.take_controls(backend, experiment, controls)? {
+            return Ok(Step::Stopped);
+        }
+        let when = self.schedule();
+        let t_s = when.t_s;
+        self.read(backend, experiment, &when, first)?;
+        self.actuations.clear();
+        let flow = experiment
+            .tick(
+                &Tick {
+                    t_s,
+                    dt_s: when.dt_s,
+                    sample_period_s: when.sample_period_s,
+                    readings: &self.readings,
+                    link_rtt_ms: backend.last_rtt_ms(),
+                },
+                &mut self.actuations,
+            )
+            .map_err(|source| EngineError::Experiment { t_s, source })?;
+        self.actuate(backend, t_s)?;
+        self.record(sinks, t_s)?;
+        if self.clock == Clock::Real && t_s - self.battery_at_s >= BATTERY_EVERY_S {
+            self.read_battery_if_slack(backend, t_s)?;
+        }
+        Ok(match flow {
+            Flow::Continue => Step::Continue,
+            Flow::Done => Step::Done,
+        })
+    }
+
+    /// The live controls that arrived, never waited for; `true` for a stop.
+    fn take_controls(
+        &mut self,
+        backend: &mut dyn Backend,
+        experiment: &mut dyn Experiment,
+        controls: &Receiver<Control>,
+    ) -> Result<bool, EngineError> {
+        let t_s = self.next_t_s();
         while let Ok(c) = controls.try_recv() {
             match c {
-                Control::Stop => return Ok(Step::Stopped),
+                Control::Stop => return Ok(true),
                 // A brick cannot hold its wheel: that is no fault of the link, and the
                 // run goes on (a UI says so before it asks).
                 Control::Hold { port, held } => match backend.set_hold(port, held) {
                     Ok(()) | Err(BackendError::Unsupported(_)) => {}
-                    Err(e) => return Err(backend_err(nominal_t_s)(e)),
+                    Err(source) => return Err(EngineError::Backend { t_s, source }),
                 },
                 Control::Experiment(c) => {
                     experiment
                         .control(&c)
-                        .map_err(|source| EngineError::Experiment {
-                            t_s: nominal_t_s,
-                            source,
-                        })?;
+                        .map_err(|source| EngineError::Experiment { t_s, source })?;
                 }
             }
         }
-        // When is this tick, and how long since the last one? (k·period is rounded to the
-        // nanosecond, so that the log says 0.7, not 0.7000000000000001.)
+        Ok(false)
+    }
+
+    /// When this tick is, and how long since the last one: on the wall clock, after
+    /// waiting for its time (a tick too late takes the place of those it missed).
+    fn schedule(&mut self) -> TickTime {
+        let period_s = self.period_s;
+        let nominal_t_s = self.next_t_s();
+        // (k·period is rounded to the nanosecond, so that the log says 0.7, not
+        // 0.7000000000000001.)
         let (t_s, now) = match self.clock {
             Clock::Virtual => (nominal_t_s, None),
             Clock::Real => {
@@ -1068,11 +1116,28 @@ impl Stepper {
         self.prev_tick = Some((now.unwrap_or(self.start), t_s));
         self.end_s = t_s;
         self.k += 1;
+        TickTime {
+            t_s,
+            dt_s,
+            sample_period_s,
+        }
+    }
 
-        backend.advance_to(t_s).map_err(backend_err(t_s))?;
+    /// Bring the backend to the tick's time and read every port the experiment drives
+    /// (their speeds from the tacho since the last tick, none on the `first`).
+    fn read(
+        &mut self,
+        backend: &mut dyn Backend,
+        experiment: &mut dyn Experiment,
+        when: &TickTime,
+        first: bool,
+    ) -> Result<(), EngineError> {
+        let t_s = when.t_s;
+        let backend_err = |source| EngineError::Backend { t_s, source };
+        backend.advance_to(t_s).map_err(backend_err)?;
         self.ticks += 1;
         if self.clock == Clock::Virtual && t_s - self.battery_at_s >= BATTERY_EVERY_S {
-            self.battery_v = backend.battery_v().map_err(backend_err(t_s))?;
+            self.battery_v = backend.battery_v().map_err(backend_err)?;
             self.battery_at_s = t_s;
         }
         self.sync_ports(backend, experiment, t_s)?;
@@ -1081,9 +1146,9 @@ impl Stepper {
         self.ports.extend(self.tracks.iter().map(|t| t.port));
         backend
             .read_ports(&self.ports, &mut self.states)
-            .map_err(backend_err(t_s))?;
+            .map_err(backend_err)?;
         if self.states.len() != self.ports.len() {
-            return Err(backend_err(t_s)(BackendError::Link(format!(
+            return Err(backend_err(BackendError::Link(format!(
                 "asked for {} ports, the brick answered for {}",
                 self.ports.len(),
                 self.states.len()
@@ -1092,7 +1157,9 @@ impl Stepper {
         for (track, st) in self.tracks.iter_mut().zip(&self.states) {
             let speed_dps = match track.prev_tacho {
                 // Rounded to 1e-6 deg/s: 17 counts in 20 ms is 850, not 849.9999999999999.
-                Some(prev) if k > 0 => (f64::from(st.tacho_deg - prev) / dt_s * 1e6).round() / 1e6,
+                Some(prev) if !first => {
+                    (f64::from(st.tacho_deg - prev) / when.dt_s * 1e6).round() / 1e6
+                }
                 _ => 0.0,
             };
             track.prev_tacho = Some(st.tacho_deg);
@@ -1105,38 +1172,33 @@ impl Stepper {
                 held: backend.is_held(track.port),
             });
         }
+        Ok(())
+    }
 
-        self.actuations.clear();
-        let flow = experiment
-            .tick(
-                &Tick {
-                    t_s,
-                    dt_s,
-                    sample_period_s,
-                    readings: &self.readings,
-                    link_rtt_ms: backend.last_rtt_ms(),
-                },
-                &mut self.actuations,
-            )
-            .map_err(|source| EngineError::Experiment { t_s, source })?;
-
+    /// Send the experiment's commands, only those that changed (on a real brick every
+    /// telegram costs link time), and end the tick's link traffic.
+    fn actuate(&mut self, backend: &mut dyn Backend, t_s: f64) -> Result<(), EngineError> {
+        let backend_err = |source| EngineError::Backend { t_s, source };
         for a in self.actuations.drain(..) {
             let track = self
                 .tracks
                 .iter_mut()
                 .find(|t| t.port == a.port)
                 .ok_or(EngineError::UndeclaredPort(a.port))?;
-            // Send only what changed: on a real brick every telegram costs link time.
             if track.sent != Some(a.command) {
                 backend
                     .set_output(a.port, &a.command)
-                    .map_err(backend_err(t_s))?;
+                    .map_err(backend_err)?;
                 track.sent = Some(a.command);
             }
             track.last = Some(a);
         }
-        backend.end_tick().map_err(backend_err(t_s))?;
+        backend.end_tick().map_err(backend_err)
+    }
 
+    /// One sample a port to every sink: what was read, what was sent, and the tick's
+    /// event (which belongs to this tick only).
+    fn record(&mut self, sinks: &mut [&mut dyn SampleSink], t_s: f64) -> Result<(), EngineError> {
         for (track, r) in self.tracks.iter_mut().zip(&self.readings) {
             let last = track.last.as_ref();
             let gains = last.and_then(|a| a.gains);
@@ -1156,7 +1218,6 @@ impl Stepper {
                 hold: r.held,
                 event: last.map_or("", |a| a.event).to_string(),
             };
-            // An event belongs to the tick it happened in.
             if let Some(a) = track.last.as_mut() {
                 a.event = "";
             }
@@ -1166,13 +1227,7 @@ impl Stepper {
             }
             self.samples += 1;
         }
-        if self.clock == Clock::Real && t_s - self.battery_at_s >= BATTERY_EVERY_S {
-            self.read_battery_if_slack(backend, t_s)?;
-        }
-        Ok(match flow {
-            Flow::Continue => Step::Continue,
-            Flow::Done => Step::Done,
-        })
+        Ok(())
     }
 
     /// On the wall clock the battery costs a round trip: read it at the end of a tick
