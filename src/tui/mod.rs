@@ -319,34 +319,42 @@ pub fn run(opts: &TuiOptions) -> Result<(), TuiError> {
     let stopped = session.shutdown();
     ratatui::restore();
     match outcome {
-        Ok(r) => {
-            let stats = match (r, stopped) {
-                // That the motors may still run is said first, whatever else went wrong.
-                (_, Err(s)) if may_still_run(&s) => return Err(s.into()),
-                (Err(e), _) => return Err(e),
-                (Ok(()), stopped) => stopped?,
-            };
-            // The brick of a session given up on: its stop was never confirmed.
-            if let Some(e) = unconfirmed {
-                return Err(e.into());
-            }
-            if let Some(l) = stats {
-                eprintln!(
-                    "nxtscope: motors stopped; session loop: period p50 {:.3} ms, |error| p99 {:.3} ms, max {:.3} ms{}",
-                    l.period_ms_p50,
-                    l.period_err_ms_p99,
-                    l.period_err_ms_max,
-                    if l.realtime_priority {
-                        ", real-time priority"
-                    } else {
-                        ", normal priority (no permission for real-time)"
-                    }
-                );
-            }
-            Ok(())
-        }
+        Ok(r) => say_the_way_out(r, stopped, unconfirmed),
         Err(panic) => resume_unwind(panic),
     }
+}
+
+/// What the TUI's way out says, the motors' state first: that they may still run (a
+/// stop that did not reach the brick, now or for a session given up on), else the
+/// loop's error, else the session's loop statistics.
+fn say_the_way_out(
+    r: Result<(), TuiError>,
+    stopped: Result<Option<crate::engine::LoopStats>, SessionError>,
+    unconfirmed: Option<SessionError>,
+) -> Result<(), TuiError> {
+    let stats = match (r, stopped) {
+        (_, Err(s)) if may_still_run(&s) => return Err(s.into()),
+        (Err(e), _) => return Err(e),
+        (Ok(()), stopped) => stopped?,
+    };
+    // The brick of a session given up on: its stop was never confirmed.
+    if let Some(e) = unconfirmed {
+        return Err(e.into());
+    }
+    if let Some(l) = stats {
+        eprintln!(
+            "nxtscope: motors stopped; session loop: period p50 {:.3} ms, |error| p99 {:.3} ms, max {:.3} ms{}",
+            l.period_ms_p50,
+            l.period_err_ms_p99,
+            l.period_err_ms_max,
+            if l.realtime_priority {
+                ", real-time priority"
+            } else {
+                ", normal priority (no permission for real-time)"
+            }
+        );
+    }
+    Ok(())
 }
 
 /// Take the terminal again after a suspension (`ratatui::restore` gave it back): raw
