@@ -870,12 +870,12 @@ fn xy_chart(
     f.render_widget(chart, area);
 }
 
+/// Mode 4: the Bode plot of the ZOH model and the loop, the predicted and measured
+/// steps, and the design's panel.
 fn draw_design(app: &App, f: &mut Frame, body: Rect, panel: Rect) {
     let th = &app.theme;
     let [bode_area, step_area] =
         Layout::horizontal([Constraint::Ratio(3, 5), Constraint::Ratio(2, 5)]).areas(body);
-    let [mag, ph] =
-        Layout::vertical([Constraint::Ratio(1, 2), Constraint::Ratio(1, 2)]).areas(bode_area);
     let measured = app.measured_step();
     xy_chart(
         app,
@@ -888,6 +888,17 @@ fn draw_design(app: &App, f: &mut Frame, body: Rect, panel: Rect) {
         ],
         ("t [s]", None),
     );
+    draw_bode(app, f, bode_area);
+    draw_design_panel(app, f, panel);
+}
+
+/// The Bode magnitude and phase of the plant and the loop, the margins marked: a
+/// vertical line at the loop's gain crossover ωc (|L| = 0 dB) and at its phase
+/// crossover ω180 (∠L = −180°), and the 0 dB and −180° lines.
+fn draw_bode(app: &App, f: &mut Frame, area: Rect) {
+    let th = &app.theme;
+    let [mag, ph] =
+        Layout::vertical([Constraint::Ratio(1, 2), Constraint::Ratio(1, 2)]).areas(area);
     let lg = |v: &[(f64, f64, f64)], which: usize| -> Vec<(f64, f64)> {
         v.iter()
             .map(|p| (p.0.log10(), if which == 1 { p.1 } else { p.2 }))
@@ -897,8 +908,6 @@ fn draw_design(app: &App, f: &mut Frame, body: Rect, panel: Rect) {
     let (pm, lm) = (lg(&b.plant, 1), lg(&b.loop_, 1));
     let (pp, lp) = (lg(&b.plant, 2), lg(&b.loop_, 2));
     let xb = Some([-1.0, (std::f64::consts::PI / app.period_s).log10()]);
-    // The margins marked: a vertical line at the loop's gain crossover ωc (|L| = 0 dB) and
-    // at its phase crossover ω180 (∠L = −180°), and the −180° line itself.
     let span = |v: &[(f64, f64)], w: &[(f64, f64)]| {
         let ys = v.iter().chain(w).map(|p| p.1);
         let lo = ys.clone().fold(f64::INFINITY, f64::min);
@@ -942,6 +951,12 @@ fn draw_design(app: &App, f: &mut Frame, body: Rect, panel: Rect) {
         ],
         ("log10 ω [rad/s]", xb),
     );
+}
+
+/// Mode 4's panel: the gains, and the model, the spec, the margins and the steps.
+fn draw_design_panel(app: &App, f: &mut Frame, panel: Rect) {
+    let th = &app.theme;
+    let b = &app.bode;
     let [g, d] = Layout::horizontal([Constraint::Length(24), Constraint::Min(30)]).areas(panel);
     draw_gains(app, f, g);
     let margin = |m: &Option<crate::control::lti::Margins>| match m {
