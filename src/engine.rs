@@ -826,9 +826,9 @@ fn run_inner(
             });
         }
         match stepper.tick(backend, experiment, sinks, controls)? {
-            Step::Continue => {}
-            Step::Done => break,
-            Step::Stopped => {
+            TickOutcome::Continue => {}
+            TickOutcome::Done => break,
+            TickOutcome::Stopped => {
                 stopped = true;
                 break;
             }
@@ -848,7 +848,7 @@ struct TickTime {
 
 /// What one tick ended with.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Step {
+pub enum TickOutcome {
     /// The experiment wants more ticks.
     Continue,
     /// The experiment is done.
@@ -1012,10 +1012,10 @@ impl Stepper {
         experiment: &mut dyn Experiment,
         sinks: &mut [&mut dyn SampleSink],
         controls: &Receiver<Control>,
-    ) -> Result<Step, EngineError> {
+    ) -> Result<TickOutcome, EngineError> {
         let first = self.k == 0;
         if self.take_controls(backend, experiment, controls)? {
-            return Ok(Step::Stopped);
+            return Ok(TickOutcome::Stopped);
         }
         let when = self.schedule();
         let t_s = when.t_s;
@@ -1039,8 +1039,8 @@ impl Stepper {
             self.read_battery_if_slack(backend, t_s)?;
         }
         Ok(match flow {
-            Flow::Continue => Step::Continue,
-            Flow::Done => Step::Done,
+            Flow::Continue => TickOutcome::Continue,
+            Flow::Done => TickOutcome::Done,
         })
     }
 

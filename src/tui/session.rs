@@ -14,7 +14,7 @@ use crate::control::pid::PidGains;
 use crate::datalog::{self, DatalogError, DatalogWriter, Sample, Sidecar};
 use crate::engine::{
     self, ChannelSink, Clock, Control, EngineConfig, EngineError, EngineHandle, LoopHealth,
-    SampleSink, Step, Stepper, ThreadedSink,
+    SampleSink, Stepper, ThreadedSink, TickOutcome,
 };
 use crate::experiment::ExperimentError;
 
@@ -348,7 +348,7 @@ impl Session {
             while stepper.next_t_s() <= until {
                 let mut sinks: [&mut dyn SampleSink; 2] = [channel, recorder];
                 if stepper.tick(backend.as_mut(), lab.as_mut(), &mut sinks, controls)?
-                    == Step::Stopped
+                    == TickOutcome::Stopped
                 {
                     break;
                 }
