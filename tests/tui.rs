@@ -729,3 +729,39 @@ fn at_80_columns_a_brick_recording_with_overruns_still_shows_both() {
         " nxtscope  serial:nxt.link A ▸1 8.28 V overruns 1 (+26 ms) ● REC"
     );
 }
+
+#[test]
+fn at_80x24_the_tuning_table_shows_each_rules_gains() {
+    // 80×24 is the stated minimum: after the relay test the table must show the gains,
+    // not only the rules' names (three significant digits, the names shortened).
+    let mut r = Rig::new();
+    r.run(0.5).key(KeyCode::Char('r')).run(3.0);
+    let (ku, tu, _) = r.app.ku_tu.expect("the relay test converged");
+    let screen = r.screen(80, 24);
+    let rows: Vec<String> = (0..24)
+        .map(|y| {
+            (0..80)
+                .map(|x| screen.backend().buffer()[(x, y)].symbol().to_string())
+                .collect()
+        })
+        .collect();
+    let row = rows
+        .iter()
+        .find(|l| l.contains("▶ZN PID "))
+        .unwrap_or_else(|| panic!("no Z-N PID row:\n{}", rows.join("\n")));
+    // Z-N PID (control.md): Kp = 0.6 Ku, Ti = Tu/2, Td = Tu/8; Ki = Kp/Ti, Kd = Kp·Td.
+    let kp = 0.6 * ku;
+    let (ki, kd) = (kp / (0.5 * tu), kp * tu / 8.0);
+    for (name, v, text) in [
+        ("Kp", kp, format!("{kp:.2}")),
+        ("Ki", ki, format!("{ki:.1}")),
+        ("Kd", kd, format!("{kd:.3}")),
+    ] {
+        assert!(row.contains(&text), "{name} {v}: {text} not in {row:?}");
+    }
+    assert!(
+        rows.iter()
+            .any(|l| l.contains(&format!("Ku {ku:.2} Tu {tu:.3}"))),
+        "Ku and Tu in the title"
+    );
+}

@@ -456,15 +456,42 @@ fn draw_position(app: &App, f: &mut Frame, body: Rect, panel: Rect) {
     );
     scope_chart(app, f, p, "PWM [%]", &[("pwm", &tr.pwm, th.pwm)], 2, 20.0);
 
+    // Below 108 columns the tuning table's full rows do not fit: the gains and the step
+    // give up some of their margins, and the table goes compact (draw_tuning).
+    let narrow = panel.width < 24 + 34 + TUNING_ROW_WIDTH;
     let [g, m, t] = Layout::horizontal([
-        Constraint::Length(24),
-        Constraint::Length(34),
+        Constraint::Length(if narrow { 20 } else { 24 }),
+        Constraint::Length(if narrow { 31 } else { 34 }),
         Constraint::Min(20),
     ])
     .areas(panel);
     draw_gains(app, f, g);
     draw_metrics(app, f, m);
     draw_tuning(app, f, t);
+}
+
+/// The width a tuning row takes in full, borders included.
+const TUNING_ROW_WIDTH: u16 = 50;
+
+/// A tuning rule's name in six characters: "Z-N PID (paper)" is "ZN PID*" (the * marks
+/// paper 000's printing of the rule).
+fn short_rule(rule: &str) -> String {
+    rule.replace("Z-N ", "ZN ")
+        .replace("T-L ", "TL ")
+        .replace(" (paper)", "*")
+}
+
+/// A gain in at most five characters, three significant digits: 3.06, 30.6, 0.076.
+fn gain5(x: f64) -> String {
+    let a = x.abs();
+    match a {
+        _ if !x.is_finite() => "–".to_string(),
+        _ if a >= 1000.0 => format!("{x:.0e}"),
+        _ if a >= 100.0 => format!("{x:.0}"),
+        _ if a >= 10.0 => format!("{x:.1}"),
+        _ if a >= 1.0 => format!("{x:.2}"),
+        _ => format!("{x:.3}"),
+    }
 }
 
 fn draw_gains(app: &App, f: &mut Frame, area: Rect) {
@@ -596,6 +623,9 @@ fn draw_tuning(app: &App, f: &mut Frame, area: Rect) {
                 fmt(last.and_then(|l| l.ratio), 2)
             )
         }
+        (_, Some((ku, tu, _))) if area.width < TUNING_ROW_WIDTH => {
+            format!("Ku {ku:.2} Tu {tu:.3} Kp Ki Kd")
+        }
         (_, Some((ku, tu, how))) => format!("tuning ({how})  Ku {ku:.3} %/deg  Tu {tu:.3} s"),
         _ if app.replay.is_some() => "tuning: r / z Ku, Tu from the replayed log".to_string(),
         _ => "tuning: r relay test, z Z-N search".to_string(),
@@ -616,17 +646,22 @@ fn draw_tuning(app: &App, f: &mut Frame, area: Rect) {
             } else {
                 th.style(th.text)
             };
-            Line::styled(
+            let mark = if sel { "▶" } else { " " };
+            let text = if area.width < TUNING_ROW_WIDTH {
                 format!(
-                    "{}{:<16} Kp {:>6.3} Ki {:>7.3} Kd {:>6.4}",
-                    if sel { "▶" } else { " " },
-                    r.rule,
-                    r.kp,
-                    r.ki,
-                    r.kd
-                ),
-                style,
-            )
+                    "{mark}{:<7}{:>6}{:>6}{:>6}",
+                    short_rule(&r.rule),
+                    gain5(r.kp),
+                    gain5(r.ki),
+                    gain5(r.kd)
+                )
+            } else {
+                format!(
+                    "{mark}{:<16} Kp {:>6.3} Ki {:>7.3} Kd {:>6.4}",
+                    r.rule, r.kp, r.ki, r.kd
+                )
+            };
+            Line::styled(text, style)
         })
         .collect();
     f.render_widget(Paragraph::new(lines).block(panel_block(app, &title)), area);
