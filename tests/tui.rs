@@ -765,3 +765,49 @@ fn at_80x24_the_tuning_table_shows_each_rules_gains() {
         "Ku and Tu in the title"
     );
 }
+
+#[test]
+fn without_colour_the_set_point_and_the_angle_differ_in_shape() {
+    // NO_COLOR and the monochrome theme: the set-point is drawn in dots, the angle in a
+    // braille line, and the legend says which is which; with colours, both are lines.
+    let mut r = Rig::new();
+    r.run(1.0).key(KeyCode::Char('s')).run(1.0);
+    let chart_cells = |r: &mut Rig| {
+        let term = r.screen(120, 40);
+        let buf = term.backend().buffer().clone();
+        let mut dots = 0;
+        let mut braille = 0;
+        for y in 2..16 {
+            for x in 6..118 {
+                let sym = buf[(x, y)].symbol().to_string();
+                dots += usize::from(sym == "•");
+                braille += usize::from(sym.chars().any(|c| ('\u{2801}'..='\u{28ff}').contains(&c)));
+            }
+        }
+        let title: String = (0..120).map(|x| buf[(x, 1)].symbol().to_string()).collect();
+        (dots, braille, title)
+    };
+    for theme in [
+        Theme::no_color(),
+        r.app.themes.get("monochrome").unwrap().clone(),
+    ] {
+        r.app.theme = theme.clone();
+        let (dots, braille, title) = chart_cells(&mut r);
+        // The set-point: 0 then 500° over the 2 s of the session, about 22 of the 112
+        // columns (10 s shown), a dot in most of them.
+        assert!(dots > 8, "{}: {dots} dots", theme.name);
+        assert!(braille > 20, "{}: {braille} braille cells", theme.name);
+        assert!(
+            title.contains("•• setpoint") && title.contains("── angle"),
+            "{}: {title}",
+            theme.name
+        );
+    }
+    r.app.theme = r.app.themes.get("dark").unwrap().clone();
+    let (dots, _, title) = chart_cells(&mut r);
+    assert_eq!(dots, 0, "in colour both are lines");
+    assert!(
+        title.contains("── setpoint") && title.contains("── angle"),
+        "{title}"
+    );
+}

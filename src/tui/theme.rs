@@ -108,6 +108,23 @@ impl Theme {
         }
     }
 
+    /// Whether traces must be told apart by their shape, not their colour: without
+    /// colour (`NO_COLOR`), or in a theme whose traces are all greys (monochrome), where
+    /// the brightness alone would not tell a set-point from an angle.
+    pub fn shapes_tell_traces_apart(&self) -> bool {
+        self.no_color
+            || [
+                self.angle,
+                self.speed,
+                self.pwm,
+                self.setpoint,
+                self.model,
+                self.previous,
+            ]
+            .into_iter()
+            .all(is_grey)
+    }
+
     /// The theme for `NO_COLOR`: every colour [`Color::Reset`] and `no_color` set.
     pub fn no_color() -> Theme {
         Theme {
@@ -653,6 +670,17 @@ fn theme_files(dir: &Path, warnings: &mut Vec<ThemeError>) -> Vec<PathBuf> {
     files
 }
 
+/// Black, white, a named grey, the 256-colour palette's grey ramp, an RGB grey, or the
+/// terminal's default: a colour with no hue.
+pub fn is_grey(c: Color) -> bool {
+    match c {
+        Color::Reset | Color::Black | Color::White | Color::Gray | Color::DarkGray => true,
+        Color::Indexed(i) => i == 16 || i >= 231,
+        Color::Rgb(r, g, b) => r == g && g == b,
+        _ => false,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -750,13 +778,12 @@ mod tests {
     fn monochrome_has_only_greys() {
         let t = builtin("monochrome");
         for colour in colours(&t) {
-            let grey = match colour {
-                Color::Black | Color::White | Color::Gray | Color::DarkGray => true,
-                Color::Indexed(i) => i == 16 || i >= 231,
-                Color::Rgb(r, g, b) => r == g && g == b,
-                _ => false,
-            };
-            assert!(grey, "{colour:?} is not a grey");
+            assert!(is_grey(colour), "{colour:?} is not a grey");
+        }
+        assert!(t.shapes_tell_traces_apart());
+        assert!(Theme::no_color().shapes_tell_traces_apart());
+        for name in ["dark", "light", "high-contrast"] {
+            assert!(!builtin(name).shapes_tell_traces_apart(), "{name} has hues");
         }
     }
 

@@ -12,6 +12,7 @@ use ratatui::widgets::{Axis, Block, Borders, Chart, Clear, Dataset, GraphType, P
 use super::app::{App, EDIT_ROWS, GAIN_ROWS, Progress};
 use super::lab::LabMode;
 use super::plot::{self, TraceBuf};
+use super::theme::Theme;
 use crate::control::metrics;
 
 /// The smallest screen drawn.
@@ -357,10 +358,11 @@ fn scope_chart(
     let (x0, x1) = (t0 - origin, t1 - origin);
     let datasets: Vec<Dataset> = data
         .iter()
-        .map(|(n, pts, c)| {
+        .enumerate()
+        .map(|(i, (n, pts, c))| {
             Dataset::default()
                 .name(n.clone())
-                .marker(Marker::Braille)
+                .marker(trace_marker(th, i, data.len(), n))
                 .graph_type(GraphType::Line)
                 .style(th.style(*c))
                 .data(pts)
@@ -368,7 +370,11 @@ fn scope_chart(
         .collect();
     let legend: Vec<Span> = data
         .iter()
-        .flat_map(|(n, _, c)| [Span::styled(format!(" ── {n}"), th.style(*c))])
+        .enumerate()
+        .flat_map(|(i, (n, _, c))| {
+            let mark = legend_mark(trace_marker(th, i, data.len(), n));
+            [Span::styled(format!(" {mark} {n}"), th.style(*c))]
+        })
         .collect();
     let mut title_line = vec![Span::styled(format!(" {title} "), th.style(th.title))];
     title_line.extend(legend);
@@ -491,6 +497,31 @@ fn gain5(x: f64) -> String {
         _ if a >= 10.0 => format!("{x:.1}"),
         _ if a >= 1.0 => format!("{x:.2}"),
         _ => format!("{x:.3}"),
+    }
+}
+
+/// The marker of a chart's `i`-th trace of `n` (`name`): braille lines, told apart by
+/// colour. Without colour ([`Theme::shapes_tell_traces_apart`]) the first of several
+/// traces, the reference (the set-point, the prediction, the plant), is drawn in dots and
+/// the previous step in blocks, so that a set-point and an angle, a model and a
+/// measurement, a plant and a loop still look different.
+fn trace_marker(th: &Theme, i: usize, n: usize, name: &str) -> Marker {
+    if !th.shapes_tell_traces_apart() {
+        return Marker::Braille;
+    }
+    match (i, name) {
+        (_, "previous") => Marker::HalfBlock,
+        (0, _) if n > 1 => Marker::Dot,
+        _ => Marker::Braille,
+    }
+}
+
+/// The legend's mark for a trace, as [`trace_marker`] draws it.
+fn legend_mark(marker: Marker) -> &'static str {
+    match marker {
+        Marker::Dot => "••",
+        Marker::HalfBlock => "▀▀",
+        _ => "──",
     }
 }
 
@@ -860,10 +891,11 @@ fn xy_chart(
     let (yb, _) = plot::nice_bounds(plot::auto_bounds(&refs, 1.0), 6);
     let datasets: Vec<Dataset> = series
         .iter()
-        .map(|(n, pts, c)| {
+        .enumerate()
+        .map(|(i, (n, pts, c))| {
             Dataset::default()
                 .name(n.to_string())
-                .marker(Marker::Braille)
+                .marker(trace_marker(th, i, series.len(), n))
                 .graph_type(GraphType::Line)
                 .style(th.style(*c))
                 .data(pts)
@@ -878,8 +910,9 @@ fn xy_chart(
         format!(" {title} ")
     };
     let mut title_line = vec![Span::styled(head, th.style(th.title))];
-    for (n, _, c) in series {
-        title_line.push(Span::styled(format!(" ── {n}"), th.style(*c)));
+    for (i, (n, _, c)) in series.iter().enumerate() {
+        let mark = legend_mark(trace_marker(th, i, series.len(), n));
+        title_line.push(Span::styled(format!(" {mark} {n}"), th.style(*c)));
     }
     let chart = Chart::new(datasets)
         .block(
