@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{K_DPS_PER_V, out_in, port_rows, rows, run_json};
+use common::{K_DPS_PER_V, port_rows, run_rows, words};
 use nxtscope::backend::Port;
 use nxtscope::datalog::Sample;
 
@@ -24,18 +24,7 @@ fn mean(xs: impl Iterator<Item = f64>) -> f64 {
 #[test]
 fn step_theta_2s_and_final_speed_from_the_csv_and_the_closed_form() {
     let dir = tempfile::tempdir().unwrap();
-    let csv = out_in(&dir, "step.csv");
-    let v = run_json(&[
-        "run",
-        "step",
-        "--power",
-        "100",
-        "--duration",
-        "3",
-        "--out",
-        &csv,
-    ]);
-    let r = rows(csv.as_ref());
+    let (v, r) = run_rows(&dir, "step", &["step", "--power", "100", "--duration", "3"]);
     // final_speed_dps: the last row's speed, Δangle/Δt over the last tick.
     let n = r.len();
     let last = (r[n - 1].angle_deg - r[n - 2].angle_deg) / (r[n - 1].t_s - r[n - 2].t_s);
@@ -76,20 +65,11 @@ fn lab1_from_csv(r: &[Sample]) -> (f64, f64, f64, f64) {
 #[test]
 fn speed_reg_free_and_held_means_from_the_csv() {
     let dir = tempfile::tempdir().unwrap();
-    let csv = out_in(&dir, "lab1.csv");
-    let v = run_json(&[
-        "run",
-        "speed-reg",
-        "--speed",
-        "50",
-        "--hold",
-        "3..4",
-        "--duration",
-        "6",
-        "--out",
-        &csv,
-    ]);
-    let r = rows(csv.as_ref());
+    let (v, r) = run_rows(
+        &dir,
+        "lab1",
+        &words("speed-reg --speed 50 --hold 3..4 --duration 6"),
+    );
     let (free_v, free_u, held_v, held_max) = lab1_from_csv(&r);
     assert!(
         (f(&v, "free_mean_speed_dps") - free_v).abs() < 1e-9,
@@ -190,9 +170,8 @@ fn max_abs(e: &[(f64, f64)]) -> f64 {
 #[test]
 fn cross_coupled_e_rms_max_final_difference_and_rms_ratio_from_the_csv() {
     let dir = tempfile::tempdir().unwrap();
-    let csv = out_in(&dir, "cc.csv");
-    let v = run_json(&["run", "cross-coupled", "--out", &csv]);
-    let x = cross(&rows(csv.as_ref()));
+    let (v, r) = run_rows(&dir, "cc", &["cross-coupled"]);
+    let x = cross(&r);
     let last = x.b.len() - 1;
     let without = e_trace(&x.b, &x.c, 0, x.rest_at);
     let with = e_trace(&x.b, &x.c, x.with_from, last);

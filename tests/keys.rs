@@ -5,47 +5,14 @@
 //! the virtual brick in `tests/tui_brick.rs`
 //! (`a_link_that_drops_while_recording_saves_the_log_and_r_starts_afresh`).
 
-use crossterm::event::{KeyCode, KeyEvent, KeyModifiers};
-use nxtscope::backend::Port;
-use nxtscope::backend::sim::{SimBrick, SimConfig};
-use nxtscope::engine::Clock;
-use nxtscope::tui::app::{Action, App, EDIT_ROWS, Progress};
-use nxtscope::tui::session::{Session, SessionConfig};
-use nxtscope::tui::theme::ThemeSet;
-use nxtscope::tui::{self, START_GAINS, view};
-use ratatui::Terminal;
-use ratatui::backend::TestBackend;
+mod common;
 
-struct Rig {
-    app: App,
-    session: Session,
-    _logs: tempfile::TempDir,
-}
+use common::TuiRig as Rig;
+use crossterm::event::{KeyCode, KeyEvent, KeyModifiers};
+use nxtscope::tui::app::{Action, EDIT_ROWS, Progress};
+use nxtscope::tui::{self, START_GAINS};
 
 impl Rig {
-    fn new() -> Rig {
-        let logs = tempfile::tempdir().unwrap();
-        let session = Session::start(
-            Box::new(SimBrick::new(SimConfig::default()).unwrap()),
-            SessionConfig {
-                port: Port::A,
-                period_s: 0.02,
-                gains: START_GAINS,
-                logs_dir: logs.path().to_path_buf(),
-                clock: Clock::Virtual,
-            },
-        )
-        .unwrap();
-        let themes = ThemeSet::load(None);
-        let theme = themes.default_theme().clone();
-        let app = App::new(Port::A, "sim", 0.02, START_GAINS, themes, theme);
-        Rig {
-            app,
-            session,
-            _logs: logs,
-        }
-    }
-
     fn key(&mut self, code: KeyCode) -> Vec<Action> {
         self.key_mod(code, KeyModifiers::NONE)
     }
@@ -60,26 +27,8 @@ impl Rig {
         self.key(KeyCode::Char(c))
     }
 
-    fn run(&mut self, seconds: f64) -> &mut Rig {
-        let mut left = seconds;
-        while left > 1e-9 {
-            let dt = left.min(0.1);
-            self.session.advance(dt).unwrap();
-            tui::pump(&mut self.app, &self.session);
-            left -= dt;
-        }
-        self
-    }
-
-    fn screen(&mut self) -> Terminal<TestBackend> {
-        self.app.refresh();
-        let mut term = Terminal::new(TestBackend::new(120, 40)).unwrap();
-        term.draw(|f| view::draw(&self.app, f)).unwrap();
-        term
-    }
-
     fn lines(&mut self) -> Vec<String> {
-        let term = self.screen();
+        let term = self.screen(120, 40);
         let buf = term.backend().buffer();
         (0..40)
             .map(|y| (0..120).map(|x| buf[(x, y)].symbol()).collect())
@@ -116,7 +65,7 @@ fn t_steps_through_the_themes_and_the_screen_takes_their_colours() {
         let want = &names[k % names.len()];
         assert_eq!(&r.app.theme.name, want, "after {k} t");
         let theme = r.app.themes.get(want).unwrap().clone();
-        let term = r.screen();
+        let term = r.screen(120, 40);
         let cell = &term.backend().buffer()[(1, 0)];
         assert_eq!(cell.symbol(), "n");
         assert_eq!(

@@ -11,7 +11,10 @@ use std::io::{BufRead, BufReader};
 use std::process::{Command, Stdio};
 use std::time::Duration;
 
-use common::{K_DPS_PER_V, mean_speed, out_in, port_rows, rows, run_err, run_json};
+use common::{
+    K_DPS_PER_V, mean_speed, out_in, port_rows, rows, run_err, run_err_out, run_json, run_rows,
+    words,
+};
 use nxtscope::backend::Port;
 use nxtscope::datalog::Sample;
 
@@ -19,20 +22,6 @@ fn f(v: &serde_json::Value, key: &str) -> f64 {
     v[key]
         .as_f64()
         .unwrap_or_else(|| panic!("{key} is not a number in {v}"))
-}
-
-/// `run ARGS --out DIR/NAME.csv` with `--json`: the summary and the rows it wrote.
-fn run_rows(
-    dir: &tempfile::TempDir,
-    name: &str,
-    args: &[&str],
-) -> (serde_json::Value, Vec<Sample>) {
-    let csv = out_in(dir, &format!("{name}.csv"));
-    let mut a = vec!["run"];
-    a.extend_from_slice(args);
-    a.extend_from_slice(&["--out", &csv]);
-    let v = run_json(&a);
-    (v, rows(csv.as_ref()))
 }
 
 /// The open-loop speed of a 100 % step from 1 s to 3 s, from the angles the CSV holds.
@@ -71,14 +60,7 @@ fn battery_scales_the_open_loop_speed_by_the_voltage() {
     // The rows record the battery given.
     assert!(r.iter().all(|s| s.battery_v == 7.2));
     // Out of range is refused by value.
-    let e = run_err(&[
-        "run",
-        "step",
-        "--battery",
-        "13",
-        "--out",
-        &out_in(&dir, "c.csv"),
-    ]);
+    let e = run_err_out(&dir, "c", &["step", "--battery", "13"]);
     assert!(e.contains("13 V is outside 0 V < battery <= 12 V"), "{e}");
 }
 
@@ -162,14 +144,7 @@ fn reg_pid_sets_the_firmware_regulators_gains() {
         r.iter()
             .all(|s| s.actual_pwm_pct == 0.0 && s.angle_deg == 0.0)
     );
-    let e = run_err(&[
-        "run",
-        "speed-reg",
-        "--reg-pid",
-        "1,2",
-        "--out",
-        &out_in(&dir, "x.csv"),
-    ]);
+    let e = run_err_out(&dir, "x", &["speed-reg", "--reg-pid", "1,2"]);
     assert!(e.contains("--reg-pid: give three values P,I,D"), "{e}");
 }
 
@@ -180,17 +155,7 @@ fn d_on_measurement_and_d_filter_change_the_first_outputs_as_the_pid_equations_s
     let dir = tempfile::tempdir().unwrap();
     // A 20° step with Kp 0.5, Kd 0.1 at 20 ms: the motor has not moved at the first two
     // ticks (the first tick's PWM acts from it on), so e = 20 at both.
-    let base = [
-        "position",
-        "--setpoint",
-        "20",
-        "--kp",
-        "0.5",
-        "--kd",
-        "0.1",
-        "--duration",
-        "1",
-    ];
+    let base = words("position --setpoint 20 --kp 0.5 --kd 0.1 --duration 1");
     let first = |name: &str, extra: &[&str]| {
         let mut a = base.to_vec();
         a.extend_from_slice(extra);
@@ -313,14 +278,7 @@ fn relay_hysteresis_lengthens_the_cycle_and_excursion_bounds_the_angle() {
     assert!(a2 > f(&v0, "amplitude_deg"));
     // --excursion 5: the first relay half-cycle leaves the set-point by more; the run
     // ends at once, naming the limit; 90 (the default) lets the cycle form.
-    let e = run_err(&[
-        "run",
-        "relay",
-        "--excursion",
-        "5",
-        "--out",
-        &out_in(&dir, "x.csv"),
-    ]);
+    let e = run_err_out(&dir, "x", &["relay", "--excursion", "5"]);
     assert!(
         e.contains("(limit 5°)") && e.contains("left the set-point"),
         "{e}"
@@ -346,21 +304,11 @@ fn zn_search_kp_start_factor_level_and_step_set_its_levels() {
     let dir = tempfile::tempdir().unwrap();
     // --kp-start 2 --factor 1.5: the levels run Kp 2, 3, 4.5, 6.75 … in the CSV, each
     // watched for --level 1 s, excited by a --step 20 set-point step.
-    let (v, r) = run_rows(
-        &dir,
-        "zn",
-        &[
-            "zn-search",
-            "--kp-start",
-            "2",
-            "--factor",
-            "1.5",
-            "--level",
-            "1",
-            "--step",
-            "20",
-        ],
-    );
+    let zn = |name: &str, level: &str| {
+        let a = format!("zn-search --kp-start 2 --factor 1.5 --level {level} --step 20");
+        run_rows(&dir, name, &words(&a))
+    };
+    let (v, r) = zn("zn", "1");
     let lv = levels_kp(&r);
     assert!(lv.len() >= 3, "{lv:?}");
     for (i, (_, kp)) in lv.iter().take(3).enumerate() {
@@ -370,21 +318,7 @@ fn zn_search_kp_start_factor_level_and_step_set_its_levels() {
     // Each level lasts the same time, --level plus the search's own settling between
     // levels; one second more per level with --level 2.
     let gaps: Vec<f64> = lv.windows(2).take(2).map(|w| w[1].0 - w[0].0).collect();
-    let (_, r2) = run_rows(
-        &dir,
-        "zn2",
-        &[
-            "zn-search",
-            "--kp-start",
-            "2",
-            "--factor",
-            "1.5",
-            "--level",
-            "2",
-            "--step",
-            "20",
-        ],
-    );
+    let (_, r2) = zn("zn2", "2");
     let lv2 = levels_kp(&r2);
     let gaps2: Vec<f64> = lv2.windows(2).take(2).map(|w| w[1].0 - w[0].0).collect();
     assert!(gaps[0] >= 1.0 - 1e-9, "{gaps:?}");
@@ -471,8 +405,9 @@ fn rest_is_the_pause_between_the_two_runs() {
 // ---------------------------------------------------------------- another tool's CSV
 
 /// Model (6)'s response to a 100 % step at 0.1 s, at 8.28 V, as another tool would log
-/// it: `Tick` in ms, `Angle` in radians, `Power` in %.
-fn foreign_csv_rad(path: &std::path::Path) {
+/// it: `Tick` in ms, `Angle` in radians, `Power` in %; written to `DIR/nxc.csv`, its path.
+fn foreign_csv_rad(dir: &tempfile::TempDir) -> String {
+    let path = dir.path().join("nxc.csv");
     let k = 3920.0 / 2025.0 * 8.28;
     let w = 45.0_f64;
     let mut s = String::from("Tick,Angle,Power\n");
@@ -487,29 +422,24 @@ fn foreign_csv_rad(path: &std::path::Path) {
         let p = if ts < 0.0 { 0 } else { 100 };
         s.push_str(&format!("{:.0},{th:.9},{p}\n", t * 1000.0));
     }
-    std::fs::write(path, s).unwrap();
+    std::fs::write(&path, s).unwrap();
+    path.display().to_string()
+}
+
+/// `identify CSV` of another tool's log as `foreign_csv_rad` writes it (its time in ms in
+/// column Tick, its angle in column Angle), with `extra` options.
+fn identify_nxc(csv: &str, extra: &[&str]) -> serde_json::Value {
+    let mut a = vec!["identify", csv];
+    a.extend(words("--time-col Tick --angle-col Angle --time-unit ms"));
+    a.extend_from_slice(extra);
+    run_json(&a)
 }
 
 #[test]
 fn angle_unit_rad_imports_radians_as_radians() {
     let dir = tempfile::tempdir().unwrap();
-    let csv = dir.path().join("nxc.csv");
-    foreign_csv_rad(&csv);
-    let csv = csv.display().to_string();
-    let map = [
-        "--time-col",
-        "Tick",
-        "--angle-col",
-        "Angle",
-        "--pwm-col",
-        "Power",
-        "--time-unit",
-        "ms",
-    ];
-    let mut a = vec!["identify", csv.as_str()];
-    a.extend_from_slice(&map);
-    a.extend_from_slice(&["--angle-unit", "rad"]);
-    let v = run_json(&a);
+    let csv = foreign_csv_rad(&dir);
+    let v = identify_nxc(&csv, &["--pwm-col", "Power", "--angle-unit", "rad"]);
     // The data are model (6): K = 3920/2025 = 1.9358 rad/s/V, ωn = 45 rad/s.
     let k = f(&v["model"], "k_rad_per_s_per_v");
     assert!(
@@ -518,10 +448,10 @@ fn angle_unit_rad_imports_radians_as_radians() {
     );
     assert!((f(&v["model"], "wn_rad_per_s") - 45.0).abs() < 0.05, "{v}");
     // The same numbers read as degrees are 180/π times smaller.
-    let mut a = vec!["identify", csv.as_str()];
-    a.extend_from_slice(&map);
-    a.extend_from_slice(&["--angle-unit", "deg"]);
-    let kd = f(&run_json(&a)["model"], "k_rad_per_s_per_v");
+    let kd = f(
+        &identify_nxc(&csv, &["--pwm-col", "Power", "--angle-unit", "deg"])["model"],
+        "k_rad_per_s_per_v",
+    );
     assert!(
         (k / kd - 180.0 / std::f64::consts::PI).abs() < 0.01,
         "rad {k} vs deg {kd}"
@@ -543,21 +473,8 @@ fn svg_of(dir: &tempfile::TempDir, name: &str, args: &[&str]) -> (serde_json::Va
 fn plot_overrides_change_the_figure_as_help_says() {
     let dir = tempfile::tempdir().unwrap();
     let csv = out_in(&dir, "pos.csv");
-    let run = run_json(&[
-        "run",
-        "position",
-        "--kp",
-        "1",
-        "--kd",
-        "0.02",
-        "--max-overshoot",
-        "5",
-        "--max-settling",
-        "1",
-        "--out",
-        &csv,
-    ]);
-    let r = rows(csv.as_ref());
+    let spec = words("position --kp 1 --kd 0.02 --max-overshoot 5 --max-settling 1");
+    let (run, r) = run_rows(&dir, "pos", &spec);
     let ts = f(&run["step"], "settling_time_s");
     // The sidecar's spec and 2 % band, as the run judged.
     let (_, svg) = svg_of(&dir, "a.svg", &[&csv]);
@@ -634,16 +551,9 @@ fn a_missing_serial_port_or_no_usb_brick_fails_before_anything_is_written() {
     let logs = dir.path().join("logs");
     let logs_s = logs.display().to_string();
     for backend in ["serial:/missing/nxt", "usb"] {
-        let e = run_err(&[
-            "run",
-            "step",
-            "--backend",
-            backend,
-            "--duration",
-            "1",
-            "--logs",
-            &logs_s,
-        ]);
+        let mut a = words("run step --duration 1 --backend");
+        a.extend_from_slice(&[backend, "--logs", &logs_s]);
+        let e = run_err(&a);
         assert!(
             e.starts_with("link to the brick failed: "),
             "{backend}: {e}"
@@ -667,14 +577,9 @@ fn a_missing_serial_port_or_no_usb_brick_fails_before_anything_is_written() {
         assert!(!logs.exists());
     }
     // A simulator-only option on a brick is refused by name before it is opened.
-    let e = run_err(&[
-        "run",
-        "step",
-        "--backend",
-        "serial:/missing/nxt",
-        "--battery",
-        "7.2",
-    ]);
+    let e = run_err(&words(
+        "run step --backend serial:/missing/nxt --battery 7.2",
+    ));
     assert!(e.contains("--battery is only for the simulator"), "{e}");
 }
 
@@ -712,19 +617,29 @@ fn tui_options_out_of_range_are_refused_before_the_terminal_is_taken() {
 
 // ---------------------------------------------------------------- probe and emulate
 
-/// `nxtscope emulate ARGS --link LINK`, its first line (the pseudo-terminal) read.
+/// `run step --backend BACKEND ARGS… --out CSV`.
+fn step_on<'a>(backend: &'a str, args: &[&'a str], csv: &'a str) -> Vec<&'a str> {
+    let mut a = vec!["run", "step", "--backend", backend];
+    a.extend_from_slice(args);
+    a.extend_from_slice(&["--out", csv]);
+    a
+}
+
+/// `nxtscope emulate ARGS --link DIR/NAME`, its first line (the pseudo-terminal) read.
 struct Emulate {
     child: std::process::Child,
     pty: String,
+    link: std::path::PathBuf,
 }
 
 impl Emulate {
-    fn start(link: &std::path::Path, args: &[&str]) -> Emulate {
+    fn start(dir: &tempfile::TempDir, name: &str, args: &[&str]) -> Emulate {
+        let link = dir.path().join(name);
         let mut child = Command::new(env!("CARGO_BIN_EXE_nxtscope"))
             .arg("emulate")
             .args(args)
             .arg("--link")
-            .arg(link)
+            .arg(&link)
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
             .spawn()
@@ -736,7 +651,13 @@ impl Emulate {
         Emulate {
             child,
             pty: line.trim().to_string(),
+            link,
         }
+    }
+
+    /// The `--backend` of the brick it serves, by its link.
+    fn backend(&self) -> String {
+        format!("serial:{}", self.link.display())
     }
 
     /// Ctrl-C: the exit status and what it said.
@@ -762,15 +683,14 @@ fn emulate_serves_a_brick_that_probe_finds_and_a_run_drives() {
     // Wall-clock measurements: one at a time in this binary.
     let _rt = common::realtime_lock();
     let dir = tempfile::tempdir().unwrap();
-    let link = dir.path().join("nxt");
-    let emu = Emulate::start(&link, &["--link-profile", "bluetooth"]);
+    let emu = Emulate::start(&dir, "nxt", &["--link-profile", "bluetooth"]);
     assert!(emu.pty.starts_with("/dev/pts/"), "{}", emu.pty);
     // --link: a symbolic link to the pseudo-terminal it printed.
     assert_eq!(
-        std::fs::read_link(&link).unwrap().display().to_string(),
+        std::fs::read_link(&emu.link).unwrap().display().to_string(),
         emu.pty
     );
-    let l = link.display().to_string();
+    let l = emu.link.display().to_string();
     // probe --serial: the virtual brick with the simulator's battery (8.28 V).
     let p = run_json(&["probe", "--serial", &l]);
     let b = &p["bricks"][0];
@@ -780,18 +700,12 @@ fn emulate_serves_a_brick_that_probe_finds_and_a_run_drives() {
     // The bluetooth profile: 30 ms a reply; the round trips and the period auto picks
     // show it (p90 × 1.25 in whole 5 ms: 40 or 45 ms).
     let backend = format!("serial:{l}");
-    let v = run_json(&[
-        "run",
-        "step",
-        "--backend",
+    let bt = out_in(&dir, "bt.csv");
+    let v = run_json(&step_on(
         &backend,
-        "--period-ms",
-        "auto",
-        "--duration",
-        "0.5",
-        "--out",
-        &out_in(&dir, "bt.csv"),
-    ]);
+        &["--period-ms", "auto", "--duration", "0.5"],
+        &bt,
+    ));
     let rtt = f(&v["link"], "rtt_ms_p50");
     // 30 ms a reply, plus what a busy machine adds.
     assert!((30.0..45.0).contains(&rtt), "round trip {rtt} ms");
@@ -810,21 +724,13 @@ fn emulate_latency_and_faults_do_what_they_say() {
     let _rt = common::realtime_lock();
     let dir = tempfile::tempdir().unwrap();
     // --latency-ms 15 on the ideal link: every round trip at least 15 ms.
-    let link = dir.path().join("lat");
-    let emu = Emulate::start(&link, &["--latency-ms", "15"]);
-    let backend = format!("serial:{}", link.display());
-    let v = run_json(&[
-        "run",
-        "step",
-        "--backend",
-        &backend,
-        "--period-ms",
-        "40",
-        "--duration",
-        "0.4",
-        "--out",
-        &out_in(&dir, "lat.csv"),
-    ]);
+    let emu = Emulate::start(&dir, "lat", &["--latency-ms", "15"]);
+    let lat = out_in(&dir, "lat.csv");
+    let v = run_json(&step_on(
+        &emu.backend(),
+        &["--period-ms", "40", "--duration", "0.4"],
+        &lat,
+    ));
     let rtt = f(&v["link"], "rtt_ms_p50");
     assert!(
         (15.0..21.0).contains(&rtt),
@@ -838,20 +744,9 @@ fn emulate_latency_and_faults_do_what_they_say() {
         ("--garbage-after", ""),
         ("--truncate-after", ""),
     ] {
-        let link = dir.path().join(flag.trim_start_matches('-'));
-        let _emu = Emulate::start(&link, &[flag, "60"]);
-        let backend = format!("serial:{}", link.display());
+        let emu = Emulate::start(&dir, flag.trim_start_matches('-'), &[flag, "60"]);
         let csv = out_in(&dir, &format!("{}.csv", flag.trim_start_matches('-')));
-        let e = run_err(&[
-            "run",
-            "step",
-            "--backend",
-            &backend,
-            "--duration",
-            "3",
-            "--out",
-            &csv,
-        ]);
+        let e = run_err(&step_on(&emu.backend(), &["--duration", "3"], &csv));
         assert!(
             e.contains("keep every sample up to the failure"),
             "{flag}: {e}"
@@ -866,22 +761,13 @@ fn emulate_latency_and_faults_do_what_they_say() {
 /// over the last 2 s of 3 s (τ = 0.084 s is long past; a long window, so that a late
 /// read on a busy machine weighs little).
 fn emulated_speed_at_90(dir: &tempfile::TempDir, name: &str, args: &[&str]) -> f64 {
-    let link = dir.path().join(name);
-    let _emu = Emulate::start(&link, args);
-    let backend = format!("serial:{}", link.display());
+    let emu = Emulate::start(dir, name, args);
     let csv = out_in(dir, &format!("{name}.csv"));
-    run_json(&[
-        "run",
-        "step",
-        "--power",
-        "90",
-        "--backend",
-        &backend,
-        "--duration",
-        "3",
-        "--out",
+    run_json(&step_on(
+        &emu.backend(),
+        &["--power", "90", "--duration", "3"],
         &csv,
-    ]);
+    ));
     let r = rows(csv.as_ref());
     let t_end = r.last().unwrap().t_s;
     mean_speed(&r, t_end - 2.0, t_end)
@@ -940,21 +826,11 @@ fn header_number(header: &str, unit: &str) -> Option<f64> {
 fn tui_port_period_fps_and_theme_options_take_effect() {
     let dir = tempfile::tempdir().unwrap();
     let logs = dir.path().join("logs");
-    let args: Vec<String> = [
-        "--port",
-        "B",
-        "--period-ms",
-        "40",
-        "--fps",
-        "10",
-        "--theme",
-        "light",
-        "--logs",
-    ]
-    .iter()
-    .map(|s| s.to_string())
-    .chain([logs.display().to_string()])
-    .collect();
+    let args: Vec<String> = words("--port B --period-ms 40 --fps 10 --theme light --logs")
+        .iter()
+        .map(|s| s.to_string())
+        .chain([logs.display().to_string()])
+        .collect();
     let mut tui = common::TuiInPty::start(&args, None);
     // The header: port B, the loop at 1/40 ms = 25 Hz, the frames capped at 10 a second.
     tui.wait_for("the header's rates", Duration::from_secs(15), |s| {
@@ -1205,24 +1081,10 @@ fn plot_battery_zeta_model_gains_x_max_and_port_overrides() {
 #[test]
 fn identify_power_and_battery_of_another_tools_csv_scale_k() {
     let dir = tempfile::tempdir().unwrap();
-    let csv = dir.path().join("nxc.csv");
-    foreign_csv_rad(&csv);
-    let csv = csv.display().to_string();
-    let map = [
-        "--time-col",
-        "Tick",
-        "--angle-col",
-        "Angle",
-        "--time-unit",
-        "ms",
-        "--angle-unit",
-        "rad",
-    ];
+    let csv = foreign_csv_rad(&dir);
     let k = |extra: &[&str]| {
-        let mut a = vec!["identify", csv.as_str()];
-        a.extend_from_slice(&map);
-        a.extend_from_slice(extra);
-        f(&run_json(&a)["model"], "k_rad_per_s_per_v")
+        let a = [&["--angle-unit", "rad"][..], extra].concat();
+        f(&identify_nxc(&csv, &a)["model"], "k_rad_per_s_per_v")
     };
     // The data are model (6) at 100 % and 8.28 V. Told it was 50 % (no PWM column), K
     // is twice as large (volts = PWM × battery); told 9 V, 8.28/9 of it.

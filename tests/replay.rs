@@ -469,24 +469,12 @@ fn recorded_in_the_tui(
     procedure: char,
     seconds: f64,
 ) -> (App, PathBuf, tempfile::TempDir) {
-    use nxtscope::backend::sim::{SimBrick, SimConfig};
-    use nxtscope::engine::Clock;
-    use nxtscope::tui::session::{Session, SessionConfig};
-    let logs = tempfile::tempdir().unwrap();
-    let mut session = Session::start(
-        Box::new(SimBrick::new(SimConfig::default()).unwrap()),
-        SessionConfig {
-            port: Port::A,
-            period_s: 0.02,
-            gains: START_GAINS,
-            logs_dir: logs.path().to_path_buf(),
-            clock: Clock::Virtual,
-        },
-    )
-    .unwrap();
-    let themes = ThemeSet::load(None);
-    let theme = themes.default_theme().clone();
-    let mut app = App::new(Port::A, "sim", 0.02, START_GAINS, themes, theme);
+    use nxtscope::tui::session::Session;
+    let common::TuiRig {
+        mut app,
+        mut session,
+        _logs: logs,
+    } = common::TuiRig::new();
     let key = |app: &mut App, session: &Session, c: char| {
         let actions = app.on_key(KeyEvent::new(KeyCode::Char(c), KeyModifiers::NONE));
         nxtscope::tui::apply(app, session, actions);

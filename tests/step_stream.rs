@@ -13,6 +13,22 @@ use proptest::test_runner::{Config, TestRunner};
 use nxtscope::control::metrics::step_metrics;
 use nxtscope::control::step_stream::StepMetricsStream;
 
+/// A runner of `cases` cases from a fixed seed (every byte `seed`), that writes no
+/// failure file: the same cases on every machine.
+fn runner(cases: u32, seed: u8) -> TestRunner {
+    TestRunner::new_with_rng(
+        Config {
+            cases,
+            failure_persistence: None,
+            ..Config::default()
+        },
+        proptest::test_runner::TestRng::from_seed(
+            proptest::test_runner::RngAlgorithm::ChaCha,
+            &[seed; 32],
+        ),
+    )
+}
+
 fn both(t: &[f64], y: &[f64], t0: f64, y0: f64, sp: f64, band: f64) -> (String, String) {
     let batch = step_metrics(t, y, t0, y0, sp, band);
     let mut s = StepMetricsStream::new(t0, y0, sp, band);
@@ -58,17 +74,7 @@ fn response(n: usize, dt: f64, y0: f64, sp: f64, shape: Shape) -> (Vec<f64>, Vec
 
 #[test]
 fn streamed_equals_batch_on_step_responses() {
-    let mut runner = TestRunner::new_with_rng(
-        Config {
-            cases: 2000,
-            failure_persistence: None,
-            ..Config::default()
-        },
-        proptest::test_runner::TestRng::from_seed(
-            proptest::test_runner::RngAlgorithm::ChaCha,
-            &[7; 32],
-        ),
-    );
+    let mut runner = runner(2000, 7);
     let strategy = (
         2usize..400,
         prop_oneof![Just(0.02), Just(0.001), 0.0005f64..0.1],
@@ -134,17 +140,7 @@ fn streamed_equals_batch_on_garbage() {
         value.clone(),
         prop_oneof![Just(0.02), -0.5f64..1.5, Just(f64::NAN)],
     );
-    let mut runner = TestRunner::new_with_rng(
-        Config {
-            cases: 3000,
-            failure_persistence: None,
-            ..Config::default()
-        },
-        proptest::test_runner::TestRng::from_seed(
-            proptest::test_runner::RngAlgorithm::ChaCha,
-            &[11; 32],
-        ),
-    );
+    let mut runner = runner(3000, 11);
     runner
         .run(&strategy, |(rows, t0, y0, sp, band)| {
             // Times that mostly increase (a running sum of |dt|), with the garbage kept.

@@ -14,7 +14,7 @@ use std::process::{Command, Stdio};
 use std::time::Duration;
 
 use clap::Parser;
-use common::{K_DPS_PER_V, rows, run_text};
+use common::{K_DPS_PER_V, rows, run_text, words};
 use nxtscope::cli::{self, Cli};
 
 /// `run_text` with the folder's path written `[DIR]`.
@@ -85,16 +85,7 @@ fn run_position_summary_with_the_spec_block() {
     let pass = run_cmd(
         &dir,
         "position",
-        &[
-            "--kp",
-            "1",
-            "--kd",
-            "0.02",
-            "--max-overshoot",
-            "5",
-            "--max-settling",
-            "1",
-        ],
+        &words("--kp 1 --kd 0.02 --max-overshoot 5 --max-settling 1"),
     );
     insta::assert_snapshot!("run_position_pass", pass);
     // The CSV's step: settled (within 2 % of 500°) from 0.66 s, never above 500°.
@@ -116,18 +107,7 @@ fn run_position_summary_with_the_spec_block() {
     let fail = run_cmd(
         &dir2,
         "position",
-        &[
-            "--kp",
-            "1",
-            "--kd",
-            "0.02",
-            "--max-overshoot",
-            "5",
-            "--max-settling",
-            "0.5",
-            "--max-rise",
-            "0.3",
-        ],
+        &words("--kp 1 --kd 0.02 --max-overshoot 5 --max-settling 0.5 --max-rise 0.3"),
     );
     insta::assert_snapshot!("run_position_fail", fail);
     assert!(fail.contains(&format!(
@@ -286,17 +266,16 @@ fn tune_table() {
     }
 }
 
+/// `nxtscope CMD` of paper 000's plant, model (6) 3920/(s³ + 90s² + 2025s), at 20 ms.
+fn plant_text(cmd: &str) -> String {
+    let mut a = vec![cmd];
+    a.extend(words("--num 3920 --den 1,90,2025,0 --ts 0.02"));
+    run_text(&a)
+}
+
 #[test]
 fn c2d_table() {
-    let t = run_text(&[
-        "c2d",
-        "--num",
-        "3920",
-        "--den",
-        "1,90,2025,0",
-        "--ts",
-        "0.02",
-    ]);
+    let t = plant_text("c2d");
     insta::assert_snapshot!("c2d", t);
     // Paper 000 eq. (7), exact to 6 digits (control.md).
     assert!(
@@ -308,15 +287,7 @@ fn c2d_table() {
 
 #[test]
 fn margins_table() {
-    let t = run_text(&[
-        "margins",
-        "--num",
-        "3920",
-        "--den",
-        "1,90,2025,0",
-        "--ts",
-        "0.02",
-    ]);
+    let t = plant_text("margins");
     insta::assert_snapshot!("margins_plant", t);
     // control.md: model (6) continuous, unity loop: GM 46.5 at 45 rad/s, PM 85.1° at
     // 1.93 rad/s. Closed form: |G(j45)| = 3920/(45·2·45·45) = 1/46.49.
@@ -554,22 +525,9 @@ fn the_readmes_link_delay_numbers_are_the_simulators() {
         .join(" ");
     let run = |delay: &str| {
         let out = common::out_in(&dir, &format!("d{delay}.csv"));
-        let t = run_text(&[
-            "run",
-            "position",
-            "--kp",
-            "1",
-            "--kd",
-            "0.02",
-            "--period-ms",
-            "40",
-            "--duration",
-            "3",
-            "--link-delay-ms",
-            delay,
-            "--out",
-            &out,
-        ]);
+        let mut a = words("run position --kp 1 --kd 0.02 --period-ms 40 --duration 3");
+        a.extend_from_slice(&["--link-delay-ms", delay, "--out", &out]);
+        let t = run_text(&a);
         (number_after(&t, "settling"), number_after(&t, "overshoot"))
     };
     let (ts0, os0) = run("0");

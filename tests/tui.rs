@@ -2,6 +2,9 @@
 //! simulated brick in virtual time so every screen is deterministic; and the colours of
 //! each theme, which snapshots do not carry, checked cell by cell.
 
+mod common;
+
+use common::TuiRig as Rig;
 use crossterm::event::{KeyCode, KeyEvent, KeyModifiers};
 use nxtscope::backend::Port;
 use nxtscope::backend::sim::{SimBrick, SimConfig};
@@ -13,36 +16,7 @@ use nxtscope::tui::{self, START_GAINS, view};
 use ratatui::Terminal;
 use ratatui::backend::TestBackend;
 
-struct Rig {
-    app: App,
-    session: Session,
-    _logs: tempfile::TempDir,
-}
-
 impl Rig {
-    fn new() -> Rig {
-        let logs = tempfile::tempdir().unwrap();
-        let session = Session::start(
-            Box::new(SimBrick::new(SimConfig::default()).unwrap()),
-            SessionConfig {
-                port: Port::A,
-                period_s: 0.02,
-                gains: START_GAINS,
-                logs_dir: logs.path().to_path_buf(),
-                clock: Clock::Virtual,
-            },
-        )
-        .unwrap();
-        let themes = ThemeSet::load(None);
-        let theme = themes.default_theme().clone();
-        let app = App::new(Port::A, "sim", 0.02, START_GAINS, themes, theme);
-        Rig {
-            app,
-            session,
-            _logs: logs,
-        }
-    }
-
     fn key(&mut self, code: KeyCode) -> &mut Rig {
         self.key_mod(code, KeyModifiers::NONE)
     }
@@ -51,25 +25,6 @@ impl Rig {
         let actions = self.app.on_key(KeyEvent::new(code, m));
         tui::apply(&mut self.app, &self.session, actions);
         self
-    }
-
-    fn run(&mut self, seconds: f64) -> &mut Rig {
-        // In 0.1 s steps, as a UI would see it, so that keys land between ticks.
-        let mut left = seconds;
-        while left > 1e-9 {
-            let dt = left.min(0.1);
-            self.session.advance(dt).unwrap();
-            tui::pump(&mut self.app, &self.session);
-            left -= dt;
-        }
-        self
-    }
-
-    fn screen(&mut self, w: u16, h: u16) -> Terminal<TestBackend> {
-        self.app.refresh();
-        let mut term = Terminal::new(TestBackend::new(w, h)).unwrap();
-        term.draw(|f| view::draw(&self.app, f)).unwrap();
-        term
     }
 }
 

@@ -50,6 +50,18 @@ fn le_u16(b: &[u8], at: usize) -> u16 {
 
 // ---- (a) requests: our encoder gives the documented bytes -------------------------
 
+/// nxt-python's TestDirect.test_set_output_state: port B, power −100, MOTORON, regulation
+/// IDLE, turn −5, RUNNING, limit 0x04030201.
+const NXT_PYTHON_SET: Command = Command::SetOutputState {
+    port: 1,
+    power: -100,
+    mode: 0x01,
+    regulation: 0,
+    turn_ratio: -5,
+    run_state: 0x20,
+    tacho_limit: 0x0403_0201,
+};
+
 #[test]
 fn setoutputstate_request_is_the_documented_telegram() {
     // BDK Appendix 2, SETOUTPUTSTATE: byte 0 0x00 (reply) / 0x80 (no reply), 1 0x04,
@@ -58,15 +70,7 @@ fn setoutputstate_request_is_the_documented_telegram() {
     // nxt-python TestDirect.test_set_output_state: port B, power −100, MOTORON, regulation
     // IDLE, turn −5, RUNNING, limit 0x04030201, sent without a reply:
     // "8004 01 9c 01 00 fb 20 01020304".
-    let cmd = Command::SetOutputState {
-        port: 1,
-        power: -100,
-        mode: 0x01,
-        regulation: 0,
-        turn_ratio: -5,
-        run_state: 0x20,
-        tacho_limit: 0x0403_0201,
-    };
+    let cmd = NXT_PYTHON_SET;
     assert_eq!(
         cmd.encode(false).unwrap(),
         hex("8004 01 9c 01 00 fb 20 01020304")
@@ -232,16 +236,10 @@ fn small_replies_decode_as_documented() {
         relative: true,
     };
     assert_eq!(decode_reply(&reset, &hex("020a00")).unwrap(), Reply::Ok);
-    let set = Command::SetOutputState {
-        port: 0,
-        power: 0,
-        mode: 0,
-        regulation: 0,
-        turn_ratio: 0,
-        run_state: 0,
-        tacho_limit: 0,
-    };
-    assert_eq!(decode_reply(&set, &hex("020400")).unwrap(), Reply::Ok);
+    assert_eq!(
+        decode_reply(&NXT_PYTHON_SET, &hex("020400")).unwrap(),
+        Reply::Ok
+    );
     // GETBATTERYLEVEL: millivolts u16 at 3..4; nxt-python: "020b00 2823" is 9000 mV.
     assert_eq!(
         decode_reply(&Command::GetBatteryLevel, &hex("020b00 2823")).unwrap(),

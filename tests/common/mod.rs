@@ -421,3 +421,91 @@ pub fn wait_suspended(pid: u32, how: &str) {
         std::thread::sleep(std::time::Duration::from_millis(20));
     }
 }
+
+/// `ARGS` split at white space, for a command line written as one string (no argument
+/// of it may hold a space: give paths on their own).
+pub fn words(args: &str) -> Vec<&str> {
+    args.split_whitespace().collect()
+}
+
+/// `run ARGS --out DIR/NAME.csv` with `--json`: the summary and the rows it wrote.
+pub fn run_rows(
+    dir: &tempfile::TempDir,
+    name: &str,
+    args: &[&str],
+) -> (serde_json::Value, Vec<nxtscope::datalog::Sample>) {
+    let csv = out_in(dir, &format!("{name}.csv"));
+    let mut a = vec!["run"];
+    a.extend_from_slice(args);
+    a.extend_from_slice(&["--out", &csv]);
+    let v = run_json(&a);
+    (v, rows(csv.as_ref()))
+}
+
+/// The TUI's app and session on the simulated brick in virtual time (port A, 20 ms, the
+/// start gains, the default theme), recording into a temporary folder of its own.
+pub struct TuiRig {
+    pub app: nxtscope::tui::app::App,
+    pub session: nxtscope::tui::session::Session,
+    pub _logs: tempfile::TempDir,
+}
+
+impl TuiRig {
+    pub fn new() -> TuiRig {
+        use nxtscope::backend::Port;
+        use nxtscope::backend::sim::{SimBrick, SimConfig};
+        use nxtscope::tui::START_GAINS;
+        use nxtscope::tui::session::{Session, SessionConfig};
+        let logs = tempfile::tempdir().unwrap();
+        let session = Session::start(
+            Box::new(SimBrick::new(SimConfig::default()).unwrap()),
+            SessionConfig {
+                port: Port::A,
+                period_s: 0.02,
+                gains: START_GAINS,
+                logs_dir: logs.path().to_path_buf(),
+                clock: nxtscope::engine::Clock::Virtual,
+            },
+        )
+        .unwrap();
+        let themes = nxtscope::tui::theme::ThemeSet::load(None);
+        let theme = themes.default_theme().clone();
+        let app = nxtscope::tui::app::App::new(Port::A, "sim", 0.02, START_GAINS, themes, theme);
+        TuiRig {
+            app,
+            session,
+            _logs: logs,
+        }
+    }
+
+    /// Run the loop `seconds` on, in 0.1 s steps as a UI would see it, so that keys land
+    /// between ticks.
+    pub fn run(&mut self, seconds: f64) -> &mut TuiRig {
+        let mut left = seconds;
+        while left > 1e-9 {
+            let dt = left.min(0.1);
+            self.session.advance(dt).unwrap();
+            nxtscope::tui::pump(&mut self.app, &self.session);
+            left -= dt;
+        }
+        self
+    }
+
+    /// The screen drawn now on a `w`×`h` test terminal.
+    pub fn screen(&mut self, w: u16, h: u16) -> ratatui::Terminal<ratatui::backend::TestBackend> {
+        self.app.refresh();
+        let mut term = ratatui::Terminal::new(ratatui::backend::TestBackend::new(w, h)).unwrap();
+        term.draw(|f| nxtscope::tui::view::draw(&self.app, f))
+            .unwrap();
+        term
+    }
+}
+
+/// `run ARGS --out DIR/NAME.csv`, which must fail: the error's message.
+pub fn run_err_out(dir: &tempfile::TempDir, name: &str, args: &[&str]) -> String {
+    let csv = out_in(dir, &format!("{name}.csv"));
+    let mut a = vec!["run"];
+    a.extend_from_slice(args);
+    a.extend_from_slice(&["--out", &csv]);
+    run_err(&a)
+}
