@@ -80,6 +80,11 @@ fn main() -> ExitCode {
             }
             signal_exit(signal)
         }
+        // No terminal for the TUI: a usage error (exit 2), like a bad argument.
+        Err(e @ nxtscope::cli::CliError::Tui(nxtscope::tui::TuiError::NoTerminal(_))) => {
+            eprintln!("nxtscope: error: {e}");
+            ExitCode::from(2)
+        }
         // Every message already says what went wrong and where, causes included.
         Err(e) => {
             eprintln!("nxtscope: error: {e}");

@@ -307,7 +307,7 @@ fn the_screen_answers_keys_while_a_slow_brick_is_being_opened() {
 #[test]
 fn without_a_terminal_the_tui_says_so_and_leaves_the_brick_stopped() {
     // `ssh host nxtscope` without -t, or `nxtscope </dev/null | cat`: no panic (exit 101
-    // once), but the reason and what to do, with the brick it had opened left stopped.
+    // once), but the reason and what to do (exit 2), the brick it had opened left stopped.
     let brick = Brick::start(EmulatorConfig::default());
     let dir = tempfile::tempdir().unwrap();
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_nxtscope"))
@@ -316,13 +316,26 @@ fn without_a_terminal_the_tui_says_so_and_leaves_the_brick_stopped() {
         .output()
         .unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(1), "{err}");
+    // A usage error, as a bad argument is.
+    assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(
-        err.contains("the TUI needs a terminal, and its input is not one")
+        err.contains("nxtscope needs a terminal, and its input is not one")
             && err.contains("ssh -t host nxtscope"),
         "{err}"
     );
     assert!(out.stdout.is_empty(), "nothing drawn on a pipe");
+    // `nxtscope | cat` in a terminal: the keys come from a pty, the output goes to a pipe.
+    let pty = nix::pty::openpty(None, None).unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_nxtscope"))
+        .args(common::tui_args(&brick.path, dir.path()))
+        .stdin(std::fs::File::from(pty.slave))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("its output is not one"), "{err}");
+    assert!(out.stdout.is_empty(), "nothing drawn on a pipe");
+    drop(pty.master);
     let mut emu = brick.finish();
     assert_stopped(&mut emu, "no terminal");
 }

@@ -66,8 +66,8 @@ pub enum TuiError {
     #[error("the TUI's background work stopped: {0}")]
     Blocking(String),
     #[error(
-        "the TUI needs a terminal, and its {0} is not one: run it in a terminal (over SSH: \
-         `ssh -t host nxtscope`), or use `nxtscope run …`, which needs none"
+        "nxtscope needs a terminal, and its {0} is not one: run it in one (over SSH: \
+         `ssh -t host nxtscope`); headless runs are `nxtscope run …`"
     )]
     NoTerminal(&'static str),
     #[error("--theme {name}: no such theme (themes: {known})")]
