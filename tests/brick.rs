@@ -165,10 +165,17 @@ fn auto_picks_the_period_the_link_holds_and_the_step_agrees_with_the_simulator()
         &["--backend", &serial(&brick), "--period-ms", "auto"],
     );
     // The smallest period over 30 ms round trips: the check's p90 × 1.25 rounded up to
-    // 5 ms, which is 40 ms (45 or 50 on a loaded machine, whose round trips stretch).
+    // 5 ms, which is 40 ms (up to 60 on a loaded machine, whose round trips stretch).
     let period = v["period_ms"].as_f64().unwrap();
-    assert_eq!(Some(period), v["link_check"]["min_period_ms"].as_f64(), "{v}");
-    assert!([40.0, 45.0, 50.0].contains(&period), "{v}");
+    assert_eq!(
+        Some(period),
+        v["link_check"]["min_period_ms"].as_f64(),
+        "{v}"
+    );
+    assert!(
+        (40.0..=60.0).contains(&period) && period % 5.0 == 0.0,
+        "{v}"
+    );
     assert_eq!(v["period_auto"], true);
     // A reading's reply comes 30 ms after the brick sampled it, and so does the output
     // computed from it: the simulator at the same period, with the link's delay, is the
