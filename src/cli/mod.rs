@@ -8,6 +8,7 @@
 mod offline;
 mod plot;
 mod run;
+pub mod themes;
 
 use std::io::Write;
 use std::path::PathBuf;
@@ -122,6 +123,13 @@ pub enum Command {
         /// Print one JSON object instead of a summary.
         #[arg(long)]
         json: bool,
+    },
+    /// List the TUI's colour themes (built-in and the user's folder); with --check, fail
+    /// naming every theme file that cannot be used.
+    Themes {
+        /// Exit non-zero if any theme file is skipped.
+        #[arg(long)]
+        check: bool,
     },
     /// List the NXT bricks on USB and Bluetooth serial, with name, firmware and battery.
     Probe {
@@ -769,6 +777,7 @@ pub fn run(cli: Cli, stdout: &mut dyn Write) -> Result<(), CliError> {
         Command::Identify(args) => offline::identify_file(&args, stdout),
         Command::Plot(args) => plot::plot(&args, stdout),
         Command::Probe { serial, json } => offline::probe(&serial, json, stdout),
+        Command::Themes { check } => themes::themes_default(check, stdout),
         Command::Emulate {
             link,
             link_profile,

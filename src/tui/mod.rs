@@ -256,7 +256,7 @@ pub fn run(opts: &TuiOptions) -> Result<(), TuiError> {
     }
     let themes = ThemeSet::load_default();
     let theme = pick_theme(&themes, opts.theme.as_deref())?;
-    let warning = themes.warnings().first().map(|w| w.to_string());
+    let warning = theme_warning(&themes);
     if let crate::backend::BackendSpec::Replay(path) = &opts.backend {
         return run_replay(opts, path, themes, theme, warning);
     }
@@ -417,6 +417,23 @@ fn suspend(
     Ok(Opening::Resume { saved })
 }
 
+/// Every theme file that was skipped, in one status message: "2 theme files skipped: …;
+/// …". `None` when all are usable.
+fn theme_warning(themes: &ThemeSet) -> Option<String> {
+    match themes.warnings() {
+        [] => None,
+        [one] => Some(format!("theme file skipped: {one}")),
+        all => Some(format!(
+            "{} theme files skipped: {} (nxtscope themes --check lists them)",
+            all.len(),
+            all.iter()
+                .map(|w| w.to_string())
+                .collect::<Vec<_>>()
+                .join("; ")
+        )),
+    }
+}
+
 /// Say a theme file's `warning` in the status line, stop on signals and take the
 /// terminal.
 fn open_terminal(
@@ -505,6 +522,22 @@ mod tests {
             period_ms: period_s * 1e3,
             link,
         }
+    }
+
+    #[test]
+    fn every_skipped_theme_file_is_in_the_status_message() {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::write(dir.path().join("a.toml"), "angle = \"nope\"\n").unwrap();
+        std::fs::write(dir.path().join("b.toml"), "x = [\n").unwrap();
+        let set = ThemeSet::load(Some(dir.path()));
+        let w = theme_warning(&set).unwrap();
+        assert!(w.starts_with("2 theme files skipped: "), "{w}");
+        assert!(
+            w.contains("a.toml: line 1, key 'angle'") && w.contains("b.toml"),
+            "{w}"
+        );
+        assert!(w.ends_with("(nxtscope themes --check lists them)"), "{w}");
+        assert_eq!(theme_warning(&ThemeSet::load(None)), None);
     }
 
     #[test]
