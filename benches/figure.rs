@@ -42,7 +42,7 @@ fn bench_figure(c: &mut Criterion) {
     cli::run(Cli::parse_from(&argv), &mut out).expect("position run");
     let samples = datalog::read_log(&csv).expect("log");
     let sidecar = datalog::read_sidecar(&datalog::sidecar_path(&csv)).expect("sidecar");
-    let ctx = Context::from_sidecar(Some(&sidecar), &csv);
+    let ctx = Context::from_sidecar(Some(&sidecar), &csv).expect("context");
     let step = build::figure(FigureKind::Step, &samples, Port::A, &ctx).expect("figure");
     let mut bode_ctx = Context::bare("model");
     bode_ctx.gains = Some(PidGains {

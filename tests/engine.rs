@@ -344,8 +344,9 @@ struct TwoThenOne {
 }
 
 impl nxtscope::experiment::Experiment for TwoThenOne {
-    fn name(&self) -> &'static str {
-        "two-then-one"
+    fn name(&self) -> nxtscope::experiment::ExperimentKind {
+        // Two motors, as the cross-coupled comparison drives them.
+        nxtscope::experiment::ExperimentKind::CrossCoupled
     }
     fn ports(&self) -> Vec<Port> {
         if self.ticks < 5 {

@@ -676,7 +676,7 @@ fn a_step_figures_legend_keeps_clear_of_where_the_step_settles() {
         ]);
         let samples = nxtscope::datalog::read_log(&csv).unwrap();
         let side = nxtscope::datalog::read_sidecar(&nxtscope::datalog::sidecar_path(&csv)).unwrap();
-        let ctx = Context::from_sidecar(Some(&side), &csv);
+        let ctx = Context::from_sidecar(Some(&side), &csv).unwrap();
         for kind in [FigureKind::Step, FigureKind::ClosedLoop] {
             let f = build::figure(kind, &samples, nxtscope::backend::Port::A, &ctx).unwrap();
             assert_eq!(f.panels[0].legend, want, "{kind:?} of a step to {sp}°");

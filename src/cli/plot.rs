@@ -11,7 +11,7 @@ use crate::backend::Port;
 use crate::control::ident::Zeta;
 use crate::control::pid::PidGains;
 use crate::datalog::{self, Sample};
-use crate::figure::build::{self, Context};
+use crate::figure::build::{self, Context, RunOf};
 use crate::figure::{self, FigureKind};
 use crate::import;
 
@@ -34,8 +34,8 @@ fn read(a: &PlotArgs, file: &Path) -> Result<(Vec<Sample>, Context), CliError> {
     if let Some(map) = a.import.map()? {
         let battery = a.battery.unwrap_or(crate::backend::sim::PAPER_BATTERY_V);
         let samples = import::read_mapped(file, &map, a.port.unwrap_or(Port::A), battery)?;
-        let mut ctx = Context::from_sidecar(None, file);
-        ctx.experiment = "foreign".to_string();
+        let mut ctx = Context::from_sidecar(None, file)?;
+        ctx.experiment = RunOf::Foreign;
         ctx.battery_v = Some(battery);
         ctx.battery_assumed = a.battery.is_none();
         ctx.angle_label = Some(map.angle_col);
@@ -48,7 +48,7 @@ fn read(a: &PlotArgs, file: &Path) -> Result<(Vec<Sample>, Context), CliError> {
     } else {
         None
     };
-    Ok((samples, Context::from_sidecar(sidecar.as_ref(), file)))
+    Ok((samples, Context::from_sidecar(sidecar.as_ref(), file)?))
 }
 
 pub(super) fn plot(a: &PlotArgs, out: &mut dyn Write) -> Result<(), CliError> {
@@ -140,7 +140,7 @@ pub(super) fn plot(a: &PlotArgs, out: &mut dyn Write) -> Result<(), CliError> {
             ZetaArg::Free => Zeta::Free,
         };
     }
-    let kind = a.kind.unwrap_or_else(|| build::auto_kind(&ctx.experiment));
+    let kind = a.kind.unwrap_or_else(|| build::auto_kind(ctx.experiment));
     let port = a
         .port
         .or_else(|| ctx.ports.first().copied())

@@ -23,9 +23,10 @@ use crate::engine::{
     self, Clock, DecimatingSink, EngineConfig, EngineError, RunReport, SampleSink, ThreadedSink,
 };
 use crate::experiment::{
-    CrossCoupledConfig, CrossCoupledExperiment, Experiment, PositionExperiment, RelayExperiment,
-    SpeedRegExperiment, StepExperiment, ZnSearchConfig, ZnSearchExperiment,
+    CrossCoupledConfig, CrossCoupledExperiment, Experiment, ExperimentKind, PositionExperiment,
+    RelayExperiment, SpeedRegExperiment, StepExperiment, ZnSearchConfig, ZnSearchExperiment,
 };
+use crate::figure::build::RunOf;
 
 /// A time trace: (t s, value).
 type Trace = (Vec<f64>, Vec<f64>);
@@ -261,7 +262,7 @@ fn plan(cmd: RunCommand) -> Result<Plan, CliError> {
             common,
         } => {
             let d = identify_duration(common.duration, 10.0)?;
-            let e = StepExperiment::new(common.port, power)?.with_name("identify");
+            let e = StepExperiment::new(common.port, power)?.with_name(ExperimentKind::Identify);
             let zeta = match zeta {
                 ZetaArg::Fixed => Zeta::Fixed1,
                 ZetaArg::Free => Zeta::Free,
@@ -274,7 +275,8 @@ fn plan(cmd: RunCommand) -> Result<Plan, CliError> {
         }
         RunCommand::SpeedIdentify { power, common } => {
             let d = identify_duration(common.duration, 1.0)?;
-            let e = StepExperiment::new(common.port, power)?.with_name("speed-identify");
+            let e =
+                StepExperiment::new(common.port, power)?.with_name(ExperimentKind::SpeedIdentify);
             let a = Analysis::SpeedIdentify {
                 power_pct: f64::from(power),
             };
@@ -288,7 +290,8 @@ fn plan(cmd: RunCommand) -> Result<Plan, CliError> {
         } => {
             let d = common.duration.unwrap_or(10.0);
             let config = pid_config(&pid);
-            let e = PositionExperiment::new(common.port, setpoint, config)?.with_name("validate");
+            let e = PositionExperiment::new(common.port, setpoint, config)?
+                .with_name(ExperimentKind::Validate);
             let a = Analysis::Validate {
                 setpoint_deg: setpoint,
                 gains: config.gains,
@@ -427,7 +430,7 @@ pub(super) fn run_experiment(cmd: RunCommand, stdout: &mut dyn Write) -> Result<
             datalog::check_free(&datalog::sidecar_path(path))?;
             (path.clone(), DatalogWriter::create(path)?)
         }
-        None => datalog::create_timestamped(&c.logs, experiment.name())?,
+        None => datalog::create_timestamped(&c.logs, experiment.name().as_str())?,
     };
     let mut writer = writer;
     // On a brick every row is handed to the OS as it is made: a SIGKILL then loses at
@@ -471,7 +474,7 @@ pub(super) fn run_experiment(cmd: RunCommand, stdout: &mut dyn Write) -> Result<
 
     let info = brick.info();
     let mut sidecar = Sidecar::new(
-        experiment.name(),
+        experiment.name().as_str(),
         info.name.clone(),
         pace.period_ms,
         pace.realtime,
@@ -571,14 +574,14 @@ pub(super) fn run_experiment(cmd: RunCommand, stdout: &mut dyn Write) -> Result<
         &pace,
     );
     if let Some(path) = &c.figure {
-        let ctx = crate::figure::build::Context::from_sidecar(Some(&sidecar), &csv_path);
-        let kind = crate::figure::build::auto_kind(experiment.name());
+        let kind = crate::figure::build::auto_kind(RunOf::Experiment(experiment.name()));
         let samples = kept
             .figure
             .as_ref()
             .map(DecimatingSink::samples)
             .unwrap_or_default();
-        crate::figure::build::figure(kind, &samples, c.port, &ctx)
+        crate::figure::build::Context::from_sidecar(Some(&sidecar), &csv_path)
+            .and_then(|ctx| crate::figure::build::figure(kind, &samples, c.port, &ctx))
             .and_then(|f| crate::figure::save(&f, path, crate::figure::DEFAULT_SIZE_PX))
             .map_err(|e| CliError::RunFailed {
                 out: csv_path.clone(),
@@ -770,7 +773,7 @@ fn analyse(
 /// The run's JSON summary: `out`, `samples`, `loop`, and the experiment's results at the
 /// top level (`final_deg`, ...).
 fn summary_json(
-    name: &str,
+    name: ExperimentKind,
     csv: &Path,
     sidecar: &Path,
     report: &RunReport,
@@ -806,7 +809,7 @@ fn fmt_opt(v: Option<f64>, prec: usize) -> String {
 
 fn write_readable(
     out: &mut dyn Write,
-    name: &str,
+    name: ExperimentKind,
     s: &serde_json::Value,
     report: &RunReport,
     pace: &Pace,
@@ -904,7 +907,7 @@ fn write_readable(
         )
     };
     match name {
-        "identify" => {
+        ExperimentKind::Identify => {
             let m = &s["model"];
             writeln!(
                 out,
@@ -921,7 +924,7 @@ fn write_readable(
                 fmt_opt(num(s, "initial_k_rad_per_s_per_v"), 4)
             )?;
         }
-        "speed-identify" => {
+        ExperimentKind::SpeedIdentify => {
             for (label, m) in [
                 ("least squares", &s["model"]),
                 ("63.2 % point", &s["point_632"]),
@@ -936,7 +939,7 @@ fn write_readable(
             }
             writeln!(out, "  note: {}", s["note"].as_str().unwrap_or_default())?;
         }
-        "step" => {
+        ExperimentKind::Step => {
             writeln!(
                 out,
                 "  angle at 2 s: {} deg = {} rad",
@@ -950,7 +953,7 @@ fn write_readable(
                 fmt_opt(num(s, "final_speed_dps"), 0)
             )?;
         }
-        "speed-reg" => {
+        ExperimentKind::SpeedReg => {
             writeln!(
                 out,
                 "  set-point {} deg/s",
@@ -969,7 +972,7 @@ fn write_readable(
                 fmt_opt(num(s, "held_max_pwm_pct"), 1)
             )?;
         }
-        "relay" | "zn-search" => {
+        ExperimentKind::Relay | ExperimentKind::ZnSearch => {
             writeln!(
                 out,
                 "  Ku = {} %/deg, Tu = {} s{}",
@@ -1002,7 +1005,7 @@ fn write_readable(
                 }
             }
         }
-        "cross-coupled" => {
+        ExperimentKind::CrossCoupled => {
             for key in ["without", "with"] {
                 let m = &s[key];
                 writeln!(
@@ -1014,7 +1017,7 @@ fn write_readable(
                 )?;
             }
         }
-        "validate" => {
+        ExperimentKind::Validate => {
             if s["predicted"].is_null() {
                 writeln!(
                     out,
@@ -1026,7 +1029,7 @@ fn write_readable(
             step(out, "measured:  ", &s["measured"])?;
             writeln!(out, "  note: {}", s["note"].as_str().unwrap_or_default())?;
         }
-        _ => {
+        ExperimentKind::Position | ExperimentKind::Tui => {
             writeln!(
                 out,
                 "  final angle {} deg (set-point {} deg)",

@@ -41,12 +41,8 @@ pub enum TuningError {
     )]
     BadTd(f64),
     /// A gain came out infinite.
-    #[error("Ku = {ku:e} %/deg with Tu = {tu:e} s gives an infinite gain in rule {rule:?}")]
-    Overflow {
-        rule: &'static str,
-        ku: f64,
-        tu: f64,
-    },
+    #[error("Ku = {ku:e} %/deg with Tu = {tu:e} s gives an infinite gain in rule \"{rule}\"")]
+    Overflow { rule: TuningRule, ku: f64, tu: f64 },
     /// No rule has that name.
     #[error("unknown tuning rule {name:?}; known rules: {known}")]
     UnknownRule {
@@ -57,11 +53,109 @@ pub enum TuningError {
     },
 }
 
+/// A tuning rule of the table (control.md), in display order.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum TuningRule {
+    ZnP,
+    ZnPi,
+    ZnPiPaper,
+    ZnPid,
+    ZnPidPaper,
+    TlPi,
+    TlPiPaper,
+    TlPid,
+    TlPidPaper,
+    PessenIntegral,
+    SomeOvershoot,
+    NoOvershoot,
+}
+
+impl TuningRule {
+    /// Every rule, in display order.
+    pub const ALL: [TuningRule; 12] = [
+        TuningRule::ZnP,
+        TuningRule::ZnPi,
+        TuningRule::ZnPiPaper,
+        TuningRule::ZnPid,
+        TuningRule::ZnPidPaper,
+        TuningRule::TlPi,
+        TuningRule::TlPiPaper,
+        TuningRule::TlPid,
+        TuningRule::TlPidPaper,
+        TuningRule::PessenIntegral,
+        TuningRule::SomeOvershoot,
+        TuningRule::NoOvershoot,
+    ];
+
+    /// The rule's name as the table, the JSON and the screens give it: "Z-N PID", ….
+    pub const fn name(self) -> &'static str {
+        match self {
+            TuningRule::ZnP => "Z-N P",
+            TuningRule::ZnPi => "Z-N PI",
+            TuningRule::ZnPiPaper => "Z-N PI (paper)",
+            TuningRule::ZnPid => "Z-N PID",
+            TuningRule::ZnPidPaper => "Z-N PID (paper)",
+            TuningRule::TlPi => "T-L PI",
+            TuningRule::TlPiPaper => "T-L PI (paper)",
+            TuningRule::TlPid => "T-L PID",
+            TuningRule::TlPidPaper => "T-L PID (paper)",
+            TuningRule::PessenIntegral => "Pessen integral",
+            TuningRule::SomeOvershoot => "some overshoot",
+            TuningRule::NoOvershoot => "no overshoot",
+        }
+    }
+}
+
+impl std::fmt::Display for TuningRule {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.pad(self.name())
+    }
+}
+
+impl std::str::FromStr for TuningRule {
+    type Err = TuningError;
+
+    /// The rule called `name`, exactly as [`TuningRule::name`] gives it.
+    fn from_str(name: &str) -> Result<TuningRule, TuningError> {
+        TuningRule::ALL
+            .into_iter()
+            .find(|r| r.name() == name)
+            .ok_or_else(|| TuningError::UnknownRule {
+                name: name.to_string(),
+                known: TuningRule::ALL
+                    .iter()
+                    .map(|r| format!("{:?}", r.name()))
+                    .collect::<Vec<_>>()
+                    .join(", "),
+            })
+    }
+}
+
+impl PartialEq<&str> for TuningRule {
+    fn eq(&self, other: &&str) -> bool {
+        self.name() == *other
+    }
+}
+
+/// Serialised as its name (the JSON's `rule`: "Z-N PID").
+impl Serialize for TuningRule {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(self.name())
+    }
+}
+
+impl<'de> serde::Deserialize<'de> for TuningRule {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<TuningRule, D::Error> {
+        let name = <std::borrow::Cow<'de, str>>::deserialize(d)?;
+        name.parse().map_err(serde::de::Error::custom)
+    }
+}
+
 /// One row of the tuning table: the standard-form parameters and the parallel gains.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
 pub struct TuningRow {
-    /// The rule's name, e.g. "Z-N PID" or "Z-N PID (paper)".
-    pub rule: &'static str,
+    /// The rule, e.g. Z-N PID or Z-N PID (paper) (serialised by name).
+    pub rule: TuningRule,
     /// Proportional gain, %/deg (the same in both forms).
     pub kp: f64,
     /// Integral gain `Kp/Ti`, %/(deg·s); 0 without integral action.
@@ -103,7 +197,7 @@ impl Coef {
 }
 
 struct Rule {
-    name: &'static str,
+    rule: TuningRule,
     kp: Coef,
     ti: Option<Coef>,
     td: Option<Coef>,
@@ -114,73 +208,73 @@ use Coef::{Over, Times};
 /// The table of control.md, in display order: Kp in units of Ku, Ti and Td in units of Tu.
 const RULES: &[Rule] = &[
     Rule {
-        name: "Z-N P",
+        rule: TuningRule::ZnP,
         kp: Times(0.5),
         ti: None,
         td: None,
     },
     Rule {
-        name: "Z-N PI",
+        rule: TuningRule::ZnPi,
         kp: Times(0.45),
         ti: Some(Over(1.2)),
         td: None,
     },
     Rule {
-        name: "Z-N PI (paper)",
+        rule: TuningRule::ZnPiPaper,
         kp: Times(0.455),
         ti: Some(Times(0.833)),
         td: None,
     },
     Rule {
-        name: "Z-N PID",
+        rule: TuningRule::ZnPid,
         kp: Times(0.6),
         ti: Some(Times(0.5)),
         td: Some(Times(0.125)),
     },
     Rule {
-        name: "Z-N PID (paper)",
+        rule: TuningRule::ZnPidPaper,
         kp: Times(0.588),
         ti: Some(Times(0.5)),
         td: Some(Times(0.125)),
     },
     Rule {
-        name: "T-L PI",
+        rule: TuningRule::TlPi,
         kp: Over(3.2),
         ti: Some(Times(2.2)),
         td: None,
     },
     Rule {
-        name: "T-L PI (paper)",
+        rule: TuningRule::TlPiPaper,
         kp: Times(0.312),
         ti: Some(Times(2.2)),
         td: None,
     },
     Rule {
-        name: "T-L PID",
+        rule: TuningRule::TlPid,
         kp: Over(2.2),
         ti: Some(Times(2.2)),
         td: Some(Over(6.3)),
     },
     Rule {
-        name: "T-L PID (paper)",
+        rule: TuningRule::TlPidPaper,
         kp: Times(0.454),
         ti: Some(Times(2.2)),
         td: Some(Times(0.159)),
     },
     Rule {
-        name: "Pessen integral",
+        rule: TuningRule::PessenIntegral,
         kp: Times(0.7),
         ti: Some(Times(0.4)),
         td: Some(Times(0.15)),
     },
     Rule {
-        name: "some overshoot",
+        rule: TuningRule::SomeOvershoot,
         kp: Times(0.33),
         ti: Some(Times(0.5)),
         td: Some(Times(0.33)),
     },
     Rule {
-        name: "no overshoot",
+        rule: TuningRule::NoOvershoot,
         kp: Times(0.2),
         ti: Some(Times(0.5)),
         td: Some(Times(0.33)),
@@ -189,7 +283,7 @@ const RULES: &[Rule] = &[
 
 /// The rule names in display order (the names [`rule`] accepts).
 pub fn rule_names() -> Vec<&'static str> {
-    RULES.iter().map(|r| r.name).collect()
+    RULES.iter().map(|r| r.rule.name()).collect()
 }
 
 /// Converts the standard form `Kp·(1 + 1/(Ti·s) + Td·s)` to the parallel form
@@ -234,7 +328,7 @@ fn row(r: &Rule, ku: f64, tu: f64) -> Result<TuningRow, TuningError> {
     let td_s = r.td.map(|c| c.of(tu));
     let g = standard_to_parallel(kp, ti_s, td_s)?;
     Ok(TuningRow {
-        rule: r.name,
+        rule: r.rule,
         kp: g.kp,
         ki: g.ki,
         kd: g.kd,
@@ -275,17 +369,11 @@ pub fn rules(ku_pct_per_deg: f64, tu_s: f64) -> Result<Vec<TuningRow>, TuningErr
 /// The row of the rule called `name` (exactly as in [`rule_names`]) for ultimate gain
 /// `ku_pct_per_deg` (%/deg) and period `tu_s` (s); see [`rules`] for the coefficients.
 pub fn rule(name: &str, ku_pct_per_deg: f64, tu_s: f64) -> Result<TuningRow, TuningError> {
+    let wanted: TuningRule = name.parse()?;
     let r = RULES
         .iter()
-        .find(|r| r.name == name)
-        .ok_or_else(|| TuningError::UnknownRule {
-            name: name.to_string(),
-            known: RULES
-                .iter()
-                .map(|r| format!("{:?}", r.name))
-                .collect::<Vec<_>>()
-                .join(", "),
-        })?;
+        .find(|r| r.rule == wanted)
+        .expect("every rule is in the table");
     validate(ku_pct_per_deg, tu_s)?;
     row(r, ku_pct_per_deg, tu_s)
 }

@@ -8,7 +8,7 @@ use std::collections::VecDeque;
 use serde::{Deserialize, Serialize};
 use serde_json::json;
 
-use super::{Actuation, Experiment, ExperimentError, Flow, Tick};
+use super::{Actuation, Experiment, ExperimentError, ExperimentKind, Flow, Tick};
 use crate::backend::{OutputCommand, Port};
 
 /// Settings of the cross-coupled comparison.
@@ -252,8 +252,8 @@ impl CrossCoupledExperiment {
 }
 
 impl Experiment for CrossCoupledExperiment {
-    fn name(&self) -> &'static str {
-        "cross-coupled"
+    fn name(&self) -> ExperimentKind {
+        ExperimentKind::CrossCoupled
     }
 
     fn ports(&self) -> Vec<Port> {

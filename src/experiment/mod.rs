@@ -7,6 +7,7 @@
 //! real brick.
 
 mod cross_coupled;
+mod kind;
 mod position;
 mod relay;
 mod speed_reg;
@@ -14,6 +15,7 @@ mod step;
 mod zn_search;
 
 pub use cross_coupled::{CrossCoupledConfig, CrossCoupledExperiment, SpeedDifference};
+pub use kind::{ExperimentKind, UnknownExperiment};
 pub use position::PositionExperiment;
 pub use relay::RelayExperiment;
 pub use speed_reg::SpeedRegExperiment;
@@ -137,8 +139,8 @@ pub enum ExperimentControl {
 
 /// A lab procedure.
 pub trait Experiment: Send {
-    /// Short name, used in log file names: "step", "speed-reg", "position".
-    fn name(&self) -> &'static str;
+    /// Which procedure it is; its name goes into log file names and the sidecar.
+    fn name(&self) -> ExperimentKind;
     /// The ports it reads and drives.
     fn ports(&self) -> Vec<Port>;
     /// One tick: push the outputs to set into `out`.

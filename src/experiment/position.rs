@@ -3,14 +3,16 @@
 
 use serde_json::json;
 
-use super::{Actuation, Experiment, ExperimentControl, ExperimentError, Flow, Tick};
+use super::{
+    Actuation, Experiment, ExperimentControl, ExperimentError, ExperimentKind, Flow, Tick,
+};
 use crate::backend::{OutputCommand, Port};
 use crate::control::pid::{Pid, PidConfig, PidGains};
 
 /// Position control of one motor by the host's PID.
 #[derive(Debug)]
 pub struct PositionExperiment {
-    name: &'static str,
+    name: ExperimentKind,
     port: Port,
     setpoint_deg: f64,
     pid: Pid,
@@ -46,7 +48,7 @@ impl PositionExperiment {
             });
         }
         Ok(PositionExperiment {
-            name: "position",
+            name: ExperimentKind::Position,
             port,
             setpoint_deg,
             pid: Pid::new(config)?,
@@ -56,8 +58,8 @@ impl PositionExperiment {
         })
     }
 
-    /// The same loop under another name (for log file names): "validate", ...
-    pub fn with_name(mut self, name: &'static str) -> PositionExperiment {
+    /// The same loop as another kind of run (for log file names): validate, ...
+    pub fn with_name(mut self, name: ExperimentKind) -> PositionExperiment {
         self.name = name;
         self
     }
@@ -74,7 +76,7 @@ impl PositionExperiment {
 }
 
 impl Experiment for PositionExperiment {
-    fn name(&self) -> &'static str {
+    fn name(&self) -> ExperimentKind {
         self.name
     }
 

@@ -9,7 +9,7 @@
 
 use serde_json::json;
 
-use super::{Actuation, Experiment, ExperimentError, Flow, Tick};
+use super::{Actuation, Experiment, ExperimentError, ExperimentKind, Flow, Tick};
 use crate::backend::{OutputCommand, Port};
 use crate::control::relay::{RelayConfig, RelayResult, RelayStatus, RelayTuner};
 use crate::control::tuning;
@@ -57,8 +57,8 @@ impl RelayExperiment {
 }
 
 impl Experiment for RelayExperiment {
-    fn name(&self) -> &'static str {
-        "relay"
+    fn name(&self) -> ExperimentKind {
+        ExperimentKind::Relay
     }
 
     fn ports(&self) -> Vec<Port> {
@@ -72,7 +72,7 @@ impl Experiment for RelayExperiment {
         a.setpoint_deg = Some(self.setpoint_deg);
         if !self.started {
             self.started = true;
-            a.event = "relay";
+            a.event = ExperimentKind::Relay.as_str();
         }
         let flow = match status {
             RelayStatus::Running => Flow::Continue,

@@ -3,7 +3,7 @@
 
 use serde_json::json;
 
-use super::{Actuation, Experiment, ExperimentError, Flow, Tick};
+use super::{Actuation, Experiment, ExperimentError, ExperimentKind, Flow, Tick};
 use crate::backend::sim::SIM_STEP_S;
 use crate::backend::{OutputCommand, Port};
 
@@ -76,8 +76,8 @@ fn max_opt(m: Option<f64>, x: f64) -> Option<f64> {
 }
 
 impl Experiment for SpeedRegExperiment {
-    fn name(&self) -> &'static str {
-        "speed-reg"
+    fn name(&self) -> ExperimentKind {
+        ExperimentKind::SpeedReg
     }
 
     fn ports(&self) -> Vec<Port> {

@@ -6,7 +6,7 @@
 
 use serde_json::json;
 
-use super::{Actuation, Experiment, ExperimentError, Flow, Tick};
+use super::{Actuation, Experiment, ExperimentError, ExperimentKind, Flow, Tick};
 use crate::backend::{OutputCommand, Port};
 use crate::datalog::Sample;
 
@@ -16,7 +16,7 @@ const THETA_AT_S: f64 = 2.0;
 /// Open-loop step: `power_pct` from t = 0 for as long as the run lasts.
 #[derive(Debug, Clone)]
 pub struct StepExperiment {
-    name: &'static str,
+    name: ExperimentKind,
     port: Port,
     power_pct: i8,
     started: bool,
@@ -36,7 +36,7 @@ impl StepExperiment {
             });
         }
         Ok(StepExperiment {
-            name: "step",
+            name: ExperimentKind::Step,
             port,
             power_pct: power_pct as i8,
             started: false,
@@ -47,15 +47,15 @@ impl StepExperiment {
 }
 
 impl StepExperiment {
-    /// The same step under another name (for log file names): "identify", ...
-    pub fn with_name(mut self, name: &'static str) -> StepExperiment {
+    /// The same step as another kind of run (for log file names): identify, ...
+    pub fn with_name(mut self, name: ExperimentKind) -> StepExperiment {
         self.name = name;
         self
     }
 }
 
 impl Experiment for StepExperiment {
-    fn name(&self) -> &'static str {
+    fn name(&self) -> ExperimentKind {
         self.name
     }
 

@@ -9,7 +9,7 @@
 use serde::{Deserialize, Serialize};
 use serde_json::json;
 
-use super::{Actuation, Experiment, ExperimentError, Flow, Tick};
+use super::{Actuation, Experiment, ExperimentError, ExperimentKind, Flow, Tick};
 use crate::backend::{OutputCommand, Port};
 use crate::control::relay::analyse_oscillation;
 use crate::control::tuning;
@@ -246,8 +246,8 @@ impl ZnSearchExperiment {
 }
 
 impl Experiment for ZnSearchExperiment {
-    fn name(&self) -> &'static str {
-        "zn-search"
+    fn name(&self) -> ExperimentKind {
+        ExperimentKind::ZnSearch
     }
 
     fn ports(&self) -> Vec<Port> {

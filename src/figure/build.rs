@@ -16,13 +16,39 @@ use crate::control::metrics::{self, DesignSpec};
 use crate::control::pid::PidGains;
 use crate::control::relay;
 use crate::datalog::{Sample, Sidecar};
-use crate::experiment::{CrossCoupledConfig, CrossCoupledExperiment, SpeedDifference};
+use crate::experiment::{
+    CrossCoupledConfig, CrossCoupledExperiment, ExperimentKind, SpeedDifference,
+};
+
+/// What the samples of a figure are of.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RunOf {
+    /// A run of an experiment (its sidecar's, or what the TUI's screen shows).
+    Experiment(ExperimentKind),
+    /// The TUI's model-design screen: its predicted and measured step.
+    Design,
+    /// An nxtscope datalog without a sidecar.
+    Log,
+    /// Another tool's CSV datalog.
+    Foreign,
+}
+
+impl std::fmt::Display for RunOf {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            RunOf::Experiment(k) => k.fmt(f),
+            RunOf::Design => f.pad("design"),
+            RunOf::Log => f.pad("log"),
+            RunOf::Foreign => f.pad("foreign"),
+        }
+    }
+}
 
 /// What a run was, beyond its samples: the experiment, its settings and its results.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Context {
-    /// The experiment's name (`position`, `speed-reg`, ..., `tui`, or `foreign`).
-    pub experiment: String,
+    /// The experiment (`position`, `speed-reg`, ..., `tui`), or another source.
+    pub experiment: RunOf,
     /// Where the samples come from (a file name, "live session").
     pub source: String,
     /// The backend the run was made on.
@@ -71,7 +97,7 @@ impl Context {
     /// The context of a run with nothing known but its source.
     pub fn bare(source: impl Into<String>) -> Context {
         Context {
-            experiment: "foreign".to_string(),
+            experiment: RunOf::Foreign,
             source: source.into(),
             backend: String::new(),
             period_s: 0.02,
@@ -101,17 +127,22 @@ impl Context {
         }
     }
 
-    /// The context a datalog's sidecar gives (`None`: a log without one).
-    pub fn from_sidecar(sidecar: Option<&Sidecar>, csv: &Path) -> Context {
+    /// The context a datalog's sidecar gives (`None`: a log without one). A sidecar that
+    /// names an experiment nxtscope does not know is an error naming it.
+    pub fn from_sidecar(sidecar: Option<&Sidecar>, csv: &Path) -> Result<Context, FigureError> {
         let name = csv
             .file_name()
             .map_or_else(|| csv.display().to_string(), |n| n.to_string_lossy().into());
         let mut c = Context::bare(name);
         let Some(s) = sidecar else {
-            c.experiment = "log".to_string();
-            return c;
+            c.experiment = RunOf::Log;
+            return Ok(c);
         };
-        c.experiment = s.experiment.clone();
+        let kind = s
+            .experiment
+            .parse::<ExperimentKind>()
+            .map_err(|e| data_err(c.source.clone(), format!("its sidecar names an {e}")))?;
+        c.experiment = RunOf::Experiment(kind);
         c.backend = match &s.profile {
             Some(p) => format!("{} ({p})", s.backend),
             None => s.backend.clone(),
@@ -167,7 +198,7 @@ impl Context {
                 }
             }
         }
-        c
+        Ok(c)
     }
 
     /// The plant model, with a description for legends.
@@ -183,15 +214,19 @@ impl Context {
 }
 
 /// The figure a run's experiment calls for.
-pub fn auto_kind(experiment: &str) -> FigureKind {
+pub fn auto_kind(experiment: RunOf) -> FigureKind {
+    use ExperimentKind as K;
     match experiment {
-        "speed-reg" => FigureKind::SpeedPwm,
-        "relay" | "zn-search" => FigureKind::Oscillation,
-        "position" => FigureKind::Step,
-        "identify" | "speed-identify" => FigureKind::ModelFit,
-        "validate" => FigureKind::ClosedLoop,
-        "cross-coupled" => FigureKind::CrossCoupled,
-        _ => FigureKind::Trace,
+        RunOf::Experiment(k) => match k {
+            K::SpeedReg => FigureKind::SpeedPwm,
+            K::Relay | K::ZnSearch => FigureKind::Oscillation,
+            K::Position => FigureKind::Step,
+            K::Identify | K::SpeedIdentify => FigureKind::ModelFit,
+            K::Validate => FigureKind::ClosedLoop,
+            K::CrossCoupled => FigureKind::CrossCoupled,
+            K::Step | K::Tui => FigureKind::Trace,
+        },
+        RunOf::Design | RunOf::Log | RunOf::Foreign => FigureKind::Trace,
     }
 }
 
@@ -472,7 +507,7 @@ fn speed_pwm(rows: &[&Sample], ctx: &Context) -> Result<Figure, FigureError> {
 /// Paper 000 fig. 3: the sustained oscillation with Ku and Tu.
 fn oscillation(rows: &[&Sample], ctx: &Context) -> Result<Figure, FigureError> {
     // The oscillation search: only its last level (the one at Ku).
-    let from = if ctx.experiment == "zn-search" {
+    let from = if ctx.experiment == RunOf::Experiment(ExperimentKind::ZnSearch) {
         rows.iter().rposition(|s| s.event == "level").unwrap_or(0)
     } else {
         0
@@ -541,7 +576,7 @@ fn oscillation(rows: &[&Sample], ctx: &Context) -> Result<Figure, FigureError> {
     let mut bottom = Panel::new("time (s)", "PWM (%)");
     bottom.weight = 2;
     bottom.lines.push(Line::new(
-        if ctx.experiment == "relay" {
+        if ctx.experiment == RunOf::Experiment(ExperimentKind::Relay) {
             "relay output"
         } else {
             "controller output"
@@ -560,11 +595,13 @@ fn oscillation(rows: &[&Sample], ctx: &Context) -> Result<Figure, FigureError> {
     let extra = match &osc {
         Some(o) => format!(
             "{}; peak ratio {:.3} ({})",
-            match (ctx.experiment.as_str(), ctx.relay_d_a) {
-                ("relay", Some((d, a))) => {
+            match (ctx.experiment, ctx.relay_d_a) {
+                (RunOf::Experiment(ExperimentKind::Relay), Some((d, a))) => {
                     format!("relay test: Ku = 4d/(πa) with d = {d} %, a = {a:.1}°")
                 }
-                ("relay", None) => "relay test: Ku = 4d/(πa)".to_string(),
+                (RunOf::Experiment(ExperimentKind::Relay), None) => {
+                    "relay test: Ku = 4d/(πa)".to_string()
+                }
                 _ => "Kp raised until the oscillation lasts: Ku is that Kp".to_string(),
             },
             o.ratio,
@@ -833,7 +870,7 @@ impl FitPanels<'_> {
 /// Paper 000 fig. 5 / paper 001 fig. 5: measured against the identified model.
 fn model_fit(rows: &[&Sample], ctx: &Context) -> Result<Figure, FigureError> {
     let (t, y, power, battery) = open_loop_step(rows, ctx)?;
-    if ctx.experiment == "speed-identify" {
+    if ctx.experiment == RunOf::Experiment(ExperimentKind::SpeedIdentify) {
         let fit = ident::fit_speed_step(&t, &y, power)?;
         let m = fit.least_squares;
         let p = fit.point_632;

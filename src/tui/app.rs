@@ -7,7 +7,7 @@ use std::path::PathBuf;
 
 use crossterm::event::{KeyCode, KeyEvent, KeyModifiers};
 
-use super::lab::{LabCommand, LabEvent, LabMode};
+use super::lab::{LabCommand, LabEvent, LabMode, Procedure};
 use super::plot::TraceBuf;
 use super::replay::{Analysis, ReplayCmd, ReplayStatus, SEEK_STEP_S};
 use super::theme::{Theme, ThemeSet};
@@ -19,7 +19,7 @@ use crate::control::lti::{self, Tf};
 use crate::control::metrics::{self, DesignSpec, StepMetrics};
 use crate::control::pid::PidGains;
 use crate::control::relay::RelayConfig;
-use crate::control::tuning::{self, TuningRow};
+use crate::control::tuning::{self, TuningRow, TuningRule};
 use crate::datalog::Sample;
 use crate::engine::Control;
 use crate::experiment::{CrossCoupledConfig, Level, SpeedDifference, ZnSearchConfig};
@@ -384,10 +384,10 @@ impl App {
                 // A procedure moves the motor: the last step's metrics end here.
                 self.steps_s.clear();
                 self.progress = match name {
-                    "relay" => Progress::Relay { peaks: 0 },
-                    "zn-search" => Progress::Zn { levels: Vec::new() },
-                    "identify" => Progress::Identify { since_s: t_s },
-                    _ => Progress::Cross { since_s: t_s },
+                    Procedure::Relay => Progress::Relay { peaks: 0 },
+                    Procedure::ZnSearch => Progress::Zn { levels: Vec::new() },
+                    Procedure::Identify => Progress::Identify { since_s: t_s },
+                    Procedure::CrossCoupled => Progress::Cross { since_s: t_s },
                 };
                 self.say(format!("{name} running: Esc aborts"), false);
             }
@@ -456,6 +456,10 @@ impl App {
                 self.progress = Progress::None;
                 self.say(format!("{name}: {why}"), true);
             }
+            LabEvent::Refused { why } => {
+                self.progress = Progress::None;
+                self.say(format!("command: {why}"), true);
+            }
             LabEvent::Stats {
                 rate_hz,
                 jitter_p99_ms,
@@ -475,7 +479,7 @@ impl App {
         let zn = self
             .rules
             .iter()
-            .position(|r| r.rule == "Z-N PID")
+            .position(|r| r.rule == TuningRule::ZnPid)
             .unwrap_or(0);
         self.selected = EDIT_ROWS + zn;
     }
@@ -957,7 +961,7 @@ impl App {
                 let i = self.selected.checked_sub(EDIT_ROWS).unwrap_or_else(|| {
                     self.rules
                         .iter()
-                        .position(|r| r.rule == "Z-N PID")
+                        .position(|r| r.rule == TuningRule::ZnPid)
                         .unwrap_or(0)
                 });
                 self.apply_rule(i)

@@ -11,7 +11,8 @@ use std::path::{Path, PathBuf};
 use super::app::App;
 use super::lab::LabMode;
 use crate::datalog::Sample;
-use crate::figure::build::{self, Context};
+use crate::experiment::ExperimentKind;
+use crate::figure::build::{self, Context, RunOf};
 use crate::figure::{self, DEFAULT_SIZE_PX, Figure, FigureError, FigureKind};
 
 /// Why no figure was written.
@@ -45,7 +46,7 @@ pub fn context(app: &App) -> Context {
         (None, None) => "live session".to_string(),
     };
     let mut c = Context::bare(source);
-    c.experiment = "tui".to_string();
+    c.experiment = RunOf::Experiment(ExperimentKind::Tui);
     c.backend = match app.replay.as_ref().and_then(|r| r.recorded_on.clone()) {
         Some(b) => format!("{b}, replayed"),
         None => app.backend_name.clone(),
@@ -66,17 +67,19 @@ pub fn context(app: &App) -> Context {
     c
 }
 
-/// The procedure that came last in `rows`: its row and experiment name ("relay",
-/// "zn-search") if it is an oscillation, else `None` (a step came later, or none ran).
-fn last_oscillation(rows: &[Sample]) -> Option<(usize, &'static str)> {
+/// The procedure that came last in `rows`: its row and experiment (the relay test, the
+/// oscillation search) if it is an oscillation, else `None` (a step came later, or none
+/// ran). Its start is the datalog event of the experiment's name.
+fn last_oscillation(rows: &[Sample]) -> Option<(usize, ExperimentKind)> {
+    let oscillation = |s: &Sample| {
+        [ExperimentKind::Relay, ExperimentKind::ZnSearch]
+            .into_iter()
+            .find(|k| s.event == k.as_str())
+    };
     let i = rows
         .iter()
-        .rposition(|s| matches!(s.event.as_str(), "relay" | "zn-search") || s.is_setpoint_step())?;
-    match rows[i].event.as_str() {
-        "relay" => Some((i, "relay")),
-        "zn-search" => Some((i, "zn-search")),
-        _ => None,
-    }
+        .rposition(|s| oscillation(s).is_some() || s.is_setpoint_step())?;
+    oscillation(&rows[i]).map(|k| (i, k))
 }
 
 /// The figures of the screen `app` shows (mode 4 has two: the step and the Bode plot).
@@ -122,12 +125,12 @@ pub fn screen_figures(app: &App) -> Result<Vec<Figure>, ScreenFigureError> {
             if shown.len() < 2 {
                 return Err(none_yet("no samples on the screen yet"));
             }
-            ctx.experiment = "speed-reg".to_string();
+            ctx.experiment = RunOf::Experiment(ExperimentKind::SpeedReg);
             vec![build::figure(FigureKind::SpeedPwm, &shown, port, &ctx)?]
         }
         LabMode::Position => match last_oscillation(rows) {
             Some((i, name)) => {
-                ctx.experiment = name.to_string();
+                ctx.experiment = RunOf::Experiment(name);
                 vec![build::figure(
                     FigureKind::Oscillation,
                     &rows[i..],
@@ -137,7 +140,7 @@ pub fn screen_figures(app: &App) -> Result<Vec<Figure>, ScreenFigureError> {
             }
             None => {
                 let step = latest_step().ok_or(none_yet("no step yet: s makes one"))?;
-                ctx.experiment = "position".to_string();
+                ctx.experiment = RunOf::Experiment(ExperimentKind::Position);
                 vec![build::figure(FigureKind::Step, &step, port, &ctx)?]
             }
         },
@@ -146,13 +149,13 @@ pub fn screen_figures(app: &App) -> Result<Vec<Figure>, ScreenFigureError> {
                 .fit
                 .as_ref()
                 .ok_or(none_yet("no fit yet: s runs the identification step"))?;
-            ctx.experiment = "identify".to_string();
+            ctx.experiment = RunOf::Experiment(ExperimentKind::Identify);
             vec![build::position_fit(fit, &ctx)]
         }
         LabMode::Design => {
             let mut v = Vec::new();
             if let Some(step) = latest_step() {
-                ctx.experiment = "design".to_string();
+                ctx.experiment = RunOf::Design;
                 v.push(build::figure(FigureKind::ClosedLoop, &step, port, &ctx)?);
             }
             v.push(build::bode(&ctx)?);
@@ -163,7 +166,7 @@ pub fn screen_figures(app: &App) -> Result<Vec<Figure>, ScreenFigureError> {
                 .cross
                 .as_ref()
                 .ok_or(none_yet("no comparison yet: s runs both runs"))?;
-            ctx.experiment = "cross-coupled".to_string();
+            ctx.experiment = RunOf::Experiment(ExperimentKind::CrossCoupled);
             vec![build::cross_coupled_runs(
                 (c.without, &c.e_without),
                 (c.with, &c.e_with),

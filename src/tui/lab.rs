@@ -15,9 +15,9 @@ use crate::control::ident::{self, PositionFit, Zeta};
 use crate::control::pid::{PidConfig, PidGains};
 use crate::control::relay::{RelayConfig, RelayResult};
 use crate::experiment::{
-    Actuation, CrossCoupledConfig, CrossCoupledExperiment, Experiment, ExperimentError, Flow,
-    Level, PositionExperiment, Reading, RelayExperiment, SpeedDifference, SpeedRegExperiment,
-    StepExperiment, Tick, ZnSearchConfig, ZnSearchExperiment,
+    Actuation, CrossCoupledConfig, CrossCoupledExperiment, Experiment, ExperimentError,
+    ExperimentKind, Flow, Level, PositionExperiment, Reading, RelayExperiment, SpeedDifference,
+    SpeedRegExperiment, StepExperiment, Tick, ZnSearchConfig, ZnSearchExperiment,
 };
 
 /// The five lab screens.
@@ -58,6 +58,33 @@ impl LabMode {
     }
 }
 
+/// The procedures the lab runs on request (the rest of the time it holds or regulates).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Procedure {
+    Relay,
+    ZnSearch,
+    Identify,
+    CrossCoupled,
+}
+
+impl Procedure {
+    /// The experiment it is.
+    pub fn kind(self) -> ExperimentKind {
+        match self {
+            Procedure::Relay => ExperimentKind::Relay,
+            Procedure::ZnSearch => ExperimentKind::ZnSearch,
+            Procedure::Identify => ExperimentKind::Identify,
+            Procedure::CrossCoupled => ExperimentKind::CrossCoupled,
+        }
+    }
+}
+
+impl std::fmt::Display for Procedure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        self.kind().fmt(f)
+    }
+}
+
 /// What the user asks the lab to do.
 #[derive(Debug, Clone, PartialEq)]
 pub enum LabCommand {
@@ -86,7 +113,7 @@ pub enum LabCommand {
 pub enum LabEvent {
     /// A procedure started (its name) at session time `t_s`.
     Started {
-        name: &'static str,
+        name: Procedure,
         t_s: f64,
     },
     /// The relay test's peaks so far.
@@ -114,7 +141,11 @@ pub enum LabEvent {
     },
     /// A procedure ended without a result (aborted, or failed with the reason).
     Ended {
-        name: &'static str,
+        name: Procedure,
+        why: String,
+    },
+    /// A command that could not be carried out, and why.
+    Refused {
         why: String,
     },
     /// The loop's rate and jitter over the last second, and the link's round trips
@@ -219,13 +250,13 @@ impl Lab {
     }
 
     /// The running procedure's name, if one is running (not a resting loop).
-    fn running(&self) -> Option<&'static str> {
+    fn running(&self) -> Option<Procedure> {
         match self.proc {
-            Proc::Relay(_) => Some("relay"),
-            Proc::Zn(_) => Some("zn-search"),
-            Proc::Identify { .. } => Some("identify"),
-            Proc::Cross(_) => Some("cross-coupled"),
-            _ => None,
+            Proc::Relay(_) => Some(Procedure::Relay),
+            Proc::Zn(_) => Some(Procedure::ZnSearch),
+            Proc::Identify { .. } => Some(Procedure::Identify),
+            Proc::Cross(_) => Some(Procedure::CrossCoupled),
+            Proc::Idle | Proc::Speed(_) | Proc::Position(_) => None,
         }
     }
 
@@ -244,7 +275,7 @@ impl Lab {
         let _ = self.events.send(e);
     }
 
-    fn start(&mut self, name: &'static str, proc: Proc, t_s: f64) {
+    fn start(&mut self, name: Procedure, proc: Proc, t_s: f64) {
         self.proc = proc;
         self.rebase = true;
         self.first_tick = true;
@@ -283,17 +314,18 @@ impl Lab {
             }
             LabCommand::StartRelay(cfg) => {
                 let e = RelayExperiment::new(self.port, 0.0, cfg)?;
-                self.start("relay", Proc::Relay(Box::new(e)), t_s);
+                self.start(Procedure::Relay, Proc::Relay(Box::new(e)), t_s);
             }
             LabCommand::StartZnSearch(cfg) => {
                 let e = ZnSearchExperiment::new(self.port, cfg)?;
-                self.start("zn-search", Proc::Zn(Box::new(e)), t_s);
+                self.start(Procedure::ZnSearch, Proc::Zn(Box::new(e)), t_s);
             }
             LabCommand::StartIdentify {
                 power_pct,
                 duration_s,
             } => {
-                let step = StepExperiment::new(self.port, power_pct)?.with_name("identify");
+                let step =
+                    StepExperiment::new(self.port, power_pct)?.with_name(ExperimentKind::Identify);
                 let proc = Proc::Identify {
                     step,
                     power_pct: f64::from(power_pct),
@@ -302,20 +334,14 @@ impl Lab {
                     angle: Vec::new(),
                     battery_v: 0.0,
                 };
-                self.start("identify", proc, t_s);
+                self.start(Procedure::Identify, proc, t_s);
             }
             LabCommand::StartCrossCoupled(cfg) => {
                 let e = CrossCoupledExperiment::new(cfg)?.keeping_traces();
-                self.start("cross-coupled", Proc::Cross(Box::new(e)), t_s);
+                self.start(Procedure::CrossCoupled, Proc::Cross(Box::new(e)), t_s);
             }
             LabCommand::Abort => {
-                let name = match self.proc {
-                    Proc::Relay(_) => Some("relay"),
-                    Proc::Zn(_) => Some("zn-search"),
-                    Proc::Identify { .. } => Some("identify"),
-                    Proc::Cross(_) => Some("cross-coupled"),
-                    _ => None,
-                };
+                let name = self.running();
                 // Esc leaves the motor stopped, whatever ran.
                 self.proc = Proc::Idle;
                 if let Some(name) = name {
@@ -365,8 +391,8 @@ fn push_window(v: &mut Vec<f64>, x: f64) {
 }
 
 impl Experiment for Lab {
-    fn name(&self) -> &'static str {
-        "tui"
+    fn name(&self) -> ExperimentKind {
+        ExperimentKind::Tui
     }
 
     fn ports(&self) -> Vec<Port> {
@@ -381,10 +407,7 @@ impl Experiment for Lab {
             // A command that cannot be carried out (a gain that overflows, say) is
             // reported; it does not end the session.
             if let Err(e) = self.command(c, tick.t_s) {
-                self.send(LabEvent::Ended {
-                    name: "command",
-                    why: e.to_string(),
-                });
+                self.send(LabEvent::Refused { why: e.to_string() });
             }
         }
         self.stats(tick);
@@ -459,7 +482,7 @@ impl Experiment for Lab {
                     Ok(f) => f,
                     Err(e) => {
                         send(LabEvent::Ended {
-                            name: "relay",
+                            name: Procedure::Relay,
                             why: e.to_string(),
                         });
                         Flow::Done
@@ -488,7 +511,7 @@ impl Experiment for Lab {
                     Ok(f) => f,
                     Err(e) => {
                         send(LabEvent::Ended {
-                            name: "zn-search",
+                            name: Procedure::ZnSearch,
                             why: e.to_string(),
                         });
                         Flow::Done
@@ -513,7 +536,7 @@ impl Experiment for Lab {
                     match ident::fit_position_step(t, angle, *power_pct, *battery_v, Zeta::Fixed1) {
                         Ok(fit) => send(LabEvent::Identified(Box::new(fit))),
                         Err(e) => send(LabEvent::Ended {
-                            name: "identify",
+                            name: Procedure::Identify,
                             why: e.to_string(),
                         }),
                     }
@@ -544,7 +567,7 @@ impl Experiment for Lab {
             && let Some(a) = out[before..].iter_mut().find(|a| a.port == self.port)
             && a.event.is_empty()
         {
-            a.event = "zn-search";
+            a.event = ExperimentKind::ZnSearch.as_str();
         }
         // Procedures that measure from their start annotate relative set-points: the log
         // and the scope show absolute angles.

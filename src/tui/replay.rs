@@ -30,10 +30,15 @@ use crate::control::pid::PidGains;
 use crate::control::relay::RelayConfig;
 use crate::datalog::{self, DatalogError, Sample, Sidecar};
 use crate::experiment::{
-    CrossCoupledConfig, CrossCoupledExperiment, Experiment, ExperimentError, Flow, Reading,
-    RecordedStep, RecordedStepError, RelayExperiment, Tick, ZnSearchConfig, ZnSearchExperiment,
-    recorded_step,
+    CrossCoupledConfig, CrossCoupledExperiment, Experiment, ExperimentError, ExperimentKind, Flow,
+    Reading, RecordedStep, RecordedStepError, RelayExperiment, Tick, UnknownExperiment,
+    ZnSearchConfig, ZnSearchExperiment, recorded_step,
 };
+
+/// The datalog event that starts a relay test.
+const RELAY_EVENT: &str = ExperimentKind::Relay.as_str();
+/// The datalog event that starts an oscillation search recorded in the TUI.
+const ZN_EVENT: &str = ExperimentKind::ZnSearch.as_str();
 
 /// The playback speeds offered, slowest first.
 pub const SPEEDS: [f64; 6] = [0.25, 0.5, 1.0, 2.0, 4.0, 8.0];
@@ -73,6 +78,9 @@ pub enum ReplayError {
     /// What was asked for is not in the replayed samples.
     #[error("{0}")]
     NotInLog(String),
+    /// The sidecar names an experiment nxtscope does not know.
+    #[error("sidecar: {0}")]
+    UnknownExperiment(#[from] UnknownExperiment),
 }
 
 /// What the user asks the player to do.
@@ -290,6 +298,8 @@ pub struct Replay {
     player: Player,
     file: String,
     sidecar: Option<Sidecar>,
+    /// The experiment the sidecar names.
+    kind: Option<ExperimentKind>,
     port: Port,
     /// Things to tell the user when the replay opens (a sidecar that could not be read,
     /// a port the log does not have).
@@ -309,7 +319,13 @@ impl Replay {
         let mut notes: Vec<String> = read.warnings.iter().map(ToString::to_string).collect();
         let sidecar = if side_path.exists() {
             match datalog::read_sidecar(&side_path) {
-                Ok(s) => Some(s),
+                Ok(s) => match s.experiment.parse::<ExperimentKind>() {
+                    Ok(_) => Some(s),
+                    Err(e) => {
+                        notes.push(format!("sidecar left out: {e}"));
+                        None
+                    }
+                },
                 Err(e) => {
                     notes.push(format!("sidecar left out: {e}"));
                     None
@@ -323,12 +339,17 @@ impl Replay {
         Ok(r)
     }
 
-    /// A replay of `samples` (read from `path`, which names it) with their sidecar.
+    /// A replay of `samples` (read from `path`, which names it) with their sidecar, which
+    /// must name an experiment nxtscope knows.
     pub fn new(
         path: &Path,
         samples: Vec<Sample>,
         sidecar: Option<Sidecar>,
     ) -> Result<Replay, ReplayError> {
+        let kind = sidecar
+            .as_ref()
+            .map(|s| s.experiment.parse::<ExperimentKind>())
+            .transpose()?;
         let player = Player::new(samples).ok_or_else(|| ReplayError::Empty(path.into()))?;
         let port = player.samples()[0].port;
         let file = path.file_name().map_or_else(
@@ -339,6 +360,7 @@ impl Replay {
             player,
             file,
             sidecar,
+            kind,
             port,
             notes: Vec::new(),
             last_gains: None,
@@ -408,33 +430,35 @@ impl Replay {
     }
 
     /// The experiment that wrote the log (the sidecar's), if known.
-    pub fn experiment(&self) -> Option<&str> {
-        self.sidecar.as_ref().map(|s| s.experiment.as_str())
+    pub fn experiment(&self) -> Option<ExperimentKind> {
+        self.kind
     }
 
     /// What the end of the log works out: by the sidecar's experiment, or for a log
     /// recorded in the TUI (or without a sidecar) by the last procedure its events show.
     pub fn end_analysis(&self) -> Option<Analysis> {
+        use ExperimentKind as K;
         match self.experiment() {
-            Some("relay") => Some(Analysis::Relay),
-            Some("zn-search") => Some(Analysis::ZnSearch),
-            Some("identify" | "step" | "speed-identify") => Some(Analysis::Fit),
-            Some("cross-coupled") => Some(Analysis::CrossCoupled),
-            Some("position" | "validate" | "speed-reg") => None,
-            _ => self
-                .player
-                .samples()
-                .iter()
-                .rev()
-                .find_map(|s| match s.event.as_str() {
-                    "relay" if s.port == self.port => Some(Analysis::Relay),
-                    "level" | "zn-search" if s.port == self.port => Some(Analysis::ZnSearch),
-                    "independent" => Some(Analysis::CrossCoupled),
-                    "step" if s.port == self.port && s.setpoint_deg.is_none() => {
-                        Some(Analysis::Fit)
-                    }
-                    _ => None,
-                }),
+            Some(K::Relay) => Some(Analysis::Relay),
+            Some(K::ZnSearch) => Some(Analysis::ZnSearch),
+            Some(K::Identify | K::Step | K::SpeedIdentify) => Some(Analysis::Fit),
+            Some(K::CrossCoupled) => Some(Analysis::CrossCoupled),
+            Some(K::Position | K::Validate | K::SpeedReg) => None,
+            Some(K::Tui) | None => {
+                self.player
+                    .samples()
+                    .iter()
+                    .rev()
+                    .find_map(|s| match s.event.as_str() {
+                        RELAY_EVENT if s.port == self.port => Some(Analysis::Relay),
+                        "level" | ZN_EVENT if s.port == self.port => Some(Analysis::ZnSearch),
+                        "independent" => Some(Analysis::CrossCoupled),
+                        "step" if s.port == self.port && s.setpoint_deg.is_none() => {
+                            Some(Analysis::Fit)
+                        }
+                        _ => None,
+                    })
+            }
         }
     }
 
@@ -442,13 +466,14 @@ impl Replay {
     /// relay, zn-search 2; identify, step, speed-identify 3; validate 4; cross-coupled
     /// 5), else by what the log holds.
     pub fn start_mode(&self) -> LabMode {
+        use ExperimentKind as K;
         match self.experiment() {
-            Some("speed-reg") => return LabMode::SpeedReg,
-            Some("position" | "relay" | "zn-search") => return LabMode::Position,
-            Some("identify" | "step" | "speed-identify") => return LabMode::Identify,
-            Some("validate") => return LabMode::Design,
-            Some("cross-coupled") => return LabMode::CrossCoupled,
-            _ => {}
+            Some(K::SpeedReg) => return LabMode::SpeedReg,
+            Some(K::Position | K::Relay | K::ZnSearch) => return LabMode::Position,
+            Some(K::Identify | K::Step | K::SpeedIdentify) => return LabMode::Identify,
+            Some(K::Validate) => return LabMode::Design,
+            Some(K::CrossCoupled) => return LabMode::CrossCoupled,
+            Some(K::Tui) | None => {}
         }
         match self.end_analysis() {
             Some(Analysis::Fit) => LabMode::Identify,
@@ -465,7 +490,9 @@ impl Replay {
         app.mode = self.start_mode();
         app.replay = Some(self.status());
         let (t0, t1) = self.player.span_s();
-        let what = self.experiment().unwrap_or("no sidecar");
+        let what = self
+            .experiment()
+            .map_or("no sidecar", ExperimentKind::as_str);
         let mut text = format!(
             "replaying {} ({what}, {:.1} s, port {}): k pauses, < > speed, [ ] seek",
             self.file,
@@ -563,7 +590,7 @@ impl Replay {
     /// live lab would have; a failure goes to the status line.
     pub fn analyse(&mut self, app: &mut App, what: Analysis) {
         let side = self.sidecar.as_ref();
-        match analyse(what, self.player.fed(), self.port, side) {
+        match analyse(what, self.player.fed(), self.port, side, self.kind) {
             Ok(result) => {
                 for e in result.events {
                     app.on_event(e);
@@ -654,6 +681,7 @@ pub fn analyse(
     samples: &[Sample],
     port: Port,
     sidecar: Option<&Sidecar>,
+    kind: Option<ExperimentKind>,
 ) -> Result<AnalysisResult, ReplayError> {
     let params = sidecar.map(|s| &s.params);
     let rows = rows_of(samples, port);
@@ -662,7 +690,7 @@ pub fn analyse(
             // The latest relay test in the log (one recorded in the TUI may hold more).
             let start = rows
                 .iter()
-                .rposition(|s| s.event == "relay")
+                .rposition(|s| s.event == RELAY_EVENT)
                 .ok_or_else(|| {
                     none(format!(
                         "no relay test on port {port} in the samples so far"
@@ -689,7 +717,7 @@ pub fn analyse(
         Analysis::ZnSearch => {
             if !rows
                 .iter()
-                .any(|s| s.event == "level" || s.event == "zn-search")
+                .any(|s| s.event == "level" || s.event == ZN_EVENT)
             {
                 return Err(none(format!(
                     "no oscillation search on port {port} in the samples so far"
@@ -697,10 +725,7 @@ pub fn analyse(
             }
             // The latest search recorded in the TUI starts at its "zn-search" event; a
             // headless run's starts with the log.
-            let start = rows
-                .iter()
-                .rposition(|s| s.event == "zn-search")
-                .unwrap_or(0);
+            let start = rows.iter().rposition(|s| s.event == ZN_EVENT).unwrap_or(0);
             let rows = &rows[start..];
             let first = rows[0];
             let cfg: ZnSearchConfig = config_of(params.map(|p| &p["search"]));
@@ -725,7 +750,7 @@ pub fn analyse(
             let step = position_step(&rows)?;
             let fit: Option<PositionFit>;
             let mut message = None;
-            if sidecar.is_some_and(|s| s.experiment == "speed-identify") {
+            if kind == Some(ExperimentKind::SpeedIdentify) {
                 // Paper 001's speed model is what this run is for; the position fit is
                 // drawn if it can be made on so short a step.
                 let sf = ident::fit_speed_step(&step.t_s, &step.angle_deg, step.power_pct)?;

@@ -681,7 +681,7 @@ fn draw_tuning(app: &App, f: &mut Frame, area: Rect) {
             let text = if area.width < TUNING_ROW_WIDTH {
                 format!(
                     "{mark}{:<7}{:>6}{:>6}{:>6}",
-                    short_rule(r.rule),
+                    short_rule(r.rule.name()),
                     gain5(r.kp),
                     gain5(r.ki),
                     gain5(r.kd)
