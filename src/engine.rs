@@ -1280,7 +1280,7 @@ impl Stepper {
             loop_stats: self.loop_stats(),
             end_s: self.end_s,
             stopped,
-            results: experiment.results(),
+            results: serde_json::to_value(experiment.results()).unwrap_or_default(),
             last: self.readings.clone(),
         }
     }

@@ -372,8 +372,8 @@ impl nxtscope::experiment::Experiment for TwoThenOne {
     fn params(&self) -> serde_json::Value {
         serde_json::json!({})
     }
-    fn results(&self) -> serde_json::Value {
-        serde_json::json!({})
+    fn results(&self) -> nxtscope::experiment::ExperimentResults {
+        nxtscope::experiment::ExperimentResults::None
     }
 }
 

@@ -204,3 +204,34 @@ fn an_unknown_experiment_is_an_error_naming_it() {
     assert!(stderr.contains("\"frobnicate\""), "{stderr}");
     assert!(!out.exists());
 }
+
+#[test]
+fn the_results_main_wrote_read_back_as_their_types_and_serialise_to_the_same_json() {
+    use nxtscope::experiment::ExperimentResults;
+    for name in [
+        "step",
+        "speed-reg",
+        "position",
+        "position-spec",
+        "relay",
+        "zn-search",
+        "identify",
+        "speed-identify",
+        "validate",
+        "cross-coupled",
+    ] {
+        let side = sidecar(name);
+        let kind: ExperimentKind = side.experiment.parse().unwrap();
+        let typed = ExperimentResults::from_json(kind, &side.results)
+            .unwrap_or_else(|e| panic!("{name}: {e}"));
+        // Every key the type writes is the sidecar's, with the same value.
+        let again = serde_json::to_value(&typed).unwrap();
+        let obj = again.as_object().expect("an object");
+        assert!(!obj.is_empty(), "{name}");
+        for (k, v) in obj {
+            assert_eq!(Some(v), side.results.get(k), "{name}: {k}");
+        }
+        let found = typed.ultimate_gain().is_some();
+        assert_eq!(found, matches!(name, "relay" | "zn-search"), "{name}");
+    }
+}

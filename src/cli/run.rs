@@ -2,9 +2,11 @@
 //! the datalog on its own thread, analyse the run (step metrics, fits, prediction), write
 //! the sidecar whatever happened, and print the summary.
 
+use std::fmt;
 use std::io::Write;
 use std::path::Path;
 
+use serde::Serialize;
 use serde_json::json;
 
 use super::{CliError, CommonRunArgs, ModelArgs, PidArgs, RunCommand, SpecArgs, ZetaArg};
@@ -12,9 +14,9 @@ use crate::backend::link::PeriodChoice;
 use crate::backend::sim::SimConfig;
 use crate::backend::{BackendSpec, Port};
 use crate::control::design;
-use crate::control::ident::{self, Zeta};
+use crate::control::ident::{self, PositionModel, SpeedModel, Zeta};
 use crate::control::lti::Tf;
-use crate::control::metrics::{self, DesignSpec};
+use crate::control::metrics::{self, DesignSpec, SpecCheck, StepMetrics};
 use crate::control::pid::{DerivativeOn, PidConfig, PidGains};
 use crate::control::relay::RelayConfig;
 use crate::control::step_stream::StepMetricsStream;
@@ -22,9 +24,11 @@ use crate::datalog::{self, DatalogError, DatalogWriter, Sample, Sidecar};
 use crate::engine::{
     self, Clock, DecimatingSink, EngineConfig, EngineError, RunReport, SampleSink, ThreadedSink,
 };
+use crate::experiment::fmt_opt;
 use crate::experiment::{
-    CrossCoupledConfig, CrossCoupledExperiment, Experiment, ExperimentKind, PositionExperiment,
-    RelayExperiment, SpeedRegExperiment, StepExperiment, ZnSearchConfig, ZnSearchExperiment,
+    CrossCoupledConfig, CrossCoupledExperiment, Experiment, ExperimentKind, ExperimentResults,
+    PositionExperiment, RelayExperiment, SpeedRegExperiment, StepExperiment, ZnSearchConfig,
+    ZnSearchExperiment,
 };
 use crate::figure::build::RunOf;
 
@@ -514,13 +518,19 @@ pub(super) fn run_experiment(cmd: RunCommand, stdout: &mut dyn Write) -> Result<
 
     // Analyse; a failure here is reported like a failed run, after the sidecar.
     let analysed = outcome.map_err(CliError::from).and_then(|report| {
-        let extra = analyse(&analysis, &kept, &report, prediction.as_ref())?;
+        let extra = analyse(
+            &analysis,
+            &kept,
+            &report,
+            &experiment.results(),
+            prediction.as_ref(),
+        )?;
         Ok((report, extra))
     });
     match &analysed {
         Ok((report, extra)) => {
             sidecar.results = report.results.clone();
-            merge(&mut sidecar.results, extra);
+            merge(&mut sidecar.results, &json!(extra));
             sidecar.results["loop"] = json!(report.loop_stats);
             if let Some(l) = brick.link_stats() {
                 sidecar.results["link"] = json!(l);
@@ -533,7 +543,7 @@ pub(super) fn run_experiment(cmd: RunCommand, stdout: &mut dyn Write) -> Result<
         }
         Err(e) => {
             sidecar.results = json!({ "error": e.to_string(), "samples": rows });
-            merge(&mut sidecar.results, &experiment.results());
+            merge(&mut sidecar.results, &json!(experiment.results()));
             // The link as it was, for whoever reads why the run failed.
             if let Some(l) = brick.link_stats() {
                 sidecar.results["link"] = json!(l);
@@ -597,12 +607,23 @@ pub(super) fn run_experiment(cmd: RunCommand, stdout: &mut dyn Write) -> Result<
     if let Some(check) = &pace.link {
         summary["link_check"] = json!(check);
     }
-    merge(&mut summary, &extra);
+    merge(&mut summary, &json!(extra));
     if c.json {
         serde_json::to_writer(&mut *stdout, &summary)?;
         writeln!(stdout)?;
     } else {
-        write_readable(stdout, experiment.name(), &summary, &report, &pace)?;
+        let readable = Readable {
+            name: experiment.name(),
+            backend: &info.name,
+            profile: info.profile.as_deref(),
+            csv: &csv_path,
+            figure: c.figure.as_deref(),
+            link: brick.link_stats(),
+            period_auto: c.period_ms == PeriodChoice::Auto,
+            results: &experiment.results(),
+            analysed: &extra,
+        };
+        write_readable(stdout, &readable, &report, &pace)?;
     }
     if report.stopped {
         return Err(CliError::Interrupted {
@@ -611,11 +632,6 @@ pub(super) fn run_experiment(cmd: RunCommand, stdout: &mut dyn Write) -> Result<
         });
     }
     Ok(())
-}
-
-/// Whether the summary's run had its period picked by `--period-ms auto`.
-fn c_auto(s: &serde_json::Value) -> bool {
-    s["period_auto"].as_bool() == Some(true)
 }
 
 /// How the run goes once its brick is open: the period it runs at (asked for, or picked
@@ -671,12 +687,70 @@ fn predict(
     )?)
 }
 
+/// What the CLI works out from a run's samples, beside the experiment's own results:
+/// its keys go into the JSON summary and the sidecar at the top level.
+#[derive(Debug, Clone, Serialize)]
+#[serde(untagged)]
+enum Analysed {
+    /// Nothing to add.
+    Nothing,
+    /// The firmware regulator's gains the speed regulation ran with.
+    RegPid {
+        reg_pid: [u8; 3],
+    },
+    Position(PositionAnalysis),
+    Identify(IdentifyAnalysis),
+    SpeedIdentify(SpeedIdentifyAnalysis),
+    Validate(ValidateAnalysis),
+}
+
+/// Lab 2: the step's metrics, checked against the spec if one was given.
+#[derive(Debug, Clone, Serialize)]
+struct PositionAnalysis {
+    step: StepMetrics,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    spec: Option<Vec<SpecCheck>>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    spec_pass: Option<bool>,
+}
+
+/// Lab 3: the position model fitted to the step.
+#[derive(Debug, Clone, Serialize)]
+struct IdentifyAnalysis {
+    model: PositionModel,
+    initial_k_rad_per_s_per_v: f64,
+    iterations: usize,
+    residual_deg: Vec<f64>,
+}
+
+/// Paper 001's speed model, by least squares and by the 63.2 % point.
+#[derive(Debug, Clone, Serialize)]
+struct SpeedIdentifyAnalysis {
+    model: SpeedModel,
+    point_632: SpeedModel,
+    note: &'static str,
+}
+
+/// Lab 4: the measured step against the linear model's prediction.
+#[derive(Debug, Clone, Serialize)]
+struct ValidateAnalysis {
+    /// `None` (null) when the linear closed loop is unstable.
+    predicted: Option<StepMetrics>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    predicted_unstable: Option<bool>,
+    measured: StepMetrics,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    saturated_s: Option<f64>,
+    note: String,
+}
+
 fn analyse(
     analysis: &Analysis,
     kept: &Kept,
     report: &RunReport,
+    results: &ExperimentResults,
     prediction: Option<&Option<Trace>>,
-) -> Result<serde_json::Value, CliError> {
+) -> Result<Analysed, CliError> {
     let no_trace = || CliError::BadInput("the run kept no trace to identify".to_string());
     let step = || {
         kept.step
@@ -687,52 +761,56 @@ fn analyse(
     };
     let battery_v = kept.battery_v.unwrap_or(0.0);
     Ok(match analysis {
-        Analysis::None => json!({}),
-        Analysis::RegPid(pid) => json!({ "reg_pid": pid }),
+        Analysis::None => Analysed::Nothing,
+        Analysis::RegPid(pid) => Analysed::RegPid { reg_pid: *pid },
         Analysis::NeedsKu => {
-            if report.results.get("ku_pct_per_deg").is_none() {
+            if results.ultimate_gain().is_none() {
                 return Err(CliError::BadInput(format!(
                     "no Ku was found within {:.1} s: give it more time with --duration",
                     report.end_s
                 )));
             }
-            json!({})
+            Analysed::Nothing
         }
         Analysis::Position { spec, .. } => {
             let m = step()?;
-            let mut v = json!({ "step": m });
             let ds = DesignSpec {
                 max_overshoot_pct: spec.max_overshoot,
                 max_settling_time_s: spec.max_settling,
                 max_rise_time_s: spec.max_rise,
             };
-            if ds.max_overshoot_pct.is_some()
+            let checked = if ds.max_overshoot_pct.is_some()
                 || ds.max_settling_time_s.is_some()
                 || ds.max_rise_time_s.is_some()
             {
                 ds.validate()?;
-                v["spec"] = json!(ds.check(&m));
-                v["spec_pass"] = json!(ds.passes(&m));
-            }
-            v
+                Some((ds.check(&m), ds.passes(&m)))
+            } else {
+                None
+            };
+            Analysed::Position(PositionAnalysis {
+                step: m,
+                spec_pass: checked.as_ref().map(|c| c.1),
+                spec: checked.map(|c| c.0),
+            })
         }
         Analysis::Identify { power_pct, zeta } => {
             let (t, angle) = kept.trace.as_ref().ok_or_else(no_trace)?;
             let fit = ident::fit_position_step(t, angle, *power_pct, battery_v, *zeta)?;
-            json!({
-                "model": fit.model,
-                "initial_k_rad_per_s_per_v": fit.initial_k_rad_per_s_per_v,
-                "iterations": fit.iterations,
-                "residual_deg": fit.residual_deg,
+            Analysed::Identify(IdentifyAnalysis {
+                model: fit.model,
+                initial_k_rad_per_s_per_v: fit.initial_k_rad_per_s_per_v,
+                iterations: fit.iterations,
+                residual_deg: fit.residual_deg,
             })
         }
         Analysis::SpeedIdentify { power_pct } => {
             let (t, angle) = kept.trace.as_ref().ok_or_else(no_trace)?;
             let fit = ident::fit_speed_step(t, angle, *power_pct)?;
-            json!({
-                "model": fit.least_squares,
-                "point_632": fit.point_632,
-                "note": ident::PAPER_001_NOTE,
+            Analysed::SpeedIdentify(SpeedIdentifyAnalysis {
+                model: fit.least_squares,
+                point_632: fit.point_632,
+                note: ident::PAPER_001_NOTE,
             })
         }
         Analysis::Validate { setpoint_deg, .. } => {
@@ -740,12 +818,14 @@ fn analyse(
             let prediction = prediction
                 .ok_or_else(|| CliError::BadInput("validation without a prediction".to_string()))?;
             let Some((pt, py)) = prediction else {
-                return Ok(json!({
-                    "predicted": null,
-                    "predicted_unstable": true,
-                    "measured": measured,
-                    "note": "the linear model predicts an unstable closed loop with these \
-                             gains: the motor's response is bounded only by the ±100 % PWM",
+                return Ok(Analysed::Validate(ValidateAnalysis {
+                    predicted: None,
+                    predicted_unstable: Some(true),
+                    measured,
+                    saturated_s: None,
+                    note: "the linear model predicts an unstable closed loop with these \
+                           gains: the motor's response is bounded only by the ±100 % PWM"
+                        .to_string(),
                 }));
             };
             let predicted = metrics::step_metrics(pt, py, 0.0, 0.0, *setpoint_deg, 0.02)?;
@@ -760,14 +840,97 @@ fn analyse(
                  PWM and the 1° encoder"
                     .to_string()
             };
-            json!({
-                "predicted": predicted,
-                "measured": measured,
-                "saturated_s": saturated_s,
-                "note": note,
+            Analysed::Validate(ValidateAnalysis {
+                predicted: Some(predicted),
+                predicted_unstable: None,
+                measured,
+                saturated_s: Some(saturated_s),
+                note,
             })
         }
     })
+}
+
+/// A step's metrics on one line, after `label`.
+fn write_step(f: &mut fmt::Formatter<'_>, label: &str, m: &StepMetrics) -> fmt::Result {
+    writeln!(
+        f,
+        "  {label}rise {} s, settling {} s, overshoot {} %, peak {} deg at {} s, error {} deg",
+        fmt_opt(m.rise_time_s, 3),
+        fmt_opt(m.settling_time_s, 3),
+        fmt_opt(Some(m.overshoot_pct), 2),
+        fmt_opt(Some(m.peak_deg), 1),
+        fmt_opt(Some(m.peak_time_s), 3),
+        fmt_opt(Some(m.steady_state_error_deg), 1),
+    )
+}
+
+impl fmt::Display for PositionAnalysis {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write_step(f, "", &self.step)?;
+        for ch in self.spec.iter().flatten() {
+            writeln!(
+                f,
+                "  {} {:<9} {} {} (limit {}, margin {})",
+                if ch.pass { "✓" } else { "✗" },
+                ch.item,
+                fmt_opt(ch.value, 3),
+                ch.unit,
+                fmt_opt(Some(ch.limit), 3),
+                fmt_opt(ch.margin, 3),
+            )?;
+        }
+        Ok(())
+    }
+}
+
+impl fmt::Display for IdentifyAnalysis {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let m = &self.model;
+        writeln!(
+            f,
+            "  model: K = {} rad/s/V = {} deg/s/%, wn = {} rad/s, zeta = {}; fit RMSE {} deg",
+            fmt_opt(Some(m.k_rad_per_s_per_v), 4),
+            fmt_opt(Some(m.k_dps_per_pct), 3),
+            fmt_opt(Some(m.wn_rad_per_s), 2),
+            fmt_opt(Some(m.zeta), 3),
+            fmt_opt(Some(m.rmse_deg), 3),
+        )?;
+        writeln!(
+            f,
+            "  paper's first estimate K = theta/(t V) = {} rad/s/V",
+            fmt_opt(Some(self.initial_k_rad_per_s_per_v), 4)
+        )
+    }
+}
+
+impl fmt::Display for SpeedIdentifyAnalysis {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        for (label, m) in [
+            ("least squares", &self.model),
+            ("63.2 % point", &self.point_632),
+        ] {
+            writeln!(
+                f,
+                "  {label}: steady {} rpm, K = {} rpm/%, tau = {} s",
+                fmt_opt(Some(m.steady_rpm), 1),
+                fmt_opt(Some(m.k_rpm_per_pct), 3),
+                fmt_opt(Some(m.tau_s), 4),
+            )?;
+        }
+        writeln!(f, "  note: {}", self.note)
+    }
+}
+
+impl fmt::Display for ValidateAnalysis {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match &self.predicted {
+            None => writeln!(f, "  predicted: unstable (the linear closed loop diverges)")?,
+            Some(p) => write_step(f, "predicted: ", p)?,
+        }
+        write_step(f, "measured:  ", &self.measured)?;
+        writeln!(f, "  note: {}", self.note)
+    }
 }
 
 /// The run's JSON summary: `out`, `samples`, `loop`, and the experiment's results at the
@@ -799,18 +962,22 @@ fn summary_json(
     v
 }
 
-fn num(v: &serde_json::Value, key: &str) -> Option<f64> {
-    v.get(key).and_then(serde_json::Value::as_f64)
-}
-
-fn fmt_opt(v: Option<f64>, prec: usize) -> String {
-    v.map_or("-".to_string(), |x| format!("{x:.prec$}"))
+/// What the readable summary of a run says, beside its report and pace.
+struct Readable<'a> {
+    name: ExperimentKind,
+    backend: &'a str,
+    profile: Option<&'a str>,
+    csv: &'a Path,
+    figure: Option<&'a Path>,
+    link: Option<crate::backend::nxt::brick::RttStats>,
+    period_auto: bool,
+    results: &'a ExperimentResults,
+    analysed: &'a Analysed,
 }
 
 fn write_readable(
     out: &mut dyn Write,
-    name: ExperimentKind,
-    s: &serde_json::Value,
+    r: &Readable<'_>,
     report: &RunReport,
     pace: &Pace,
 ) -> Result<(), CliError> {
@@ -819,18 +986,19 @@ fn write_readable(
         (true, true) => "wall clock",
         (true, false) => "virtual time",
     };
-    let backend = match (pace.simulated, s["backend"].as_str()) {
-        (true, _) => format!(
+    let backend = if pace.simulated {
+        format!(
             "sim ({})",
-            s["profile"]
-                .as_str()
+            r.profile
                 .unwrap_or(crate::backend::sim::MotorProfile::paper000().name)
-        ),
-        (false, b) => b.unwrap_or("brick").to_string(),
+        )
+    } else {
+        r.backend.to_string()
     };
     writeln!(
         out,
-        "{name} on {backend}, {} ms loop, {:.3} s of {clock}{}",
+        "{} on {backend}, {} ms loop, {:.3} s of {clock}{}",
+        r.name,
         pace.period_ms,
         report.end_s,
         if report.stopped {
@@ -839,17 +1007,19 @@ fn write_readable(
             ""
         }
     )?;
-    writeln!(
-        out,
-        "  {} samples -> {}",
-        report.samples,
-        s["out"].as_str().unwrap_or_default()
-    )?;
-    if let Some(f) = s["figure"].as_str() {
-        writeln!(out, "  figure -> {f}")?;
+    writeln!(out, "  {} samples -> {}", report.samples, r.csv.display())?;
+    if let Some(f) = r.figure {
+        writeln!(out, "  figure -> {}", f.display())?;
     }
-    if let (Some(p50), Some(p99)) = (num(&s["link"], "rtt_ms_p50"), num(&s["link"], "rtt_ms_p99")) {
-        writeln!(out, "  link: round trip p50 {p50:.3} ms, p99 {p99:.3} ms")?;
+    if let Some(l) = r.link
+        && l.rtt_ms_p50.is_finite()
+        && l.rtt_ms_p99.is_finite()
+    {
+        writeln!(
+            out,
+            "  link: round trip p50 {:.3} ms, p99 {:.3} ms",
+            l.rtt_ms_p50, l.rtt_ms_p99
+        )?;
     }
     let l = report.loop_stats;
     writeln!(
@@ -887,177 +1057,19 @@ fn write_readable(
             check.rtt_ms_p90,
             check.round_trips,
             check.min_period_ms,
-            if c_auto(s) {
+            if r.period_auto {
                 format!("; --period-ms auto picked {} ms", pace.period_ms)
             } else {
                 String::new()
             }
         )?;
     }
-    let step = |out: &mut dyn Write, label: &str, m: &serde_json::Value| -> std::io::Result<()> {
-        writeln!(
-            out,
-            "  {label}rise {} s, settling {} s, overshoot {} %, peak {} deg at {} s, error {} deg",
-            fmt_opt(num(m, "rise_time_s"), 3),
-            fmt_opt(num(m, "settling_time_s"), 3),
-            fmt_opt(num(m, "overshoot_pct"), 2),
-            fmt_opt(num(m, "peak_deg"), 1),
-            fmt_opt(num(m, "peak_time_s"), 3),
-            fmt_opt(num(m, "steady_state_error_deg"), 1),
-        )
-    };
-    match name {
-        ExperimentKind::Identify => {
-            let m = &s["model"];
-            writeln!(
-                out,
-                "  model: K = {} rad/s/V = {} deg/s/%, wn = {} rad/s, zeta = {}; fit RMSE {} deg",
-                fmt_opt(num(m, "k_rad_per_s_per_v"), 4),
-                fmt_opt(num(m, "k_dps_per_pct"), 3),
-                fmt_opt(num(m, "wn_rad_per_s"), 2),
-                fmt_opt(num(m, "zeta"), 3),
-                fmt_opt(num(m, "rmse_deg"), 3),
-            )?;
-            writeln!(
-                out,
-                "  paper's first estimate K = theta/(t V) = {} rad/s/V",
-                fmt_opt(num(s, "initial_k_rad_per_s_per_v"), 4)
-            )?;
-        }
-        ExperimentKind::SpeedIdentify => {
-            for (label, m) in [
-                ("least squares", &s["model"]),
-                ("63.2 % point", &s["point_632"]),
-            ] {
-                writeln!(
-                    out,
-                    "  {label}: steady {} rpm, K = {} rpm/%, tau = {} s",
-                    fmt_opt(num(m, "steady_rpm"), 1),
-                    fmt_opt(num(m, "k_rpm_per_pct"), 3),
-                    fmt_opt(num(m, "tau_s"), 4),
-                )?;
-            }
-            writeln!(out, "  note: {}", s["note"].as_str().unwrap_or_default())?;
-        }
-        ExperimentKind::Step => {
-            writeln!(
-                out,
-                "  angle at 2 s: {} deg = {} rad",
-                fmt_opt(num(s, "theta_2s_deg"), 0),
-                fmt_opt(num(s, "theta_2s_rad"), 2)
-            )?;
-            writeln!(
-                out,
-                "  final angle {} deg, speed {} deg/s",
-                fmt_opt(num(s, "final_deg"), 0),
-                fmt_opt(num(s, "final_speed_dps"), 0)
-            )?;
-        }
-        ExperimentKind::SpeedReg => {
-            writeln!(
-                out,
-                "  set-point {} deg/s",
-                fmt_opt(num(s, "setpoint_dps"), 1)
-            )?;
-            writeln!(
-                out,
-                "  wheel free: mean speed {} deg/s at mean PWM {} %",
-                fmt_opt(num(s, "free_mean_speed_dps"), 1),
-                fmt_opt(num(s, "free_mean_pwm_pct"), 1)
-            )?;
-            writeln!(
-                out,
-                "  wheel held: mean speed {} deg/s, PWM up to {} %",
-                fmt_opt(num(s, "held_mean_speed_dps"), 1),
-                fmt_opt(num(s, "held_max_pwm_pct"), 1)
-            )?;
-        }
-        ExperimentKind::Relay | ExperimentKind::ZnSearch => {
-            writeln!(
-                out,
-                "  Ku = {} %/deg, Tu = {} s{}",
-                fmt_opt(num(s, "ku_pct_per_deg"), 3),
-                fmt_opt(num(s, "tu_s"), 4),
-                num(s, "amplitude_deg").map_or(String::new(), |a| format!(", a = {a:.2} deg"))
-            )?;
-            if let Some(levels) = s["levels"].as_array() {
-                for l in levels {
-                    writeln!(
-                        out,
-                        "    Kp {:>7}  ratio {:>6}  {}",
-                        fmt_opt(num(l, "kp"), 3),
-                        fmt_opt(num(l, "ratio"), 3),
-                        l["verdict"].as_str().unwrap_or_default()
-                    )?;
-                }
-            }
-            if let Some(rules) = s["rules"].as_array() {
-                writeln!(out, "  {:<18} {:>8} {:>9} {:>8}", "rule", "Kp", "Ki", "Kd")?;
-                for r in rules {
-                    writeln!(
-                        out,
-                        "  {:<18} {:>8} {:>9} {:>8}",
-                        r["rule"].as_str().unwrap_or_default(),
-                        fmt_opt(num(r, "kp"), 3),
-                        fmt_opt(num(r, "ki"), 3),
-                        fmt_opt(num(r, "kd"), 4)
-                    )?;
-                }
-            }
-        }
-        ExperimentKind::CrossCoupled => {
-            for key in ["without", "with"] {
-                let m = &s[key];
-                writeln!(
-                    out,
-                    "  {key:<7} coupling: E rms {} deg/s, max {} deg/s, final count difference {} deg",
-                    fmt_opt(num(m, "e_rms_dps"), 2),
-                    fmt_opt(num(m, "e_max_dps"), 1),
-                    fmt_opt(num(m, "final_diff_deg"), 0)
-                )?;
-            }
-        }
-        ExperimentKind::Validate => {
-            if s["predicted"].is_null() {
-                writeln!(
-                    out,
-                    "  predicted: unstable (the linear closed loop diverges)"
-                )?;
-            } else {
-                step(out, "predicted: ", &s["predicted"])?;
-            }
-            step(out, "measured:  ", &s["measured"])?;
-            writeln!(out, "  note: {}", s["note"].as_str().unwrap_or_default())?;
-        }
-        ExperimentKind::Position | ExperimentKind::Tui => {
-            writeln!(
-                out,
-                "  final angle {} deg (set-point {} deg)",
-                fmt_opt(num(s, "final_deg"), 0),
-                fmt_opt(num(s, "setpoint_deg"), 0)
-            )?;
-            if s.get("step").is_some() {
-                step(out, "", &s["step"])?;
-            }
-            if let Some(checks) = s["spec"].as_array() {
-                for ch in checks {
-                    writeln!(
-                        out,
-                        "  {} {:<9} {} {} (limit {}, margin {})",
-                        if ch["pass"].as_bool() == Some(true) {
-                            "✓"
-                        } else {
-                            "✗"
-                        },
-                        ch["item"].as_str().unwrap_or_default(),
-                        fmt_opt(num(ch, "value"), 3),
-                        ch["unit"].as_str().unwrap_or_default(),
-                        fmt_opt(num(ch, "limit"), 3),
-                        fmt_opt(num(ch, "margin"), 3),
-                    )?;
-                }
-            }
-        }
+    match (r.results, r.analysed) {
+        (_, Analysed::Identify(a)) => write!(out, "{a}")?,
+        (_, Analysed::SpeedIdentify(a)) => write!(out, "{a}")?,
+        (_, Analysed::Validate(a)) => write!(out, "{a}")?,
+        (results, Analysed::Position(a)) => write!(out, "{results}{a}")?,
+        (results, Analysed::Nothing | Analysed::RegPid { .. }) => write!(out, "{results}")?,
     }
     Ok(())
 }

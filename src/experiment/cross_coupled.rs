@@ -9,6 +9,7 @@ use serde::{Deserialize, Serialize};
 use serde_json::json;
 
 use super::{Actuation, Experiment, ExperimentError, ExperimentKind, Flow, Tick};
+use super::{CrossCoupledResults, ExperimentResults};
 use crate::backend::{OutputCommand, Port};
 
 /// Settings of the cross-coupled comparison.
@@ -44,7 +45,7 @@ impl Default for CrossCoupledConfig {
 }
 
 /// The speed difference of one run.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct SpeedDifference {
     /// RMS of E = Ω_R − Ω_L over the run, in deg/s.
     pub e_rms_dps: f64,
@@ -314,13 +315,17 @@ impl Experiment for CrossCoupledExperiment {
         })
     }
 
-    fn results(&self) -> serde_json::Value {
+    fn results(&self) -> ExperimentResults {
         let without = self.without.summary();
         let with = self.with.summary();
-        let ratio = match (without, with) {
+        let rms_ratio = match (without, with) {
             (Some(a), Some(b)) if a.e_rms_dps > 0.0 => Some(b.e_rms_dps / a.e_rms_dps),
             _ => None,
         };
-        json!({ "without": without, "with": with, "rms_ratio": ratio })
+        ExperimentResults::CrossCoupled(CrossCoupledResults {
+            without,
+            with,
+            rms_ratio,
+        })
     }
 }

@@ -10,6 +10,7 @@ mod cross_coupled;
 mod kind;
 mod position;
 mod relay;
+mod results;
 mod speed_reg;
 mod step;
 mod zn_search;
@@ -18,6 +19,11 @@ pub use cross_coupled::{CrossCoupledConfig, CrossCoupledExperiment, SpeedDiffere
 pub use kind::{ExperimentKind, UnknownExperiment};
 pub use position::PositionExperiment;
 pub use relay::RelayExperiment;
+pub(crate) use results::fmt_opt;
+pub use results::{
+    CrossCoupledResults, ExperimentResults, PositionResults, RelayResults, SpeedRegResults,
+    StepResults, UltimateGain, ZnSearchResults,
+};
 pub use speed_reg::SpeedRegExperiment;
 pub use step::{RecordedStep, RecordedStepError, StepExperiment, recorded_step};
 pub use zn_search::{Level, Verdict, ZnSearchConfig, ZnSearchExperiment};
@@ -148,7 +154,7 @@ pub trait Experiment: Send {
     /// The parameters it was started with, for the sidecar.
     fn params(&self) -> serde_json::Value;
     /// What it found so far, for the sidecar and the summary.
-    fn results(&self) -> serde_json::Value;
+    fn results(&self) -> ExperimentResults;
     /// A live change. Returns whether the experiment took it (the default takes none).
     fn control(&mut self, _control: &ExperimentControl) -> Result<bool, ExperimentError> {
         Ok(false)

@@ -6,6 +6,7 @@ use serde_json::json;
 use super::{
     Actuation, Experiment, ExperimentControl, ExperimentError, ExperimentKind, Flow, Tick,
 };
+use super::{ExperimentResults, PositionResults};
 use crate::backend::{OutputCommand, Port};
 use crate::control::pid::{Pid, PidConfig, PidGains};
 
@@ -138,11 +139,11 @@ impl Experiment for PositionExperiment {
         Ok(true)
     }
 
-    fn results(&self) -> serde_json::Value {
-        json!({
-            "setpoint_deg": self.setpoint_deg,
-            "final_deg": self.last_angle_deg,
-            "final_error_deg": self.last_angle_deg.map(|a| self.setpoint_deg - a),
+    fn results(&self) -> ExperimentResults {
+        ExperimentResults::Position(PositionResults {
+            setpoint_deg: self.setpoint_deg,
+            final_deg: self.last_angle_deg,
+            final_error_deg: self.last_angle_deg.map(|a| self.setpoint_deg - a),
         })
     }
 }

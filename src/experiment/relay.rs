@@ -10,9 +10,9 @@
 use serde_json::json;
 
 use super::{Actuation, Experiment, ExperimentError, ExperimentKind, Flow, Tick};
+use super::{ExperimentResults, RelayResults, UltimateGain};
 use crate::backend::{OutputCommand, Port};
 use crate::control::relay::{RelayConfig, RelayResult, RelayStatus, RelayTuner};
-use crate::control::tuning;
 
 /// The relay test as an experiment.
 #[derive(Debug, Clone)]
@@ -96,18 +96,18 @@ impl Experiment for RelayExperiment {
         })
     }
 
-    fn results(&self) -> serde_json::Value {
-        match &self.result {
-            Some(res) => json!({
-                "ku_pct_per_deg": res.ku_pct_per_deg,
-                "tu_s": res.tu_s,
-                "amplitude_deg": res.amplitude_deg,
-                "relay_pct": res.relay_pct,
-                "peaks": res.peaks.len(),
-                "peaks_used": res.peaks_used,
-                "rules": tuning::rules(res.ku_pct_per_deg, res.tu_s).ok(),
-            }),
-            None => json!({ "peaks": self.tuner.peaks().len() }),
-        }
+    fn results(&self) -> ExperimentResults {
+        ExperimentResults::Relay(match &self.result {
+            Some(res) => RelayResults::Converged {
+                ultimate: UltimateGain::new(res.ku_pct_per_deg, res.tu_s),
+                amplitude_deg: res.amplitude_deg,
+                relay_pct: res.relay_pct,
+                peaks: res.peaks.len(),
+                peaks_used: res.peaks_used,
+            },
+            None => RelayResults::Running {
+                peaks: self.tuner.peaks().len(),
+            },
+        })
     }
 }

@@ -4,6 +4,7 @@
 use serde_json::json;
 
 use super::{Actuation, Experiment, ExperimentError, ExperimentKind, Flow, Tick};
+use super::{ExperimentResults, SpeedRegResults};
 use crate::backend::sim::SIM_STEP_S;
 use crate::backend::{OutputCommand, Port};
 
@@ -123,14 +124,14 @@ impl Experiment for SpeedRegExperiment {
         })
     }
 
-    fn results(&self) -> serde_json::Value {
-        json!({
-            "setpoint_dps": self.setpoint_dps(),
-            "free_mean_speed_dps": self.free_speed.get(),
-            "free_mean_pwm_pct": self.free_pwm.get(),
-            "free_max_pwm_pct": self.max_pwm_free,
-            "held_mean_speed_dps": self.held_speed.get(),
-            "held_max_pwm_pct": self.max_pwm_held,
+    fn results(&self) -> ExperimentResults {
+        ExperimentResults::SpeedReg(SpeedRegResults {
+            setpoint_dps: self.setpoint_dps(),
+            free_mean_speed_dps: self.free_speed.get(),
+            free_mean_pwm_pct: self.free_pwm.get(),
+            free_max_pwm_pct: self.max_pwm_free,
+            held_mean_speed_dps: self.held_speed.get(),
+            held_max_pwm_pct: self.max_pwm_held,
         })
     }
 }

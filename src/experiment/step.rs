@@ -7,6 +7,7 @@
 use serde_json::json;
 
 use super::{Actuation, Experiment, ExperimentError, ExperimentKind, Flow, Tick};
+use super::{ExperimentResults, StepResults};
 use crate::backend::{OutputCommand, Port};
 use crate::datalog::Sample;
 
@@ -87,17 +88,13 @@ impl Experiment for StepExperiment {
         json!({ "port": self.port, "power_pct": self.power_pct })
     }
 
-    fn results(&self) -> serde_json::Value {
-        let mut v = json!({});
-        if let Some(a) = self.at_2s {
-            v["theta_2s_deg"] = json!(a);
-            v["theta_2s_rad"] = json!(a.to_radians());
-        }
-        if let Some((_, a, w)) = self.last {
-            v["final_deg"] = json!(a);
-            v["final_speed_dps"] = json!(w);
-        }
-        v
+    fn results(&self) -> ExperimentResults {
+        ExperimentResults::Step(StepResults {
+            theta_2s_deg: self.at_2s,
+            theta_2s_rad: self.at_2s.map(f64::to_radians),
+            final_deg: self.last.map(|(_, a, _)| a),
+            final_speed_dps: self.last.map(|(_, _, w)| w),
+        })
     }
 }
 

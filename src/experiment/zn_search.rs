@@ -10,9 +10,9 @@ use serde::{Deserialize, Serialize};
 use serde_json::json;
 
 use super::{Actuation, Experiment, ExperimentError, ExperimentKind, Flow, Tick};
+use super::{ExperimentResults, UltimateGain, ZnSearchResults};
 use crate::backend::{OutputCommand, Port};
 use crate::control::relay::analyse_oscillation;
-use crate::control::tuning;
 
 /// Settings of the oscillation search.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -53,7 +53,7 @@ impl Default for ZnSearchConfig {
 }
 
 /// How a level behaved.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Verdict {
     Damped,
@@ -61,8 +61,18 @@ pub enum Verdict {
     Growing,
 }
 
+impl std::fmt::Display for Verdict {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.pad(match self {
+            Verdict::Damped => "damped",
+            Verdict::Sustained => "sustained",
+            Verdict::Growing => "growing",
+        })
+    }
+}
+
 /// One level tried.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Level {
     pub kp: f64,
     /// Successive-peak amplitude ratio (None: too few peaks, strongly damped).
@@ -342,13 +352,10 @@ impl Experiment for ZnSearchExperiment {
         json!({ "port": self.port, "search": self.config })
     }
 
-    fn results(&self) -> serde_json::Value {
-        let mut v = json!({ "levels": self.levels });
-        if let Some((ku, tu)) = self.result {
-            v["ku_pct_per_deg"] = json!(ku);
-            v["tu_s"] = json!(tu);
-            v["rules"] = json!(tuning::rules(ku, tu).ok());
-        }
-        v
+    fn results(&self) -> ExperimentResults {
+        ExperimentResults::ZnSearch(ZnSearchResults {
+            levels: self.levels.clone(),
+            found: self.result.map(|(ku, tu)| UltimateGain::new(ku, tu)),
+        })
     }
 }

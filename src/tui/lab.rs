@@ -16,8 +16,8 @@ use crate::control::pid::{PidConfig, PidGains};
 use crate::control::relay::{RelayConfig, RelayResult};
 use crate::experiment::{
     Actuation, CrossCoupledConfig, CrossCoupledExperiment, Experiment, ExperimentError,
-    ExperimentKind, Flow, Level, PositionExperiment, Reading, RelayExperiment, SpeedDifference,
-    SpeedRegExperiment, StepExperiment, Tick, ZnSearchConfig, ZnSearchExperiment,
+    ExperimentKind, ExperimentResults, Flow, Level, PositionExperiment, Reading, RelayExperiment,
+    SpeedDifference, SpeedRegExperiment, StepExperiment, Tick, ZnSearchConfig, ZnSearchExperiment,
 };
 
 /// The five lab screens.
@@ -596,7 +596,7 @@ impl Experiment for Lab {
         json!({ "port": self.port, "mode": self.mode as u8, "gains": self.gains })
     }
 
-    fn results(&self) -> serde_json::Value {
-        json!({})
+    fn results(&self) -> ExperimentResults {
+        ExperimentResults::None
     }
 }
