@@ -19,11 +19,11 @@ pub use cross_coupled::{CrossCoupledConfig, CrossCoupledExperiment, SpeedDiffere
 pub use kind::{ExperimentKind, UnknownExperiment};
 pub use position::PositionExperiment;
 pub use relay::RelayExperiment;
-pub(crate) use results::fmt_opt;
 pub use results::{
-    CrossCoupledResults, ExperimentResults, PositionResults, RelayResults, SpeedRegResults,
-    StepResults, UltimateGain, ZnSearchResults,
+    CrossCoupledResults, ExperimentResults, ModelParams, PositionResults, RelayResults, RunParams,
+    SpeedRegResults, StepResults, UltimateGain, ZnSearchResults,
 };
+pub(crate) use results::{fmt_opt, lenient};
 pub use speed_reg::SpeedRegExperiment;
 pub use step::{RecordedStep, RecordedStepError, StepExperiment, recorded_step};
 pub use zn_search::{Level, Verdict, ZnSearchConfig, ZnSearchExperiment};

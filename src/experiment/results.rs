@@ -322,3 +322,60 @@ impl fmt::Display for ExperimentResults {
         }
     }
 }
+
+/// Deserialise a field on its own: a value of the wrong shape reads as absent, and the
+/// rest of the record still reads (a sidecar of an older or failed run).
+pub(crate) fn lenient<'de, D, T>(d: D) -> Result<Option<T>, D::Error>
+where
+    D: serde::Deserializer<'de>,
+    T: serde::de::DeserializeOwned,
+{
+    let v = serde_json::Value::deserialize(d)?;
+    Ok(serde_json::from_value(v).ok())
+}
+
+/// A plant model as a sidecar records it: continuous (num, den) in rad/V.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+pub struct ModelParams {
+    pub num: Vec<f64>,
+    pub den: Vec<f64>,
+}
+
+/// What readers of a sidecar use of its `params` (the experiment's
+/// [`params`](super::Experiment::params) and what the run added): each field read on its
+/// own, absent where the run has none or the log predates it.
+#[derive(Debug, Clone, PartialEq, Default, Deserialize)]
+pub struct RunParams {
+    #[serde(default, deserialize_with = "lenient")]
+    pub gains: Option<crate::control::pid::PidGains>,
+    #[serde(default, deserialize_with = "lenient")]
+    pub derivative_filter_s: Option<f64>,
+    #[serde(default, deserialize_with = "lenient")]
+    pub battery_v: Option<f64>,
+    /// The settling band the step metrics used.
+    #[serde(default, deserialize_with = "lenient")]
+    pub band: Option<f64>,
+    #[serde(default, deserialize_with = "lenient")]
+    pub setpoint_deg: Option<f64>,
+    #[serde(default, deserialize_with = "lenient")]
+    pub power_pct: Option<f64>,
+    /// Validation: the model the prediction came from.
+    #[serde(default, deserialize_with = "lenient")]
+    pub model: Option<ModelParams>,
+    /// The cross-coupled comparison's settings.
+    #[serde(default, deserialize_with = "lenient")]
+    pub config: Option<super::CrossCoupledConfig>,
+    /// The relay test's settings.
+    #[serde(default, deserialize_with = "lenient")]
+    pub relay: Option<crate::control::relay::RelayConfig>,
+    /// The oscillation search's settings.
+    #[serde(default, deserialize_with = "lenient")]
+    pub search: Option<super::ZnSearchConfig>,
+}
+
+impl RunParams {
+    /// The parameters of a sidecar's `params` (none from anything but an object).
+    pub fn from_json(v: &serde_json::Value) -> RunParams {
+        serde_json::from_value(v.clone()).unwrap_or_default()
+    }
+}

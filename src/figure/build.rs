@@ -5,6 +5,8 @@
 
 use std::path::Path;
 
+use serde::Deserialize;
+
 use super::{
     Band, Figure, FigureError, FigureKind, LegendAt, Line, Marker, Panel, Rgb, Rule, Span, Stroke,
 };
@@ -17,7 +19,8 @@ use crate::control::pid::PidGains;
 use crate::control::relay;
 use crate::datalog::{Sample, Sidecar};
 use crate::experiment::{
-    CrossCoupledConfig, CrossCoupledExperiment, ExperimentKind, SpeedDifference,
+    CrossCoupledConfig, CrossCoupledExperiment, ExperimentKind, ExperimentResults, RelayResults,
+    RunParams, SpeedDifference, lenient,
 };
 
 /// What the samples of a figure are of.
@@ -149,53 +152,45 @@ impl Context {
         };
         c.period_s = s.period_ms / 1e3;
         c.ports = s.ports.clone();
-        let p = &s.params;
-        let r = &s.results;
-        let f = |v: &serde_json::Value| v.as_f64();
-        if let Some(g) = p.get("gains") {
-            c.gains = serde_json::from_value::<PidGains>(g.clone()).ok();
-        }
-        c.d_filter_s = p.get("derivative_filter_s").and_then(f).unwrap_or(0.0);
-        c.battery_v = p.get("battery_v").and_then(f);
-        c.band = p.get("band").and_then(f).unwrap_or(0.02);
-        c.setpoint_deg = p.get("setpoint_deg").and_then(f);
-        c.power_pct = p.get("power_pct").and_then(f);
-        if let Some(m) = p.get("model") {
-            let coeffs = |k: &str| -> Option<Vec<f64>> {
-                m.get(k)?.as_array()?.iter().map(|v| v.as_f64()).collect()
-            };
-            if let (Some(n), Some(d)) = (coeffs("num"), coeffs("den")) {
-                c.model = Some((n, d));
-            }
-        }
-        if let Some(cc) = p.get("config")
-            && let Ok(cfg) = serde_json::from_value::<CrossCoupledConfig>(cc.clone())
-        {
+        let p = RunParams::from_json(&s.params);
+        c.gains = p.gains;
+        c.d_filter_s = p.derivative_filter_s.unwrap_or(0.0);
+        c.battery_v = p.battery_v;
+        c.band = p.band.unwrap_or(0.02);
+        c.setpoint_deg = p.setpoint_deg;
+        c.power_pct = p.power_pct;
+        c.model = p.model.map(|m| (m.num, m.den));
+        if let Some(cfg) = p.config {
             c.cross = cfg;
         }
-        c.ku_pct_per_deg = r.get("ku_pct_per_deg").and_then(f);
-        c.tu_s = r.get("tu_s").and_then(f);
-        if let (Some(d), Some(a)) = (
-            r.get("relay_pct").and_then(f),
-            r.get("amplitude_deg").and_then(f),
-        ) {
-            c.relay_d_a = Some((d, a));
+        // The results of a run that failed early may be partial: whatever reads is used.
+        let results =
+            ExperimentResults::from_json(kind, &s.results).unwrap_or(ExperimentResults::None);
+        if let Some(u) = results.ultimate_gain() {
+            c.ku_pct_per_deg = Some(u.ku_pct_per_deg);
+            c.tu_s = Some(u.tu_s);
         }
-        if let Some(z) = r.get("model").and_then(|m| m.get("zeta")).and_then(f)
+        if let ExperimentResults::Relay(RelayResults::Converged {
+            relay_pct,
+            amplitude_deg,
+            ..
+        }) = results
+        {
+            c.relay_d_a = Some((relay_pct, amplitude_deg));
+        }
+        let checked = Checked::from_json(&s.results);
+        if let Some(z) = checked.model.map(|m| m.zeta)
             && z != 1.0
         {
             c.zeta = Zeta::Free;
         }
         // The spec the run was checked against.
-        if let Some(items) = r.get("spec").and_then(|v| v.as_array()) {
-            for it in items {
-                let limit = it.get("limit").and_then(f);
-                match it.get("item").and_then(|v| v.as_str()) {
-                    Some("overshoot") => c.spec.max_overshoot_pct = limit,
-                    Some("settling") => c.spec.max_settling_time_s = limit,
-                    Some("rise") => c.spec.max_rise_time_s = limit,
-                    _ => {}
-                }
+        for it in checked.spec.unwrap_or_default() {
+            match it.item {
+                Some(SpecItem::Overshoot) => c.spec.max_overshoot_pct = it.limit,
+                Some(SpecItem::Settling) => c.spec.max_settling_time_s = it.limit,
+                Some(SpecItem::Rise) => c.spec.max_rise_time_s = it.limit,
+                Some(SpecItem::Other) | None => {}
             }
         }
         Ok(c)
@@ -211,6 +206,46 @@ impl Context {
             ),
         }
     }
+}
+
+/// What a figure reads of the CLI's analysis in a sidecar's `results`: the fitted
+/// model's ζ and the spec's limits, each read on its own.
+#[derive(Debug, Default, Deserialize)]
+struct Checked {
+    #[serde(default, deserialize_with = "lenient")]
+    model: Option<FittedZeta>,
+    #[serde(default, deserialize_with = "lenient")]
+    spec: Option<Vec<SpecLimit>>,
+}
+
+impl Checked {
+    fn from_json(v: &serde_json::Value) -> Checked {
+        serde_json::from_value(v.clone()).unwrap_or_default()
+    }
+}
+
+#[derive(Debug, Deserialize)]
+struct FittedZeta {
+    zeta: f64,
+}
+
+/// One line of a spec check, as far as a figure needs it.
+#[derive(Debug, Deserialize)]
+struct SpecLimit {
+    #[serde(default, deserialize_with = "lenient")]
+    item: Option<SpecItem>,
+    #[serde(default, deserialize_with = "lenient")]
+    limit: Option<f64>,
+}
+
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(rename_all = "lowercase")]
+enum SpecItem {
+    Overshoot,
+    Settling,
+    Rise,
+    #[serde(other)]
+    Other,
 }
 
 /// The figure a run's experiment calls for.

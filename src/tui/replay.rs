@@ -31,7 +31,7 @@ use crate::control::relay::RelayConfig;
 use crate::datalog::{self, DatalogError, Sample, Sidecar};
 use crate::experiment::{
     CrossCoupledConfig, CrossCoupledExperiment, Experiment, ExperimentError, ExperimentKind, Flow,
-    Reading, RecordedStep, RecordedStepError, RelayExperiment, Tick, UnknownExperiment,
+    Reading, RecordedStep, RecordedStepError, RelayExperiment, RunParams, Tick, UnknownExperiment,
     ZnSearchConfig, ZnSearchExperiment, recorded_step,
 };
 
@@ -683,7 +683,7 @@ pub fn analyse(
     sidecar: Option<&Sidecar>,
     kind: Option<ExperimentKind>,
 ) -> Result<AnalysisResult, ReplayError> {
-    let params = sidecar.map(|s| &s.params);
+    let params = sidecar.map_or_else(RunParams::default, |s| RunParams::from_json(&s.params));
     let rows = rows_of(samples, port);
     match what {
         Analysis::Relay => {
@@ -700,7 +700,7 @@ pub fn analyse(
             let first = rows[0];
             let a0 = first.angle_deg;
             let sp = first.setpoint_deg.map_or(0.0, |sp| sp - a0);
-            let cfg: RelayConfig = config_of(params.map(|p| &p["relay"]));
+            let cfg: RelayConfig = params.relay.unwrap_or_default();
             let mut exp = RelayExperiment::new(port, sp, cfg)?;
             if !rerun(&mut exp, rows, (first.t_s, a0))? {
                 return Err(none(format!(
@@ -728,7 +728,7 @@ pub fn analyse(
             let start = rows.iter().rposition(|s| s.event == ZN_EVENT).unwrap_or(0);
             let rows = &rows[start..];
             let first = rows[0];
-            let cfg: ZnSearchConfig = config_of(params.map(|p| &p["search"]));
+            let cfg: ZnSearchConfig = params.search.unwrap_or_default();
             let mut exp = ZnSearchExperiment::new(port, cfg)?;
             let origin = (first.t_s, first.angle_deg);
             if !rerun(&mut exp, rows, origin)? {
@@ -785,11 +785,7 @@ pub fn analyse(
             })
         }
         Analysis::CrossCoupled => {
-            let cfg = params
-                .and_then(|p| {
-                    serde_json::from_value::<CrossCoupledConfig>(p["config"].clone()).ok()
-                })
-                .unwrap_or_default();
+            let cfg: CrossCoupledConfig = params.config.unwrap_or_default();
             let rows = cross_rows(samples);
             if rows.is_empty() {
                 return Err(none(
@@ -893,13 +889,6 @@ fn cross_rows(samples: &[Sample]) -> Vec<(f64, f64, f64)> {
         }
     }
     rows
-}
-
-/// A procedure's settings as the sidecar's params record them (serde's defaults for what
-/// they do not have, or for a value of the wrong type).
-fn config_of<T: serde::de::DeserializeOwned + Default>(v: Option<&serde_json::Value>) -> T {
-    v.and_then(|v| serde_json::from_value(v.clone()).ok())
-        .unwrap_or_default()
 }
 
 #[cfg(test)]
