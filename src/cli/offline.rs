@@ -13,6 +13,7 @@ use crate::control::ident::{self, Zeta};
 use crate::control::lti::{self, Tf};
 use crate::control::pid::PidGains;
 use crate::control::tuning;
+use crate::experiment::fmt_opt;
 use crate::import;
 
 fn emit(out: &mut dyn Write, v: &serde_json::Value) -> Result<(), CliError> {
@@ -150,25 +151,23 @@ pub(super) fn design(
         "     = {:.4} V/rad, {:.4} V/(rad s), {:.5} V s/rad",
         g.kp, g.ki, g.kd
     )?;
-    let p = &v["predicted"];
-    let m = &v["margins"];
-    let f = |x: &serde_json::Value, p: usize| {
-        x.as_f64().map_or("-".to_string(), |x| format!("{x:.p$}"))
-    };
+    let (p, m) = (&d.predicted, &d.margins);
+    // What the JSON would say: a value that is not finite is null there, "-" here.
+    let f = |x: Option<f64>, p: usize| fmt_opt(x.filter(|x| x.is_finite()), p);
     writeln!(
         out,
         "  predicted unit step: rise {} s, overshoot {} %, settling {} s",
-        f(&p["rise_time_s"], 3),
-        f(&p["overshoot_pct"], 2),
-        f(&p["settling_time_s"], 3)
+        f(Some(p.rise_time_s), 3),
+        f(Some(p.overshoot_pct), 2),
+        f(p.settling_time_s, 3)
     )?;
     writeln!(
         out,
         "  margins: GM {} at {} rad/s, PM {} deg at {} rad/s",
-        f(&m["gain_margin"], 3),
-        f(&m["phase_crossover_rad_s"], 3),
-        f(&m["phase_margin_deg"], 2),
-        f(&m["gain_crossover_rad_s"], 3)
+        f(m.gain_margin, 3),
+        f(m.phase_crossover_rad_s, 3),
+        f(m.phase_margin_deg, 2),
+        f(m.gain_crossover_rad_s, 3)
     )?;
     writeln!(out, "  method: {}", d.method)?;
     writeln!(
@@ -333,9 +332,10 @@ pub(super) fn identify_file(a: &IdentifyFileArgs, out: &mut dyn Write) -> Result
         },
         e => CliError::BadInput(format!("{}: {e}", a.file.display())),
     })?;
-    source["port"] = json!(port);
-    source["rows"] = json!(step.t_s.len());
-    source["step_at_s"] = json!(step.at_s);
+    super::run::merge(
+        &mut source,
+        &json!({ "port": port, "rows": step.t_s.len(), "step_at_s": step.at_s }),
+    );
     let power_pct = step.power_pct;
     let battery_v = a.battery.unwrap_or(step.mean_battery_v);
     let (t, angle) = (step.t_s, step.angle_deg);

@@ -487,33 +487,34 @@ pub(super) fn run_experiment(cmd: RunCommand, stdout: &mut dyn Write) -> Result<
     sidecar.seed = pace.simulated.then(|| c.seed());
     sidecar.ports = experiment.ports();
     sidecar.params = experiment.params();
-    sidecar.params["duration_s"] = json!(duration_s);
-    // On a brick, the battery it measured; the rest is the simulator's alone.
-    sidecar.params["battery_v"] = json!(pace.battery_v);
-    if pace.simulated {
-        sidecar.params["friction"] = json!(c.friction);
-        sidecar.params["noise_deg"] = json!(c.noise_deg());
-        sidecar.params["link_delay_ms"] = json!(c.link_delay_ms.unwrap_or(0));
-    }
-    sidecar.params["hold_s"] = json!(
-        c.hold
-            .iter()
-            .map(|h| [h.start_s, h.end_s])
-            .collect::<Vec<_>>()
-    );
-    if let Analysis::Position { spec, .. } = &analysis {
+    let simulated = pace.simulated.then(|| SimParams {
+        friction: c.friction,
+        noise_deg: c.noise_deg(),
+        link_delay_ms: c.link_delay_ms.unwrap_or(0),
+    });
+    let run_params = RunParamsRecord {
+        duration_s,
+        // On a brick, the battery it measured; the rest is the simulator's alone.
+        battery_v: pace.battery_v,
+        simulated,
+        hold_s: c.hold.iter().map(|h| [h.start_s, h.end_s]).collect(),
         // The settling band the metrics use, so that `plot` draws the same band.
-        sidecar.params["band"] = json!(spec.band);
-    }
-    if let Analysis::Validate { model, .. } = &analysis {
+        band: match &analysis {
+            Analysis::Position { spec, .. } => Some(spec.band),
+            _ => None,
+        },
         // The model the prediction came from, so that `plot` can draw it again.
-        sidecar.params["model"] = json!({
-            "num": model.num,
-            "den": model.den,
-            "ts_s": model.ts,
-            "units": "rad/V",
-        });
-    }
+        model: match &analysis {
+            Analysis::Validate { model, .. } => Some(ModelRecord {
+                num: &model.num,
+                den: &model.den,
+                ts_s: model.ts,
+                units: "rad/V",
+            }),
+            _ => None,
+        },
+    };
+    merge(&mut sidecar.params, &json!(run_params));
     let sidecar_path = datalog::sidecar_path(&csv_path);
 
     // Analyse; a failure here is reported like a failed run, after the sidecar.
@@ -531,26 +532,29 @@ pub(super) fn run_experiment(cmd: RunCommand, stdout: &mut dyn Write) -> Result<
         Ok((report, extra)) => {
             sidecar.results = report.results.clone();
             merge(&mut sidecar.results, &json!(extra));
-            sidecar.results["loop"] = json!(report.loop_stats);
-            if let Some(l) = brick.link_stats() {
-                sidecar.results["link"] = json!(l);
-            }
-            if let Some(check) = &pace.link {
-                sidecar.results["link_check"] = json!(check);
-            }
-            sidecar.results["samples"] = json!(report.samples);
-            sidecar.results["stopped_early"] = json!(report.stopped);
+            let done = RunRecord {
+                loop_stats: report.loop_stats,
+                links: Links {
+                    link: brick.link_stats(),
+                    link_check: pace.link,
+                },
+                samples: report.samples,
+                stopped_early: report.stopped,
+            };
+            merge(&mut sidecar.results, &json!(done));
         }
         Err(e) => {
-            sidecar.results = json!({ "error": e.to_string(), "samples": rows });
+            sidecar.results = json!(FailedRecord {
+                error: e.to_string(),
+                samples: rows,
+            });
             merge(&mut sidecar.results, &json!(experiment.results()));
             // The link as it was, for whoever reads why the run failed.
-            if let Some(l) = brick.link_stats() {
-                sidecar.results["link"] = json!(l);
-            }
-            if let Some(check) = &pace.link {
-                sidecar.results["link_check"] = json!(check);
-            }
+            let links = Links {
+                link: brick.link_stats(),
+                link_check: pace.link,
+            };
+            merge(&mut sidecar.results, &json!(links));
         }
     }
     let side = datalog::write_sidecar(&sidecar_path, &sidecar);
@@ -597,16 +601,17 @@ pub(super) fn run_experiment(cmd: RunCommand, stdout: &mut dyn Write) -> Result<
                 out: csv_path.clone(),
                 source: Box::new(e.into()),
             })?;
-        summary["figure"] = json!(path.display().to_string());
     }
-    summary["backend"] = json!(info.name);
-    summary["profile"] = json!(info.profile);
-    if let Some(l) = brick.link_stats() {
-        summary["link"] = json!(l);
-    }
-    if let Some(check) = &pace.link {
-        summary["link_check"] = json!(check);
-    }
+    let about = SummaryRecord {
+        figure: c.figure.as_ref().map(|p| p.display().to_string()),
+        backend: &info.name,
+        profile: info.profile.as_deref(),
+        links: Links {
+            link: brick.link_stats(),
+            link_check: pace.link,
+        },
+    };
+    merge(&mut summary, &json!(about));
     merge(&mut summary, &json!(extra));
     if c.json {
         serde_json::to_writer(&mut *stdout, &summary)?;
@@ -634,6 +639,75 @@ pub(super) fn run_experiment(cmd: RunCommand, stdout: &mut dyn Write) -> Result<
     Ok(())
 }
 
+/// What a run adds to its experiment's parameters in the sidecar.
+#[derive(Serialize)]
+struct RunParamsRecord<'a> {
+    duration_s: f64,
+    battery_v: f64,
+    #[serde(flatten)]
+    simulated: Option<SimParams>,
+    hold_s: Vec<[f64; 2]>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    band: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    model: Option<ModelRecord<'a>>,
+}
+
+/// The simulator's settings of a run (the simulator alone has them).
+#[derive(Serialize)]
+struct SimParams {
+    friction: bool,
+    noise_deg: f64,
+    link_delay_ms: u32,
+}
+
+/// A validation's model, as `plot` reads it back.
+#[derive(Serialize)]
+struct ModelRecord<'a> {
+    num: &'a [f64],
+    den: &'a [f64],
+    ts_s: f64,
+    units: &'static str,
+}
+
+/// The link on a brick: its round trips during the run, and the check before it.
+#[derive(Serialize)]
+struct Links {
+    #[serde(skip_serializing_if = "Option::is_none")]
+    link: Option<crate::backend::nxt::brick::RttStats>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    link_check: Option<crate::backend::link::LinkCheck>,
+}
+
+/// What a finished run adds to its results in the sidecar.
+#[derive(Serialize)]
+struct RunRecord {
+    #[serde(rename = "loop")]
+    loop_stats: engine::LoopStats,
+    #[serde(flatten)]
+    links: Links,
+    samples: u64,
+    stopped_early: bool,
+}
+
+/// A failed run's results in the sidecar, before what the experiment found so far.
+#[derive(Serialize)]
+struct FailedRecord {
+    error: String,
+    samples: u64,
+}
+
+/// What the JSON summary says of the run beside its results.
+#[derive(Serialize)]
+struct SummaryRecord<'a> {
+    #[serde(skip_serializing_if = "Option::is_none")]
+    figure: Option<String>,
+    backend: &'a str,
+    profile: Option<&'a str>,
+    #[serde(flatten)]
+    links: Links,
+}
+
 /// How the run goes once its brick is open: the period it runs at (asked for, or picked
 /// by `auto`), its clock, and the battery its analysis uses.
 struct Pace {
@@ -645,7 +719,7 @@ struct Pace {
 }
 
 /// Copy the keys of `from` (an object) into `into` (an object).
-fn merge(into: &mut serde_json::Value, from: &serde_json::Value) {
+pub(super) fn merge(into: &mut serde_json::Value, from: &serde_json::Value) {
     if let (Some(obj), Some(src)) = (into.as_object_mut(), from.as_object()) {
         for (k, v) in src {
             obj.insert(k.clone(), v.clone());

@@ -109,6 +109,25 @@ impl Recorder {
     }
 }
 
+/// A TUI recording's results in its sidecar.
+#[derive(serde::Serialize)]
+struct RecordingResults {
+    samples: u64,
+    /// On the wall clock only.
+    #[serde(rename = "loop", skip_serializing_if = "Option::is_none")]
+    loop_stats: Option<RecordingLoop>,
+}
+
+/// The loop's lateness while a TUI recording ran.
+#[derive(serde::Serialize)]
+struct RecordingLoop {
+    /// Ticks that started more than half a period late while this log recorded.
+    overruns: u64,
+    /// The whole session's, up to the end of this log.
+    session_overruns: u64,
+    session_worst_late_ms: f64,
+}
+
 /// Finish a log (every row written) and write its sidecar: the rows, and on the wall
 /// clock the loop's overruns while it recorded and the session's worst lateness so far.
 fn close_log(log: ActiveLog, context: &LogContext) -> RecorderEvent {
@@ -121,17 +140,15 @@ fn close_log(log: ActiveLog, context: &LogContext) -> RecorderEvent {
     let rows = writer.as_ref().map_or(0, DatalogWriter::rows);
     let realtime = context.clock == Clock::Real;
     let mut side = Sidecar::new("tui", context.backend.clone(), context.period_ms, realtime);
-    side.results = serde_json::json!({ "samples": rows });
-    if realtime {
-        let h = &context.health;
-        side.results["loop"] = serde_json::json!({
-            // Ticks that started more than half a period late while this log recorded.
-            "overruns": h.overruns().saturating_sub(overruns_at_start),
-            // The whole session's, up to the end of this log.
-            "session_overruns": h.overruns(),
-            "session_worst_late_ms": h.worst_late_ms(),
-        });
-    }
+    let h = &context.health;
+    side.results = serde_json::json!(RecordingResults {
+        samples: rows,
+        loop_stats: realtime.then(|| RecordingLoop {
+            overruns: h.overruns().saturating_sub(overruns_at_start),
+            session_overruns: h.overruns(),
+            session_worst_late_ms: h.worst_late_ms(),
+        }),
+    });
     let side_result = datalog::write_sidecar(&datalog::sidecar_path(&path), &side);
     match result.and(side_result) {
         Ok(()) => RecorderEvent::Stopped { path, rows },
