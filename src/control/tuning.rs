@@ -385,6 +385,23 @@ mod tests {
     const KU: f64 = 5.44;
     const TU: f64 = 0.194;
 
+    #[test]
+    fn every_rule_is_in_the_table_once_and_goes_by_its_name() {
+        assert_eq!(RULES.len(), TuningRule::ALL.len());
+        for (r, want) in RULES.iter().zip(TuningRule::ALL) {
+            assert_eq!(r.rule, want);
+            assert_eq!(want.name().parse::<TuningRule>(), Ok(want));
+            assert_eq!(serde_json::to_value(want).unwrap(), want.name());
+            let back: TuningRule = serde_json::from_value(serde_json::json!(want.name())).unwrap();
+            assert_eq!(back, want);
+            assert_eq!(format!("{want:<18}|"), format!("{:<18}|", want.name()));
+        }
+        assert!(matches!(
+            "Z-N PIDD".parse::<TuningRule>(),
+            Err(TuningError::UnknownRule { .. })
+        ));
+    }
+
     fn rel_close(a: f64, b: f64) -> bool {
         (a - b).abs() <= 1e-6 * b.abs().max(1e-12)
     }

@@ -16,7 +16,7 @@ use crate::engine::{
     self, ChannelSink, Clock, Control, EngineConfig, EngineError, EngineHandle, LoopHealth,
     SampleSink, Stepper, ThreadedSink, TickOutcome,
 };
-use crate::experiment::ExperimentError;
+use crate::experiment::{ExperimentError, ExperimentKind};
 
 /// Start or stop recording.
 pub enum RecorderCmd {
@@ -139,7 +139,12 @@ fn close_log(log: ActiveLog, context: &LogContext) -> RecorderEvent {
     let (writer, result) = sink.finish();
     let rows = writer.as_ref().map_or(0, DatalogWriter::rows);
     let realtime = context.clock == Clock::Real;
-    let mut side = Sidecar::new("tui", context.backend.clone(), context.period_ms, realtime);
+    let mut side = Sidecar::new(
+        ExperimentKind::Tui.as_str(),
+        context.backend.clone(),
+        context.period_ms,
+        realtime,
+    );
     let h = &context.health;
     side.results = serde_json::json!(RecordingResults {
         samples: rows,
@@ -398,7 +403,8 @@ impl Session {
                 source: std::io::Error::other("no brick: R reconnects first"),
             });
         }
-        let (path, mut writer) = datalog::create_timestamped(&self.logs_dir, "tui")?;
+        let (path, mut writer) =
+            datalog::create_timestamped(&self.logs_dir, ExperimentKind::Tui.as_str())?;
         // On a brick every row is handed to the OS as it is made (a SIGKILL loses at
         // most the tick in progress).
         writer.set_flush_every_row(!self.info.simulated);
