@@ -35,5 +35,6 @@ pub mod engine;
 pub mod experiment;
 pub mod figure;
 pub mod import;
+pub mod session;
 pub mod stats;
 pub mod tui;

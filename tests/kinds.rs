@@ -10,7 +10,7 @@ use nxtscope::datalog::{self, Sample, Sidecar};
 use nxtscope::experiment::ExperimentKind;
 use nxtscope::figure::FigureKind;
 use nxtscope::figure::build::{self, Context, RunOf};
-use nxtscope::tui::lab::LabMode;
+use nxtscope::session::lab::LabMode;
 use nxtscope::tui::replay::{Replay, ReplayError};
 
 fn fixture(name: &str) -> PathBuf {

@@ -10,8 +10,8 @@ use std::path::{Path, PathBuf};
 use common::{arg, run_err, run_json};
 use crossterm::event::{KeyCode, KeyEvent, KeyModifiers};
 use nxtscope::backend::Port;
+use nxtscope::session::lab::LabMode;
 use nxtscope::tui::app::App;
-use nxtscope::tui::lab::LabMode;
 use nxtscope::tui::replay::{Replay, ReplayCmd};
 use nxtscope::tui::theme::ThemeSet;
 use nxtscope::tui::{START_GAINS, view};
@@ -469,7 +469,7 @@ fn recorded_in_the_tui(
     procedure: char,
     seconds: f64,
 ) -> (App, PathBuf, tempfile::TempDir) {
-    use nxtscope::tui::session::Session;
+    use nxtscope::session::Session;
     let common::TuiRig {
         mut app,
         mut session,

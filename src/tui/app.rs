@@ -7,7 +7,6 @@ use std::path::PathBuf;
 
 use crossterm::event::{KeyCode, KeyEvent, KeyModifiers};
 
-use super::lab::{LabCommand, LabEvent, LabMode, Procedure};
 use super::plot::TraceBuf;
 use super::replay::{Analysis, ReplayCmd, ReplayStatus, SEEK_STEP_S};
 use super::theme::{Theme, ThemeSet};
@@ -23,6 +22,7 @@ use crate::control::tuning::{self, TuningRow, TuningRule};
 use crate::datalog::Sample;
 use crate::engine::Control;
 use crate::experiment::{CrossCoupledConfig, Level, SpeedDifference, ZnSearchConfig};
+use crate::session::lab::{LabCommand, LabEvent, LabMode, Procedure};
 
 /// What the session must do for a key.
 #[derive(Debug, Clone, PartialEq)]

@@ -18,10 +18,10 @@ use tokio::task::JoinHandle;
 use tokio::time::MissedTickBehavior;
 
 use super::app::{Action, App};
-use super::lab::LabCommand;
-use super::session::{Session, SessionError};
 use super::{TuiError, TuiOptions, figure, open_session, pump, replay, view};
 use crate::backend::link::{LinkCheck, PeriodChoice};
+use crate::session::lab::LabCommand;
+use crate::session::{Session, SessionError};
 
 /// What the UI loop shows: a live session (with what it takes to open it again), or a
 /// saved log played back.

@@ -9,11 +9,11 @@
 use std::path::{Path, PathBuf};
 
 use super::app::App;
-use super::lab::LabMode;
 use crate::datalog::Sample;
 use crate::experiment::ExperimentKind;
 use crate::figure::build::{self, Context, RunOf};
 use crate::figure::{self, DEFAULT_SIZE_PX, Figure, FigureError, FigureKind};
+use crate::session::lab::LabMode;
 
 /// Why no figure was written.
 #[derive(Debug, thiserror::Error)]

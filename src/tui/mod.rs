@@ -1,7 +1,7 @@
 //! The terminal user interface: [`app`] holds the state and turns keys into actions
-//! (pure), [`view`] draws it (draw only), [`lab`] is the experiment the session keeps
-//! running, [`session`] runs the engine on its own thread (or in virtual time for tests)
-//! with the recorder, [`replay`] plays a saved log instead of a session
+//! (pure), [`view`] draws it (draw only); the session it shows (the engine, the lab
+//! experiment, the recorder) is [`crate::session`]'s, below it; [`replay`] plays a saved
+//! log instead of a session
 //! (`--backend replay:FILE`), [`plot`] prepares the traces, [`theme`] the colours,
 //! `event_loop` is the UI's loop on tokio (keys, frames, signals, and the brick opened
 //! and figures written off the screen's thread). [`run`] opens the terminal, and on
@@ -10,10 +10,8 @@
 pub mod app;
 mod event_loop;
 pub mod figure;
-pub mod lab;
 pub mod plot;
 pub mod replay;
-pub mod session;
 pub mod theme;
 pub mod view;
 
@@ -26,10 +24,10 @@ use crate::backend::link::PeriodChoice;
 use crate::backend::sim::{SimConfig, SimError};
 use crate::control::pid::PidGains;
 use crate::engine::{Clock, Control, EngineError};
+use crate::session::lab::{LabCommand, LabEvent};
+use crate::session::{RecorderEvent, Session, SessionConfig, SessionError};
 use app::{Action, App, Message};
 use event_loop::{LoopEnd, Opening, Source, ui_loop};
-use lab::{LabCommand, LabEvent};
-use session::{RecorderEvent, Session, SessionConfig, SessionError};
 use theme::{Theme, ThemeSet};
 
 /// How to open the TUI.

@@ -23,7 +23,6 @@ use std::ops::Range;
 use std::path::{Path, PathBuf};
 
 use super::app::{Action, App, BodeData, EDIT_ROWS, Message};
-use super::lab::{LabEvent, LabMode};
 use crate::backend::Port;
 use crate::control::ident::{self, IdentError, PositionFit, Zeta};
 use crate::control::pid::PidGains;
@@ -34,6 +33,7 @@ use crate::experiment::{
     Reading, RecordedStep, RecordedStepError, RelayExperiment, RunParams, Tick, UnknownExperiment,
     ZnSearchConfig, ZnSearchExperiment, recorded_step,
 };
+use crate::session::lab::{LabEvent, LabMode};
 
 /// The datalog event that starts a relay test.
 const RELAY_EVENT: &str = ExperimentKind::Relay.as_str();

@@ -10,10 +10,10 @@ use ratatui::text::{Line, Span};
 use ratatui::widgets::{Axis, Block, Borders, Chart, Clear, Dataset, GraphType, Paragraph, Wrap};
 
 use super::app::{App, EDIT_ROWS, GAIN_ROWS, Progress};
-use super::lab::LabMode;
 use super::plot::{self, TraceBuf};
 use super::theme::Theme;
 use crate::control::metrics;
+use crate::session::lab::LabMode;
 
 /// The smallest screen drawn.
 pub const MIN_W: u16 = 80;

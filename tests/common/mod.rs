@@ -446,7 +446,7 @@ pub fn run_rows(
 /// start gains, the default theme), recording into a temporary folder of its own.
 pub struct TuiRig {
     pub app: nxtscope::tui::app::App,
-    pub session: nxtscope::tui::session::Session,
+    pub session: nxtscope::session::Session,
     pub _logs: tempfile::TempDir,
 }
 
@@ -454,8 +454,8 @@ impl TuiRig {
     pub fn new() -> TuiRig {
         use nxtscope::backend::Port;
         use nxtscope::backend::sim::{SimBrick, SimConfig};
+        use nxtscope::session::{Session, SessionConfig};
         use nxtscope::tui::START_GAINS;
-        use nxtscope::tui::session::{Session, SessionConfig};
         let logs = tempfile::tempdir().unwrap();
         let session = Session::start(
             Box::new(SimBrick::new(SimConfig::default()).unwrap()),

@@ -1,200 +1,26 @@
-//! A TUI session's running parts: the simulated brick, the [`Lab`] experiment, the engine
-//! that ticks them, the channels to the UI, and the datalog recorder that `w` starts and
-//! stops. Live, the engine runs on its own thread against the wall clock; in tests it is
+//! A TUI session's running parts, beside the engine and below any UI: the brick, the
+//! [`Lab`] experiment ([`lab`]), the engine that ticks them, the channels to the UI, and
+//! the datalog [`recorder`] that `w` starts and stops. Nothing here sees a terminal.
+//! Live, the engine runs on its own thread against the wall clock; in tests it is
 //! stepped in virtual time ([`Session::advance`]) so that screens are deterministic.
 
-use std::fs::File;
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::mpsc::{self, Receiver, Sender};
 
-use super::lab::{Lab, LabCommand, LabEvent};
+pub mod lab;
+pub mod recorder;
+
 use crate::backend::{Backend, BackendInfo, Port};
 use crate::control::pid::PidGains;
-use crate::datalog::{self, DatalogError, DatalogWriter, Sample, Sidecar};
+use crate::datalog::{self, DatalogError, Sample};
 use crate::engine::{
     self, ChannelSink, Clock, Control, EngineConfig, EngineError, EngineHandle, LoopHealth,
-    SampleSink, Stepper, ThreadedSink, TickOutcome,
+    SampleSink, Stepper, TickOutcome,
 };
 use crate::experiment::{ExperimentError, ExperimentKind};
-
-/// Start or stop recording.
-pub enum RecorderCmd {
-    Start(PathBuf, Box<DatalogWriter<File>>),
-    Stop,
-}
-
-/// What the recorder did.
-#[derive(Debug, Clone, PartialEq)]
-pub enum RecorderEvent {
-    Started(PathBuf),
-    Stopped { path: PathBuf, rows: u64 },
-    Failed { path: PathBuf, why: String },
-}
-
-/// A log being written: where, its writer thread, and the loop's overrun count when it
-/// started (its sidecar counts those of the recording).
-struct ActiveLog {
-    path: PathBuf,
-    sink: ThreadedSink<DatalogWriter<File>>,
-    overruns_at_start: u64,
-}
-
-/// What a log's sidecar says about the session it came from.
-#[derive(Clone)]
-struct LogContext {
-    backend: String,
-    period_ms: f64,
-    clock: Clock,
-    health: Arc<LoopHealth>,
-}
-
-/// A sink whose datalog is started and stopped live. Rows go to a [`ThreadedSink`], so
-/// the disk never delays the loop; closing a log happens on a thread of its own too.
-/// When the engine ends (`q`, or a brick error) its [`flush`](SampleSink::flush) closes
-/// the log at once, with its sidecar, and says so ([`RecorderEvent::Stopped`]).
-pub struct Recorder {
-    cmds: Receiver<RecorderCmd>,
-    events: Sender<RecorderEvent>,
-    active: Option<ActiveLog>,
-    context: LogContext,
-}
-
-impl Recorder {
-    fn close(&mut self) {
-        if let Some(log) = self.active.take() {
-            let events = self.events.clone();
-            let context = self.context.clone();
-            // Joining the writer thread waits for the disk: not on the loop's thread.
-            std::thread::spawn(move || {
-                let _ = events.send(close_log(log, &context));
-            });
-        }
-    }
-
-    /// Close the log here and now, waiting for the disk (the end of a run only).
-    fn close_now(&mut self) {
-        if let Some(log) = self.active.take() {
-            let _ = self.events.send(close_log(log, &self.context));
-        }
-    }
-
-    fn open(&mut self, path: PathBuf, writer: DatalogWriter<File>) {
-        self.close();
-        match ThreadedSink::spawn(writer) {
-            Ok(sink) => {
-                let _ = self.events.send(RecorderEvent::Started(path.clone()));
-                self.active = Some(ActiveLog {
-                    path,
-                    sink,
-                    overruns_at_start: self.context.health.overruns(),
-                });
-            }
-            Err(e) => {
-                let _ = self.events.send(RecorderEvent::Failed {
-                    path,
-                    why: e.to_string(),
-                });
-            }
-        }
-    }
-
-    fn take_commands(&mut self) {
-        while let Ok(c) = self.cmds.try_recv() {
-            match c {
-                RecorderCmd::Start(path, writer) => self.open(path, *writer),
-                RecorderCmd::Stop => self.close(),
-            }
-        }
-    }
-}
-
-/// A TUI recording's results in its sidecar.
-#[derive(serde::Serialize)]
-struct RecordingResults {
-    samples: u64,
-    /// On the wall clock only.
-    #[serde(rename = "loop", skip_serializing_if = "Option::is_none")]
-    loop_stats: Option<RecordingLoop>,
-}
-
-/// The loop's lateness while a TUI recording ran.
-#[derive(serde::Serialize)]
-struct RecordingLoop {
-    /// Ticks that started more than half a period late while this log recorded.
-    overruns: u64,
-    /// The whole session's, up to the end of this log.
-    session_overruns: u64,
-    session_worst_late_ms: f64,
-}
-
-/// Finish a log (every row written) and write its sidecar: the rows, and on the wall
-/// clock the loop's overruns while it recorded and the session's worst lateness so far.
-fn close_log(log: ActiveLog, context: &LogContext) -> RecorderEvent {
-    let ActiveLog {
-        path,
-        sink,
-        overruns_at_start,
-    } = log;
-    let (writer, result) = sink.finish();
-    let rows = writer.as_ref().map_or(0, DatalogWriter::rows);
-    let realtime = context.clock == Clock::Real;
-    let mut side = Sidecar::new(
-        ExperimentKind::Tui.as_str(),
-        context.backend.clone(),
-        context.period_ms,
-        realtime,
-    );
-    let h = &context.health;
-    side.results = serde_json::json!(RecordingResults {
-        samples: rows,
-        loop_stats: realtime.then(|| RecordingLoop {
-            overruns: h.overruns().saturating_sub(overruns_at_start),
-            session_overruns: h.overruns(),
-            session_worst_late_ms: h.worst_late_ms(),
-        }),
-    });
-    let side_result = datalog::write_sidecar(&datalog::sidecar_path(&path), &side);
-    match result.and(side_result) {
-        Ok(()) => RecorderEvent::Stopped { path, rows },
-        Err(e) => RecorderEvent::Failed {
-            path,
-            why: e.to_string(),
-        },
-    }
-}
-
-impl SampleSink for Recorder {
-    fn push(&mut self, sample: &Sample) -> Result<(), DatalogError> {
-        self.take_commands();
-        if let Some(log) = &mut self.active
-            && let Err(e) = log.sink.push(sample)
-        {
-            // A failing disk stops the recording, never the motor loop.
-            let _ = self.events.send(RecorderEvent::Failed {
-                path: log.path.clone(),
-                why: e.to_string(),
-            });
-            self.active = None;
-        }
-        Ok(())
-    }
-
-    fn flush(&mut self) -> Result<(), DatalogError> {
-        // The end of the run (q, or a brick error): close any open log here and now, so
-        // that nothing is lost when the program exits right after. A recording asked
-        // for after the last tick is closed too (no rows), so that every log started
-        // is also reported stopped.
-        while let Ok(c) = self.cmds.try_recv() {
-            self.close_now();
-            if let RecorderCmd::Start(path, writer) = c {
-                self.open(path, *writer);
-            }
-        }
-        self.close_now();
-        Ok(())
-    }
-}
+use lab::{Lab, LabCommand, LabEvent};
+pub use recorder::{Recorder, RecorderCmd, RecorderEvent};
 
 /// How to start a session.
 pub struct SessionConfig {
@@ -261,17 +87,14 @@ impl Session {
         let info = backend.info();
         let lab = Lab::new(cfg.port, cfg.period_s, cfg.gains, lab_rx, ev_tx)?;
         let health = Arc::new(LoopHealth::default());
-        let recorder = Recorder {
-            cmds: rec_rx,
-            events: recev_tx,
-            active: None,
-            context: LogContext {
-                backend: info.name.clone(),
-                period_ms: cfg.period_s * 1e3,
-                clock: cfg.clock,
-                health: Arc::clone(&health),
-            },
-        };
+        let recorder = Recorder::new(
+            rec_rx,
+            recev_tx,
+            info.name.clone(),
+            cfg.period_s * 1e3,
+            cfg.clock,
+            Arc::clone(&health),
+        );
         let channel = ChannelSink::new(s_tx);
         let (controls, driver) = match cfg.clock {
             Clock::Real => {
