@@ -131,3 +131,187 @@ mod tuning {
         }
     }
 }
+
+// ---------------------------------------------------------------------------------------
+// src/control/metrics.rs
+// ---------------------------------------------------------------------------------------
+
+mod metrics {
+    use nxtscope::control::metrics::{MetricsError, StepInfoOptions, step_info, step_metrics};
+
+    /// Kills "replace - with + in step_info_detailed" and "replace - with /" on
+    /// `prev_index: i - 1` and "replace - with /" on `prev: t_s[i - 1]`: the error names
+    /// both samples of the first pair that does not increase. t = [0, 2, 1]: the pair is
+    /// (1, 2), t[1] = 2 s, t[2] = 1 s.
+    #[test]
+    fn time_not_increasing_names_both_samples() {
+        let e = step_info(
+            &[0.0, 2.0, 1.0],
+            &[0.0, 0.5, 1.0],
+            &StepInfoOptions::default(),
+        )
+        .unwrap_err();
+        assert_eq!(
+            e,
+            MetricsError::TimeNotIncreasing {
+                prev_index: 1,
+                index: 2,
+                prev: 2.0,
+                next: 1.0,
+            }
+        );
+    }
+
+    /// Kills "replace < with <= in step_info_detailed" on `t_s.len() < 2`: two samples
+    /// are enough. t = [0, 1], y = [0, 1], final value 1 (the last sample): both the 10 %
+    /// and the 90 % line are first reached at t = 1, so the rise time is 0; y[0] = 0 is
+    /// the last sample outside the 2 % band, so it settles at t[1] = 1; no overshoot;
+    /// peak 1 at t = 1.
+    #[test]
+    fn two_samples_are_a_step_response() {
+        let i = step_info(&[0.0, 1.0], &[0.0, 1.0], &StepInfoOptions::default()).unwrap();
+        assert_eq!(i.rise_time_s, 0.0);
+        assert_eq!(i.settling_time_s, Some(1.0));
+        assert_eq!(i.overshoot_pct, 0.0);
+        assert_eq!((i.peak, i.peak_time_s), (1.0, 1.0));
+        assert_eq!(i.final_value, 1.0);
+    }
+
+    /// Kills "replace * with / in step_info_detailed" on both sides of
+    /// `s * v < s * y[i_us]` (the search for the first minimum of s·y) and "replace /
+    /// with * in step_info_detailed" on `-100.0 * y_us / yf`: the undershoot is the
+    /// deepest wrong-way sample in percent of the final value. With yf = 2 (the last
+    /// sample) and the minimum −0.2, it is 100·0.2/2 = 10 %, whichever of the two wrong-way
+    /// samples comes first (a final value other than ±1 tells `/ yf` from `* yf`).
+    #[test]
+    fn undershoot_is_the_deepest_wrong_way_sample() {
+        let t = [0.0, 1.0, 2.0, 3.0];
+        let o = StepInfoOptions::default();
+        for y in [[0.0, -0.2, -0.1, 2.0], [0.0, -0.1, -0.2, 2.0]] {
+            let i = step_info(&t, &y, &o).unwrap();
+            assert!((i.undershoot_pct - 10.0).abs() < 1e-12, "{y:?}: {i:?}");
+        }
+    }
+
+    /// Kills "replace < with <= in step_info_detailed" on `s * y_us < 0.0`: a response
+    /// that never goes the wrong way (its minimum is the 0 it starts from) has an
+    /// undershoot of +0 (python-control's `step_info` gives 0), not −0, which prints
+    /// as "-0" in the JSON and the tables.
+    #[test]
+    fn no_undershoot_is_a_positive_zero() {
+        let i = step_info(
+            &[0.0, 1.0, 2.0],
+            &[0.0, 1.0, 2.0],
+            &StepInfoOptions::default(),
+        )
+        .unwrap();
+        assert_eq!(i.undershoot_pct.to_bits(), 0.0f64.to_bits(), "{i:?}");
+    }
+
+    /// Kills "replace < with <= in step_metrics" on `t.len() < 2`: two samples at or
+    /// after the step are enough. A 0 → 500° step reached at the second sample: rise 0
+    /// (10 % and 90 % both first reached at t = 1 s), settled at t = 1 s, no overshoot.
+    #[test]
+    fn step_metrics_with_two_samples() {
+        let m = step_metrics(&[0.0, 1.0], &[0.0, 500.0], 0.0, 0.0, 500.0, 0.02).unwrap();
+        assert_eq!(m.rise_time_s, Some(0.0));
+        assert_eq!(m.settling_time_s, Some(1.0));
+        assert_eq!(m.overshoot_pct, 0.0);
+        assert_eq!((m.peak_deg, m.peak_time_s), (500.0, 1.0));
+        assert_eq!(m.steady_state_error_deg, 0.0);
+    }
+
+    /// Kills "replace > with == / < / >= in step_metrics" and "replace + with - / *
+    /// in step_metrics" in the branch of a loop that never reaches 90 % of its step:
+    /// the peak is the first largest |angle − y0|, reported as an absolute angle. Step
+    /// 10° → 510° (500°), the angle stalls at 210° (200° of travel, 40 %): the peak is
+    /// 10 + 200 = 210° first reached at t = 2 s (not the repeat at 3 s), and the error
+    /// is 510 − 210 = 300°.
+    #[test]
+    fn a_stalled_step_reports_its_first_peak() {
+        let t = [0.0, 1.0, 2.0, 3.0];
+        let a = [10.0, 110.0, 210.0, 210.0];
+        let m = step_metrics(&t, &a, 0.0, 10.0, 510.0, 0.02).unwrap();
+        assert_eq!((m.rise_time_s, m.settling_time_s), (None, None));
+        assert_eq!(m.peak_deg, 210.0);
+        assert_eq!(m.peak_time_s, 2.0);
+        assert_eq!(m.steady_state_error_deg, 300.0);
+    }
+
+    /// Kills "replace - with + in step_metrics" on `setpoint: setpoint_deg - y0_deg`
+    /// (the shifted set-point handed to step_info, checked to be finite there): a step
+    /// from 1e308° to 1.5e308° is 0.5e308°, finite, though the sum of the two is not.
+    /// The step is reached at t = 1 s and held.
+    #[test]
+    fn a_step_near_the_float_limit_is_measured() {
+        let m = step_metrics(
+            &[0.0, 1.0, 2.0],
+            &[1e308, 1.5e308, 1.5e308],
+            0.0,
+            1e308,
+            1.5e308,
+            0.02,
+        )
+        .unwrap();
+        assert_eq!(m.rise_time_s, Some(0.0));
+        assert_eq!(m.settling_time_s, Some(1.0));
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// src/control/pid.rs
+// ---------------------------------------------------------------------------------------
+
+mod pid {
+    use nxtscope::control::pid::{Pid, PidConfig, PidGains};
+
+    fn integrator() -> Pid {
+        // A pure integrator, I ← I + ki·e·dt with ki = 1 %/(deg·s), limits ±100 %.
+        Pid::new(PidConfig::new(PidGains {
+            kp: 0.0,
+            ki: 1.0,
+            kd: 0.0,
+        }))
+        .unwrap()
+    }
+
+    /// Kills "replace > with >= in Pid::update" on `trial > max` and "replace < with <=
+    /// in Pid::update" on `trial < min` (the anti-windup test): a trial output exactly
+    /// at a limit is not beyond it, so the integral still advances. Error 50° for 1 s
+    /// twice: I = 50, then the trial 50 + 50 = 100 % is exactly the limit and I = 100.
+    #[test]
+    fn an_integral_that_reaches_the_limit_exactly_still_advances() {
+        for sign in [1.0, -1.0] {
+            let mut pid = integrator();
+            assert_eq!(pid.update(sign * 50.0, 0.0, 1.0).unwrap(), sign * 50.0);
+            assert_eq!(pid.update(sign * 50.0, 0.0, 1.0).unwrap(), sign * 100.0);
+            let t = pid.terms();
+            assert_eq!(t.i, sign * 100.0);
+            assert!(!t.saturated, "exactly at the limit is not beyond it");
+        }
+    }
+
+    /// Kills "replace || with && in Pid::set_gains" on `old.kd == 0.0 ||
+    /// self.derivative == 0.0`: a zero derivative state stays zero under any new kd,
+    /// without computing `0 · kd_new/kd_old`, which is 0 · ∞ = NaN when the ratio
+    /// overflows (1e300 / 1e-300). The loop at rest (set-point = measurement) has D = 0.
+    #[test]
+    fn a_zero_derivative_state_survives_any_kd_change() {
+        let mut pid = Pid::new(PidConfig::new(PidGains {
+            kp: 1.0,
+            ki: 0.0,
+            kd: 1e-300,
+        }))
+        .unwrap();
+        assert_eq!(pid.update(0.0, 0.0, 0.02).unwrap(), 0.0);
+        pid.set_gains(PidGains {
+            kp: 1.0,
+            ki: 0.0,
+            kd: 1e300,
+        })
+        .unwrap();
+        // Still at rest: no output, no derivative.
+        assert_eq!(pid.update(0.0, 0.0, 0.02).unwrap(), 0.0);
+        assert_eq!(pid.terms().d, 0.0);
+    }
+}
