@@ -275,9 +275,10 @@ mod pid {
         .unwrap()
     }
 
-    /// Kills "replace > with >= in Pid::update" on `trial > max` and "replace < with <=
-    /// in Pid::update" on `trial < min` (the anti-windup test): a trial output exactly
-    /// at a limit is not beyond it, so the integral still advances. Error 50° for 1 s
+    /// Kills "replace < with <= in Pid::update" on `trial < min` (the anti-windup test;
+    /// the upper half, `trial > max` → `>=`, is already caught by pid's unit tests and
+    /// checked here too): a trial output exactly at a limit is not beyond it, so the
+    /// integral still advances. Error 50° for 1 s
     /// twice: I = 50, then the trial 50 + 50 = 100 % is exactly the limit and I = 100.
     #[test]
     fn an_integral_that_reaches_the_limit_exactly_still_advances() {
@@ -313,5 +314,126 @@ mod pid {
         // Still at rest: no output, no derivative.
         assert_eq!(pid.update(0.0, 0.0, 0.02).unwrap(), 0.0);
         assert_eq!(pid.terms().d, 0.0);
+    }
+
+    /// Kills "replace + with - in Pid::update" on `trial = p + I + increment + d` (the
+    /// D term's share of the anti-windup trial output), and "replace < with == / <="
+    /// on `trial < min` and "replace < with == / >" on `push < 0.0` (the downward
+    /// half of the test). kp = 0, ki = kd = 1, dt = 1 s, a ±60° step from rest:
+    /// D = kd·(±60 − 0)/1 = ±60 %, the increment ki·e·dt = ±60 %, so the trial
+    /// 0 + 0 + 60 + 60 = ±120 % is beyond the ±100 % limit with the error pushing
+    /// further: the integral does not advance (stays 0), the output is P + I + D = ±60 %.
+    #[test]
+    fn the_derivative_counts_in_the_anti_windup_trial() {
+        for sign in [1.0, -1.0] {
+            let mut pid = Pid::new(PidConfig::new(PidGains {
+                kp: 0.0,
+                ki: 1.0,
+                kd: 1.0,
+            }))
+            .unwrap();
+            assert_eq!(pid.update(sign * 60.0, 0.0, 1.0).unwrap(), sign * 60.0);
+            let t = pid.terms();
+            assert_eq!((t.p, t.i, t.d), (0.0, 0.0, sign * 60.0));
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// src/import.rs
+// Expected values are the CSV's own numbers converted by hand (ms → s is ×1e-3,
+// rad → deg is ×180/π, speed is Δangle/Δt over each row's interval).
+// ---------------------------------------------------------------------------------------
+
+mod import {
+    use std::path::Path;
+
+    use nxtscope::backend::Port;
+    use nxtscope::import::{AngleUnit, ColumnMap, ImportError, TimeUnit, read_mapped_from};
+
+    fn map(time_unit: TimeUnit, angle_unit: AngleUnit, pwm: Option<&str>) -> ColumnMap {
+        ColumnMap {
+            time_col: "t".into(),
+            angle_col: "a".into(),
+            pwm_col: pwm.map(str::to_string),
+            time_unit,
+            angle_unit,
+        }
+    }
+
+    fn close(a: f64, b: f64) -> bool {
+        (a - b).abs() <= 1e-9 * b.abs().max(1.0)
+    }
+
+    /// Kills the mutants of `TimeUnit::to_s` and of the time, angle, speed and PWM
+    /// arithmetic in `read_mapped_from` for an NXC-style log in ms and degrees: ticks
+    /// 1000, 1020, 1060 ms are 0, 0.02, 0.06 s from the first row; angles 10, 12, 20° are
+    /// 0, 2, 10°; speeds 0 (first row), 2/0.02 = 100 and 8/0.04 = 200 deg/s; the PWM
+    /// column is both the commanded and the applied PWM.
+    #[test]
+    fn ms_and_degrees_from_the_first_row() {
+        let csv = b"t,a,p\n1000,10,50\n1020,12,60\n1060,20,70\n";
+        let m = map(TimeUnit::Ms, AngleUnit::Deg, Some("p"));
+        let s = read_mapped_from(csv, Path::new("nxc.csv"), &m, Port::B, 7.5).unwrap();
+        let want = [
+            (0.0, 0.0, 0.0, 50.0),
+            (0.02, 2.0, 100.0, 60.0),
+            (0.06, 10.0, 200.0, 70.0),
+        ];
+        assert_eq!(s.len(), 3);
+        for (row, (t, a, v, p)) in s.iter().zip(want) {
+            assert!(close(row.t_s, t), "t {} vs {t}", row.t_s);
+            assert!(close(row.angle_deg, a), "angle {} vs {a}", row.angle_deg);
+            assert!(close(row.speed_dps, v), "speed {} vs {v}", row.speed_dps);
+            assert_eq!((row.pwm_pct, row.actual_pwm_pct), (p, p));
+            assert_eq!((row.port, row.battery_v), (Port::B, 7.5));
+        }
+    }
+
+    /// Kills the mutants of `AngleUnit::to_deg` (180/π) and `TimeUnit::S`: seconds and
+    /// radians. 0.5, 1.5 s are 0, 1 s; 1, 1.5 rad are 0 and 0.5 rad = 28.64788975654116°
+    /// (0.5·180/π); the speed is that over 1 s. No PWM column: NaN.
+    #[test]
+    fn seconds_and_radians() {
+        let csv = b"t,a\n0.5,1\n1.5,1.5\n";
+        let m = map(TimeUnit::S, AngleUnit::Rad, None);
+        let s = read_mapped_from(csv, Path::new("x.csv"), &m, Port::A, 8.28).unwrap();
+        assert_eq!(s.len(), 2);
+        assert_eq!((s[0].t_s, s[0].angle_deg, s[0].speed_dps), (0.0, 0.0, 0.0));
+        assert!(close(s[1].t_s, 1.0));
+        assert!(
+            close(s[1].angle_deg, 28.64788975654116),
+            "{}",
+            s[1].angle_deg
+        );
+        assert!(
+            close(s[1].speed_dps, 28.64788975654116),
+            "{}",
+            s[1].speed_dps
+        );
+        assert!(s[1].pwm_pct.is_nan() && s[1].actual_pwm_pct.is_nan());
+    }
+
+    /// Kills "replace <= with <" (and the other comparison mutants) on `t_s <= pt`: a
+    /// repeated time is an error naming the file's line (header = line 1, so the third
+    /// data row is line 4) and both times as written.
+    #[test]
+    fn a_repeated_time_is_refused_with_its_line() {
+        let csv = b"t,a\n0,0\n10,1\n10,2\n";
+        let m = map(TimeUnit::Ms, AngleUnit::Deg, None);
+        match read_mapped_from(csv, Path::new("x.csv"), &m, Port::A, 8.28) {
+            Err(ImportError::TimeNotIncreasing {
+                line,
+                column,
+                text,
+                previous,
+                ..
+            }) => {
+                assert_eq!(line, 4);
+                assert_eq!(column, "t");
+                assert_eq!((text.as_str(), previous.as_str()), ("10", "10"));
+            }
+            other => panic!("expected TimeNotIncreasing, got {other:?}"),
+        }
     }
 }
