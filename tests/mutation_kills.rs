@@ -349,7 +349,9 @@ mod import {
     use std::path::Path;
 
     use nxtscope::backend::Port;
-    use nxtscope::import::{AngleUnit, ColumnMap, ImportError, TimeUnit, read_mapped_from};
+    use nxtscope::import::{
+        AngleUnit, ColumnMap, ImportError, TimeUnit, read_columns, read_mapped, read_mapped_from,
+    };
 
     fn map(time_unit: TimeUnit, angle_unit: AngleUnit, pwm: Option<&str>) -> ColumnMap {
         ColumnMap {
@@ -414,12 +416,13 @@ mod import {
         assert!(s[1].pwm_pct.is_nan() && s[1].actual_pwm_pct.is_nan());
     }
 
-    /// Kills "replace <= with <" (and the other comparison mutants) on `t_s <= pt`: a
-    /// repeated time is an error naming the file's line (header = line 1, so the third
-    /// data row is line 4) and both times as written.
+    /// Kills "replace <= with >" on `t_s <= pt` and "replace - with + / /" on
+    /// `previous: cols[0][i - 1]`: a time that goes back is an error naming the file's
+    /// line (header = line 1, so the third data row is line 4) and both times as written
+    /// (5 after 10; a repeated time is refused the same way, by `<=`).
     #[test]
-    fn a_repeated_time_is_refused_with_its_line() {
-        let csv = b"t,a\n0,0\n10,1\n10,2\n";
+    fn a_time_going_back_is_refused_with_its_line() {
+        let csv = b"t,a\n0,0\n10,1\n5,2\n";
         let m = map(TimeUnit::Ms, AngleUnit::Deg, None);
         match read_mapped_from(csv, Path::new("x.csv"), &m, Port::A, 8.28) {
             Err(ImportError::TimeNotIncreasing {
@@ -431,9 +434,29 @@ mod import {
             }) => {
                 assert_eq!(line, 4);
                 assert_eq!(column, "t");
-                assert_eq!((text.as_str(), previous.as_str()), ("10", "10"));
+                assert_eq!((text.as_str(), previous.as_str()), ("5", "10"));
             }
             other => panic!("expected TimeNotIncreasing, got {other:?}"),
         }
+    }
+
+    /// Kills "replace read_columns -> ... with Ok(vec![])" / "Ok(vec![vec![]])" and the
+    /// like for `read_mapped` and `read_file`: the file-reading entry points return the
+    /// file's numbers (the same bytes as the in-memory tests: a header and two rows).
+    #[test]
+    fn the_file_entry_points_read_the_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("log.csv");
+        std::fs::write(&path, "t,a\n0,2\n1000,3\n").unwrap();
+        assert_eq!(
+            read_columns(&path, &["a", "t"]).unwrap(),
+            vec![vec![2.0, 3.0], vec![0.0, 1000.0]]
+        );
+        let m = map(TimeUnit::Ms, AngleUnit::Deg, None);
+        let s = read_mapped(&path, &m, Port::C, 8.0).unwrap();
+        assert_eq!(s.len(), 2);
+        // 1000 ms = 1 s, 3 − 2 = 1°, 1°/1 s.
+        assert_eq!((s[1].t_s, s[1].angle_deg, s[1].speed_dps), (1.0, 1.0, 1.0));
+        assert_eq!(s[1].port, Port::C);
     }
 }
