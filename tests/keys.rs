@@ -355,3 +355,101 @@ fn capital_r_with_the_brick_there_does_nothing() {
     assert_eq!(r.app.message, None);
     assert_eq!(r.app.lost, None);
 }
+
+#[test]
+fn a_typed_gain_out_of_range_is_refused_naming_the_range_and_the_field_stays_open() {
+    let mut r = Rig::new();
+    r.run(0.5);
+    let kp = r.app.gains.kp;
+    // Enter on the Kp row opens the field; "-1" is refused, the range named.
+    r.key(KeyCode::Enter);
+    for c in "-1".chars() {
+        r.key(KeyCode::Char(c));
+    }
+    r.key(KeyCode::Enter);
+    let said = r
+        .app
+        .message
+        .as_ref()
+        .map(|m| m.text.clone())
+        .unwrap_or_default();
+    assert!(
+        said.contains("Kp -1: a negative gain drives the motor away from the set-point")
+            && said.contains("Kp is 0 … 100 %/deg"),
+        "{said}"
+    );
+    assert_eq!(r.app.gains.kp, kp, "the gain is unchanged");
+    assert_eq!(
+        r.app.editing.as_deref(),
+        Some("-1"),
+        "the field stays open, its text kept"
+    );
+    // 1e9 is beyond the range.
+    for _ in 0..2 {
+        r.key(KeyCode::Backspace);
+    }
+    for c in "1e9".chars() {
+        r.key(KeyCode::Char(c));
+    }
+    r.key(KeyCode::Enter);
+    let said = r
+        .app
+        .message
+        .as_ref()
+        .map(|m| m.text.clone())
+        .unwrap_or_default();
+    assert!(
+        said.contains("Kp 1000000000: Kp is 0 … 100 %/deg"),
+        "{said}"
+    );
+    // A letter is said, not dropped silently.
+    r.key(KeyCode::Char('x'));
+    let said = r
+        .app
+        .message
+        .as_ref()
+        .map(|m| m.text.clone())
+        .unwrap_or_default();
+    assert!(said.contains("'x' is not part of a number"), "{said}");
+    // A good value is taken and the message goes with the field.
+    for _ in 0..3 {
+        r.key(KeyCode::Backspace);
+    }
+    for c in "2.5".chars() {
+        r.key(KeyCode::Char(c));
+    }
+    r.key(KeyCode::Enter);
+    assert_eq!(r.app.gains.kp, 2.5);
+    assert_eq!(r.app.editing, None);
+    assert!(r.app.message.is_none(), "{:?}", r.app.message);
+}
+
+#[test]
+fn t_a_f_and_capital_t_say_what_they_changed() {
+    let mut r = Rig::new();
+    r.run(0.2);
+    let said = |r: &Rig| {
+        r.app
+            .message
+            .as_ref()
+            .map(|m| m.text.clone())
+            .unwrap_or_default()
+    };
+    r.key(KeyCode::Char('t'));
+    assert_eq!(
+        said(&r),
+        format!("theme: {} (t for the next)", r.app.theme.name)
+    );
+    r.key(KeyCode::Char('A'));
+    assert!(said(&r).starts_with("autoscale off"), "{}", said(&r));
+    r.key(KeyCode::Char('A'));
+    assert!(said(&r).starts_with("autoscale on"), "{}", said(&r));
+    r.key(KeyCode::Char('f'));
+    assert!(
+        said(&r).starts_with("fine steps: ← → change a value by 1 %"),
+        "{}",
+        said(&r)
+    );
+    r.key(KeyCode::Char('T'));
+    assert!(said(&r).starts_with("trigger on"), "{}", said(&r));
+}

@@ -47,9 +47,42 @@ pub const NO_BRICK: &str = "no brick: R reconnects first";
 /// The rows of the gains panel (mode 2 and 4).
 pub const GAIN_ROWS: [&str; 4] = ["Kp", "Ki", "Kd", "step"];
 
+/// What each editable row accepts, in the order of the rows (see [`EDIT_ROWS`]): its
+/// name, its range (inclusive) and unit. A gain above 100 %/deg (or 1000 %/(deg·s), 10
+/// %·s/deg) saturates the PWM at a degree of error; a negative gain drives the motor away
+/// from the set-point; a step beyond ±100 000° is minutes of full power.
+pub const ROW_RANGES: [(&str, f64, f64, &str); EDIT_ROWS] = [
+    ("Kp", 0.0, 100.0, "%/deg"),
+    ("Ki", 0.0, 1000.0, "%/(deg·s)"),
+    ("Kd", 0.0, 10.0, "%·s/deg"),
+    ("step", -100_000.0, 100_000.0, "°"),
+    ("overshoot limit", 0.0, 1000.0, "%"),
+    ("settling limit", 0.001, 1000.0, "s"),
+];
+
 /// Rows that ↑↓ select before the tuning rules: the gains panel's four, then the spec's
 /// overshoot limit (row 4) and settling-time limit (row 5) in the step panel.
 pub const EDIT_ROWS: usize = 6;
+
+/// Whether `v` is a value row `row` accepts ([`ROW_RANGES`]); if not, why, with the range.
+pub fn check_row(row: usize, v: f64) -> Result<(), String> {
+    let Some(&(name, lo, hi, unit)) = ROW_RANGES.get(row) else {
+        return Err(format!("row {row} takes no value"));
+    };
+    if !v.is_finite() {
+        return Err(format!("{name}: {v} is not a number"));
+    }
+    if v < lo && lo == 0.0 && row < 3 {
+        return Err(format!(
+            "{name} {v}: a negative gain drives the motor away from the set-point; \
+             {name} is {lo} … {hi} {unit}"
+        ));
+    }
+    if !(lo..=hi).contains(&v) {
+        return Err(format!("{name} {v}: {name} is {lo} … {hi} {unit}"));
+    }
+    Ok(())
+}
 
 /// Seconds of history kept per trace (the longest time base).
 const HISTORY_S: f64 = 60.0;
@@ -670,8 +703,8 @@ impl App {
     }
 
     fn set_row(&mut self, row: usize, v: f64) -> Vec<Action> {
-        if !v.is_finite() {
-            self.say("not a number", true);
+        if let Err(why) = check_row(row, v) {
+            self.say(why, true);
             return Vec::new();
         }
         match row {
@@ -688,16 +721,12 @@ impl App {
                 self.step_deg = v;
                 Vec::new()
             }
-            4 if v >= 0.0 => {
+            4 => {
                 self.spec.max_overshoot_pct = Some(v);
                 Vec::new()
             }
-            5 if v > 0.0 => {
-                self.spec.max_settling_time_s = Some(v);
-                Vec::new()
-            }
             _ => {
-                self.say(format!("{v}: a spec limit must be positive"), true);
+                self.spec.max_settling_time_s = Some(v);
                 Vec::new()
             }
         }
@@ -763,16 +792,35 @@ impl App {
                 KeyCode::Char(c) if c.is_ascii_digit() || c == '.' || c == '-' || c == 'e' => {
                     buf.push(c);
                 }
+                KeyCode::Char(c) => {
+                    self.say(
+                        format!("'{c}' is not part of a number: digits, '.', '-' and 'e' are"),
+                        true,
+                    );
+                }
                 KeyCode::Backspace => {
                     buf.pop();
                 }
-                KeyCode::Esc => self.editing = None,
+                KeyCode::Esc => {
+                    self.editing = None;
+                    self.message = None;
+                }
                 KeyCode::Enter => {
-                    let text = self.editing.take().unwrap_or_default();
-                    return match text.trim().parse::<f64>() {
-                        Ok(v) => self.set_row(self.selected, v),
-                        Err(_) => {
-                            self.say(format!("'{text}' is not a number"), true);
+                    let text = buf.trim().to_string();
+                    let checked = text
+                        .parse::<f64>()
+                        .map_err(|_| format!("'{text}' is not a number"))
+                        .and_then(|v| check_row(self.selected, v).map(|()| v));
+                    return match checked {
+                        Ok(v) => {
+                            // The field is left: its message goes with it.
+                            self.editing = None;
+                            self.message = None;
+                            self.set_row(self.selected, v)
+                        }
+                        // The field stays open, its text kept, for a correction.
+                        Err(why) => {
+                            self.say(format!("{why} (Esc leaves the field)"), true);
                             Vec::new()
                         }
                     };
@@ -823,12 +871,15 @@ impl App {
                 }
             }
             KeyCode::Char('t') => {
-                let next = self.themes.next_after(&self.theme.name).clone();
-                self.theme = if self.theme.no_color {
-                    Theme::no_color()
+                if self.theme.no_color {
+                    self.say("NO_COLOR is set: no theme applies", false);
                 } else {
-                    next
-                };
+                    self.theme = self.themes.next_after(&self.theme.name).clone();
+                    self.say(
+                        format!("theme: {} (t for the next)", self.theme.name),
+                        false,
+                    );
+                }
                 Vec::new()
             }
             KeyCode::Char(' ') => {
@@ -858,14 +909,38 @@ impl App {
                 self.autoscale = !self.autoscale;
                 // Off keeps the scale the screen has now.
                 self.frozen_bounds = (!self.autoscale).then(|| self.current_bounds());
+                self.say(
+                    if self.autoscale {
+                        "autoscale on: the y-scales follow the traces"
+                    } else {
+                        "autoscale off: the y-scales stay as they are (A turns it on)"
+                    },
+                    false,
+                );
                 Vec::new()
             }
             KeyCode::Char('T') => {
                 self.trigger = !self.trigger;
+                self.say(
+                    if self.trigger {
+                        "trigger on: each step drawn from its start, the previous one dim"
+                    } else {
+                        "trigger off: the traces scroll"
+                    },
+                    false,
+                );
                 Vec::new()
             }
             KeyCode::Char('f') => {
                 self.fine = !self.fine;
+                self.say(
+                    if self.fine {
+                        "fine steps: ← → change a value by 1 % (f for 10 %)"
+                    } else {
+                        "coarse steps: ← → change a value by 10 % (f for 1 %)"
+                    },
+                    false,
+                );
                 Vec::new()
             }
             _ => self.mode_key(key, shift),
