@@ -453,3 +453,37 @@ fn t_a_f_and_capital_t_say_what_they_changed() {
     r.key(KeyCode::Char('T'));
     assert!(said(&r).starts_with("trigger on"), "{}", said(&r));
 }
+
+#[test]
+fn mode_4_edits_its_own_spec_where_its_panel_shows_it() {
+    // Mode 4's rows 4 and 5 are its design spec (overshoot, rise), marked on its panel;
+    // mode 2's limits stay as they were.
+    let mut r = Rig::new();
+    r.run(0.2);
+    r.key(KeyCode::Char('4'));
+    let (spec2, rise) = (r.app.spec, r.app.design_target.max_rise_time_s);
+    for _ in 0..5 {
+        r.key(KeyCode::Down);
+    }
+    assert_eq!(r.app.selected, 5);
+    let screen = r.screen(120, 40);
+    let text = format!("{:?}", screen.backend());
+    assert!(
+        text.contains(&format!("▶rise ≤ {rise} s")),
+        "the row is marked"
+    );
+    r.key(KeyCode::Right);
+    assert!((r.app.design_target.max_rise_time_s - rise * 1.1).abs() < 1e-12);
+    assert_eq!(r.app.spec, spec2, "mode 2's limits are untouched");
+    // Row 4: the design's overshoot limit, typed.
+    r.key(KeyCode::Up);
+    r.key(KeyCode::Enter);
+    for c in "2.5".chars() {
+        r.key(KeyCode::Char(c));
+    }
+    r.key(KeyCode::Enter);
+    assert_eq!(r.app.design_target.max_overshoot_pct, 2.5);
+    assert_eq!(r.app.spec, spec2);
+    let text = format!("{:?}", r.screen(120, 40).backend());
+    assert!(text.contains("▶overshoot ≤ 2.5 %"), "the new value, marked");
+}

@@ -64,9 +64,21 @@ pub const ROW_RANGES: [(&str, f64, f64, &str); EDIT_ROWS] = [
 /// overshoot limit (row 4) and settling-time limit (row 5) in the step panel.
 pub const EDIT_ROWS: usize = 6;
 
-/// Whether `v` is a value row `row` accepts ([`ROW_RANGES`]); if not, why, with the range.
-pub fn check_row(row: usize, v: f64) -> Result<(), String> {
-    let Some(&(name, lo, hi, unit)) = ROW_RANGES.get(row) else {
+/// Mode 4's own spec in the rows of mode 2's limits: the design's overshoot (row 4) and
+/// rise time (row 5) limits, with their ranges.
+pub const DESIGN_ROW_RANGES: [(&str, f64, f64, &str); 2] = [
+    ("design overshoot limit", 0.0, 100.0, "%"),
+    ("design rise limit", 0.001, 10.0, "s"),
+];
+
+/// Whether `v` is a value row `row` accepts ([`ROW_RANGES`]; in mode 4 its rows 4 and 5
+/// are [`DESIGN_ROW_RANGES`]); if not, why, with the range.
+pub fn check_row(mode: LabMode, row: usize, v: f64) -> Result<(), String> {
+    let range = match (mode, row) {
+        (LabMode::Design, 4 | 5) => DESIGN_ROW_RANGES.get(row - 4),
+        _ => ROW_RANGES.get(row),
+    };
+    let Some(&(name, lo, hi, unit)) = range else {
         return Err(format!("row {row} takes no value"));
     };
     if !v.is_finite() {
@@ -692,20 +704,34 @@ impl App {
     }
 
     fn row_value(&self, row: usize) -> f64 {
-        match row {
-            0 => self.gains.kp,
-            1 => self.gains.ki,
-            2 => self.gains.kd,
-            3 => self.step_deg,
-            4 => self.spec.max_overshoot_pct.unwrap_or(5.0),
+        match (self.mode, row) {
+            (_, 0) => self.gains.kp,
+            (_, 1) => self.gains.ki,
+            (_, 2) => self.gains.kd,
+            (_, 3) => self.step_deg,
+            // Mode 4 edits its own spec, which its panel shows.
+            (LabMode::Design, 4) => self.design_target.max_overshoot_pct,
+            (LabMode::Design, _) => self.design_target.max_rise_time_s,
+            (_, 4) => self.spec.max_overshoot_pct.unwrap_or(5.0),
             _ => self.spec.max_settling_time_s.unwrap_or(1.0),
         }
     }
 
     fn set_row(&mut self, row: usize, v: f64) -> Vec<Action> {
-        if let Err(why) = check_row(row, v) {
+        if let Err(why) = check_row(self.mode, row, v) {
             self.say(why, true);
             return Vec::new();
+        }
+        match (self.mode, row) {
+            (LabMode::Design, 4) => {
+                self.design_target.max_overshoot_pct = v;
+                return Vec::new();
+            }
+            (LabMode::Design, 5) => {
+                self.design_target.max_rise_time_s = v;
+                return Vec::new();
+            }
+            _ => {}
         }
         match row {
             0..=2 => {
@@ -810,7 +836,7 @@ impl App {
                     let checked = text
                         .parse::<f64>()
                         .map_err(|_| format!("'{text}' is not a number"))
-                        .and_then(|v| check_row(self.selected, v).map(|()| v));
+                        .and_then(|v| check_row(self.mode, self.selected, v).map(|()| v));
                     return match checked {
                         Ok(v) => {
                             // The field is left: its message goes with it.

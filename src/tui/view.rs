@@ -1021,6 +1021,35 @@ fn draw_bode(app: &App, f: &mut Frame, area: Rect) {
     );
 }
 
+/// Mode 4's first line: the model, and its own spec, the row ↑↓ selected marked (rows
+/// 4 and 5: the overshoot and rise limits, which ← → and Enter change).
+fn design_spec_line(app: &App, model_name: &str) -> Line<'static> {
+    let th = &app.theme;
+    let item = |row: usize, text: String| {
+        if app.selected == row {
+            Span::styled(
+                format!("▶{text}"),
+                th.style(th.highlight).add_modifier(Modifier::BOLD),
+            )
+        } else {
+            Span::raw(format!(" {text}"))
+        }
+    };
+    Line::from(vec![
+        Span::raw(format!(
+            "model: {model_name}, ZOH at {} ms   spec:",
+            app.period_s * 1e3
+        )),
+        item(5, format!("rise ≤ {} s", app.design_target.max_rise_time_s)),
+        Span::raw(","),
+        item(
+            4,
+            format!("overshoot ≤ {} %", app.design_target.max_overshoot_pct),
+        ),
+        Span::raw("   D designs"),
+    ])
+}
+
 /// Mode 4's panel: the gains, and the model, the spec, the margins and the steps.
 fn draw_design_panel(app: &App, f: &mut Frame, panel: Rect) {
     let th = &app.theme;
@@ -1041,12 +1070,7 @@ fn draw_design_panel(app: &App, f: &mut Frame, panel: Rect) {
     let pred = app.design.as_ref().map(|d| &d.predicted);
     let meas = app.metrics.as_ref();
     let lines = vec![
-        Line::raw(format!(
-            "model: {model_name}, ZOH at {} ms   spec: rise ≤ {} s, overshoot ≤ {} %   D designs",
-            app.period_s * 1e3,
-            app.design_target.max_rise_time_s,
-            app.design_target.max_overshoot_pct
-        )),
+        design_spec_line(app, model_name),
         Line::styled(
             format!("plant: {}", margin(&b.plant_margins)),
             th.style(th.model),
