@@ -766,3 +766,29 @@ fn without_colour_the_set_point_and_the_angle_differ_in_shape() {
         "{title}"
     );
 }
+
+#[test]
+fn a_steps_verdict_stays_about_that_step_after_another_mode_moved_the_motor() {
+    // The sequence: mode 2, s, 2 s; mode 1 (the firmware drives the motor) for
+    // 3 s; back to mode 2. The panel must say what it said about the step, not judge
+    // the motion of mode 1 as part of it.
+    let mut r = Rig::new();
+    r.run(0.5).key(KeyCode::Char('s')).run(2.0);
+    r.app.refresh();
+    let before = r.app.metrics.expect("the step's metrics");
+    assert!(
+        before.overshoot_pct < 5.0 && before.settling_time_s.is_some(),
+        "{before:?}"
+    );
+    r.key(KeyCode::Char('1')).run(3.0);
+    r.key(KeyCode::Char('2')).run(0.1);
+    r.app.refresh();
+    assert_eq!(r.app.metrics, Some(before), "the same verdict");
+    let text = format!("{:?}", r.screen(120, 40).backend());
+    assert!(!text.contains('✗'), "no failed item on the panel");
+    // A new step is judged afresh.
+    r.key(KeyCode::Char('s')).run(2.0);
+    r.app.refresh();
+    assert!(r.app.step_closed.is_none());
+    assert!(r.app.metrics.is_some_and(|m| m.settling_time_s.is_some()));
+}

@@ -204,6 +204,10 @@ pub struct App {
     pub spec: DesignSpec,
     pub band: f64,
     pub metrics: Option<StepMetrics>,
+    /// When the latest step's data ended (the loop left for another mode), and its
+    /// metrics as they were then: a verdict stays about the step it names, whatever
+    /// the motor did since.
+    pub step_closed: Option<(f64, Option<StepMetrics>)>,
     pub speed_pct: i32,
     pub held: bool,
     pub progress: Progress,
@@ -291,6 +295,7 @@ impl App {
             frozen_bounds: None,
             trigger: false,
             steps_s: Vec::new(),
+            step_closed: None,
             gains,
             selected: 0,
             fine: false,
@@ -415,6 +420,7 @@ impl App {
         self.last_setpoint = s.setpoint_deg;
         // Nor is one that re-bases after a procedure: its set-point is where the motor is.
         if changed && s.is_setpoint_step() {
+            self.step_closed = None;
             self.steps_s.push(t);
             if self.steps_s.len() > 16 {
                 self.steps_s.remove(0);
@@ -560,9 +566,14 @@ impl App {
 
     /// Work out what the view needs (once per frame, before drawing).
     pub fn refresh(&mut self) {
-        // Step metrics of the latest step, against the spec.
+        // Step metrics of the latest step, against the spec: over its own data only,
+        // and as they were when the loop left it for another mode.
         self.metrics = None;
-        if let Some((t0, sp, y0)) = self.latest_step() {
+        if let Some((_, kept)) = self.step_closed
+            && !self.steps_s.is_empty()
+        {
+            self.metrics = kept;
+        } else if let Some((t0, sp, y0)) = self.latest_step() {
             let win = self.traces.angle.window(t0, self.now_s);
             if win.len() > 10 && sp != y0 {
                 let (t, y): (Vec<f64>, Vec<f64>) = win.iter().copied().unzip();
@@ -681,6 +692,7 @@ impl App {
             b.clear();
         }
         self.steps_s.clear();
+        self.step_closed = None;
         self.history.clear();
         self.last_setpoint = None;
         self.now_s = 0.0;
@@ -884,6 +896,11 @@ impl App {
                 let Some(m) = LabMode::from_digit(c) else {
                     return Vec::new();
                 };
+                let stepping = |m: LabMode| matches!(m, LabMode::Position | LabMode::Design);
+                // Leaving the position loop ends the latest step: its verdict is kept.
+                if stepping(self.mode) && !stepping(m) && self.step_closed.is_none() {
+                    self.step_closed = Some((self.now_s, self.metrics));
+                }
                 self.mode = m;
                 self.message = None;
                 vec![Action::Lab(LabCommand::Mode(m))]
