@@ -773,7 +773,12 @@ fn step(rows: &[&Sample], ctx: &Context) -> Result<Figure, FigureError> {
     if m.overshoot_pct > 0.0 {
         top.markers.push(Marker {
             label: String::new(),
-            note: format!("peak {:.0}° at {:.2} s", m.peak_deg, m.peak_time_s),
+            // The peak as the metrics define it: measured from the start of the step.
+            note: format!(
+                "peak {:+.0}° from the start at {:.2} s",
+                m.peak_deg - y0,
+                m.peak_time_s
+            ),
             x: m.peak_time_s,
             y: m.peak_deg,
             color: Rgb::BLUE,

@@ -208,6 +208,8 @@ pub struct App {
     /// metrics as they were then: a verdict stays about the step it names, whatever
     /// the motor did since.
     pub step_closed: Option<(f64, Option<StepMetrics>)>,
+    /// The angle the latest step started from, deg: its peak is shown from there.
+    pub step_y0_deg: Option<f64>,
     pub speed_pct: i32,
     pub held: bool,
     pub progress: Progress,
@@ -296,6 +298,7 @@ impl App {
             trigger: false,
             steps_s: Vec::new(),
             step_closed: None,
+            step_y0_deg: None,
             gains,
             selected: 0,
             fine: false,
@@ -574,6 +577,7 @@ impl App {
         {
             self.metrics = kept;
         } else if let Some((t0, sp, y0)) = self.latest_step() {
+            self.step_y0_deg = Some(y0);
             let win = self.traces.angle.window(t0, self.now_s);
             if win.len() > 10 && sp != y0 {
                 let (t, y): (Vec<f64>, Vec<f64>) = win.iter().copied().unzip();

@@ -634,7 +634,8 @@ fn draw_metrics(app: &App, f: &mut Frame, area: Rect) {
     )));
     lines.push(Line::raw(format!(
         "peak {:>7}° at {} s",
-        fmt(m.map(|m| m.peak_deg), 1),
+        // Measured from the start of the step, as `? help` defines it.
+        fmt(m.zip(app.step_y0_deg).map(|(m, y0)| m.peak_deg - y0), 1),
         fmt(m.map(|m| m.peak_time_s), 2)
     )));
     let title = format!("step ({:.0} % band)", app.band * 100.0);
