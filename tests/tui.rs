@@ -792,3 +792,46 @@ fn a_steps_verdict_stays_about_that_step_after_another_mode_moved_the_motor() {
     assert!(r.app.step_closed.is_none());
     assert!(r.app.metrics.is_some_and(|m| m.settling_time_s.is_some()));
 }
+
+#[test]
+fn a_tui_recordings_sidecar_is_as_complete_as_a_runs_and_its_time_starts_at_0() {
+    // Recording starts 1.5 s into the session: the log's t_s counts from 0, the sidecar
+    // keeps the offset, and says the port, the profile, the seed, the battery and the
+    // gains it started with (each row's kp/ki/kd columns have them tick by tick).
+    let mut r = Rig::new();
+    r.run(1.5).key(KeyCode::Char('w'));
+    let path = r.app.recording.clone().expect("recording");
+    r.run(0.5)
+        .key(KeyCode::Char('s'))
+        .run(1.0)
+        .key(KeyCode::Char('w'));
+    // The log is closed, with its sidecar, on a thread of its own.
+    let side_path = nxtscope::datalog::sidecar_path(&path);
+    let start = std::time::Instant::now();
+    while !side_path.exists() {
+        assert!(start.elapsed().as_secs() < 10, "no sidecar");
+        r.run(0.02);
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    let rows = nxtscope::datalog::read_log(&path).unwrap();
+    assert_eq!(rows[0].t_s, 0.0, "the first row at t = 0");
+    assert!((rows[1].t_s - 0.02).abs() < 1e-9);
+    let side = nxtscope::datalog::read_sidecar(&side_path).unwrap();
+    assert_eq!(side.experiment, "tui");
+    assert_eq!(side.ports, vec![nxtscope::backend::Port::A]);
+    assert_eq!(side.profile.as_deref(), Some("paper000"));
+    assert_eq!(side.seed, Some(0));
+    let t0 = side.params["session_t0_s"].as_f64().unwrap();
+    assert!(
+        (t0 - 1.5).abs() < 0.03,
+        "recording started at {t0} s of the session"
+    );
+    assert_eq!(side.params["battery_v"].as_f64(), Some(rows[0].battery_v));
+    let g = &side.params["gains_at_start"];
+    assert_eq!(
+        (g[0].as_f64(), g[1].as_f64(), g[2].as_f64()),
+        (rows[0].kp, rows[0].ki, rows[0].kd)
+    );
+    assert_eq!(g[0].as_f64(), Some(1.0), "the TUI's starting Kp");
+    assert_eq!(side.results["samples"].as_u64(), Some(rows.len() as u64));
+}

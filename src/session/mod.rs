@@ -90,7 +90,7 @@ impl Session {
         let recorder = Recorder::new(
             rec_rx,
             recev_tx,
-            info.name.clone(),
+            info.clone(),
             cfg.period_s * 1e3,
             cfg.clock,
             Arc::clone(&health),

@@ -31,12 +31,18 @@ struct ActiveLog {
     path: PathBuf,
     sink: ThreadedSink<DatalogWriter<File>>,
     overruns_at_start: u64,
+    /// The session time of the first row: the log's `t_s` counts from it.
+    t0_s: Option<f64>,
+    /// The ports its rows are of, in order.
+    ports: Vec<crate::backend::Port>,
+    /// The first row: the battery and the gains when the recording started.
+    first: Option<Sample>,
 }
 
 /// What a log's sidecar says about the session it came from.
 #[derive(Clone)]
 struct LogContext {
-    backend: String,
+    backend: crate::backend::BackendInfo,
     period_ms: f64,
     clock: Clock,
     health: Arc<LoopHealth>,
@@ -60,7 +66,7 @@ impl Recorder {
     pub fn new(
         cmds: Receiver<RecorderCmd>,
         events: Sender<RecorderEvent>,
-        backend: String,
+        backend: crate::backend::BackendInfo,
         period_ms: f64,
         clock: Clock,
         health: Arc<LoopHealth>,
@@ -105,6 +111,9 @@ impl Recorder {
                     path,
                     sink,
                     overruns_at_start: self.context.health.overruns(),
+                    t0_s: None,
+                    ports: Vec::new(),
+                    first: None,
                 });
             }
             Err(e) => {
@@ -124,6 +133,19 @@ impl Recorder {
             }
         }
     }
+}
+
+/// A TUI recording's parameters in its sidecar: what a headless run's say of the same
+/// things.
+#[derive(serde::Serialize)]
+struct RecordingParams {
+    /// The session time of the log's first row, s: the log's `t_s` counts from it.
+    session_t0_s: f64,
+    /// The battery when the recording started, V (each row has its own).
+    battery_v: Option<f64>,
+    /// The gains when the recording started; each row's kp, ki, kd columns have the
+    /// gains in force at that tick.
+    gains_at_start: Option<[Option<f64>; 3]>,
 }
 
 /// A TUI recording's results in its sidecar.
@@ -152,16 +174,31 @@ fn close_log(log: ActiveLog, context: &LogContext) -> RecorderEvent {
         path,
         sink,
         overruns_at_start,
+        t0_s,
+        ports,
+        first,
     } = log;
     let (writer, result) = sink.finish();
     let rows = writer.as_ref().map_or(0, DatalogWriter::rows);
     let realtime = context.clock == Clock::Real;
     let mut side = Sidecar::new(
         ExperimentKind::Tui.as_str(),
-        context.backend.clone(),
+        context.backend.name.clone(),
         context.period_ms,
         realtime,
     );
+    side.profile = context.backend.profile.clone();
+    // The TUI's simulator runs with the default seed.
+    side.seed = context
+        .backend
+        .simulated
+        .then(|| crate::backend::sim::SimConfig::default().seed);
+    side.ports = ports;
+    side.params = serde_json::json!(RecordingParams {
+        session_t0_s: t0_s.unwrap_or(0.0),
+        battery_v: first.as_ref().map(|s| s.battery_v),
+        gains_at_start: first.as_ref().map(|s| [s.kp, s.ki, s.kd]),
+    });
     let h = &context.health;
     side.results = serde_json::json!(RecordingResults {
         samples: rows,
@@ -184,9 +221,22 @@ fn close_log(log: ActiveLog, context: &LogContext) -> RecorderEvent {
 impl SampleSink for Recorder {
     fn push(&mut self, sample: &Sample) -> Result<(), DatalogError> {
         self.take_commands();
-        if let Some(log) = &mut self.active
-            && let Err(e) = log.sink.push(sample)
-        {
+        let Some(log) = &mut self.active else {
+            return Ok(());
+        };
+        // The log's time counts from its first row (the sidecar keeps the offset).
+        let t0 = *log.t0_s.get_or_insert(sample.t_s);
+        if !log.ports.contains(&sample.port) {
+            log.ports.push(sample.port);
+        }
+        if log.first.is_none() {
+            log.first = Some(sample.clone());
+        }
+        let row = Sample {
+            t_s: ((sample.t_s - t0) * 1e9).round() / 1e9,
+            ..sample.clone()
+        };
+        if let Err(e) = log.sink.push(&row) {
             // A failing disk stops the recording, never the motor loop.
             let _ = self.events.send(RecorderEvent::Failed {
                 path: log.path.clone(),
