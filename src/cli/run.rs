@@ -329,80 +329,8 @@ fn plan(cmd: RunCommand) -> Result<Plan, CliError> {
 pub(super) fn run_experiment(cmd: RunCommand, stdout: &mut dyn Write) -> Result<(), CliError> {
     let (mut experiment, common, duration_s, analysis) = plan(cmd)?;
     let c = &common;
-    if let Some(f) = &c.figure {
-        // A figure name that cannot be written is said before the motor moves.
-        crate::figure::check_out(f)?;
-    }
-    if let PeriodChoice::Ms(ms) = c.period_ms {
-        if !(ms.is_finite() && (1.0..=1000.0).contains(&ms)) {
-            return Err(CliError::BadArg {
-                name: "period-ms",
-                why: format!("{ms} ms: a run's loop runs at 1 to 1000 ms"),
-            });
-        }
-        // Said before the brick is opened and anything is written.
-        if ms / 1000.0 > duration_s {
-            return Err(CliError::BadArg {
-                name: "period-ms",
-                why: format!("{ms} ms is longer than the run ({duration_s} s)"),
-            });
-        }
-    }
-    // A brick is the brick it is: what only the simulator can change is refused, named.
-    let given = c.sim_only_given();
-    if c.backend != BackendSpec::Sim && !given.is_empty() {
-        return Err(CliError::SimOnly {
-            backend: c.backend.clone(),
-            options: given,
-        });
-    }
-    if !(duration_s.is_finite() && duration_s > 0.0) {
-        return Err(CliError::BadArg {
-            name: "duration",
-            why: format!("{duration_s} s: the duration must be positive"),
-        });
-    }
-    for h in &c.hold {
-        if h.start_s >= duration_s {
-            return Err(CliError::BadArg {
-                name: "hold",
-                why: format!(
-                    "{}..{} starts after the run ends at {duration_s} s",
-                    h.start_s, h.end_s
-                ),
-            });
-        }
-    }
-    let sim_config = SimConfig {
-        profile: c.profile().profile(),
-        battery_v: c.battery_v(),
-        friction: c.friction,
-        noise_deg: c.noise_deg(),
-        seed: c.seed(),
-        holds: c.hold.iter().map(|h| (c.port, *h)).collect(),
-        actuation_delay_ms: c.link_delay_ms.unwrap_or(0),
-    };
-    let opened =
-        crate::backend::open_for_loop(&c.backend, sim_config, c.period_ms, &experiment.ports())?;
-    let mut brick = opened.backend;
-    let pace = Pace {
-        period_ms: opened.period_ms,
-        // Any brick lives in real time: only the simulator can run in virtual time.
-        realtime: c.realtime || !brick.info().simulated,
-        simulated: brick.info().simulated,
-        link: opened.link,
-        // The battery the prediction and the sidecar use: on a brick, the one measured.
-        battery_v: if brick.info().simulated {
-            c.battery_v()
-        } else {
-            brick.battery_v()?
-        },
-    };
-    if let Analysis::RegPid(pid) = analysis
-        && pid != [96, 32, 32]
-    {
-        brick.set_regulator_pid(c.port, pid)?;
-    }
+    check_run_args(c, duration_s)?;
+    let (mut brick, pace) = open_brick(c, experiment.as_ref(), &analysis)?;
     // Check what the analysis needs before anything runs or any file is made.
     let prediction = match &analysis {
         Analysis::Validate {
@@ -421,25 +349,7 @@ pub(super) fn run_experiment(cmd: RunCommand, stdout: &mut dyn Write) -> Result<
         _ => None,
     };
 
-    let (csv_path, writer) = match &c.out {
-        Some(path) => {
-            if path.is_dir() {
-                return Err(CliError::BadArg {
-                    name: "out",
-                    why: format!("{} is a folder: give a file name", path.display()),
-                });
-            }
-            // The sidecar must be free too, before anything runs.
-            // (`check_free` refuses a dangling symbolic link too, which `exists` misses.)
-            datalog::check_free(&datalog::sidecar_path(path))?;
-            (path.clone(), DatalogWriter::create(path)?)
-        }
-        None => datalog::create_timestamped(&c.logs, experiment.name().as_str())?,
-    };
-    let mut writer = writer;
-    // On a brick every row is handed to the OS as it is made: a SIGKILL then loses at
-    // most the tick in progress (about 0.8 µs a row more).
-    writer.set_flush_every_row(!pace.simulated);
+    let (csv_path, writer) = open_log(c, experiment.name(), &pace)?;
     // The datalog is written on a thread of its own, so a slow disk never delays a tick.
     let mut log = ThreadedSink::spawn(writer).map_err(CliError::Thread)?;
     let mut kept = Kept::for_run(&analysis, c.port, c.figure.is_some());
@@ -588,19 +498,7 @@ pub(super) fn run_experiment(cmd: RunCommand, stdout: &mut dyn Write) -> Result<
         &pace,
     );
     if let Some(path) = &c.figure {
-        let kind = crate::figure::build::auto_kind(RunOf::Experiment(experiment.name()));
-        let samples = kept
-            .figure
-            .as_ref()
-            .map(DecimatingSink::samples)
-            .unwrap_or_default();
-        crate::figure::build::Context::from_sidecar(Some(&sidecar), &csv_path)
-            .and_then(|ctx| crate::figure::build::figure(kind, &samples, c.port, &ctx))
-            .and_then(|f| crate::figure::save(&f, path, crate::figure::DEFAULT_SIZE_PX))
-            .map_err(|e| CliError::RunFailed {
-                out: csv_path.clone(),
-                source: Box::new(e.into()),
-            })?;
+        write_figure(path, &kept, &sidecar, &csv_path, experiment.name(), c.port)?;
     }
     let about = SummaryRecord {
         figure: c.figure.as_ref().map(|p| p.display().to_string()),
@@ -636,6 +534,156 @@ pub(super) fn run_experiment(cmd: RunCommand, stdout: &mut dyn Write) -> Result<
             signal: engine::stop_signal(),
         });
     }
+    Ok(())
+}
+
+/// What can be said wrong about a run's arguments before the brick is opened and any
+/// file is made: the figure's name, the period, simulator-only options on a brick, the
+/// duration and the holds.
+fn check_run_args(c: &CommonRunArgs, duration_s: f64) -> Result<(), CliError> {
+    if let Some(f) = &c.figure {
+        // A figure name that cannot be written is said before the motor moves.
+        crate::figure::check_out(f)?;
+    }
+    if let PeriodChoice::Ms(ms) = c.period_ms {
+        if !(ms.is_finite() && (1.0..=1000.0).contains(&ms)) {
+            return Err(CliError::BadArg {
+                name: "period-ms",
+                why: format!("{ms} ms: a run's loop runs at 1 to 1000 ms"),
+            });
+        }
+        // Said before the brick is opened and anything is written.
+        if ms / 1000.0 > duration_s {
+            return Err(CliError::BadArg {
+                name: "period-ms",
+                why: format!("{ms} ms is longer than the run ({duration_s} s)"),
+            });
+        }
+    }
+    // A brick is the brick it is: what only the simulator can change is refused, named.
+    let given = c.sim_only_given();
+    if c.backend != BackendSpec::Sim && !given.is_empty() {
+        return Err(CliError::SimOnly {
+            backend: c.backend.clone(),
+            options: given,
+        });
+    }
+    if !(duration_s.is_finite() && duration_s > 0.0) {
+        return Err(CliError::BadArg {
+            name: "duration",
+            why: format!("{duration_s} s: the duration must be positive"),
+        });
+    }
+    for h in &c.hold {
+        if h.start_s >= duration_s {
+            return Err(CliError::BadArg {
+                name: "hold",
+                why: format!(
+                    "{}..{} starts after the run ends at {duration_s} s",
+                    h.start_s, h.end_s
+                ),
+            });
+        }
+    }
+    Ok(())
+}
+
+/// Open the run's brick for its loop (a brick's link timed, a period it cannot hold
+/// refused) and settle the run's pace: its period, clock and battery; the firmware's
+/// regulator gains set first for lab 1.
+fn open_brick(
+    c: &CommonRunArgs,
+    experiment: &dyn Experiment,
+    analysis: &Analysis,
+) -> Result<(Box<dyn crate::backend::Backend>, Pace), CliError> {
+    let sim_config = SimConfig {
+        profile: c.profile().profile(),
+        battery_v: c.battery_v(),
+        friction: c.friction,
+        noise_deg: c.noise_deg(),
+        seed: c.seed(),
+        holds: c.hold.iter().map(|h| (c.port, *h)).collect(),
+        actuation_delay_ms: c.link_delay_ms.unwrap_or(0),
+    };
+    let opened =
+        crate::backend::open_for_loop(&c.backend, sim_config, c.period_ms, &experiment.ports())?;
+    let mut brick = opened.backend;
+    let pace = Pace {
+        period_ms: opened.period_ms,
+        // Any brick lives in real time: only the simulator can run in virtual time.
+        realtime: c.realtime || !brick.info().simulated,
+        simulated: brick.info().simulated,
+        link: opened.link,
+        // The battery the prediction and the sidecar use: on a brick, the one measured.
+        battery_v: if brick.info().simulated {
+            c.battery_v()
+        } else {
+            brick.battery_v()?
+        },
+    };
+    if let Analysis::RegPid(pid) = *analysis
+        && pid != [96, 32, 32]
+    {
+        brick.set_regulator_pid(c.port, pid)?;
+    }
+    Ok((brick, pace))
+}
+
+/// The run's datalog: `--out` (never over a file, its sidecar's name free too) or a new
+/// timestamped file in the logs folder; flushed every row on a brick.
+fn open_log(
+    c: &CommonRunArgs,
+    name: crate::experiment::ExperimentKind,
+    pace: &Pace,
+) -> Result<(std::path::PathBuf, DatalogWriter<std::fs::File>), CliError> {
+    let (csv_path, writer) = match &c.out {
+        Some(path) => {
+            if path.is_dir() {
+                return Err(CliError::BadArg {
+                    name: "out",
+                    why: format!("{} is a folder: give a file name", path.display()),
+                });
+            }
+            // The sidecar must be free too, before anything runs.
+            // (`check_free` refuses a dangling symbolic link too, which `exists` misses.)
+            datalog::check_free(&datalog::sidecar_path(path))?;
+            (path.clone(), DatalogWriter::create(path)?)
+        }
+        None => datalog::create_timestamped(&c.logs, name.as_str())?,
+    };
+    let mut writer = writer;
+    // On a brick every row is handed to the OS as it is made: a SIGKILL then loses at
+    // most the tick in progress (about 0.8 µs a row more).
+    writer.set_flush_every_row(!pace.simulated);
+    let mut writer = writer;
+    // On a brick every row is handed to the OS as it is made: a SIGKILL then loses at
+    // most the tick in progress (about 0.8 µs a row more).
+    writer.set_flush_every_row(!pace.simulated);
+    Ok((csv_path, writer))
+}
+
+/// `--figure`: the run's figure, drawn from the samples kept for it, written to `path`.
+fn write_figure(
+    path: &Path,
+    kept: &Kept,
+    sidecar: &Sidecar,
+    csv_path: &Path,
+    name: crate::experiment::ExperimentKind,
+    port: Port,
+) -> Result<(), CliError> {
+    let kind = crate::figure::build::auto_kind(RunOf::Experiment(name));
+    let samples = kept
+        .figure
+        .as_ref()
+        .map(DecimatingSink::samples)
+        .unwrap_or_default();
+    crate::figure::build::Context::from_sidecar(Some(sidecar), csv_path)
+        .and_then(|ctx| crate::figure::build::figure(kind, &samples, port, &ctx))
+        .and_then(|f| crate::figure::save(&f, path, crate::figure::DEFAULT_SIZE_PX))
+        .map_err(|e| CliError::RunFailed {
+            out: csv_path.to_path_buf(),
+            source: Box::new(e.into()),
+        })?;
     Ok(())
 }
 
