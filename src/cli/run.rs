@@ -387,44 +387,7 @@ pub(super) fn run_experiment(cmd: RunCommand, stdout: &mut dyn Write) -> Result<
     };
 
     let info = brick.info();
-    let mut sidecar = Sidecar::new(
-        experiment.name().as_str(),
-        info.name.clone(),
-        pace.period_ms,
-        pace.realtime,
-    );
-    sidecar.profile = info.profile.clone();
-    sidecar.seed = pace.simulated.then(|| c.seed());
-    sidecar.ports = experiment.ports();
-    sidecar.params = experiment.params();
-    let simulated = pace.simulated.then(|| SimParams {
-        friction: c.friction,
-        noise_deg: c.noise_deg(),
-        link_delay_ms: c.link_delay_ms.unwrap_or(0),
-    });
-    let run_params = RunParamsRecord {
-        duration_s,
-        // On a brick, the battery it measured; the rest is the simulator's alone.
-        battery_v: pace.battery_v,
-        simulated,
-        hold_s: c.hold.iter().map(|h| [h.start_s, h.end_s]).collect(),
-        // The settling band the metrics use, so that `plot` draws the same band.
-        band: match &analysis {
-            Analysis::Position { spec, .. } => Some(spec.band),
-            _ => None,
-        },
-        // The model the prediction came from, so that `plot` can draw it again.
-        model: match &analysis {
-            Analysis::Validate { model, .. } => Some(ModelRecord {
-                num: &model.num,
-                den: &model.den,
-                ts_s: model.ts,
-                units: "rad/V",
-            }),
-            _ => None,
-        },
-    };
-    merge(&mut sidecar.params, &json!(run_params));
+    let mut sidecar = run_sidecar(c, experiment.as_ref(), &info, &pace, duration_s, &analysis);
     let sidecar_path = datalog::sidecar_path(&csv_path);
 
     // Analyse; a failure here is reported like a failed run, after the sidecar.
@@ -660,6 +623,58 @@ fn open_log(
     // most the tick in progress (about 0.8 µs a row more).
     writer.set_flush_every_row(!pace.simulated);
     Ok((csv_path, writer))
+}
+
+/// The run's sidecar before its results: what ran, on what, at what pace, with the
+/// experiment's parameters and the run's own (duration, battery, the simulator's
+/// settings, holds, the settling band and the validation's model, for `plot`).
+fn run_sidecar(
+    c: &CommonRunArgs,
+    experiment: &dyn Experiment,
+    info: &crate::backend::BackendInfo,
+    pace: &Pace,
+    duration_s: f64,
+    analysis: &Analysis,
+) -> Sidecar {
+    let mut sidecar = Sidecar::new(
+        experiment.name().as_str(),
+        info.name.clone(),
+        pace.period_ms,
+        pace.realtime,
+    );
+    sidecar.profile = info.profile.clone();
+    sidecar.seed = pace.simulated.then(|| c.seed());
+    sidecar.ports = experiment.ports();
+    sidecar.params = experiment.params();
+    let simulated = pace.simulated.then(|| SimParams {
+        friction: c.friction,
+        noise_deg: c.noise_deg(),
+        link_delay_ms: c.link_delay_ms.unwrap_or(0),
+    });
+    let run_params = RunParamsRecord {
+        duration_s,
+        // On a brick, the battery it measured; the rest is the simulator's alone.
+        battery_v: pace.battery_v,
+        simulated,
+        hold_s: c.hold.iter().map(|h| [h.start_s, h.end_s]).collect(),
+        // The settling band the metrics use, so that `plot` draws the same band.
+        band: match analysis {
+            Analysis::Position { spec, .. } => Some(spec.band),
+            _ => None,
+        },
+        // The model the prediction came from, so that `plot` can draw it again.
+        model: match analysis {
+            Analysis::Validate { model, .. } => Some(ModelRecord {
+                num: &model.num,
+                den: &model.den,
+                ts_s: model.ts,
+                units: "rad/V",
+            }),
+            _ => None,
+        },
+    };
+    merge(&mut sidecar.params, &json!(run_params));
+    sidecar
 }
 
 /// `--figure`: the run's figure, drawn from the samples kept for it, written to `path`.
