@@ -1,0 +1,766 @@
+//! Tests that kill the mutants `cargo mutants` found surviving in the files of
+//! docs/mutants-2.md (datalog, the simulator, the experiments). Grouped by the source file
+//! the mutants are in; each test says which mutant(s) it kills, and where its expected
+//! numbers come from (a closed form, the control reference, a hand computation), never
+//! from the program's own output.
+
+// ---------------------------------------------------------------------------------------
+// src/datalog.rs
+// Expected values come from the format the module documents (the header is `COLUMNS`
+// joined by commas, numbers in Rust's shortest round-trip form, an empty cell for `None`,
+// `hold` as 0/1), the limits in `datalog::limits` (inclusive bounds), and byte counts
+// worked out by hand in the comments.
+// ---------------------------------------------------------------------------------------
+
+mod datalog {
+    use std::cell::RefCell;
+    use std::fs;
+    use std::io::{self, Write};
+    use std::path::Path;
+    use std::rc::Rc;
+
+    use nxtscope::backend::Port;
+    use nxtscope::datalog::{
+        COLUMNS, DatalogError, DatalogWriter, ReadWarning, Sample, Sidecar, check_free,
+        compact_utc_now, create_timestamped, read_log, read_log_from, read_log_from_checked,
+        read_regular_file, read_sidecar, write_sidecar,
+    };
+
+    /// The header line: the 14 names (3+4+12+12+9+9+7+14+9+2+2+2+4+5 = 94 characters)
+    /// and 13 commas, then the line break: 108 bytes.
+    const HEADER_LEN: usize = 108;
+
+    /// A row whose bytes are known: `1.5,A,,,2,3,4,5,8,,,,0,` and a line break — 23
+    /// characters + 1 = 24 bytes (14 fields, the last one, `event`, empty).
+    const ROW: &str = "1.5,A,,,2,3,4,5,8,,,,0,\n";
+
+    fn simple() -> Sample {
+        Sample {
+            t_s: 1.5,
+            port: Port::A,
+            setpoint_deg: None,
+            setpoint_dps: None,
+            angle_deg: 2.0,
+            speed_dps: 3.0,
+            pwm_pct: 4.0,
+            actual_pwm_pct: 5.0,
+            battery_v: 8.0,
+            kp: None,
+            ki: None,
+            kd: None,
+            hold: false,
+            event: String::new(),
+        }
+    }
+
+    /// A writer whose bytes can be looked at while the datalog writer holds it, which
+    /// takes at most `capacity` bytes in all and at most `per_call` bytes a call, fails
+    /// (or returns `Ok(0)` when `zero`) once full, and fails once with `Interrupted` on
+    /// the first call when `interrupt`.
+    #[derive(Clone)]
+    struct Sink {
+        bytes: Rc<RefCell<Vec<u8>>>,
+        capacity: usize,
+        per_call: usize,
+        zero: bool,
+        interrupt: Rc<RefCell<bool>>,
+    }
+
+    impl Sink {
+        fn new(capacity: usize) -> Sink {
+            Sink {
+                bytes: Rc::new(RefCell::new(Vec::new())),
+                capacity,
+                per_call: usize::MAX,
+                zero: false,
+                interrupt: Rc::new(RefCell::new(false)),
+            }
+        }
+        fn len(&self) -> usize {
+            self.bytes.borrow().len()
+        }
+        fn text(&self) -> String {
+            String::from_utf8(self.bytes.borrow().clone()).unwrap()
+        }
+    }
+
+    impl Write for Sink {
+        fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
+            if std::mem::take(&mut *self.interrupt.borrow_mut()) {
+                return Err(io::Error::from(io::ErrorKind::Interrupted));
+            }
+            let room = self.capacity - self.len();
+            if room == 0 && !buf.is_empty() {
+                return if self.zero {
+                    Ok(0)
+                } else {
+                    Err(io::Error::other("disk full"))
+                };
+            }
+            let n = buf.len().min(room).min(self.per_call);
+            self.bytes.borrow_mut().extend_from_slice(&buf[..n]);
+            Ok(n)
+        }
+        fn flush(&mut self) -> io::Result<()> {
+            Ok(())
+        }
+    }
+
+    fn header() -> String {
+        COLUMNS.join(",")
+    }
+
+    fn read(text: &str) -> Result<Vec<Sample>, DatalogError> {
+        read_log_from(text.as_bytes(), Path::new("m.csv"))
+    }
+
+    /// A standard-header file whose one row has `value` in column `col`.
+    fn one_row_with(col: usize, value: &str) -> String {
+        let mut cells: Vec<String> = "1.5,A,,,2,3,4,5,8,,,,0,"
+            .split(',')
+            .map(str::to_string)
+            .collect();
+        cells[col] = value.to_string();
+        format!("{}\n{}\n", header(), cells.join(","))
+    }
+
+    fn with(col: &str, v: f64) -> Sample {
+        let mut s = simple();
+        match col {
+            "t_s" => s.t_s = v,
+            "setpoint_deg" => s.setpoint_deg = Some(v),
+            "setpoint_dps" => s.setpoint_dps = Some(v),
+            "angle_deg" => s.angle_deg = v,
+            "speed_dps" => s.speed_dps = v,
+            "pwm_pct" => s.pwm_pct = v,
+            "actual_pwm_pct" => s.actual_pwm_pct = v,
+            "battery_v" => s.battery_v = v,
+            "kp" => s.kp = Some(v),
+            "ki" => s.ki = Some(v),
+            "kd" => s.kd = Some(v),
+            _ => unreachable!(),
+        }
+        s
+    }
+
+    /// The limits of `datalog::limits`, each inclusive, with the value just beyond.
+    const LIMITS: [(&str, f64, f64); 14] = [
+        ("t_s", 1e9, 1.000001e9),
+        ("t_s", -1e9, -1.000001e9),
+        ("setpoint_deg", 1e9, 1.000001e9),
+        ("angle_deg", -1e9, -1.000001e9),
+        ("setpoint_dps", 1e6, 1.000001e6),
+        ("speed_dps", -1e6, -1.000001e6),
+        ("pwm_pct", 100.0, 100.5),
+        ("actual_pwm_pct", -100.0, -100.5),
+        ("battery_v", 1000.0, 1000.5),
+        ("battery_v", 0.0, -0.5),
+        ("kp", 1e6, 1.000001e6),
+        ("ki", -1e6, -1.000001e6),
+        ("kd", 1e6, 1.000001e6),
+        ("kd", -1e6, -1.000001e6),
+    ];
+
+    /// Kills the mutants of `out_of_range` (`None`, `Some("")`, `Some("xyzzy")`, every
+    /// deleted arm, `<=` → `>`, the deleted `!`): each limit of `datalog::limits` is
+    /// inclusive for the writer and the reader, and one step beyond it is refused, named.
+    #[test]
+    fn every_limit_is_inclusive_and_one_step_beyond_is_refused() {
+        for (col, at, beyond) in LIMITS {
+            let idx = COLUMNS.iter().position(|c| *c == col).unwrap();
+            let mut w = DatalogWriter::new(Vec::new(), "w.csv").unwrap();
+            w.write(&with(col, at))
+                .unwrap_or_else(|e| panic!("{col} = {at}: {e}"));
+            let e = w.write(&with(col, beyond)).unwrap_err();
+            match e {
+                DatalogError::OutOfRange { column, limit, .. } => {
+                    assert_eq!(column, col);
+                    assert!(!limit.is_empty() && limit != "xyzzy", "{limit}");
+                }
+                other => panic!("{col} = {beyond}: {other}"),
+            }
+            let ok = read(&one_row_with(idx, &format!("{at}"))).unwrap();
+            assert_eq!(ok.len(), 1, "{col} = {at}");
+            match read(&one_row_with(idx, &format!("{beyond}"))).unwrap_err() {
+                DatalogError::OutOfRange { column, line, .. } => {
+                    assert_eq!((column, line), (col, 2));
+                }
+                other => panic!("{col} = {beyond}: {other}"),
+            }
+        }
+    }
+
+    /// Kills `replace > with >=` and `- with +`, `- with /` in `is_setpoint_step`: the
+    /// set-point must be *more* than 1° from the angle. sp 11 vs angle 10: exactly 1°, not
+    /// a step; sp 5 vs 4.5: 0.5° (the mutants' 9.5 and 1.11 would be steps); sp −10 vs
+    /// 10: 20° away, a step (the `+` mutant's 0 is not).
+    #[test]
+    fn a_step_is_more_than_one_degree_away() {
+        let step = |sp: f64, angle: f64| {
+            let mut s = simple();
+            s.event = "step".into();
+            s.setpoint_deg = Some(sp);
+            s.angle_deg = angle;
+            s.is_setpoint_step()
+        };
+        assert!(!step(11.0, 10.0));
+        assert!(!step(5.0, 4.5));
+        assert!(step(-10.0, 10.0));
+        assert!(step(11.5, 10.0));
+    }
+
+    /// Kills `LineAt::fmt -> Ok(())` and `delete !` in `csv_err`: invalid UTF-8 in row 2
+    /// is a CSV error (not an I/O error) whose message names line 2.
+    #[test]
+    fn invalid_utf8_is_a_csv_error_naming_its_line() {
+        let mut bytes = format!("{}\n", header()).into_bytes();
+        bytes.extend_from_slice(b"1.5,A,,,2,3,4,5,8,,,,0,\xff\xfe\n");
+        let e = read_log_from(&bytes[..], Path::new("u.csv")).unwrap_err();
+        let msg = e.to_string();
+        assert!(matches!(e, DatalogError::Csv { .. }), "{msg}");
+        assert!(msg.starts_with("u.csv: line 2: "), "{msg}");
+    }
+
+    /// Kills `quote_list -> String::new()` / `"xyzzy"`: the missing columns are listed
+    /// quoted, comma-separated, in `COLUMNS`' order.
+    #[test]
+    fn missing_columns_are_quoted_in_order() {
+        let text = format!("{}\n", COLUMNS[..9].join(","));
+        let msg = read(&text).unwrap_err().to_string();
+        assert!(msg.ends_with("'kp', 'ki', 'kd', 'hold', 'event'"), "{msg}");
+    }
+
+    /// Kills the mutants of `check_free` (`Ok(())`, the symlink guard `true`/`false`, the
+    /// `NotFound` guard `true`/`false`, `==` → `!=`): nothing there is free; a file is
+    /// `Exists`; a dangling link is `Symlink`; a path under a file (ENOTDIR) is an I/O
+    /// error.
+    #[test]
+    fn check_free_tells_what_is_in_the_way() {
+        let dir = tempfile::tempdir().unwrap();
+        let free = dir.path().join("free.csv");
+        check_free(&free).unwrap();
+        let file = dir.path().join("file.csv");
+        fs::write(&file, "x").unwrap();
+        assert!(matches!(
+            check_free(&file),
+            Err(DatalogError::Exists { .. })
+        ));
+        let link = dir.path().join("link.csv");
+        std::os::unix::fs::symlink(dir.path().join("nowhere"), &link).unwrap();
+        assert!(matches!(
+            check_free(&link),
+            Err(DatalogError::Symlink { .. })
+        ));
+        assert!(matches!(
+            check_free(&file.join("under")),
+            Err(DatalogError::Io { .. })
+        ));
+        // The writer refuses the same way.
+        assert!(matches!(
+            DatalogWriter::create(&link),
+            Err(DatalogError::Symlink { .. })
+        ));
+    }
+
+    /// Kills `delete !` in `create_new_file`: missing parent folders are made.
+    #[test]
+    fn create_makes_the_parent_folders() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("a/b/c.csv");
+        let w = DatalogWriter::create(&path).unwrap();
+        drop(w);
+        assert_eq!(
+            fs::read_to_string(&path).unwrap(),
+            format!("{}\n", header())
+        );
+    }
+
+    /// Kills the mutants of `PENDING_LIMIT` (`8 * 1024` → `8 + 1024`, `8 / 1024`) and of
+    /// the flush condition (`>= PENDING_LIMIT` → `<`, the `||` → `&&`, `elapsed() >=` →
+    /// `<`): without `flush_every_row`, rows of 24 bytes stay buffered until 8192 bytes
+    /// are: 8192 / 24 = 341.3, so after 341 rows (8184 bytes) the sink holds the header
+    /// alone, and the 342nd (8208 bytes) hands them all over. (Well under the second the
+    /// time flush waits.)
+    #[test]
+    fn rows_are_buffered_until_8_kib() {
+        let sink = Sink::new(usize::MAX);
+        let mut w = DatalogWriter::new(sink.clone(), "b.csv").unwrap();
+        assert!(!w.flush_every_row());
+        assert_eq!(sink.len(), HEADER_LEN);
+        for _ in 0..341 {
+            w.write(&simple()).unwrap();
+        }
+        assert_eq!(sink.len(), HEADER_LEN);
+        w.write(&simple()).unwrap();
+        assert_eq!(sink.len(), HEADER_LEN + 342 * 24);
+        assert_eq!(w.rows(), 342);
+    }
+
+    /// Kills `set_flush_every_row -> ()`, `flush_every_row -> false/true`, and the
+    /// `flush_every_row ||` → `&&`: with it on, each row reaches the sink at once.
+    #[test]
+    fn flush_every_row_hands_each_row_over() {
+        let sink = Sink::new(usize::MAX);
+        let mut w = DatalogWriter::new(sink.clone(), "e.csv").unwrap();
+        w.set_flush_every_row(true);
+        assert!(w.flush_every_row());
+        w.write(&simple()).unwrap();
+        assert_eq!(sink.len(), HEADER_LEN + 24);
+        assert_eq!(&sink.text()[HEADER_LEN..], ROW);
+        w.set_flush_every_row(false);
+        assert!(!w.flush_every_row());
+    }
+
+    /// Kills `elapsed() >= FLUSH_INTERVAL` → `<` from the other side: a row written more
+    /// than a second after the last flush is handed over with the rows before it.
+    #[test]
+    fn a_second_later_the_rows_are_handed_over() {
+        let sink = Sink::new(usize::MAX);
+        let mut w = DatalogWriter::new(sink.clone(), "s.csv").unwrap();
+        w.write(&simple()).unwrap();
+        assert_eq!(sink.len(), HEADER_LEN);
+        std::thread::sleep(std::time::Duration::from_millis(1100));
+        w.write(&simple()).unwrap();
+        assert_eq!(sink.len(), HEADER_LEN + 2 * 24);
+    }
+
+    /// Kills `<impl Debug for DatalogWriter>::fmt -> Ok(())`.
+    #[test]
+    fn the_writer_debugs_with_its_path() {
+        let w = DatalogWriter::new(Vec::new(), "dbg.csv").unwrap();
+        let text = format!("{w:?}");
+        assert!(
+            text.contains("DatalogWriter") && text.contains("dbg.csv"),
+            "{text}"
+        );
+    }
+
+    /// Kills `+ 2` → `- 2` / `* 2` in `write`'s line: the refused row's line is the
+    /// header's 1 + the rows before + 1, i.e. 3 after one row.
+    #[test]
+    fn a_refused_row_names_its_line() {
+        let mut w = DatalogWriter::new(Vec::new(), "l.csv").unwrap();
+        w.write(&simple()).unwrap();
+        match w.write(&with("speed_dps", f64::NAN)).unwrap_err() {
+            DatalogError::NonFinite { line, column, .. } => {
+                assert_eq!((line, column), (3, "speed_dps"))
+            }
+            other => panic!("{other}"),
+        }
+        assert_eq!(w.rows(), 1);
+    }
+
+    /// Kills `== with !=` in `text_field`: a quote inside a quoted cell is doubled (RFC
+    /// 4180): `say "hi", ok` is written `"say ""hi"", ok"`.
+    #[test]
+    fn quotes_in_an_event_are_doubled() {
+        let mut s = simple();
+        s.event = "say \"hi\", ok".into();
+        let mut w = DatalogWriter::new(Vec::new(), "q.csv").unwrap();
+        w.write(&s).unwrap();
+        let text = String::from_utf8(w.finish().unwrap()).unwrap();
+        assert!(
+            text.ends_with("1.5,A,,,2,3,4,5,8,,,,0,\"say \"\"hi\"\", ok\"\n"),
+            "{text}"
+        );
+    }
+
+    /// Kills the `Interrupted` guard (`false`: an error; `true`/`!=`: every error is
+    /// retried, an endless loop) and `done += n` → `-=`/`*=`: a writer that is
+    /// interrupted once and then takes 7 bytes a call still gets every byte, in order.
+    #[test]
+    fn interrupted_and_short_writes_are_resumed() {
+        let mut sink = Sink::new(usize::MAX);
+        sink.per_call = 7;
+        *sink.interrupt.borrow_mut() = true;
+        let mut w = DatalogWriter::new(sink.clone(), "i.csv").unwrap();
+        w.set_flush_every_row(true);
+        w.write(&simple()).unwrap();
+        w.write(&simple()).unwrap();
+        assert_eq!(sink.text(), format!("{}\n{ROW}{ROW}", header()));
+    }
+
+    /// Kills `rows_written += whole` (after a success) → `-=`/`*=`, `partition_point(end
+    /// <= done)` → `>`, and the `Kept` display: one row is flushed whole; the next fails
+    /// after 5 of its 24 bytes. The file holds 1 whole row (line 2), line 3 was not
+    /// written, and a writer that is not a file cannot be cut back.
+    #[test]
+    fn a_row_cut_by_a_full_disk_names_its_line() {
+        let sink = Sink::new(HEADER_LEN + 24 + 5);
+        let mut w = DatalogWriter::new(sink.clone(), "f.csv").unwrap();
+        w.set_flush_every_row(true);
+        w.write(&simple()).unwrap();
+        let e = w.write(&simple()).unwrap_err();
+        let msg = e.to_string();
+        match e {
+            DatalogError::WriteRow {
+                line,
+                kept_rows,
+                cut_failed,
+                ..
+            } => {
+                assert_eq!((line, kept_rows), (3, 1));
+                assert!(cut_failed.is_some());
+            }
+            other => panic!("{other}"),
+        }
+        assert!(
+            msg.contains("could not be cut back to its 1 whole rows"),
+            "{msg}"
+        );
+        assert_eq!(w.rows(), 1);
+    }
+
+    /// Kills `whole == 0` → `!=`, `row_ends[whole - 1]` → `+ 1` (out of bounds), and
+    /// `done > whole_bytes` → `>=`: two buffered rows, the sink full after the first
+    /// exactly: 1 whole row kept, line 3 not written, and nothing to cut.
+    #[test]
+    fn a_disk_full_at_a_row_boundary_keeps_the_rows_whole() {
+        let sink = Sink::new(HEADER_LEN + 24);
+        let mut w = DatalogWriter::new(sink.clone(), "g.csv").unwrap();
+        w.write(&simple()).unwrap();
+        w.write(&simple()).unwrap();
+        let e = w.flush().unwrap_err();
+        let msg = e.to_string();
+        match e {
+            DatalogError::WriteRow {
+                line,
+                kept_rows,
+                cut_failed,
+                ..
+            } => assert_eq!((line, kept_rows, cut_failed), (3, 1, None)),
+            other => panic!("{other}"),
+        }
+        assert!(msg.ends_with("the file keeps its 1 whole rows"), "{msg}");
+        assert_eq!(w.rows(), 1);
+    }
+
+    /// Kills `+` → `-`/`*` in the failed line (`rows_written + whole + 2`),
+    /// `row_ends[whole - 1]` → `whole / 1`, `rows_written += whole` (after a failure) →
+    /// `-=`/`*=`: three buffered rows, the sink full 5 bytes into the third: rows 1 and 2
+    /// (lines 2, 3) are whole, line 4 is not, and the cut is needed.
+    #[test]
+    fn a_disk_full_inside_a_buffered_row() {
+        let sink = Sink::new(HEADER_LEN + 2 * 24 + 5);
+        let mut w = DatalogWriter::new(sink.clone(), "h.csv").unwrap();
+        for _ in 0..3 {
+            w.write(&simple()).unwrap();
+        }
+        match w.flush().unwrap_err() {
+            DatalogError::WriteRow {
+                line,
+                kept_rows,
+                cut_failed,
+                ..
+            } => {
+                assert_eq!((line, kept_rows), (4, 2));
+                assert!(cut_failed.is_some());
+            }
+            other => panic!("{other}"),
+        }
+        assert_eq!(w.rows(), 2);
+    }
+
+    /// A writer that takes nothing (`Ok(0)`) is a `WriteZero` failure, not an endless
+    /// loop; a header that cannot be written is line 1 with no row kept.
+    #[test]
+    fn a_writer_that_takes_nothing_fails_the_header() {
+        let mut sink = Sink::new(10);
+        sink.zero = true;
+        match DatalogWriter::new(sink, "z.csv").unwrap_err() {
+            DatalogError::WriteRow {
+                line, kept_rows, ..
+            } => assert_eq!((line, kept_rows), (1, 0)),
+            other => panic!("{other}"),
+        }
+    }
+
+    /// Kills `Drop::drop -> ()` and `delete !` in it: a writer dropped without `finish`
+    /// hands its rows over; and kills `&&` → `||`: one dropped while unwinding does not.
+    #[test]
+    fn dropping_writes_the_rows_unless_panicking() {
+        let sink = Sink::new(usize::MAX);
+        {
+            let mut w = DatalogWriter::new(sink.clone(), "d.csv").unwrap();
+            w.write(&simple()).unwrap();
+        }
+        assert_eq!(sink.len(), HEADER_LEN + 24);
+
+        let sink = Sink::new(usize::MAX);
+        let s2 = sink.clone();
+        let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(move || {
+            let mut w = DatalogWriter::new(s2, "p.csv").unwrap();
+            w.write(&simple()).unwrap();
+            panic!("on purpose");
+        }));
+        assert!(r.is_err());
+        assert_eq!(sink.len(), HEADER_LEN);
+    }
+
+    /// Kills the mutants of `compact_utc_now` (`String::new()`, `"xyzzy"`, `&&` → `||`,
+    /// either `!=` → `==`), `sanitize_experiment` and `n == 1` in `create_timestamped`:
+    /// the name is `YYYYMMDDTHHMMSSZ` (16 characters, `T` at 8, `Z` at 15, digits
+    /// elsewhere), `_`, the experiment with anything but `[A-Za-z0-9._-]` as `_` and no
+    /// leading dots, `.csv`; the second of the same second gets `_2`.
+    #[test]
+    fn timestamped_names() {
+        let now = compact_utc_now();
+        assert_eq!(now.len(), 16, "{now}");
+        for (i, c) in now.chars().enumerate() {
+            match i {
+                8 => assert_eq!(c, 'T'),
+                15 => assert_eq!(c, 'Z'),
+                _ => assert!(c.is_ascii_digit(), "{now}"),
+            }
+        }
+        let dir = tempfile::tempdir().unwrap();
+        let name = |p: &Path| p.file_name().unwrap().to_string_lossy().into_owned();
+        let (p1, _w1) = create_timestamped(dir.path(), " ..a b/c.d-e_fé ").unwrap();
+        let n1 = name(&p1);
+        assert_eq!(n1.len(), 16 + 1 + "a_b_c.d-e_f_".len() + 4, "{n1}");
+        assert!(n1.ends_with("_a_b_c.d-e_f_.csv"), "{n1}");
+        let (p2, _w2) = create_timestamped(dir.path(), "").unwrap();
+        let (p3, _w3) = create_timestamped(dir.path(), "").unwrap();
+        let (n2, n3) = (name(&p2), name(&p3));
+        assert!(n2.ends_with("_run.csv"), "{n2}");
+        // Within the same second, the second file is `_2` (else a new second: `.csv`).
+        assert!(
+            n3 == n2.replace(".csv", "_2.csv") || n3.ends_with("Z_run.csv"),
+            "{n2} {n3}"
+        );
+        assert_ne!(n2, n3);
+    }
+
+    /// Kills the `AlreadyExists` guard of `temp_beside` (`false`, `==` → `!=`): a
+    /// temporary name taken (`.<name>.tmp<pid>_0`) is skipped, the sidecar written.
+    #[test]
+    fn a_taken_temporary_name_is_skipped() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("x.json");
+        let taken = dir
+            .path()
+            .join(format!(".x.json.tmp{}_0", std::process::id()));
+        fs::write(&taken, "in the way").unwrap();
+        let s = Sidecar::new("step", "sim", 10.0, false);
+        write_sidecar(&path, &s).unwrap();
+        assert_eq!(read_sidecar(&path).unwrap(), s);
+        assert_eq!(fs::read_to_string(&taken).unwrap(), "in the way");
+    }
+
+    /// Kills the mutants of `file_kind` (`""`, `"xyzzy"`, `||` → `&&`) and `delete !` in
+    /// `open_regular`: a folder, a FIFO, a character device and a socket are each named.
+    #[test]
+    fn what_is_not_a_file_is_named() {
+        let dir = tempfile::tempdir().unwrap();
+        let kind = |p: &Path| match read_log(p).unwrap_err() {
+            DatalogError::NotRegular { kind, .. } => kind,
+            other => panic!("{other}"),
+        };
+        assert_eq!(kind(dir.path()), "a folder");
+        assert_eq!(kind(Path::new("/dev/null")), "a device");
+        let fifo = dir.path().join("f");
+        let st = std::process::Command::new("mkfifo")
+            .arg(&fifo)
+            .status()
+            .unwrap();
+        assert!(st.success());
+        assert_eq!(kind(&fifo), "a FIFO");
+        let sock = dir.path().join("s");
+        let _l = std::os::unix::net::UnixListener::bind(&sock).unwrap();
+        assert_eq!(kind(&sock), "a socket");
+    }
+
+    /// Kills the size checks (`> cap` → `==`, `<`, `>=` in `open_regular` and
+    /// `read_capped`, `take(cap + 1)` → `cap - 1`) and `read_regular_file ->
+    /// Ok(vec![..])`: a 10-byte file reads whole under a cap of 10; under a cap of 9 it
+    /// is too large, its size (10, from the metadata) named.
+    #[test]
+    fn a_file_of_exactly_the_cap_is_read() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("ten");
+        fs::write(&p, b"0123456789").unwrap();
+        assert_eq!(
+            read_regular_file(&p, 10, "t", "10 B").unwrap(),
+            b"0123456789"
+        );
+        assert_eq!(
+            read_regular_file(&p, 11, "t", "11 B").unwrap(),
+            b"0123456789"
+        );
+        match read_regular_file(&p, 9, "thing", "9 B").unwrap_err() {
+            DatalogError::TooLarge {
+                size, what, cap, ..
+            } => assert_eq!((size, what, cap), (10, "thing", "9 B")),
+            other => panic!("{other}"),
+        }
+        match read_regular_file(&p, 3, "thing", "3 B").unwrap_err() {
+            DatalogError::TooLarge { size, .. } => assert_eq!(size, 10),
+            other => panic!("{other}"),
+        }
+    }
+
+    /// Kills the format checks of `read_sidecar` (`> 1` → `>=`, `==`, `<`): format 2 is
+    /// newer; `nxtscope-datalog/01` (1, written oddly) and `/0` are not newer, only
+    /// unsupported.
+    #[test]
+    fn sidecar_formats() {
+        let dir = tempfile::tempdir().unwrap();
+        let s = Sidecar::new("step", "sim", 10.0, false);
+        let mut v = serde_json::to_value(&s).unwrap();
+        for (i, (format, newer)) in [
+            ("nxtscope-datalog/2", Some(2)),
+            ("nxtscope-datalog/17", Some(17)),
+            ("nxtscope-datalog/01", None),
+            ("nxtscope-datalog/0", None),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            v["format"] = serde_json::Value::from(format);
+            let p = dir.path().join(format!("{i}.json"));
+            fs::write(&p, serde_json::to_vec(&v).unwrap()).unwrap();
+            match (read_sidecar(&p).unwrap_err(), newer) {
+                (DatalogError::SidecarNewer { format: f, .. }, Some(n)) => assert_eq!(f, n),
+                (DatalogError::SidecarFormat { found, .. }, None) => assert_eq!(found, format),
+                (other, _) => panic!("{format}: {other}"),
+            }
+        }
+    }
+
+    /// Kills `n > 0` → `<` in `LastByte::read` and `buf[n - 1]` → `n + 1`, `n / 1`, and
+    /// `!more && !ends_with_newline` → `||`: a bad last row that *does* end with a line
+    /// break is an error, not a cut row.
+    #[test]
+    fn a_bad_last_row_ending_with_a_line_break_is_an_error() {
+        let text = format!("{}\n{ROW}1.6,A,,,x,3,4,5,8,,,,0,\n", header());
+        let r = read_log_from_checked(text.as_bytes(), Path::new("m.csv"));
+        assert!(
+            matches!(r, Err(DatalogError::BadNumber { line: 3, .. })),
+            "{r:?}"
+        );
+    }
+
+    /// Kills the first `delete !` in the cut test (`more && ...`): a bad row in the middle
+    /// of a file that does not end with a line break is an error.
+    #[test]
+    fn a_bad_middle_row_is_an_error_whatever_the_end() {
+        let text = format!("{}\n1.4,A,,,x,3,4,5,8,,,,0,\n{}", header(), ROW.trim_end());
+        let r = read_log_from_checked(text.as_bytes(), Path::new("m.csv"));
+        assert!(
+            matches!(r, Err(DatalogError::BadNumber { line: 2, .. })),
+            "{r:?}"
+        );
+    }
+
+    /// Kills `delete !` in `cut && !time_error`: a cut-looking last row whose time goes
+    /// back is an error (time is checked whatever the end).
+    #[test]
+    fn a_last_row_going_back_in_time_is_an_error() {
+        let text = format!("{}\n{ROW}1.4,A,,,2,3,4,5,8,,,,0,", header());
+        let r = read_log_from_checked(text.as_bytes(), Path::new("m.csv"));
+        assert!(
+            matches!(r, Err(DatalogError::TimeBack { line: 3, .. })),
+            "{r:?}"
+        );
+    }
+
+    /// Kills `cut_reason -> String::new()` / `"xyzzy"`: each kind of cut last row says
+    /// what is wrong with it in the words the reader documents.
+    #[test]
+    fn cut_rows_say_why() {
+        let cases = [
+            ("1.6,A,,,2", "5 of 14 fields"),
+            ("1.6,A,,,,3,4,5,8,,,,0,", "column 'angle_deg' is empty"),
+            ("1.6,A,,,zz,3,4,5,8,,,,0,", "column 'angle_deg' holds 'zz'"),
+            ("1.6,A,,,2,3,4,5,8,,,,7,", "column 'hold' holds '7'"),
+            ("1.6,D,,,2,3,4,5,8,,,,0,", "column 'port' holds 'D'"),
+            ("1.6,A,,,2,3,150,5,8,,,,0,", "column 'pwm_pct' holds 150"),
+        ];
+        for (last, why) in cases {
+            let text = format!("{}\n{ROW}{last}", header());
+            let r = read_log_from_checked(text.as_bytes(), Path::new("m.csv")).unwrap();
+            assert_eq!(r.samples.len(), 1);
+            match &r.warnings[..] {
+                [ReadWarning::CutLastRow { line, why: w, .. }] => {
+                    assert_eq!((*line, w.as_str()), (3, why))
+                }
+                other => panic!("{last}: {other:?}"),
+            }
+        }
+    }
+
+    /// Kills the `Empty` test's mutants (`||` → `&&`, `&&` → `||`, `== 1` → `!= 1`): a
+    /// header of blanks or a byte-order mark only is an empty file; a header of one real
+    /// column is a header missing the others.
+    #[test]
+    fn blank_headers_are_empty_files_and_one_column_is_not() {
+        for text in [" \n", "\u{feff}\n", "\u{feff} \n1\n"] {
+            assert!(
+                matches!(read(text), Err(DatalogError::Empty { .. })),
+                "{text:?}"
+            );
+        }
+        match read("t_s\n1\n") {
+            Err(DatalogError::MissingColumns { missing, .. }) => assert_eq!(missing.len(), 13),
+            other => panic!("{other:?}"),
+        }
+    }
+
+    /// Kills the time checks of `decode_row` (`t < previous` → `<=`, `==`, `>`; `t -
+    /// previous > 86400` → `>=`, `==`, `+`, `/`): equal times pass, increasing times pass,
+    /// exactly a day passes, a day and a second does not (86411 − 10 = 86401; the `/`
+    /// mutant's 8641.1 would pass), 50000 after 50000 passes (the `+` mutant's 100000
+    /// would not).
+    #[test]
+    fn time_may_stand_still_or_jump_a_day_but_no_more() {
+        let rows = |ts: &[&str]| {
+            let mut text = format!("{}\n", header());
+            for t in ts {
+                text.push_str(&format!("{t},A,,,2,3,4,5,8,,,,0,\n"));
+            }
+            read(&text)
+        };
+        assert_eq!(rows(&["1", "1", "2"]).unwrap().len(), 3);
+        assert_eq!(rows(&["50000", "50000"]).unwrap().len(), 2);
+        assert_eq!(rows(&["10", "86410"]).unwrap().len(), 2);
+        assert!(matches!(
+            rows(&["10", "86411"]),
+            Err(DatalogError::TimeJump { line: 3, .. })
+        ));
+        assert!(matches!(
+            rows(&["2", "1"]),
+            Err(DatalogError::TimeBack { line: 3, .. })
+        ));
+    }
+
+    /// Kills the `is_finite` guard → `true` in `Row::opt_number`: `inf` and `NaN` parse
+    /// as floats but are not numbers (`BadNumber`, not `OutOfRange`).
+    #[test]
+    fn inf_and_nan_are_not_numbers() {
+        for (col, text) in [(9, "inf"), (10, "NaN"), (0, "-inf")] {
+            match read(&one_row_with(col, text)) {
+                Err(DatalogError::BadNumber { column, .. }) => assert_eq!(column, COLUMNS[col]),
+                other => panic!("{text}: {other:?}"),
+            }
+        }
+    }
+
+    /// Kills the mutants of `Row::flag` (`Ok(true)`, `Ok(false)`, `||` → `&&`, `==` →
+    /// `!=`) and `Row::port -> Ok(Default)`: `1`, `true`, `TRUE` hold; `0`, `false`,
+    /// `False` do not; port `C` is C.
+    #[test]
+    fn flags_and_ports() {
+        for (text, hold) in [
+            ("1", true),
+            ("true", true),
+            ("TRUE", true),
+            ("0", false),
+            ("false", false),
+            ("False", false),
+        ] {
+            let s = read(&one_row_with(12, text)).unwrap();
+            assert_eq!(s[0].hold, hold, "{text}");
+        }
+        assert_eq!(read(&one_row_with(1, "C")).unwrap()[0].port, Port::C);
+    }
+}
