@@ -262,6 +262,18 @@ mod datalog {
         ));
     }
 
+    /// Kills `== AlreadyExists` → `!=` in `create_new_file`: an open that fails for
+    /// another reason is that I/O error, not `Exists`. `x.csv/` (a trailing slash) is free
+    /// to `lstat` (ENOENT) but cannot be created as a file (Linux: EISDIR).
+    #[test]
+    fn another_open_error_is_an_io_error() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut p = dir.path().join("x.csv").into_os_string();
+        p.push("/");
+        let r = DatalogWriter::create(Path::new(&p));
+        assert!(matches!(r, Err(DatalogError::Io { .. })), "{r:?}");
+    }
+
     /// Kills `delete !` in `create_new_file`: missing parent folders are made.
     #[test]
     fn create_makes_the_parent_folders() {
@@ -437,13 +449,14 @@ mod datalog {
 
     /// Kills `+` → `-`/`*` in the failed line (`rows_written + whole + 2`),
     /// `row_ends[whole - 1]` → `whole / 1`, `rows_written += whole` (after a failure) →
-    /// `-=`/`*=`: three buffered rows, the sink full 5 bytes into the third: rows 1 and 2
-    /// (lines 2, 3) are whole, line 4 is not, and the cut is needed.
+    /// `-=`/`*=`, and `bytes_written + whole_bytes` → `-` (108 − 5·24 = 108 − 120 would
+    /// underflow): six buffered rows, the sink full 5 bytes into the sixth: rows 1–5
+    /// (lines 2–6) are whole, line 7 is not, and the cut is needed.
     #[test]
     fn a_disk_full_inside_a_buffered_row() {
-        let sink = Sink::new(HEADER_LEN + 2 * 24 + 5);
+        let sink = Sink::new(HEADER_LEN + 5 * 24 + 5);
         let mut w = DatalogWriter::new(sink.clone(), "h.csv").unwrap();
-        for _ in 0..3 {
+        for _ in 0..6 {
             w.write(&simple()).unwrap();
         }
         match w.flush().unwrap_err() {
@@ -453,12 +466,12 @@ mod datalog {
                 cut_failed,
                 ..
             } => {
-                assert_eq!((line, kept_rows), (4, 2));
+                assert_eq!((line, kept_rows), (7, 5));
                 assert!(cut_failed.is_some());
             }
             other => panic!("{other}"),
         }
-        assert_eq!(w.rows(), 2);
+        assert_eq!(w.rows(), 5);
     }
 
     /// A writer that takes nothing (`Ok(0)`) is a `WriteZero` failure, not an endless
@@ -545,6 +558,20 @@ mod datalog {
         write_sidecar(&path, &s).unwrap();
         assert_eq!(read_sidecar(&path).unwrap(), s);
         assert_eq!(fs::read_to_string(&taken).unwrap(), "in the way");
+    }
+
+    /// Kills the `AlreadyExists` guard of `temp_beside` → `true` (every error retried, a
+    /// thousand times): a sidecar named with 250 characters is a valid name, but its
+    /// temporary name (`.` + 255 + `.tmp<pid>_0`) is longer than the 255 bytes a name may
+    /// have: the first error (ENAMETOOLONG) is the one reported.
+    #[test]
+    fn a_temporary_name_too_long_is_reported_at_once() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join(format!("{}.json", "s".repeat(245)));
+        let s = Sidecar::new("step", "sim", 10.0, false);
+        let msg = write_sidecar(&path, &s).unwrap_err().to_string();
+        assert!(!msg.contains("no free temporary name"), "{msg}");
+        assert!(!path.exists());
     }
 
     /// Kills the mutants of `file_kind` (`""`, `"xyzzy"`, `||` → `&&`) and `delete !` in
