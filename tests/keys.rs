@@ -27,6 +27,22 @@ impl Rig {
         self.key(KeyCode::Char(c))
     }
 
+    /// Type `text`, a key a character.
+    fn type_text(&mut self, text: &str) {
+        for c in text.chars() {
+            self.ch(c);
+        }
+    }
+
+    /// What the status line says now.
+    fn said(&self) -> String {
+        self.app
+            .message
+            .as_ref()
+            .map(|m| m.text.clone())
+            .unwrap_or_default()
+    }
+
     fn lines(&mut self) -> Vec<String> {
         let term = self.screen(120, 40);
         let buf = term.backend().buffer();
@@ -363,16 +379,9 @@ fn a_typed_gain_out_of_range_is_refused_naming_the_range_and_the_field_stays_ope
     let kp = r.app.gains.kp;
     // Enter on the Kp row opens the field; "-1" is refused, the range named.
     r.key(KeyCode::Enter);
-    for c in "-1".chars() {
-        r.key(KeyCode::Char(c));
-    }
+    r.type_text("-1");
     r.key(KeyCode::Enter);
-    let said = r
-        .app
-        .message
-        .as_ref()
-        .map(|m| m.text.clone())
-        .unwrap_or_default();
+    let said = r.said();
     assert!(
         said.contains("Kp -1: a negative gain drives the motor away from the set-point")
             && said.contains("Kp is 0 … 100 %/deg"),
@@ -388,36 +397,22 @@ fn a_typed_gain_out_of_range_is_refused_naming_the_range_and_the_field_stays_ope
     for _ in 0..2 {
         r.key(KeyCode::Backspace);
     }
-    for c in "1e9".chars() {
-        r.key(KeyCode::Char(c));
-    }
+    r.type_text("1e9");
     r.key(KeyCode::Enter);
-    let said = r
-        .app
-        .message
-        .as_ref()
-        .map(|m| m.text.clone())
-        .unwrap_or_default();
+    let said = r.said();
     assert!(
         said.contains("Kp 1000000000: Kp is 0 … 100 %/deg"),
         "{said}"
     );
     // A letter is said, not dropped silently.
     r.key(KeyCode::Char('x'));
-    let said = r
-        .app
-        .message
-        .as_ref()
-        .map(|m| m.text.clone())
-        .unwrap_or_default();
+    let said = r.said();
     assert!(said.contains("'x' is not part of a number"), "{said}");
     // A good value is taken and the message goes with the field.
     for _ in 0..3 {
         r.key(KeyCode::Backspace);
     }
-    for c in "2.5".chars() {
-        r.key(KeyCode::Char(c));
-    }
+    r.type_text("2.5");
     r.key(KeyCode::Enter);
     assert_eq!(r.app.gains.kp, 2.5);
     assert_eq!(r.app.editing, None);
@@ -478,9 +473,7 @@ fn mode_4_edits_its_own_spec_where_its_panel_shows_it() {
     // Row 4: the design's overshoot limit, typed.
     r.key(KeyCode::Up);
     r.key(KeyCode::Enter);
-    for c in "2.5".chars() {
-        r.key(KeyCode::Char(c));
-    }
+    r.type_text("2.5");
     r.key(KeyCode::Enter);
     assert_eq!(r.app.design_target.max_overshoot_pct, 2.5);
     assert_eq!(r.app.spec, spec2);
