@@ -835,3 +835,24 @@ fn a_tui_recordings_sidecar_is_as_complete_as_a_runs_and_its_time_starts_at_0() 
     assert_eq!(g[0].as_f64(), Some(1.0), "the TUI's starting Kp");
     assert_eq!(side.results["samples"].as_u64(), Some(rows.len() as u64));
 }
+
+#[test]
+fn snapshots_at_80x24_after_the_relay_and_without_colour() {
+    // 80×24 with mode 2's procedure finished (the tuning table compact, every rule's
+    // gains shown), and the same screens without colour (NO_COLOR), where the set-point
+    // is drawn in dots: the shapes are what the snapshots keep.
+    let mut r = Rig::new();
+    r.run(0.5).key(KeyCode::Char('r')).run(3.0);
+    assert!(r.app.ku_tu.is_some(), "the relay test converged");
+    insta::assert_snapshot!("relay_done_80x24", r.screen(80, 24).backend());
+    r.key(KeyCode::Char('s')).run(2.0);
+    r.app.theme = Theme::no_color();
+    insta::assert_snapshot!(
+        "no_color_step_after_relay_80x24",
+        r.screen(80, 24).backend()
+    );
+    insta::assert_snapshot!(
+        "no_color_step_after_relay_120x40",
+        r.screen(120, 40).backend()
+    );
+}

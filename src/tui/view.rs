@@ -1218,10 +1218,35 @@ fn draw_keys(app: &App, f: &mut Frame, area: Rect) {
         }
         LabMode::CrossCoupled => "s run  Esc abort  w record  p figure  1-5 mode  ? help  q quit",
     };
+    let keys = fit_keys(keys, usize::from(area.width.saturating_sub(1)));
     f.render_widget(
         Paragraph::new(Span::styled(format!(" {keys}"), th.style(th.border))),
         area,
     );
+}
+
+/// The key line in `width` columns: as written if it fits, else with its words
+/// shortened ("select" to "sel", …) and, if still too long, the double spaces closed, so
+/// that "q quit" stays in view at 80 columns.
+fn fit_keys(keys: &str, width: usize) -> String {
+    if keys.chars().count() <= width {
+        return keys.to_string();
+    }
+    let mut short = keys.to_string();
+    for (long, brief) in [
+        ("select", "sel"),
+        ("adjust", "adj"),
+        ("type/apply", "type"),
+        ("record", "rec"),
+        ("figure", "fig"),
+        ("abort", "abrt"),
+    ] {
+        short = short.replace(long, brief);
+    }
+    if short.chars().count() > width {
+        short = short.replace("  ", " ");
+    }
+    short
 }
 
 /// Every key, and the metric definitions.
