@@ -634,7 +634,15 @@ fn a_brick_error_closes_the_recording_and_the_screen_says_which_file_was_saved()
     assert!(head.contains("✗ no brick"), "{head}");
     let screen = format!("{:?}", term.backend());
     assert!(screen.contains("The recording is saved"), "{screen}");
-    assert!(screen.contains("R reconnect  q quit"), "{screen}");
+    // The key line: R first, the keys that wait for it gone, and why.
+    let keys = (screen.lines())
+        .find(|l| l.trim_start().starts_with("\" R reconnect"))
+        .unwrap_or_default();
+    assert!(keys.contains(" no brick "), "{keys}");
+    assert!(
+        keys.contains("q quit") && !keys.contains("w record"),
+        "{keys}"
+    );
     // w does not pretend: nothing starts, nothing is written.
     press(&mut app, 'w');
     assert_eq!(app.message.as_ref().unwrap().text, tui::app::NO_BRICK);

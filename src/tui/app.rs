@@ -7,8 +7,9 @@ use std::path::PathBuf;
 
 use crossterm::event::{KeyCode, KeyEvent, KeyModifiers};
 
+use super::keys::{self, Command, KeyState};
 use super::plot::TraceBuf;
-use super::replay::{Analysis, ReplayCmd, ReplayStatus, SEEK_STEP_S};
+use super::replay::{ReplayCmd, ReplayStatus};
 use super::theme::{Theme, ThemeSet};
 use crate::backend::Port;
 use crate::backend::link::LinkCheck;
@@ -35,6 +36,8 @@ pub enum Action {
     Figure,
     /// A replay's playback (only a replay produces these).
     Replay(ReplayCmd),
+    /// After a brick error: open a new session on the brick (`R`).
+    Reconnect,
     Quit,
 }
 
@@ -804,7 +807,17 @@ impl App {
         vec![Action::Lab(LabCommand::Setpoint(target))]
     }
 
-    /// A key press; returns what the session must do.
+    /// The state of the session that decides what a key does.
+    pub fn key_state(&self) -> KeyState {
+        KeyState {
+            mode: self.mode,
+            lost: self.lost.is_some(),
+            simulated: self.simulated,
+        }
+    }
+
+    /// A key press; returns what the session must do. What each key does is
+    /// [`keys`]'s table; this carries it out.
     pub fn on_key(&mut self, key: KeyEvent) -> Vec<Action> {
         let ctrl = key.modifiers.contains(KeyModifiers::CONTROL);
         if ctrl && matches!(key.code, KeyCode::Char('c')) {
@@ -812,161 +825,119 @@ impl App {
             return vec![Action::Quit];
         }
         if self.help {
-            // The help scrolls; any other key closes it.
-            let max = self.help_max_scroll.get();
-            let page = 10;
-            match key.code {
-                KeyCode::Up => self.help_scroll = self.help_scroll.saturating_sub(1),
-                KeyCode::Down => self.help_scroll = (self.help_scroll + 1).min(max),
-                KeyCode::PageUp => self.help_scroll = self.help_scroll.saturating_sub(page),
-                KeyCode::PageDown | KeyCode::Char(' ') => {
-                    self.help_scroll = (self.help_scroll + page).min(max)
-                }
-                KeyCode::Home => self.help_scroll = 0,
-                KeyCode::End => self.help_scroll = max,
-                _ => self.help = false,
-            }
+            self.help_key(key.code);
             return Vec::new();
         }
-        // Typing a value for the selected row.
-        if let Some(buf) = &mut self.editing {
-            match key.code {
-                KeyCode::Char(c) if c.is_ascii_digit() || c == '.' || c == '-' || c == 'e' => {
-                    buf.push(c);
-                }
-                KeyCode::Char(c) => {
-                    self.say(
-                        format!("'{c}' is not part of a number: digits, '.', '-' and 'e' are"),
-                        true,
-                    );
-                }
-                KeyCode::Backspace => {
-                    buf.pop();
-                }
-                KeyCode::Esc => {
-                    self.editing = None;
-                    self.message = None;
-                }
-                KeyCode::Enter => {
-                    let text = buf.trim().to_string();
-                    let checked = text
-                        .parse::<f64>()
-                        .map_err(|_| format!("'{text}' is not a number"))
-                        .and_then(|v| check_row(self.mode, self.selected, v).map(|()| v));
-                    return match checked {
-                        Ok(v) => {
-                            // The field is left: its message goes with it.
-                            self.editing = None;
-                            self.message = None;
-                            self.set_row(self.selected, v)
-                        }
-                        // The field stays open, its text kept, for a correction.
-                        Err(why) => {
-                            self.say(format!("{why} (Esc leaves the field)"), true);
-                            Vec::new()
-                        }
-                    };
-                }
-                _ => {}
-            }
+        if self.editing.is_some() {
+            return self.edit_key(key.code);
+        }
+        let table = keys::rows(self.replay.is_some());
+        let Some(command) = keys::command(table, &self.key_state(), key.code) else {
             return Vec::new();
-        }
-        if self.replay.is_some()
-            && let Some(actions) = self.replay_key(key)
-        {
-            return actions;
-        }
+        };
         let shift = key.modifiers.contains(KeyModifiers::SHIFT);
-        match key.code {
-            KeyCode::Char('q') => {
-                self.quit = true;
-                vec![Action::Quit]
+        match self.display_command(command) {
+            Some(actions) => actions,
+            None => self.lab_command(command, key.code, shift),
+        }
+    }
+
+    /// `? help` open: the help scrolls; any other key closes it.
+    fn help_key(&mut self, code: KeyCode) {
+        let max = self.help_max_scroll.get();
+        let page = 10;
+        match code {
+            KeyCode::Up => self.help_scroll = self.help_scroll.saturating_sub(1),
+            KeyCode::Down => self.help_scroll = (self.help_scroll + 1).min(max),
+            KeyCode::PageUp => self.help_scroll = self.help_scroll.saturating_sub(page),
+            KeyCode::PageDown | KeyCode::Char(' ') => {
+                self.help_scroll = (self.help_scroll + page).min(max)
             }
-            KeyCode::Char('?') => {
-                self.help = true;
-                self.help_scroll = 0;
-                Vec::new()
+            KeyCode::Home => self.help_scroll = 0,
+            KeyCode::End => self.help_scroll = max,
+            _ => self.help = false,
+        }
+    }
+
+    /// Typing a value for the selected row.
+    fn edit_key(&mut self, code: KeyCode) -> Vec<Action> {
+        let Some(buf) = &mut self.editing else {
+            return Vec::new();
+        };
+        match code {
+            KeyCode::Char(c) if c.is_ascii_digit() || c == '.' || c == '-' || c == 'e' => {
+                buf.push(c);
             }
-            // Nothing to drive or record until R brings a brick back.
-            KeyCode::Char('w' | 's' | 'd' | 'r' | 'z') if self.lost.is_some() => {
-                self.say(NO_BRICK, true);
-                Vec::new()
+            KeyCode::Char(c) => {
+                self.say(
+                    format!("'{c}' is not part of a number: digits, '.', '-' and 'e' are"),
+                    true,
+                );
+            }
+            KeyCode::Backspace => {
+                buf.pop();
             }
             KeyCode::Esc => {
-                self.progress = Progress::None;
-                vec![Action::Lab(LabCommand::Abort)]
-            }
-            KeyCode::Char(c @ '1'..='5') => {
-                let Some(m) = LabMode::from_digit(c) else {
-                    return Vec::new();
-                };
-                let stepping = |m: LabMode| matches!(m, LabMode::Position | LabMode::Design);
-                // Leaving the position loop ends the latest step: its verdict is kept.
-                if stepping(self.mode) && !stepping(m) && self.step_closed.is_none() {
-                    self.step_closed = Some((self.now_s, self.metrics));
-                }
-                self.mode = m;
+                self.editing = None;
                 self.message = None;
-                vec![Action::Lab(LabCommand::Mode(m))]
             }
-            KeyCode::Char('p') => vec![Action::Figure],
-            KeyCode::Char('w') => {
-                if self.recording.is_some() {
-                    vec![Action::StopRecording]
-                } else {
-                    vec![Action::StartRecording]
-                }
+            KeyCode::Enter => {
+                let text = buf.trim().to_string();
+                let checked = text
+                    .parse::<f64>()
+                    .map_err(|_| format!("'{text}' is not a number"))
+                    .and_then(|v| check_row(self.mode, self.selected, v).map(|()| v));
+                return match checked {
+                    Ok(v) => {
+                        // The field is left: its message goes with it.
+                        self.editing = None;
+                        self.message = None;
+                        self.set_row(self.selected, v)
+                    }
+                    // The field stays open, its text kept, for a correction.
+                    Err(why) => {
+                        self.say(format!("{why} (Esc leaves the field)"), true);
+                        Vec::new()
+                    }
+                };
             }
-            KeyCode::Char('t') => {
-                if self.theme.no_color {
-                    self.say("NO_COLOR is set: no theme applies", false);
-                } else {
-                    self.theme = self.themes.next_after(&self.theme.name).clone();
-                    self.say(
-                        format!("theme: {} (t for the next)", self.theme.name),
-                        false,
-                    );
-                }
-                Vec::new()
+            _ => {}
+        }
+        Vec::new()
+    }
+
+    /// The commands that change only what the screen shows; `None` for the others.
+    fn display_command(&mut self, command: Command) -> Option<Vec<Action>> {
+        match command {
+            Command::Quit => {
+                self.quit = true;
+                return Some(vec![Action::Quit]);
             }
-            KeyCode::Char(' ') => {
+            Command::Help => {
+                self.help = true;
+                self.help_scroll = 0;
+            }
+            Command::Theme => self.next_theme(),
+            Command::Freeze => {
                 self.frozen_at_s = match self.frozen_at_s {
                     Some(_) => None,
                     None => Some(self.now_s),
                 };
-                Vec::new()
             }
-            KeyCode::Char('+') | KeyCode::Char('=') => {
+            Command::TimeBaseUp | Command::TimeBaseDown => {
                 let i = TIME_BASES_S
                     .iter()
                     .position(|t| *t >= self.timebase_s)
                     .unwrap_or(0);
-                self.timebase_s = TIME_BASES_S[(i + 1).min(TIME_BASES_S.len() - 1)];
-                Vec::new()
+                let i = if command == Command::TimeBaseUp {
+                    (i + 1).min(TIME_BASES_S.len() - 1)
+                } else {
+                    i.saturating_sub(1)
+                };
+                self.timebase_s = TIME_BASES_S[i];
             }
-            KeyCode::Char('-') => {
-                let i = TIME_BASES_S
-                    .iter()
-                    .position(|t| *t >= self.timebase_s)
-                    .unwrap_or(0);
-                self.timebase_s = TIME_BASES_S[i.saturating_sub(1)];
-                Vec::new()
-            }
-            KeyCode::Char('A') => {
-                self.autoscale = !self.autoscale;
-                // Off keeps the scale the screen has now.
-                self.frozen_bounds = (!self.autoscale).then(|| self.current_bounds());
-                self.say(
-                    if self.autoscale {
-                        "autoscale on: the y-scales follow the traces"
-                    } else {
-                        "autoscale off: the y-scales stay as they are (A turns it on)"
-                    },
-                    false,
-                );
-                Vec::new()
-            }
-            KeyCode::Char('T') => {
+            Command::Autoscale => self.toggle_autoscale(),
+            Command::Trigger => {
                 self.trigger = !self.trigger;
                 self.say(
                     if self.trigger {
@@ -976,9 +947,8 @@ impl App {
                     },
                     false,
                 );
-                Vec::new()
             }
-            KeyCode::Char('f') => {
+            Command::Fine => {
                 self.fine = !self.fine;
                 self.say(
                     if self.fine {
@@ -988,133 +958,151 @@ impl App {
                     },
                     false,
                 );
-                Vec::new()
             }
-            _ => self.mode_key(key, shift),
+            _ => return None,
+        }
+        Some(Vec::new())
+    }
+
+    fn next_theme(&mut self) {
+        if self.theme.no_color {
+            self.say("NO_COLOR is set: no theme applies", false);
+        } else {
+            self.theme = self.themes.next_after(&self.theme.name).clone();
+            self.say(
+                format!("theme: {} (t for the next)", self.theme.name),
+                false,
+            );
         }
     }
 
-    /// The keys of a replay: playback, the analyses the mode's keys ask for, and the
-    /// keys that would drive a motor or record, which say why they do nothing.
-    fn replay_key(&mut self, key: KeyEvent) -> Option<Vec<Action>> {
-        let cmd = match (self.mode, key.code) {
-            (_, KeyCode::Char('k')) => ReplayCmd::TogglePause,
-            (_, KeyCode::Char('<')) => ReplayCmd::Slower,
-            (_, KeyCode::Char('>')) => ReplayCmd::Faster,
-            (_, KeyCode::Char('[')) => ReplayCmd::SeekBy(-SEEK_STEP_S),
-            (_, KeyCode::Char(']')) => ReplayCmd::SeekBy(SEEK_STEP_S),
-            (_, KeyCode::Home | KeyCode::Char('0')) => ReplayCmd::ToStart,
-            (_, KeyCode::End) => ReplayCmd::ToEnd,
-            (LabMode::Position, KeyCode::Char('r')) => ReplayCmd::Analyse(Analysis::Relay),
-            (LabMode::Position, KeyCode::Char('z')) => ReplayCmd::Analyse(Analysis::ZnSearch),
-            (LabMode::Identify, KeyCode::Char('s')) => ReplayCmd::Analyse(Analysis::Fit),
-            (LabMode::CrossCoupled, KeyCode::Char('s')) => {
-                ReplayCmd::Analyse(Analysis::CrossCoupled)
-            }
-            (_, KeyCode::Char('w')) => {
-                let file = self.replay.as_ref().map_or("", |r| r.file.as_str());
-                let text = format!("replay: {file} is already a recording; nothing is written");
-                self.say(text, false);
-                return Some(Vec::new());
-            }
-            (LabMode::Position | LabMode::Design, KeyCode::Char('s')) | (_, KeyCode::Char('d')) => {
-                self.say(
-                    "replay: no motor is driven; the log's own steps play (k, [ ], Home, End)",
-                    true,
-                );
-                return Some(Vec::new());
-            }
-            (LabMode::SpeedReg, KeyCode::Up | KeyCode::Down | KeyCode::Left | KeyCode::Right) => {
-                self.say("replay: the speed set-point is the log's", true);
-                return Some(Vec::new());
-            }
-            // Nothing runs that Esc could abort.
-            (_, KeyCode::Esc) => return Some(Vec::new()),
-            _ => return None,
-        };
-        Some(vec![Action::Replay(cmd)])
+    fn toggle_autoscale(&mut self) {
+        self.autoscale = !self.autoscale;
+        // Off keeps the scale the screen has now.
+        self.frozen_bounds = (!self.autoscale).then(|| self.current_bounds());
+        self.say(
+            if self.autoscale {
+                "autoscale on: the y-scales follow the traces"
+            } else {
+                "autoscale off: the y-scales stay as they are (A turns it on)"
+            },
+            false,
+        );
     }
 
-    fn mode_key(&mut self, key: KeyEvent, shift: bool) -> Vec<Action> {
-        match (self.mode, key.code) {
-            (LabMode::SpeedReg, KeyCode::Up | KeyCode::Right) => {
-                self.speed_pct = (self.speed_pct + 5).min(100);
-                vec![Action::Lab(LabCommand::Speed(self.speed_pct))]
+    /// The commands that drive the session, the lab's procedures and the replay.
+    fn lab_command(&mut self, command: Command, code: KeyCode, shift: bool) -> Vec<Action> {
+        match command {
+            Command::Reconnect => vec![Action::Reconnect],
+            Command::Abort => {
+                self.progress = Progress::None;
+                vec![Action::Lab(LabCommand::Abort)]
             }
-            (LabMode::SpeedReg, KeyCode::Down | KeyCode::Left) => {
-                self.speed_pct = (self.speed_pct - 5).max(-100);
-                vec![Action::Lab(LabCommand::Speed(self.speed_pct))]
-            }
-            // A brick would refuse it (and the engine end on the refusal): say what to do.
-            (_, KeyCode::Char('d')) if !self.simulated => {
-                self.say(HOLD_BY_HAND, true);
-                Vec::new()
-            }
-            (_, KeyCode::Char('d')) => {
-                vec![Action::Engine(Control::Hold {
-                    port: self.port,
-                    held: !self.held,
-                })]
-            }
-            (LabMode::Position | LabMode::Design, KeyCode::Up) => {
-                self.selected = (self.selected + self.rows() - 1) % self.rows();
-                Vec::new()
-            }
-            (LabMode::Position | LabMode::Design, KeyCode::Down) => {
-                self.selected = (self.selected + 1) % self.rows();
-                Vec::new()
-            }
-            (LabMode::Position | LabMode::Design, KeyCode::Left | KeyCode::Right)
-                if self.selected < EDIT_ROWS =>
-            {
-                let up = key.code == KeyCode::Right;
-                let v = adjust(self.row_value(self.selected), up, self.fine || shift);
-                self.set_row(self.selected, v)
-            }
-            (LabMode::Position | LabMode::Design, KeyCode::Enter) => {
-                if self.selected < EDIT_ROWS {
-                    self.editing = Some(String::new());
-                    Vec::new()
-                } else {
-                    self.apply_rule(self.selected - EDIT_ROWS)
+            Command::Mode => match code {
+                KeyCode::Char(c) => {
+                    LabMode::from_digit(c).map_or_else(Vec::new, |m| self.enter_mode(m))
                 }
+                _ => Vec::new(),
+            },
+            Command::Figure => vec![Action::Figure],
+            Command::Record if self.recording.is_some() => vec![Action::StopRecording],
+            Command::Record => vec![Action::StartRecording],
+            Command::SpeedUp | Command::SpeedDown => {
+                let by = if command == Command::SpeedUp { 5 } else { -5 };
+                self.speed_pct = (self.speed_pct + by).clamp(-100, 100);
+                vec![Action::Lab(LabCommand::Speed(self.speed_pct))]
             }
-            (LabMode::Position, KeyCode::Char('a')) => {
+            Command::Hold => vec![Action::Engine(Control::Hold {
+                port: self.port,
+                held: !self.held,
+            })],
+            Command::Replay(cmd) => vec![Action::Replay(cmd)],
+            _ => self.tuning_command(command, shift),
+        }
+    }
+
+    /// Leave for mode `m`.
+    fn enter_mode(&mut self, m: LabMode) -> Vec<Action> {
+        let stepping = |m: LabMode| matches!(m, LabMode::Position | LabMode::Design);
+        // Leaving the position loop ends the latest step: its verdict is kept.
+        if stepping(self.mode) && !stepping(m) && self.step_closed.is_none() {
+            self.step_closed = Some((self.now_s, self.metrics));
+        }
+        self.mode = m;
+        self.message = None;
+        vec![Action::Lab(LabCommand::Mode(m))]
+    }
+
+    /// The gains panel, the procedures, and what a key says where it cannot act.
+    fn tuning_command(&mut self, command: Command, shift: bool) -> Vec<Action> {
+        match command {
+            Command::SelectUp => self.selected = (self.selected + self.rows() - 1) % self.rows(),
+            Command::SelectDown => self.selected = (self.selected + 1) % self.rows(),
+            Command::AdjustDown | Command::AdjustUp if self.selected < EDIT_ROWS => {
+                let up = command == Command::AdjustUp;
+                let v = adjust(self.row_value(self.selected), up, self.fine || shift);
+                return self.set_row(self.selected, v);
+            }
+            Command::EnterRow if self.selected < EDIT_ROWS => self.editing = Some(String::new()),
+            Command::EnterRow => return self.apply_rule(self.selected - EDIT_ROWS),
+            Command::ApplyRule => {
                 let i = self.selected.checked_sub(EDIT_ROWS).unwrap_or_else(|| {
                     self.rules
                         .iter()
                         .position(|r| r.rule == TuningRule::ZnPid)
                         .unwrap_or(0)
                 });
-                self.apply_rule(i)
+                return self.apply_rule(i);
             }
-            (LabMode::Position | LabMode::Design, KeyCode::Char('s')) => self.step(),
-            (LabMode::Position, KeyCode::Char('r')) => {
-                vec![Action::Lab(LabCommand::StartRelay(RelayConfig::default()))]
+            Command::Step => return self.step(),
+            Command::Relay => {
+                return vec![Action::Lab(LabCommand::StartRelay(RelayConfig::default()))];
             }
-            (LabMode::Position, KeyCode::Char('z')) => {
-                vec![Action::Lab(LabCommand::StartZnSearch(
+            Command::ZnSearch => {
+                return vec![Action::Lab(LabCommand::StartZnSearch(
                     ZnSearchConfig::default(),
-                ))]
+                ))];
             }
-            (LabMode::Identify, KeyCode::Char('s')) => {
+            Command::RunIdentify => {
                 self.fit = None;
-                vec![Action::Lab(LabCommand::StartIdentify {
+                return vec![Action::Lab(LabCommand::StartIdentify {
                     power_pct: 100,
                     duration_s: 10.0,
-                })]
+                })];
             }
-            (LabMode::Design, KeyCode::Char('D')) => {
-                self.run_design();
-                vec![Action::Lab(LabCommand::Gains(self.gains))]
-            }
-            (LabMode::CrossCoupled, KeyCode::Char('s')) => {
+            Command::RunCrossCoupled => {
                 self.cross = None;
-                vec![Action::Lab(LabCommand::StartCrossCoupled(
+                return vec![Action::Lab(LabCommand::StartCrossCoupled(
                     CrossCoupledConfig::default(),
-                ))]
+                ))];
             }
-            _ => Vec::new(),
+            Command::Design => {
+                self.run_design();
+                return vec![Action::Lab(LabCommand::Gains(self.gains))];
+            }
+            _ => self.say_why_not(command),
+        }
+        Vec::new()
+    }
+
+    /// What a key that cannot act here says.
+    fn say_why_not(&mut self, command: Command) {
+        match command {
+            Command::NoBrick => self.say(NO_BRICK, true),
+            Command::HoldByHand => self.say(HOLD_BY_HAND, true),
+            Command::NothingToRecord => {
+                let file = self.replay.as_ref().map_or("", |r| r.file.as_str());
+                let text = format!("replay: {file} is already a recording; nothing is written");
+                self.say(text, false);
+            }
+            Command::NoMotor => self.say(
+                "replay: no motor is driven; the log's own steps play (k, [ ], Home, End)",
+                true,
+            ),
+            Command::SetpointIsTheLogs => {
+                self.say("replay: the speed set-point is the log's", true)
+            }
+            _ => {}
         }
     }
 }

@@ -207,17 +207,14 @@ impl Ui<'_, '_> {
         if k.code == KeyCode::Char('z') && k.modifiers.contains(KeyModifiers::CONTROL) {
             return Some(LoopEnd::Suspend);
         }
-        let lost = self.app.lost.is_some();
-        if let Source::Live { .. } = self.source
-            && lost
-            && k.code == KeyCode::Char('R')
-        {
-            if self.opening.is_none() {
+        let mut actions = self.app.on_key(k);
+        // `R` after a brick error: the brick is opened off the UI's thread.
+        if actions.contains(&Action::Reconnect) {
+            actions.retain(|a| *a != Action::Reconnect);
+            if matches!(self.source, Source::Live { .. }) && self.opening.is_none() {
                 self.start_open(Opening::Reconnect);
             }
-            return None;
         }
-        let mut actions = self.app.on_key(k);
         // `p` writes its figure off the UI's thread.
         if actions.contains(&Action::Figure) {
             actions.retain(|a| *a != Action::Figure);

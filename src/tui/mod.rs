@@ -10,6 +10,7 @@
 pub mod app;
 mod event_loop;
 pub mod figure;
+pub mod keys;
 pub mod plot;
 pub mod replay;
 pub mod theme;
@@ -135,7 +136,7 @@ pub fn apply(app: &mut App, session: &Session, actions: Vec<Action>) {
             }
             Action::Figure => figure::write_and_say(app, &session.logs_dir),
             // Only a replay has a player.
-            Action::Replay(_) => {}
+            Action::Replay(_) | Action::Reconnect => {}
             Action::Quit => app.quit = true,
         }
     }

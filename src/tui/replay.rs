@@ -581,7 +581,7 @@ impl Replay {
                     false,
                 ),
                 // The UI loop writes the figure (it knows the logs folder).
-                Action::Lab(_) | Action::Engine(_) | Action::Figure => {}
+                Action::Lab(_) | Action::Engine(_) | Action::Figure | Action::Reconnect => {}
             }
         }
     }

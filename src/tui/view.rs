@@ -10,6 +10,7 @@ use ratatui::text::{Line, Span};
 use ratatui::widgets::{Axis, Block, Borders, Chart, Clear, Dataset, GraphType, Paragraph, Wrap};
 
 use super::app::{App, EDIT_ROWS, GAIN_ROWS, Progress};
+use super::keys;
 use super::plot::{self, TraceBuf};
 use super::theme::Theme;
 use crate::control::metrics;
@@ -1181,193 +1182,14 @@ fn draw_status(app: &App, f: &mut Frame, area: Rect) {
 
 fn draw_keys(app: &App, f: &mut Frame, area: Rect) {
     let th = &app.theme;
-    let keys = match app.mode {
-        _ if app.lost.is_some() => {
-            "R reconnect  q quit  1-5 mode  ? help  no brick: nothing runs or records"
-        }
-        _ if app.replay.is_some() => match app.mode {
-            LabMode::Position => {
-                "k play/pause  < > speed  [ ] ±5 s  Home End  r/z Ku, Tu  ? help  q quit"
-            }
-            LabMode::Identify => {
-                "k play/pause  < > speed  [ ] ±5 s  Home End  s fit  1-5 mode  ? help  q quit"
-            }
-            LabMode::CrossCoupled => {
-                "k play/pause  < > speed  [ ] ±5 s  Home End  s E  1-5 mode  ? help  q quit"
-            }
-            LabMode::Design => {
-                "k play/pause  < > speed  [ ] ±5 s  Home End  D design  ? help  q quit"
-            }
-            LabMode::SpeedReg => {
-                "k play/pause  < > speed  [ ] ±5 s  Home End  space freeze  ? help  q quit"
-            }
-        },
-        LabMode::SpeedReg if app.simulated => {
-            "↑↓ speed  d hold  space freeze  +- time  w record  p figure  ? help  q quit"
-        }
-        // On a brick the wheel is held by hand: no key offers it.
-        LabMode::SpeedReg => {
-            "↑↓ speed  space freeze  +- time  w record  p figure  1-5 mode  ? help  q quit"
-        }
-        LabMode::Position => {
-            "↑↓ select ←→ adjust ⏎ type/apply s step r relay z Z-N a apply w rec ? help q quit"
-        }
-        LabMode::Identify => "s run step  Esc abort  w record  p figure  1-5 mode  ? help  q quit",
-        LabMode::Design => {
-            "D design  s step  ↑↓←→ gains  w record  p figure  1-5 mode  ? help  q quit"
-        }
-        LabMode::CrossCoupled => "s run  Esc abort  w record  p figure  1-5 mode  ? help  q quit",
-    };
-    let keys = fit_keys(keys, usize::from(area.width.saturating_sub(1)));
+    let table = keys::rows(app.replay.is_some());
+    let width = usize::from(area.width.saturating_sub(1));
+    let line = keys::key_line(table, &app.key_state(), width);
     f.render_widget(
-        Paragraph::new(Span::styled(format!(" {keys}"), th.style(th.border))),
+        Paragraph::new(Span::styled(format!(" {line}"), th.style(th.border))),
         area,
     );
 }
-
-/// The key line in `width` columns: as written if it fits, else with its words
-/// shortened ("select" to "sel", …) and, if still too long, the double spaces closed, so
-/// that "q quit" stays in view at 80 columns.
-fn fit_keys(keys: &str, width: usize) -> String {
-    if keys.chars().count() <= width {
-        return keys.to_string();
-    }
-    let mut short = keys.to_string();
-    for (long, brief) in [
-        ("select", "sel"),
-        ("adjust", "adj"),
-        ("type/apply", "type"),
-        ("record", "rec"),
-        ("figure", "fig"),
-        ("abort", "abrt"),
-    ] {
-        short = short.replace(long, brief);
-    }
-    if short.chars().count() > width {
-        short = short.replace("  ", " ");
-    }
-    short
-}
-
-/// Every key, and the metric definitions.
-pub const HELP_KEYS: &[(&str, &str)] = &[
-    (
-        "1 … 5",
-        "mode: speed regulation, position PID, identify, model design, cross-coupled",
-    ),
-    (
-        "?",
-        "this help (↑ ↓ PgUp PgDn scroll it, any other key closes it)",
-    ),
-    (
-        "q, Ctrl-C",
-        "quit: the motors stop and the terminal is restored",
-    ),
-    (
-        "R",
-        "after a brick error: reconnect (a new session, not recording until w)",
-    ),
-    (
-        "Esc",
-        "abort the running experiment; the motor is left stopped",
-    ),
-    ("w", "start / stop recording a datalog in logs/"),
-    (
-        "p",
-        "write the screen's figure (PNG, 1600×1000) to logs/, next to the datalogs",
-    ),
-    ("t", "next colour theme"),
-    (
-        "space",
-        "freeze the display (acquisition and recording go on)",
-    ),
-    ("+ / -", "time base 2 … 60 s"),
-    ("A", "autoscale on / off (off keeps the current scale)"),
-    (
-        "T",
-        "trigger: each set-point step at t = 0, the previous one dim beside it",
-    ),
-    (
-        "↑ ↓",
-        "select a gain, the step size or a tuning rule (mode 1: speed)",
-    ),
-    (
-        "← →",
-        "adjust the selected value ×1.1 (fine ×1.01 with Shift or f)",
-    ),
-    (
-        "Enter",
-        "type an exact value for the selected gain, or apply the selected rule",
-    ),
-    (
-        "s",
-        "set-point step (mode 2, 4); run the step (3) or the test (5)",
-    ),
-    ("r / z", "relay test / Z-N oscillation search (mode 2)"),
-    (
-        "a",
-        "apply the selected tuning rule (Z-N PID if none is selected)",
-    ),
-    (
-        "d",
-        "hold the wheel / let go (simulator only: on a brick, hold it by hand)",
-    ),
-    ("D", "design a PID for the model to the spec (mode 4)"),
-    (
-        "replay",
-        "nxtscope --backend replay:FILE plays a saved log (? there lists its keys)",
-    ),
-];
-
-/// The keys of a replay (`--backend replay:FILE`), and the definitions after them.
-pub const REPLAY_HELP_KEYS: &[(&str, &str)] = &[
-    ("k", "play / pause (at the end: play again from the start)"),
-    ("< / >", "playback speed ×0.25 ×0.5 ×1 ×2 ×4 ×8"),
-    ("[ / ]", "seek 5 s back / forward"),
-    ("Home, 0", "back to the start"),
-    ("End", "to the end (the replay pauses there)"),
-    (
-        "p",
-        "write the replayed screen's figure (PNG) to logs/, named after the log",
-    ),
-    (
-        "1 … 5",
-        "mode: speed regulation, position PID, identify, model design, cross-coupled",
-    ),
-    (
-        "?",
-        "this help (↑ ↓ PgUp PgDn scroll it, any other key closes it)",
-    ),
-    (
-        "q, Ctrl-C",
-        "quit: the terminal is restored (no brick is driven)",
-    ),
-    ("t", "next colour theme"),
-    ("space", "freeze the display (the replay goes on)"),
-    ("+ / -", "time base 2 … 60 s"),
-    ("A", "autoscale on / off (off keeps the current scale)"),
-    (
-        "T",
-        "trigger: each set-point step at t = 0, the previous one dim beside it",
-    ),
-    (
-        "↑ ↓ ← → ⏎",
-        "select, adjust or type the gains and the spec's limits (✓/✗ follow them)",
-    ),
-    (
-        "r / z",
-        "Ku, Tu of the relay test / oscillation search replayed so far (mode 2)",
-    ),
-    (
-        "s",
-        "fit the step replayed so far (mode 3); E of the runs so far (mode 5)",
-    ),
-    ("D", "design a PID for the model to the spec (mode 4)"),
-    (
-        "w, d, Esc",
-        "nothing to record, hold or abort: the file is a recording",
-    ),
-];
 
 /// The "On a brick" section of the live help: what stops a motor whose host is gone,
 /// and what only the simulator can do.
@@ -1442,14 +1264,9 @@ fn help_text<'a>(app: &App, text: &str, width: usize, out: &mut Vec<Line<'a>>) {
 /// Every line of the help, wrapped to `width`.
 fn help_lines(app: &App, width: usize) -> Vec<Line<'static>> {
     let th = &app.theme;
-    let keys = if app.replay.is_some() {
-        REPLAY_HELP_KEYS
-    } else {
-        HELP_KEYS
-    };
     let mut lines = Vec::new();
-    for (k, d) in keys {
-        help_row(app, k, d, width, &mut lines);
+    for r in keys::rows(app.replay.is_some()) {
+        help_row(app, r.name, r.help, width, &mut lines);
     }
     if app.replay.is_none() {
         lines.push(Line::raw(""));
