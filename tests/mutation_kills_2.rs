@@ -791,3 +791,91 @@ mod datalog {
         assert_eq!(read(&one_row_with(1, "C")).unwrap()[0].port, Port::C);
     }
 }
+
+// ---------------------------------------------------------------------------------------
+// src/backend/sim.rs
+// Expected values come from the profiles' documented definitions (paper 001: τ = 0.084 s,
+// a held wheel at 60 % of free speed), the firmware's regulation period
+// (`REGULATION_PERIOD_MS`, one period every that many 1 ms cycles) and the parser's
+// documented rule (finite times, START not negative, END later than START).
+// ---------------------------------------------------------------------------------------
+mod sim {
+    use nxtscope::backend::sim::{
+        FirmwareRegulator, HoldInterval, MotorProfile, SimBrick, SimConfig,
+    };
+    use nxtscope::backend::{Backend, OutputCommand, Port, REGULATION_PERIOD_MS};
+
+    /// The steady open-loop speed at 50 % PWM, free (0..2 s) and held (2..4 s), deg/s.
+    fn free_and_held_dps(profile: MotorProfile) -> (f64, f64) {
+        let mut sim = SimBrick::new(SimConfig {
+            profile,
+            holds: vec![(Port::A, "2..4".parse().unwrap())],
+            ..SimConfig::default()
+        })
+        .unwrap();
+        sim.set_output(Port::A, &OutputCommand::pwm(50)).unwrap();
+        sim.advance_to(1.9).unwrap();
+        let free = sim.true_speed_dps(Port::A);
+        sim.advance_to(3.9).unwrap();
+        (free, sim.true_speed_dps(Port::A))
+    }
+
+    /// Kills 116:* (paper001's hold drag, any operator) and 249:28 (`-p - drag` → `-p +
+    /// drag` in the one-lag core): held, paper 001's motor runs at 60 % of its free speed,
+    /// p/(p + c) = 0.6, as paper 000's does (1.9 s and 3.9 s are > 20 τ after each change).
+    #[test]
+    fn paper_001_held_runs_at_60_pct_of_free_speed() {
+        for profile in [MotorProfile::paper001(), MotorProfile::paper000()] {
+            let name = profile.name;
+            let (free, held) = free_and_held_dps(profile);
+            assert!(free > 100.0, "{name}: {free}");
+            assert!((held / free - 0.6).abs() < 1e-3, "{name}: {held} / {free}");
+        }
+    }
+
+    /// Kills 159:33, 159:55 (`||` → `&&`) and 159:66 (`<` → `<=`, `==`) in
+    /// `HoldInterval::from_str`: each condition alone refuses, and START = 0 is allowed.
+    #[test]
+    fn a_hold_needs_finite_times_from_zero_on() {
+        for text in ["1..inf", "inf..5", "-1..2", "NaN..1", "1..NaN"] {
+            let e = text.parse::<HoldInterval>().unwrap_err().to_string();
+            assert!(
+                e.contains("times must be finite and not negative"),
+                "{text}: {e}"
+            );
+        }
+        let h: HoldInterval = "0..1".parse().unwrap();
+        assert_eq!((h.start_s, h.end_s), (0.0, 1.0));
+        let h: HoldInterval = " 0.5 .. 2 ".parse().unwrap();
+        assert_eq!((h.start_s, h.end_s), (0.5, 2.0));
+    }
+
+    /// Kills 315:25 (`<` → `<=` in `tick_1ms`): the first regulation period runs at the
+    /// `REGULATION_PERIOD_MS`-th cycle, not one later, and every that many after.
+    #[test]
+    fn the_regulator_runs_every_regulation_period() {
+        let mut r = FirmwareRegulator::default();
+        let ran: Vec<u32> = (1..=3 * REGULATION_PERIOD_MS)
+            .filter(|ms| r.tick_1ms(0, 50).is_some())
+            .collect();
+        let p = REGULATION_PERIOD_MS;
+        assert_eq!(ran, vec![p, 2 * p, 3 * p]);
+    }
+
+    /// Kills 305:9 (`restart` → `()`): after a restart at count 1000 the regulator acts as
+    /// a fresh one from count 0 (its error, integral and period counter cleared).
+    #[test]
+    fn a_restarted_regulator_is_a_fresh_one() {
+        let mut used = FirmwareRegulator::default();
+        for ms in 0..250 {
+            used.tick_1ms(ms / 10, 80);
+        }
+        used.restart(1000);
+        let mut fresh = FirmwareRegulator::default();
+        for ms in 1..=3 * REGULATION_PERIOD_MS as i32 {
+            let a = used.tick_1ms(1000 + ms / 4, 50);
+            let b = fresh.tick_1ms(ms / 4, 50);
+            assert_eq!(a, b, "{ms} ms after the restart");
+        }
+    }
+}

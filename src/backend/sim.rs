@@ -117,15 +117,6 @@ impl MotorProfile {
             ports: PORT_VARIATIONS,
         }
     }
-
-    /// Look a profile up by name.
-    pub fn by_name(name: &str) -> Result<MotorProfile, SimError> {
-        match name {
-            "paper000" => Ok(MotorProfile::paper000()),
-            "paper001" => Ok(MotorProfile::paper001()),
-            _ => Err(SimError::UnknownProfile(name.to_string())),
-        }
-    }
 }
 
 /// A time interval during which the wheel is held, in seconds from the run's start.
@@ -169,8 +160,6 @@ impl FromStr for HoldInterval {
 /// Errors in the simulator's configuration.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SimError {
-    #[error("unknown motor profile '{0}': known profiles are paper000, paper001")]
-    UnknownProfile(String),
     #[error("bad hold interval '{text}': {why}")]
     BadHold { text: String, why: String },
     #[error("battery voltage {0} V is outside 0 V < battery <= 12 V")]
