@@ -856,7 +856,7 @@ mod sim {
     fn the_regulator_runs_every_regulation_period() {
         let mut r = FirmwareRegulator::default();
         let ran: Vec<u32> = (1..=3 * REGULATION_PERIOD_MS)
-            .filter(|ms| r.tick_1ms(0, 50).is_some())
+            .filter(|_ms| r.tick_1ms(0, 50).is_some())
             .collect();
         let p = REGULATION_PERIOD_MS;
         assert_eq!(ran, vec![p, 2 * p, 3 * p]);

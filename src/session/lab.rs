@@ -390,19 +390,10 @@ fn push_window(v: &mut Vec<f64>, x: f64) {
     v.push(x);
 }
 
-impl Experiment for Lab {
-    fn name(&self) -> ExperimentKind {
-        ExperimentKind::Tui
-    }
-
-    fn ports(&self) -> Vec<Port> {
-        match self.proc {
-            Proc::Cross(_) => vec![Port::B, Port::C],
-            _ => vec![self.port],
-        }
-    }
-
-    fn tick(&mut self, tick: &Tick<'_>, out: &mut Vec<Actuation>) -> Result<Flow, ExperimentError> {
+impl Lab {
+    /// The commands sent since the last tick, the statistics, and the origin a
+    /// procedure measures from, moved where the motor is if asked.
+    fn take_commands(&mut self, tick: &Tick<'_>) -> Result<(), ExperimentError> {
         while let Ok(c) = self.commands.try_recv() {
             // A command that cannot be carried out (a gain that overflows, say) is
             // reported; it does not end the session.
@@ -426,6 +417,171 @@ impl Experiment for Lab {
         if let (Some(sp), Proc::Position(p)) = (self.pending_setpoint.take(), &mut self.proc) {
             p.control(&crate::experiment::ExperimentControl::Setpoint(sp))?;
         }
+        Ok(())
+    }
+
+    /// This tick's actuations as the log and the scope want them.
+    fn annotate(&mut self, this_tick: &mut [Actuation], a0: f64) {
+        // The oscillation search's first tick carries no event of its own: mark it, so
+        // that a replay of the log knows where the search started.
+        if std::mem::take(&mut self.first_tick)
+            && matches!(self.proc, Proc::Zn(_))
+            && let Some(a) = this_tick.iter_mut().find(|a| a.port == self.port)
+            && a.event.is_empty()
+        {
+            a.event = ExperimentKind::ZnSearch.as_str();
+        }
+        // Procedures that measure from their start annotate relative set-points: the log
+        // and the scope show absolute angles.
+        if matches!(self.proc, Proc::Relay(_) | Proc::Zn(_)) {
+            for a in this_tick.iter_mut().filter(|a| a.port == self.port) {
+                if let Some(sp) = a.setpoint_deg.as_mut() {
+                    *sp += a0;
+                }
+            }
+        }
+    }
+}
+
+/// One tick of the running procedure: `tick` in the session's time and angle, `rel`
+/// from the procedure's start; its progress and result go out as events.
+fn tick_procedure(
+    proc: &mut Proc,
+    port: Port,
+    events: &Sender<LabEvent>,
+    tick: &Tick<'_>,
+    rel: &Tick<'_>,
+    out: &mut Vec<Actuation>,
+) -> Result<Flow, ExperimentError> {
+    let send = |e: LabEvent| {
+        let _ = events.send(e);
+    };
+    let ended = |name: Procedure, e: ExperimentError| {
+        send(LabEvent::Ended {
+            name,
+            why: e.to_string(),
+        });
+        Flow::Done
+    };
+    Ok(match proc {
+        Proc::Idle => {
+            out.push(Actuation::new(port, OutputCommand::COAST));
+            Flow::Continue
+        }
+        Proc::Position(p) => p.tick(tick, out)?,
+        Proc::Speed(s) => s.tick(tick, out)?,
+        Proc::Relay(r) => {
+            let peaks = r.tuner().peaks().len();
+            let res = r.tick(rel, out);
+            if r.tuner().peaks().len() != peaks {
+                send(LabEvent::RelayProgress {
+                    peaks: r.tuner().peaks().len(),
+                });
+            }
+            match res {
+                Ok(Flow::Done) => {
+                    if let Some(res) = r.result().cloned() {
+                        send(LabEvent::RelayDone(res));
+                    }
+                    Flow::Done
+                }
+                Ok(f) => f,
+                Err(e) => ended(Procedure::Relay, e),
+            }
+        }
+        Proc::Zn(z) => {
+            let levels = z.levels().len();
+            let res = z.tick(rel, out);
+            if z.levels().len() != levels {
+                send(LabEvent::ZnProgress {
+                    levels: z.levels().to_vec(),
+                });
+            }
+            match res {
+                Ok(Flow::Done) => {
+                    if let Some((ku, tu)) = z.result() {
+                        send(LabEvent::ZnDone {
+                            ku_pct_per_deg: ku,
+                            tu_s: tu,
+                            levels: z.levels().to_vec(),
+                        });
+                    }
+                    Flow::Done
+                }
+                Ok(f) => f,
+                Err(e) => ended(Procedure::ZnSearch, e),
+            }
+        }
+        Proc::Identify { .. } => tick_identify(proc, port, rel, out, &send)?,
+        Proc::Cross(c) => {
+            let f = c.tick(rel, out)?;
+            if f == Flow::Done
+                && let (Some(without), Some(with)) = (c.summary_without(), c.summary_with())
+            {
+                send(LabEvent::CrossCoupled {
+                    without,
+                    with,
+                    e_without: c.e_without().to_vec(),
+                    e_with: c.e_with().to_vec(),
+                });
+            }
+            f
+        }
+    })
+}
+
+/// Lab 3's open-loop step: the angle kept, the fit at its end.
+fn tick_identify(
+    proc: &mut Proc,
+    port: Port,
+    rel: &Tick<'_>,
+    out: &mut Vec<Actuation>,
+    send: &dyn Fn(LabEvent),
+) -> Result<Flow, ExperimentError> {
+    let Proc::Identify {
+        step,
+        power_pct,
+        duration_s,
+        t,
+        angle,
+        battery_v,
+    } = proc
+    else {
+        return Ok(Flow::Continue);
+    };
+    if let Some(r) = rel.reading(port) {
+        t.push(rel.t_s);
+        angle.push(r.angle_deg);
+        *battery_v = r.battery_v;
+    }
+    step.tick(rel, out)?;
+    if rel.t_s + 1e-9 < *duration_s {
+        return Ok(Flow::Continue);
+    }
+    match ident::fit_position_step(t, angle, *power_pct, *battery_v, Zeta::Fixed1) {
+        Ok(fit) => send(LabEvent::Identified(Box::new(fit))),
+        Err(e) => send(LabEvent::Ended {
+            name: Procedure::Identify,
+            why: e.to_string(),
+        }),
+    }
+    Ok(Flow::Done)
+}
+
+impl Experiment for Lab {
+    fn name(&self) -> ExperimentKind {
+        ExperimentKind::Tui
+    }
+
+    fn ports(&self) -> Vec<Port> {
+        match self.proc {
+            Proc::Cross(_) => vec![Port::B, Port::C],
+            _ => vec![self.port],
+        }
+    }
+
+    fn tick(&mut self, tick: &Tick<'_>, out: &mut Vec<Actuation>) -> Result<Flow, ExperimentError> {
+        self.take_commands(tick)?;
         // A procedure that drives other ports starts at the next tick, when the engine
         // reads them; until then the motors it has coast.
         if !self.ports().iter().all(|p| tick.reading(*p).is_some()) {
@@ -453,131 +609,8 @@ impl Experiment for Lab {
             link_rtt_ms: tick.link_rtt_ms,
         };
         let before = out.len();
-        let events = self.events.clone();
-        let send = |e: LabEvent| {
-            let _ = events.send(e);
-        };
-        let flow = match &mut self.proc {
-            Proc::Idle => {
-                out.push(Actuation::new(self.port, OutputCommand::COAST));
-                Flow::Continue
-            }
-            Proc::Position(p) => p.tick(tick, out)?,
-            Proc::Speed(s) => s.tick(tick, out)?,
-            Proc::Relay(r) => {
-                let peaks = r.tuner().peaks().len();
-                let res = r.tick(&rel, out);
-                if r.tuner().peaks().len() != peaks {
-                    send(LabEvent::RelayProgress {
-                        peaks: r.tuner().peaks().len(),
-                    });
-                }
-                match res {
-                    Ok(Flow::Done) => {
-                        if let Some(res) = r.result().cloned() {
-                            send(LabEvent::RelayDone(res));
-                        }
-                        Flow::Done
-                    }
-                    Ok(f) => f,
-                    Err(e) => {
-                        send(LabEvent::Ended {
-                            name: Procedure::Relay,
-                            why: e.to_string(),
-                        });
-                        Flow::Done
-                    }
-                }
-            }
-            Proc::Zn(z) => {
-                let levels = z.levels().len();
-                let res = z.tick(&rel, out);
-                if z.levels().len() != levels {
-                    send(LabEvent::ZnProgress {
-                        levels: z.levels().to_vec(),
-                    });
-                }
-                match res {
-                    Ok(Flow::Done) => {
-                        if let Some((ku, tu)) = z.result() {
-                            send(LabEvent::ZnDone {
-                                ku_pct_per_deg: ku,
-                                tu_s: tu,
-                                levels: z.levels().to_vec(),
-                            });
-                        }
-                        Flow::Done
-                    }
-                    Ok(f) => f,
-                    Err(e) => {
-                        send(LabEvent::Ended {
-                            name: Procedure::ZnSearch,
-                            why: e.to_string(),
-                        });
-                        Flow::Done
-                    }
-                }
-            }
-            Proc::Identify {
-                step,
-                power_pct,
-                duration_s,
-                t,
-                angle,
-                battery_v,
-            } => {
-                if let Some(r) = rel.reading(self.port) {
-                    t.push(rel.t_s);
-                    angle.push(r.angle_deg);
-                    *battery_v = r.battery_v;
-                }
-                step.tick(&rel, out)?;
-                if rel.t_s + 1e-9 >= *duration_s {
-                    match ident::fit_position_step(t, angle, *power_pct, *battery_v, Zeta::Fixed1) {
-                        Ok(fit) => send(LabEvent::Identified(Box::new(fit))),
-                        Err(e) => send(LabEvent::Ended {
-                            name: Procedure::Identify,
-                            why: e.to_string(),
-                        }),
-                    }
-                    Flow::Done
-                } else {
-                    Flow::Continue
-                }
-            }
-            Proc::Cross(c) => {
-                let f = c.tick(&rel, out)?;
-                if f == Flow::Done
-                    && let (Some(without), Some(with)) = (c.summary_without(), c.summary_with())
-                {
-                    send(LabEvent::CrossCoupled {
-                        without,
-                        with,
-                        e_without: c.e_without().to_vec(),
-                        e_with: c.e_with().to_vec(),
-                    });
-                }
-                f
-            }
-        };
-        // The oscillation search's first tick carries no event of its own: mark it, so
-        // that a replay of the log knows where the search started.
-        if std::mem::take(&mut self.first_tick)
-            && matches!(self.proc, Proc::Zn(_))
-            && let Some(a) = out[before..].iter_mut().find(|a| a.port == self.port)
-            && a.event.is_empty()
-        {
-            a.event = ExperimentKind::ZnSearch.as_str();
-        }
-        // Procedures that measure from their start annotate relative set-points: the log
-        // and the scope show absolute angles.
-        if matches!(self.proc, Proc::Relay(_) | Proc::Zn(_)) {
-            for a in out[before..].iter_mut().filter(|a| a.port == self.port) {
-                if let Some(sp) = a.setpoint_deg.as_mut() {
-                    *sp += a0;
-                }
-            }
-        }
+        let flow = tick_procedure(&mut self.proc, self.port, &self.events, tick, &rel, out)?;
+        self.annotate(&mut out[before..], a0);
         // A procedure that says it is done hands back to the mode's resting procedure; the
         // session itself never ends on its own.
         if flow == Flow::Done {
