@@ -18,9 +18,7 @@ use serde::Serialize;
 
 use crate::backend::{Backend, BackendError, OutputCommand, Port};
 use crate::datalog::{DatalogError, DatalogWriter, Sample};
-use crate::experiment::{
-    Actuation, Experiment, ExperimentControl, ExperimentError, Flow, Reading, Tick,
-};
+use crate::experiment::{Actuation, Experiment, ExperimentError, Flow, Reading, Tick};
 use crate::stats::StreamPercentiles;
 
 /// The default control period of both labs, in seconds (20 ms); defined with the link,
@@ -690,11 +688,11 @@ pub fn run_controlled(
     Ok(report)
 }
 
-/// What a UI (or a test) can change while a run goes.
+/// What a UI (or a test) asks of the engine while a run goes. What the experiment should
+/// do (gains, set-points, procedures) is the experiment's own mailbox: the TUI's is
+/// `session::lab::LabCommand`, so that a gain has one way in.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Control {
-    /// Handed to the experiment (new gains, a new set-point).
-    Experiment(ExperimentControl),
     /// Hold the wheel of a port, or let it go (simulator only).
     Hold { port: Port, held: bool },
     /// End the run at this tick (the motors stop).
@@ -1014,7 +1012,7 @@ impl Stepper {
         controls: &Receiver<Control>,
     ) -> Result<TickOutcome, EngineError> {
         let first = self.k == 0;
-        if self.take_controls(backend, experiment, controls)? {
+        if self.take_controls(backend, controls)? {
             return Ok(TickOutcome::Stopped);
         }
         let when = self.schedule();
@@ -1048,7 +1046,6 @@ impl Stepper {
     fn take_controls(
         &mut self,
         backend: &mut dyn Backend,
-        experiment: &mut dyn Experiment,
         controls: &Receiver<Control>,
     ) -> Result<bool, EngineError> {
         let t_s = self.next_t_s();
@@ -1061,11 +1058,6 @@ impl Stepper {
                     Ok(()) | Err(BackendError::Unsupported(_)) => {}
                     Err(source) => return Err(EngineError::Backend { t_s, source }),
                 },
-                Control::Experiment(c) => {
-                    experiment
-                        .control(&c)
-                        .map_err(|source| EngineError::Experiment { t_s, source })?;
-                }
             }
         }
         Ok(false)

@@ -231,9 +231,9 @@ fn real_clock_holds_the_period_on_average() {
 }
 
 #[test]
-fn live_controls_change_gains_set_point_and_hold_at_the_next_tick() {
+fn gains_set_point_and_a_queued_hold_are_in_force_at_the_first_tick() {
     use nxtscope::engine::{Control, run_controlled};
-    use nxtscope::experiment::ExperimentControl;
+    use nxtscope::experiment::{Experiment, ExperimentControl};
     let (tx, rx) = std::sync::mpsc::channel();
     let mut brick = SimBrick::new(SimConfig::default()).unwrap();
     let mut exp = position();
@@ -243,11 +243,10 @@ fn live_controls_change_gains_set_point_and_hold_at_the_next_tick() {
         ki: 0.5,
         kd: 0.01,
     };
-    // Queued before the run: taken at the first tick.
-    tx.send(Control::Experiment(ExperimentControl::Gains(g)))
-        .unwrap();
-    tx.send(Control::Experiment(ExperimentControl::Setpoint(-90.0)))
-        .unwrap();
+    // The experiment's own controls, before the run; the engine's hold, queued before
+    // the run: both in force at the first tick.
+    exp.control(&ExperimentControl::Gains(g)).unwrap();
+    exp.control(&ExperimentControl::Setpoint(-90.0)).unwrap();
     tx.send(Control::Hold {
         port: Port::A,
         held: true,
