@@ -5,11 +5,7 @@ use serde_json::json;
 
 use super::{Actuation, Experiment, ExperimentError, ExperimentKind, Flow, Tick};
 use super::{ExperimentResults, SpeedRegResults};
-use crate::backend::sim::SIM_STEP_S;
-use crate::backend::{OutputCommand, Port};
-
-/// The firmware's regulation period, in seconds (101 cycles of 1 ms).
-const REG_PERIOD_S: f64 = 101.0 * SIM_STEP_S;
+use crate::backend::{OutputCommand, Port, REGULATION_PERIOD_S};
 
 /// Settling time ignored at the start before averaging, in seconds.
 const SETTLE_S: f64 = 1.0;
@@ -68,7 +64,7 @@ impl SpeedRegExperiment {
 
     /// The speed the firmware aims at, in deg/s: `speed_pct` counts per 101 ms.
     pub fn setpoint_dps(&self) -> f64 {
-        f64::from(self.speed_pct) / REG_PERIOD_S
+        f64::from(self.speed_pct) / REGULATION_PERIOD_S
     }
 }
 

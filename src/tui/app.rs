@@ -548,7 +548,10 @@ impl App {
                 let (n, d) = f.model.num_den_rad_per_v();
                 (n, d, "identified")
             }
-            None => (vec![3920.0], vec![1.0, 90.0, 2025.0, 0.0], "paper 000 (6)"),
+            None => {
+                let (num, den) = crate::control::ident::PAPER_MODEL;
+                (num.to_vec(), den.to_vec(), "paper 000 (6)")
+            }
         }
     }
 

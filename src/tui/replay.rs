@@ -52,10 +52,6 @@ const NORMAL_SPEED: usize = 2;
 /// Time tolerance when comparing log times (they are read back from decimal text).
 const EPS_S: f64 = 1e-9;
 
-/// The firmware speed regulator's period: a speed set-point of P % is P counts per
-/// 101 ms.
-const FIRMWARE_REG_PERIOD_S: f64 = 0.101;
-
 /// Why a log cannot be replayed, or an analysis of it could not be made.
 #[derive(Debug, thiserror::Error)]
 pub enum ReplayError {
@@ -648,7 +644,9 @@ fn follow(
         && *last_speed_dps != Some(sp)
     {
         *last_speed_dps = Some(sp);
-        app.speed_pct = (sp * FIRMWARE_REG_PERIOD_S).round().clamp(-100.0, 100.0) as i32;
+        app.speed_pct = (sp * crate::backend::REGULATION_PERIOD_S)
+            .round()
+            .clamp(-100.0, 100.0) as i32;
     }
 }
 
