@@ -201,14 +201,12 @@ fn plan(cmd: RunCommand) -> Result<Plan, CliError> {
         } => {
             let d = common.duration.unwrap_or(10.0);
             let e = SpeedRegExperiment::new(common.port, speed)?;
-            let pid: [u8; 3] = reg_pid
-                .as_slice()
-                .try_into()
-                .map_err(|_| CliError::BadArg {
-                    name: "reg-pid",
-                    why: format!("give three values P,I,D (0..255), not {reg_pid:?}"),
-                })?;
-            (Box::new(e), common, d, Analysis::RegPid(pid))
+            (
+                Box::new(e),
+                common,
+                d,
+                Analysis::RegPid(reg_pid_triple(&reg_pid)?),
+            )
         }
         RunCommand::Position {
             pid,
@@ -248,14 +246,7 @@ fn plan(cmd: RunCommand) -> Result<Plan, CliError> {
             level,
             common,
         } => {
-            let config = ZnSearchConfig {
-                kp_start,
-                factor,
-                step_deg: step,
-                level_s: level,
-                excursion_deg: (4.0 * step).max(step + 1.0),
-                ..ZnSearchConfig::default()
-            };
+            let config = zn_config(kp_start, factor, step, level);
             let d = common.duration.unwrap_or(300.0);
             let e = ZnSearchExperiment::new(common.port, config)?;
             (Box::new(e), common, d, Analysis::NeedsKu)
@@ -311,19 +302,46 @@ fn plan(cmd: RunCommand) -> Result<Plan, CliError> {
             rest,
             common,
         } => {
-            let config = CrossCoupledConfig {
-                power_pct: power,
-                run_s: common.duration.unwrap_or(1.5),
-                rest_s: rest,
-                k_l_pct_per_deg: kl,
-                k_r_pct_per_deg: kr,
-                ..CrossCoupledConfig::default()
-            };
-            let e = CrossCoupledExperiment::new(config)?;
+            let run_s = common.duration.unwrap_or(1.5);
+            let e = CrossCoupledExperiment::new(cross_config(power, run_s, rest, kl, kr))?;
             let d = e.total_s();
             (Box::new(e), common, d, Analysis::None)
         }
     })
+}
+
+/// `--reg-pid P,I,D` as the three IO-map bytes.
+fn reg_pid_triple(reg_pid: &[u8]) -> Result<[u8; 3], CliError> {
+    reg_pid.try_into().map_err(|_| CliError::BadArg {
+        name: "reg-pid",
+        why: format!("give three values P,I,D (0..255), not {reg_pid:?}"),
+    })
+}
+
+/// The oscillation search's options; its excursion limit is 4 steps (at least one
+/// step and a degree).
+fn zn_config(kp_start: f64, factor: f64, step_deg: f64, level_s: f64) -> ZnSearchConfig {
+    ZnSearchConfig {
+        kp_start,
+        factor,
+        step_deg,
+        level_s,
+        excursion_deg: (4.0 * step_deg).max(step_deg + 1.0),
+        ..ZnSearchConfig::default()
+    }
+}
+
+/// Paper 001's two runs: each `run_s` at `power_pct`, `rest_s` apart, with the
+/// coupling gains.
+fn cross_config(power_pct: f64, run_s: f64, rest_s: f64, kl: f64, kr: f64) -> CrossCoupledConfig {
+    CrossCoupledConfig {
+        power_pct,
+        run_s,
+        rest_s,
+        k_l_pct_per_deg: kl,
+        k_r_pct_per_deg: kr,
+        ..CrossCoupledConfig::default()
+    }
 }
 
 pub(super) fn run_experiment(cmd: RunCommand, stdout: &mut dyn Write) -> Result<(), CliError> {
