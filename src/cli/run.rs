@@ -4,7 +4,7 @@
 
 use std::fmt;
 use std::io::Write;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use serde::Serialize;
 use serde_json::json;
@@ -366,12 +366,105 @@ pub(super) fn run_experiment(cmd: RunCommand, stdout: &mut dyn Write) -> Result<
         )?),
         _ => None,
     };
+    let run = record(
+        brick.as_mut(),
+        experiment.as_mut(),
+        c,
+        &pace,
+        duration_s,
+        &analysis,
+    )?;
+    let info = brick.info();
+    let mut sidecar = run_sidecar(c, experiment.as_ref(), &info, &pace, duration_s, &analysis);
+    let sidecar_path = datalog::sidecar_path(&run.csv_path);
+    let links = || Links {
+        link: brick.link_stats(),
+        link_check: pace.link,
+    };
+    // Analyse; a failure here is reported like a failed run, after the sidecar.
+    let analysed = run.outcome.map_err(CliError::from).and_then(|report| {
+        let results = experiment.results();
+        let extra = analyse(&analysis, &run.kept, &report, &results, prediction.as_ref())?;
+        Ok((report, extra))
+    });
+    fill_sidecar(
+        &mut sidecar,
+        &analysed,
+        &experiment.results(),
+        run.rows,
+        links(),
+    );
+    let side = datalog::write_sidecar(&sidecar_path, &sidecar);
+    let (report, extra) = settle(analysed, side, &run.csv_path)?;
 
-    let (csv_path, writer) = open_log(c, experiment.name(), &pace)?;
-    // The datalog is written on a thread of its own, so a slow disk never delays a tick.
+    if let Some(path) = &c.figure {
+        let name = experiment.name();
+        write_figure(path, &run.kept, &sidecar, &run.csv_path, name, c.port)?;
+    }
+    let mut summary = summary_json(
+        experiment.name(),
+        &run.csv_path,
+        &sidecar_path,
+        &report,
+        c,
+        &pace,
+    );
+    let about = SummaryRecord {
+        figure: c.figure.as_ref().map(|p| p.display().to_string()),
+        backend: &info.name,
+        profile: info.profile.as_deref(),
+        links: links(),
+    };
+    merge(&mut summary, &json!(about));
+    merge(&mut summary, &json!(extra));
+    if c.json {
+        serde_json::to_writer(&mut *stdout, &summary)?;
+        writeln!(stdout)?;
+    } else {
+        let readable = Readable {
+            name: experiment.name(),
+            backend: &info.name,
+            profile: info.profile.as_deref(),
+            csv: &run.csv_path,
+            figure: c.figure.as_deref(),
+            link: brick.link_stats(),
+            period_auto: c.period_ms == PeriodChoice::Auto,
+            results: &experiment.results(),
+            analysed: &extra,
+        };
+        write_readable(stdout, &readable, &report, &pace)?;
+    }
+    if report.stopped {
+        return Err(CliError::Interrupted {
+            out: run.csv_path,
+            signal: engine::stop_signal(),
+        });
+    }
+    Ok(())
+}
+
+/// A run as the engine ended it: its datalog (written, or as far as it got), the rows
+/// in it, what the analysis keeps, and the engine's outcome.
+struct Recorded {
+    csv_path: PathBuf,
+    rows: u64,
+    kept: Kept,
+    outcome: Result<RunReport, EngineError>,
+}
+
+/// Run the experiment on the brick for `duration_s`, every sample to the datalog (on a
+/// thread of its own, so a slow disk never delays a tick) and to what the analysis keeps.
+fn record(
+    brick: &mut dyn crate::backend::Backend,
+    experiment: &mut dyn Experiment,
+    c: &CommonRunArgs,
+    pace: &Pace,
+    duration_s: f64,
+    analysis: &Analysis,
+) -> Result<Recorded, CliError> {
+    let (csv_path, writer) = open_log(c, experiment.name(), pace)?;
     let mut log = ThreadedSink::spawn(writer).map_err(CliError::Thread)?;
-    let mut kept = Kept::for_run(&analysis, c.port, c.figure.is_some());
-
+    let mut kept = Kept::for_run(analysis, c.port, c.figure.is_some());
     let stop = engine::stop_on_signals().map_err(CliError::Signal)?;
     let engine_config = EngineConfig {
         period_s: pace.period_ms / 1000.0,
@@ -386,12 +479,7 @@ pub(super) fn run_experiment(cmd: RunCommand, stdout: &mut dyn Write) -> Result<
     };
     let outcome = {
         let mut sinks: [&mut dyn SampleSink; 2] = [&mut log, &mut kept];
-        engine::run(
-            brick.as_mut(),
-            experiment.as_mut(),
-            &engine_config,
-            &mut sinks,
-        )
+        engine::run(brick, experiment, &engine_config, &mut sinks)
     };
     let (writer, log_result) = log.finish();
     let rows = writer.as_ref().map_or(0, DatalogWriter::rows);
@@ -403,32 +491,30 @@ pub(super) fn run_experiment(cmd: RunCommand, stdout: &mut dyn Write) -> Result<
         }),
         (outcome, _) => outcome,
     };
+    Ok(Recorded {
+        csv_path,
+        rows,
+        kept,
+        outcome,
+    })
+}
 
-    let info = brick.info();
-    let mut sidecar = run_sidecar(c, experiment.as_ref(), &info, &pace, duration_s, &analysis);
-    let sidecar_path = datalog::sidecar_path(&csv_path);
-
-    // Analyse; a failure here is reported like a failed run, after the sidecar.
-    let analysed = outcome.map_err(CliError::from).and_then(|report| {
-        let extra = analyse(
-            &analysis,
-            &kept,
-            &report,
-            &experiment.results(),
-            prediction.as_ref(),
-        )?;
-        Ok((report, extra))
-    });
-    match &analysed {
+/// The sidecar's results: the report and the analysis, or the failure with as much as
+/// the experiment found and the link as it was, for whoever reads why the run failed.
+fn fill_sidecar(
+    sidecar: &mut Sidecar,
+    analysed: &Result<(RunReport, Analysed), CliError>,
+    results: &ExperimentResults,
+    rows: u64,
+    links: Links,
+) {
+    match analysed {
         Ok((report, extra)) => {
             sidecar.results = report.results.clone();
             merge(&mut sidecar.results, &json!(extra));
             let done = RunRecord {
                 loop_stats: report.loop_stats,
-                links: Links {
-                    link: brick.link_stats(),
-                    link_check: pace.link,
-                },
+                links,
                 samples: report.samples,
                 stopped_early: report.stopped,
             };
@@ -439,83 +525,33 @@ pub(super) fn run_experiment(cmd: RunCommand, stdout: &mut dyn Write) -> Result<
                 error: e.to_string(),
                 samples: rows,
             });
-            merge(&mut sidecar.results, &json!(experiment.results()));
-            // The link as it was, for whoever reads why the run failed.
-            let links = Links {
-                link: brick.link_stats(),
-                link_check: pace.link,
-            };
+            merge(&mut sidecar.results, &json!(results));
             merge(&mut sidecar.results, &json!(links));
         }
     }
-    let side = datalog::write_sidecar(&sidecar_path, &sidecar);
-    // The run's own failure (a full disk's datalog error, say) is the first thing said;
-    // a sidecar that could not be written either comes after it.
-    let (report, extra) = match (analysed, side) {
-        (Ok(done), Ok(())) => done,
-        (Ok(_), Err(side)) => return Err(side.into()),
-        (Err(e), Ok(())) => {
-            return Err(CliError::RunFailed {
-                out: csv_path.clone(),
-                source: Box::new(e),
-            });
-        }
-        (Err(e), Err(side)) => {
-            return Err(CliError::RunFailed {
-                out: csv_path.clone(),
-                source: Box::new(CliError::BadInput(format!(
-                    "{e}; the sidecar could not be written either: {side}"
-                ))),
-            });
-        }
-    };
+}
 
-    let mut summary = summary_json(
-        experiment.name(),
-        &csv_path,
-        &sidecar_path,
-        &report,
-        c,
-        &pace,
-    );
-    if let Some(path) = &c.figure {
-        write_figure(path, &kept, &sidecar, &csv_path, experiment.name(), c.port)?;
+/// The run's own failure (a full disk's datalog error, say) is the first thing said; a
+/// sidecar that could not be written either comes after it.
+fn settle(
+    analysed: Result<(RunReport, Analysed), CliError>,
+    side: Result<(), datalog::DatalogError>,
+    csv_path: &Path,
+) -> Result<(RunReport, Analysed), CliError> {
+    match (analysed, side) {
+        (Ok(done), Ok(())) => Ok(done),
+        (Ok(_), Err(side)) => Err(side.into()),
+        (Err(e), Ok(())) => Err(CliError::RunFailed {
+            out: csv_path.to_path_buf(),
+            source: Box::new(e),
+        }),
+        (Err(e), Err(side)) => Err(CliError::RunFailed {
+            out: csv_path.to_path_buf(),
+            source: Box::new(CliError::BadInput(format!(
+                "{e}; the sidecar could not be written either: {side}"
+            ))),
+        }),
     }
-    let about = SummaryRecord {
-        figure: c.figure.as_ref().map(|p| p.display().to_string()),
-        backend: &info.name,
-        profile: info.profile.as_deref(),
-        links: Links {
-            link: brick.link_stats(),
-            link_check: pace.link,
-        },
-    };
-    merge(&mut summary, &json!(about));
-    merge(&mut summary, &json!(extra));
-    if c.json {
-        serde_json::to_writer(&mut *stdout, &summary)?;
-        writeln!(stdout)?;
-    } else {
-        let readable = Readable {
-            name: experiment.name(),
-            backend: &info.name,
-            profile: info.profile.as_deref(),
-            csv: &csv_path,
-            figure: c.figure.as_deref(),
-            link: brick.link_stats(),
-            period_auto: c.period_ms == PeriodChoice::Auto,
-            results: &experiment.results(),
-            analysed: &extra,
-        };
-        write_readable(stdout, &readable, &report, &pace)?;
-    }
-    if report.stopped {
-        return Err(CliError::Interrupted {
-            out: csv_path,
-            signal: engine::stop_signal(),
-        });
-    }
-    Ok(())
 }
 
 /// What can be said wrong about a run's arguments before the brick is opened and any
