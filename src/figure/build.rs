@@ -1141,59 +1141,83 @@ pub fn bode(ctx: &Context) -> Result<Figure, FigureError> {
         ),
         None => ("plant G(z) in a unity loop", None),
     };
-    let loop_b = match &l {
-        Some(l) => Some(lti::bode(l, &w)?),
-        None => None,
+    let loop_b = match (&l, ctx.gains) {
+        (Some(l), Some(g)) => Some((lti::bode(l, &w)?, g)),
+        _ => None,
     };
     let margins = lti::margins(l.as_ref().unwrap_or(&plant))?;
+    let plant_name = format!("plant G(z): {model_text}, ZOH at {ts} s");
+    let (mut mag, mut ph) = bode_curves(&plant_b, plant_name, loop_b.as_ref());
+    let shown = loop_b.as_ref().map_or(&plant_b, |(lb, _)| lb);
+    let (gm_text, pm_text) = mark_margins(&mut mag, &mut ph, shown, &margins);
+    Ok(Figure {
+        kind: FigureKind::Bode,
+        title: format!("Bode plot of the {what}: {gm_text}, {pm_text}"),
+        subtitle: subtitle(
+            ctx,
+            &format!(
+                "margins as python-control's margin; ω up to the Nyquist frequency {:.0} rad/s",
+                std::f64::consts::PI / ts
+            ),
+        ),
+        panels: vec![mag, ph],
+        log_x: true,
+        x_max: None,
+    })
+}
+
+/// A Bode response: (ω rad/s, magnitude dB, phase deg) per frequency.
+type BodePoints = Vec<(f64, f64, f64)>;
+
+/// The magnitude and phase panels: the plant (grey behind a loop), the loop with its
+/// gains if there is one, 0 dB and −180° dotted (in the branch the phase is drawn in).
+fn bode_curves(
+    plant: &BodePoints,
+    plant_name: String,
+    loop_: Option<&(BodePoints, PidGains)>,
+) -> (Panel, Panel) {
     let mut mag = Panel::new("frequency ω (rad/s)", "magnitude (dB)");
     let mut ph = Panel::new("frequency ω (rad/s)", "phase (deg)");
-    mag.lines.push(Line::new(
-        format!("plant G(z): {model_text}, ZOH at {ts} s"),
-        plant_b.iter().map(|p| (p.0, p.1)).collect(),
-        if loop_b.is_some() {
-            Rgb::GREY
-        } else {
-            Rgb::BLUE
-        },
-    ));
-    ph.lines.push(Line::new(
-        "",
-        plant_b.iter().map(|p| (p.0, p.2)).collect(),
-        if loop_b.is_some() {
-            Rgb::GREY
-        } else {
-            Rgb::BLUE
-        },
-    ));
-    let shown = loop_b.as_ref().unwrap_or(&plant_b);
-    if let (Some(lb), Some(g)) = (&loop_b, ctx.gains) {
-        mag.lines.push(Line::new(
-            format!("loop C(z)G(z): {}", gains_text(g)),
-            lb.iter().map(|p| (p.0, p.1)).collect(),
-            Rgb::BLUE,
-        ));
-        ph.lines.push(Line::new(
-            "",
-            lb.iter().map(|p| (p.0, p.2)).collect(),
-            Rgb::BLUE,
-        ));
+    let plant_color = if loop_.is_some() {
+        Rgb::GREY
+    } else {
+        Rgb::BLUE
+    };
+    let mag_of = |b: &BodePoints| b.iter().map(|p| (p.0, p.1)).collect();
+    let phase_of = |b: &BodePoints| b.iter().map(|p| (p.0, p.2)).collect();
+    mag.lines
+        .push(Line::new(plant_name, mag_of(plant), plant_color));
+    ph.lines.push(Line::new("", phase_of(plant), plant_color));
+    if let Some((lb, g)) = loop_ {
+        let name = format!("loop C(z)G(z): {}", gains_text(*g));
+        mag.lines.push(Line::new(name, mag_of(lb), Rgb::BLUE));
+        ph.lines.push(Line::new("", phase_of(lb), Rgb::BLUE));
     }
-    mag.y_rules.push(Rule {
+    let shown = loop_.map_or(plant, |(lb, _)| lb);
+    let dotted = |at: f64| Rule {
         label: String::new(),
-        at: 0.0,
+        at,
         color: Rgb::BLACK,
         stroke: Stroke::Dotted,
-    });
-    // −180° in the branch the phase curve is drawn in.
+    };
+    mag.y_rules.push(dotted(0.0));
     let ph_mid = shown.iter().map(|p| p.2).sum::<f64>() / shown.len().max(1) as f64;
-    let m180 = -180.0 + 360.0 * ((ph_mid + 180.0) / 360.0).round();
-    ph.y_rules.push(Rule {
-        label: String::new(),
-        at: m180,
-        color: Rgb::BLACK,
-        stroke: Stroke::Dotted,
-    });
+    ph.y_rules
+        .push(dotted(-180.0 + 360.0 * ((ph_mid + 180.0) / 360.0).round()));
+    mag.legend = LegendAt::LowerLeft;
+    ph.legend = LegendAt::LowerLeft;
+    (mag, ph)
+}
+
+/// The margins marked where they are read: a dot on the curve with its value, and a
+/// dashed line at its frequency in the other panel. Returns the title's GM and PM texts.
+fn mark_margins(
+    mag: &mut Panel,
+    ph: &mut Panel,
+    shown: &BodePoints,
+    margins: &lti::Margins,
+) -> (String, String) {
+    // The curve at w0, interpolated in log ω: magnitude (k = 1) or phase (k = 2).
     let interp = |w0: f64, k: usize| -> Option<f64> {
         let i = shown.iter().position(|p| p.0 >= w0)?;
         if i == 0 {
@@ -1204,8 +1228,6 @@ pub fn bode(ctx: &Context) -> Result<Figure, FigureError> {
         let f = (w0.ln() - a.0.ln()) / (b.0.ln() - a.0.ln());
         Some(ya + f * (yb - ya))
     };
-    // A crossover: a dot on the curve where the margin is read, with its value, and a
-    // dashed line at its frequency in the other panel.
     let mark = |on: &mut Panel, other: &mut Panel, w: f64, y: Option<f64>, label, note, color| {
         if let Some(y) = y {
             on.markers.push(Marker {
@@ -1226,50 +1248,23 @@ pub fn bode(ctx: &Context) -> Result<Figure, FigureError> {
     let gm_text = match (margins.gain_margin, margins.phase_crossover_rad_s) {
         (Some(gm), Some(w180)) => {
             let gm_db = 20.0 * gm.log10();
-            mark(
-                &mut mag,
-                &mut ph,
-                w180,
-                interp(w180, 1),
-                format!("gain margin {gm:.3} ({gm_db:.2} dB) at ω = {w180:.2} rad/s"),
-                format!("GM {gm_db:.1} dB"),
-                Rgb::VERMILLION,
-            );
+            let label = format!("gain margin {gm:.3} ({gm_db:.2} dB) at ω = {w180:.2} rad/s");
+            let note = format!("GM {gm_db:.1} dB");
+            mark(mag, ph, w180, interp(w180, 1), label, note, Rgb::VERMILLION);
             format!("GM {gm:.3} = {gm_db:.2} dB")
         }
         _ => "GM ∞ (the phase never reaches −180°)".to_string(),
     };
     let pm_text = match (margins.phase_margin_deg, margins.gain_crossover_rad_s) {
         (Some(pm), Some(wc)) => {
-            mark(
-                &mut ph,
-                &mut mag,
-                wc,
-                interp(wc, 2),
-                format!("phase margin {pm:.2}° at ω = {wc:.2} rad/s"),
-                format!("PM {pm:.1}°"),
-                Rgb::GREEN,
-            );
+            let label = format!("phase margin {pm:.2}° at ω = {wc:.2} rad/s");
+            let note = format!("PM {pm:.1}°");
+            mark(ph, mag, wc, interp(wc, 2), label, note, Rgb::GREEN);
             format!("PM {pm:.2}°")
         }
         _ => "PM undefined (|L| never crosses 1)".to_string(),
     };
-    mag.legend = LegendAt::LowerLeft;
-    ph.legend = LegendAt::LowerLeft;
-    Ok(Figure {
-        kind: FigureKind::Bode,
-        title: format!("Bode plot of the {what}: {gm_text}, {pm_text}"),
-        subtitle: subtitle(
-            ctx,
-            &format!(
-                "margins as python-control's margin; ω up to the Nyquist frequency {:.0} rad/s",
-                std::f64::consts::PI / ts
-            ),
-        ),
-        panels: vec![mag, ph],
-        log_x: true,
-        x_max: None,
-    })
+    (gm_text, pm_text)
 }
 
 /// Paper 001 fig. 7: E = Ω_R − Ω_L with and without cross-coupling.
