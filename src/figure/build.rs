@@ -739,8 +739,45 @@ fn step(rows: &[&Sample], ctx: &Context) -> Result<Figure, FigureError> {
         )
         .stroked(Stroke::Dashed),
     );
-    // Each limit of the spec, with the measured value and the verdict in the legend.
-    for c in &checks {
+    spec_rules(&mut top, &checks, sp, step);
+    step_markers(&mut top, &m, rows, t0, y0, sp);
+    let mut bottom = Panel::new("time since the step (s)", "PWM (%)");
+    bottom.weight = 2;
+    bottom.lines.push(Line::new(
+        "controller output",
+        shifted(&|s| Some(s.pwm_pct)),
+        Rgb::VERMILLION,
+    ));
+    let verdict = match (checks.is_empty(), checks.iter().all(|c| c.pass)) {
+        (true, _) => "",
+        (false, true) => ": meets the design spec",
+        (false, false) => ": does NOT meet the design spec",
+    };
+    let extra = gains_at(rows[0], ctx).map(gains_text).unwrap_or_default();
+    // The part that the spec is about: a few settling times, not the whole log.
+    let window = [
+        ctx.spec.max_settling_time_s.map(|v| 2.0 * v),
+        m.settling_time_s.map(|v| 2.5 * v),
+        Some(3.0 * m.peak_time_s),
+        Some(1.0),
+    ]
+    .into_iter()
+    .flatten()
+    .fold(0.0, f64::max);
+    Ok(Figure {
+        kind: FigureKind::Step,
+        title: format!("Position step {y0:.0}° → {sp:.0}°{verdict}"),
+        subtitle: subtitle(ctx, &extra),
+        panels: vec![top, bottom],
+        log_x: false,
+        x_max: Some(window),
+    })
+}
+
+/// Each limit of the spec as a dashed line (overshoot across, rise and settling times
+/// up), with the measured value and the verdict in the legend.
+fn spec_rules(top: &mut Panel, checks: &[metrics::SpecCheck], sp: f64, step: f64) {
+    for c in checks {
         let measured = c
             .value
             .map_or("never".to_string(), |v| format!("{v:.2} {}", c.unit));
@@ -770,10 +807,21 @@ fn step(rows: &[&Sample], ctx: &Context) -> Result<Figure, FigureError> {
             }),
         }
     }
+}
+
+/// The peak (from the start of the step, as the metrics define it) and the settling
+/// point, marked on the measured curve; `rows` start at the step, at `t0`.
+fn step_markers(
+    top: &mut Panel,
+    m: &metrics::StepMetrics,
+    rows: &[&Sample],
+    t0: f64,
+    y0: f64,
+    sp: f64,
+) {
     if m.overshoot_pct > 0.0 {
         top.markers.push(Marker {
             label: String::new(),
-            // The peak as the metrics define it: measured from the start of the step.
             note: format!(
                 "peak {:+.0}° from the start at {:.2} s",
                 m.peak_deg - y0,
@@ -797,44 +845,6 @@ fn step(rows: &[&Sample], ctx: &Context) -> Result<Figure, FigureError> {
             color: Rgb::PURPLE,
         });
     }
-    let mut bottom = Panel::new("time since the step (s)", "PWM (%)");
-    bottom.weight = 2;
-    bottom.lines.push(Line::new(
-        "controller output",
-        shifted(&|s| Some(s.pwm_pct)),
-        Rgb::VERMILLION,
-    ));
-    let has_spec = !checks.is_empty();
-    let passed = checks.iter().all(|c| c.pass);
-    let title = format!(
-        "Position step {y0:.0}° → {sp:.0}°{}",
-        if !has_spec {
-            String::new()
-        } else if passed {
-            ": meets the design spec".to_string()
-        } else {
-            ": does NOT meet the design spec".to_string()
-        }
-    );
-    let extra = gains_at(rows[0], ctx).map(gains_text).unwrap_or_default();
-    // The part that the spec is about: a few settling times, not the whole log.
-    let window = [
-        ctx.spec.max_settling_time_s.map(|v| 2.0 * v),
-        m.settling_time_s.map(|v| 2.5 * v),
-        Some(3.0 * m.peak_time_s),
-        Some(1.0),
-    ]
-    .into_iter()
-    .flatten()
-    .fold(0.0, f64::max);
-    Ok(Figure {
-        kind: FigureKind::Step,
-        title,
-        subtitle: subtitle(ctx, &extra),
-        panels: vec![top, bottom],
-        log_x: false,
-        x_max: Some(window),
-    })
 }
 
 /// The open-loop step of a log, as (t s, angle deg) from the step, with its PWM and
