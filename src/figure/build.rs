@@ -572,41 +572,7 @@ fn oscillation(rows: &[&Sample], ctx: &Context) -> Result<Figure, FigureError> {
     }
     let tu_s = ctx.tu_s.or(osc.as_ref().map(|o| o.period_s));
     if let Some(o) = &osc {
-        let angle_at = |tp: f64| {
-            rows.iter()
-                .find(|s| (s.t_s - tp).abs() < 1e-9)
-                .map_or(0.0, |s| s.angle_deg)
-        };
-        for (i, &(tp, _)) in o.peaks.iter().enumerate() {
-            top.markers.push(Marker {
-                label: if i == 0 {
-                    "peaks".to_string()
-                } else {
-                    String::new()
-                },
-                note: String::new(),
-                x: tp,
-                y: angle_at(tp),
-                color: Rgb::VERMILLION,
-            });
-        }
-        if let (Some(tu), Some(&(tp, _))) = (tu_s, o.peaks.first()) {
-            let top_y = rows
-                .iter()
-                .map(|s| s.angle_deg)
-                .fold(f64::NEG_INFINITY, f64::max);
-            let low_y = rows
-                .iter()
-                .map(|s| s.angle_deg)
-                .fold(f64::INFINITY, f64::min);
-            top.spans.push(Span {
-                label: format!("Tu = {tu:.3} s"),
-                x0: tp,
-                x1: tp + tu,
-                y: top_y + 0.15 * (top_y - low_y).max(1.0),
-                color: Rgb::GREEN,
-            });
-        }
+        mark_peaks(&mut top, o, rows, tu_s);
     }
     let mut bottom = Panel::new("time (s)", "PWM (%)");
     bottom.weight = 2;
@@ -628,26 +594,7 @@ fn oscillation(rows: &[&Sample], ctx: &Context) -> Result<Figure, FigureError> {
         _ => "Oscillation".to_string(),
     };
     let extra = match &osc {
-        Some(o) => format!(
-            "{}; peak ratio {:.3} ({})",
-            match (ctx.experiment, ctx.relay_d_a) {
-                (RunOf::Experiment(ExperimentKind::Relay), Some((d, a))) => {
-                    format!("relay test: Ku = 4d/(πa) with d = {d} %, a = {a:.1}°")
-                }
-                (RunOf::Experiment(ExperimentKind::Relay), None) => {
-                    "relay test: Ku = 4d/(πa)".to_string()
-                }
-                _ => "Kp raised until the oscillation lasts: Ku is that Kp".to_string(),
-            },
-            o.ratio,
-            if (o.ratio - 1.0).abs() <= 0.05 {
-                "sustained"
-            } else if o.ratio < 1.0 {
-                "damped"
-            } else {
-                "growing"
-            }
-        ),
+        Some(o) => oscillation_note(ctx, o),
         None => "no oscillation with three or more peaks in the trace".to_string(),
     };
     Ok(Figure {
@@ -658,6 +605,60 @@ fn oscillation(rows: &[&Sample], ctx: &Context) -> Result<Figure, FigureError> {
         log_x: false,
         x_max: None,
     })
+}
+
+/// The oscillation's peaks on the angle, and Tu as a span from the first peak above
+/// the trace.
+fn mark_peaks(top: &mut Panel, o: &relay::Oscillation, rows: &[&Sample], tu_s: Option<f64>) {
+    let angle_at = |tp: f64| {
+        rows.iter()
+            .find(|s| (s.t_s - tp).abs() < 1e-9)
+            .map_or(0.0, |s| s.angle_deg)
+    };
+    for (i, &(tp, _)) in o.peaks.iter().enumerate() {
+        top.markers.push(Marker {
+            label: if i == 0 {
+                "peaks".to_string()
+            } else {
+                String::new()
+            },
+            note: String::new(),
+            x: tp,
+            y: angle_at(tp),
+            color: Rgb::VERMILLION,
+        });
+    }
+    if let (Some(tu), Some(&(tp, _))) = (tu_s, o.peaks.first()) {
+        let angles = || rows.iter().map(|s| s.angle_deg);
+        let top_y = angles().fold(f64::NEG_INFINITY, f64::max);
+        let low_y = angles().fold(f64::INFINITY, f64::min);
+        top.spans.push(Span {
+            label: format!("Tu = {tu:.3} s"),
+            x0: tp,
+            x1: tp + tu,
+            y: top_y + 0.15 * (top_y - low_y).max(1.0),
+            color: Rgb::GREEN,
+        });
+    }
+}
+
+/// How Ku was found, and whether the oscillation lasts (peak ratio within 5 % of 1).
+fn oscillation_note(ctx: &Context, o: &relay::Oscillation) -> String {
+    let how = match (ctx.experiment, ctx.relay_d_a) {
+        (RunOf::Experiment(ExperimentKind::Relay), Some((d, a))) => {
+            format!("relay test: Ku = 4d/(πa) with d = {d} %, a = {a:.1}°")
+        }
+        (RunOf::Experiment(ExperimentKind::Relay), None) => "relay test: Ku = 4d/(πa)".to_string(),
+        _ => "Kp raised until the oscillation lasts: Ku is that Kp".to_string(),
+    };
+    let lasts = if (o.ratio - 1.0).abs() <= 0.05 {
+        "sustained"
+    } else if o.ratio < 1.0 {
+        "damped"
+    } else {
+        "growing"
+    };
+    format!("{how}; peak ratio {:.3} ({lasts})", o.ratio)
 }
 
 /// Where a step response's legend goes: clear of where it settles (below an upward
