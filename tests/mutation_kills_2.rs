@@ -878,4 +878,53 @@ mod sim {
             assert_eq!(a, b, "{ms} ms after the restart");
         }
     }
+
+    /// The actual PWM and angle every 10 ms for 2 s of `then` after 1 s of `first`,
+    /// `then` sent again every `resend_ms` (0: once).
+    fn trajectory(first: OutputCommand, then: OutputCommand, resend_ms: u32) -> Vec<(i8, f64)> {
+        let mut sim = SimBrick::new(SimConfig::default()).unwrap();
+        sim.set_output(Port::A, &first).unwrap();
+        sim.advance_to(1.0).unwrap();
+        sim.set_output(Port::A, &then).unwrap();
+        (1..=200)
+            .map(|k| {
+                let ms = 10 * k;
+                if resend_ms > 0 && ms % resend_ms == 0 {
+                    sim.set_output(Port::A, &then).unwrap();
+                }
+                sim.advance_to(1.0 + f64::from(ms) / 1000.0).unwrap();
+                let st = sim.read_port(Port::A).unwrap();
+                (st.actual_pwm_pct, sim.true_angle_deg(Port::A))
+            })
+            .collect()
+    }
+
+    /// Kills 490:37 (`==` → `!=` in `apply`'s "was regulated"): the same regulated
+    /// command sent again (as a host loop does) leaves the firmware's regulation as it
+    /// was; it restarts the regulator only when regulation is switched on.
+    #[test]
+    fn resending_the_regulated_command_does_not_restart_the_regulator() {
+        let speed = OutputCommand::speed_regulated(40);
+        let once = trajectory(OutputCommand::COAST, speed, 0);
+        let resent = trajectory(OutputCommand::COAST, speed, 50);
+        assert_eq!(once, resent);
+        // And the regulation did run: the motor moved ~40 counts a period.
+        let deg = once.last().unwrap().1 - once[0].1;
+        assert!(deg > 0.5 * 40.0 / 0.101 * 1.9, "{deg}°");
+    }
+
+    /// Kills 490:13 (`&&` → `||`): a command with the MotorSpeed regulation mode but
+    /// without the REGULATED bit does not regulate (`d_output.c` tests the bit), so a
+    /// switch from it to real regulation restarts the regulator from the motor's count,
+    /// exactly as a switch from plain PWM does.
+    #[test]
+    fn regulation_starts_afresh_after_unregulated_running() {
+        let plain = OutputCommand::pwm(60);
+        let unflagged = OutputCommand {
+            regulation: nxtscope::backend::RegulationMode::MotorSpeed,
+            ..plain
+        };
+        let speed = OutputCommand::speed_regulated(30);
+        assert_eq!(trajectory(unflagged, speed, 0), trajectory(plain, speed, 0));
+    }
 }

@@ -437,11 +437,6 @@ impl SimBrick {
         })
     }
 
-    /// The configuration the brick was built with.
-    pub fn config(&self) -> &SimConfig {
-        &self.config
-    }
-
     /// Simulated time, in seconds.
     pub fn now_s(&self) -> f64 {
         self.now_ms as f64 * SIM_STEP_S
