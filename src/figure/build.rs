@@ -1054,19 +1054,11 @@ fn closed_loop(rows: &[&Sample], ctx: &Context) -> Result<Figure, FigureError> {
     let t: Vec<f64> = rows.iter().map(|s| s.t_s).collect();
     let y: Vec<f64> = rows.iter().map(|s| s.angle_deg).collect();
     let measured = metrics::step_metrics(&t, &y, t0, y0, sp, ctx.band)?;
-    let mtext = |m: &metrics::StepMetrics| {
-        format!(
-            "rise {}, overshoot {:.1} %, settling {}",
-            fmt_opt(m.rise_time_s, "s", 2),
-            m.overshoot_pct,
-            fmt_opt(m.settling_time_s, "s", 2)
-        )
-    };
     let mut top = Panel::new("time since the step (s)", "angle θ (deg)");
     top.weight = 5;
     top.legend = legend_clear_of(sp - y0);
     top.lines.push(Line::new(
-        format!("measured: {}", mtext(&measured)),
+        format!("measured: {}", metrics_text(&measured)),
         rows.iter().map(|s| (s.t_s - t0, s.angle_deg)).collect(),
         Rgb::VERMILLION,
     ));
@@ -1085,7 +1077,7 @@ fn closed_loop(rows: &[&Sample], ctx: &Context) -> Result<Figure, FigureError> {
             window = window.max(pm.settling_time_s.map_or(0.0, |v| 2.5 * v));
             top.lines.push(
                 Line::new(
-                    format!("predicted by the {model_text}: {}", mtext(&pm)),
+                    format!("predicted by the {model_text}: {}", metrics_text(&pm)),
                     pt.iter().copied().zip(py).collect(),
                     Rgb::BLUE,
                 )
@@ -1105,19 +1097,7 @@ fn closed_loop(rows: &[&Sample], ctx: &Context) -> Result<Figure, FigureError> {
         )
         .stroked(Stroke::Dotted),
     );
-    let mut bottom = Panel::new("time since the step (s)", "PWM (%)");
-    bottom.weight = 2;
-    let saturated_s =
-        rows.iter().filter(|s| s.pwm_pct.abs() >= 100.0).count() as f64 * ctx.period_s;
-    bottom.lines.push(Line::new(
-        if saturated_s > 0.0 {
-            format!("controller output (saturated {saturated_s:.2} s)")
-        } else {
-            "controller output".to_string()
-        },
-        rows.iter().map(|s| (s.t_s - t0, s.pwm_pct)).collect(),
-        Rgb::VERMILLION,
-    ));
+    let bottom = output_panel(rows, t0, ctx.period_s);
     let extra = if note.is_empty() {
         gains_text(gains)
     } else {
@@ -1131,6 +1111,34 @@ fn closed_loop(rows: &[&Sample], ctx: &Context) -> Result<Figure, FigureError> {
         log_x: false,
         x_max: Some(window),
     })
+}
+
+/// A step's metrics in a legend.
+fn metrics_text(m: &metrics::StepMetrics) -> String {
+    format!(
+        "rise {}, overshoot {:.1} %, settling {}",
+        fmt_opt(m.rise_time_s, "s", 2),
+        m.overshoot_pct,
+        fmt_opt(m.settling_time_s, "s", 2)
+    )
+}
+
+/// The controller's output from the step on (`rows` start at `t0`), with how long it
+/// was saturated, at `period_s` a row.
+fn output_panel(rows: &[&Sample], t0: f64, period_s: f64) -> Panel {
+    let mut bottom = Panel::new("time since the step (s)", "PWM (%)");
+    bottom.weight = 2;
+    let saturated_s = rows.iter().filter(|s| s.pwm_pct.abs() >= 100.0).count() as f64 * period_s;
+    bottom.lines.push(Line::new(
+        if saturated_s > 0.0 {
+            format!("controller output (saturated {saturated_s:.2} s)")
+        } else {
+            "controller output".to_string()
+        },
+        rows.iter().map(|s| (s.t_s - t0, s.pwm_pct)).collect(),
+        Rgb::VERMILLION,
+    ));
+    bottom
 }
 
 /// Bode magnitude and phase of the ZOH plant at the loop period, and of the loop C·G
