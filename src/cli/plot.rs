@@ -51,18 +51,9 @@ fn read(a: &PlotArgs, file: &Path) -> Result<(Vec<Sample>, Context), CliError> {
     Ok((samples, Context::from_sidecar(sidecar.as_ref(), file)?))
 }
 
-pub(super) fn plot(a: &PlotArgs, out: &mut dyn Write) -> Result<(), CliError> {
-    figure::check_out(&a.out)?;
-    let (samples, mut ctx) = match &a.file {
-        Some(f) => read(a, f)?,
-        None if a.kind == Some(FigureKind::Bode) => (Vec::new(), Context::bare("")),
-        None => {
-            return Err(CliError::BadInput(
-                "give the datalog to plot (only --kind bode draws a model without one)".to_string(),
-            ));
-        }
-    };
-    // The command line overrides what the log says.
+/// The options that override what the log (or the sidecar) says, each checked: the
+/// step and the spec here, the rest in [`apply_model_overrides`].
+fn apply_overrides(a: &PlotArgs, ctx: &mut Context) -> Result<(), CliError> {
     if let Some(v) = a.power {
         ctx.power_pct = Some(v);
     }
@@ -91,6 +82,11 @@ pub(super) fn plot(a: &PlotArgs, out: &mut dyn Write) -> Result<(), CliError> {
         }
         ctx.band = b;
     }
+    apply_model_overrides(a, ctx)
+}
+
+/// The gains, the model, the period and the axes given on the command line.
+fn apply_model_overrides(a: &PlotArgs, ctx: &mut Context) -> Result<(), CliError> {
     if let Some(kp) = a.kp {
         ctx.gains_given = true;
         ctx.gains = Some(PidGains {
@@ -140,6 +136,22 @@ pub(super) fn plot(a: &PlotArgs, out: &mut dyn Write) -> Result<(), CliError> {
             ZetaArg::Free => Zeta::Free,
         };
     }
+    Ok(())
+}
+
+pub(super) fn plot(a: &PlotArgs, out: &mut dyn Write) -> Result<(), CliError> {
+    figure::check_out(&a.out)?;
+    let (samples, mut ctx) = match &a.file {
+        Some(f) => read(a, f)?,
+        None if a.kind == Some(FigureKind::Bode) => (Vec::new(), Context::bare("")),
+        None => {
+            return Err(CliError::BadInput(
+                "give the datalog to plot (only --kind bode draws a model without one)".to_string(),
+            ));
+        }
+    };
+    // The command line overrides what the log says.
+    apply_overrides(a, &mut ctx)?;
     let kind = a.kind.unwrap_or_else(|| build::auto_kind(ctx.experiment));
     let port = a
         .port
