@@ -963,28 +963,7 @@ fn analyse(
             }
             Analysed::Nothing
         }
-        Analysis::Position { spec, .. } => {
-            let m = step()?;
-            let ds = DesignSpec {
-                max_overshoot_pct: spec.max_overshoot,
-                max_settling_time_s: spec.max_settling,
-                max_rise_time_s: spec.max_rise,
-            };
-            let checked = if ds.max_overshoot_pct.is_some()
-                || ds.max_settling_time_s.is_some()
-                || ds.max_rise_time_s.is_some()
-            {
-                ds.validate()?;
-                Some((ds.check(&m), ds.passes(&m)))
-            } else {
-                None
-            };
-            Analysed::Position(PositionAnalysis {
-                step: m,
-                spec_pass: checked.as_ref().map(|c| c.1),
-                spec: checked.map(|c| c.0),
-            })
-        }
+        Analysis::Position { spec, .. } => Analysed::Position(position_analysis(step()?, spec)?),
         Analysis::Identify { power_pct, zeta } => {
             let (t, angle) = kept.trace.as_ref().ok_or_else(no_trace)?;
             let fit = ident::fit_position_step(t, angle, *power_pct, battery_v, *zeta)?;
@@ -1005,40 +984,73 @@ fn analyse(
             })
         }
         Analysis::Validate { setpoint_deg, .. } => {
-            let measured = step()?;
             let prediction = prediction
                 .ok_or_else(|| CliError::BadInput("validation without a prediction".to_string()))?;
-            let Some((pt, py)) = prediction else {
-                return Ok(Analysed::Validate(ValidateAnalysis {
-                    predicted: None,
-                    predicted_unstable: Some(true),
-                    measured,
-                    saturated_s: None,
-                    note: "the linear model predicts an unstable closed loop with these \
-                           gains: the motor's response is bounded only by the ±100 % PWM"
-                        .to_string(),
-                }));
-            };
-            let predicted = metrics::step_metrics(pt, py, 0.0, 0.0, *setpoint_deg, 0.02)?;
             let saturated_s = kept.saturated as f64 * kept.period_s();
-            let note = if saturated_s > 0.0 {
-                format!(
-                    "the PWM was saturated at ±100 % for {saturated_s:.2} s: the linear model \
-                     does not saturate, so the measured step is slower than predicted"
-                )
-            } else {
-                "the PWM never saturated: the linear model applies, up to the whole-percent \
-                 PWM and the 1° encoder"
-                    .to_string()
-            };
-            Analysed::Validate(ValidateAnalysis {
-                predicted: Some(predicted),
-                predicted_unstable: None,
-                measured,
-                saturated_s: Some(saturated_s),
-                note,
-            })
+            Analysed::Validate(validation(step()?, prediction, *setpoint_deg, saturated_s)?)
         }
+    })
+}
+
+/// A position step's metrics, and the spec's verdict if any limit was given.
+fn position_analysis(m: StepMetrics, spec: &SpecArgs) -> Result<PositionAnalysis, CliError> {
+    let ds = DesignSpec {
+        max_overshoot_pct: spec.max_overshoot,
+        max_settling_time_s: spec.max_settling,
+        max_rise_time_s: spec.max_rise,
+    };
+    let checked = if ds.max_overshoot_pct.is_some()
+        || ds.max_settling_time_s.is_some()
+        || ds.max_rise_time_s.is_some()
+    {
+        ds.validate()?;
+        Some((ds.check(&m), ds.passes(&m)))
+    } else {
+        None
+    };
+    Ok(PositionAnalysis {
+        step: m,
+        spec_pass: checked.as_ref().map(|c| c.1),
+        spec: checked.map(|c| c.0),
+    })
+}
+
+/// Lab 4's validation: the measured step against the model's prediction (`None`: the
+/// model's loop is unstable), and why they may differ.
+fn validation(
+    measured: StepMetrics,
+    prediction: &Option<Trace>,
+    setpoint_deg: f64,
+    saturated_s: f64,
+) -> Result<ValidateAnalysis, CliError> {
+    let Some((pt, py)) = prediction else {
+        return Ok(ValidateAnalysis {
+            predicted: None,
+            predicted_unstable: Some(true),
+            measured,
+            saturated_s: None,
+            note: "the linear model predicts an unstable closed loop with these \
+                   gains: the motor's response is bounded only by the ±100 % PWM"
+                .to_string(),
+        });
+    };
+    let predicted = metrics::step_metrics(pt, py, 0.0, 0.0, setpoint_deg, 0.02)?;
+    let note = if saturated_s > 0.0 {
+        format!(
+            "the PWM was saturated at ±100 % for {saturated_s:.2} s: the linear model \
+             does not saturate, so the measured step is slower than predicted"
+        )
+    } else {
+        "the PWM never saturated: the linear model applies, up to the whole-percent \
+         PWM and the 1° encoder"
+            .to_string()
+    };
+    Ok(ValidateAnalysis {
+        predicted: Some(predicted),
+        predicted_unstable: None,
+        measured,
+        saturated_s: Some(saturated_s),
+        note,
     })
 }
 
