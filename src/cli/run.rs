@@ -1178,6 +1178,60 @@ struct Readable<'a> {
     analysed: &'a Analysed,
 }
 
+/// The loop's timing lines of a run's summary: period and error, overruns on a wall
+/// clock, and the link check on a brick.
+fn write_loop(
+    out: &mut dyn Write,
+    r: &Readable<'_>,
+    report: &RunReport,
+    pace: &Pace,
+) -> Result<(), CliError> {
+    let l = report.loop_stats;
+    writeln!(
+        out,
+        "  loop: period p50 {:.3} ms, |error| p99 {:.3} ms, max {:.3} ms{}",
+        l.period_ms_p50,
+        l.period_err_ms_p99,
+        l.period_err_ms_max,
+        match (pace.realtime, l.realtime_priority) {
+            (true, true) => ", real-time priority",
+            (true, false) => ", normal priority",
+            _ => "",
+        }
+    )?;
+    if pace.realtime {
+        writeln!(
+            out,
+            "  overruns: {} tick{} more than half a period late (worst start {:+.1} ms late){}",
+            l.overruns,
+            if l.overruns == 1 { "" } else { "s" },
+            l.worst_late_ms,
+            if l.overruns > 0 {
+                ": the loop did not keep its period; use a longer --period-ms, or USB"
+            } else {
+                ""
+            }
+        )?;
+    }
+    if let Some(check) = &pace.link {
+        writeln!(
+            out,
+            "  link check: {} round trip p50 {:.1} ms, p90 {:.1} ms over {} trips: this link holds {} ms and longer{}",
+            check.kind,
+            check.rtt_ms_p50,
+            check.rtt_ms_p90,
+            check.round_trips,
+            check.min_period_ms,
+            if r.period_auto {
+                format!("; --period-ms auto picked {} ms", pace.period_ms)
+            } else {
+                String::new()
+            }
+        )?;
+    }
+    Ok(())
+}
+
 fn write_readable(
     out: &mut dyn Write,
     r: &Readable<'_>,
@@ -1224,49 +1278,7 @@ fn write_readable(
             l.rtt_ms_p50, l.rtt_ms_p99
         )?;
     }
-    let l = report.loop_stats;
-    writeln!(
-        out,
-        "  loop: period p50 {:.3} ms, |error| p99 {:.3} ms, max {:.3} ms{}",
-        l.period_ms_p50,
-        l.period_err_ms_p99,
-        l.period_err_ms_max,
-        match (pace.realtime, l.realtime_priority) {
-            (true, true) => ", real-time priority",
-            (true, false) => ", normal priority",
-            _ => "",
-        }
-    )?;
-    if pace.realtime {
-        writeln!(
-            out,
-            "  overruns: {} tick{} more than half a period late (worst start {:+.1} ms late){}",
-            l.overruns,
-            if l.overruns == 1 { "" } else { "s" },
-            l.worst_late_ms,
-            if l.overruns > 0 {
-                ": the loop did not keep its period; use a longer --period-ms, or USB"
-            } else {
-                ""
-            }
-        )?;
-    }
-    if let Some(check) = &pace.link {
-        writeln!(
-            out,
-            "  link check: {} round trip p50 {:.1} ms, p90 {:.1} ms over {} trips: this link holds {} ms and longer{}",
-            check.kind,
-            check.rtt_ms_p50,
-            check.rtt_ms_p90,
-            check.round_trips,
-            check.min_period_ms,
-            if r.period_auto {
-                format!("; --period-ms auto picked {} ms", pace.period_ms)
-            } else {
-                String::new()
-            }
-        )?;
-    }
+    write_loop(out, r, report, pace)?;
     match (r.results, r.analysed) {
         (_, Analysed::Identify(a)) => write!(out, "{a}")?,
         (_, Analysed::SpeedIdentify(a)) => write!(out, "{a}")?,
