@@ -927,4 +927,46 @@ mod sim {
         let speed = OutputCommand::speed_regulated(30);
         assert_eq!(trajectory(unflagged, speed, 0), trajectory(plain, speed, 0));
     }
+
+    /// Kills 492:35 (`==` → `!=` in "regulated") and 493:25 (`delete !`): switching
+    /// regulation on restarts the regulator at the motor's count, so its first period
+    /// counts only that period's travel (`dOutputEnableRegulation` from `cOutputCtrl`,
+    /// c_output.c).
+    #[test]
+    fn switching_regulation_on_restarts_the_regulator_at_the_count() {
+        let mut sim = SimBrick::new(SimConfig::default()).unwrap();
+        sim.set_output(Port::A, &OutputCommand::pwm(60)).unwrap();
+        sim.advance_to(1.0).unwrap();
+        sim.set_output(Port::A, &OutputCommand::speed_regulated(30))
+            .unwrap();
+        let count = sim.true_angle_deg(Port::A).floor() as i32;
+        assert!(count > 300, "{count}");
+        let mut want = FirmwareRegulator::default();
+        want.restart(count);
+        assert_eq!(*sim.regulator_mut(Port::A), want);
+    }
+
+    /// Kills 516:59 (`&&` → `||` in "on"): the output is driven only with MOTORON set and
+    /// a run state other than IDLE (`cOutputCtrl`, c_output.c: without MOTORON the speed
+    /// is set to 0 and regulation off; an IDLE run state leaves the motor idle).
+    #[test]
+    fn a_motor_runs_only_with_motoron_and_a_running_state() {
+        let running = OutputCommand::pwm(50);
+        let idle_state = OutputCommand {
+            run_state: nxtscope::backend::RunState::Idle,
+            ..running
+        };
+        let motor_off = OutputCommand {
+            mode: nxtscope::backend::ModeBits::BRAKE,
+            ..running
+        };
+        for (cmd, moves) in [(running, true), (idle_state, false), (motor_off, false)] {
+            let mut sim = SimBrick::new(SimConfig::default()).unwrap();
+            sim.set_output(Port::A, &cmd).unwrap();
+            sim.advance_to(0.5).unwrap();
+            let deg = sim.true_angle_deg(Port::A);
+            assert_eq!(deg > 50.0, moves, "{cmd:?}: {deg}°");
+            assert_eq!(deg == 0.0, !moves, "{cmd:?}: {deg}°");
+        }
+    }
 }
