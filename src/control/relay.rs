@@ -258,42 +258,9 @@ impl RelayTuner {
         } else {
             c.hysteresis_deg
         };
-        let passed = |x: f64| if high { x < thr } else { x > thr };
-        // When does e pass the threshold: in the last interval (interpolated), or in the
-        // next one (extrapolated)? `None`: not within one sample.
-        let crossing_s = match prev {
-            Some((tp, ep)) if c.interpolate && t_s > tp => {
-                let dt = t_s - tp;
-                if passed(e) && !passed(ep) {
-                    Some(tp + dt * (ep - thr) / (ep - e))
-                } else if !passed(e) && e != ep {
-                    let t_c = t_s + dt * (thr - e) / (e - ep);
-                    (t_c > t_s && t_c < t_s + dt).then_some(t_c)
-                } else if passed(e) {
-                    Some(t_s)
-                } else {
-                    None
-                }
-            }
-            _ => passed(e).then_some(t_s),
-        };
+        let crossing_s = crossing(prev, (t_s, e), thr, high, c.interpolate);
         let dt = prev.map_or(0.0, |(tp, _)| t_s - tp);
-        // The switch happens half a sample after the crossing (a ZOH's delay), inside the
-        // coming interval as a duty-averaged output, or now if that moment has passed.
-        let (switch, g) = match crossing_s {
-            Some(t_c) if c.interpolate && dt > 0.0 => {
-                let t_sw = t_c + 0.5 * dt;
-                if t_sw <= t_s {
-                    (true, 0.0)
-                } else if t_sw < t_s + dt {
-                    (true, (t_sw - t_s) / dt)
-                } else {
-                    (false, 1.0)
-                }
-            }
-            Some(_) => (true, 0.0),
-            None => (false, 1.0),
-        };
+        let (switch, g) = switch_timing(crossing_s, t_s, dt, c.interpolate);
         let start = self.last_switch_s.unwrap_or(t_s);
         // Track the half-cycle's extreme: while low the angle overshoots upward (maximum),
         // while high downward (minimum).
@@ -460,6 +427,58 @@ pub fn analyse_oscillation(t_s: &[f64], e_deg: &[f64], min_peak_deg: f64) -> Opt
         period_s: 2.0 * span / (n - 1.0),
         peaks,
     })
+}
+
+/// When the error passes the relay's threshold `thr` (below it while `high`, above it
+/// while low): in the interval from `prev` to `now` (interpolated), or in the next one
+/// (extrapolated), each a (time s, error deg); `None`: not within one sample. Without
+/// interpolation, now if it has passed.
+fn crossing(
+    prev: Option<(f64, f64)>,
+    now: (f64, f64),
+    thr: f64,
+    high: bool,
+    interpolate: bool,
+) -> Option<f64> {
+    let (t_s, e) = now;
+    let passed = |x: f64| if high { x < thr } else { x > thr };
+    match prev {
+        Some((tp, ep)) if interpolate && t_s > tp => {
+            let dt = t_s - tp;
+            if passed(e) && !passed(ep) {
+                Some(tp + dt * (ep - thr) / (ep - e))
+            } else if !passed(e) && e != ep {
+                let t_c = t_s + dt * (thr - e) / (e - ep);
+                (t_c > t_s && t_c < t_s + dt).then_some(t_c)
+            } else if passed(e) {
+                Some(t_s)
+            } else {
+                None
+            }
+        }
+        _ => passed(e).then_some(t_s),
+    }
+}
+
+/// Whether the relay switches in the coming interval of `dt_s`, and the fraction of it
+/// still on the old side. The switch happens half a sample after the crossing (a ZOH's
+/// delay), inside the coming interval as a duty-averaged output, or now if that moment
+/// has passed.
+fn switch_timing(crossing_s: Option<f64>, t_s: f64, dt_s: f64, interpolate: bool) -> (bool, f64) {
+    match crossing_s {
+        Some(t_c) if interpolate && dt_s > 0.0 => {
+            let t_sw = t_c + 0.5 * dt_s;
+            if t_sw <= t_s {
+                (true, 0.0)
+            } else if t_sw < t_s + dt_s {
+                (true, (t_sw - t_s) / dt_s)
+            } else {
+                (false, 1.0)
+            }
+        }
+        Some(_) => (true, 0.0),
+        None => (false, 1.0),
+    }
 }
 
 #[cfg(test)]
