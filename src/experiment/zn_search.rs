@@ -161,6 +161,44 @@ impl ZnSearchExperiment {
         self.result
     }
 
+    /// Between levels: the gain that holds the motor still, until it has been quiet
+    /// (|e| ≤ 1°, |ω| < 5°/s) for 0.3 s or 3 s have passed since `since.0`; then the next
+    /// level starts with a step of the set-point, and its event is "level".
+    fn settle(
+        &mut self,
+        t_s: f64,
+        since: (f64, Option<f64>),
+        e: f64,
+        speed_dps: f64,
+    ) -> (f64, &'static str) {
+        let (since_s, quiet_since_s) = since;
+        let quiet = e.abs() <= 1.0 && speed_dps.abs() < 5.0;
+        let quiet_since = if quiet {
+            Some(quiet_since_s.unwrap_or(t_s))
+        } else {
+            None
+        };
+        let settled = quiet_since.is_some_and(|q| t_s - q >= 0.3);
+        if !(settled || t_s - since_s >= 3.0) {
+            self.phase = Phase::Settle {
+                since_s,
+                quiet_since_s: quiet_since,
+            };
+            return (self.safe_kp(), "");
+        }
+        // Start the next level with a step of the set-point.
+        let kp = self.next_kp;
+        self.setpoint_deg = if self.levels.len().is_multiple_of(2) {
+            self.config.step_deg
+        } else {
+            0.0
+        };
+        self.samples.clear();
+        self.saturated = false;
+        self.phase = Phase::Watch { kp, since_s: t_s };
+        (kp, "level")
+    }
+
     /// The gain used to settle between levels: the highest damped gain so far.
     fn safe_kp(&self) -> f64 {
         self.levels
@@ -274,36 +312,9 @@ impl Experiment for ZnSearchExperiment {
                 since_s,
                 quiet_since_s,
             } => {
-                let quiet = e.abs() <= 1.0 && r.speed_dps.abs() < 5.0;
-                let quiet_since = if quiet {
-                    Some(quiet_since_s.unwrap_or(tick.t_s))
-                } else {
-                    None
-                };
-                let settled = quiet_since.is_some_and(|q| tick.t_s - q >= 0.3);
-                if settled || tick.t_s - since_s >= 3.0 {
-                    // Start the next level with a step of the set-point.
-                    let kp = self.next_kp;
-                    self.setpoint_deg = if self.levels.len().is_multiple_of(2) {
-                        c.step_deg
-                    } else {
-                        0.0
-                    };
-                    self.samples.clear();
-                    self.saturated = false;
-                    self.phase = Phase::Watch {
-                        kp,
-                        since_s: tick.t_s,
-                    };
-                    event = "level";
-                    kp
-                } else {
-                    self.phase = Phase::Settle {
-                        since_s,
-                        quiet_since_s: quiet_since,
-                    };
-                    self.safe_kp()
-                }
+                let (kp, level) = self.settle(tick.t_s, (since_s, quiet_since_s), e, r.speed_dps);
+                event = level;
+                kp
             }
             Phase::Watch { kp, since_s } => {
                 self.samples.push((tick.t_s - since_s, e));
