@@ -133,6 +133,21 @@ pub(super) fn design(
     if json {
         return emit(out, &v);
     }
+    write_design(out, model, spec, battery_v, &d, loop_gains)
+}
+
+/// `design`'s table: the gains in the loop's and the model's units, the predicted step,
+/// the margins, and the command that validates them.
+fn write_design(
+    out: &mut dyn Write,
+    model: &ModelArgs,
+    spec: &DesignSpecArgs,
+    battery_v: f64,
+    d: &design::Design,
+    loop_gains: PidGains,
+) -> Result<(), CliError> {
+    let g = d.gains_model_units;
+    let (kp, ki, kd) = (loop_gains.kp, loop_gains.ki, loop_gains.kd);
     writeln!(
         out,
         "PID for the ZOH model at Ts = {} s, spec rise <= {} s, overshoot <= {} %{}",
