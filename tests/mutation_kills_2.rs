@@ -969,4 +969,31 @@ mod sim {
             assert_eq!(deg == 0.0, !moves, "{cmd:?}: {deg}°");
         }
     }
+
+    /// Kills 546:73 (`+` → `-` in the drive of the sticking test): paper 001's one-lag
+    /// motor on port A (25 rad/s² of Coulomb friction) started at 50 % follows the closed
+    /// form of ω' = −pω + pKV − f from rest, ω = (KV − f/p)(1 − e^{−pt}),
+    /// θ = (KV − f/p)(t − (1 − e^{−pt})/p): friction opposes the motion from the first
+    /// millisecond (the drive pKV > f, so the motor does not stick).
+    #[test]
+    fn friction_on_a_one_lag_motor_follows_the_closed_form() {
+        let profile = MotorProfile::paper001();
+        let (k, p) = (profile.k_rad_per_s_per_v, profile.lag_poles_rad_per_s[0]);
+        let mut sim = SimBrick::new(SimConfig {
+            profile,
+            friction: true,
+            ..SimConfig::default()
+        })
+        .unwrap();
+        sim.set_output(Port::A, &OutputCommand::pwm(50)).unwrap();
+        let v = 0.5 * 8.28;
+        let f = 25.0;
+        let w_inf = k * v - f / p;
+        for t in [0.05, 0.2, 0.5] {
+            sim.advance_to(t).unwrap();
+            let want = (w_inf * (t - (1.0 - (-p * t).exp()) / p)).to_degrees();
+            let got = sim.true_angle_deg(Port::A);
+            assert!((got - want).abs() < 1e-6 * want, "t {t}: {got}° vs {want}°");
+        }
+    }
 }
