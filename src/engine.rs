@@ -783,6 +783,18 @@ pub fn spawn(
     })
 }
 
+/// A run's length: positive, finite and at most [`MAX_DURATION_S`]. The CLI checks it
+/// before it opens the brick or makes a file; the engine checks it again.
+pub fn check_duration(duration_s: f64) -> Result<(), EngineError> {
+    if !(duration_s.is_finite() && duration_s > 0.0) {
+        return Err(EngineError::BadDuration(duration_s));
+    }
+    if duration_s > MAX_DURATION_S {
+        return Err(EngineError::TooLong(duration_s));
+    }
+    Ok(())
+}
+
 fn run_inner(
     backend: &mut dyn Backend,
     experiment: &mut dyn Experiment,
@@ -794,12 +806,7 @@ fn run_inner(
     if !(period_s.is_finite() && period_s > 0.0) {
         return Err(EngineError::BadPeriod(period_s));
     }
-    if !(config.duration_s.is_finite() && config.duration_s > 0.0) {
-        return Err(EngineError::BadDuration(config.duration_s));
-    }
-    if config.duration_s > MAX_DURATION_S {
-        return Err(EngineError::TooLong(config.duration_s));
-    }
+    check_duration(config.duration_s)?;
     if period_s > config.duration_s {
         return Err(EngineError::PeriodLongerThanRun {
             period_s,

@@ -57,7 +57,7 @@ pub struct TuiArgs {
     #[arg(long, default_value = "logs")]
     pub logs: PathBuf,
     /// Frame rate cap, in frames per second.
-    #[arg(long, default_value_t = 30.0)]
+    #[arg(long, default_value_t = 30.0, allow_negative_numbers = true)]
     pub fps: f64,
     /// Control period, in milliseconds (5 to 1000), or `auto`: on a brick the smallest
     /// period its link holds (measured at the start), on the simulator 20 ms.
@@ -73,10 +73,10 @@ pub enum Command {
     /// Ziegler–Nichols / Tyreus–Luyben tuning rules from Ku and Tu.
     Tune {
         /// Ultimate gain, in % per degree.
-        #[arg(long)]
+        #[arg(long, allow_negative_numbers = true)]
         ku: f64,
         /// Ultimate period, in seconds.
-        #[arg(long)]
+        #[arg(long, allow_negative_numbers = true)]
         tu: f64,
         /// Print one JSON object instead of a table.
         #[arg(long)]
@@ -97,7 +97,7 @@ pub enum Command {
         #[command(flatten)]
         spec: DesignSpecArgs,
         /// Battery voltage, in volts, to convert the model's V/rad into the loop's %/deg.
-        #[arg(long, default_value_t = PAPER_BATTERY_V)]
+        #[arg(long, default_value_t = PAPER_BATTERY_V, allow_negative_numbers = true)]
         battery: f64,
         /// Print one JSON object instead of a table.
         #[arg(long)]
@@ -118,7 +118,7 @@ pub enum Command {
         #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
         kd: f64,
         /// Battery voltage, in volts, to convert %/deg gains into the model's V/rad.
-        #[arg(long, default_value_t = PAPER_BATTERY_V)]
+        #[arg(long, default_value_t = PAPER_BATTERY_V, allow_negative_numbers = true)]
         battery: f64,
         /// Print one JSON object instead of a summary.
         #[arg(long)]
@@ -241,7 +241,7 @@ pub struct PlotArgs {
     pub ts: Option<f64>,
     /// Draw up to this time (s), or frequency (rad/s) for bode, e.g. 0.5 for the
     /// transient of a 10 s identification step.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub x_max: Option<f64>,
     /// A title instead of the figure's own.
     #[arg(long)]
@@ -373,10 +373,10 @@ pub struct IdentifyFileArgs {
     #[command(flatten)]
     pub import: ImportArgs,
     /// PWM of the step, in % (foreign CSV; nxtscope logs record it).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub power: Option<f64>,
     /// Battery voltage during the step, in volts (foreign CSV).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub battery: Option<f64>,
     /// Print one JSON object instead of a summary.
     #[arg(long)]
@@ -423,16 +423,16 @@ pub enum RunCommand {
     /// Lab 2: relay test (Åström–Hägglund) for Ku and Tu, with the tuning rules.
     Relay {
         /// Relay amplitude d, in % (1..100).
-        #[arg(long, default_value_t = 40.0)]
+        #[arg(long, default_value_t = 40.0, allow_negative_numbers = true)]
         amplitude: f64,
         /// Relay hysteresis ε, in degrees.
-        #[arg(long, default_value_t = 0.0)]
+        #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
         hysteresis: f64,
         /// Set-point the relay works around, in degrees from the start.
         #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
         setpoint: f64,
         /// Give up when the angle leaves the set-point by more, in degrees.
-        #[arg(long, default_value_t = 90.0)]
+        #[arg(long, default_value_t = 90.0, allow_negative_numbers = true)]
         excursion: f64,
         #[command(flatten)]
         common: CommonRunArgs,
@@ -440,16 +440,16 @@ pub enum RunCommand {
     /// Lab 2: the Z-N oscillation search (raise Kp until sustained oscillation).
     ZnSearch {
         /// First gain tried, in % per degree.
-        #[arg(long, default_value_t = 0.5)]
+        #[arg(long, default_value_t = 0.5, allow_negative_numbers = true)]
         kp_start: f64,
         /// Factor between levels.
-        #[arg(long, default_value_t = 1.3)]
+        #[arg(long, default_value_t = 1.3, allow_negative_numbers = true)]
         factor: f64,
         /// Set-point step that excites each level, in degrees.
-        #[arg(long, default_value_t = 15.0)]
+        #[arg(long, default_value_t = 15.0, allow_negative_numbers = true)]
         step: f64,
         /// Time each level is watched, in seconds.
-        #[arg(long, default_value_t = 3.0)]
+        #[arg(long, default_value_t = 3.0, allow_negative_numbers = true)]
         level: f64,
         #[command(flatten)]
         common: CommonRunArgs,
@@ -491,13 +491,13 @@ pub enum RunCommand {
         #[arg(long, default_value_t = 90.0, allow_negative_numbers = true)]
         power: f64,
         /// Cross-coupling gain of the left motor (B), in % per degree.
-        #[arg(long, default_value_t = 1.0)]
+        #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
         kl: f64,
         /// Cross-coupling gain of the right motor (C), in % per degree.
-        #[arg(long, default_value_t = 1.0)]
+        #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
         kr: f64,
         /// Rest between the two runs, in seconds.
-        #[arg(long, default_value_t = 1.0)]
+        #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
         rest: f64,
         #[command(flatten)]
         common: CommonRunArgs,
@@ -521,7 +521,7 @@ pub struct PidArgs {
     #[arg(long)]
     pub d_on_measurement: bool,
     /// Time constant of the derivative's first-order filter, in seconds (0 = none).
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     pub d_filter: f64,
 }
 
@@ -529,16 +529,16 @@ pub struct PidArgs {
 #[derive(Debug, Clone, Args)]
 pub struct SpecArgs {
     /// Largest overshoot, in %.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub max_overshoot: Option<f64>,
     /// Largest settling time, in seconds.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub max_settling: Option<f64>,
     /// Largest rise time, in seconds.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub max_rise: Option<f64>,
     /// Settling band, as a fraction of the step around the set-point (0.02 = 2 %).
-    #[arg(long, default_value_t = 0.02)]
+    #[arg(long, default_value_t = 0.02, allow_negative_numbers = true)]
     pub band: f64,
 }
 

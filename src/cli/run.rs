@@ -17,7 +17,7 @@ use crate::control::design;
 use crate::control::ident::{self, PositionModel, SpeedModel, Zeta};
 use crate::control::lti::Tf;
 use crate::control::metrics::{self, DesignSpec, SpecCheck, StepMetrics};
-use crate::control::pid::{DerivativeOn, PidConfig, PidGains};
+use crate::control::pid::{DerivativeOn, PidConfig, PidError, PidGains};
 use crate::control::relay::RelayConfig;
 use crate::control::step_stream::StepMetricsStream;
 use crate::datalog::{self, DatalogError, DatalogWriter, Sample, Sidecar};
@@ -151,19 +151,49 @@ impl SampleSink for Kept {
     }
 }
 
-fn pid_config(p: &PidArgs) -> PidConfig {
-    let mut config = PidConfig::new(PidGains {
+/// The PID of `--kp/--ki/--kd` (checked against the lab's ranges before anything runs),
+/// `--d-on-measurement` and `--d-filter`.
+fn pid_config(p: &PidArgs) -> Result<PidConfig, CliError> {
+    let gains = PidGains {
         kp: p.kp,
         ki: p.ki,
         kd: p.kd,
-    });
+    };
+    crate::control::pid::check_lab_gains(gains).map_err(|e| {
+        let name = match &e {
+            PidError::OutOfLabRange { name: "Ki", .. } => "ki",
+            PidError::OutOfLabRange { name: "Kd", .. } => "kd",
+            _ => "kp",
+        };
+        CliError::BadArg {
+            name,
+            why: e.to_string(),
+        }
+    })?;
+    let mut config = PidConfig::new(gains);
     config.derivative_on = if p.d_on_measurement {
         DerivativeOn::Measurement
     } else {
         DerivativeOn::Error
     };
     config.derivative_filter_s = p.d_filter;
-    config
+    Ok(config)
+}
+
+/// `--max-overshoot/--max-settling/--max-rise` and `--band`, checked before the run.
+fn check_spec(spec: &SpecArgs) -> Result<(), CliError> {
+    design_spec(spec).validate()?;
+    metrics::check_band(spec.band)?;
+    Ok(())
+}
+
+/// The spec's limits as the metrics check them.
+fn design_spec(spec: &SpecArgs) -> DesignSpec {
+    DesignSpec {
+        max_overshoot_pct: spec.max_overshoot,
+        max_settling_time_s: spec.max_settling,
+        max_rise_time_s: spec.max_rise,
+    }
 }
 
 type Plan = (Box<dyn Experiment>, CommonRunArgs, f64, Analysis);
@@ -215,7 +245,8 @@ fn plan(cmd: RunCommand) -> Result<Plan, CliError> {
             common,
         } => {
             let d = common.duration.unwrap_or(10.0);
-            let e = PositionExperiment::new(common.port, setpoint, pid_config(&pid))?;
+            check_spec(&spec)?;
+            let e = PositionExperiment::new(common.port, setpoint, pid_config(&pid)?)?;
             let a = Analysis::Position {
                 setpoint_deg: setpoint,
                 spec,
@@ -257,6 +288,7 @@ fn plan(cmd: RunCommand) -> Result<Plan, CliError> {
             common,
         } => {
             let d = identify_duration(common.duration, 10.0)?;
+            ident::check_command(f64::from(power))?;
             let e = StepExperiment::new(common.port, power)?.with_name(ExperimentKind::Identify);
             let zeta = match zeta {
                 ZetaArg::Fixed => Zeta::Fixed1,
@@ -270,6 +302,7 @@ fn plan(cmd: RunCommand) -> Result<Plan, CliError> {
         }
         RunCommand::SpeedIdentify { power, common } => {
             let d = identify_duration(common.duration, 1.0)?;
+            ident::check_command(f64::from(power))?;
             let e =
                 StepExperiment::new(common.port, power)?.with_name(ExperimentKind::SpeedIdentify);
             let a = Analysis::SpeedIdentify {
@@ -284,7 +317,7 @@ fn plan(cmd: RunCommand) -> Result<Plan, CliError> {
             common,
         } => {
             let d = common.duration.unwrap_or(10.0);
-            let config = pid_config(&pid);
+            let config = pid_config(&pid)?;
             let e = PositionExperiment::new(common.port, setpoint, config)?
                 .with_name(ExperimentKind::Validate);
             let a = Analysis::Validate {
@@ -558,6 +591,10 @@ fn settle(
 /// file is made: the figure's name, the period, simulator-only options on a brick, the
 /// duration and the holds.
 fn check_run_args(c: &CommonRunArgs, duration_s: f64) -> Result<(), CliError> {
+    engine::check_duration(duration_s).map_err(|e| CliError::BadArg {
+        name: "duration",
+        why: e.to_string(),
+    })?;
     if let Some(f) = &c.figure {
         // A figure name that cannot be written is said before the motor moves.
         crate::figure::check_out(f)?;
@@ -583,12 +620,6 @@ fn check_run_args(c: &CommonRunArgs, duration_s: f64) -> Result<(), CliError> {
         return Err(CliError::SimOnly {
             backend: c.backend.clone(),
             options: given,
-        });
-    }
-    if !(duration_s.is_finite() && duration_s > 0.0) {
-        return Err(CliError::BadArg {
-            name: "duration",
-            why: format!("{duration_s} s: the duration must be positive"),
         });
     }
     for h in &c.hold {
@@ -994,11 +1025,7 @@ fn analyse(
 
 /// A position step's metrics, and the spec's verdict if any limit was given.
 fn position_analysis(m: StepMetrics, spec: &SpecArgs) -> Result<PositionAnalysis, CliError> {
-    let ds = DesignSpec {
-        max_overshoot_pct: spec.max_overshoot,
-        max_settling_time_s: spec.max_settling,
-        max_rise_time_s: spec.max_rise,
-    };
+    let ds = design_spec(spec);
     let checked = if ds.max_overshoot_pct.is_some()
         || ds.max_settling_time_s.is_some()
         || ds.max_rise_time_s.is_some()

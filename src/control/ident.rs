@@ -867,7 +867,9 @@ fn lm() -> LevenbergMarquardt<f64> {
 }
 
 /// A step command must be finite, non-zero and within the NXT's ±100 %.
-fn check_command(pct: f64) -> Result<(), IdentError> {
+/// A step command to identify from: finite, within ±100 %, and not 0 (a step of 0 %
+/// excites nothing).
+pub fn check_command(pct: f64) -> Result<(), IdentError> {
     if !pct.is_finite() || pct.abs() > 100.0 {
         return Err(IdentError::BadInput {
             what: "step command (%)",

@@ -242,15 +242,21 @@ fn check_samples(t_s: &[f64], y: &[f64]) -> Result<(), MetricsError> {
     Ok(())
 }
 
+/// A settling band: a fraction of the step in (0, 1), e.g. 0.02 for 2 %.
+pub fn check_band(band: f64) -> Result<(), MetricsError> {
+    if band.is_finite() && band > 0.0 && band < 1.0 {
+        Ok(())
+    } else {
+        Err(MetricsError::BadSettlingBand(band))
+    }
+}
+
 /// The options checked (a finite set-point, a band in (0, 1), rise limits
 /// `0 <= lo < hi <= 1`), and the final value they give for `y`: the one given (finite),
 /// else the last sample; never 0.
 fn checked_final_value(y: &[f64], opts: &StepInfoOptions) -> Result<f64, MetricsError> {
     check_finite("set-point", opts.setpoint)?;
-    let band = opts.settling_band;
-    if !(band.is_finite() && band > 0.0 && band < 1.0) {
-        return Err(MetricsError::BadSettlingBand(band));
-    }
+    check_band(opts.settling_band)?;
     let (lo, hi) = opts.rise_limits;
     if !(lo.is_finite() && hi.is_finite() && 0.0 <= lo && lo < hi && hi <= 1.0) {
         return Err(MetricsError::BadRiseLimits(lo, hi));

@@ -124,6 +124,19 @@ pub enum PidError {
         /// The rejected value, deg.
         value: f64,
     },
+    /// A gain outside what a lab position loop takes ([`LAB_GAIN_RANGES`]).
+    #[error("{name} {value} is outside {lo} … {hi} {unit}{}", if *value < 0.0 {         ": a negative gain drives the motor away from the set-point" } else { "" })]
+    OutOfLabRange {
+        /// `"Kp"`, `"Ki"` or `"Kd"`.
+        name: &'static str,
+        /// The rejected value.
+        value: f64,
+        /// The range, inclusive.
+        lo: f64,
+        hi: f64,
+        /// The gain's unit.
+        unit: &'static str,
+    },
     /// Finite inputs and gains still produced a non-finite term (floating-point overflow,
     /// e.g. a gain near `f64::MAX`).
     #[error("PID {term} term overflowed to {value}")]
@@ -180,6 +193,34 @@ pub struct Pid {
     /// `None` until the first update after `new` or `reset`.
     last: Option<LastStep>,
     terms: PidTerms,
+}
+
+/// The gains a lab position loop takes, in the order Kp, Ki, Kd: name, range
+/// (inclusive) and unit. Above 100 %/deg (1000 %/(deg·s), 10 %·s/deg) a gain saturates
+/// the PWM at a degree of error (a degree·second, 0.1°/s); a negative gain drives the
+/// motor away from the set-point. The TUI's gain rows and the CLI's `--kp/--ki/--kd`
+/// accept these.
+pub const LAB_GAIN_RANGES: [(&str, f64, f64, &str); 3] = [
+    ("Kp", 0.0, 100.0, "%/deg"),
+    ("Ki", 0.0, 1000.0, "%/(deg·s)"),
+    ("Kd", 0.0, 10.0, "%·s/deg"),
+];
+
+/// Whether `gains` are within [`LAB_GAIN_RANGES`]; if not, which gain and its range.
+pub fn check_lab_gains(gains: PidGains) -> Result<(), PidError> {
+    let values = [gains.kp, gains.ki, gains.kd];
+    for ((name, lo, hi, unit), value) in LAB_GAIN_RANGES.into_iter().zip(values) {
+        if !(lo..=hi).contains(&value) {
+            return Err(PidError::OutOfLabRange {
+                name,
+                value,
+                lo,
+                hi,
+                unit,
+            });
+        }
+    }
+    Ok(())
 }
 
 fn check_gains(gains: &PidGains) -> Result<(), PidError> {

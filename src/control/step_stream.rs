@@ -159,10 +159,7 @@ impl StepMetricsStream {
                 value: yf,
             });
         }
-        let band = self.band;
-        if !(band.is_finite() && band > 0.0 && band < 1.0) {
-            return Err(MetricsError::BadSettlingBand(band));
-        }
+        super::metrics::check_band(self.band)?;
         if yf == 0.0 {
             return Err(MetricsError::NeverMoves(yf));
         }
