@@ -614,7 +614,55 @@ fn plot_options_choose_the_range_the_title_and_the_gains() {
     assert!(svg.contains("Kp 1 %/deg, Ki 0.2 %/(deg·s), Kd 0.02 %·s/deg"));
     // A figure is never drawn over an existing file.
     let e = run_err(&["plot", &csv, "-o", &out]);
-    assert!(e.ends_with("a.svg: already exists: a figure never overwrites a file (give another name, or remove it)"), "{e}");
+    assert!(e.ends_with("a.svg: already exists: a figure never overwrites a file (give another name, or --force to replace it)"), "{e}");
+    // --force replaces it, whole: the trace figure instead of the closed-loop one, and
+    // no partial file left beside it.
+    run_json(&["plot", &csv, "-o", &out, "--kind", "trace", "--force"]);
+    let replaced = std::fs::read_to_string(&out).unwrap();
+    assert_ne!(replaced, svg);
+    assert!(replaced.starts_with("<svg") && replaced.trim_end().ends_with("</svg>"));
+    let names: Vec<String> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert!(!names.iter().any(|n| n.contains("partial")), "{names:?}");
+    // --force on a new name just writes it.
+    run_json(&["plot", &csv, "-o", &arg(dir.path(), "new.svg"), "--force"]);
+    assert!(dir.path().join("new.svg").is_file());
+    // A folder is not a figure, --force or not.
+    std::fs::create_dir(dir.path().join("f.svg")).unwrap();
+    let e = run_err(&["plot", &csv, "-o", &arg(dir.path(), "f.svg"), "--force"]);
+    assert!(e.contains("f.svg") && e.contains("it is a folder"), "{e}");
+    // A run's --figure: refused before the run unless --force, which replaces it.
+    let fig = arg(dir.path(), "run.svg");
+    std::fs::write(&fig, "old").unwrap();
+    let e = run_err(&[
+        "run",
+        "position",
+        "--duration",
+        "1",
+        "--figure",
+        &fig,
+        "--out",
+        &arg(dir.path(), "p1.csv"),
+    ]);
+    assert!(e.contains("--force to replace it"), "{e}");
+    assert!(
+        !dir.path().join("p1.csv").exists(),
+        "refused before the run"
+    );
+    run_json(&[
+        "run",
+        "position",
+        "--duration",
+        "1",
+        "--figure",
+        &fig,
+        "--force",
+        "--out",
+        &arg(dir.path(), "p2.csv"),
+    ]);
+    assert!(std::fs::read_to_string(&fig).unwrap().starts_with("<svg"));
     // Gains given on purpose: the prediction for them, against the same measurement.
     let out = arg(dir.path(), "b.svg");
     run_json(&[

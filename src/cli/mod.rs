@@ -189,6 +189,9 @@ pub struct PlotArgs {
     /// The figure to write: .png (print quality) or .svg (text kept as text).
     #[arg(short, long)]
     pub out: PathBuf,
+    /// Replace the figure if the file exists (otherwise it is refused).
+    #[arg(long)]
+    pub force: bool,
     /// The figure (default: the one the run's experiment calls for).
     #[arg(long, value_enum)]
     pub kind: Option<crate::figure::FigureKind>,
@@ -579,6 +582,9 @@ pub struct CommonRunArgs {
     /// would from the datalog.
     #[arg(long)]
     pub figure: Option<PathBuf>,
+    /// Replace an existing --figure file (a datalog is never overwritten).
+    #[arg(long)]
+    pub force: bool,
     /// Print one JSON object on stdout instead of a readable summary.
     #[arg(long)]
     pub json: bool,
@@ -814,5 +820,14 @@ pub fn run(cli: Cli, stdout: &mut dyn Write) -> Result<(), CliError> {
             let gains = kp.map(|kp| crate::control::pid::PidGains { kp, ki, kd });
             offline::margins(&model, gains, battery, json, stdout)
         }
+    }
+}
+
+/// `--force` as what to do with an existing figure file.
+fn existing(force: bool) -> crate::figure::Existing {
+    if force {
+        crate::figure::Existing::Replace
+    } else {
+        crate::figure::Existing::Refuse
     }
 }

@@ -140,7 +140,7 @@ fn apply_model_overrides(a: &PlotArgs, ctx: &mut Context) -> Result<(), CliError
 }
 
 pub(super) fn plot(a: &PlotArgs, out: &mut dyn Write) -> Result<(), CliError> {
-    figure::check_out(&a.out)?;
+    figure::check_out(&a.out, super::existing(a.force))?;
     let (samples, mut ctx) = match &a.file {
         Some(f) => read(a, f)?,
         None if a.kind == Some(FigureKind::Bode) => (Vec::new(), Context::bare("")),
@@ -159,7 +159,7 @@ pub(super) fn plot(a: &PlotArgs, out: &mut dyn Write) -> Result<(), CliError> {
         .or_else(|| samples.first().map(|s| s.port))
         .unwrap_or(Port::A);
     let fig = build::figure(kind, &samples, port, &ctx)?;
-    let format = figure::save(&fig, &a.out, a.size)?;
+    let format = figure::save(&fig, &a.out, a.size, super::existing(a.force))?;
     if a.json {
         let v = json!({
             "out": a.out.display().to_string(),

@@ -432,7 +432,8 @@ pub(super) fn run_experiment(cmd: RunCommand, stdout: &mut dyn Write) -> Result<
 
     if let Some(path) = &c.figure {
         let name = experiment.name();
-        write_figure(path, &run.kept, &sidecar, &run.csv_path, name, c.port)?;
+        let to = (path.as_path(), super::existing(c.force));
+        write_figure(to, &run.kept, &sidecar, &run.csv_path, name, c.port)?;
     }
     let mut summary = summary_json(
         experiment.name(),
@@ -597,7 +598,7 @@ fn check_run_args(c: &CommonRunArgs, duration_s: f64) -> Result<(), CliError> {
     })?;
     if let Some(f) = &c.figure {
         // A figure name that cannot be written is said before the motor moves.
-        crate::figure::check_out(f)?;
+        crate::figure::check_out(f, super::existing(c.force))?;
     }
     if let PeriodChoice::Ms(ms) = c.period_ms {
         if !(ms.is_finite() && (1.0..=1000.0).contains(&ms)) {
@@ -764,7 +765,7 @@ fn run_sidecar(
 
 /// `--figure`: the run's figure, drawn from the samples kept for it, written to `path`.
 fn write_figure(
-    path: &Path,
+    (path, existing): (&Path, crate::figure::Existing),
     kept: &Kept,
     sidecar: &Sidecar,
     csv_path: &Path,
@@ -779,7 +780,7 @@ fn write_figure(
         .unwrap_or_default();
     crate::figure::build::Context::from_sidecar(Some(sidecar), csv_path)
         .and_then(|ctx| crate::figure::build::figure(kind, &samples, port, &ctx))
-        .and_then(|f| crate::figure::save(&f, path, crate::figure::DEFAULT_SIZE_PX))
+        .and_then(|f| crate::figure::save(&f, path, crate::figure::DEFAULT_SIZE_PX, existing))
         .map_err(|e| CliError::RunFailed {
             out: csv_path.to_path_buf(),
             source: Box::new(e.into()),

@@ -70,7 +70,8 @@ pub enum FigureError {
         why: String,
     },
     #[error(
-        "{}: already exists: a figure never overwrites a file (give another name, or remove it)",
+        "{}: already exists: a figure never overwrites a file (give another name, or --force \
+         to replace it)",
         .0.display()
     )]
     Exists(std::path::PathBuf),
@@ -293,13 +294,29 @@ fn check_size(size: (u32, u32)) -> Result<(), FigureError> {
     }
 }
 
+/// What to do when a figure's file exists already.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Existing {
+    /// Refuse ([`FigureError::Exists`]): the default, as for datalogs.
+    Refuse,
+    /// Replace it (`--force`), atomically: the figure is written beside it and renamed
+    /// over it, so the old file stays whole until the new one is.
+    Replace,
+}
+
 /// Whether a figure can be written to `path`: its format from the extension, and a
 /// folder that exists.
-pub fn check_out(path: &Path) -> Result<Format, FigureError> {
+pub fn check_out(path: &Path, existing: Existing) -> Result<Format, FigureError> {
     let format = Format::of(path)?;
-    // A file, or a link (even a dangling one), is never written over.
-    if std::fs::symlink_metadata(path).is_ok() {
+    // A file, or a link (even a dangling one), is never written over unless asked.
+    if existing == Existing::Refuse && std::fs::symlink_metadata(path).is_ok() {
         return Err(FigureError::Exists(path.to_path_buf()));
+    }
+    if existing == Existing::Replace && path.is_dir() {
+        return Err(FigureError::Write {
+            path: path.to_path_buf(),
+            why: "it is a folder".to_string(),
+        });
     }
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d,
@@ -314,11 +331,43 @@ pub fn check_out(path: &Path) -> Result<Format, FigureError> {
     Ok(format)
 }
 
-/// Write `fig` to `path` as PNG or SVG (by the extension), `size` pixels.
-pub fn save(fig: &Figure, path: &Path, size: (u32, u32)) -> Result<Format, FigureError> {
-    use std::io::Write as _;
-    let format = check_out(path)?;
+/// Write `fig` to `path` as PNG or SVG (by the extension), `size` pixels; an existing
+/// file is refused or replaced as `existing` says.
+pub fn save(
+    fig: &Figure,
+    path: &Path,
+    size: (u32, u32),
+    existing: Existing,
+) -> Result<Format, FigureError> {
+    let format = check_out(path, existing)?;
     let bytes = encode(fig, format, size)?;
+    match existing {
+        Existing::Refuse => write_new(path, &bytes)?,
+        Existing::Replace => {
+            let name = path
+                .file_name()
+                .map_or_else(Default::default, |n| n.to_os_string());
+            let mut partial = std::ffi::OsString::from(".");
+            partial.push(&name);
+            partial.push(format!(".{}.partial", std::process::id()));
+            let tmp = path.with_file_name(partial);
+            write_new(&tmp, &bytes)?;
+            std::fs::rename(&tmp, path).map_err(|e| {
+                let _ = std::fs::remove_file(&tmp);
+                FigureError::Write {
+                    path: path.to_path_buf(),
+                    why: e.to_string(),
+                }
+            })?;
+        }
+    }
+    Ok(format)
+}
+
+/// `bytes` to a file that must not exist yet (claimed with `create_new`, so a file that
+/// appeared since the check is not overwritten); half a figure is removed.
+fn write_new(path: &Path, bytes: &[u8]) -> Result<(), FigureError> {
+    use std::io::Write as _;
     let write_err = |e: std::io::Error| match e.kind() {
         std::io::ErrorKind::AlreadyExists => FigureError::Exists(path.to_path_buf()),
         _ => FigureError::Write {
@@ -326,19 +375,17 @@ pub fn save(fig: &Figure, path: &Path, size: (u32, u32)) -> Result<Format, Figur
             why: e.to_string(),
         },
     };
-    // Claimed with `create_new`: a file that appeared since the check is not overwritten.
     let mut file = std::fs::OpenOptions::new()
         .write(true)
         .create_new(true)
         .open(path)
         .map_err(write_err)?;
-    if let Err(e) = file.write_all(&bytes).and_then(|()| file.flush()) {
-        // Half a figure is no figure.
+    if let Err(e) = file.write_all(bytes).and_then(|()| file.flush()) {
         drop(file);
         let _ = std::fs::remove_file(path);
         return Err(write_err(e));
     }
-    Ok(format)
+    Ok(())
 }
 
 /// `fig` as the bytes of a PNG or SVG file, `size` pixels.
