@@ -996,4 +996,85 @@ mod sim {
             assert!((got - want).abs() < 1e-6 * want, "t {t}: {got}° vs {want}°");
         }
     }
+
+    /// Kills 573:29 (`||` → `&&` in `advance_to`'s check): a time before the start, or
+    /// one that is not a number, is refused, not taken as "now".
+    #[test]
+    fn simulated_time_is_finite_and_not_negative() {
+        let mut sim = SimBrick::new(SimConfig::default()).unwrap();
+        for t in [-1.0, -1e-3, f64::NAN, f64::INFINITY] {
+            let e = sim.advance_to(t).unwrap_err().to_string();
+            assert!(e.contains("simulation time"), "{t}: {e}");
+        }
+        sim.advance_to(0.0).unwrap();
+        assert_eq!(sim.now_s(), 0.0);
+    }
+
+    /// Kills 594:49 (`-` → `+` between the count and the reset offset) and 618:9
+    /// (`reset_tacho` → `Ok(())`): after a reset the tacho counts from 0 again, in whole
+    /// degrees of the encoder.
+    #[test]
+    fn a_tacho_reset_counts_from_zero() {
+        let mut sim = SimBrick::new(SimConfig::default()).unwrap();
+        sim.set_output(Port::A, &OutputCommand::pwm(50)).unwrap();
+        sim.advance_to(0.5).unwrap();
+        let at_reset = sim.true_angle_deg(Port::A);
+        assert!(at_reset > 100.0, "{at_reset}");
+        sim.reset_tacho(Port::A).unwrap();
+        assert_eq!(sim.read_port(Port::A).unwrap().tacho_deg, 0);
+        sim.advance_to(0.6).unwrap();
+        let want = sim.true_angle_deg(Port::A).floor() as i32 - at_reset.floor() as i32;
+        assert_eq!(sim.read_port(Port::A).unwrap().tacho_deg, want);
+        assert!(want > 10, "{want}");
+    }
+
+    /// Kills 608:43 (`>` → `>=` on the actuation delay): without a delay a command takes
+    /// effect at once (the next read shows it, before any time passes); a delay of 1 ms
+    /// holds it back.
+    #[test]
+    fn without_a_link_delay_a_command_is_in_force_at_once() {
+        let cmd = OutputCommand::pwm(50);
+        let mut sim = SimBrick::new(SimConfig::default()).unwrap();
+        sim.set_output(Port::A, &cmd).unwrap();
+        let st = sim.read_port(Port::A).unwrap();
+        assert_eq!((st.command, st.actual_pwm_pct), (cmd, 0));
+        let mut delayed = SimBrick::new(SimConfig {
+            actuation_delay_ms: 1,
+            ..SimConfig::default()
+        })
+        .unwrap();
+        delayed.set_output(Port::A, &cmd).unwrap();
+        assert_eq!(
+            delayed.read_port(Port::A).unwrap().command,
+            OutputCommand::COAST
+        );
+    }
+
+    /// Kills 591:23 (`+=` → `*=` on the angle noise): at rest (angle 0) noise of 2° makes
+    /// the whole-degree reading vary around 0 (a product with 0 would stay 0); its mean
+    /// is that of ⌊n⌋ for n ~ N(0, 2²), −0.5 within the sampling error.
+    #[test]
+    fn angle_noise_is_added_to_the_true_angle() {
+        let mut sim = SimBrick::new(SimConfig {
+            noise_deg: 2.0,
+            seed: 7,
+            ..SimConfig::default()
+        })
+        .unwrap();
+        let reads: Vec<i32> = (0..4000)
+            .map(|_| sim.read_port(Port::A).unwrap().tacho_deg)
+            .collect();
+        let mean = reads.iter().map(|&r| f64::from(r)).sum::<f64>() / reads.len() as f64;
+        // ⌊n⌋ = n − frac: mean −0.5 (frac uniform for σ ≫ 1°); 4000 samples of σ ≈ 2.02
+        // give a standard error of 0.032.
+        assert!((mean + 0.5).abs() < 0.15, "{mean}");
+        let sd = (reads
+            .iter()
+            .map(|&r| (f64::from(r) - mean).powi(2))
+            .sum::<f64>()
+            / reads.len() as f64)
+            .sqrt();
+        // √(σ² + 1/12) = 2.02.
+        assert!((sd - 2.02).abs() < 0.15, "{sd}");
+    }
 }
