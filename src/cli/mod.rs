@@ -307,6 +307,18 @@ pub enum ZetaArg {
     Free,
 }
 
+/// Which model `identify FILE` fits.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum StepModelArg {
+    /// From the log: its sidecar's experiment if it is an identification run, else the
+    /// model that fits the angle better (the first-order one only if 1.5× better).
+    Auto,
+    /// Paper 000's position model, an integrator and a double lag (lab 3).
+    Position,
+    /// Paper 001's first-order speed model K/(τs + 1).
+    Speed,
+}
+
 /// How another tool's CSV maps onto nxtscope's samples (`plot`, `identify FILE`).
 #[derive(Debug, Clone, Args)]
 pub struct ImportArgs {
@@ -370,6 +382,9 @@ fn read_nxtscope_log(file: &std::path::Path) -> Result<Vec<crate::datalog::Sampl
 pub struct IdentifyFileArgs {
     /// The CSV file: an nxtscope datalog, or another tool's with --time-col and --angle-col.
     pub file: PathBuf,
+    /// The model to fit (auto: said which and why).
+    #[arg(long, value_enum, default_value_t = StepModelArg::Auto)]
+    pub model: StepModelArg,
     /// Damping ratio of the position model.
     #[arg(long, value_enum, default_value_t = ZetaArg::Fixed)]
     pub zeta: ZetaArg,

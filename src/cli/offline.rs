@@ -6,13 +6,14 @@ use std::io::Write;
 
 use serde_json::json;
 
-use super::{CliError, DesignSpecArgs, IdentifyFileArgs, ModelArgs, ZetaArg};
+use super::{CliError, DesignSpecArgs, IdentifyFileArgs, ModelArgs, StepModelArg, ZetaArg};
 use crate::backend::sim::PAPER_BATTERY_V;
 use crate::control::design::{self, DesignTarget};
 use crate::control::ident::{self, Zeta};
 use crate::control::lti::{self, Tf};
 use crate::control::pid::PidGains;
 use crate::control::tuning;
+use crate::experiment::ExperimentKind;
 use crate::experiment::fmt_opt;
 use crate::import;
 
@@ -315,10 +316,6 @@ pub(super) fn margins(
 
 /// `nxtscope identify FILE`.
 pub(super) fn identify_file(a: &IdentifyFileArgs, out: &mut dyn Write) -> Result<(), CliError> {
-    let zeta = match a.zeta {
-        ZetaArg::Fixed => Zeta::Fixed1,
-        ZetaArg::Free => Zeta::Free,
-    };
     let (samples, mut source) = match a.import.map()? {
         Some(map) => {
             let battery_v = a.battery.unwrap_or(PAPER_BATTERY_V);
@@ -334,7 +331,10 @@ pub(super) fn identify_file(a: &IdentifyFileArgs, out: &mut dyn Write) -> Result
         }
         None => {
             let samples = super::read_nxtscope_log(&a.file)?;
-            let source = json!({ "file": a.file.display().to_string(), "format": "nxtscope" });
+            let mut source = json!({ "file": a.file.display().to_string(), "format": "nxtscope" });
+            if let Some(kind) = logged_experiment(&a.file) {
+                super::run::merge(&mut source, &json!({ "experiment": kind }));
+            }
             (samples, source)
         }
     };
@@ -354,8 +354,86 @@ pub(super) fn identify_file(a: &IdentifyFileArgs, out: &mut dyn Write) -> Result
     let power_pct = step.power_pct;
     let battery_v = a.battery.unwrap_or(step.mean_battery_v);
     let (t, angle) = (step.t_s, step.angle_deg);
-    let fit = ident::fit_position_step(&t, &angle, power_pct, battery_v, zeta)?;
+    let step = IdentifiedStep {
+        t_s: &t,
+        angle_deg: &angle,
+        power_pct,
+        battery_v,
+    };
+    let experiment = source
+        .get("experiment")
+        .and_then(serde_json::Value::as_str)
+        .and_then(|e| e.parse::<ExperimentKind>().ok());
+    let choice = pick_model(a.model, experiment, &step)?;
+    super::run::merge(&mut source, &json!({ "model_choice": &choice }));
+    match choice.kind {
+        ident::StepModelKind::Position => identify_position(a, &step, &source, &choice, out),
+        ident::StepModelKind::Speed => identify_speed(a, &step, &source, &choice, out),
+    }
+}
+
+/// The step `identify FILE` found: times from the step (s), angles (deg), its PWM (%)
+/// and battery (V).
+struct IdentifiedStep<'a> {
+    t_s: &'a [f64],
+    angle_deg: &'a [f64],
+    power_pct: f64,
+    battery_v: f64,
+}
+
+/// The experiment of an nxtscope log, from its sidecar (none if it has none).
+fn logged_experiment(csv: &std::path::Path) -> Option<ExperimentKind> {
+    let sidecar = crate::datalog::read_sidecar(&crate::datalog::sidecar_path(csv)).ok()?;
+    sidecar.experiment.parse().ok()
+}
+
+/// `--model`, with auto decided by the log's experiment (an identification run) or by
+/// the data ([`ident::choose_model`]).
+fn pick_model(
+    arg: StepModelArg,
+    experiment: Option<ExperimentKind>,
+    step: &IdentifiedStep<'_>,
+) -> Result<ident::ModelChoice, CliError> {
+    let given = |kind, why: &str| ident::ModelChoice {
+        kind,
+        why: why.to_string(),
+        position_rmse_deg: None,
+        speed_rmse_deg: None,
+    };
+    Ok(match (arg, experiment) {
+        (StepModelArg::Position, _) => given(ident::StepModelKind::Position, "--model position"),
+        (StepModelArg::Speed, _) => given(ident::StepModelKind::Speed, "--model speed"),
+        (StepModelArg::Auto, Some(ExperimentKind::SpeedIdentify)) => given(
+            ident::StepModelKind::Speed,
+            "the log is a speed-identify run (its sidecar)",
+        ),
+        (StepModelArg::Auto, Some(ExperimentKind::Identify)) => given(
+            ident::StepModelKind::Position,
+            "the log is an identify run (its sidecar)",
+        ),
+        (StepModelArg::Auto, _) => {
+            ident::choose_model(step.t_s, step.angle_deg, step.power_pct, step.battery_v)?
+        }
+    })
+}
+
+/// Paper 000's position model of the step.
+fn identify_position(
+    a: &IdentifyFileArgs,
+    step: &IdentifiedStep<'_>,
+    source: &serde_json::Value,
+    choice: &ident::ModelChoice,
+    out: &mut dyn Write,
+) -> Result<(), CliError> {
+    let zeta = match a.zeta {
+        ZetaArg::Fixed => Zeta::Fixed1,
+        ZetaArg::Free => Zeta::Free,
+    };
+    let (t, angle) = (step.t_s, step.angle_deg);
+    let (power_pct, battery_v) = (step.power_pct, step.battery_v);
+    let fit = ident::fit_position_step(t, angle, power_pct, battery_v, zeta)?;
     let v = json!({
+        "model_kind": ident::StepModelKind::Position,
         "model": fit.model,
         "initial_k_rad_per_s_per_v": fit.initial_k_rad_per_s_per_v,
         "iterations": fit.iterations,
@@ -374,6 +452,7 @@ pub(super) fn identify_file(a: &IdentifyFileArgs, out: &mut dyn Write) -> Result
         a.file.display(),
         t.len()
     )?;
+    writeln!(out, "  position model (paper 000): {}", choice.why)?;
     writeln!(
         out,
         "  model: theta/V = K wn^2/(s(s^2 + 2 zeta wn s + wn^2)), K = {:.4} rad/s/V = {:.3} deg/s/%, wn = {:.2} rad/s, zeta = {:.3}",
@@ -391,5 +470,57 @@ pub(super) fn identify_file(a: &IdentifyFileArgs, out: &mut dyn Write) -> Result
         "  fit RMSE {:.3} deg, worst residual {worst:.2} deg; the paper's first estimate K = theta/(t V) = {:.4}",
         m.rmse_deg, fit.initial_k_rad_per_s_per_v
     )?;
+    Ok(())
+}
+
+/// Paper 001's first-order speed model of the step: K and τ by least squares on the
+/// angle and by the 63.2 % point, K per % of the step and in the paper's ÷100 convention.
+fn identify_speed(
+    a: &IdentifyFileArgs,
+    step: &IdentifiedStep<'_>,
+    source: &serde_json::Value,
+    choice: &ident::ModelChoice,
+    out: &mut dyn Write,
+) -> Result<(), CliError> {
+    let fit = ident::fit_speed_step(step.t_s, step.angle_deg, step.power_pct)?;
+    let paper_k = |m: &ident::SpeedModel| m.steady_rpm / 100.0;
+    let v = json!({
+        "model_kind": ident::StepModelKind::Speed,
+        "least_squares": fit.least_squares,
+        "point_632": fit.point_632,
+        "paper_k_rpm_per_100": paper_k(&fit.least_squares),
+        "note": ident::PAPER_001_NOTE,
+        "power_pct": step.power_pct,
+        "battery_v": step.battery_v,
+        "source": source,
+    });
+    if a.json {
+        return emit(out, &v);
+    }
+    writeln!(
+        out,
+        "{}: {} samples of a {} % step at {:.2} V",
+        a.file.display(),
+        step.t_s.len(),
+        step.power_pct,
+        step.battery_v
+    )?;
+    writeln!(out, "  first-order speed model (paper 001): {}", choice.why)?;
+    for (label, m) in [
+        ("least squares", &fit.least_squares),
+        ("63.2 % point", &fit.point_632),
+    ] {
+        writeln!(
+            out,
+            "  {label}: speed/PWM = K/(tau s + 1), K = {:.3} rpm/% (the paper's /100: {:.3}), \
+             tau = {:.4} s, steady {:.1} rpm, RMSE {:.2} rpm",
+            m.k_rpm_per_pct,
+            paper_k(m),
+            m.tau_s,
+            m.steady_rpm,
+            m.rmse_rpm
+        )?;
+    }
+    writeln!(out, "  note: {}", ident::PAPER_001_NOTE)?;
     Ok(())
 }

@@ -733,6 +733,101 @@ pub fn fit_speed_step(
     })
 }
 
+/// The papers' two open-loop models of a step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum StepModelKind {
+    /// Paper 000's position model: an integrator and a double lag, θ/V.
+    Position,
+    /// Paper 001's first-order speed model, K/(τs + 1).
+    Speed,
+}
+
+/// Which model a step is identified with, and why.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct ModelChoice {
+    pub kind: StepModelKind,
+    /// The reason, as a sentence fragment ("the first-order model fits the angle with
+    /// RMSE 0.31° against 1.85° for the position model").
+    pub why: String,
+    /// The angle RMSE of each model's fit, in degrees (`None`: the fit failed).
+    pub position_rmse_deg: Option<f64>,
+    pub speed_rmse_deg: Option<f64>,
+}
+
+/// How much better (smaller angle RMSE) the first-order fit must be to be picked over
+/// the position model, paper 000's, which is the richer one: 1.5×.
+pub const SPEED_MODEL_MARGIN: f64 = 1.5;
+
+/// Pick paper 000's position model or paper 001's first-order speed model for a step
+/// from the data: fit both to the angle (relative to the step, as [`fit_position_step`]
+/// and [`fit_speed_step`] take it) and compare their angle RMSE. The position model is
+/// kept unless the first-order one fits better by [`SPEED_MODEL_MARGIN`]; a model whose
+/// fit fails is not picked; when both fail, the position fit's error is returned.
+pub fn choose_model(
+    t_s: &[f64],
+    angle_deg: &[f64],
+    power_pct: f64,
+    battery_v: f64,
+) -> Result<ModelChoice, IdentError> {
+    let position = fit_position_step(t_s, angle_deg, power_pct, battery_v, Zeta::Fixed1);
+    let speed = fit_speed_step(t_s, angle_deg, power_pct).and_then(|f| {
+        let y = relative_log(t_s, angle_deg, power_pct)?;
+        Ok(speed_angle_rmse_deg(&f.least_squares, t_s, &y))
+    });
+    let p_rmse = position.as_ref().ok().map(|f| f.model.rmse_deg);
+    let s_rmse = speed.as_ref().ok().copied();
+    let (kind, why) = match (position, s_rmse) {
+        (Ok(f), Some(s)) if s * SPEED_MODEL_MARGIN < f.model.rmse_deg => (
+            StepModelKind::Speed,
+            format!(
+                "the first-order model fits the angle with RMSE {s:.2}° against {:.2}° for \
+                 the position model",
+                f.model.rmse_deg
+            ),
+        ),
+        (Ok(f), Some(s)) => (
+            StepModelKind::Position,
+            format!(
+                "the position model fits the angle with RMSE {:.2}° (the first-order one \
+                 {s:.2}°, not {SPEED_MODEL_MARGIN}× better)",
+                f.model.rmse_deg
+            ),
+        ),
+        (Ok(f), None) => (
+            StepModelKind::Position,
+            format!(
+                "the position model fits the angle with RMSE {:.2}°; the first-order fit failed",
+                f.model.rmse_deg
+            ),
+        ),
+        (Err(_), Some(s)) => (
+            StepModelKind::Speed,
+            format!(
+                "the first-order model fits the angle with RMSE {s:.2}°; the position fit failed"
+            ),
+        ),
+        (Err(e), None) => return Err(e),
+    };
+    Ok(ModelChoice {
+        kind,
+        why,
+        position_rmse_deg: p_rmse,
+        speed_rmse_deg: s_rmse,
+    })
+}
+
+/// The RMSE of the first-order model's angle ω∞(t − τ(1 − e^{−t/τ})) against `y_deg`.
+fn speed_angle_rmse_deg(m: &SpeedModel, t_s: &[f64], y_deg: &[f64]) -> f64 {
+    let w = m.steady_rpm * DPS_PER_RPM;
+    let res: Vec<f64> = t_s
+        .iter()
+        .zip(y_deg)
+        .map(|(&t, &y)| w * (t - m.tau_s * (1.0 - (-t / m.tau_s).exp())) - y)
+        .collect();
+    rms(&res)
+}
+
 /// The speed trace of [`fit_speed_step`]: over intervals starting at the step (t = 0,
 /// θ = 0) unless the log itself starts there.
 struct SpeedTrace {

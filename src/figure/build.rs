@@ -921,7 +921,13 @@ impl FitPanels<'_> {
 /// Paper 000 fig. 5 / paper 001 fig. 5: measured against the identified model.
 fn model_fit(rows: &[&Sample], ctx: &Context) -> Result<Figure, FigureError> {
     let (t, y, power, battery) = open_loop_step(rows, ctx)?;
-    if ctx.experiment == RunOf::Experiment(ExperimentKind::SpeedIdentify) {
+    // The model `identify FILE --model auto` picks: the run's own, else the data's.
+    let speed = match ctx.experiment {
+        RunOf::Experiment(ExperimentKind::SpeedIdentify) => true,
+        RunOf::Experiment(ExperimentKind::Identify) => false,
+        _ => ident::choose_model(&t, &y, power, battery)?.kind == ident::StepModelKind::Speed,
+    };
+    if speed {
         let fit = ident::fit_speed_step(&t, &y, power)?;
         let m = fit.least_squares;
         let p = fit.point_632;
