@@ -50,6 +50,38 @@ fn step_theta_2s_and_final_speed_from_the_csv_and_the_closed_form() {
     assert!((f(&v, "theta_2s_rad") - 31.3).abs() < 0.05);
 }
 
+#[test]
+fn theta_2s_between_two_ticks_is_interpolated_linearly() {
+    // At 30 ms no tick falls on 2 s: the rows at 1.98 s and 2.01 s bracket it, and
+    // θ(2 s) is the straight line between them at 2 s (paper 000 reads θ at 2 s).
+    let dir = tempfile::tempdir().unwrap();
+    let (v, r) = run_rows(
+        &dir,
+        "step30",
+        &[
+            "step",
+            "--power",
+            "100",
+            "--duration",
+            "3",
+            "--period-ms",
+            "30",
+        ],
+    );
+    let i = r.iter().position(|s| s.t_s > 2.0).unwrap();
+    let (a, b) = (&r[i - 1], &r[i]);
+    assert!(
+        a.t_s < 2.0 - 1e-6 && b.t_s > 2.0 + 1e-6,
+        "{} {}",
+        a.t_s,
+        b.t_s
+    );
+    let want = a.angle_deg + (b.angle_deg - a.angle_deg) * (2.0 - a.t_s) / (b.t_s - a.t_s);
+    assert!((f(&v, "theta_2s_deg") - want).abs() < 1e-9, "{v} vs {want}");
+    // Neither bracketing sample: the interpolation moved it (the motor turns ~18° a tick).
+    assert!((want - a.angle_deg).abs() > 1.0 && (want - b.angle_deg).abs() > 1.0);
+}
+
 /// Lab 1's results from the rows after the first second, held and free apart.
 fn lab1_from_csv(r: &[Sample]) -> (f64, f64, f64, f64) {
     let free = || r.iter().filter(|s| s.t_s >= 1.0 - 1e-9 && !s.hold);
