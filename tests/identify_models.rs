@@ -113,3 +113,192 @@ fn an_identify_log_stays_paper_000s_position_model() {
     let v = run_json(&["identify", &csv, "--model", "speed"]);
     assert_eq!(v["model_kind"], "speed");
 }
+
+/// Another tool's CSV of a step (`ms,deg`, no PWM column): `idle` rows at rest before
+/// it, 20 ms apart, then the rows of `samples` (time from the step, angle), each angle
+/// plus `offset(t)` (a drift), the whole log's clock starting at 5 s.
+fn foreign_csv(
+    dir: &std::path::Path,
+    name: &str,
+    samples: &[(f64, f64)],
+    idle: usize,
+    offset: impl Fn(f64) -> f64,
+) -> String {
+    let mut text = String::from("Tick,Angle\n");
+    let t0 = 5.0 + idle as f64 * 0.02;
+    for k in 0..idle {
+        let t = 5.0 + k as f64 * 0.02;
+        text.push_str(&format!(
+            "{},{}\n",
+            (t * 1000.0).round(),
+            offset(t - t0).round()
+        ));
+    }
+    for &(t, a) in samples {
+        let tt = t0 + t;
+        text.push_str(&format!(
+            "{},{}\n",
+            (tt * 1000.0).round(),
+            (a + offset(t)).round()
+        ));
+    }
+    let path = arg(dir, name);
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+/// The rows of an nxtscope run's datalog as (t s, angle deg).
+fn angles_of(csv: &str) -> Vec<(f64, f64)> {
+    nxtscope::datalog::read_log(std::path::Path::new(csv))
+        .unwrap()
+        .iter()
+        .map(|s| (s.t_s, s.angle_deg))
+        .collect()
+}
+
+fn identify_foreign(path: &str, extra: &[&str]) -> serde_json::Value {
+    let mut a = vec![
+        "identify",
+        path,
+        "--time-col",
+        "Tick",
+        "--angle-col",
+        "Angle",
+        "--time-unit",
+        "ms",
+        "--power",
+        "100",
+    ];
+    a.extend_from_slice(extra);
+    run_json(&a)
+}
+
+#[test]
+fn idle_rows_before_the_step_do_not_move_the_model() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = arg(dir.path(), "id.csv");
+    run_json(&["run", "identify", "--out", &csv]);
+    let samples = angles_of(&csv);
+    let mut fits = Vec::new();
+    for idle in [0, 1, 25] {
+        let path = foreign_csv(
+            dir.path(),
+            &format!("idle{idle}.csv"),
+            &samples,
+            idle,
+            |_| 0.0,
+        );
+        let v = identify_foreign(&path, &["--model", "position"]);
+        // The step found where the rows stop resting: 5 s + the idle rows.
+        let at = f(&v, &["source", "step_at_s"]);
+        assert!(
+            (at - idle as f64 * 0.02).abs() < 1e-9,
+            "{idle} idle rows: step at {at}"
+        );
+        assert!(v["source"]["step_found"]["motion"].is_object(), "{v}");
+        fits.push((
+            f(&v, &["model", "k_rad_per_s_per_v"]),
+            f(&v, &["model", "wn_rad_per_s"]),
+        ));
+    }
+    // The nxtscope log's own fit (the PWM column gives its step) is the reference.
+    let own = run_json(&["identify", &csv]);
+    let (k0, w0) = (
+        f(&own, &["model", "k_rad_per_s_per_v"]),
+        f(&own, &["model", "wn_rad_per_s"]),
+    );
+    for (k, w) in fits {
+        assert!(
+            (k - k0).abs() <= 0.01 * k0 && (w - w0).abs() <= 0.01 * w0,
+            "{k} {w} vs {k0} {w0}"
+        );
+    }
+}
+
+#[test]
+fn noise_a_drift_and_a_slow_start_do_not_fool_the_step_finder() {
+    let dir = tempfile::tempdir().unwrap();
+    // A slow start: a 30 % step (the first sample after it still reads 0°).
+    let csv = arg(dir.path(), "slow.csv");
+    run_json(&[
+        "run",
+        "identify",
+        "--power",
+        "30",
+        "--noise-deg",
+        "0.7",
+        "--seed",
+        "3",
+        "--out",
+        &csv,
+    ]);
+    let samples = angles_of(&csv);
+    // 40 idle rows, and an offset drifting 1° a second all along.
+    let path = foreign_csv(dir.path(), "drift.csv", &samples, 40, |t| 5.0 + 1.0 * t);
+    let mut a = vec![
+        "identify",
+        &path,
+        "--time-col",
+        "Tick",
+        "--angle-col",
+        "Angle",
+        "--time-unit",
+        "ms",
+        "--power",
+        "30",
+        "--model",
+        "position",
+    ];
+    let v = run_json(&a);
+    let at = f(&v, &["source", "step_at_s"]);
+    // Within two samples of the true step (0.8 s after the log's start).
+    assert!((at - 0.8).abs() <= 0.04 + 1e-9, "step at {at}");
+    let k = f(&v, &["model", "k_rad_per_s_per_v"]);
+    assert!((k - 3920.0 / 2025.0).abs() <= 0.03 * 1.9358, "K {k}");
+    // --step-at overrides it, and says so.
+    a.extend_from_slice(&["--step-at", "0.8"]);
+    let v = run_json(&a);
+    assert_eq!(v["source"]["step_found"], "given", "{v}");
+    assert!((f(&v, &["source", "step_at_s"]) - 0.8).abs() < 1e-9);
+}
+
+#[test]
+fn a_log_without_a_step_is_a_clear_error() {
+    let dir = tempfile::tempdir().unwrap();
+    // At rest with ±1° of noise and a 2° drift: no step.
+    let rest: Vec<(f64, f64)> = (0..200)
+        .map(|k| (k as f64 * 0.02, if k % 7 == 3 { 1.0 } else { 0.0 }))
+        .collect();
+    let path = foreign_csv(dir.path(), "rest.csv", &rest, 0, |t| 0.5 * t);
+    let e = common::run_err(&[
+        "identify",
+        &path,
+        "--time-col",
+        "Tick",
+        "--angle-col",
+        "Angle",
+        "--time-unit",
+        "ms",
+        "--power",
+        "100",
+    ]);
+    assert!(
+        e.contains("no step in the log") && e.contains("--step-at"),
+        "{e}"
+    );
+    let e = common::run_err(&[
+        "identify",
+        &path,
+        "--time-col",
+        "Tick",
+        "--angle-col",
+        "Angle",
+        "--time-unit",
+        "ms",
+        "--power",
+        "100",
+        "--step-at",
+        "99",
+    ]);
+    assert!(e.contains("--step-at 99 s: the log ends at"), "{e}");
+}

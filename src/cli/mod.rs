@@ -396,6 +396,10 @@ pub struct IdentifyFileArgs {
     /// Battery voltage during the step, in volts (foreign CSV).
     #[arg(long, allow_negative_numbers = true)]
     pub battery: Option<f64>,
+    /// When the step came, in the log's seconds (the first row at or after it); without
+    /// it the step is the PWM's first non-zero row, or found in the motion.
+    #[arg(long, allow_negative_numbers = true)]
+    pub step_at: Option<f64>,
     /// Print one JSON object instead of a summary.
     #[arg(long)]
     pub json: bool,

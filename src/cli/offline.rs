@@ -340,16 +340,19 @@ pub(super) fn identify_file(a: &IdentifyFileArgs, out: &mut dyn Write) -> Result
     };
     let port = samples.first().map_or(crate::backend::Port::A, |s| s.port);
     let rows: Vec<_> = samples.iter().filter(|s| s.port == port).collect();
-    let step = crate::experiment::recorded_step(&rows, a.power).map_err(|e| match e {
-        crate::experiment::RecordedStepError::Contradicts { .. } => CliError::BadArg {
-            name: "power",
-            why: format!("{e} ({})", a.file.display()),
-        },
-        e => CliError::BadInput(format!("{}: {e}", a.file.display())),
-    })?;
+    let step =
+        crate::experiment::recorded_step_at(&rows, a.power, a.step_at).map_err(|e| match e {
+            crate::experiment::RecordedStepError::Contradicts { .. } => CliError::BadArg {
+                name: "power",
+                why: format!("{e} ({})", a.file.display()),
+            },
+            e => CliError::BadInput(format!("{}: {e}", a.file.display())),
+        })?;
     super::run::merge(
         &mut source,
-        &json!({ "port": port, "rows": step.t_s.len(), "step_at_s": step.at_s }),
+        &json!({
+            "port": port, "rows": step.t_s.len(), "step_at_s": step.at_s, "step_found": step.found,
+        }),
     );
     let power_pct = step.power_pct;
     let battery_v = a.battery.unwrap_or(step.mean_battery_v);
@@ -359,6 +362,8 @@ pub(super) fn identify_file(a: &IdentifyFileArgs, out: &mut dyn Write) -> Result
         angle_deg: &angle,
         power_pct,
         battery_v,
+        at_s: step.at_s,
+        found: step.found,
     };
     let experiment = source
         .get("experiment")
@@ -379,6 +384,25 @@ struct IdentifiedStep<'a> {
     angle_deg: &'a [f64],
     power_pct: f64,
     battery_v: f64,
+    /// When the step came in the log's time (s), and how that was found.
+    at_s: f64,
+    found: crate::experiment::StepFound,
+}
+
+impl IdentifiedStep<'_> {
+    /// Where the step is, and how it was found, for the summary.
+    fn where_text(&self) -> String {
+        use crate::experiment::StepFound;
+        let how = match self.found {
+            StepFound::Pwm => "its PWM's first non-zero row".to_string(),
+            StepFound::Given => "--step-at".to_string(),
+            StepFound::Motion { moving_at_s } => format!(
+                "found in the motion: the last row at rest before it moves for certain at \
+                 {moving_at_s} s (--step-at overrides)"
+            ),
+        };
+        format!("  the step at {} s: {how}", self.at_s)
+    }
 }
 
 /// The experiment of an nxtscope log, from its sidecar (none if it has none).
@@ -452,6 +476,7 @@ fn identify_position(
         a.file.display(),
         t.len()
     )?;
+    writeln!(out, "{}", step.where_text())?;
     writeln!(out, "  position model (paper 000): {}", choice.why)?;
     writeln!(
         out,
@@ -505,6 +530,7 @@ fn identify_speed(
         step.power_pct,
         step.battery_v
     )?;
+    writeln!(out, "{}", step.where_text())?;
     writeln!(out, "  first-order speed model (paper 001): {}", choice.why)?;
     for (label, m) in [
         ("least squares", &fit.least_squares),

@@ -25,7 +25,10 @@ pub use results::{
 };
 pub(crate) use results::{fmt_opt, lenient};
 pub use speed_reg::SpeedRegExperiment;
-pub use step::{RecordedStep, RecordedStepError, StepExperiment, recorded_step};
+pub use step::{
+    MIN_STEP_TRAVEL_DEG, ONSET_RISE_DEG, RecordedStep, RecordedStepError, StepExperiment,
+    StepFound, motion_start, recorded_step, recorded_step_at,
+};
 pub use zn_search::{Level, Verdict, ZnSearchConfig, ZnSearchExperiment};
 
 use crate::backend::{OutputCommand, Port};
