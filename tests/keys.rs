@@ -369,7 +369,7 @@ fn capital_r_with_the_brick_there_does_nothing() {
     r.run(0.5);
     assert!(r.ch('R').is_empty());
     assert_eq!(r.app.message, None);
-    assert_eq!(r.app.lost, None);
+    assert_eq!(r.app.status.lost, None);
 }
 
 #[test]

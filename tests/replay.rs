@@ -490,7 +490,7 @@ fn recorded_in_the_tui(
     key(&mut app, &session, mode);
     run(&mut app, &mut session, 0.5);
     key(&mut app, &session, 'w');
-    let path = app.recording.clone().expect("recording");
+    let path = app.status.recording.clone().expect("recording");
     run(&mut app, &mut session, 0.3);
     key(&mut app, &session, procedure);
     run(&mut app, &mut session, seconds);

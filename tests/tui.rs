@@ -194,7 +194,7 @@ fn esc_aborts_and_leaves_the_motor_stopped() {
 fn recording_writes_a_datalog_in_the_logs_folder() {
     let mut r = Rig::new();
     r.run(0.2).key(KeyCode::Char('w'));
-    let path = r.app.recording.clone().expect("recording");
+    let path = r.app.status.recording.clone().expect("recording");
     r.run(1.0).key(KeyCode::Char('w')).run(0.1);
     // Closing happens on a thread of its own: wait for its word.
     for _ in 0..100 {
@@ -428,7 +428,7 @@ fn p_after_identify_and_cross_coupled_draws_their_results() {
     );
     // While recording, the figure is named after the datalog.
     r.key(KeyCode::Char('w'));
-    let log = r.app.recording.clone().unwrap();
+    let log = r.app.status.recording.clone().unwrap();
     r.key(KeyCode::Char('p'));
     let f = written(&r);
     let stem = log.file_stem().unwrap().to_string_lossy().to_string();
@@ -578,7 +578,7 @@ fn a_brick_error_closes_the_recording_and_the_screen_says_which_file_was_saved()
         themes,
         theme,
     );
-    app.simulated = session.info.simulated;
+    app.status.simulated = session.info.simulated;
     let press = |app: &mut App, c: char| {
         let actions = app.on_key(KeyEvent::new(KeyCode::Char(c), KeyModifiers::NONE));
         tui::apply(app, &session, actions);
@@ -586,7 +586,7 @@ fn a_brick_error_closes_the_recording_and_the_screen_says_which_file_was_saved()
     std::thread::sleep(std::time::Duration::from_millis(200));
     tui::pump(&mut app, &session);
     press(&mut app, 'w');
-    let path = app.recording.clone().expect("recording");
+    let path = app.status.recording.clone().expect("recording");
     let mut term = Terminal::new(TestBackend::new(120, 40)).unwrap();
     term.draw(|f| view::draw(&app, f)).unwrap();
     assert!(header(&term).contains("● REC"), "{}", header(&term));
@@ -594,15 +594,15 @@ fn a_brick_error_closes_the_recording_and_the_screen_says_which_file_was_saved()
     press(&mut app, 'd');
     assert_eq!(app.message.as_ref().unwrap().text, tui::app::HOLD_BY_HAND);
     let start = std::time::Instant::now();
-    while app.lost.is_none() {
+    while app.status.lost.is_none() {
         assert!(start.elapsed().as_secs() < 10, "the engine did not end");
         std::thread::sleep(std::time::Duration::from_millis(20));
         tui::pump(&mut app, &session);
     }
     // The engine ended on the link's error, not on the d.
-    let why = app.lost.clone().unwrap();
+    let why = app.status.lost.clone().unwrap();
     assert!(why.contains("GETOUTPUTSTATE: no reply"), "{why}");
-    assert_eq!(app.recording, None);
+    assert_eq!(app.status.recording, None);
     let rows = nxtscope::datalog::read_log(&path).unwrap();
     // Recorded from 0.2 s to the drop at 0.8 s: 30 ticks, give or take the start.
     assert!((20..=32).contains(&rows.len()), "{} rows", rows.len());
@@ -646,7 +646,7 @@ fn a_brick_error_closes_the_recording_and_the_screen_says_which_file_was_saved()
     // w does not pretend: nothing starts, nothing is written.
     press(&mut app, 'w');
     assert_eq!(app.message.as_ref().unwrap().text, tui::app::NO_BRICK);
-    assert_eq!(app.recording, None);
+    assert_eq!(app.status.recording, None);
     let files = std::fs::read_dir(logs.path()).unwrap().count();
     assert_eq!(files, 2, "the one log and its sidecar");
     session.shutdown().unwrap_err();
@@ -658,14 +658,14 @@ fn the_header_shows_overruns_in_the_warning_colour_at_80x24() {
     r.run(1.5);
     // The simulator in virtual time is never late: nothing to show.
     assert_eq!(r.session.health().overruns(), 0);
-    assert_eq!(r.app.overruns, 0);
+    assert_eq!(r.app.status.overruns, 0);
     assert!(!header(&r.screen(80, 24)).contains("overruns"));
     // As a brick over Bluetooth would report it.
     r.app.backend_name = "serial:/dev/rfcomm0".to_string();
-    r.app.simulated = false;
-    r.app.rtt_ms = Some((30.4, 44.9));
-    r.app.overruns = 3;
-    r.app.worst_late_ms = 27.2;
+    r.app.status.simulated = false;
+    r.app.status.rtt_ms = Some((30.4, 44.9));
+    r.app.status.overruns = 3;
+    r.app.status.worst_late_ms = 27.2;
     let term = r.screen(80, 24);
     let head = header(&term);
     assert!(head.contains("overruns 3 (+27 ms)"), "{head}");
@@ -681,11 +681,11 @@ fn at_80_columns_a_brick_recording_with_overruns_still_shows_both() {
     let mut r = Rig::new();
     r.key(KeyCode::Char('1')).run(1.5);
     r.app.backend_name = "serial:nxt.link".to_string();
-    r.app.simulated = false;
-    r.app.rtt_ms = Some((0.31, 0.52));
-    r.app.overruns = 1;
-    r.app.worst_late_ms = 26.0;
-    r.app.recording = Some(std::path::PathBuf::from("logs/20250301T101500Z_tui.csv"));
+    r.app.status.simulated = false;
+    r.app.status.rtt_ms = Some((0.31, 0.52));
+    r.app.status.overruns = 1;
+    r.app.status.worst_late_ms = 26.0;
+    r.app.status.recording = Some(std::path::PathBuf::from("logs/20250301T101500Z_tui.csv"));
     let head = header(&r.screen(80, 24));
     assert_eq!(
         head.trim_end(),
@@ -808,7 +808,7 @@ fn a_tui_recordings_sidecar_is_as_complete_as_a_runs_and_its_time_starts_at_0() 
     // gains it started with (each row's kp/ki/kd columns have them tick by tick).
     let mut r = Rig::new();
     r.run(1.5).key(KeyCode::Char('w'));
-    let path = r.app.recording.clone().expect("recording");
+    let path = r.app.status.recording.clone().expect("recording");
     r.run(0.5)
         .key(KeyCode::Char('s'))
         .run(1.0)

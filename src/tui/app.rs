@@ -3,16 +3,15 @@
 //! session (lab commands, engine controls, recording), and prepares what the view draws
 //! (traces, step metrics against the spec, tuning rows, fits, Bode data).
 
-use std::path::PathBuf;
-
 use crossterm::event::{KeyCode, KeyEvent, KeyModifiers};
 
 use super::keys::{self, Command, KeyState};
 use super::plot::TraceBuf;
 use super::replay::{ReplayCmd, ReplayStatus};
 use super::theme::{Theme, ThemeSet};
+
+mod status;
 use crate::backend::Port;
-use crate::backend::link::LinkCheck;
 use crate::control::design::{self, Design, DesignTarget};
 use crate::control::ident::PositionFit;
 use crate::control::lti::{self, Tf};
@@ -24,6 +23,7 @@ use crate::datalog::Sample;
 use crate::engine::Control;
 use crate::experiment::{CrossCoupledConfig, Level, SpeedDifference, ZnSearchConfig};
 use crate::session::lab::{LabCommand, LabEvent, LabMode, Procedure};
+pub use status::Status;
 
 /// What the session must do for a key.
 #[derive(Debug, Clone, PartialEq)]
@@ -230,22 +230,8 @@ pub struct App {
     pub predicted: Vec<(f64, f64)>,
     predicted_for: Option<(f64, f64, f64, [u64; 3])>,
     pub cross: Option<CrossResult>,
-    pub rate_hz: f64,
-    pub jitter_p99_ms: f64,
-    /// The link's round trips over the last second, (p50, p99) ms.
-    pub rtt_ms: Option<(f64, f64)>,
-    pub battery_v: f64,
-    /// Ticks of the live loop that started more than half a period late, and the worst
-    /// lateness (ms), as last read from the engine (once a second).
-    pub overruns: u64,
-    pub worst_late_ms: f64,
-    /// Whether the brick is the simulator (the only one that can hold a wheel).
-    pub simulated: bool,
-    /// What the round trips to the brick measured when it was opened (a brick only).
-    pub link: Option<LinkCheck>,
-    /// The session's engine ended (why): no brick behind the screen until `R`.
-    pub lost: Option<String>,
-    pub recording: Option<PathBuf>,
+    /// The session's live figures, for the header.
+    pub status: Status,
     pub message: Option<Message>,
     pub help: bool,
     /// The first help line shown (↑ ↓ scroll the help).
@@ -254,7 +240,6 @@ pub struct App {
     pub help_max_scroll: std::cell::Cell<usize>,
     pub themes: ThemeSet,
     pub theme: Theme,
-    pub fps: f64,
     pub quit: bool,
     /// Playing a saved log (`--backend replay:FILE`): where it stands. No brick is
     /// driven then: the keys that would drive one say so instead.
@@ -333,23 +318,13 @@ impl App {
             predicted: Vec::new(),
             predicted_for: None,
             cross: None,
-            rate_hz: 0.0,
-            jitter_p99_ms: 0.0,
-            rtt_ms: None,
-            battery_v: 0.0,
-            overruns: 0,
-            worst_late_ms: 0.0,
-            simulated: true,
-            link: None,
-            lost: None,
-            recording: None,
+            status: Status::new(),
             message: None,
             help: false,
             help_scroll: 0,
             help_max_scroll: std::cell::Cell::new(0),
             themes,
             theme,
-            fps: 0.0,
             quit: false,
             replay: None,
             last_setpoint: None,
@@ -369,9 +344,9 @@ impl App {
     /// The session's engine ended (a brick error, a link that dropped): nothing records
     /// or is driven any more. `saved` is the log the recorder closed on the way out.
     pub fn brick_lost(&mut self, why: &str, saved: Option<(&std::path::Path, u64)>) {
-        self.recording = None;
+        self.status.recording = None;
         self.progress = Progress::None;
-        self.lost = Some(why.to_string());
+        self.status.lost = Some(why.to_string());
         let saved = saved.map_or(String::new(), |(path, rows)| {
             format!(
                 " The recording is saved: {rows} rows in {}.",
@@ -383,11 +358,11 @@ impl App {
 
     /// The recorder closed `path` (after `w`, or at the end of the session).
     pub fn log_saved(&mut self, path: &std::path::Path, rows: u64) {
-        if self.recording.as_deref() == Some(path) {
-            self.recording = None;
+        if self.status.recording.as_deref() == Some(path) {
+            self.status.recording = None;
         }
         let text = format!("saved {rows} rows to {}", path.display());
-        match &self.lost {
+        match &self.status.lost {
             // The brick's error stays in view.
             Some(why) => {
                 let why = why.clone();
@@ -404,7 +379,7 @@ impl App {
         }
         let t = s.t_s;
         self.now_s = t;
-        self.battery_v = s.battery_v;
+        self.status.battery_v = s.battery_v;
         if self.history.len() >= self.history_cap {
             self.history.pop_front();
         }
@@ -521,11 +496,7 @@ impl App {
                 rate_hz,
                 jitter_p99_ms,
                 rtt_ms,
-            } => {
-                self.rate_hz = rate_hz;
-                self.jitter_p99_ms = jitter_p99_ms;
-                self.rtt_ms = rtt_ms;
-            }
+            } => self.status.set_stats(rate_hz, jitter_p99_ms, rtt_ms),
         }
     }
 
@@ -570,7 +541,12 @@ impl App {
 
     /// The PID in force as the loop runs it, C(z) in the model's units (V/rad).
     fn controller(&self) -> Result<Tf, design::DesignError> {
-        design::loop_pid_tf(self.gains, self.battery_v.max(1.0), self.period_s, 0.0)
+        design::loop_pid_tf(
+            self.gains,
+            self.status.battery_v.max(1.0),
+            self.period_s,
+            0.0,
+        )
     }
 
     /// Work out what the view needs (once per frame, before drawing).
@@ -669,7 +645,7 @@ impl App {
             Ok(des) => {
                 match design::gains_v_per_rad_to_pct_per_deg(
                     des.gains_model_units,
-                    self.battery_v.max(1.0),
+                    self.status.battery_v.max(1.0),
                 ) {
                     Ok(g) => self.gains = g,
                     Err(e) => return self.say(format!("design: {e}"), true),
@@ -814,8 +790,8 @@ impl App {
     pub fn key_state(&self) -> KeyState {
         KeyState {
             mode: self.mode,
-            lost: self.lost.is_some(),
-            simulated: self.simulated,
+            lost: self.status.lost.is_some(),
+            simulated: self.status.simulated,
         }
     }
 
@@ -1008,7 +984,7 @@ impl App {
                 _ => Vec::new(),
             },
             Command::Figure => vec![Action::Figure],
-            Command::Record if self.recording.is_some() => vec![Action::StopRecording],
+            Command::Record if self.status.recording.is_some() => vec![Action::StopRecording],
             Command::Record => vec![Action::StartRecording],
             Command::SpeedUp | Command::SpeedDown => {
                 let by = if command == Command::SpeedUp { 5 } else { -5 };
@@ -1113,6 +1089,7 @@ impl App {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::path::PathBuf;
 
     fn app() -> App {
         let themes = ThemeSet::load(None);
@@ -1134,7 +1111,7 @@ mod tests {
     #[test]
     fn d_on_a_brick_sends_nothing_and_says_to_hold_the_wheel_by_hand() {
         let mut a = app();
-        a.simulated = false;
+        a.status.simulated = false;
         for mode in ['1', '2', '3', '4', '5'] {
             key(&mut a, mode);
             assert_eq!(key(&mut a, 'd'), Vec::<Action>::new(), "mode {mode}");
@@ -1168,12 +1145,12 @@ mod tests {
     #[test]
     fn once_the_brick_is_lost_w_and_the_driving_keys_say_reconnect_first() {
         let mut a = app();
-        a.recording = Some(PathBuf::from("logs/x.csv"));
+        a.status.recording = Some(PathBuf::from("logs/x.csv"));
         a.brick_lost(
             "brick error at t = 3.000 s: link to the brick failed",
             Some((std::path::Path::new("logs/x.csv"), 150)),
         );
-        assert_eq!(a.recording, None, "the recorder closed the log");
+        assert_eq!(a.status.recording, None, "the recorder closed the log");
         let m = a.message.clone().unwrap();
         assert_eq!(
             m.text,
@@ -1184,16 +1161,16 @@ mod tests {
             assert_eq!(key(&mut a, c), Vec::<Action>::new(), "{c}");
             assert_eq!(a.message.as_ref().unwrap().text, NO_BRICK, "{c}");
         }
-        assert_eq!(a.recording, None);
+        assert_eq!(a.status.recording, None);
         // A mode can still be chosen (the next session starts in it).
         assert_eq!(
             key(&mut a, '1'),
             vec![Action::Lab(LabCommand::Mode(LabMode::SpeedReg))]
         );
         // After a reconnect (lost cleared), w records, and w again stops.
-        a.lost = None;
+        a.status.lost = None;
         assert_eq!(key(&mut a, 'w'), vec![Action::StartRecording]);
-        a.recording = Some(PathBuf::from("logs/y.csv"));
+        a.status.recording = Some(PathBuf::from("logs/y.csv"));
         assert_eq!(key(&mut a, 'w'), vec![Action::StopRecording]);
     }
 
@@ -1210,14 +1187,14 @@ mod tests {
         );
         // A log saved while the brick is there: only that, and the indicator off.
         let mut b = app();
-        b.recording = Some(PathBuf::from("logs/z.csv"));
+        b.status.recording = Some(PathBuf::from("logs/z.csv"));
         b.log_saved(std::path::Path::new("logs/z.csv"), 7);
-        assert_eq!(b.recording, None);
+        assert_eq!(b.status.recording, None);
         assert_eq!(b.message.unwrap().text, "saved 7 rows to logs/z.csv");
         // Not the log that records now: the indicator stays.
         let mut c = app();
-        c.recording = Some(PathBuf::from("logs/new.csv"));
+        c.status.recording = Some(PathBuf::from("logs/new.csv"));
         c.log_saved(std::path::Path::new("logs/old.csv"), 3);
-        assert_eq!(c.recording, Some(PathBuf::from("logs/new.csv")));
+        assert_eq!(c.status.recording, Some(PathBuf::from("logs/new.csv")));
     }
 }

@@ -196,7 +196,7 @@ impl Ui<'_, '_> {
         self.terminal.draw(|f| view::draw(self.app, f))?;
         crossterm::execute!(self.terminal.backend_mut(), EndSynchronizedUpdate)?;
         if let Some(fps) = clock.drawn() {
-            self.app.fps = fps;
+            self.app.status.fps = fps;
         }
         Ok(())
     }
@@ -300,12 +300,7 @@ impl Ui<'_, '_> {
                 // A new session's clock starts at 0, in the app's mode; it records only
                 // when w asks.
                 app.clear_traces();
-                app.recording = None;
-                app.lost = None;
-                app.overruns = 0;
-                app.worst_late_ms = 0.0;
-                app.simulated = session.info.simulated;
-                app.link = link;
+                app.status.new_session(session.info.simulated, link);
                 let _ = session.lab.send(LabCommand::Mode(app.mode));
                 let _ = session.lab.send(LabCommand::Speed(app.speed_pct));
                 let text = match why {
@@ -319,7 +314,7 @@ impl Ui<'_, '_> {
                 app.say(text, false);
             }
             Err(e) => {
-                if self.app.lost.is_none() {
+                if self.app.status.lost.is_none() {
                     self.app.brick_lost(&format!("no brick: {e}"), None);
                 }
                 self.app.say(

@@ -36,7 +36,7 @@ pub enum ScreenFigureError {
 
 /// What the App knows of the run, as a figure's context.
 pub fn context(app: &App) -> Context {
-    let source = match (&app.replay, &app.recording) {
+    let source = match (&app.replay, &app.status.recording) {
         (Some(r), _) => format!("replay of {}", r.file),
         (None, Some(p)) => format!(
             "live, recording {}",
@@ -55,7 +55,7 @@ pub fn context(app: &App) -> Context {
     c.spec = app.spec;
     c.band = app.band;
     c.gains = Some(app.gains);
-    c.battery_v = (app.battery_v > 0.0).then_some(app.battery_v);
+    c.battery_v = (app.status.battery_v > 0.0).then_some(app.status.battery_v);
     let (n, d, _) = app.model();
     c.model = Some((n, d));
     if let Some((ku, tu, _)) = app.ku_tu {
@@ -198,7 +198,7 @@ pub fn prepare(app: &App, dir: &Path) -> Result<FigureJob, ScreenFigureError> {
         p.file_stem()
             .map_or_else(|| "tui".to_string(), |s| s.to_string_lossy().into())
     };
-    let base = match (&app.replay, &app.recording) {
+    let base = match (&app.replay, &app.status.recording) {
         (Some(r), _) => stem(Path::new(&r.file)),
         (None, Some(p)) => stem(p),
         (None, None) => format!(

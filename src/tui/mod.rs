@@ -122,7 +122,7 @@ pub fn apply(app: &mut App, session: &Session, actions: Vec<Action>) {
                 let _ = session.controls.send(c);
             }
             Action::StartRecording => match session.start_recording() {
-                Ok(path) => app.recording = Some(path),
+                Ok(path) => app.status.recording = Some(path),
                 Err(e) => {
                     app.message = Some(Message {
                         text: format!("cannot record: {e}"),
@@ -132,7 +132,7 @@ pub fn apply(app: &mut App, session: &Session, actions: Vec<Action>) {
             },
             Action::StopRecording => {
                 session.stop_recording();
-                app.recording = None;
+                app.status.recording = None;
             }
             Action::Figure => figure::write_and_say(app, &session.logs_dir),
             // Only a replay has a player.
@@ -157,21 +157,21 @@ pub fn pump(app: &mut App, session: &Session) {
         stats |= matches!(e, LabEvent::Stats { .. });
         app.on_event(e);
     }
-    let ending = ended && app.lost.is_none();
+    let ending = ended && app.status.lost.is_none();
     let mut saved: Option<(std::path::PathBuf, u64)> = None;
     for e in session.recorder_events.try_iter() {
         match e {
             RecorderEvent::Started(_) => {}
             RecorderEvent::Stopped { path, rows } if ending => {
                 // The log that was recording is the one to name.
-                if saved.is_none() || app.recording.as_deref() == Some(path.as_path()) {
+                if saved.is_none() || app.status.recording.as_deref() == Some(path.as_path()) {
                     saved = Some((path, rows));
                 }
             }
             RecorderEvent::Stopped { path, rows } => app.log_saved(&path, rows),
             RecorderEvent::Failed { path, why } => {
-                if app.recording.as_deref() == Some(path.as_path()) {
-                    app.recording = None;
+                if app.status.recording.as_deref() == Some(path.as_path()) {
+                    app.status.recording = None;
                 }
                 app.message = Some(Message {
                     text: format!("recording to {} stopped: {why}", path.display()),
@@ -182,8 +182,8 @@ pub fn pump(app: &mut App, session: &Session) {
     }
     if stats || ending {
         let h = session.health();
-        app.overruns = h.overruns();
-        app.worst_late_ms = h.worst_late_ms();
+        app.status.overruns = h.overruns();
+        app.status.worst_late_ms = h.worst_late_ms();
     }
     if ending {
         let why = session
@@ -270,8 +270,7 @@ pub fn run(opts: &TuiOptions) -> Result<(), TuiError> {
         themes,
         theme,
     );
-    app.simulated = session.info.simulated;
-    app.link = link;
+    app.status.new_session(session.info.simulated, link);
     if let Some(n) = note {
         app.say(n, false);
     }
@@ -405,6 +404,7 @@ fn suspend(
         Err(e) => format!("{e}; the motors are stopped"),
     };
     let saved = app
+        .status
         .recording
         .take()
         .map(|p| format!(", the log {} saved", p.display()))

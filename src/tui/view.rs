@@ -94,7 +94,7 @@ fn header_items(app: &App, narrow: bool, level: u8) -> Vec<Span<'static>> {
         Span::styled(format!(" {backend} {} ", app.port), th.style(th.text)),
         Span::styled(mode, th.style(th.highlight).add_modifier(Modifier::BOLD)),
     ];
-    if app.lost.is_some() {
+    if app.status.lost.is_some() {
         // No loop runs: no rate, jitter or battery to show.
         items.push(Span::styled(
             if narrow {
@@ -107,22 +107,25 @@ fn header_items(app: &App, narrow: bool, level: u8) -> Vec<Span<'static>> {
     } else {
         let rate = match (narrow, level) {
             (_, 5..) => String::new(),
-            (true, 3..) => format!("{:.0} Hz ", app.rate_hz),
-            (true, _) => format!("{:.0} Hz p99 {:.2} ms ", app.rate_hz, app.jitter_p99_ms),
-            (false, 3..) => format!(" {:.1} Hz  ", app.rate_hz),
+            (true, 3..) => format!("{:.0} Hz ", app.status.rate_hz),
+            (true, _) => format!(
+                "{:.0} Hz p99 {:.2} ms ",
+                app.status.rate_hz, app.status.jitter_p99_ms
+            ),
+            (false, 3..) => format!(" {:.1} Hz  ", app.status.rate_hz),
             (false, _) => format!(
                 " {:.1} Hz  jitter p99 {:.2} ms  ",
-                app.rate_hz, app.jitter_p99_ms
+                app.status.rate_hz, app.status.jitter_p99_ms
             ),
         };
         let battery = if narrow || level >= 5 {
-            format!("{:.2} V ", app.battery_v)
+            format!("{:.2} V ", app.status.battery_v)
         } else {
-            format!("{:.2} V  ", app.battery_v)
+            format!("{:.2} V  ", app.status.battery_v)
         };
         items.push(Span::styled(format!("{rate}{battery}"), th.style(th.text)));
         if level < 2
-            && let Some((p50, p99)) = app.rtt_ms
+            && let Some((p50, p99)) = app.status.rtt_ms
         {
             items.push(Span::styled(
                 format!("rtt {p50:.2}/{p99:.2} ms  "),
@@ -130,20 +133,23 @@ fn header_items(app: &App, narrow: bool, level: u8) -> Vec<Span<'static>> {
             ));
         }
     }
-    if app.overruns > 0 {
+    if app.status.overruns > 0 {
         items.push(Span::styled(
             if narrow {
-                format!("overruns {} (+{:.0} ms) ", app.overruns, app.worst_late_ms)
+                format!(
+                    "overruns {} (+{:.0} ms) ",
+                    app.status.overruns, app.status.worst_late_ms
+                )
             } else {
                 format!(
                     "overruns {} (worst +{:.0} ms)  ",
-                    app.overruns, app.worst_late_ms
+                    app.status.overruns, app.status.worst_late_ms
                 )
             },
             th.style(th.warn).add_modifier(Modifier::BOLD),
         ));
     }
-    items.push(match &app.recording {
+    items.push(match &app.status.recording {
         Some(_) if level >= 6 => Span::styled("● REC", th.style(th.error)),
         Some(p) => {
             let name = if narrow || level >= 3 {
@@ -159,9 +165,9 @@ fn header_items(app: &App, narrow: bool, level: u8) -> Vec<Span<'static>> {
     });
     let tail = match (narrow, level) {
         (_, 2..) | (true, 1) => freeze.to_string(),
-        (true, 0) => format!("{freeze} {:.0} fps", app.fps),
-        (false, 1) => format!("{freeze}  {:.0} fps", app.fps),
-        (false, 0) => format!("{freeze}  {:.0} fps  ? help", app.fps),
+        (true, 0) => format!("{freeze} {:.0} fps", app.status.fps),
+        (false, 1) => format!("{freeze}  {:.0} fps", app.status.fps),
+        (false, 0) => format!("{freeze}  {:.0} fps  ? help", app.status.fps),
     };
     if !tail.is_empty() {
         items.push(Span::styled(tail, th.style(th.text)));
@@ -277,7 +283,7 @@ fn draw_replay_header(
             } else {
                 // No frame rate: a replay's is the display's, nothing to watch; a
                 // timestamped log name then still fits 120 columns.
-                format!("{:.2} V{freeze}  ? help", app.battery_v)
+                format!("{:.2} V{freeze}  ? help", app.status.battery_v)
             },
             th.style(th.text),
         ),
@@ -755,7 +761,7 @@ fn draw_speed(app: &App, f: &mut Frame, body: Rect, panel: Rect) {
             match (app.held, app.replay.is_some()) {
                 (true, false) => "wheel HELD (d lets go): watch the firmware raise the PWM",
                 (true, true) => "wheel HELD in the log: watch the firmware raise the PWM",
-                (false, false) if app.simulated => "wheel free: d holds it (simulator)",
+                (false, false) if app.status.simulated => "wheel free: d holds it (simulator)",
                 (false, false) => {
                     "wheel free: hold it by hand to load the motor (d: simulator only)"
                 }
@@ -1159,7 +1165,7 @@ fn status_height(app: &App, width: u16) -> u16 {
     let Some(m) = &app.message else {
         return 1;
     };
-    let most = if app.lost.is_some() { 4 } else { 3 };
+    let most = if app.status.lost.is_some() { 4 } else { 3 };
     let w = usize::from(width.saturating_sub(1));
     wrap_words(&m.text, w.saturating_sub(1), w)
         .len()
@@ -1327,21 +1333,21 @@ mod tests {
             themes,
             theme,
         );
-        app.simulated = false;
-        app.rate_hz = 24.6;
-        app.jitter_p99_ms = 3.21;
-        app.battery_v = 7.94;
-        app.rtt_ms = Some((30.12, 41.5));
-        app.fps = 30.0;
+        app.status.simulated = false;
+        app.status.rate_hz = 24.6;
+        app.status.jitter_p99_ms = 3.21;
+        app.status.battery_v = 7.94;
+        app.status.rtt_ms = Some((30.12, 41.5));
+        app.status.fps = 30.0;
         app
     }
 
     #[test]
     fn the_header_keeps_overruns_and_recording_and_drops_the_rest_to_fit() {
         let mut app = brick_app();
-        app.overruns = 3;
-        app.worst_late_ms = 27.4;
-        app.recording = Some(std::path::PathBuf::from("logs/20250301T101500Z_tui.csv"));
+        app.status.overruns = 3;
+        app.status.worst_late_ms = 27.4;
+        app.status.recording = Some(std::path::PathBuf::from("logs/20250301T101500Z_tui.csv"));
         let line = header_line(&app, 80);
         let text: String = line.spans.iter().map(|s| s.content.as_ref()).collect();
         assert!(line.width() <= 80, "{} columns: {text}", line.width());
@@ -1365,7 +1371,7 @@ mod tests {
         assert!(wide.contains("overruns 3 (worst +27 ms)"), "{wide}");
         assert!(wide.contains("24.6 Hz"), "{wide}");
         // Without overruns nothing is said of them.
-        app.overruns = 0;
+        app.status.overruns = 0;
         let none: String = header_line(&app, 120)
             .spans
             .iter()
@@ -1378,7 +1384,7 @@ mod tests {
     fn a_header_that_fits_is_drawn_whole() {
         let mut app = brick_app();
         app.backend_name = "sim".to_string();
-        app.rtt_ms = None;
+        app.status.rtt_ms = None;
         let text: String = header_line(&app, 80)
             .spans
             .iter()
@@ -1393,7 +1399,7 @@ mod tests {
     #[test]
     fn without_a_brick_the_header_says_so_and_not_recording() {
         let mut app = brick_app();
-        app.recording = Some(std::path::PathBuf::from("logs/x.csv"));
+        app.status.recording = Some(std::path::PathBuf::from("logs/x.csv"));
         app.brick_lost("brick error at t = 2.000 s: link to the brick failed", None);
         let text: String = header_line(&app, 80)
             .spans
