@@ -53,13 +53,13 @@ impl Rig {
 
     /// The gains the loop ran with at its last sample (the kp, ki, kd columns).
     fn gains_in_force(&self) -> (f64, f64, f64) {
-        let s = self.app.history.back().expect("a sample");
+        let s = self.app.scope.history().back().expect("a sample");
         (s.kp.unwrap(), s.ki.unwrap(), s.kd.unwrap())
     }
 
     /// The mean speed over the last `secs`, from the recorded angles.
     fn speed_over(&self, secs: f64) -> f64 {
-        let h = &self.app.history;
+        let h = self.app.scope.history();
         let last = h.back().unwrap();
         let first = h.iter().find(|s| s.t_s >= last.t_s - secs - 1e-9).unwrap();
         (last.angle_deg - first.angle_deg) / (last.t_s - first.t_s)
@@ -106,24 +106,24 @@ fn x_axis(lines: &[String]) -> String {
 fn plus_equals_and_minus_step_the_time_base() {
     let mut r = Rig::new();
     r.run(1.0);
-    assert_eq!(r.app.timebase_s, 10.0);
+    assert_eq!(r.app.scope.timebase_s(), 10.0);
     assert!(x_axis(&r.lines()).contains("-10"));
     // + and = go one up, - one down, among 2, 5, 10, 20, 30, 45, 60 s.
     r.ch('+');
-    assert_eq!(r.app.timebase_s, 20.0);
+    assert_eq!(r.app.scope.timebase_s(), 20.0);
     let axis = x_axis(&r.lines());
     assert!(axis.contains("-20") && axis.contains("-10"), "{axis}");
     r.ch('=');
-    assert_eq!(r.app.timebase_s, 30.0);
+    assert_eq!(r.app.scope.timebase_s(), 30.0);
     assert!(x_axis(&r.lines()).contains("-30"));
     for want in [20.0, 10.0, 5.0, 2.0, 2.0] {
         r.ch('-');
-        assert_eq!(r.app.timebase_s, want);
+        assert_eq!(r.app.scope.timebase_s(), want);
     }
     assert!(x_axis(&r.lines()).contains("-2"));
     for want in [5.0, 10.0, 20.0, 30.0, 45.0, 60.0, 60.0] {
         r.ch('+');
-        assert_eq!(r.app.timebase_s, want);
+        assert_eq!(r.app.scope.timebase_s(), want);
     }
     assert!(x_axis(&r.lines()).contains("-60"));
 }
@@ -149,25 +149,25 @@ fn capital_a_keeps_the_scale_until_pressed_again() {
     let mut r = Rig::new();
     r.run(1.0).ch('s');
     r.run(2.0);
-    let before = r.app.current_bounds();
+    let before = r.app.scope.current_bounds();
     let labels = angle_labels(&r.lines());
     assert!(labels.len() >= 2, "the angle chart's labels: {labels:?}");
     assert!(r.ch('A').is_empty());
-    assert!(!r.app.autoscale);
-    assert_eq!(r.app.frozen_bounds, Some(before));
+    assert!(!r.app.scope.autoscale());
+    assert_eq!(r.app.scope.frozen_bounds(), Some(before));
     // The 2 s time base: the step scrolls out, autoscale would narrow to the flat 500°.
     for _ in 0..3 {
         r.ch('-');
     }
     r.run(3.0);
-    let narrowed = r.app.current_bounds();
+    let narrowed = r.app.scope.current_bounds();
     assert_ne!(
         narrowed[0], before[0],
         "autoscale would move the angle range"
     );
     assert_eq!(angle_labels(&r.lines()), labels, "A off keeps the scale");
     r.ch('A');
-    assert!(r.app.autoscale && r.app.frozen_bounds.is_none());
+    assert!(r.app.scope.autoscale() && r.app.scope.frozen_bounds().is_none());
     assert_ne!(angle_labels(&r.lines()), labels, "A on scales again");
 }
 
@@ -225,7 +225,7 @@ fn up_wraps_to_the_spec_limits_and_the_arrows_change_them() {
     r.key(KeyCode::Right);
     r.ch('s');
     r.run(3.0);
-    let last = r.app.history.back().unwrap();
+    let last = r.app.scope.history().back().unwrap();
     assert!(close(last.setpoint_deg.unwrap(), 550.0));
     assert!((last.angle_deg - 550.0).abs() <= 1.0, "{}", last.angle_deg);
     let lines = r.lines().join("\n");
@@ -314,7 +314,7 @@ fn backspace_and_esc_while_typing_a_value() {
     r.key(KeyCode::Esc);
     r.run(3.0);
     assert!(r.app.ku_tu.is_none());
-    assert_eq!(r.app.history.back().unwrap().pwm_pct, 0.0);
+    assert_eq!(r.app.scope.history().back().unwrap().pwm_pct, 0.0);
 }
 
 #[test]
@@ -337,7 +337,7 @@ fn mode_1_arrows_change_the_firmwares_speed_set_point() {
     }
     r.run(3.0);
     let sp = 45.0 / 0.101;
-    let last = r.app.history.back().unwrap();
+    let last = r.app.scope.history().back().unwrap();
     assert!(close(last.setpoint_dps.unwrap(), sp));
     let v = r.speed_over(1.0);
     assert!((v - sp).abs() <= 0.02 * sp, "speed 45: {v} deg/s vs {sp}");
@@ -349,17 +349,17 @@ fn space_freezes_the_display_while_acquisition_goes_on() {
     r.run(1.0).ch('s');
     r.run(0.5);
     r.ch(' ');
-    let at = r.app.frozen_at_s.expect("frozen");
-    assert_eq!(at, r.app.now_s);
+    let at = r.app.scope.frozen_at_s().expect("frozen");
+    assert_eq!(at, r.app.scope.now_s());
     let frozen = r.lines();
-    let n = r.app.history.len();
+    let n = r.app.scope.history().len();
     r.run(1.0);
-    assert!(r.app.now_s > at + 0.99, "acquisition goes on");
-    assert!(r.app.history.len() >= n + 49);
+    assert!(r.app.scope.now_s() > at + 0.99, "acquisition goes on");
+    assert!(r.app.scope.history().len() >= n + 49);
     // The charts (rows 1 to 32) stand still.
     assert_eq!(r.lines()[1..32], frozen[1..32]);
     r.ch(' ');
-    assert_eq!(r.app.frozen_at_s, None);
+    assert_eq!(r.app.scope.frozen_at_s(), None);
     assert_ne!(r.lines()[1..32], frozen[1..32], "live again");
 }
 

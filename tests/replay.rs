@@ -182,9 +182,9 @@ fn a_replayed_position_run_has_the_sidecars_step_metrics() {
     let s = p.app.replay.clone().unwrap();
     assert!(s.paused && s.at_end);
     assert_eq!((s.position_s, s.length_s, s.speed), (10.0, 10.0, 8.0));
-    let n = p.app.traces.angle.len();
+    let n = p.app.scope.traces().angle.len();
     p.wall(5.0);
-    assert_eq!(p.app.traces.angle.len(), n);
+    assert_eq!(p.app.scope.traces().angle.len(), n);
     assert_eq!(n, 501);
     // p's figure of the replayed screen: the step as `plot` draws it from the log,
     // named after the log and saying where it was recorded.
@@ -213,22 +213,22 @@ fn a_seek_back_shows_what_the_run_showed_then() {
         .key(KeyCode::Char('['))
         .key(KeyCode::Char('['));
     seeking.wall(0.0);
-    assert_eq!(seeking.app.now_s, 0.0, "10 s − 2 × 5 s: the start");
+    assert_eq!(seeking.app.scope.now_s(), 0.0, "10 s − 2 × 5 s: the start");
     seeking.key(KeyCode::Char('k')).wall(0.375);
     assert!(
-        (seeking.app.now_s - 3.0).abs() < 1e-9,
+        (seeking.app.scope.now_s() - 3.0).abs() < 1e-9,
         "{}",
-        seeking.app.now_s
+        seeking.app.scope.now_s()
     );
     assert_eq!(
-        seeking.app.traces.angle.as_slice(),
-        straight.app.traces.angle.as_slice()
+        seeking.app.scope.traces().angle.as_slice(),
+        straight.app.scope.traces().angle.as_slice()
     );
     assert_eq!(
-        seeking.app.traces.pwm.as_slice(),
-        straight.app.traces.pwm.as_slice()
+        seeking.app.scope.traces().pwm.as_slice(),
+        straight.app.scope.traces().pwm.as_slice()
     );
-    assert_eq!(seeking.app.steps_s, straight.app.steps_s);
+    assert_eq!(seeking.app.scope.steps_s(), straight.app.scope.steps_s());
     assert_eq!(seeking.app.metrics, straight.app.metrics);
     assert!(seeking.app.metrics.is_some());
 }
@@ -375,9 +375,9 @@ fn the_scope_during_a_replay() {
     insta::assert_snapshot!("help_120x40", p.screen(120, 40).backend());
     // Space freezes the display; a seek shows its time.
     p.key(KeyCode::Char('?')).key(KeyCode::Char(' '));
-    assert!(p.app.frozen_at_s.is_some());
+    assert!(p.app.scope.frozen_at_s().is_some());
     p.replay.command(&mut p.app, ReplayCmd::SeekBy(5.0));
-    assert!(p.app.frozen_at_s.is_none());
+    assert!(p.app.scope.frozen_at_s().is_none());
 }
 
 #[test]

@@ -185,7 +185,7 @@ fn esc_aborts_and_leaves_the_motor_stopped() {
         .key(KeyCode::Char('s'))
         .run(1.0);
     r.key(KeyCode::Esc).run(0.5);
-    let last = r.app.traces.pwm.last().unwrap();
+    let last = r.app.scope.traces().pwm.last().unwrap();
     assert_eq!(last.1, 0.0, "the motor is left stopped");
     assert!(r.app.message.as_ref().unwrap().text.contains("aborted"));
 }
@@ -289,7 +289,7 @@ fn trigger_mode_overlays_the_previous_step() {
     r.key(KeyCode::Right).key(KeyCode::Right);
     r.key(KeyCode::Char('s')).run(3.0);
     r.key(KeyCode::Char('T'));
-    assert!(r.app.trigger);
+    assert!(r.app.scope.trigger());
     insta::assert_snapshot!("trigger_two_steps_120x40", r.screen(120, 40).backend());
 }
 
@@ -474,9 +474,9 @@ fn p_in_mode_4_draws_the_latest_step_alone_with_the_gains_it_ran_with() {
     let speed = &figs[0].panels[0].lines[0].points;
     let t0 = speed.first().unwrap().0;
     assert!(
-        r.app.now_s - t0 <= 3.05,
+        r.app.scope.now_s() - t0 <= 3.05,
         "from where the regulation started: {t0} vs now {}",
-        r.app.now_s
+        r.app.scope.now_s()
     );
     assert!(figs[0].subtitle.contains("no hold"), "{}", figs[0].subtitle);
 }

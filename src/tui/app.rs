@@ -6,11 +6,9 @@
 use crossterm::event::{KeyCode, KeyEvent, KeyModifiers};
 
 use super::keys::{self, Command, KeyState};
-use super::plot::TraceBuf;
 use super::replay::{ReplayCmd, ReplayStatus};
 use super::theme::{Theme, ThemeSet};
 
-mod status;
 use crate::backend::Port;
 use crate::control::design::{self, Design, DesignTarget};
 use crate::control::ident::PositionFit;
@@ -23,6 +21,10 @@ use crate::datalog::Sample;
 use crate::engine::Control;
 use crate::experiment::{CrossCoupledConfig, Level, SpeedDifference, ZnSearchConfig};
 use crate::session::lab::{LabCommand, LabEvent, LabMode, Procedure};
+
+mod scope;
+mod status;
+pub use scope::{Scope, TIME_BASES_S, Traces};
 pub use status::Status;
 
 /// What the session must do for a key.
@@ -99,36 +101,6 @@ pub fn check_row(mode: LabMode, row: usize, v: f64) -> Result<(), String> {
     Ok(())
 }
 
-/// Seconds of history kept per trace (the longest time base).
-const HISTORY_S: f64 = 60.0;
-
-/// The time bases offered, in seconds.
-pub const TIME_BASES_S: [f64; 7] = [2.0, 5.0, 10.0, 20.0, 30.0, 45.0, 60.0];
-
-/// The traces of the main port.
-#[derive(Debug, Clone, Default)]
-pub struct Traces {
-    pub angle: TraceBuf,
-    pub setpoint: TraceBuf,
-    pub speed: TraceBuf,
-    pub speed_setpoint: TraceBuf,
-    pub pwm: TraceBuf,
-    pub actual_pwm: TraceBuf,
-}
-
-impl Traces {
-    fn new(capacity: usize) -> Traces {
-        Traces {
-            angle: TraceBuf::with_capacity(capacity),
-            setpoint: TraceBuf::with_capacity(capacity),
-            speed: TraceBuf::with_capacity(capacity),
-            speed_setpoint: TraceBuf::with_capacity(capacity),
-            pwm: TraceBuf::with_capacity(capacity),
-            actual_pwm: TraceBuf::with_capacity(capacity),
-        }
-    }
-}
-
 /// A procedure's progress, for the panels.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub enum Progress {
@@ -179,19 +151,8 @@ pub struct App {
     pub port: Port,
     pub backend_name: String,
     pub period_s: f64,
-    pub traces: Traces,
-    /// Time of the newest sample, in seconds.
-    pub now_s: f64,
-    pub timebase_s: f64,
-    /// Display frozen at this time (acquisition goes on).
-    pub frozen_at_s: Option<f64>,
-    /// Autoscale on; when off, the y bounds are frozen at these.
-    pub autoscale: bool,
-    pub frozen_bounds: Option<[[f64; 2]; 3]>,
-    /// Trigger mode: each set-point step at t = 0, the previous one dim beside it.
-    pub trigger: bool,
-    /// Times of the set-point steps seen.
-    pub steps_s: Vec<f64>,
+    /// What the plots show.
+    pub scope: Scope,
     pub gains: PidGains,
     /// Selected row: 0..4 gains panel, 4.. rules table.
     pub selected: usize,
@@ -244,10 +205,6 @@ pub struct App {
     /// Playing a saved log (`--backend replay:FILE`): where it stands. No brick is
     /// driven then: the keys that would drive one say so instead.
     pub replay: Option<ReplayStatus>,
-    last_setpoint: Option<f64>,
-    /// The main port's samples of the last minute, for the figures (`p`).
-    pub history: std::collections::VecDeque<Sample>,
-    history_cap: usize,
 }
 
 fn adjust(v: f64, up: bool, fine: bool) -> f64 {
@@ -271,20 +228,12 @@ impl App {
         themes: ThemeSet,
         theme: Theme,
     ) -> App {
-        let capacity = (HISTORY_S / period_s).ceil() as usize + 1;
         App {
             mode: LabMode::Position,
             port,
             backend_name: backend_name.to_string(),
             period_s,
-            traces: Traces::new(capacity),
-            now_s: 0.0,
-            timebase_s: 10.0,
-            frozen_at_s: None,
-            autoscale: true,
-            frozen_bounds: None,
-            trigger: false,
-            steps_s: Vec::new(),
+            scope: Scope::new(period_s),
             step_closed: None,
             step_y0_deg: None,
             gains,
@@ -327,9 +276,6 @@ impl App {
             theme,
             quit: false,
             replay: None,
-            last_setpoint: None,
-            history: std::collections::VecDeque::with_capacity(capacity),
-            history_cap: capacity,
         }
     }
 
@@ -377,35 +323,10 @@ impl App {
         if s.port != self.port {
             return;
         }
-        let t = s.t_s;
-        self.now_s = t;
         self.status.battery_v = s.battery_v;
-        if self.history.len() >= self.history_cap {
-            self.history.pop_front();
-        }
-        self.history.push_back(s.clone());
-        let tr = &mut self.traces;
-        tr.angle.push(t, s.angle_deg);
-        if let Some(sp) = s.setpoint_deg {
-            tr.setpoint.push(t, sp);
-        }
-        tr.speed.push(t, s.speed_dps);
-        if let Some(sp) = s.setpoint_dps {
-            tr.speed_setpoint.push(t, sp);
-        }
-        tr.pwm.push(t, s.pwm_pct);
-        tr.actual_pwm.push(t, s.actual_pwm_pct);
         self.held = s.hold;
-        // A step is a change of the set-point (a loop starting to hold where it is is not).
-        let changed = s.setpoint_deg.is_some() && s.setpoint_deg != self.last_setpoint;
-        self.last_setpoint = s.setpoint_deg;
-        // Nor is one that re-bases after a procedure: its set-point is where the motor is.
-        if changed && s.is_setpoint_step() {
+        if self.scope.push(s) {
             self.step_closed = None;
-            self.steps_s.push(t);
-            if self.steps_s.len() > 16 {
-                self.steps_s.remove(0);
-            }
         }
     }
 
@@ -414,7 +335,7 @@ impl App {
         match e {
             LabEvent::Started { name, t_s } => {
                 // A procedure moves the motor: the last step's metrics end here.
-                self.steps_s.clear();
+                self.scope.clear_steps();
                 self.progress = match name {
                     Procedure::Relay => Progress::Relay { peaks: 0 },
                     Procedure::ZnSearch => Progress::Zn { levels: Vec::new() },
@@ -526,19 +447,6 @@ impl App {
         }
     }
 
-    /// The latest set-point step: (its time s, the set-point deg, the angle before it deg).
-    fn latest_step(&self) -> Option<(f64, f64, f64)> {
-        let t0 = *self.steps_s.last()?;
-        let sp = self.traces.setpoint.window(t0, self.now_s).first()?.1;
-        let y0 = self
-            .traces
-            .angle
-            .window(t0 - self.period_s * 1.5, t0)
-            .first()?
-            .1;
-        Some((t0, sp, y0))
-    }
-
     /// The PID in force as the loop runs it, C(z) in the model's units (V/rad).
     fn controller(&self) -> Result<Tf, design::DesignError> {
         design::loop_pid_tf(
@@ -555,12 +463,12 @@ impl App {
         // and as they were when the loop left it for another mode.
         self.metrics = None;
         if let Some((_, kept)) = self.step_closed
-            && !self.steps_s.is_empty()
+            && !self.scope.steps_s().is_empty()
         {
             self.metrics = kept;
-        } else if let Some((t0, sp, y0)) = self.latest_step() {
+        } else if let Some((t0, sp, y0)) = self.scope.latest_step(self.period_s) {
             self.step_y0_deg = Some(y0);
-            let win = self.traces.angle.window(t0, self.now_s);
+            let win = self.scope.traces().angle.window(t0, self.scope.now_s());
             if win.len() > 10 && sp != y0 {
                 let (t, y): (Vec<f64>, Vec<f64>) = win.iter().copied().unzip();
                 self.metrics = metrics::step_metrics(&t, &y, t0, y0, sp, self.band).ok();
@@ -574,22 +482,8 @@ impl App {
         }
     }
 
-    /// The measured angle since the latest step, (t from the step s, angle deg).
-    pub fn measured_step(&self) -> Vec<(f64, f64)> {
-        match self.steps_s.last() {
-            Some(&t0) => self
-                .traces
-                .angle
-                .window(t0, t0 + 5.0)
-                .iter()
-                .map(|&(t, a)| (t - t0, a))
-                .collect(),
-            None => Vec::new(),
-        }
-    }
-
     fn compute_prediction(&mut self) {
-        let Some((t0, sp, y0)) = self.latest_step() else {
+        let Some((t0, sp, y0)) = self.scope.latest_step(self.period_s) else {
             self.predicted.clear();
             return;
         };
@@ -666,35 +560,9 @@ impl App {
 
     /// Forget the traces (a new session starts its clock at 0 again).
     pub fn clear_traces(&mut self) {
-        let tr = &mut self.traces;
-        for b in [
-            &mut tr.angle,
-            &mut tr.setpoint,
-            &mut tr.speed,
-            &mut tr.speed_setpoint,
-            &mut tr.pwm,
-            &mut tr.actual_pwm,
-        ] {
-            b.clear();
-        }
-        self.steps_s.clear();
+        self.scope.clear();
         self.step_closed = None;
-        self.history.clear();
-        self.last_setpoint = None;
-        self.now_s = 0.0;
         self.progress = Progress::None;
-    }
-
-    /// The y bounds the charts have now (angle with set-point, speed, PWM).
-    pub fn current_bounds(&self) -> [[f64; 2]; 3] {
-        let t1 = self.frozen_at_s.unwrap_or(self.now_s);
-        let t0 = t1 - self.timebase_s;
-        let tr = &self.traces;
-        [
-            super::plot::auto_bounds(&[tr.angle.window(t0, t1), tr.setpoint.window(t0, t1)], 10.0),
-            super::plot::auto_bounds(&[tr.speed.window(t0, t1)], 20.0),
-            [-100.0, 100.0],
-        ]
     }
 
     fn rows(&self) -> usize {
@@ -773,7 +641,7 @@ impl App {
     }
 
     fn step(&mut self) -> Vec<Action> {
-        let base = self.traces.setpoint.last().map_or(0.0, |p| {
+        let base = self.scope.traces().setpoint.last().map_or(0.0, |p| {
             p.1 - if self.step_up { 0.0 } else { self.step_deg }
         });
         let target = if self.step_up {
@@ -897,29 +765,14 @@ impl App {
                 self.help_scroll = 0;
             }
             Command::Theme => self.next_theme(),
-            Command::Freeze => {
-                self.frozen_at_s = match self.frozen_at_s {
-                    Some(_) => None,
-                    None => Some(self.now_s),
-                };
-            }
-            Command::TimeBaseUp | Command::TimeBaseDown => {
-                let i = TIME_BASES_S
-                    .iter()
-                    .position(|t| *t >= self.timebase_s)
-                    .unwrap_or(0);
-                let i = if command == Command::TimeBaseUp {
-                    (i + 1).min(TIME_BASES_S.len() - 1)
-                } else {
-                    i.saturating_sub(1)
-                };
-                self.timebase_s = TIME_BASES_S[i];
-            }
+            Command::Freeze => self.scope.toggle_freeze(),
+            Command::TimeBaseUp => self.scope.change_timebase(true),
+            Command::TimeBaseDown => self.scope.change_timebase(false),
             Command::Autoscale => self.toggle_autoscale(),
             Command::Trigger => {
-                self.trigger = !self.trigger;
+                let on = self.scope.toggle_trigger();
                 self.say(
-                    if self.trigger {
+                    if on {
                         "trigger on: each step drawn from its start, the previous one dim"
                     } else {
                         "trigger off: the traces scroll"
@@ -956,11 +809,10 @@ impl App {
     }
 
     fn toggle_autoscale(&mut self) {
-        self.autoscale = !self.autoscale;
         // Off keeps the scale the screen has now.
-        self.frozen_bounds = (!self.autoscale).then(|| self.current_bounds());
+        let on = self.scope.toggle_autoscale();
         self.say(
-            if self.autoscale {
+            if on {
                 "autoscale on: the y-scales follow the traces"
             } else {
                 "autoscale off: the y-scales stay as they are (A turns it on)"
@@ -1005,7 +857,7 @@ impl App {
         let stepping = |m: LabMode| matches!(m, LabMode::Position | LabMode::Design);
         // Leaving the position loop ends the latest step: its verdict is kept.
         if stepping(self.mode) && !stepping(m) && self.step_closed.is_none() {
-            self.step_closed = Some((self.now_s, self.metrics));
+            self.step_closed = Some((self.scope.now_s(), self.metrics));
         }
         self.mode = m;
         self.message = None;

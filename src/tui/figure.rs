@@ -85,7 +85,7 @@ fn last_oscillation(rows: &[Sample]) -> Option<(usize, ExperimentKind)> {
 /// The figures of the screen `app` shows (mode 4 has two: the step and the Bode plot).
 pub fn screen_figures(app: &App) -> Result<Vec<Figure>, ScreenFigureError> {
     let mut ctx = context(app);
-    let all: Vec<Sample> = app.history.iter().cloned().collect();
+    let all: Vec<Sample> = app.scope.history().iter().cloned().collect();
     // From the latest step to the next procedure (an identification step, a relay
     // test...) or the end: the step the screen's metrics are of, and nothing else.
     let latest_step = || -> Option<Vec<Sample>> {
@@ -104,7 +104,7 @@ pub fn screen_figures(app: &App) -> Result<Vec<Figure>, ScreenFigureError> {
             // What the screen shows: the time base up to the newest sample (or the freeze).
             // What the screen shows of the speed regulation: the time base up to the
             // newest sample (or the freeze), from where the regulation last started.
-            let t1 = app.frozen_at_s.unwrap_or(app.now_s);
+            let t1 = app.scope.frozen_at_s().unwrap_or(app.scope.now_s());
             let last = rows
                 .iter()
                 .rposition(|s| s.t_s <= t1 && s.setpoint_dps.is_some());
@@ -117,7 +117,7 @@ pub fn screen_figures(app: &App) -> Result<Vec<Figure>, ScreenFigureError> {
             let shown: Vec<Sample> = match (first, last) {
                 (Some(a), Some(b)) => rows[a..=b]
                     .iter()
-                    .filter(|s| s.t_s >= t1 - app.timebase_s)
+                    .filter(|s| s.t_s >= t1 - app.scope.timebase_s())
                     .cloned()
                     .collect(),
                 _ => Vec::new(),

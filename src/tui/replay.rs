@@ -557,7 +557,7 @@ impl Replay {
             cmd,
             ReplayCmd::SeekBy(_) | ReplayCmd::ToStart | ReplayCmd::ToEnd
         ) {
-            app.frozen_at_s = None;
+            app.scope.unfreeze();
         }
         app.replay = Some(self.status());
     }
@@ -946,7 +946,7 @@ mod tests {
 
     /// Everything a frame draws from the traces.
     fn traces(app: &App) -> Vec<Vec<(f64, f64)>> {
-        let t = &app.traces;
+        let t = app.scope.traces();
         [
             &t.angle,
             &t.setpoint,
@@ -1055,23 +1055,31 @@ mod tests {
         seeking.command(&mut a, ReplayCmd::SeekBy(-SEEK_STEP_S));
         seeking.command(&mut a, ReplayCmd::SeekBy(-SEEK_STEP_S));
         seeking.step(&mut a, 0.0);
-        assert!((a.now_s - 140.0).abs() < 1e-9, "{}", a.now_s);
+        assert!(
+            (a.scope.now_s() - 140.0).abs() < 1e-9,
+            "{}",
+            a.scope.now_s()
+        );
 
         let mut straight = replay(150.0);
         let mut b = app();
         for _ in 0..1400 {
             straight.step(&mut b, 0.1);
         }
-        assert!((b.now_s - 140.0).abs() < 1e-9, "{}", b.now_s);
+        assert!(
+            (b.scope.now_s() - 140.0).abs() < 1e-9,
+            "{}",
+            b.scope.now_s()
+        );
         assert_eq!(traces(&a), traces(&b));
-        assert_eq!(a.steps_s, b.steps_s);
+        assert_eq!(a.scope.steps_s(), b.scope.steps_s());
         assert_eq!(a.gains, b.gains);
 
         // Back before the step: its metrics are gone, as they were then.
         // (Paused at the end, and a seek keeps that: k plays.)
         seeking.command(&mut a, ReplayCmd::ToStart);
         seeking.step(&mut a, 0.5);
-        assert_eq!(a.traces.angle.len(), 1);
+        assert_eq!(a.scope.traces().angle.len(), 1);
         seeking.command(&mut a, ReplayCmd::TogglePause);
         for _ in 0..3 {
             seeking.command(&mut a, ReplayCmd::Slower);
@@ -1079,8 +1087,8 @@ mod tests {
         seeking.step(&mut a, 0.5);
         a.refresh();
         assert!(a.metrics.is_none());
-        assert_eq!(a.traces.angle.len(), 26);
-        assert!(a.steps_s.is_empty());
+        assert_eq!(a.scope.traces().angle.len(), 26);
+        assert!(a.scope.steps_s().is_empty());
     }
 
     #[test]

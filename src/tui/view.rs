@@ -70,7 +70,7 @@ pub fn draw(app: &App, f: &mut Frame) {
 /// never dropped.
 fn header_items(app: &App, narrow: bool, level: u8) -> Vec<Span<'static>> {
     let th = &app.theme;
-    let freeze = if app.frozen_at_s.is_some() {
+    let freeze = if app.scope.frozen_at_s().is_some() {
         "  ❚❚ FROZEN"
     } else {
         ""
@@ -206,7 +206,7 @@ fn header_line(app: &App, width: u16) -> Line<'static> {
 
 fn draw_header(app: &App, f: &mut Frame, area: Rect) {
     if let Some(r) = &app.replay {
-        let freeze = if app.frozen_at_s.is_some() {
+        let freeze = if app.scope.frozen_at_s().is_some() {
             "  ❚❚ FROZEN"
         } else {
             ""
@@ -293,18 +293,18 @@ fn draw_replay_header(
 
 /// The displayed time window and the origin of the x axis.
 fn window(app: &App) -> (f64, f64, f64) {
-    if app.trigger
-        && let Some(&t0) = app.steps_s.last()
+    if app.scope.trigger()
+        && let Some(&t0) = app.scope.steps_s().last()
     {
-        return (t0, t0 + app.timebase_s, t0);
+        return (t0, t0 + app.scope.timebase_s(), t0);
     }
     // Scroll in whole-column steps: the window's end moves by one braille column's worth
     // of time at a time, so that frames between two steps are identical and cost the
     // terminal nothing (ratatui sends only changed cells).
-    let col_s = app.timebase_s / SCROLL_COLUMNS;
-    let t1 = app.frozen_at_s.unwrap_or(app.now_s);
+    let col_s = app.scope.timebase_s() / SCROLL_COLUMNS;
+    let t1 = app.scope.frozen_at_s().unwrap_or(app.scope.now_s());
     let t1 = (t1 / col_s).floor() * col_s;
-    (t1 - app.timebase_s, t1, t1)
+    (t1 - app.scope.timebase_s(), t1, t1)
 }
 
 /// Cell columns of a chart at 120 columns: the scrolling step is one cell.
@@ -345,9 +345,10 @@ fn scope_chart(
         .map(|(n, tr, c)| (n.to_string(), points(tr, t0, t1, origin, columns), *c))
         .collect();
     // Trigger mode: the previous step's angle, dim, beside the current one.
-    if app.trigger && index == 0 && app.steps_s.len() >= 2 {
-        let p0 = app.steps_s[app.steps_s.len() - 2];
-        let p1 = (p0 + app.timebase_s).min(app.steps_s[app.steps_s.len() - 1]);
+    let steps = app.scope.steps_s();
+    if app.scope.trigger() && index == 0 && steps.len() >= 2 {
+        let p0 = steps[steps.len() - 2];
+        let p1 = (p0 + app.scope.timebase_s()).min(steps[steps.len() - 1]);
         data.push((
             "previous".to_string(),
             points(series[series.len() - 1].1, p0, p1, p0, columns),
@@ -355,7 +356,7 @@ fn scope_chart(
         ));
     }
     let refs: Vec<&[(f64, f64)]> = data.iter().map(|d| d.1.as_slice()).collect();
-    let bounds = match (&app.frozen_bounds, app.autoscale) {
+    let bounds = match (app.scope.frozen_bounds(), app.scope.autoscale()) {
         (Some(b), false) => b[index.min(2)],
         // PWM lives in ±100 %: a fixed scale reads best.
         _ if index == 2 => [-100.0, 100.0],
@@ -430,7 +431,7 @@ fn fmt(v: Option<f64>, p: usize) -> String {
 
 fn draw_position(app: &App, f: &mut Frame, body: Rect, panel: Rect) {
     let th = &app.theme;
-    let tr = &app.traces;
+    let tr = app.scope.traces();
     let [a, s, p] = if body.height < 20 {
         Layout::vertical([
             Constraint::Min(5),
@@ -591,7 +592,7 @@ fn draw_metrics(app: &App, f: &mut Frame, area: Rect) {
             );
         }
         // Not settled yet, but the limit has not passed either: no verdict yet.
-        let since_step = app.steps_s.last().map(|t0| app.now_s - t0);
+        let since_step = app.scope.steps_s().last().map(|t0| app.scope.now_s() - t0);
         match checks.iter().find(|c| c.item == item) {
             Some(c) if c.pass => (format!(" ≤ {} ✓", c.limit), th.style(th.ok)),
             Some(c) if c.value.is_none() && since_step.is_some_and(|d| d < c.limit) => {
@@ -708,7 +709,7 @@ fn draw_tuning(app: &App, f: &mut Frame, area: Rect) {
 
 fn draw_speed(app: &App, f: &mut Frame, body: Rect, panel: Rect) {
     let th = &app.theme;
-    let tr = &app.traces;
+    let tr = app.scope.traces();
     let [s, p] = Layout::vertical([Constraint::Ratio(1, 2), Constraint::Ratio(1, 2)]).areas(body);
     scope_chart(
         app,
@@ -819,7 +820,7 @@ fn draw_identify(app: &App, f: &mut Frame, body: Rect, panel: Rect) {
             ("t [s]", None),
         );
     } else {
-        let tr = &app.traces;
+        let tr = app.scope.traces();
         scope_chart(
             app,
             f,
@@ -952,7 +953,7 @@ fn draw_design(app: &App, f: &mut Frame, body: Rect, panel: Rect) {
     let th = &app.theme;
     let [bode_area, step_area] =
         Layout::horizontal([Constraint::Ratio(3, 5), Constraint::Ratio(2, 5)]).areas(body);
-    let measured = app.measured_step();
+    let measured = app.scope.measured_step();
     xy_chart(
         app,
         f,
