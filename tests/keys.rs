@@ -175,28 +175,48 @@ fn capital_a_keeps_the_scale_until_pressed_again() {
 fn arrows_f_and_shift_adjust_the_selected_gain_and_the_loop_runs_with_it() {
     let mut r = Rig::new();
     r.run(0.2);
-    let kp0 = r.app.gains.kp;
+    let kp0 = r.app.panel.gains.kp;
     assert_eq!(kp0, 1.0);
     // ← divides by 1.1.
     r.key(KeyCode::Left);
-    assert!(close(r.app.gains.kp, 1.0 / 1.1), "{}", r.app.gains.kp);
+    assert!(
+        close(r.app.panel.gains.kp, 1.0 / 1.1),
+        "{}",
+        r.app.panel.gains.kp
+    );
     // f: fine, → multiplies by 1.01; f again: coarse.
     r.ch('f');
-    assert!(r.app.fine);
+    assert!(r.app.panel.fine());
     r.key(KeyCode::Right);
-    assert!(close(r.app.gains.kp, 1.01 / 1.1), "{}", r.app.gains.kp);
+    assert!(
+        close(r.app.panel.gains.kp, 1.01 / 1.1),
+        "{}",
+        r.app.panel.gains.kp
+    );
     r.ch('f');
-    assert!(!r.app.fine);
+    assert!(!r.app.panel.fine());
     r.key(KeyCode::Right);
-    assert!(close(r.app.gains.kp, 1.01), "{}", r.app.gains.kp);
+    assert!(
+        close(r.app.panel.gains.kp, 1.01),
+        "{}",
+        r.app.panel.gains.kp
+    );
     // Shift: fine for one press.
     r.key_mod(KeyCode::Right, KeyModifiers::SHIFT);
-    assert!(close(r.app.gains.kp, 1.01 * 1.01), "{}", r.app.gains.kp);
+    assert!(
+        close(r.app.panel.gains.kp, 1.01 * 1.01),
+        "{}",
+        r.app.panel.gains.kp
+    );
     r.key_mod(KeyCode::Left, KeyModifiers::SHIFT);
-    assert!(close(r.app.gains.kp, 1.01), "{}", r.app.gains.kp);
+    assert!(
+        close(r.app.panel.gains.kp, 1.01),
+        "{}",
+        r.app.panel.gains.kp
+    );
     // The loop runs with the gain the screen shows.
     r.run(0.2);
-    assert_eq!(r.gains_in_force().0, r.app.gains.kp);
+    assert_eq!(r.gains_in_force().0, r.app.panel.gains.kp);
     let lines = r.lines();
     assert!(
         lines.iter().any(|l| l.contains("Kp   1.0100")),
@@ -208,20 +228,23 @@ fn arrows_f_and_shift_adjust_the_selected_gain_and_the_loop_runs_with_it() {
 fn up_wraps_to_the_spec_limits_and_the_arrows_change_them() {
     let mut r = Rig::new();
     r.run(0.2);
-    assert_eq!(r.app.selected, 0);
+    assert_eq!(r.app.panel.selected(), 0);
     // ↑ from Kp wraps to the last row: the settling-time limit (row 5).
     r.key(KeyCode::Up);
-    assert_eq!(r.app.selected, EDIT_ROWS - 1);
+    assert_eq!(r.app.panel.selected(), EDIT_ROWS - 1);
     r.key(KeyCode::Right);
-    assert!(close(r.app.spec.max_settling_time_s.unwrap(), 1.1));
+    assert!(close(r.app.panel.spec().max_settling_time_s.unwrap(), 1.1));
     // ↑ again: the overshoot limit; ← lowers it.
     r.key(KeyCode::Up);
-    assert_eq!(r.app.selected, 4);
+    assert_eq!(r.app.panel.selected(), 4);
     r.key(KeyCode::Left);
-    assert!(close(r.app.spec.max_overshoot_pct.unwrap(), 5.0 / 1.1));
+    assert!(close(
+        r.app.panel.spec().max_overshoot_pct.unwrap(),
+        5.0 / 1.1
+    ));
     // ↑ again: the step size; → makes the next step 550°.
     r.key(KeyCode::Up);
-    assert_eq!(r.app.selected, 3);
+    assert_eq!(r.app.panel.selected(), 3);
     r.key(KeyCode::Right);
     r.ch('s');
     r.run(3.0);
@@ -242,7 +265,7 @@ fn a_applies_ziegler_nichols_pid_and_a_selected_rule_its_own() {
     let zn_pid = |kp: f64| (kp, kp / (0.5 * tu), kp * 0.125 * tu);
     let (kp, ki, kd) = zn_pid(0.6 * ku);
     let check = |r: &Rig, want: (f64, f64, f64), what: &str| {
-        let g = r.app.gains;
+        let g = r.app.panel.gains;
         assert!(
             close(g.kp, want.0) && close(g.ki, want.1) && close(g.kd, want.2),
             "{what}: Kp {} Ki {} Kd {} vs {want:?}",
@@ -255,8 +278,8 @@ fn a_applies_ziegler_nichols_pid_and_a_selected_rule_its_own() {
     r.ch('a');
     check(&r, (kp, ki, kd), "a after the relay test");
     // 2. a with a gain row selected (no rule): Z-N PID too.
-    r.app.gains = START_GAINS;
-    while r.app.selected != 0 {
+    r.app.panel.gains = START_GAINS;
+    while r.app.panel.selected() != 0 {
         r.key(KeyCode::Down);
     }
     r.ch('a');
@@ -268,7 +291,7 @@ fn a_applies_ziegler_nichols_pid_and_a_selected_rule_its_own() {
     assert!(close(g.0, kp) && close(g.1, ki) && close(g.2, kd), "{g:?}");
     // 3. a with Z-N PI selected: Kp = 0.45 Ku, Ti = Tu/1.2, no D.
     let pi = r.app.rules.iter().position(|x| x.rule == "Z-N PI").unwrap();
-    while r.app.selected != EDIT_ROWS + pi {
+    while r.app.panel.selected() != EDIT_ROWS + pi {
         r.key(KeyCode::Up);
     }
     r.ch('a');
@@ -287,9 +310,9 @@ fn backspace_and_esc_while_typing_a_value() {
         r.ch(c);
     }
     r.key(KeyCode::Backspace);
-    assert_eq!(r.app.editing.as_deref(), Some("0.5"));
+    assert_eq!(r.app.panel.editing(), Some("0.5"));
     r.key(KeyCode::Enter);
-    assert_eq!(r.app.gains.ki, 0.5);
+    assert_eq!(r.app.panel.gains.ki, 0.5);
     // Esc while typing drops the text, keeps the gain, and aborts nothing: a relay test
     // that runs goes on to its result.
     r.key(KeyCode::Up);
@@ -303,8 +326,8 @@ fn backspace_and_esc_while_typing_a_value() {
         r.key(KeyCode::Esc).is_empty(),
         "Esc while typing sends nothing"
     );
-    assert_eq!(r.app.editing, None);
-    assert_eq!(r.app.gains.ki, 0.5);
+    assert_eq!(r.app.panel.editing(), None);
+    assert_eq!(r.app.panel.gains.ki, 0.5);
     r.run(3.0);
     assert!(r.app.ku_tu.is_some(), "the relay test finished");
     // Esc outside typing aborts: a new relay test ends with no result, motor stopped.
@@ -376,7 +399,7 @@ fn capital_r_with_the_brick_there_does_nothing() {
 fn a_typed_gain_out_of_range_is_refused_naming_the_range_and_the_field_stays_open() {
     let mut r = Rig::new();
     r.run(0.5);
-    let kp = r.app.gains.kp;
+    let kp = r.app.panel.gains.kp;
     // Enter on the Kp row opens the field; "-1" is refused, the range named.
     r.key(KeyCode::Enter);
     r.type_text("-1");
@@ -387,9 +410,9 @@ fn a_typed_gain_out_of_range_is_refused_naming_the_range_and_the_field_stays_ope
             && said.contains("Kp is 0 … 100 %/deg"),
         "{said}"
     );
-    assert_eq!(r.app.gains.kp, kp, "the gain is unchanged");
+    assert_eq!(r.app.panel.gains.kp, kp, "the gain is unchanged");
     assert_eq!(
-        r.app.editing.as_deref(),
+        r.app.panel.editing(),
         Some("-1"),
         "the field stays open, its text kept"
     );
@@ -414,8 +437,8 @@ fn a_typed_gain_out_of_range_is_refused_naming_the_range_and_the_field_stays_ope
     }
     r.type_text("2.5");
     r.key(KeyCode::Enter);
-    assert_eq!(r.app.gains.kp, 2.5);
-    assert_eq!(r.app.editing, None);
+    assert_eq!(r.app.panel.gains.kp, 2.5);
+    assert_eq!(r.app.panel.editing(), None);
     assert!(r.app.message.is_none(), "{:?}", r.app.message);
 }
 
@@ -456,11 +479,14 @@ fn mode_4_edits_its_own_spec_where_its_panel_shows_it() {
     let mut r = Rig::new();
     r.run(0.2);
     r.key(KeyCode::Char('4'));
-    let (spec2, rise) = (r.app.spec, r.app.design_target.max_rise_time_s);
+    let (spec2, rise) = (
+        r.app.panel.spec(),
+        r.app.panel.design_target().max_rise_time_s,
+    );
     for _ in 0..5 {
         r.key(KeyCode::Down);
     }
-    assert_eq!(r.app.selected, 5);
+    assert_eq!(r.app.panel.selected(), 5);
     let screen = r.screen(120, 40);
     let text = format!("{:?}", screen.backend());
     assert!(
@@ -468,15 +494,15 @@ fn mode_4_edits_its_own_spec_where_its_panel_shows_it() {
         "the row is marked"
     );
     r.key(KeyCode::Right);
-    assert!((r.app.design_target.max_rise_time_s - rise * 1.1).abs() < 1e-12);
-    assert_eq!(r.app.spec, spec2, "mode 2's limits are untouched");
+    assert!((r.app.panel.design_target().max_rise_time_s - rise * 1.1).abs() < 1e-12);
+    assert_eq!(r.app.panel.spec(), spec2, "mode 2's limits are untouched");
     // Row 4: the design's overshoot limit, typed.
     r.key(KeyCode::Up);
     r.key(KeyCode::Enter);
     r.type_text("2.5");
     r.key(KeyCode::Enter);
-    assert_eq!(r.app.design_target.max_overshoot_pct, 2.5);
-    assert_eq!(r.app.spec, spec2);
+    assert_eq!(r.app.panel.design_target().max_overshoot_pct, 2.5);
+    assert_eq!(r.app.panel.spec(), spec2);
     let text = format!("{:?}", r.screen(120, 40).backend());
     assert!(text.contains("▶overshoot ≤ 2.5 %"), "the new value, marked");
 }

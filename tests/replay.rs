@@ -172,10 +172,14 @@ fn a_replayed_position_run_has_the_sidecars_step_metrics() {
     // independent ones).
     assert!((m.overshoot_pct - 0.4).abs() < 1e-9);
     assert!((rise - 0.46).abs() < 1e-9 && (settling - 0.66).abs() < 1e-9);
-    assert!(p.app.spec.passes(&m));
+    assert!(p.app.panel.spec().passes(&m));
     // The gains panel shows the gains the run had.
     assert_eq!(
-        (p.app.gains.kp, p.app.gains.ki, p.app.gains.kd),
+        (
+            p.app.panel.gains.kp,
+            p.app.panel.gains.ki,
+            p.app.panel.gains.kd
+        ),
         (1.0, 0.2, 0.02)
     );
     // The end pauses there; nothing more comes.
@@ -347,7 +351,7 @@ fn each_experiment_opens_on_its_lab_screen() {
         m.settling_time_s,
         Some(num(&val.results["measured"]["settling_time_s"]))
     );
-    assert_eq!(p.app.gains.kp, 1.0801);
+    assert_eq!(p.app.panel.gains.kp, 1.0801);
     assert!(!p.app.predicted.is_empty(), "mode 4's prediction");
 }
 

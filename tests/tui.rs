@@ -55,7 +55,7 @@ fn relay_to_completion_then_the_zn_pid_row_applied() {
         .find(|x| x.rule == "Z-N PID")
         .unwrap()
         .clone();
-    assert_eq!(r.app.gains, zn.gains());
+    assert_eq!(r.app.panel.gains, zn.gains());
     r.key(KeyCode::Char('s')).run(3.0);
     insta::assert_snapshot!("relay_zn_pid_applied_120x40", r.screen(120, 40).backend());
 }
@@ -68,7 +68,11 @@ fn a_gain_raised_three_times() {
         r.key(KeyCode::Right);
     }
     // 1.0 × 1.1³ = 1.331 %/deg, and the loop runs with it.
-    assert!((r.app.gains.kp - 1.331).abs() < 1e-12, "{}", r.app.gains.kp);
+    assert!(
+        (r.app.panel.gains.kp - 1.331).abs() < 1e-12,
+        "{}",
+        r.app.panel.gains.kp
+    );
     r.key(KeyCode::Char('s')).run(2.0);
     insta::assert_snapshot!("gain_raised_3x_120x40", r.screen(120, 40).backend());
 }
@@ -81,13 +85,13 @@ fn typing_an_exact_gain() {
         r.key(KeyCode::Char(c));
     }
     r.key(KeyCode::Enter);
-    assert_eq!(r.app.gains.ki, 0.25);
+    assert_eq!(r.app.panel.gains.ki, 0.25);
     // A bad value is refused with a message, and the gain stays.
     r.key(KeyCode::Enter)
         .key(KeyCode::Char('.'))
         .key(KeyCode::Char('.'))
         .key(KeyCode::Enter);
-    assert_eq!(r.app.gains.ki, 0.25);
+    assert_eq!(r.app.panel.gains.ki, 0.25);
     assert!(r.app.message.as_ref().is_some_and(|m| m.error));
 }
 
@@ -264,7 +268,7 @@ fn editing_the_spec_turns_a_pass_into_a_fail() {
     r.app.refresh();
     let m = r.app.metrics.unwrap();
     assert!(
-        r.app.spec.passes(&m),
+        r.app.panel.spec().passes(&m),
         "Kp 1, Kd 0.02 meets OS ≤ 5 %, ts ≤ 1 s"
     );
     // Row 5 is the settling-time limit: type 0.5 s, which the 0.66 s settling misses.
@@ -276,9 +280,9 @@ fn editing_the_spec_turns_a_pass_into_a_fail() {
         r.key(KeyCode::Char(c));
     }
     r.key(KeyCode::Enter);
-    assert_eq!(r.app.spec.max_settling_time_s, Some(0.5));
+    assert_eq!(r.app.panel.spec().max_settling_time_s, Some(0.5));
     r.app.refresh();
-    assert!(!r.app.spec.passes(&r.app.metrics.unwrap()));
+    assert!(!r.app.panel.spec().passes(&r.app.metrics.unwrap()));
     insta::assert_snapshot!("spec_edited_fails_120x40", r.screen(120, 40).backend());
 }
 
@@ -449,7 +453,7 @@ fn p_in_mode_4_draws_the_latest_step_alone_with_the_gains_it_ran_with() {
         .run(10.5);
     // Mode 4: a design changes the gains, but no step has run with them yet.
     r.key(KeyCode::Char('4')).run(0.5).key(KeyCode::Char('D'));
-    let designed = r.app.gains;
+    let designed = r.app.panel.gains;
     assert_ne!(designed, START_GAINS);
     let figs = tui::figure::screen_figures(&r.app).unwrap();
     assert_eq!(figs.len(), 2);

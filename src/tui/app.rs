@@ -10,10 +10,10 @@ use super::replay::{ReplayCmd, ReplayStatus};
 use super::theme::{Theme, ThemeSet};
 
 use crate::backend::Port;
-use crate::control::design::{self, Design, DesignTarget};
+use crate::control::design::{self, Design};
 use crate::control::ident::PositionFit;
 use crate::control::lti::{self, Tf};
-use crate::control::metrics::{self, DesignSpec, StepMetrics};
+use crate::control::metrics::{self, StepMetrics};
 use crate::control::pid::PidGains;
 use crate::control::relay::RelayConfig;
 use crate::control::tuning::{self, TuningRow, TuningRule};
@@ -22,8 +22,10 @@ use crate::engine::Control;
 use crate::experiment::{CrossCoupledConfig, Level, SpeedDifference, ZnSearchConfig};
 use crate::session::lab::{LabCommand, LabEvent, LabMode, Procedure};
 
+mod panel;
 mod scope;
 mod status;
+pub use panel::{DESIGN_ROW_RANGES, EDIT_ROWS, GAIN_ROWS, Panel, ROW_RANGES, check_row};
 pub use scope::{Scope, TIME_BASES_S, Traces};
 pub use status::Status;
 
@@ -48,58 +50,6 @@ pub const HOLD_BY_HAND: &str = "the simulator alone can hold the wheel: hold it 
 
 /// What the keys that drive or record say once the session's brick is gone.
 pub const NO_BRICK: &str = "no brick: R reconnects first";
-
-/// The rows of the gains panel (mode 2 and 4).
-pub const GAIN_ROWS: [&str; 4] = ["Kp", "Ki", "Kd", "step"];
-
-/// What each editable row accepts, in the order of the rows (see [`EDIT_ROWS`]): its
-/// name, its range (inclusive) and unit. A gain above 100 %/deg (or 1000 %/(deg·s), 10
-/// %·s/deg) saturates the PWM at a degree of error; a negative gain drives the motor away
-/// from the set-point; a step beyond ±100 000° is minutes of full power.
-pub const ROW_RANGES: [(&str, f64, f64, &str); EDIT_ROWS] = [
-    ("Kp", 0.0, 100.0, "%/deg"),
-    ("Ki", 0.0, 1000.0, "%/(deg·s)"),
-    ("Kd", 0.0, 10.0, "%·s/deg"),
-    ("step", -100_000.0, 100_000.0, "°"),
-    ("overshoot limit", 0.0, 1000.0, "%"),
-    ("settling limit", 0.001, 1000.0, "s"),
-];
-
-/// Rows that ↑↓ select before the tuning rules: the gains panel's four, then the spec's
-/// overshoot limit (row 4) and settling-time limit (row 5) in the step panel.
-pub const EDIT_ROWS: usize = 6;
-
-/// Mode 4's own spec in the rows of mode 2's limits: the design's overshoot (row 4) and
-/// rise time (row 5) limits, with their ranges.
-pub const DESIGN_ROW_RANGES: [(&str, f64, f64, &str); 2] = [
-    ("design overshoot limit", 0.0, 100.0, "%"),
-    ("design rise limit", 0.001, 10.0, "s"),
-];
-
-/// Whether `v` is a value row `row` accepts ([`ROW_RANGES`]; in mode 4 its rows 4 and 5
-/// are [`DESIGN_ROW_RANGES`]); if not, why, with the range.
-pub fn check_row(mode: LabMode, row: usize, v: f64) -> Result<(), String> {
-    let range = match (mode, row) {
-        (LabMode::Design, 4 | 5) => DESIGN_ROW_RANGES.get(row - 4),
-        _ => ROW_RANGES.get(row),
-    };
-    let Some(&(name, lo, hi, unit)) = range else {
-        return Err(format!("row {row} takes no value"));
-    };
-    if !v.is_finite() {
-        return Err(format!("{name}: {v} is not a number"));
-    }
-    if v < lo && lo == 0.0 && row < 3 {
-        return Err(format!(
-            "{name} {v}: a negative gain drives the motor away from the set-point; \
-             {name} is {lo} … {hi} {unit}"
-        ));
-    }
-    if !(lo..=hi).contains(&v) {
-        return Err(format!("{name} {v}: {name} is {lo} … {hi} {unit}"));
-    }
-    Ok(())
-}
 
 /// A procedure's progress, for the panels.
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -153,20 +103,8 @@ pub struct App {
     pub period_s: f64,
     /// What the plots show.
     pub scope: Scope,
-    pub gains: PidGains,
-    /// Selected row: 0..4 gains panel, 4.. rules table.
-    pub selected: usize,
-    /// Fine adjustment (×1.01 instead of ×1.1).
-    pub fine: bool,
-    /// A value being typed for the selected row.
-    pub editing: Option<String>,
-    /// Size of the set-point step, in degrees.
-    pub step_deg: f64,
-    /// The set-point the next `s` goes to (relative: toggles between base and base+step).
-    pub setpoint_deg: f64,
-    pub step_up: bool,
-    pub spec: DesignSpec,
-    pub band: f64,
+    /// The gains panel and its edit state.
+    pub panel: Panel,
     pub metrics: Option<StepMetrics>,
     /// When the latest step's data ended (the loop left for another mode), and its
     /// metrics as they were then: a verdict stays about the step it names, whatever
@@ -183,7 +121,6 @@ pub struct App {
     pub relay_d_a: Option<(f64, f64)>,
     pub rules: Vec<TuningRow>,
     pub fit: Option<PositionFit>,
-    pub design_target: DesignTarget,
     pub design: Option<Design>,
     pub bode: BodeData,
     /// The linear model's closed-loop step for the latest step (t from the step s,
@@ -207,18 +144,6 @@ pub struct App {
     pub replay: Option<ReplayStatus>,
 }
 
-fn adjust(v: f64, up: bool, fine: bool) -> f64 {
-    let f = if fine { 1.01 } else { 1.1 };
-    if v == 0.0 {
-        // From zero, the first press gives a small value to grow from.
-        if up { 0.01 } else { 0.0 }
-    } else if up {
-        v * f
-    } else {
-        v / f
-    }
-}
-
 impl App {
     pub fn new(
         port: Port,
@@ -236,19 +161,7 @@ impl App {
             scope: Scope::new(period_s),
             step_closed: None,
             step_y0_deg: None,
-            gains,
-            selected: 0,
-            fine: false,
-            editing: None,
-            step_deg: 500.0,
-            setpoint_deg: 0.0,
-            step_up: true,
-            spec: DesignSpec {
-                max_overshoot_pct: Some(5.0),
-                max_settling_time_s: Some(1.0),
-                max_rise_time_s: None,
-            },
-            band: 0.02,
+            panel: Panel::new(gains),
             metrics: None,
             speed_pct: 50,
             held: false,
@@ -257,11 +170,6 @@ impl App {
             relay_d_a: None,
             rules: Vec::new(),
             fit: None,
-            design_target: DesignTarget {
-                max_rise_time_s: 0.2,
-                max_overshoot_pct: 1.0,
-                max_settling_time_s: None,
-            },
             design: None,
             bode: BodeData::default(),
             predicted: Vec::new(),
@@ -430,7 +338,7 @@ impl App {
             .iter()
             .position(|r| r.rule == TuningRule::ZnPid)
             .unwrap_or(0);
-        self.selected = EDIT_ROWS + zn;
+        self.panel.select(EDIT_ROWS + zn);
     }
 
     /// The model of mode 4: the identified one, or paper 000's model (6).
@@ -450,7 +358,7 @@ impl App {
     /// The PID in force as the loop runs it, C(z) in the model's units (V/rad).
     fn controller(&self) -> Result<Tf, design::DesignError> {
         design::loop_pid_tf(
-            self.gains,
+            self.panel.gains,
             self.status.battery_v.max(1.0),
             self.period_s,
             0.0,
@@ -471,7 +379,7 @@ impl App {
             let win = self.scope.traces().angle.window(t0, self.scope.now_s());
             if win.len() > 10 && sp != y0 {
                 let (t, y): (Vec<f64>, Vec<f64>) = win.iter().copied().unzip();
-                self.metrics = metrics::step_metrics(&t, &y, t0, y0, sp, self.band).ok();
+                self.metrics = metrics::step_metrics(&t, &y, t0, y0, sp, self.panel.band()).ok();
             }
         }
         if self.mode == LabMode::Design && self.bode.plant.is_empty() {
@@ -487,7 +395,7 @@ impl App {
             self.predicted.clear();
             return;
         };
-        let g = self.gains;
+        let g = self.panel.gains;
         let key = (t0, sp, y0, [g.kp.to_bits(), g.ki.to_bits(), g.kd.to_bits()]);
         if self.predicted_for == Some(key) {
             return;
@@ -535,19 +443,19 @@ impl App {
             Ok(p) => p,
             Err(e) => return self.say(format!("design: {e}"), true),
         };
-        match design::design_pid(&plant, &self.design_target) {
+        match design::design_pid(&plant, &self.panel.design_target()) {
             Ok(des) => {
                 match design::gains_v_per_rad_to_pct_per_deg(
                     des.gains_model_units,
                     self.status.battery_v.max(1.0),
                 ) {
-                    Ok(g) => self.gains = g,
+                    Ok(g) => self.panel.gains = g,
                     Err(e) => return self.say(format!("design: {e}"), true),
                 }
                 self.say(
                     format!(
                         "designed on the {what} model: Kp {:.3} Ki {:.3} Kd {:.4}; s runs it",
-                        self.gains.kp, self.gains.ki, self.gains.kd
+                        self.panel.gains.kp, self.panel.gains.ki, self.panel.gains.kd
                     ),
                     false,
                 );
@@ -569,58 +477,17 @@ impl App {
         EDIT_ROWS + self.rules.len()
     }
 
-    fn row_value(&self, row: usize) -> f64 {
-        match (self.mode, row) {
-            (_, 0) => self.gains.kp,
-            (_, 1) => self.gains.ki,
-            (_, 2) => self.gains.kd,
-            (_, 3) => self.step_deg,
-            // Mode 4 edits its own spec, which its panel shows.
-            (LabMode::Design, 4) => self.design_target.max_overshoot_pct,
-            (LabMode::Design, _) => self.design_target.max_rise_time_s,
-            (_, 4) => self.spec.max_overshoot_pct.unwrap_or(5.0),
-            _ => self.spec.max_settling_time_s.unwrap_or(1.0),
-        }
-    }
-
     fn set_row(&mut self, row: usize, v: f64) -> Vec<Action> {
-        if let Err(why) = check_row(self.mode, row, v) {
-            self.say(why, true);
-            return Vec::new();
-        }
-        match (self.mode, row) {
-            (LabMode::Design, 4) => {
-                self.design_target.max_overshoot_pct = v;
-                return Vec::new();
+        match self.panel.set_row(self.mode, row, v) {
+            Err(why) => {
+                self.say(why, true);
+                Vec::new()
             }
-            (LabMode::Design, 5) => {
-                self.design_target.max_rise_time_s = v;
-                return Vec::new();
-            }
-            _ => {}
-        }
-        match row {
-            0..=2 => {
-                match row {
-                    0 => self.gains.kp = v,
-                    1 => self.gains.ki = v,
-                    _ => self.gains.kd = v,
-                }
+            Ok(Some(gains)) => {
                 self.bode = BodeData::default();
-                vec![Action::Lab(LabCommand::Gains(self.gains))]
+                vec![Action::Lab(LabCommand::Gains(gains))]
             }
-            3 => {
-                self.step_deg = v;
-                Vec::new()
-            }
-            4 => {
-                self.spec.max_overshoot_pct = Some(v);
-                Vec::new()
-            }
-            _ => {
-                self.spec.max_settling_time_s = Some(v);
-                Vec::new()
-            }
+            Ok(None) => Vec::new(),
         }
     }
 
@@ -628,29 +495,21 @@ impl App {
         let Some(r) = self.rules.get(i) else {
             return Vec::new();
         };
-        self.gains = r.gains();
+        self.panel.gains = r.gains();
         self.say(
             format!(
                 "{} applied: Kp {:.3} Ki {:.3} Kd {:.4}; s steps with it",
-                r.rule, self.gains.kp, self.gains.ki, self.gains.kd
+                r.rule, self.panel.gains.kp, self.panel.gains.ki, self.panel.gains.kd
             ),
             false,
         );
         self.bode = BodeData::default();
-        vec![Action::Lab(LabCommand::Gains(self.gains))]
+        vec![Action::Lab(LabCommand::Gains(self.panel.gains))]
     }
 
     fn step(&mut self) -> Vec<Action> {
-        let base = self.scope.traces().setpoint.last().map_or(0.0, |p| {
-            p.1 - if self.step_up { 0.0 } else { self.step_deg }
-        });
-        let target = if self.step_up {
-            base + self.step_deg
-        } else {
-            base
-        };
-        self.step_up = !self.step_up;
-        self.setpoint_deg = target;
+        let last = self.scope.traces().setpoint.last().map(|p| p.1);
+        let target = self.panel.next_step(last);
         vec![Action::Lab(LabCommand::Setpoint(target))]
     }
 
@@ -675,7 +534,7 @@ impl App {
             self.help_key(key.code);
             return Vec::new();
         }
-        if self.editing.is_some() {
+        if self.panel.editing().is_some() {
             return self.edit_key(key.code);
         }
         let table = keys::rows(self.replay.is_some());
@@ -708,7 +567,7 @@ impl App {
 
     /// Typing a value for the selected row.
     fn edit_key(&mut self, code: KeyCode) -> Vec<Action> {
-        let Some(buf) = &mut self.editing else {
+        let Some(buf) = self.panel.editing_mut() else {
             return Vec::new();
         };
         match code {
@@ -725,7 +584,7 @@ impl App {
                 buf.pop();
             }
             KeyCode::Esc => {
-                self.editing = None;
+                self.panel.stop_editing();
                 self.message = None;
             }
             KeyCode::Enter => {
@@ -733,13 +592,13 @@ impl App {
                 let checked = text
                     .parse::<f64>()
                     .map_err(|_| format!("'{text}' is not a number"))
-                    .and_then(|v| check_row(self.mode, self.selected, v).map(|()| v));
+                    .and_then(|v| check_row(self.mode, self.panel.selected(), v).map(|()| v));
                 return match checked {
                     Ok(v) => {
                         // The field is left: its message goes with it.
-                        self.editing = None;
+                        self.panel.stop_editing();
                         self.message = None;
-                        self.set_row(self.selected, v)
+                        self.set_row(self.panel.selected(), v)
                     }
                     // The field stays open, its text kept, for a correction.
                     Err(why) => {
@@ -781,9 +640,9 @@ impl App {
                 );
             }
             Command::Fine => {
-                self.fine = !self.fine;
+                let fine = self.panel.toggle_fine();
                 self.say(
-                    if self.fine {
+                    if fine {
                         "fine steps: ← → change a value by 1 % (f for 10 %)"
                     } else {
                         "coarse steps: ← → change a value by 10 % (f for 1 %)"
@@ -867,17 +726,17 @@ impl App {
     /// The gains panel, the procedures, and what a key says where it cannot act.
     fn tuning_command(&mut self, command: Command, shift: bool) -> Vec<Action> {
         match command {
-            Command::SelectUp => self.selected = (self.selected + self.rows() - 1) % self.rows(),
-            Command::SelectDown => self.selected = (self.selected + 1) % self.rows(),
-            Command::AdjustDown | Command::AdjustUp if self.selected < EDIT_ROWS => {
+            Command::SelectUp => self.panel.select_next(true, self.rows()),
+            Command::SelectDown => self.panel.select_next(false, self.rows()),
+            Command::AdjustDown | Command::AdjustUp if self.panel.selected() < EDIT_ROWS => {
                 let up = command == Command::AdjustUp;
-                let v = adjust(self.row_value(self.selected), up, self.fine || shift);
-                return self.set_row(self.selected, v);
+                let v = self.panel.adjusted(self.mode, up, shift);
+                return self.set_row(self.panel.selected(), v);
             }
-            Command::EnterRow if self.selected < EDIT_ROWS => self.editing = Some(String::new()),
-            Command::EnterRow => return self.apply_rule(self.selected - EDIT_ROWS),
+            Command::EnterRow if self.panel.selected() < EDIT_ROWS => self.panel.start_editing(),
+            Command::EnterRow => return self.apply_rule(self.panel.selected() - EDIT_ROWS),
             Command::ApplyRule => {
-                let i = self.selected.checked_sub(EDIT_ROWS).unwrap_or_else(|| {
+                let i = self.panel.selected_rule().unwrap_or_else(|| {
                     self.rules
                         .iter()
                         .position(|r| r.rule == TuningRule::ZnPid)
@@ -909,7 +768,7 @@ impl App {
             }
             Command::Design => {
                 self.run_design();
-                return vec![Action::Lab(LabCommand::Gains(self.gains))];
+                return vec![Action::Lab(LabCommand::Gains(self.panel.gains))];
             }
             _ => self.say_why_not(command),
         }

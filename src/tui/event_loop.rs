@@ -273,7 +273,7 @@ impl Ui<'_, '_> {
         let opts = (*opts).clone();
         // The same period as before: the app's traces and designs are in it.
         let period = PeriodChoice::Ms(self.app.period_s * 1e3);
-        let gains = self.app.gains;
+        let gains = self.app.panel.gains;
         self.app.say(format!("opening {} …", opts.backend), false);
         let task = tokio::task::spawn_blocking(move || open_session(&opts, period, gains));
         self.opening = Some((why, task));

@@ -52,9 +52,9 @@ pub fn context(app: &App) -> Context {
         None => app.backend_name.clone(),
     };
     c.period_s = app.period_s;
-    c.spec = app.spec;
-    c.band = app.band;
-    c.gains = Some(app.gains);
+    c.spec = app.panel.spec();
+    c.band = app.panel.band();
+    c.gains = Some(app.panel.gains);
     c.battery_v = (app.status.battery_v > 0.0).then_some(app.status.battery_v);
     let (n, d, _) = app.model();
     c.model = Some((n, d));

@@ -22,7 +22,7 @@
 use std::ops::Range;
 use std::path::{Path, PathBuf};
 
-use super::app::{Action, App, BodeData, EDIT_ROWS, Message};
+use super::app::{Action, App, BodeData, Message};
 use crate::backend::Port;
 use crate::control::ident::{self, IdentError, PositionFit, Zeta};
 use crate::control::pid::PidGains;
@@ -607,9 +607,7 @@ impl Replay {
         app.ku_tu = None;
         app.rules.clear();
         app.bode = BodeData::default();
-        if app.selected >= EDIT_ROWS {
-            app.selected = 0;
-        }
+        app.panel.leave_rules();
         self.last_gains = None;
         self.last_speed_dps = None;
     }
@@ -636,7 +634,7 @@ fn follow(
         let g = PidGains { kp, ki, kd };
         if *last_gains != Some(g) {
             *last_gains = Some(g);
-            app.gains = g;
+            app.panel.gains = g;
             app.bode = BodeData::default();
         }
     }
@@ -1073,7 +1071,7 @@ mod tests {
         );
         assert_eq!(traces(&a), traces(&b));
         assert_eq!(a.scope.steps_s(), b.scope.steps_s());
-        assert_eq!(a.gains, b.gains);
+        assert_eq!(a.panel.gains, b.panel.gains);
 
         // Back before the step: its metrics are gone, as they were then.
         // (Paused at the end, and a seek keeps that: k plays.)

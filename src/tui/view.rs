@@ -9,7 +9,7 @@ use ratatui::symbols::Marker;
 use ratatui::text::{Line, Span};
 use ratatui::widgets::{Axis, Block, Borders, Chart, Clear, Dataset, GraphType, Paragraph, Wrap};
 
-use super::app::{App, EDIT_ROWS, GAIN_ROWS, Progress};
+use super::app::{App, GAIN_ROWS, Progress};
 use super::keys;
 use super::plot::{self, TraceBuf};
 use super::theme::Theme;
@@ -536,18 +536,18 @@ fn legend_mark(marker: Marker) -> &'static str {
 fn draw_gains(app: &App, f: &mut Frame, area: Rect) {
     let th = &app.theme;
     let vals = [
-        format!("{:.4}", app.gains.kp),
-        format!("{:.4}", app.gains.ki),
-        format!("{:.5}", app.gains.kd),
-        format!("{:.0}°", app.step_deg),
+        format!("{:.4}", app.panel.gains.kp),
+        format!("{:.4}", app.panel.gains.ki),
+        format!("{:.5}", app.panel.gains.kd),
+        format!("{:.0}°", app.panel.step_deg()),
     ];
     let lines: Vec<Line> = GAIN_ROWS
         .iter()
         .zip(vals)
         .enumerate()
         .map(|(i, (name, v))| {
-            let sel = app.selected == i;
-            let text = match (&app.editing, sel) {
+            let sel = app.panel.selected() == i;
+            let text = match (app.panel.editing(), sel) {
                 (Some(buf), true) => format!("{buf}▏"),
                 _ => v,
             };
@@ -562,7 +562,11 @@ fn draw_gains(app: &App, f: &mut Frame, area: Rect) {
             )
         })
         .collect();
-    let title = if app.fine { "gains (fine)" } else { "gains" };
+    let title = if app.panel.fine() {
+        "gains (fine)"
+    } else {
+        "gains"
+    };
     f.render_widget(Paragraph::new(lines).block(panel_block(app, title)), area);
 }
 
@@ -570,7 +574,7 @@ fn draw_metrics(app: &App, f: &mut Frame, area: Rect) {
     let th = &app.theme;
     let m = app.metrics.as_ref();
     let mut lines = Vec::new();
-    let checks = m.map(|m| app.spec.check(m)).unwrap_or_default();
+    let checks = m.map(|m| app.panel.spec().check(m)).unwrap_or_default();
     // The spec's limits are rows 4 (overshoot) and 5 (settling) of the selection.
     let mark = |item: &str| -> (String, Style) {
         let row = match item {
@@ -579,12 +583,12 @@ fn draw_metrics(app: &App, f: &mut Frame, area: Rect) {
             _ => None,
         };
         if let Some(r) = row
-            && app.selected == r
+            && app.panel.selected() == r
         {
-            let v = match (&app.editing, r) {
+            let v = match (app.panel.editing(), r) {
                 (Some(buf), _) => format!("{buf}▏"),
-                (None, 4) => fmt(app.spec.max_overshoot_pct, 1),
-                _ => fmt(app.spec.max_settling_time_s, 2),
+                (None, 4) => fmt(app.panel.spec().max_overshoot_pct, 1),
+                _ => fmt(app.panel.spec().max_settling_time_s, 2),
             };
             return (
                 format!(" ≤ {v} ◀"),
@@ -601,11 +605,11 @@ fn draw_metrics(app: &App, f: &mut Frame, area: Rect) {
             Some(c) => (format!(" ≤ {} ✗", c.limit), th.style(th.error)),
             None => match item {
                 "overshoot" => (
-                    format!(" ≤ {}", fmt(app.spec.max_overshoot_pct, 1)),
+                    format!(" ≤ {}", fmt(app.panel.spec().max_overshoot_pct, 1)),
                     th.style(th.text),
                 ),
                 "settling" => (
-                    format!(" ≤ {}", fmt(app.spec.max_settling_time_s, 2)),
+                    format!(" ≤ {}", fmt(app.panel.spec().max_settling_time_s, 2)),
                     th.style(th.text),
                 ),
                 _ => (String::new(), th.style(th.text)),
@@ -646,7 +650,7 @@ fn draw_metrics(app: &App, f: &mut Frame, area: Rect) {
         fmt(m.zip(app.step_y0_deg).map(|(m, y0)| m.peak_deg - y0), 1),
         fmt(m.map(|m| m.peak_time_s), 2)
     )));
-    let title = format!("step ({:.0} % band)", app.band * 100.0);
+    let title = format!("step ({:.0} % band)", app.panel.band() * 100.0);
     f.render_widget(Paragraph::new(lines).block(panel_block(app, &title)), area);
 }
 
@@ -671,7 +675,7 @@ fn draw_tuning(app: &App, f: &mut Frame, area: Rect) {
         _ => "tuning: r relay test, z Z-N search".to_string(),
     };
     let rows_fit = usize::from(area.height.saturating_sub(2));
-    let sel_rule = app.selected.checked_sub(EDIT_ROWS);
+    let sel_rule = app.panel.selected_rule();
     let first = sel_rule.map_or(0, |s| s.saturating_sub(rows_fit.saturating_sub(1)));
     let lines: Vec<Line> = app
         .rules
@@ -1035,7 +1039,7 @@ fn draw_bode(app: &App, f: &mut Frame, area: Rect) {
 fn design_spec_line(app: &App, model_name: &str) -> Line<'static> {
     let th = &app.theme;
     let item = |row: usize, text: String| {
-        if app.selected == row {
+        if app.panel.selected() == row {
             Span::styled(
                 format!("▶{text}"),
                 th.style(th.highlight).add_modifier(Modifier::BOLD),
@@ -1049,11 +1053,17 @@ fn design_spec_line(app: &App, model_name: &str) -> Line<'static> {
             "model: {model_name}, ZOH at {} ms   spec:",
             app.period_s * 1e3
         )),
-        item(5, format!("rise ≤ {} s", app.design_target.max_rise_time_s)),
+        item(
+            5,
+            format!("rise ≤ {} s", app.panel.design_target().max_rise_time_s),
+        ),
         Span::raw(","),
         item(
             4,
-            format!("overshoot ≤ {} %", app.design_target.max_overshoot_pct),
+            format!(
+                "overshoot ≤ {} %",
+                app.panel.design_target().max_overshoot_pct
+            ),
         ),
         Span::raw("   D designs"),
     ])
