@@ -260,7 +260,7 @@ fn a_applies_ziegler_nichols_pid_and_a_selected_rule_its_own() {
     let mut r = Rig::new();
     r.run(0.5).ch('r');
     r.run(3.0);
-    let (ku, tu, _) = r.app.ku_tu.expect("the relay test converged");
+    let (ku, tu, _) = r.app.results.ku_tu.expect("the relay test converged");
     // Z-N PID (control.md): Kp = 0.6 Ku, Ti = 0.5 Tu, Td = 0.125 Tu; Ki = Kp/Ti, Kd = Kp·Td.
     let zn_pid = |kp: f64| (kp, kp / (0.5 * tu), kp * 0.125 * tu);
     let (kp, ki, kd) = zn_pid(0.6 * ku);
@@ -290,7 +290,13 @@ fn a_applies_ziegler_nichols_pid_and_a_selected_rule_its_own() {
     let g = r.gains_in_force();
     assert!(close(g.0, kp) && close(g.1, ki) && close(g.2, kd), "{g:?}");
     // 3. a with Z-N PI selected: Kp = 0.45 Ku, Ti = Tu/1.2, no D.
-    let pi = r.app.rules.iter().position(|x| x.rule == "Z-N PI").unwrap();
+    let pi = r
+        .app
+        .results
+        .rules()
+        .iter()
+        .position(|x| x.rule == "Z-N PI")
+        .unwrap();
     while r.app.panel.selected() != EDIT_ROWS + pi {
         r.key(KeyCode::Up);
     }
@@ -318,7 +324,7 @@ fn backspace_and_esc_while_typing_a_value() {
     r.key(KeyCode::Up);
     r.ch('r');
     r.run(0.3);
-    assert!(matches!(r.app.progress, Progress::Relay { .. }));
+    assert!(matches!(r.app.results.progress(), Progress::Relay { .. }));
     r.key(KeyCode::Down);
     r.key(KeyCode::Enter);
     r.ch('9');
@@ -329,14 +335,14 @@ fn backspace_and_esc_while_typing_a_value() {
     assert_eq!(r.app.panel.editing(), None);
     assert_eq!(r.app.panel.gains.ki, 0.5);
     r.run(3.0);
-    assert!(r.app.ku_tu.is_some(), "the relay test finished");
+    assert!(r.app.results.ku_tu.is_some(), "the relay test finished");
     // Esc outside typing aborts: a new relay test ends with no result, motor stopped.
-    r.app.ku_tu = None;
+    r.app.results.ku_tu = None;
     r.ch('r');
     r.run(0.3);
     r.key(KeyCode::Esc);
     r.run(3.0);
-    assert!(r.app.ku_tu.is_none());
+    assert!(r.app.results.ku_tu.is_none());
     assert_eq!(r.app.scope.history().back().unwrap().pwm_pct, 0.0);
 }
 

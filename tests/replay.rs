@@ -124,7 +124,7 @@ fn a_replayed_position_run_has_the_sidecars_step_metrics() {
     let mut p = Played::open(&r.csv, Port::A);
     assert_eq!(p.app.mode, LabMode::Position);
     p.play_to_the_end();
-    let m = p.app.metrics.expect("the step's metrics");
+    let m = p.app.results.metrics().expect("the step's metrics");
     let want = &r.results["step"];
     assert_eq!(m.overshoot_pct, num(&want["overshoot_pct"]));
     assert_eq!(m.rise_time_s, Some(num(&want["rise_time_s"])));
@@ -233,8 +233,11 @@ fn a_seek_back_shows_what_the_run_showed_then() {
         straight.app.scope.traces().pwm.as_slice()
     );
     assert_eq!(seeking.app.scope.steps_s(), straight.app.scope.steps_s());
-    assert_eq!(seeking.app.metrics, straight.app.metrics);
-    assert!(seeking.app.metrics.is_some());
+    assert_eq!(
+        seeking.app.results.metrics(),
+        straight.app.results.metrics()
+    );
+    assert!(seeking.app.results.metrics().is_some());
 }
 
 #[test]
@@ -242,18 +245,22 @@ fn a_replayed_relay_test_gives_the_runs_ku_and_tu() {
     let r = run("relay.csv", &["relay"]);
     let mut p = Played::open(&r.csv, Port::A);
     assert_eq!(p.app.mode, LabMode::Position);
-    assert!(p.app.ku_tu.is_none());
+    assert!(p.app.results.ku_tu.is_none());
     p.play_to_the_end();
-    let (ku, tu, how) = p.app.ku_tu.expect("Ku and Tu at the end of the log");
+    let (ku, tu, how) = p
+        .app
+        .results
+        .ku_tu
+        .expect("Ku and Tu at the end of the log");
     assert_eq!(how, "relay");
     assert_eq!(ku, num(&r.results["ku_pct_per_deg"]));
     assert_eq!(tu, num(&r.results["tu_s"]));
-    assert!(!p.app.rules.is_empty());
+    assert!(!p.app.results.rules().is_empty());
     // Seeking back forgets them until the end comes again; r works them out on demand.
     p.key(KeyCode::Home).wall(0.0);
-    assert!(p.app.ku_tu.is_none());
+    assert!(p.app.results.ku_tu.is_none());
     p.key(KeyCode::End).wall(0.0);
-    assert!(p.app.ku_tu.is_some());
+    assert!(p.app.results.ku_tu.is_some());
     p.key(KeyCode::Home).wall(0.0);
     p.key(KeyCode::Char('r'));
     assert!(
@@ -268,7 +275,11 @@ fn a_replayed_oscillation_search_gives_the_runs_ku_and_tu() {
     let r = run("zn.csv", &["zn-search"]);
     let mut p = Played::open(&r.csv, Port::A);
     p.play_to_the_end();
-    let (ku, tu, how) = p.app.ku_tu.expect("Ku and Tu at the end of the log");
+    let (ku, tu, how) = p
+        .app
+        .results
+        .ku_tu
+        .expect("Ku and Tu at the end of the log");
     assert_eq!(how, "Z-N search");
     assert!(close(ku, num(&r.results["ku_pct_per_deg"])), "{ku}");
     assert!(close(tu, num(&r.results["tu_s"])), "{tu}");
@@ -280,9 +291,9 @@ fn a_replayed_identification_step_is_fitted_as_the_run_was() {
     let mut p = Played::open(&r.csv, Port::A);
     assert_eq!(p.app.mode, LabMode::Identify);
     p.wall(2.0);
-    assert!(p.app.fit.is_none(), "the fit comes at the end");
+    assert!(p.app.results.fit().is_none(), "the fit comes at the end");
     p.play_to_the_end();
-    let fit = p.app.fit.as_ref().expect("the fit");
+    let fit = p.app.results.fit().expect("the fit");
     let want = &r.results["model"];
     let m = &fit.model;
     assert!(close(m.k_rad_per_s_per_v, num(&want["k_rad_per_s_per_v"])));
@@ -319,7 +330,7 @@ fn a_replayed_cross_coupled_run_shows_port_b_and_the_runs_e() {
     );
     assert_eq!(p.app.mode, LabMode::CrossCoupled);
     p.play_to_the_end();
-    let c = p.app.cross.as_ref().expect("E of both runs");
+    let c = p.app.results.cross().expect("E of both runs");
     assert_eq!(c.without.e_rms_dps, num(&r.results["without"]["e_rms_dps"]));
     assert_eq!(c.with.e_rms_dps, num(&r.results["with"]["e_rms_dps"]));
     assert_eq!(
@@ -346,13 +357,13 @@ fn each_experiment_opens_on_its_lab_screen() {
     let mut p = Played::open(&val.csv, Port::A);
     assert_eq!(p.app.mode, LabMode::Design);
     p.play_to_the_end();
-    let m = p.app.metrics.expect("the measured step");
+    let m = p.app.results.metrics().expect("the measured step");
     assert_eq!(
         m.settling_time_s,
         Some(num(&val.results["measured"]["settling_time_s"]))
     );
     assert_eq!(p.app.panel.gains.kp, 1.0801);
-    assert!(!p.app.predicted.is_empty(), "mode 4's prediction");
+    assert!(!p.app.results.predicted().is_empty(), "mode 4's prediction");
 }
 
 #[test]
@@ -519,20 +530,20 @@ fn recorded_in_the_tui(
 fn procedures_recorded_in_the_tui_replay_to_what_the_tui_showed() {
     // The relay test: the log's sidecar says "tui"; the relay event tells the replay.
     let (live, csv, _logs) = recorded_in_the_tui('2', 'r', 3.0);
-    let (ku, tu, _) = live.ku_tu.expect("the live relay test converged");
+    let (ku, tu, _) = live.results.ku_tu.expect("the live relay test converged");
     let mut p = Played::open(&csv, Port::A);
     assert_eq!(p.app.mode, LabMode::Position);
     p.play_to_the_end();
-    let (rku, rtu, how) = p.app.ku_tu.expect("Ku and Tu from the recording");
+    let (rku, rtu, how) = p.app.results.ku_tu.expect("Ku and Tu from the recording");
     assert_eq!(how, "relay");
     assert!(close(rku, ku) && close(rtu, tu), "{rku} {rtu} vs {ku} {tu}");
 
     // The oscillation search: its first row is marked, the search re-runs from there.
     let (live, csv, _logs) = recorded_in_the_tui('2', 'z', 40.0);
-    let (ku, tu, _) = live.ku_tu.expect("the live search found Ku");
+    let (ku, tu, _) = live.results.ku_tu.expect("the live search found Ku");
     let mut p = Played::open(&csv, Port::A);
     p.play_to_the_end();
-    let (rku, rtu, how) = p.app.ku_tu.expect("Ku and Tu from the recording");
+    let (rku, rtu, how) = p.app.results.ku_tu.expect("Ku and Tu from the recording");
     assert_eq!(how, "Z-N search");
     assert!(close(rku, ku) && close(rtu, tu), "{rku} {rtu} vs {ku} {tu}");
 
@@ -541,8 +552,8 @@ fn procedures_recorded_in_the_tui_replay_to_what_the_tui_showed() {
     // records with the PWM already off, so the log's step ends a sample earlier).
     let (live, csv, _logs) = recorded_in_the_tui('3', 's', 10.5);
     let k = live
-        .fit
-        .as_ref()
+        .results
+        .fit()
         .expect("the live fit")
         .model
         .k_rad_per_s_per_v;
@@ -550,7 +561,7 @@ fn procedures_recorded_in_the_tui_replay_to_what_the_tui_showed() {
     let mut p = Played::open(&csv, Port::A);
     assert_eq!(p.app.mode, LabMode::Identify);
     p.play_to_the_end();
-    let fit = p.app.fit.as_ref().expect("the fit of the recording");
+    let fit = p.app.results.fit().expect("the fit of the recording");
     let rk = fit.model.k_rad_per_s_per_v;
     assert!(
         close(rk, num(&offline["model"]["k_rad_per_s_per_v"])),
@@ -560,11 +571,11 @@ fn procedures_recorded_in_the_tui_replay_to_what_the_tui_showed() {
 
     // Paper 001's two runs on B and C.
     let (live, csv, _logs) = recorded_in_the_tui('5', 's', 4.5);
-    let e = live.cross.as_ref().expect("the live comparison");
+    let e = live.results.cross().expect("the live comparison");
     let mut p = Played::open(&csv, Port::A);
     assert_eq!(p.app.mode, LabMode::CrossCoupled);
     p.play_to_the_end();
-    let c = p.app.cross.as_ref().expect("E of the recording");
+    let c = p.app.results.cross().expect("E of the recording");
     assert!(close(c.without.e_rms_dps, e.without.e_rms_dps));
     assert!(close(c.with.e_rms_dps, e.with.e_rms_dps));
 }

@@ -33,7 +33,7 @@ fn position_mode_after_a_500_degree_step() {
     let mut r = Rig::new();
     r.run(1.0).key(KeyCode::Char('s')).run(3.0);
     r.app.refresh();
-    let m = r.app.metrics.expect("metrics of the step");
+    let m = r.app.results.metrics().expect("metrics of the step");
     assert_eq!(m.steady_state_error_deg, 0.0);
     insta::assert_snapshot!("position_120x40", r.screen(120, 40).backend());
     insta::assert_snapshot!("position_80x24", r.screen(80, 24).backend());
@@ -43,14 +43,15 @@ fn position_mode_after_a_500_degree_step() {
 fn relay_to_completion_then_the_zn_pid_row_applied() {
     let mut r = Rig::new();
     r.run(0.5).key(KeyCode::Char('r')).run(3.0);
-    let (ku, tu, _) = r.app.ku_tu.expect("the relay test converged");
+    let (ku, tu, _) = r.app.results.ku_tu.expect("the relay test converged");
     assert!((ku - 5.44).abs() <= 0.12 * 5.44, "{ku}");
     assert!((tu - 0.194).abs() <= 0.1 * 0.194, "{tu}");
     // The Z-N PID row is selected; Enter applies it and the next step runs with it.
     r.key(KeyCode::Enter);
     let zn = r
         .app
-        .rules
+        .results
+        .rules()
         .iter()
         .find(|x| x.rule == "Z-N PID")
         .unwrap()
@@ -116,7 +117,7 @@ fn identify_mode_fits_model_6() {
         .run(0.2)
         .key(KeyCode::Char('s'))
         .run(10.5);
-    let fit = r.app.fit.as_ref().expect("the fit");
+    let fit = r.app.results.fit().expect("the fit");
     assert!((fit.model.k_rad_per_s_per_v - 1.9356).abs() <= 0.03 * 1.9356);
     insta::assert_snapshot!("identify_120x40", r.screen(120, 40).backend());
     insta::assert_snapshot!("identify_80x24", r.screen(80, 24).backend());
@@ -129,7 +130,7 @@ fn design_mode_bode_and_design() {
         .key(KeyCode::Char('4'))
         .run(0.5)
         .key(KeyCode::Char('D'));
-    let d = r.app.design.as_ref().expect("a design");
+    let d = r.app.results.design().expect("a design");
     assert!(d.predicted.rise_time_s <= 0.2 + 1e-9);
     r.key(KeyCode::Char('s')).run(2.0);
     insta::assert_snapshot!("design_120x40", r.screen(120, 40).backend());
@@ -143,7 +144,7 @@ fn cross_coupled_mode() {
         .run(0.2)
         .key(KeyCode::Char('s'))
         .run(4.5);
-    let c = r.app.cross.as_ref().expect("both runs");
+    let c = r.app.results.cross().expect("both runs");
     assert!(c.with.e_rms_dps <= 0.5 * c.without.e_rms_dps);
     insta::assert_snapshot!("cross_coupled_120x40", r.screen(120, 40).backend());
     insta::assert_snapshot!("cross_coupled_80x24", r.screen(80, 24).backend());
@@ -266,7 +267,7 @@ fn editing_the_spec_turns_a_pass_into_a_fail() {
     let mut r = Rig::new();
     r.run(0.5).key(KeyCode::Char('s')).run(3.0);
     r.app.refresh();
-    let m = r.app.metrics.unwrap();
+    let m = r.app.results.metrics().unwrap();
     assert!(
         r.app.panel.spec().passes(&m),
         "Kp 1, Kd 0.02 meets OS ≤ 5 %, ts ≤ 1 s"
@@ -282,7 +283,7 @@ fn editing_the_spec_turns_a_pass_into_a_fail() {
     r.key(KeyCode::Enter);
     assert_eq!(r.app.panel.spec().max_settling_time_s, Some(0.5));
     r.app.refresh();
-    assert!(!r.app.panel.spec().passes(&r.app.metrics.unwrap()));
+    assert!(!r.app.panel.spec().passes(&r.app.results.metrics().unwrap()));
     insta::assert_snapshot!("spec_edited_fails_120x40", r.screen(120, 40).backend());
 }
 
@@ -333,7 +334,7 @@ fn p_writes_the_screens_figure_to_the_logs_folder() {
         "{}",
         figs[0].title
     );
-    let m = r.app.metrics.expect("the step's metrics");
+    let m = r.app.results.metrics().expect("the step's metrics");
     let legend = &figs[0].panels[0].y_rules[0].label;
     assert!(
         legend.contains(&format!("(measured {:.2} %", m.overshoot_pct)),
@@ -353,14 +354,14 @@ fn p_writes_the_screens_figure_to_the_logs_folder() {
 
     // The relay test came last: its oscillation, with the Ku and Tu it found.
     r.key(KeyCode::Char('r')).run(8.0);
-    let (ku, tu, _) = r.app.ku_tu.expect("Ku and Tu");
+    let (ku, tu, _) = r.app.results.ku_tu.expect("Ku and Tu");
 
     let figs = tui::figure::screen_figures(&r.app).unwrap();
     assert_eq!(
         figs[0].title,
         format!("Sustained oscillation: Ku = {ku:.3} %/deg, Tu = {tu:.3} s")
     );
-    let (d, a) = r.app.relay_d_a.expect("the relay's d and a");
+    let (d, a) = r.app.results.relay_d_a().expect("the relay's d and a");
     assert!((ku - 4.0 * d / (std::f64::consts::PI * a)).abs() < 1e-9);
     assert!(
         figs[0]
@@ -403,7 +404,7 @@ fn p_after_identify_and_cross_coupled_draws_their_results() {
         .run(0.2)
         .key(KeyCode::Char('s'))
         .run(10.5);
-    let k = r.app.fit.as_ref().unwrap().model.k_rad_per_s_per_v;
+    let k = r.app.results.fit().unwrap().model.k_rad_per_s_per_v;
     let figs = tui::figure::screen_figures(&r.app).unwrap();
     assert!(
         figs[0].panels[0].lines[1]
@@ -423,7 +424,7 @@ fn p_after_identify_and_cross_coupled_draws_their_results() {
         .run(0.2)
         .key(KeyCode::Char('s'))
         .run(4.5);
-    let c = r.app.cross.clone().unwrap();
+    let c = r.app.results.cross().cloned().unwrap();
     let figs = tui::figure::screen_figures(&r.app).unwrap();
     assert!(
         figs[0].panels[0].lines[1]
@@ -703,7 +704,7 @@ fn at_80x24_the_tuning_table_shows_each_rules_gains() {
     // not only the rules' names (three significant digits, the names shortened).
     let mut r = Rig::new();
     r.run(0.5).key(KeyCode::Char('r')).run(3.0);
-    let (ku, tu, _) = r.app.ku_tu.expect("the relay test converged");
+    let (ku, tu, _) = r.app.results.ku_tu.expect("the relay test converged");
     let screen = r.screen(80, 24);
     let rows: Vec<String> = (0..24)
         .map(|y| {
@@ -787,7 +788,7 @@ fn a_steps_verdict_stays_about_that_step_after_another_mode_moved_the_motor() {
     let mut r = Rig::new();
     r.run(0.5).key(KeyCode::Char('s')).run(2.0);
     r.app.refresh();
-    let before = r.app.metrics.expect("the step's metrics");
+    let before = r.app.results.metrics().expect("the step's metrics");
     assert!(
         before.overshoot_pct < 5.0 && before.settling_time_s.is_some(),
         "{before:?}"
@@ -795,14 +796,19 @@ fn a_steps_verdict_stays_about_that_step_after_another_mode_moved_the_motor() {
     r.key(KeyCode::Char('1')).run(3.0);
     r.key(KeyCode::Char('2')).run(0.1);
     r.app.refresh();
-    assert_eq!(r.app.metrics, Some(before), "the same verdict");
+    assert_eq!(r.app.results.metrics(), Some(before), "the same verdict");
     let text = format!("{:?}", r.screen(120, 40).backend());
     assert!(!text.contains('✗'), "no failed item on the panel");
     // A new step is judged afresh.
     r.key(KeyCode::Char('s')).run(2.0);
     r.app.refresh();
-    assert!(r.app.step_closed.is_none());
-    assert!(r.app.metrics.is_some_and(|m| m.settling_time_s.is_some()));
+    assert!(r.app.results.step_closed().is_none());
+    assert!(
+        r.app
+            .results
+            .metrics()
+            .is_some_and(|m| m.settling_time_s.is_some())
+    );
 }
 
 #[test]
@@ -855,7 +861,7 @@ fn snapshots_at_80x24_after_the_relay_and_without_colour() {
     // is drawn in dots: the shapes are what the snapshots keep.
     let mut r = Rig::new();
     r.run(0.5).key(KeyCode::Char('r')).run(3.0);
-    assert!(r.app.ku_tu.is_some(), "the relay test converged");
+    assert!(r.app.results.ku_tu.is_some(), "the relay test converged");
     insta::assert_snapshot!("relay_done_80x24", r.screen(80, 24).backend());
     r.key(KeyCode::Char('s')).run(2.0);
     r.app.theme = Theme::no_color();

@@ -10,22 +10,19 @@ use super::replay::{ReplayCmd, ReplayStatus};
 use super::theme::{Theme, ThemeSet};
 
 use crate::backend::Port;
-use crate::control::design::{self, Design};
-use crate::control::ident::PositionFit;
-use crate::control::lti::{self, Tf};
-use crate::control::metrics::{self, StepMetrics};
 use crate::control::pid::PidGains;
 use crate::control::relay::RelayConfig;
-use crate::control::tuning::{self, TuningRow, TuningRule};
 use crate::datalog::Sample;
 use crate::engine::Control;
-use crate::experiment::{CrossCoupledConfig, Level, SpeedDifference, ZnSearchConfig};
-use crate::session::lab::{LabCommand, LabEvent, LabMode, Procedure};
+use crate::experiment::{CrossCoupledConfig, ZnSearchConfig};
+use crate::session::lab::{LabCommand, LabEvent, LabMode};
 
 mod panel;
+mod results;
 mod scope;
 mod status;
 pub use panel::{DESIGN_ROW_RANGES, EDIT_ROWS, GAIN_ROWS, Panel, ROW_RANGES, check_row};
+pub use results::{BodeData, CrossResult, Progress, Results, Said};
 pub use scope::{Scope, TIME_BASES_S, Traces};
 pub use status::Status;
 
@@ -51,48 +48,11 @@ pub const HOLD_BY_HAND: &str = "the simulator alone can hold the wheel: hold it 
 /// What the keys that drive or record say once the session's brick is gone.
 pub const NO_BRICK: &str = "no brick: R reconnects first";
 
-/// A procedure's progress, for the panels.
-#[derive(Debug, Clone, PartialEq, Default)]
-pub enum Progress {
-    #[default]
-    None,
-    Relay {
-        peaks: usize,
-    },
-    Zn {
-        levels: Vec<Level>,
-    },
-    Identify {
-        since_s: f64,
-    },
-    Cross {
-        since_s: f64,
-    },
-}
-
-/// Paper 001's two runs: their speed differences and E traces (t s, deg/s).
-#[derive(Debug, Clone, PartialEq)]
-pub struct CrossResult {
-    pub without: SpeedDifference,
-    pub with: SpeedDifference,
-    pub e_without: Vec<(f64, f64)>,
-    pub e_with: Vec<(f64, f64)>,
-}
-
 /// A status line message.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Message {
     pub text: String,
     pub error: bool,
-}
-
-/// Bode data of mode 4: (ω rad/s, |G| dB, ∠G deg) of the ZOH plant and of the loop.
-#[derive(Debug, Clone, PartialEq, Default)]
-pub struct BodeData {
-    pub plant: Vec<(f64, f64, f64)>,
-    pub loop_: Vec<(f64, f64, f64)>,
-    pub plant_margins: Option<lti::Margins>,
-    pub loop_margins: Option<lti::Margins>,
 }
 
 /// The whole UI state.
@@ -105,29 +65,10 @@ pub struct App {
     pub scope: Scope,
     /// The gains panel and its edit state.
     pub panel: Panel,
-    pub metrics: Option<StepMetrics>,
-    /// When the latest step's data ended (the loop left for another mode), and its
-    /// metrics as they were then: a verdict stays about the step it names, whatever
-    /// the motor did since.
-    pub step_closed: Option<(f64, Option<StepMetrics>)>,
-    /// The angle the latest step started from, deg: its peak is shown from there.
-    pub step_y0_deg: Option<f64>,
     pub speed_pct: i32,
     pub held: bool,
-    pub progress: Progress,
-    pub ku_tu: Option<(f64, f64, &'static str)>,
-    /// The relay test's relay amplitude d (%) and limit-cycle amplitude a (deg), when
-    /// Ku came from it.
-    pub relay_d_a: Option<(f64, f64)>,
-    pub rules: Vec<TuningRow>,
-    pub fit: Option<PositionFit>,
-    pub design: Option<Design>,
-    pub bode: BodeData,
-    /// The linear model's closed-loop step for the latest step (t from the step s,
-    /// angle deg) with the gains in force, next to the measured one, and the step it is for.
-    pub predicted: Vec<(f64, f64)>,
-    predicted_for: Option<(f64, f64, f64, [u64; 3])>,
-    pub cross: Option<CrossResult>,
+    /// What the procedures and the latest step found.
+    pub results: Results,
     /// The session's live figures, for the header.
     pub status: Status,
     pub message: Option<Message>,
@@ -159,22 +100,10 @@ impl App {
             backend_name: backend_name.to_string(),
             period_s,
             scope: Scope::new(period_s),
-            step_closed: None,
-            step_y0_deg: None,
             panel: Panel::new(gains),
-            metrics: None,
             speed_pct: 50,
             held: false,
-            progress: Progress::None,
-            ku_tu: None,
-            relay_d_a: None,
-            rules: Vec::new(),
-            fit: None,
-            design: None,
-            bode: BodeData::default(),
-            predicted: Vec::new(),
-            predicted_for: None,
-            cross: None,
+            results: Results::default(),
             status: Status::new(),
             message: None,
             help: false,
@@ -199,7 +128,7 @@ impl App {
     /// or is driven any more. `saved` is the log the recorder closed on the way out.
     pub fn brick_lost(&mut self, why: &str, saved: Option<(&std::path::Path, u64)>) {
         self.status.recording = None;
-        self.progress = Progress::None;
+        self.results.end_procedure();
         self.status.lost = Some(why.to_string());
         let saved = saved.map_or(String::new(), |(path, rows)| {
             format!(
@@ -234,247 +163,75 @@ impl App {
         self.status.battery_v = s.battery_v;
         self.held = s.hold;
         if self.scope.push(s) {
-            self.step_closed = None;
+            self.results.new_step();
         }
     }
 
     /// An event from the lab.
     pub fn on_event(&mut self, e: LabEvent) {
         match e {
-            LabEvent::Started { name, t_s } => {
-                // A procedure moves the motor: the last step's metrics end here.
-                self.scope.clear_steps();
-                self.progress = match name {
-                    Procedure::Relay => Progress::Relay { peaks: 0 },
-                    Procedure::ZnSearch => Progress::Zn { levels: Vec::new() },
-                    Procedure::Identify => Progress::Identify { since_s: t_s },
-                    Procedure::CrossCoupled => Progress::Cross { since_s: t_s },
-                };
-                self.say(format!("{name} running: Esc aborts"), false);
-            }
-            LabEvent::RelayProgress { peaks } => self.progress = Progress::Relay { peaks },
-            LabEvent::RelayDone(r) => {
-                self.progress = Progress::None;
-                self.set_ku_tu(r.ku_pct_per_deg, r.tu_s, "relay");
-                self.relay_d_a = Some((r.relay_pct, r.amplitude_deg));
-                self.say(
-                    format!(
-                        "relay: Ku {:.3} %/deg, Tu {:.3} s (a = {:.1}°): pick a rule, a applies",
-                        r.ku_pct_per_deg, r.tu_s, r.amplitude_deg
-                    ),
-                    false,
-                );
-            }
-            LabEvent::ZnProgress { levels } => self.progress = Progress::Zn { levels },
-            LabEvent::ZnDone {
-                ku_pct_per_deg,
-                tu_s,
-                ..
-            } => {
-                self.progress = Progress::None;
-                self.set_ku_tu(ku_pct_per_deg, tu_s, "Z-N search");
-                self.relay_d_a = None;
-                self.say(
-                    format!("Z-N search: Ku {ku_pct_per_deg:.3} %/deg, Tu {tu_s:.3} s"),
-                    false,
-                );
-            }
-            LabEvent::Identified(fit) => {
-                self.progress = Progress::None;
-                self.say(
-                    format!(
-                        "fit: K {:.4} rad/s/V, ωn {:.2} rad/s, RMSE {:.2}°",
-                        fit.model.k_rad_per_s_per_v, fit.model.wn_rad_per_s, fit.model.rmse_deg
-                    ),
-                    false,
-                );
-                self.fit = Some(*fit);
-                self.bode = BodeData::default();
-                self.design = None;
-            }
-            LabEvent::CrossCoupled {
-                without,
-                with,
-                e_without,
-                e_with,
-            } => {
-                self.progress = Progress::None;
-                self.say(
-                    format!(
-                        "cross-coupled: E rms {:.1} → {:.1} deg/s",
-                        without.e_rms_dps, with.e_rms_dps
-                    ),
-                    false,
-                );
-                self.cross = Some(CrossResult {
-                    without,
-                    with,
-                    e_without,
-                    e_with,
-                });
-            }
-            LabEvent::Ended { name, why } => {
-                self.progress = Progress::None;
-                self.say(format!("{name}: {why}"), true);
-            }
-            LabEvent::Refused { why } => {
-                self.progress = Progress::None;
-                self.say(format!("command: {why}"), true);
-            }
             LabEvent::Stats {
                 rate_hz,
                 jitter_p99_ms,
                 rtt_ms,
             } => self.status.set_stats(rate_hz, jitter_p99_ms, rtt_ms),
-        }
-    }
-
-    fn set_ku_tu(&mut self, ku: f64, tu: f64, how: &'static str) {
-        self.ku_tu = Some((ku, tu, how));
-        self.rules = tuning::rules(ku, tu).unwrap_or_default();
-        // Select the Z-N PID row: the papers' first choice.
-        let zn = self
-            .rules
-            .iter()
-            .position(|r| r.rule == TuningRule::ZnPid)
-            .unwrap_or(0);
-        self.panel.select(EDIT_ROWS + zn);
-    }
-
-    /// The model of mode 4: the identified one, or paper 000's model (6).
-    pub fn model(&self) -> (Vec<f64>, Vec<f64>, &'static str) {
-        match &self.fit {
-            Some(f) => {
-                let (n, d) = f.model.num_den_rad_per_v();
-                (n, d, "identified")
-            }
-            None => {
-                let (num, den) = crate::control::ident::PAPER_MODEL;
-                (num.to_vec(), den.to_vec(), "paper 000 (6)")
+            e => {
+                // A procedure moves the motor: the last step's metrics end here.
+                if matches!(e, LabEvent::Started { .. }) {
+                    self.scope.clear_steps();
+                }
+                let ku_tu = matches!(e, LabEvent::RelayDone(_) | LabEvent::ZnDone { .. });
+                let said = self.results.on_event(e);
+                if ku_tu {
+                    // Select the Z-N PID row: the papers' first choice.
+                    self.panel.select(EDIT_ROWS + self.results.zn_rule());
+                }
+                if let Some((text, error)) = said {
+                    self.say(text, error);
+                }
             }
         }
-    }
-
-    /// The PID in force as the loop runs it, C(z) in the model's units (V/rad).
-    fn controller(&self) -> Result<Tf, design::DesignError> {
-        design::loop_pid_tf(
-            self.panel.gains,
-            self.status.battery_v.max(1.0),
-            self.period_s,
-            0.0,
-        )
     }
 
     /// Work out what the view needs (once per frame, before drawing).
     pub fn refresh(&mut self) {
-        // Step metrics of the latest step, against the spec: over its own data only,
-        // and as they were when the loop left it for another mode.
-        self.metrics = None;
-        if let Some((_, kept)) = self.step_closed
-            && !self.scope.steps_s().is_empty()
-        {
-            self.metrics = kept;
-        } else if let Some((t0, sp, y0)) = self.scope.latest_step(self.period_s) {
-            self.step_y0_deg = Some(y0);
-            let win = self.scope.traces().angle.window(t0, self.scope.now_s());
-            if win.len() > 10 && sp != y0 {
-                let (t, y): (Vec<f64>, Vec<f64>) = win.iter().copied().unzip();
-                self.metrics = metrics::step_metrics(&t, &y, t0, y0, sp, self.panel.band()).ok();
-            }
-        }
-        if self.mode == LabMode::Design && self.bode.plant.is_empty() {
-            self.compute_bode();
-        }
+        let p = self.period_s;
+        self.results.measure(&self.scope, p, self.panel.band());
         if self.mode == LabMode::Design {
-            self.compute_prediction();
-        }
-    }
-
-    fn compute_prediction(&mut self) {
-        let Some((t0, sp, y0)) = self.scope.latest_step(self.period_s) else {
-            self.predicted.clear();
-            return;
-        };
-        let g = self.panel.gains;
-        let key = (t0, sp, y0, [g.kp.to_bits(), g.ki.to_bits(), g.kd.to_bits()]);
-        if self.predicted_for == Some(key) {
-            return;
-        }
-        self.predicted_for = Some(key);
-        self.predicted.clear();
-        let (n, d, _) = self.model();
-        let c = self.controller().ok();
-        let step = Tf::new(n, d)
-            .and_then(|p| p.c2d_zoh(self.period_s))
-            .ok()
-            .zip(c)
-            .and_then(|(p, c)| design::closed_loop_step(&p, &c, 5.0).ok());
-        if let Some((t, y)) = step {
-            self.predicted = t
-                .into_iter()
-                .zip(y)
-                .filter(|(_, y)| y.is_finite() && y.abs() < 1e6)
-                .map(|(t, y)| (t, y0 + (sp - y0) * y))
-                .collect();
-        }
-    }
-
-    fn compute_bode(&mut self) {
-        let (n, d, _) = self.model();
-        let Ok(plant) = Tf::new(n, d).and_then(|g| g.c2d_zoh(self.period_s)) else {
-            return;
-        };
-        let w_max = std::f64::consts::PI / self.period_s * 0.999;
-        let Ok(w) = lti::logspace(0.1, w_max, 200) else {
-            return;
-        };
-        let c = self.controller();
-        self.bode.plant = lti::bode(&plant, &w).unwrap_or_default();
-        self.bode.plant_margins = lti::margins(&plant).ok();
-        if let Some(Ok(l)) = c.ok().map(|c| c.series(&plant)) {
-            self.bode.loop_ = lti::bode(&l, &w).unwrap_or_default();
-            self.bode.loop_margins = lti::margins(&l).ok();
+            let (g, v) = (self.panel.gains, self.status.battery_v);
+            self.results.update_bode(g, v, p);
+            self.results.predict(self.scope.latest_step(p), g, v, p);
         }
     }
 
     fn run_design(&mut self) {
-        let (n, d, what) = self.model();
-        let plant = match Tf::new(n, d).and_then(|g| g.c2d_zoh(self.period_s)) {
-            Ok(p) => p,
-            Err(e) => return self.say(format!("design: {e}"), true),
-        };
-        match design::design_pid(&plant, &self.panel.design_target()) {
-            Ok(des) => {
-                match design::gains_v_per_rad_to_pct_per_deg(
-                    des.gains_model_units,
-                    self.status.battery_v.max(1.0),
-                ) {
-                    Ok(g) => self.panel.gains = g,
-                    Err(e) => return self.say(format!("design: {e}"), true),
-                }
+        let target = self.panel.design_target();
+        match self
+            .results
+            .run_design(&target, self.status.battery_v, self.period_s)
+        {
+            Ok((g, what)) => {
+                self.panel.gains = g;
                 self.say(
                     format!(
                         "designed on the {what} model: Kp {:.3} Ki {:.3} Kd {:.4}; s runs it",
-                        self.panel.gains.kp, self.panel.gains.ki, self.panel.gains.kd
+                        g.kp, g.ki, g.kd
                     ),
                     false,
                 );
-                self.design = Some(des);
-                self.bode = BodeData::default();
             }
-            Err(e) => self.say(format!("design: {e}"), true),
+            Err(why) => self.say(why, true),
         }
     }
 
     /// Forget the traces (a new session starts its clock at 0 again).
     pub fn clear_traces(&mut self) {
         self.scope.clear();
-        self.step_closed = None;
-        self.progress = Progress::None;
+        self.results.forget_run();
     }
 
     fn rows(&self) -> usize {
-        EDIT_ROWS + self.rules.len()
+        EDIT_ROWS + self.results.rules().len()
     }
 
     fn set_row(&mut self, row: usize, v: f64) -> Vec<Action> {
@@ -484,7 +241,7 @@ impl App {
                 Vec::new()
             }
             Ok(Some(gains)) => {
-                self.bode = BodeData::default();
+                self.results.forget_bode();
                 vec![Action::Lab(LabCommand::Gains(gains))]
             }
             Ok(None) => Vec::new(),
@@ -492,7 +249,7 @@ impl App {
     }
 
     fn apply_rule(&mut self, i: usize) -> Vec<Action> {
-        let Some(r) = self.rules.get(i) else {
+        let Some(r) = self.results.rules().get(i) else {
             return Vec::new();
         };
         self.panel.gains = r.gains();
@@ -503,7 +260,7 @@ impl App {
             ),
             false,
         );
-        self.bode = BodeData::default();
+        self.results.forget_bode();
         vec![Action::Lab(LabCommand::Gains(self.panel.gains))]
     }
 
@@ -685,7 +442,7 @@ impl App {
         match command {
             Command::Reconnect => vec![Action::Reconnect],
             Command::Abort => {
-                self.progress = Progress::None;
+                self.results.end_procedure();
                 vec![Action::Lab(LabCommand::Abort)]
             }
             Command::Mode => match code {
@@ -715,8 +472,8 @@ impl App {
     fn enter_mode(&mut self, m: LabMode) -> Vec<Action> {
         let stepping = |m: LabMode| matches!(m, LabMode::Position | LabMode::Design);
         // Leaving the position loop ends the latest step: its verdict is kept.
-        if stepping(self.mode) && !stepping(m) && self.step_closed.is_none() {
-            self.step_closed = Some((self.scope.now_s(), self.metrics));
+        if stepping(self.mode) && !stepping(m) {
+            self.results.close_step(self.scope.now_s());
         }
         self.mode = m;
         self.message = None;
@@ -736,12 +493,10 @@ impl App {
             Command::EnterRow if self.panel.selected() < EDIT_ROWS => self.panel.start_editing(),
             Command::EnterRow => return self.apply_rule(self.panel.selected() - EDIT_ROWS),
             Command::ApplyRule => {
-                let i = self.panel.selected_rule().unwrap_or_else(|| {
-                    self.rules
-                        .iter()
-                        .position(|r| r.rule == TuningRule::ZnPid)
-                        .unwrap_or(0)
-                });
+                let i = self
+                    .panel
+                    .selected_rule()
+                    .unwrap_or_else(|| self.results.zn_rule());
                 return self.apply_rule(i);
             }
             Command::Step => return self.step(),
@@ -754,14 +509,14 @@ impl App {
                 ))];
             }
             Command::RunIdentify => {
-                self.fit = None;
+                self.results.forget_fit();
                 return vec![Action::Lab(LabCommand::StartIdentify {
                     power_pct: 100,
                     duration_s: 10.0,
                 })];
             }
             Command::RunCrossCoupled => {
-                self.cross = None;
+                self.results.forget_cross();
                 return vec![Action::Lab(LabCommand::StartCrossCoupled(
                     CrossCoupledConfig::default(),
                 ))];

@@ -56,13 +56,13 @@ pub fn context(app: &App) -> Context {
     c.band = app.panel.band();
     c.gains = Some(app.panel.gains);
     c.battery_v = (app.status.battery_v > 0.0).then_some(app.status.battery_v);
-    let (n, d, _) = app.model();
+    let (n, d, _) = app.results.model();
     c.model = Some((n, d));
-    if let Some((ku, tu, _)) = app.ku_tu {
+    if let Some((ku, tu, _)) = app.results.ku_tu {
         c.ku_pct_per_deg = Some(ku);
         c.tu_s = Some(tu);
     }
-    c.relay_d_a = app.relay_d_a;
+    c.relay_d_a = app.results.relay_d_a();
     c.ports = vec![app.port];
     c
 }
@@ -146,8 +146,8 @@ pub fn screen_figures(app: &App) -> Result<Vec<Figure>, ScreenFigureError> {
         },
         LabMode::Identify => {
             let fit = app
-                .fit
-                .as_ref()
+                .results
+                .fit()
                 .ok_or(none_yet("no fit yet: s runs the identification step"))?;
             ctx.experiment = RunOf::Experiment(ExperimentKind::Identify);
             vec![build::position_fit(fit, &ctx)]
@@ -163,8 +163,8 @@ pub fn screen_figures(app: &App) -> Result<Vec<Figure>, ScreenFigureError> {
         }
         LabMode::CrossCoupled => {
             let c = app
-                .cross
-                .as_ref()
+                .results
+                .cross()
                 .ok_or(none_yet("no comparison yet: s runs both runs"))?;
             ctx.experiment = RunOf::Experiment(ExperimentKind::CrossCoupled);
             vec![build::cross_coupled_runs(

@@ -22,7 +22,7 @@
 use std::ops::Range;
 use std::path::{Path, PathBuf};
 
-use super::app::{Action, App, BodeData, Message};
+use super::app::{Action, App, Message};
 use crate::backend::Port;
 use crate::control::ident::{self, IdentError, PositionFit, Zeta};
 use crate::control::pid::PidGains;
@@ -602,11 +602,7 @@ impl Replay {
     /// Clear what the replayed samples built, before feeding them again from the start.
     fn reset(&mut self, app: &mut App) {
         app.clear_traces();
-        app.fit = None;
-        app.cross = None;
-        app.ku_tu = None;
-        app.rules.clear();
-        app.bode = BodeData::default();
+        app.results.forget_analyses();
         app.panel.leave_rules();
         self.last_gains = None;
         self.last_speed_dps = None;
@@ -635,7 +631,7 @@ fn follow(
         if *last_gains != Some(g) {
             *last_gains = Some(g);
             app.panel.gains = g;
-            app.bode = BodeData::default();
+            app.results.forget_bode();
         }
     }
     if let Some(sp) = s.setpoint_dps
@@ -1084,7 +1080,7 @@ mod tests {
         }
         seeking.step(&mut a, 0.5);
         a.refresh();
-        assert!(a.metrics.is_none());
+        assert!(a.results.metrics().is_none());
         assert_eq!(a.scope.traces().angle.len(), 26);
         assert!(a.scope.steps_s().is_empty());
     }
@@ -1096,10 +1092,10 @@ mod tests {
         r.attach(&mut a);
         r.step(&mut a, 0.9);
         a.refresh();
-        assert!(a.metrics.is_none(), "no step before 1 s");
+        assert!(a.results.metrics().is_none(), "no step before 1 s");
         r.step(&mut a, 4.1);
         a.refresh();
-        let m = a.metrics.expect("the step's metrics");
+        let m = a.results.metrics().expect("the step's metrics");
         assert_eq!(m.steady_state_error_deg, 0.0);
         assert_eq!(m.overshoot_pct, 0.0);
         // The lag is 0.2 s: 10 % to 90 % takes 0.2 ln 9 = 0.44 s (at 20 ms samples).

@@ -572,7 +572,8 @@ fn draw_gains(app: &App, f: &mut Frame, area: Rect) {
 
 fn draw_metrics(app: &App, f: &mut Frame, area: Rect) {
     let th = &app.theme;
-    let m = app.metrics.as_ref();
+    let metrics = app.results.metrics();
+    let m = metrics.as_ref();
     let mut lines = Vec::new();
     let checks = m.map(|m| app.panel.spec().check(m)).unwrap_or_default();
     // The spec's limits are rows 4 (overshoot) and 5 (settling) of the selection.
@@ -647,7 +648,11 @@ fn draw_metrics(app: &App, f: &mut Frame, area: Rect) {
     lines.push(Line::raw(format!(
         "peak {:>7}° at {} s",
         // Measured from the start of the step, as `? help` defines it.
-        fmt(m.zip(app.step_y0_deg).map(|(m, y0)| m.peak_deg - y0), 1),
+        fmt(
+            m.zip(app.results.step_y0_deg())
+                .map(|(m, y0)| m.peak_deg - y0),
+            1
+        ),
         fmt(m.map(|m| m.peak_time_s), 2)
     )));
     let title = format!("step ({:.0} % band)", app.panel.band() * 100.0);
@@ -656,7 +661,7 @@ fn draw_metrics(app: &App, f: &mut Frame, area: Rect) {
 
 fn draw_tuning(app: &App, f: &mut Frame, area: Rect) {
     let th = &app.theme;
-    let title = match (&app.progress, app.ku_tu) {
+    let title = match (app.results.progress(), app.results.ku_tu) {
         (Progress::Relay { peaks }, _) => format!("relay test running: {peaks} peaks"),
         (Progress::Zn { levels }, _) => {
             let last = levels.last();
@@ -678,7 +683,8 @@ fn draw_tuning(app: &App, f: &mut Frame, area: Rect) {
     let sel_rule = app.panel.selected_rule();
     let first = sel_rule.map_or(0, |s| s.saturating_sub(rows_fit.saturating_sub(1)));
     let lines: Vec<Line> = app
-        .rules
+        .results
+        .rules()
         .iter()
         .enumerate()
         .skip(first)
@@ -785,7 +791,7 @@ fn draw_speed(app: &App, f: &mut Frame, body: Rect, panel: Rect) {
 fn draw_identify(app: &App, f: &mut Frame, body: Rect, panel: Rect) {
     let th = &app.theme;
     let [a, e] = Layout::vertical([Constraint::Ratio(2, 3), Constraint::Ratio(1, 3)]).areas(body);
-    let (meas, model, resid) = match &app.fit {
+    let (meas, model, resid) = match app.results.fit() {
         Some(fit) => (
             fit.t_s
                 .iter()
@@ -806,7 +812,7 @@ fn draw_identify(app: &App, f: &mut Frame, body: Rect, panel: Rect) {
         ),
         None => (Vec::new(), Vec::new(), Vec::new()),
     };
-    if app.fit.is_some() {
+    if app.results.fit().is_some() {
         xy_chart(
             app,
             f,
@@ -836,7 +842,7 @@ fn draw_identify(app: &App, f: &mut Frame, body: Rect, panel: Rect) {
         );
         scope_chart(app, f, e, "PWM [%]", &[("pwm", &tr.pwm, th.pwm)], 2, 20.0);
     }
-    let lines = match &app.fit {
+    let lines = match app.results.fit() {
         Some(fit) => {
             let m = &fit.model;
             let (n, d) = m.num_den_rad_per_v();
@@ -857,7 +863,7 @@ fn draw_identify(app: &App, f: &mut Frame, body: Rect, panel: Rect) {
             ]
         }
         None => vec![
-            Line::raw(match app.progress {
+            Line::raw(match app.results.progress() {
                 _ if app.replay.is_some() => {
                     "replay: the fit comes at the end of the log; s fits the step so far"
                 }
@@ -964,7 +970,7 @@ fn draw_design(app: &App, f: &mut Frame, body: Rect, panel: Rect) {
         step_area,
         "step [deg]",
         &[
-            ("predicted", &app.predicted, th.model),
+            ("predicted", app.results.predicted(), th.model),
             ("measured", &measured, th.angle),
         ],
         ("t [s]", None),
@@ -985,7 +991,7 @@ fn draw_bode(app: &App, f: &mut Frame, area: Rect) {
             .map(|p| (p.0.log10(), if which == 1 { p.1 } else { p.2 }))
             .collect()
     };
-    let b = &app.bode;
+    let b = app.results.bode();
     let (pm, lm) = (lg(&b.plant, 1), lg(&b.loop_, 1));
     let (pp, lp) = (lg(&b.plant, 2), lg(&b.loop_, 2));
     let xb = Some([-1.0, (std::f64::consts::PI / app.period_s).log10()]);
@@ -1072,7 +1078,7 @@ fn design_spec_line(app: &App, model_name: &str) -> Line<'static> {
 /// Mode 4's panel: the gains, and the model, the spec, the margins and the steps.
 fn draw_design_panel(app: &App, f: &mut Frame, panel: Rect) {
     let th = &app.theme;
-    let b = &app.bode;
+    let b = app.results.bode();
     let [g, d] = Layout::horizontal([Constraint::Length(24), Constraint::Min(30)]).areas(panel);
     draw_gains(app, f, g);
     let margin = |m: &Option<crate::control::lti::Margins>| match m {
@@ -1085,9 +1091,9 @@ fn draw_design_panel(app: &App, f: &mut Frame, panel: Rect) {
         ),
         None => "–".to_string(),
     };
-    let (_, _, model_name) = app.model();
-    let pred = app.design.as_ref().map(|d| &d.predicted);
-    let meas = app.metrics.as_ref();
+    let (_, _, model_name) = app.results.model();
+    let pred = app.results.design().map(|d| &d.predicted);
+    let meas = app.results.metrics();
     let lines = vec![
         design_spec_line(app, model_name),
         Line::styled(
@@ -1116,7 +1122,7 @@ fn draw_design_panel(app: &App, f: &mut Frame, panel: Rect) {
 fn draw_cross(app: &App, f: &mut Frame, body: Rect, panel: Rect) {
     let th = &app.theme;
     let empty = Vec::new();
-    let (wo, wi) = match &app.cross {
+    let (wo, wi) = match app.results.cross() {
         Some(c) => (&c.e_without, &c.e_with),
         None => (&empty, &empty),
     };
@@ -1131,7 +1137,7 @@ fn draw_cross(app: &App, f: &mut Frame, body: Rect, panel: Rect) {
         ],
         ("t [s]", None),
     );
-    let lines = match &app.cross {
+    let lines = match app.results.cross() {
         Some(c) => {
             let (a, b) = (&c.without, &c.with);
             vec![
@@ -1153,7 +1159,7 @@ fn draw_cross(app: &App, f: &mut Frame, body: Rect, panel: Rect) {
             ]
         }
         None => vec![
-            Line::raw(match app.progress {
+            Line::raw(match app.results.progress() {
                 _ if app.replay.is_some() => {
                     "replay: E comes at the end of the log; s works it out from the runs so far"
                 }
