@@ -240,10 +240,7 @@ impl App {
                 self.say(why, true);
                 Vec::new()
             }
-            Ok(Some(gains)) => {
-                self.results.forget_bode();
-                vec![Action::Lab(LabCommand::Gains(gains))]
-            }
+            Ok(Some(gains)) => vec![Action::Lab(LabCommand::Gains(gains))],
             Ok(None) => Vec::new(),
         }
     }
@@ -260,7 +257,6 @@ impl App {
             ),
             false,
         );
-        self.results.forget_bode();
         vec![Action::Lab(LabCommand::Gains(self.panel.gains))]
     }
 

@@ -631,7 +631,6 @@ fn follow(
         if *last_gains != Some(g) {
             *last_gains = Some(g);
             app.panel.gains = g;
-            app.results.forget_bode();
         }
     }
     if let Some(sp) = s.setpoint_dps

@@ -51,6 +51,17 @@ pub struct BodeData {
 /// What the status line says of an event: its text, and whether it is an error.
 pub type Said = (String, bool);
 
+/// What mode 4's Bode data is worked out for: the gains and the model's numerator and
+/// denominator, bit for bit. The battery's voltage (which scales the loop's gain) is not in
+/// it: as the prediction, the data stays as it was worked out until the gains or the
+/// model change.
+type BodeKey = ([u64; 3], Vec<u64>, Vec<u64>);
+
+/// The gains, bit for bit (a cache's key).
+fn gain_bits(g: PidGains) -> [u64; 3] {
+    [g.kp.to_bits(), g.ki.to_bits(), g.kd.to_bits()]
+}
+
 /// The PID in force as the loop runs it, C(z) in the model's units (V/rad).
 fn controller(gains: PidGains, battery_v: f64, period_s: f64) -> Result<Tf, design::DesignError> {
     design::loop_pid_tf(gains, battery_v.max(1.0), period_s, 0.0)
@@ -86,6 +97,8 @@ pub struct Results {
     design: Option<Design>,
     /// Bode data of the model and the loop with the gains in force.
     bode: BodeData,
+    /// The gains and model `bode` is for.
+    bode_for: Option<BodeKey>,
     /// The linear model's closed-loop step for the latest step (t from the step s,
     /// angle deg) with the gains in force, next to the measured one.
     predicted: Vec<(f64, f64)>,
@@ -230,7 +243,6 @@ impl Results {
                     fit.model.k_rad_per_s_per_v, fit.model.wn_rad_per_s, fit.model.rmse_deg
                 );
                 self.fit = Some(*fit);
-                self.bode = BodeData::default();
                 self.design = None;
                 (text, false)
             }
@@ -287,12 +299,6 @@ impl Results {
         self.cross = None;
         self.ku_tu = None;
         self.rules.clear();
-        self.bode = BodeData::default();
-    }
-
-    /// Forget the Bode data (the gains changed): the next frame works it out again.
-    pub fn forget_bode(&mut self) {
-        self.bode = BodeData::default();
     }
 
     /// The traces are gone: no step was left, no procedure runs.
@@ -349,7 +355,6 @@ impl Results {
         let g = design::gains_v_per_rad_to_pct_per_deg(des.gains_model_units, battery_v.max(1.0))
             .map_err(|e| format!("design: {e}"))?;
         self.design = Some(des);
-        self.bode = BodeData::default();
         Ok((g, what))
     }
 
@@ -366,8 +371,7 @@ impl Results {
             self.predicted.clear();
             return;
         };
-        let g = [gains.kp.to_bits(), gains.ki.to_bits(), gains.kd.to_bits()];
-        let key = (t0, sp, y0, g);
+        let key = (t0, sp, y0, gain_bits(gains));
         if self.predicted_for == Some(key) {
             return;
         }
@@ -390,12 +394,17 @@ impl Results {
         }
     }
 
-    /// The Bode data of the model and of the loop with `gains`, if it is not worked out.
+    /// The Bode data of the model and of the loop with `gains`, worked out once for each
+    /// gains and model (see [`BodeKey`]).
     pub fn update_bode(&mut self, gains: PidGains, battery_v: f64, period_s: f64) {
-        if !self.bode.plant.is_empty() {
+        let (n, d, _) = self.model();
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<u64>>();
+        let key = (gain_bits(gains), bits(&n), bits(&d));
+        if self.bode_for.as_ref() == Some(&key) {
             return;
         }
-        let (n, d, _) = self.model();
+        self.bode_for = Some(key);
+        self.bode = BodeData::default();
         let Ok(plant) = Tf::new(n, d).and_then(|g| g.c2d_zoh(period_s)) else {
             return;
         };
@@ -410,5 +419,33 @@ impl Results {
             self.bode.loop_ = lti::bode(&l, &w).unwrap_or_default();
             self.bode.loop_margins = lti::margins(&l).ok();
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::tui::START_GAINS;
+
+    #[test]
+    fn the_bode_data_is_worked_out_again_for_new_gains_only() {
+        let mut r = Results::default();
+        r.update_bode(START_GAINS, 8.0, 0.02);
+        let first = r.bode().clone();
+        assert!(!first.plant.is_empty() && !first.loop_.is_empty());
+        // The battery alone does not change it (see BodeKey).
+        r.update_bode(START_GAINS, 7.0, 0.02);
+        assert_eq!(r.bode(), &first);
+        // New gains: the loop's curve follows, the plant's stays.
+        let g = PidGains {
+            kp: START_GAINS.kp * 2.0,
+            ..START_GAINS
+        };
+        r.update_bode(g, 8.0, 0.02);
+        assert_eq!(r.bode().plant, first.plant);
+        assert_ne!(r.bode().loop_, first.loop_);
+        // And back: as it was.
+        r.update_bode(START_GAINS, 8.0, 0.02);
+        assert_eq!(r.bode(), &first);
     }
 }
