@@ -1,7 +1,8 @@
 //! The TUI's state and what keys do to it, with no terminal and no clock: [`App`] takes
 //! samples and lab events as they come, turns key presses into [`Action`]s for the
 //! session (lab commands, engine controls, recording), and prepares what the view draws
-//! (traces, step metrics against the spec, tuning rows, fits, Bode data).
+//! (traces, step metrics against the spec, tuning rows, fits, Bode data). Its state is in
+//! parts, one concern each: [`Scope`], [`Panel`], [`Results`] and [`Status`].
 
 use crossterm::event::{KeyCode, KeyEvent, KeyModifiers};
 
@@ -55,30 +56,45 @@ pub struct Message {
     pub error: bool,
 }
 
-/// The whole UI state.
+/// The whole UI state, in parts that each own one concern: [`Scope`] what the plots show,
+/// [`Panel`] the gains panel and its edit state, [`Results`] what the procedures and the
+/// latest step found, [`Status`] the header's live figures. App itself holds the session's
+/// mode, port, brick and period, the speed set-point and the hold, the status line, the
+/// help, the theme, and a replay's place; it routes samples, events and keys to the parts.
 pub struct App {
+    /// The lab mode shown, and run by the session.
     pub mode: LabMode,
+    /// The port whose motor the screen shows.
     pub port: Port,
+    /// The backend, as the header names it.
     pub backend_name: String,
+    /// The control period, s.
     pub period_s: f64,
     /// What the plots show.
     pub scope: Scope,
     /// The gains panel and its edit state.
     pub panel: Panel,
+    /// Mode 1's speed set-point, % of full speed.
     pub speed_pct: i32,
+    /// Whether the wheel is held (`d`), as the newest sample says.
     pub held: bool,
     /// What the procedures and the latest step found.
     pub results: Results,
     /// The session's live figures, for the header.
     pub status: Status,
+    /// The status line.
     pub message: Option<Message>,
+    /// `? help` is open.
     pub help: bool,
     /// The first help line shown (↑ ↓ scroll the help).
     pub help_scroll: usize,
     /// The largest useful `help_scroll` at the size last drawn (the view sets it).
     pub help_max_scroll: std::cell::Cell<usize>,
+    /// The colour themes `t` steps through.
     pub themes: ThemeSet,
+    /// The theme drawn with.
     pub theme: Theme,
+    /// The UI is to end.
     pub quit: bool,
     /// Playing a saved log (`--backend replay:FILE`): where it stands. No brick is
     /// driven then: the keys that would drive one say so instead.
@@ -86,6 +102,7 @@ pub struct App {
 }
 
 impl App {
+    /// The state of a new screen on `port`: mode 2 with `gains`, nothing measured yet.
     pub fn new(
         port: Port,
         backend_name: &str,

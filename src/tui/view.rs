@@ -69,7 +69,7 @@ pub fn draw(app: &App, f: &mut Frame) {
 /// fits the width. The title, the mode's number, the overruns and whether it records are
 /// never dropped.
 fn header_items(app: &App, narrow: bool, level: u8) -> Vec<Span<'static>> {
-    let th = &app.theme;
+    let (th, st) = (&app.theme, &app.status);
     let freeze = if app.scope.frozen_at_s().is_some() {
         "  ❚❚ FROZEN"
     } else {
@@ -94,7 +94,7 @@ fn header_items(app: &App, narrow: bool, level: u8) -> Vec<Span<'static>> {
         Span::styled(format!(" {backend} {} ", app.port), th.style(th.text)),
         Span::styled(mode, th.style(th.highlight).add_modifier(Modifier::BOLD)),
     ];
-    if app.status.lost.is_some() {
+    if st.lost.is_some() {
         // No loop runs: no rate, jitter or battery to show.
         items.push(Span::styled(
             if narrow {
@@ -107,25 +107,22 @@ fn header_items(app: &App, narrow: bool, level: u8) -> Vec<Span<'static>> {
     } else {
         let rate = match (narrow, level) {
             (_, 5..) => String::new(),
-            (true, 3..) => format!("{:.0} Hz ", app.status.rate_hz),
-            (true, _) => format!(
-                "{:.0} Hz p99 {:.2} ms ",
-                app.status.rate_hz, app.status.jitter_p99_ms
-            ),
-            (false, 3..) => format!(" {:.1} Hz  ", app.status.rate_hz),
+            (true, 3..) => format!("{:.0} Hz ", st.rate_hz),
+            (true, _) => format!("{:.0} Hz p99 {:.2} ms ", st.rate_hz, st.jitter_p99_ms),
+            (false, 3..) => format!(" {:.1} Hz  ", st.rate_hz),
             (false, _) => format!(
                 " {:.1} Hz  jitter p99 {:.2} ms  ",
-                app.status.rate_hz, app.status.jitter_p99_ms
+                st.rate_hz, st.jitter_p99_ms
             ),
         };
         let battery = if narrow || level >= 5 {
-            format!("{:.2} V ", app.status.battery_v)
+            format!("{:.2} V ", st.battery_v)
         } else {
-            format!("{:.2} V  ", app.status.battery_v)
+            format!("{:.2} V  ", st.battery_v)
         };
         items.push(Span::styled(format!("{rate}{battery}"), th.style(th.text)));
         if level < 2
-            && let Some((p50, p99)) = app.status.rtt_ms
+            && let Some((p50, p99)) = st.rtt_ms
         {
             items.push(Span::styled(
                 format!("rtt {p50:.2}/{p99:.2} ms  "),
@@ -133,23 +130,20 @@ fn header_items(app: &App, narrow: bool, level: u8) -> Vec<Span<'static>> {
             ));
         }
     }
-    if app.status.overruns > 0 {
+    if st.overruns > 0 {
         items.push(Span::styled(
             if narrow {
-                format!(
-                    "overruns {} (+{:.0} ms) ",
-                    app.status.overruns, app.status.worst_late_ms
-                )
+                format!("overruns {} (+{:.0} ms) ", st.overruns, st.worst_late_ms)
             } else {
                 format!(
                     "overruns {} (worst +{:.0} ms)  ",
-                    app.status.overruns, app.status.worst_late_ms
+                    st.overruns, st.worst_late_ms
                 )
             },
             th.style(th.warn).add_modifier(Modifier::BOLD),
         ));
     }
-    items.push(match &app.status.recording {
+    items.push(match &st.recording {
         Some(_) if level >= 6 => Span::styled("● REC", th.style(th.error)),
         Some(p) => {
             let name = if narrow || level >= 3 {
@@ -165,9 +159,9 @@ fn header_items(app: &App, narrow: bool, level: u8) -> Vec<Span<'static>> {
     });
     let tail = match (narrow, level) {
         (_, 2..) | (true, 1) => freeze.to_string(),
-        (true, 0) => format!("{freeze} {:.0} fps", app.status.fps),
-        (false, 1) => format!("{freeze}  {:.0} fps", app.status.fps),
-        (false, 0) => format!("{freeze}  {:.0} fps  ? help", app.status.fps),
+        (true, 0) => format!("{freeze} {:.0} fps", st.fps),
+        (false, 1) => format!("{freeze}  {:.0} fps", st.fps),
+        (false, 0) => format!("{freeze}  {:.0} fps  ? help", st.fps),
     };
     if !tail.is_empty() {
         items.push(Span::styled(tail, th.style(th.text)));
@@ -335,7 +329,7 @@ fn scope_chart(
     index: usize,
     min_span: f64,
 ) {
-    let th = &app.theme;
+    let (th, steps) = (&app.theme, app.scope.steps_s());
     // Small charts leave the time labels to the chart below them.
     let show_x = area.height >= 9 || index == 0 || app.mode == LabMode::SpeedReg;
     let (t0, t1, origin) = window(app);
@@ -345,7 +339,6 @@ fn scope_chart(
         .map(|(n, tr, c)| (n.to_string(), points(tr, t0, t1, origin, columns), *c))
         .collect();
     // Trigger mode: the previous step's angle, dim, beside the current one.
-    let steps = app.scope.steps_s();
     if app.scope.trigger() && index == 0 && steps.len() >= 2 {
         let p0 = steps[steps.len() - 2];
         let p1 = (p0 + app.scope.timebase_s()).min(steps[steps.len() - 1]);
@@ -571,11 +564,10 @@ fn draw_gains(app: &App, f: &mut Frame, area: Rect) {
 }
 
 fn draw_metrics(app: &App, f: &mut Frame, area: Rect) {
-    let th = &app.theme;
-    let metrics = app.results.metrics();
-    let m = metrics.as_ref();
+    let (th, spec) = (&app.theme, app.panel.spec());
+    let (m, y0) = (app.results.metrics(), app.results.step_y0_deg());
     let mut lines = Vec::new();
-    let checks = m.map(|m| app.panel.spec().check(m)).unwrap_or_default();
+    let checks = m.map(|m| spec.check(&m)).unwrap_or_default();
     // The spec's limits are rows 4 (overshoot) and 5 (settling) of the selection.
     let mark = |item: &str| -> (String, Style) {
         let row = match item {
@@ -588,8 +580,8 @@ fn draw_metrics(app: &App, f: &mut Frame, area: Rect) {
         {
             let v = match (app.panel.editing(), r) {
                 (Some(buf), _) => format!("{buf}▏"),
-                (None, 4) => fmt(app.panel.spec().max_overshoot_pct, 1),
-                _ => fmt(app.panel.spec().max_settling_time_s, 2),
+                (None, 4) => fmt(spec.max_overshoot_pct, 1),
+                _ => fmt(spec.max_settling_time_s, 2),
             };
             return (
                 format!(" ≤ {v} ◀"),
@@ -606,11 +598,11 @@ fn draw_metrics(app: &App, f: &mut Frame, area: Rect) {
             Some(c) => (format!(" ≤ {} ✗", c.limit), th.style(th.error)),
             None => match item {
                 "overshoot" => (
-                    format!(" ≤ {}", fmt(app.panel.spec().max_overshoot_pct, 1)),
+                    format!(" ≤ {}", fmt(spec.max_overshoot_pct, 1)),
                     th.style(th.text),
                 ),
                 "settling" => (
-                    format!(" ≤ {}", fmt(app.panel.spec().max_settling_time_s, 2)),
+                    format!(" ≤ {}", fmt(spec.max_settling_time_s, 2)),
                     th.style(th.text),
                 ),
                 _ => (String::new(), th.style(th.text)),
@@ -648,11 +640,7 @@ fn draw_metrics(app: &App, f: &mut Frame, area: Rect) {
     lines.push(Line::raw(format!(
         "peak {:>7}° at {} s",
         // Measured from the start of the step, as `? help` defines it.
-        fmt(
-            m.zip(app.results.step_y0_deg())
-                .map(|(m, y0)| m.peak_deg - y0),
-            1
-        ),
+        fmt(m.zip(y0).map(|(m, y0)| m.peak_deg - y0), 1),
         fmt(m.map(|m| m.peak_time_s), 2)
     )));
     let title = format!("step ({:.0} % band)", app.panel.band() * 100.0);
