@@ -266,7 +266,13 @@ impl Results {
             }
             LabEvent::Ended { name, why } => (format!("{name}: {why}"), true),
             LabEvent::Refused { why } => (format!("command: {why}"), true),
-            _ => return None,
+            // The lab's figures are the header's; the others are `on_event`'s.
+            LabEvent::Stats { .. }
+            | LabEvent::Started { .. }
+            | LabEvent::RelayProgress { .. }
+            | LabEvent::RelayDone(_)
+            | LabEvent::ZnProgress { .. }
+            | LabEvent::ZnDone { .. } => return None,
         };
         self.progress = Progress::None;
         Some(said)
@@ -395,7 +401,7 @@ impl Results {
     }
 
     /// The Bode data of the model and of the loop with `gains`, worked out once for each
-    /// gains and model (see [`BodeKey`]).
+    /// gains and model (see `BodeKey`).
     pub fn update_bode(&mut self, gains: PidGains, battery_v: f64, period_s: f64) {
         let (n, d, _) = self.model();
         let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<u64>>();
