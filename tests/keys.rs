@@ -53,13 +53,13 @@ impl Rig {
 
     /// The gains the loop ran with at its last sample (the kp, ki, kd columns).
     fn gains_in_force(&self) -> (f64, f64, f64) {
-        let s = self.app.history.back().expect("a sample");
+        let s = self.app.scope.history().back().expect("a sample");
         (s.kp.unwrap(), s.ki.unwrap(), s.kd.unwrap())
     }
 
     /// The mean speed over the last `secs`, from the recorded angles.
     fn speed_over(&self, secs: f64) -> f64 {
-        let h = &self.app.history;
+        let h = self.app.scope.history();
         let last = h.back().unwrap();
         let first = h.iter().find(|s| s.t_s >= last.t_s - secs - 1e-9).unwrap();
         (last.angle_deg - first.angle_deg) / (last.t_s - first.t_s)
@@ -106,24 +106,24 @@ fn x_axis(lines: &[String]) -> String {
 fn plus_equals_and_minus_step_the_time_base() {
     let mut r = Rig::new();
     r.run(1.0);
-    assert_eq!(r.app.timebase_s, 10.0);
+    assert_eq!(r.app.scope.timebase_s(), 10.0);
     assert!(x_axis(&r.lines()).contains("-10"));
     // + and = go one up, - one down, among 2, 5, 10, 20, 30, 45, 60 s.
     r.ch('+');
-    assert_eq!(r.app.timebase_s, 20.0);
+    assert_eq!(r.app.scope.timebase_s(), 20.0);
     let axis = x_axis(&r.lines());
     assert!(axis.contains("-20") && axis.contains("-10"), "{axis}");
     r.ch('=');
-    assert_eq!(r.app.timebase_s, 30.0);
+    assert_eq!(r.app.scope.timebase_s(), 30.0);
     assert!(x_axis(&r.lines()).contains("-30"));
     for want in [20.0, 10.0, 5.0, 2.0, 2.0] {
         r.ch('-');
-        assert_eq!(r.app.timebase_s, want);
+        assert_eq!(r.app.scope.timebase_s(), want);
     }
     assert!(x_axis(&r.lines()).contains("-2"));
     for want in [5.0, 10.0, 20.0, 30.0, 45.0, 60.0, 60.0] {
         r.ch('+');
-        assert_eq!(r.app.timebase_s, want);
+        assert_eq!(r.app.scope.timebase_s(), want);
     }
     assert!(x_axis(&r.lines()).contains("-60"));
 }
@@ -149,25 +149,25 @@ fn capital_a_keeps_the_scale_until_pressed_again() {
     let mut r = Rig::new();
     r.run(1.0).ch('s');
     r.run(2.0);
-    let before = r.app.current_bounds();
+    let before = r.app.scope.current_bounds();
     let labels = angle_labels(&r.lines());
     assert!(labels.len() >= 2, "the angle chart's labels: {labels:?}");
     assert!(r.ch('A').is_empty());
-    assert!(!r.app.autoscale);
-    assert_eq!(r.app.frozen_bounds, Some(before));
+    assert!(!r.app.scope.autoscale());
+    assert_eq!(r.app.scope.frozen_bounds(), Some(before));
     // The 2 s time base: the step scrolls out, autoscale would narrow to the flat 500°.
     for _ in 0..3 {
         r.ch('-');
     }
     r.run(3.0);
-    let narrowed = r.app.current_bounds();
+    let narrowed = r.app.scope.current_bounds();
     assert_ne!(
         narrowed[0], before[0],
         "autoscale would move the angle range"
     );
     assert_eq!(angle_labels(&r.lines()), labels, "A off keeps the scale");
     r.ch('A');
-    assert!(r.app.autoscale && r.app.frozen_bounds.is_none());
+    assert!(r.app.scope.autoscale() && r.app.scope.frozen_bounds().is_none());
     assert_ne!(angle_labels(&r.lines()), labels, "A on scales again");
 }
 
@@ -175,28 +175,48 @@ fn capital_a_keeps_the_scale_until_pressed_again() {
 fn arrows_f_and_shift_adjust_the_selected_gain_and_the_loop_runs_with_it() {
     let mut r = Rig::new();
     r.run(0.2);
-    let kp0 = r.app.gains.kp;
+    let kp0 = r.app.panel.gains.kp;
     assert_eq!(kp0, 1.0);
     // ← divides by 1.1.
     r.key(KeyCode::Left);
-    assert!(close(r.app.gains.kp, 1.0 / 1.1), "{}", r.app.gains.kp);
+    assert!(
+        close(r.app.panel.gains.kp, 1.0 / 1.1),
+        "{}",
+        r.app.panel.gains.kp
+    );
     // f: fine, → multiplies by 1.01; f again: coarse.
     r.ch('f');
-    assert!(r.app.fine);
+    assert!(r.app.panel.fine());
     r.key(KeyCode::Right);
-    assert!(close(r.app.gains.kp, 1.01 / 1.1), "{}", r.app.gains.kp);
+    assert!(
+        close(r.app.panel.gains.kp, 1.01 / 1.1),
+        "{}",
+        r.app.panel.gains.kp
+    );
     r.ch('f');
-    assert!(!r.app.fine);
+    assert!(!r.app.panel.fine());
     r.key(KeyCode::Right);
-    assert!(close(r.app.gains.kp, 1.01), "{}", r.app.gains.kp);
+    assert!(
+        close(r.app.panel.gains.kp, 1.01),
+        "{}",
+        r.app.panel.gains.kp
+    );
     // Shift: fine for one press.
     r.key_mod(KeyCode::Right, KeyModifiers::SHIFT);
-    assert!(close(r.app.gains.kp, 1.01 * 1.01), "{}", r.app.gains.kp);
+    assert!(
+        close(r.app.panel.gains.kp, 1.01 * 1.01),
+        "{}",
+        r.app.panel.gains.kp
+    );
     r.key_mod(KeyCode::Left, KeyModifiers::SHIFT);
-    assert!(close(r.app.gains.kp, 1.01), "{}", r.app.gains.kp);
+    assert!(
+        close(r.app.panel.gains.kp, 1.01),
+        "{}",
+        r.app.panel.gains.kp
+    );
     // The loop runs with the gain the screen shows.
     r.run(0.2);
-    assert_eq!(r.gains_in_force().0, r.app.gains.kp);
+    assert_eq!(r.gains_in_force().0, r.app.panel.gains.kp);
     let lines = r.lines();
     assert!(
         lines.iter().any(|l| l.contains("Kp   1.0100")),
@@ -208,24 +228,27 @@ fn arrows_f_and_shift_adjust_the_selected_gain_and_the_loop_runs_with_it() {
 fn up_wraps_to_the_spec_limits_and_the_arrows_change_them() {
     let mut r = Rig::new();
     r.run(0.2);
-    assert_eq!(r.app.selected, 0);
+    assert_eq!(r.app.panel.selected(), 0);
     // ↑ from Kp wraps to the last row: the settling-time limit (row 5).
     r.key(KeyCode::Up);
-    assert_eq!(r.app.selected, EDIT_ROWS - 1);
+    assert_eq!(r.app.panel.selected(), EDIT_ROWS - 1);
     r.key(KeyCode::Right);
-    assert!(close(r.app.spec.max_settling_time_s.unwrap(), 1.1));
+    assert!(close(r.app.panel.spec().max_settling_time_s.unwrap(), 1.1));
     // ↑ again: the overshoot limit; ← lowers it.
     r.key(KeyCode::Up);
-    assert_eq!(r.app.selected, 4);
+    assert_eq!(r.app.panel.selected(), 4);
     r.key(KeyCode::Left);
-    assert!(close(r.app.spec.max_overshoot_pct.unwrap(), 5.0 / 1.1));
+    assert!(close(
+        r.app.panel.spec().max_overshoot_pct.unwrap(),
+        5.0 / 1.1
+    ));
     // ↑ again: the step size; → makes the next step 550°.
     r.key(KeyCode::Up);
-    assert_eq!(r.app.selected, 3);
+    assert_eq!(r.app.panel.selected(), 3);
     r.key(KeyCode::Right);
     r.ch('s');
     r.run(3.0);
-    let last = r.app.history.back().unwrap();
+    let last = r.app.scope.history().back().unwrap();
     assert!(close(last.setpoint_deg.unwrap(), 550.0));
     assert!((last.angle_deg - 550.0).abs() <= 1.0, "{}", last.angle_deg);
     let lines = r.lines().join("\n");
@@ -237,12 +260,12 @@ fn a_applies_ziegler_nichols_pid_and_a_selected_rule_its_own() {
     let mut r = Rig::new();
     r.run(0.5).ch('r');
     r.run(3.0);
-    let (ku, tu, _) = r.app.ku_tu.expect("the relay test converged");
+    let (ku, tu, _) = r.app.results.ku_tu.expect("the relay test converged");
     // Z-N PID (control.md): Kp = 0.6 Ku, Ti = 0.5 Tu, Td = 0.125 Tu; Ki = Kp/Ti, Kd = Kp·Td.
     let zn_pid = |kp: f64| (kp, kp / (0.5 * tu), kp * 0.125 * tu);
     let (kp, ki, kd) = zn_pid(0.6 * ku);
     let check = |r: &Rig, want: (f64, f64, f64), what: &str| {
-        let g = r.app.gains;
+        let g = r.app.panel.gains;
         assert!(
             close(g.kp, want.0) && close(g.ki, want.1) && close(g.kd, want.2),
             "{what}: Kp {} Ki {} Kd {} vs {want:?}",
@@ -255,8 +278,8 @@ fn a_applies_ziegler_nichols_pid_and_a_selected_rule_its_own() {
     r.ch('a');
     check(&r, (kp, ki, kd), "a after the relay test");
     // 2. a with a gain row selected (no rule): Z-N PID too.
-    r.app.gains = START_GAINS;
-    while r.app.selected != 0 {
+    r.app.panel.gains = START_GAINS;
+    while r.app.panel.selected() != 0 {
         r.key(KeyCode::Down);
     }
     r.ch('a');
@@ -267,8 +290,14 @@ fn a_applies_ziegler_nichols_pid_and_a_selected_rule_its_own() {
     let g = r.gains_in_force();
     assert!(close(g.0, kp) && close(g.1, ki) && close(g.2, kd), "{g:?}");
     // 3. a with Z-N PI selected: Kp = 0.45 Ku, Ti = Tu/1.2, no D.
-    let pi = r.app.rules.iter().position(|x| x.rule == "Z-N PI").unwrap();
-    while r.app.selected != EDIT_ROWS + pi {
+    let pi = r
+        .app
+        .results
+        .rules()
+        .iter()
+        .position(|x| x.rule == "Z-N PI")
+        .unwrap();
+    while r.app.panel.selected() != EDIT_ROWS + pi {
         r.key(KeyCode::Up);
     }
     r.ch('a');
@@ -287,15 +316,15 @@ fn backspace_and_esc_while_typing_a_value() {
         r.ch(c);
     }
     r.key(KeyCode::Backspace);
-    assert_eq!(r.app.editing.as_deref(), Some("0.5"));
+    assert_eq!(r.app.panel.editing(), Some("0.5"));
     r.key(KeyCode::Enter);
-    assert_eq!(r.app.gains.ki, 0.5);
+    assert_eq!(r.app.panel.gains.ki, 0.5);
     // Esc while typing drops the text, keeps the gain, and aborts nothing: a relay test
     // that runs goes on to its result.
     r.key(KeyCode::Up);
     r.ch('r');
     r.run(0.3);
-    assert!(matches!(r.app.progress, Progress::Relay { .. }));
+    assert!(matches!(r.app.results.progress(), Progress::Relay { .. }));
     r.key(KeyCode::Down);
     r.key(KeyCode::Enter);
     r.ch('9');
@@ -303,18 +332,18 @@ fn backspace_and_esc_while_typing_a_value() {
         r.key(KeyCode::Esc).is_empty(),
         "Esc while typing sends nothing"
     );
-    assert_eq!(r.app.editing, None);
-    assert_eq!(r.app.gains.ki, 0.5);
+    assert_eq!(r.app.panel.editing(), None);
+    assert_eq!(r.app.panel.gains.ki, 0.5);
     r.run(3.0);
-    assert!(r.app.ku_tu.is_some(), "the relay test finished");
+    assert!(r.app.results.ku_tu.is_some(), "the relay test finished");
     // Esc outside typing aborts: a new relay test ends with no result, motor stopped.
-    r.app.ku_tu = None;
+    r.app.results.ku_tu = None;
     r.ch('r');
     r.run(0.3);
     r.key(KeyCode::Esc);
     r.run(3.0);
-    assert!(r.app.ku_tu.is_none());
-    assert_eq!(r.app.history.back().unwrap().pwm_pct, 0.0);
+    assert!(r.app.results.ku_tu.is_none());
+    assert_eq!(r.app.scope.history().back().unwrap().pwm_pct, 0.0);
 }
 
 #[test]
@@ -337,7 +366,7 @@ fn mode_1_arrows_change_the_firmwares_speed_set_point() {
     }
     r.run(3.0);
     let sp = 45.0 / 0.101;
-    let last = r.app.history.back().unwrap();
+    let last = r.app.scope.history().back().unwrap();
     assert!(close(last.setpoint_dps.unwrap(), sp));
     let v = r.speed_over(1.0);
     assert!((v - sp).abs() <= 0.02 * sp, "speed 45: {v} deg/s vs {sp}");
@@ -349,17 +378,17 @@ fn space_freezes_the_display_while_acquisition_goes_on() {
     r.run(1.0).ch('s');
     r.run(0.5);
     r.ch(' ');
-    let at = r.app.frozen_at_s.expect("frozen");
-    assert_eq!(at, r.app.now_s);
+    let at = r.app.scope.frozen_at_s().expect("frozen");
+    assert_eq!(at, r.app.scope.now_s());
     let frozen = r.lines();
-    let n = r.app.history.len();
+    let n = r.app.scope.history().len();
     r.run(1.0);
-    assert!(r.app.now_s > at + 0.99, "acquisition goes on");
-    assert!(r.app.history.len() >= n + 49);
+    assert!(r.app.scope.now_s() > at + 0.99, "acquisition goes on");
+    assert!(r.app.scope.history().len() >= n + 49);
     // The charts (rows 1 to 32) stand still.
     assert_eq!(r.lines()[1..32], frozen[1..32]);
     r.ch(' ');
-    assert_eq!(r.app.frozen_at_s, None);
+    assert_eq!(r.app.scope.frozen_at_s(), None);
     assert_ne!(r.lines()[1..32], frozen[1..32], "live again");
 }
 
@@ -369,14 +398,14 @@ fn capital_r_with_the_brick_there_does_nothing() {
     r.run(0.5);
     assert!(r.ch('R').is_empty());
     assert_eq!(r.app.message, None);
-    assert_eq!(r.app.lost, None);
+    assert_eq!(r.app.status.lost, None);
 }
 
 #[test]
 fn a_typed_gain_out_of_range_is_refused_naming_the_range_and_the_field_stays_open() {
     let mut r = Rig::new();
     r.run(0.5);
-    let kp = r.app.gains.kp;
+    let kp = r.app.panel.gains.kp;
     // Enter on the Kp row opens the field; "-1" is refused, the range named.
     r.key(KeyCode::Enter);
     r.type_text("-1");
@@ -387,9 +416,9 @@ fn a_typed_gain_out_of_range_is_refused_naming_the_range_and_the_field_stays_ope
             && said.contains("Kp is 0 … 100 %/deg"),
         "{said}"
     );
-    assert_eq!(r.app.gains.kp, kp, "the gain is unchanged");
+    assert_eq!(r.app.panel.gains.kp, kp, "the gain is unchanged");
     assert_eq!(
-        r.app.editing.as_deref(),
+        r.app.panel.editing(),
         Some("-1"),
         "the field stays open, its text kept"
     );
@@ -414,8 +443,8 @@ fn a_typed_gain_out_of_range_is_refused_naming_the_range_and_the_field_stays_ope
     }
     r.type_text("2.5");
     r.key(KeyCode::Enter);
-    assert_eq!(r.app.gains.kp, 2.5);
-    assert_eq!(r.app.editing, None);
+    assert_eq!(r.app.panel.gains.kp, 2.5);
+    assert_eq!(r.app.panel.editing(), None);
     assert!(r.app.message.is_none(), "{:?}", r.app.message);
 }
 
@@ -456,11 +485,14 @@ fn mode_4_edits_its_own_spec_where_its_panel_shows_it() {
     let mut r = Rig::new();
     r.run(0.2);
     r.key(KeyCode::Char('4'));
-    let (spec2, rise) = (r.app.spec, r.app.design_target.max_rise_time_s);
+    let (spec2, rise) = (
+        r.app.panel.spec(),
+        r.app.panel.design_target().max_rise_time_s,
+    );
     for _ in 0..5 {
         r.key(KeyCode::Down);
     }
-    assert_eq!(r.app.selected, 5);
+    assert_eq!(r.app.panel.selected(), 5);
     let screen = r.screen(120, 40);
     let text = format!("{:?}", screen.backend());
     assert!(
@@ -468,15 +500,15 @@ fn mode_4_edits_its_own_spec_where_its_panel_shows_it() {
         "the row is marked"
     );
     r.key(KeyCode::Right);
-    assert!((r.app.design_target.max_rise_time_s - rise * 1.1).abs() < 1e-12);
-    assert_eq!(r.app.spec, spec2, "mode 2's limits are untouched");
+    assert!((r.app.panel.design_target().max_rise_time_s - rise * 1.1).abs() < 1e-12);
+    assert_eq!(r.app.panel.spec(), spec2, "mode 2's limits are untouched");
     // Row 4: the design's overshoot limit, typed.
     r.key(KeyCode::Up);
     r.key(KeyCode::Enter);
     r.type_text("2.5");
     r.key(KeyCode::Enter);
-    assert_eq!(r.app.design_target.max_overshoot_pct, 2.5);
-    assert_eq!(r.app.spec, spec2);
+    assert_eq!(r.app.panel.design_target().max_overshoot_pct, 2.5);
+    assert_eq!(r.app.panel.spec(), spec2);
     let text = format!("{:?}", r.screen(120, 40).backend());
     assert!(text.contains("▶overshoot ≤ 2.5 %"), "the new value, marked");
 }

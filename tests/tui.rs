@@ -33,7 +33,7 @@ fn position_mode_after_a_500_degree_step() {
     let mut r = Rig::new();
     r.run(1.0).key(KeyCode::Char('s')).run(3.0);
     r.app.refresh();
-    let m = r.app.metrics.expect("metrics of the step");
+    let m = r.app.results.metrics().expect("metrics of the step");
     assert_eq!(m.steady_state_error_deg, 0.0);
     insta::assert_snapshot!("position_120x40", r.screen(120, 40).backend());
     insta::assert_snapshot!("position_80x24", r.screen(80, 24).backend());
@@ -43,19 +43,20 @@ fn position_mode_after_a_500_degree_step() {
 fn relay_to_completion_then_the_zn_pid_row_applied() {
     let mut r = Rig::new();
     r.run(0.5).key(KeyCode::Char('r')).run(3.0);
-    let (ku, tu, _) = r.app.ku_tu.expect("the relay test converged");
+    let (ku, tu, _) = r.app.results.ku_tu.expect("the relay test converged");
     assert!((ku - 5.44).abs() <= 0.12 * 5.44, "{ku}");
     assert!((tu - 0.194).abs() <= 0.1 * 0.194, "{tu}");
     // The Z-N PID row is selected; Enter applies it and the next step runs with it.
     r.key(KeyCode::Enter);
     let zn = r
         .app
-        .rules
+        .results
+        .rules()
         .iter()
         .find(|x| x.rule == "Z-N PID")
         .unwrap()
         .clone();
-    assert_eq!(r.app.gains, zn.gains());
+    assert_eq!(r.app.panel.gains, zn.gains());
     r.key(KeyCode::Char('s')).run(3.0);
     insta::assert_snapshot!("relay_zn_pid_applied_120x40", r.screen(120, 40).backend());
 }
@@ -68,7 +69,11 @@ fn a_gain_raised_three_times() {
         r.key(KeyCode::Right);
     }
     // 1.0 × 1.1³ = 1.331 %/deg, and the loop runs with it.
-    assert!((r.app.gains.kp - 1.331).abs() < 1e-12, "{}", r.app.gains.kp);
+    assert!(
+        (r.app.panel.gains.kp - 1.331).abs() < 1e-12,
+        "{}",
+        r.app.panel.gains.kp
+    );
     r.key(KeyCode::Char('s')).run(2.0);
     insta::assert_snapshot!("gain_raised_3x_120x40", r.screen(120, 40).backend());
 }
@@ -81,13 +86,13 @@ fn typing_an_exact_gain() {
         r.key(KeyCode::Char(c));
     }
     r.key(KeyCode::Enter);
-    assert_eq!(r.app.gains.ki, 0.25);
+    assert_eq!(r.app.panel.gains.ki, 0.25);
     // A bad value is refused with a message, and the gain stays.
     r.key(KeyCode::Enter)
         .key(KeyCode::Char('.'))
         .key(KeyCode::Char('.'))
         .key(KeyCode::Enter);
-    assert_eq!(r.app.gains.ki, 0.25);
+    assert_eq!(r.app.panel.gains.ki, 0.25);
     assert!(r.app.message.as_ref().is_some_and(|m| m.error));
 }
 
@@ -112,7 +117,7 @@ fn identify_mode_fits_model_6() {
         .run(0.2)
         .key(KeyCode::Char('s'))
         .run(10.5);
-    let fit = r.app.fit.as_ref().expect("the fit");
+    let fit = r.app.results.fit().expect("the fit");
     assert!((fit.model.k_rad_per_s_per_v - 1.9356).abs() <= 0.03 * 1.9356);
     insta::assert_snapshot!("identify_120x40", r.screen(120, 40).backend());
     insta::assert_snapshot!("identify_80x24", r.screen(80, 24).backend());
@@ -125,7 +130,7 @@ fn design_mode_bode_and_design() {
         .key(KeyCode::Char('4'))
         .run(0.5)
         .key(KeyCode::Char('D'));
-    let d = r.app.design.as_ref().expect("a design");
+    let d = r.app.results.design().expect("a design");
     assert!(d.predicted.rise_time_s <= 0.2 + 1e-9);
     r.key(KeyCode::Char('s')).run(2.0);
     insta::assert_snapshot!("design_120x40", r.screen(120, 40).backend());
@@ -139,7 +144,7 @@ fn cross_coupled_mode() {
         .run(0.2)
         .key(KeyCode::Char('s'))
         .run(4.5);
-    let c = r.app.cross.as_ref().expect("both runs");
+    let c = r.app.results.cross().expect("both runs");
     assert!(c.with.e_rms_dps <= 0.5 * c.without.e_rms_dps);
     insta::assert_snapshot!("cross_coupled_120x40", r.screen(120, 40).backend());
     insta::assert_snapshot!("cross_coupled_80x24", r.screen(80, 24).backend());
@@ -185,7 +190,7 @@ fn esc_aborts_and_leaves_the_motor_stopped() {
         .key(KeyCode::Char('s'))
         .run(1.0);
     r.key(KeyCode::Esc).run(0.5);
-    let last = r.app.traces.pwm.last().unwrap();
+    let last = r.app.scope.traces().pwm.last().unwrap();
     assert_eq!(last.1, 0.0, "the motor is left stopped");
     assert!(r.app.message.as_ref().unwrap().text.contains("aborted"));
 }
@@ -194,7 +199,7 @@ fn esc_aborts_and_leaves_the_motor_stopped() {
 fn recording_writes_a_datalog_in_the_logs_folder() {
     let mut r = Rig::new();
     r.run(0.2).key(KeyCode::Char('w'));
-    let path = r.app.recording.clone().expect("recording");
+    let path = r.app.status.recording.clone().expect("recording");
     r.run(1.0).key(KeyCode::Char('w')).run(0.1);
     // Closing happens on a thread of its own: wait for its word.
     for _ in 0..100 {
@@ -262,9 +267,9 @@ fn editing_the_spec_turns_a_pass_into_a_fail() {
     let mut r = Rig::new();
     r.run(0.5).key(KeyCode::Char('s')).run(3.0);
     r.app.refresh();
-    let m = r.app.metrics.unwrap();
+    let m = r.app.results.metrics().unwrap();
     assert!(
-        r.app.spec.passes(&m),
+        r.app.panel.spec().passes(&m),
         "Kp 1, Kd 0.02 meets OS ≤ 5 %, ts ≤ 1 s"
     );
     // Row 5 is the settling-time limit: type 0.5 s, which the 0.66 s settling misses.
@@ -276,9 +281,9 @@ fn editing_the_spec_turns_a_pass_into_a_fail() {
         r.key(KeyCode::Char(c));
     }
     r.key(KeyCode::Enter);
-    assert_eq!(r.app.spec.max_settling_time_s, Some(0.5));
+    assert_eq!(r.app.panel.spec().max_settling_time_s, Some(0.5));
     r.app.refresh();
-    assert!(!r.app.spec.passes(&r.app.metrics.unwrap()));
+    assert!(!r.app.panel.spec().passes(&r.app.results.metrics().unwrap()));
     insta::assert_snapshot!("spec_edited_fails_120x40", r.screen(120, 40).backend());
 }
 
@@ -289,7 +294,7 @@ fn trigger_mode_overlays_the_previous_step() {
     r.key(KeyCode::Right).key(KeyCode::Right);
     r.key(KeyCode::Char('s')).run(3.0);
     r.key(KeyCode::Char('T'));
-    assert!(r.app.trigger);
+    assert!(r.app.scope.trigger());
     insta::assert_snapshot!("trigger_two_steps_120x40", r.screen(120, 40).backend());
 }
 
@@ -329,7 +334,7 @@ fn p_writes_the_screens_figure_to_the_logs_folder() {
         "{}",
         figs[0].title
     );
-    let m = r.app.metrics.expect("the step's metrics");
+    let m = r.app.results.metrics().expect("the step's metrics");
     let legend = &figs[0].panels[0].y_rules[0].label;
     assert!(
         legend.contains(&format!("(measured {:.2} %", m.overshoot_pct)),
@@ -349,14 +354,14 @@ fn p_writes_the_screens_figure_to_the_logs_folder() {
 
     // The relay test came last: its oscillation, with the Ku and Tu it found.
     r.key(KeyCode::Char('r')).run(8.0);
-    let (ku, tu, _) = r.app.ku_tu.expect("Ku and Tu");
+    let (ku, tu, _) = r.app.results.ku_tu.expect("Ku and Tu");
 
     let figs = tui::figure::screen_figures(&r.app).unwrap();
     assert_eq!(
         figs[0].title,
         format!("Sustained oscillation: Ku = {ku:.3} %/deg, Tu = {tu:.3} s")
     );
-    let (d, a) = r.app.relay_d_a.expect("the relay's d and a");
+    let (d, a) = r.app.results.relay_d_a().expect("the relay's d and a");
     assert!((ku - 4.0 * d / (std::f64::consts::PI * a)).abs() < 1e-9);
     assert!(
         figs[0]
@@ -399,7 +404,7 @@ fn p_after_identify_and_cross_coupled_draws_their_results() {
         .run(0.2)
         .key(KeyCode::Char('s'))
         .run(10.5);
-    let k = r.app.fit.as_ref().unwrap().model.k_rad_per_s_per_v;
+    let k = r.app.results.fit().unwrap().model.k_rad_per_s_per_v;
     let figs = tui::figure::screen_figures(&r.app).unwrap();
     assert!(
         figs[0].panels[0].lines[1]
@@ -419,7 +424,7 @@ fn p_after_identify_and_cross_coupled_draws_their_results() {
         .run(0.2)
         .key(KeyCode::Char('s'))
         .run(4.5);
-    let c = r.app.cross.clone().unwrap();
+    let c = r.app.results.cross().cloned().unwrap();
     let figs = tui::figure::screen_figures(&r.app).unwrap();
     assert!(
         figs[0].panels[0].lines[1]
@@ -428,7 +433,7 @@ fn p_after_identify_and_cross_coupled_draws_their_results() {
     );
     // While recording, the figure is named after the datalog.
     r.key(KeyCode::Char('w'));
-    let log = r.app.recording.clone().unwrap();
+    let log = r.app.status.recording.clone().unwrap();
     r.key(KeyCode::Char('p'));
     let f = written(&r);
     let stem = log.file_stem().unwrap().to_string_lossy().to_string();
@@ -449,7 +454,7 @@ fn p_in_mode_4_draws_the_latest_step_alone_with_the_gains_it_ran_with() {
         .run(10.5);
     // Mode 4: a design changes the gains, but no step has run with them yet.
     r.key(KeyCode::Char('4')).run(0.5).key(KeyCode::Char('D'));
-    let designed = r.app.gains;
+    let designed = r.app.panel.gains;
     assert_ne!(designed, START_GAINS);
     let figs = tui::figure::screen_figures(&r.app).unwrap();
     assert_eq!(figs.len(), 2);
@@ -474,9 +479,9 @@ fn p_in_mode_4_draws_the_latest_step_alone_with_the_gains_it_ran_with() {
     let speed = &figs[0].panels[0].lines[0].points;
     let t0 = speed.first().unwrap().0;
     assert!(
-        r.app.now_s - t0 <= 3.05,
+        r.app.scope.now_s() - t0 <= 3.05,
         "from where the regulation started: {t0} vs now {}",
-        r.app.now_s
+        r.app.scope.now_s()
     );
     assert!(figs[0].subtitle.contains("no hold"), "{}", figs[0].subtitle);
 }
@@ -578,7 +583,7 @@ fn a_brick_error_closes_the_recording_and_the_screen_says_which_file_was_saved()
         themes,
         theme,
     );
-    app.simulated = session.info.simulated;
+    app.status.simulated = session.info.simulated;
     let press = |app: &mut App, c: char| {
         let actions = app.on_key(KeyEvent::new(KeyCode::Char(c), KeyModifiers::NONE));
         tui::apply(app, &session, actions);
@@ -586,7 +591,7 @@ fn a_brick_error_closes_the_recording_and_the_screen_says_which_file_was_saved()
     std::thread::sleep(std::time::Duration::from_millis(200));
     tui::pump(&mut app, &session);
     press(&mut app, 'w');
-    let path = app.recording.clone().expect("recording");
+    let path = app.status.recording.clone().expect("recording");
     let mut term = Terminal::new(TestBackend::new(120, 40)).unwrap();
     term.draw(|f| view::draw(&app, f)).unwrap();
     assert!(header(&term).contains("● REC"), "{}", header(&term));
@@ -594,15 +599,15 @@ fn a_brick_error_closes_the_recording_and_the_screen_says_which_file_was_saved()
     press(&mut app, 'd');
     assert_eq!(app.message.as_ref().unwrap().text, tui::app::HOLD_BY_HAND);
     let start = std::time::Instant::now();
-    while app.lost.is_none() {
+    while app.status.lost.is_none() {
         assert!(start.elapsed().as_secs() < 10, "the engine did not end");
         std::thread::sleep(std::time::Duration::from_millis(20));
         tui::pump(&mut app, &session);
     }
     // The engine ended on the link's error, not on the d.
-    let why = app.lost.clone().unwrap();
+    let why = app.status.lost.clone().unwrap();
     assert!(why.contains("GETOUTPUTSTATE: no reply"), "{why}");
-    assert_eq!(app.recording, None);
+    assert_eq!(app.status.recording, None);
     let rows = nxtscope::datalog::read_log(&path).unwrap();
     // Recorded from 0.2 s to the drop at 0.8 s: 30 ticks, give or take the start.
     assert!((20..=32).contains(&rows.len()), "{} rows", rows.len());
@@ -646,7 +651,7 @@ fn a_brick_error_closes_the_recording_and_the_screen_says_which_file_was_saved()
     // w does not pretend: nothing starts, nothing is written.
     press(&mut app, 'w');
     assert_eq!(app.message.as_ref().unwrap().text, tui::app::NO_BRICK);
-    assert_eq!(app.recording, None);
+    assert_eq!(app.status.recording, None);
     let files = std::fs::read_dir(logs.path()).unwrap().count();
     assert_eq!(files, 2, "the one log and its sidecar");
     session.shutdown().unwrap_err();
@@ -658,14 +663,14 @@ fn the_header_shows_overruns_in_the_warning_colour_at_80x24() {
     r.run(1.5);
     // The simulator in virtual time is never late: nothing to show.
     assert_eq!(r.session.health().overruns(), 0);
-    assert_eq!(r.app.overruns, 0);
+    assert_eq!(r.app.status.overruns, 0);
     assert!(!header(&r.screen(80, 24)).contains("overruns"));
     // As a brick over Bluetooth would report it.
     r.app.backend_name = "serial:/dev/rfcomm0".to_string();
-    r.app.simulated = false;
-    r.app.rtt_ms = Some((30.4, 44.9));
-    r.app.overruns = 3;
-    r.app.worst_late_ms = 27.2;
+    r.app.status.simulated = false;
+    r.app.status.rtt_ms = Some((30.4, 44.9));
+    r.app.status.overruns = 3;
+    r.app.status.worst_late_ms = 27.2;
     let term = r.screen(80, 24);
     let head = header(&term);
     assert!(head.contains("overruns 3 (+27 ms)"), "{head}");
@@ -681,11 +686,11 @@ fn at_80_columns_a_brick_recording_with_overruns_still_shows_both() {
     let mut r = Rig::new();
     r.key(KeyCode::Char('1')).run(1.5);
     r.app.backend_name = "serial:nxt.link".to_string();
-    r.app.simulated = false;
-    r.app.rtt_ms = Some((0.31, 0.52));
-    r.app.overruns = 1;
-    r.app.worst_late_ms = 26.0;
-    r.app.recording = Some(std::path::PathBuf::from("logs/20250301T101500Z_tui.csv"));
+    r.app.status.simulated = false;
+    r.app.status.rtt_ms = Some((0.31, 0.52));
+    r.app.status.overruns = 1;
+    r.app.status.worst_late_ms = 26.0;
+    r.app.status.recording = Some(std::path::PathBuf::from("logs/20250301T101500Z_tui.csv"));
     let head = header(&r.screen(80, 24));
     assert_eq!(
         head.trim_end(),
@@ -699,7 +704,7 @@ fn at_80x24_the_tuning_table_shows_each_rules_gains() {
     // not only the rules' names (three significant digits, the names shortened).
     let mut r = Rig::new();
     r.run(0.5).key(KeyCode::Char('r')).run(3.0);
-    let (ku, tu, _) = r.app.ku_tu.expect("the relay test converged");
+    let (ku, tu, _) = r.app.results.ku_tu.expect("the relay test converged");
     let screen = r.screen(80, 24);
     let rows: Vec<String> = (0..24)
         .map(|y| {
@@ -783,7 +788,7 @@ fn a_steps_verdict_stays_about_that_step_after_another_mode_moved_the_motor() {
     let mut r = Rig::new();
     r.run(0.5).key(KeyCode::Char('s')).run(2.0);
     r.app.refresh();
-    let before = r.app.metrics.expect("the step's metrics");
+    let before = r.app.results.metrics().expect("the step's metrics");
     assert!(
         before.overshoot_pct < 5.0 && before.settling_time_s.is_some(),
         "{before:?}"
@@ -791,14 +796,19 @@ fn a_steps_verdict_stays_about_that_step_after_another_mode_moved_the_motor() {
     r.key(KeyCode::Char('1')).run(3.0);
     r.key(KeyCode::Char('2')).run(0.1);
     r.app.refresh();
-    assert_eq!(r.app.metrics, Some(before), "the same verdict");
+    assert_eq!(r.app.results.metrics(), Some(before), "the same verdict");
     let text = format!("{:?}", r.screen(120, 40).backend());
     assert!(!text.contains('✗'), "no failed item on the panel");
     // A new step is judged afresh.
     r.key(KeyCode::Char('s')).run(2.0);
     r.app.refresh();
-    assert!(r.app.step_closed.is_none());
-    assert!(r.app.metrics.is_some_and(|m| m.settling_time_s.is_some()));
+    assert!(r.app.results.step_closed().is_none());
+    assert!(
+        r.app
+            .results
+            .metrics()
+            .is_some_and(|m| m.settling_time_s.is_some())
+    );
 }
 
 #[test]
@@ -808,7 +818,7 @@ fn a_tui_recordings_sidecar_is_as_complete_as_a_runs_and_its_time_starts_at_0() 
     // gains it started with (each row's kp/ki/kd columns have them tick by tick).
     let mut r = Rig::new();
     r.run(1.5).key(KeyCode::Char('w'));
-    let path = r.app.recording.clone().expect("recording");
+    let path = r.app.status.recording.clone().expect("recording");
     r.run(0.5)
         .key(KeyCode::Char('s'))
         .run(1.0)
@@ -851,7 +861,7 @@ fn snapshots_at_80x24_after_the_relay_and_without_colour() {
     // is drawn in dots: the shapes are what the snapshots keep.
     let mut r = Rig::new();
     r.run(0.5).key(KeyCode::Char('r')).run(3.0);
-    assert!(r.app.ku_tu.is_some(), "the relay test converged");
+    assert!(r.app.results.ku_tu.is_some(), "the relay test converged");
     insta::assert_snapshot!("relay_done_80x24", r.screen(80, 24).backend());
     r.key(KeyCode::Char('s')).run(2.0);
     r.app.theme = Theme::no_color();

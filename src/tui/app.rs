@@ -1,29 +1,31 @@
 //! The TUI's state and what keys do to it, with no terminal and no clock: [`App`] takes
 //! samples and lab events as they come, turns key presses into [`Action`]s for the
 //! session (lab commands, engine controls, recording), and prepares what the view draws
-//! (traces, step metrics against the spec, tuning rows, fits, Bode data).
-
-use std::path::PathBuf;
+//! (traces, step metrics against the spec, tuning rows, fits, Bode data). Its state is in
+//! parts, one concern each: [`Scope`], [`Panel`], [`Results`] and [`Status`].
 
 use crossterm::event::{KeyCode, KeyEvent, KeyModifiers};
 
 use super::keys::{self, Command, KeyState};
-use super::plot::TraceBuf;
 use super::replay::{ReplayCmd, ReplayStatus};
 use super::theme::{Theme, ThemeSet};
+
 use crate::backend::Port;
-use crate::backend::link::LinkCheck;
-use crate::control::design::{self, Design, DesignTarget};
-use crate::control::ident::PositionFit;
-use crate::control::lti::{self, Tf};
-use crate::control::metrics::{self, DesignSpec, StepMetrics};
 use crate::control::pid::PidGains;
 use crate::control::relay::RelayConfig;
-use crate::control::tuning::{self, TuningRow, TuningRule};
 use crate::datalog::Sample;
 use crate::engine::Control;
-use crate::experiment::{CrossCoupledConfig, Level, SpeedDifference, ZnSearchConfig};
-use crate::session::lab::{LabCommand, LabEvent, LabMode, Procedure};
+use crate::experiment::{CrossCoupledConfig, ZnSearchConfig};
+use crate::session::lab::{LabCommand, LabEvent, LabMode};
+
+mod panel;
+mod results;
+mod scope;
+mod status;
+pub use panel::{DESIGN_ROW_RANGES, EDIT_ROWS, GAIN_ROWS, Panel, ROW_RANGES, check_row};
+pub use results::{BodeData, CrossResult, Progress, Results, Said};
+pub use scope::{Scope, TIME_BASES_S, Traces};
+pub use status::Status;
 
 /// What the session must do for a key.
 #[derive(Debug, Clone, PartialEq)]
@@ -47,116 +49,6 @@ pub const HOLD_BY_HAND: &str = "the simulator alone can hold the wheel: hold it 
 /// What the keys that drive or record say once the session's brick is gone.
 pub const NO_BRICK: &str = "no brick: R reconnects first";
 
-/// The rows of the gains panel (mode 2 and 4).
-pub const GAIN_ROWS: [&str; 4] = ["Kp", "Ki", "Kd", "step"];
-
-/// What each editable row accepts, in the order of the rows (see [`EDIT_ROWS`]): its
-/// name, its range (inclusive) and unit. A gain above 100 %/deg (or 1000 %/(deg·s), 10
-/// %·s/deg) saturates the PWM at a degree of error; a negative gain drives the motor away
-/// from the set-point; a step beyond ±100 000° is minutes of full power.
-pub const ROW_RANGES: [(&str, f64, f64, &str); EDIT_ROWS] = [
-    ("Kp", 0.0, 100.0, "%/deg"),
-    ("Ki", 0.0, 1000.0, "%/(deg·s)"),
-    ("Kd", 0.0, 10.0, "%·s/deg"),
-    ("step", -100_000.0, 100_000.0, "°"),
-    ("overshoot limit", 0.0, 1000.0, "%"),
-    ("settling limit", 0.001, 1000.0, "s"),
-];
-
-/// Rows that ↑↓ select before the tuning rules: the gains panel's four, then the spec's
-/// overshoot limit (row 4) and settling-time limit (row 5) in the step panel.
-pub const EDIT_ROWS: usize = 6;
-
-/// Mode 4's own spec in the rows of mode 2's limits: the design's overshoot (row 4) and
-/// rise time (row 5) limits, with their ranges.
-pub const DESIGN_ROW_RANGES: [(&str, f64, f64, &str); 2] = [
-    ("design overshoot limit", 0.0, 100.0, "%"),
-    ("design rise limit", 0.001, 10.0, "s"),
-];
-
-/// Whether `v` is a value row `row` accepts ([`ROW_RANGES`]; in mode 4 its rows 4 and 5
-/// are [`DESIGN_ROW_RANGES`]); if not, why, with the range.
-pub fn check_row(mode: LabMode, row: usize, v: f64) -> Result<(), String> {
-    let range = match (mode, row) {
-        (LabMode::Design, 4 | 5) => DESIGN_ROW_RANGES.get(row - 4),
-        _ => ROW_RANGES.get(row),
-    };
-    let Some(&(name, lo, hi, unit)) = range else {
-        return Err(format!("row {row} takes no value"));
-    };
-    if !v.is_finite() {
-        return Err(format!("{name}: {v} is not a number"));
-    }
-    if v < lo && lo == 0.0 && row < 3 {
-        return Err(format!(
-            "{name} {v}: a negative gain drives the motor away from the set-point; \
-             {name} is {lo} … {hi} {unit}"
-        ));
-    }
-    if !(lo..=hi).contains(&v) {
-        return Err(format!("{name} {v}: {name} is {lo} … {hi} {unit}"));
-    }
-    Ok(())
-}
-
-/// Seconds of history kept per trace (the longest time base).
-const HISTORY_S: f64 = 60.0;
-
-/// The time bases offered, in seconds.
-pub const TIME_BASES_S: [f64; 7] = [2.0, 5.0, 10.0, 20.0, 30.0, 45.0, 60.0];
-
-/// The traces of the main port.
-#[derive(Debug, Clone, Default)]
-pub struct Traces {
-    pub angle: TraceBuf,
-    pub setpoint: TraceBuf,
-    pub speed: TraceBuf,
-    pub speed_setpoint: TraceBuf,
-    pub pwm: TraceBuf,
-    pub actual_pwm: TraceBuf,
-}
-
-impl Traces {
-    fn new(capacity: usize) -> Traces {
-        Traces {
-            angle: TraceBuf::with_capacity(capacity),
-            setpoint: TraceBuf::with_capacity(capacity),
-            speed: TraceBuf::with_capacity(capacity),
-            speed_setpoint: TraceBuf::with_capacity(capacity),
-            pwm: TraceBuf::with_capacity(capacity),
-            actual_pwm: TraceBuf::with_capacity(capacity),
-        }
-    }
-}
-
-/// A procedure's progress, for the panels.
-#[derive(Debug, Clone, PartialEq, Default)]
-pub enum Progress {
-    #[default]
-    None,
-    Relay {
-        peaks: usize,
-    },
-    Zn {
-        levels: Vec<Level>,
-    },
-    Identify {
-        since_s: f64,
-    },
-    Cross {
-        since_s: f64,
-    },
-}
-
-/// Paper 001's two runs: their speed differences and E traces (t s, deg/s).
-#[derive(Debug, Clone, PartialEq)]
-pub struct CrossResult {
-    pub without: SpeedDifference,
-    pub with: SpeedDifference,
-    pub e_without: Vec<(f64, f64)>,
-    pub e_with: Vec<(f64, f64)>,
-}
-
 /// A status line message.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Message {
@@ -164,120 +56,53 @@ pub struct Message {
     pub error: bool,
 }
 
-/// Bode data of mode 4: (ω rad/s, |G| dB, ∠G deg) of the ZOH plant and of the loop.
-#[derive(Debug, Clone, PartialEq, Default)]
-pub struct BodeData {
-    pub plant: Vec<(f64, f64, f64)>,
-    pub loop_: Vec<(f64, f64, f64)>,
-    pub plant_margins: Option<lti::Margins>,
-    pub loop_margins: Option<lti::Margins>,
-}
-
-/// The whole UI state.
+/// The whole UI state, in parts that each own one concern: [`Scope`] what the plots show,
+/// [`Panel`] the gains panel and its edit state, [`Results`] what the procedures and the
+/// latest step found, [`Status`] the header's live figures. App itself holds the session's
+/// mode, port, brick and period, the speed set-point and the hold, the status line, the
+/// help, the theme, and a replay's place; it routes samples, events and keys to the parts.
 pub struct App {
+    /// The lab mode shown, and run by the session.
     pub mode: LabMode,
+    /// The port whose motor the screen shows.
     pub port: Port,
+    /// The backend, as the header names it.
     pub backend_name: String,
+    /// The control period, s.
     pub period_s: f64,
-    pub traces: Traces,
-    /// Time of the newest sample, in seconds.
-    pub now_s: f64,
-    pub timebase_s: f64,
-    /// Display frozen at this time (acquisition goes on).
-    pub frozen_at_s: Option<f64>,
-    /// Autoscale on; when off, the y bounds are frozen at these.
-    pub autoscale: bool,
-    pub frozen_bounds: Option<[[f64; 2]; 3]>,
-    /// Trigger mode: each set-point step at t = 0, the previous one dim beside it.
-    pub trigger: bool,
-    /// Times of the set-point steps seen.
-    pub steps_s: Vec<f64>,
-    pub gains: PidGains,
-    /// Selected row: 0..4 gains panel, 4.. rules table.
-    pub selected: usize,
-    /// Fine adjustment (×1.01 instead of ×1.1).
-    pub fine: bool,
-    /// A value being typed for the selected row.
-    pub editing: Option<String>,
-    /// Size of the set-point step, in degrees.
-    pub step_deg: f64,
-    /// The set-point the next `s` goes to (relative: toggles between base and base+step).
-    pub setpoint_deg: f64,
-    pub step_up: bool,
-    pub spec: DesignSpec,
-    pub band: f64,
-    pub metrics: Option<StepMetrics>,
-    /// When the latest step's data ended (the loop left for another mode), and its
-    /// metrics as they were then: a verdict stays about the step it names, whatever
-    /// the motor did since.
-    pub step_closed: Option<(f64, Option<StepMetrics>)>,
-    /// The angle the latest step started from, deg: its peak is shown from there.
-    pub step_y0_deg: Option<f64>,
+    /// What the plots show.
+    pub scope: Scope,
+    /// The gains panel and its edit state.
+    pub panel: Panel,
+    /// Mode 1's speed set-point, % of full speed.
     pub speed_pct: i32,
+    /// Whether the wheel is held (`d`), as the newest sample says.
     pub held: bool,
-    pub progress: Progress,
-    pub ku_tu: Option<(f64, f64, &'static str)>,
-    /// The relay test's relay amplitude d (%) and limit-cycle amplitude a (deg), when
-    /// Ku came from it.
-    pub relay_d_a: Option<(f64, f64)>,
-    pub rules: Vec<TuningRow>,
-    pub fit: Option<PositionFit>,
-    pub design_target: DesignTarget,
-    pub design: Option<Design>,
-    pub bode: BodeData,
-    /// The linear model's closed-loop step for the latest step (t from the step s,
-    /// angle deg) with the gains in force, next to the measured one, and the step it is for.
-    pub predicted: Vec<(f64, f64)>,
-    predicted_for: Option<(f64, f64, f64, [u64; 3])>,
-    pub cross: Option<CrossResult>,
-    pub rate_hz: f64,
-    pub jitter_p99_ms: f64,
-    /// The link's round trips over the last second, (p50, p99) ms.
-    pub rtt_ms: Option<(f64, f64)>,
-    pub battery_v: f64,
-    /// Ticks of the live loop that started more than half a period late, and the worst
-    /// lateness (ms), as last read from the engine (once a second).
-    pub overruns: u64,
-    pub worst_late_ms: f64,
-    /// Whether the brick is the simulator (the only one that can hold a wheel).
-    pub simulated: bool,
-    /// What the round trips to the brick measured when it was opened (a brick only).
-    pub link: Option<LinkCheck>,
-    /// The session's engine ended (why): no brick behind the screen until `R`.
-    pub lost: Option<String>,
-    pub recording: Option<PathBuf>,
+    /// What the procedures and the latest step found.
+    pub results: Results,
+    /// The session's live figures, for the header.
+    pub status: Status,
+    /// The status line.
     pub message: Option<Message>,
+    /// `? help` is open.
     pub help: bool,
     /// The first help line shown (↑ ↓ scroll the help).
     pub help_scroll: usize,
     /// The largest useful `help_scroll` at the size last drawn (the view sets it).
     pub help_max_scroll: std::cell::Cell<usize>,
+    /// The colour themes `t` steps through.
     pub themes: ThemeSet,
+    /// The theme drawn with.
     pub theme: Theme,
-    pub fps: f64,
+    /// The UI is to end.
     pub quit: bool,
     /// Playing a saved log (`--backend replay:FILE`): where it stands. No brick is
     /// driven then: the keys that would drive one say so instead.
     pub replay: Option<ReplayStatus>,
-    last_setpoint: Option<f64>,
-    /// The main port's samples of the last minute, for the figures (`p`).
-    pub history: std::collections::VecDeque<Sample>,
-    history_cap: usize,
-}
-
-fn adjust(v: f64, up: bool, fine: bool) -> f64 {
-    let f = if fine { 1.01 } else { 1.1 };
-    if v == 0.0 {
-        // From zero, the first press gives a small value to grow from.
-        if up { 0.01 } else { 0.0 }
-    } else if up {
-        v * f
-    } else {
-        v / f
-    }
 }
 
 impl App {
+    /// The state of a new screen on `port`: mode 2 with `gains`, nothing measured yet.
     pub fn new(
         port: Port,
         backend_name: &str,
@@ -286,75 +111,25 @@ impl App {
         themes: ThemeSet,
         theme: Theme,
     ) -> App {
-        let capacity = (HISTORY_S / period_s).ceil() as usize + 1;
         App {
             mode: LabMode::Position,
             port,
             backend_name: backend_name.to_string(),
             period_s,
-            traces: Traces::new(capacity),
-            now_s: 0.0,
-            timebase_s: 10.0,
-            frozen_at_s: None,
-            autoscale: true,
-            frozen_bounds: None,
-            trigger: false,
-            steps_s: Vec::new(),
-            step_closed: None,
-            step_y0_deg: None,
-            gains,
-            selected: 0,
-            fine: false,
-            editing: None,
-            step_deg: 500.0,
-            setpoint_deg: 0.0,
-            step_up: true,
-            spec: DesignSpec {
-                max_overshoot_pct: Some(5.0),
-                max_settling_time_s: Some(1.0),
-                max_rise_time_s: None,
-            },
-            band: 0.02,
-            metrics: None,
+            scope: Scope::new(period_s),
+            panel: Panel::new(gains),
             speed_pct: 50,
             held: false,
-            progress: Progress::None,
-            ku_tu: None,
-            relay_d_a: None,
-            rules: Vec::new(),
-            fit: None,
-            design_target: DesignTarget {
-                max_rise_time_s: 0.2,
-                max_overshoot_pct: 1.0,
-                max_settling_time_s: None,
-            },
-            design: None,
-            bode: BodeData::default(),
-            predicted: Vec::new(),
-            predicted_for: None,
-            cross: None,
-            rate_hz: 0.0,
-            jitter_p99_ms: 0.0,
-            rtt_ms: None,
-            battery_v: 0.0,
-            overruns: 0,
-            worst_late_ms: 0.0,
-            simulated: true,
-            link: None,
-            lost: None,
-            recording: None,
+            results: Results::default(),
+            status: Status::new(),
             message: None,
             help: false,
             help_scroll: 0,
             help_max_scroll: std::cell::Cell::new(0),
             themes,
             theme,
-            fps: 0.0,
             quit: false,
             replay: None,
-            last_setpoint: None,
-            history: std::collections::VecDeque::with_capacity(capacity),
-            history_cap: capacity,
         }
     }
 
@@ -369,9 +144,9 @@ impl App {
     /// The session's engine ended (a brick error, a link that dropped): nothing records
     /// or is driven any more. `saved` is the log the recorder closed on the way out.
     pub fn brick_lost(&mut self, why: &str, saved: Option<(&std::path::Path, u64)>) {
-        self.recording = None;
-        self.progress = Progress::None;
-        self.lost = Some(why.to_string());
+        self.status.recording = None;
+        self.results.end_procedure();
+        self.status.lost = Some(why.to_string());
         let saved = saved.map_or(String::new(), |(path, rows)| {
             format!(
                 " The recording is saved: {rows} rows in {}.",
@@ -383,11 +158,11 @@ impl App {
 
     /// The recorder closed `path` (after `w`, or at the end of the session).
     pub fn log_saved(&mut self, path: &std::path::Path, rows: u64) {
-        if self.recording.as_deref() == Some(path) {
-            self.recording = None;
+        if self.status.recording.as_deref() == Some(path) {
+            self.status.recording = None;
         }
         let text = format!("saved {rows} rows to {}", path.display());
-        match &self.lost {
+        match &self.status.lost {
             // The brick's error stays in view.
             Some(why) => {
                 let why = why.clone();
@@ -402,411 +177,109 @@ impl App {
         if s.port != self.port {
             return;
         }
-        let t = s.t_s;
-        self.now_s = t;
-        self.battery_v = s.battery_v;
-        if self.history.len() >= self.history_cap {
-            self.history.pop_front();
-        }
-        self.history.push_back(s.clone());
-        let tr = &mut self.traces;
-        tr.angle.push(t, s.angle_deg);
-        if let Some(sp) = s.setpoint_deg {
-            tr.setpoint.push(t, sp);
-        }
-        tr.speed.push(t, s.speed_dps);
-        if let Some(sp) = s.setpoint_dps {
-            tr.speed_setpoint.push(t, sp);
-        }
-        tr.pwm.push(t, s.pwm_pct);
-        tr.actual_pwm.push(t, s.actual_pwm_pct);
+        self.status.battery_v = s.battery_v;
         self.held = s.hold;
-        // A step is a change of the set-point (a loop starting to hold where it is is not).
-        let changed = s.setpoint_deg.is_some() && s.setpoint_deg != self.last_setpoint;
-        self.last_setpoint = s.setpoint_deg;
-        // Nor is one that re-bases after a procedure: its set-point is where the motor is.
-        if changed && s.is_setpoint_step() {
-            self.step_closed = None;
-            self.steps_s.push(t);
-            if self.steps_s.len() > 16 {
-                self.steps_s.remove(0);
-            }
+        if self.scope.push(s) {
+            self.results.new_step();
         }
     }
 
     /// An event from the lab.
     pub fn on_event(&mut self, e: LabEvent) {
         match e {
-            LabEvent::Started { name, t_s } => {
-                // A procedure moves the motor: the last step's metrics end here.
-                self.steps_s.clear();
-                self.progress = match name {
-                    Procedure::Relay => Progress::Relay { peaks: 0 },
-                    Procedure::ZnSearch => Progress::Zn { levels: Vec::new() },
-                    Procedure::Identify => Progress::Identify { since_s: t_s },
-                    Procedure::CrossCoupled => Progress::Cross { since_s: t_s },
-                };
-                self.say(format!("{name} running: Esc aborts"), false);
-            }
-            LabEvent::RelayProgress { peaks } => self.progress = Progress::Relay { peaks },
-            LabEvent::RelayDone(r) => {
-                self.progress = Progress::None;
-                self.set_ku_tu(r.ku_pct_per_deg, r.tu_s, "relay");
-                self.relay_d_a = Some((r.relay_pct, r.amplitude_deg));
-                self.say(
-                    format!(
-                        "relay: Ku {:.3} %/deg, Tu {:.3} s (a = {:.1}°): pick a rule, a applies",
-                        r.ku_pct_per_deg, r.tu_s, r.amplitude_deg
-                    ),
-                    false,
-                );
-            }
-            LabEvent::ZnProgress { levels } => self.progress = Progress::Zn { levels },
-            LabEvent::ZnDone {
-                ku_pct_per_deg,
-                tu_s,
-                ..
-            } => {
-                self.progress = Progress::None;
-                self.set_ku_tu(ku_pct_per_deg, tu_s, "Z-N search");
-                self.relay_d_a = None;
-                self.say(
-                    format!("Z-N search: Ku {ku_pct_per_deg:.3} %/deg, Tu {tu_s:.3} s"),
-                    false,
-                );
-            }
-            LabEvent::Identified(fit) => {
-                self.progress = Progress::None;
-                self.say(
-                    format!(
-                        "fit: K {:.4} rad/s/V, ωn {:.2} rad/s, RMSE {:.2}°",
-                        fit.model.k_rad_per_s_per_v, fit.model.wn_rad_per_s, fit.model.rmse_deg
-                    ),
-                    false,
-                );
-                self.fit = Some(*fit);
-                self.bode = BodeData::default();
-                self.design = None;
-            }
-            LabEvent::CrossCoupled {
-                without,
-                with,
-                e_without,
-                e_with,
-            } => {
-                self.progress = Progress::None;
-                self.say(
-                    format!(
-                        "cross-coupled: E rms {:.1} → {:.1} deg/s",
-                        without.e_rms_dps, with.e_rms_dps
-                    ),
-                    false,
-                );
-                self.cross = Some(CrossResult {
-                    without,
-                    with,
-                    e_without,
-                    e_with,
-                });
-            }
-            LabEvent::Ended { name, why } => {
-                self.progress = Progress::None;
-                self.say(format!("{name}: {why}"), true);
-            }
-            LabEvent::Refused { why } => {
-                self.progress = Progress::None;
-                self.say(format!("command: {why}"), true);
-            }
             LabEvent::Stats {
                 rate_hz,
                 jitter_p99_ms,
                 rtt_ms,
-            } => {
-                self.rate_hz = rate_hz;
-                self.jitter_p99_ms = jitter_p99_ms;
-                self.rtt_ms = rtt_ms;
+            } => self.status.set_stats(rate_hz, jitter_p99_ms, rtt_ms),
+            e => {
+                // A procedure moves the motor: the last step's metrics end here.
+                if matches!(e, LabEvent::Started { .. }) {
+                    self.scope.clear_steps();
+                }
+                let ku_tu = matches!(e, LabEvent::RelayDone(_) | LabEvent::ZnDone { .. });
+                let said = self.results.on_event(e);
+                if ku_tu {
+                    // Select the Z-N PID row: the papers' first choice.
+                    self.panel.select(EDIT_ROWS + self.results.zn_rule());
+                }
+                if let Some((text, error)) = said {
+                    self.say(text, error);
+                }
             }
         }
-    }
-
-    fn set_ku_tu(&mut self, ku: f64, tu: f64, how: &'static str) {
-        self.ku_tu = Some((ku, tu, how));
-        self.rules = tuning::rules(ku, tu).unwrap_or_default();
-        // Select the Z-N PID row: the papers' first choice.
-        let zn = self
-            .rules
-            .iter()
-            .position(|r| r.rule == TuningRule::ZnPid)
-            .unwrap_or(0);
-        self.selected = EDIT_ROWS + zn;
-    }
-
-    /// The model of mode 4: the identified one, or paper 000's model (6).
-    pub fn model(&self) -> (Vec<f64>, Vec<f64>, &'static str) {
-        match &self.fit {
-            Some(f) => {
-                let (n, d) = f.model.num_den_rad_per_v();
-                (n, d, "identified")
-            }
-            None => {
-                let (num, den) = crate::control::ident::PAPER_MODEL;
-                (num.to_vec(), den.to_vec(), "paper 000 (6)")
-            }
-        }
-    }
-
-    /// The latest set-point step: (its time s, the set-point deg, the angle before it deg).
-    fn latest_step(&self) -> Option<(f64, f64, f64)> {
-        let t0 = *self.steps_s.last()?;
-        let sp = self.traces.setpoint.window(t0, self.now_s).first()?.1;
-        let y0 = self
-            .traces
-            .angle
-            .window(t0 - self.period_s * 1.5, t0)
-            .first()?
-            .1;
-        Some((t0, sp, y0))
-    }
-
-    /// The PID in force as the loop runs it, C(z) in the model's units (V/rad).
-    fn controller(&self) -> Result<Tf, design::DesignError> {
-        design::loop_pid_tf(self.gains, self.battery_v.max(1.0), self.period_s, 0.0)
     }
 
     /// Work out what the view needs (once per frame, before drawing).
     pub fn refresh(&mut self) {
-        // Step metrics of the latest step, against the spec: over its own data only,
-        // and as they were when the loop left it for another mode.
-        self.metrics = None;
-        if let Some((_, kept)) = self.step_closed
-            && !self.steps_s.is_empty()
-        {
-            self.metrics = kept;
-        } else if let Some((t0, sp, y0)) = self.latest_step() {
-            self.step_y0_deg = Some(y0);
-            let win = self.traces.angle.window(t0, self.now_s);
-            if win.len() > 10 && sp != y0 {
-                let (t, y): (Vec<f64>, Vec<f64>) = win.iter().copied().unzip();
-                self.metrics = metrics::step_metrics(&t, &y, t0, y0, sp, self.band).ok();
-            }
-        }
-        if self.mode == LabMode::Design && self.bode.plant.is_empty() {
-            self.compute_bode();
-        }
+        let p = self.period_s;
+        self.results.measure(&self.scope, p, self.panel.band());
         if self.mode == LabMode::Design {
-            self.compute_prediction();
-        }
-    }
-
-    /// The measured angle since the latest step, (t from the step s, angle deg).
-    pub fn measured_step(&self) -> Vec<(f64, f64)> {
-        match self.steps_s.last() {
-            Some(&t0) => self
-                .traces
-                .angle
-                .window(t0, t0 + 5.0)
-                .iter()
-                .map(|&(t, a)| (t - t0, a))
-                .collect(),
-            None => Vec::new(),
-        }
-    }
-
-    fn compute_prediction(&mut self) {
-        let Some((t0, sp, y0)) = self.latest_step() else {
-            self.predicted.clear();
-            return;
-        };
-        let g = self.gains;
-        let key = (t0, sp, y0, [g.kp.to_bits(), g.ki.to_bits(), g.kd.to_bits()]);
-        if self.predicted_for == Some(key) {
-            return;
-        }
-        self.predicted_for = Some(key);
-        self.predicted.clear();
-        let (n, d, _) = self.model();
-        let c = self.controller().ok();
-        let step = Tf::new(n, d)
-            .and_then(|p| p.c2d_zoh(self.period_s))
-            .ok()
-            .zip(c)
-            .and_then(|(p, c)| design::closed_loop_step(&p, &c, 5.0).ok());
-        if let Some((t, y)) = step {
-            self.predicted = t
-                .into_iter()
-                .zip(y)
-                .filter(|(_, y)| y.is_finite() && y.abs() < 1e6)
-                .map(|(t, y)| (t, y0 + (sp - y0) * y))
-                .collect();
-        }
-    }
-
-    fn compute_bode(&mut self) {
-        let (n, d, _) = self.model();
-        let Ok(plant) = Tf::new(n, d).and_then(|g| g.c2d_zoh(self.period_s)) else {
-            return;
-        };
-        let w_max = std::f64::consts::PI / self.period_s * 0.999;
-        let Ok(w) = lti::logspace(0.1, w_max, 200) else {
-            return;
-        };
-        let c = self.controller();
-        self.bode.plant = lti::bode(&plant, &w).unwrap_or_default();
-        self.bode.plant_margins = lti::margins(&plant).ok();
-        if let Some(Ok(l)) = c.ok().map(|c| c.series(&plant)) {
-            self.bode.loop_ = lti::bode(&l, &w).unwrap_or_default();
-            self.bode.loop_margins = lti::margins(&l).ok();
+            let (g, v) = (self.panel.gains, self.status.battery_v);
+            self.results.update_bode(g, v, p);
+            self.results.predict(self.scope.latest_step(p), g, v, p);
         }
     }
 
     fn run_design(&mut self) {
-        let (n, d, what) = self.model();
-        let plant = match Tf::new(n, d).and_then(|g| g.c2d_zoh(self.period_s)) {
-            Ok(p) => p,
-            Err(e) => return self.say(format!("design: {e}"), true),
-        };
-        match design::design_pid(&plant, &self.design_target) {
-            Ok(des) => {
-                match design::gains_v_per_rad_to_pct_per_deg(
-                    des.gains_model_units,
-                    self.battery_v.max(1.0),
-                ) {
-                    Ok(g) => self.gains = g,
-                    Err(e) => return self.say(format!("design: {e}"), true),
-                }
+        let target = self.panel.design_target();
+        match self
+            .results
+            .run_design(&target, self.status.battery_v, self.period_s)
+        {
+            Ok((g, what)) => {
+                self.panel.gains = g;
                 self.say(
                     format!(
                         "designed on the {what} model: Kp {:.3} Ki {:.3} Kd {:.4}; s runs it",
-                        self.gains.kp, self.gains.ki, self.gains.kd
+                        g.kp, g.ki, g.kd
                     ),
                     false,
                 );
-                self.design = Some(des);
-                self.bode = BodeData::default();
             }
-            Err(e) => self.say(format!("design: {e}"), true),
+            Err(why) => self.say(why, true),
         }
     }
 
     /// Forget the traces (a new session starts its clock at 0 again).
     pub fn clear_traces(&mut self) {
-        let tr = &mut self.traces;
-        for b in [
-            &mut tr.angle,
-            &mut tr.setpoint,
-            &mut tr.speed,
-            &mut tr.speed_setpoint,
-            &mut tr.pwm,
-            &mut tr.actual_pwm,
-        ] {
-            b.clear();
-        }
-        self.steps_s.clear();
-        self.step_closed = None;
-        self.history.clear();
-        self.last_setpoint = None;
-        self.now_s = 0.0;
-        self.progress = Progress::None;
-    }
-
-    /// The y bounds the charts have now (angle with set-point, speed, PWM).
-    pub fn current_bounds(&self) -> [[f64; 2]; 3] {
-        let t1 = self.frozen_at_s.unwrap_or(self.now_s);
-        let t0 = t1 - self.timebase_s;
-        let tr = &self.traces;
-        [
-            super::plot::auto_bounds(&[tr.angle.window(t0, t1), tr.setpoint.window(t0, t1)], 10.0),
-            super::plot::auto_bounds(&[tr.speed.window(t0, t1)], 20.0),
-            [-100.0, 100.0],
-        ]
+        self.scope.clear();
+        self.results.forget_run();
     }
 
     fn rows(&self) -> usize {
-        EDIT_ROWS + self.rules.len()
-    }
-
-    fn row_value(&self, row: usize) -> f64 {
-        match (self.mode, row) {
-            (_, 0) => self.gains.kp,
-            (_, 1) => self.gains.ki,
-            (_, 2) => self.gains.kd,
-            (_, 3) => self.step_deg,
-            // Mode 4 edits its own spec, which its panel shows.
-            (LabMode::Design, 4) => self.design_target.max_overshoot_pct,
-            (LabMode::Design, _) => self.design_target.max_rise_time_s,
-            (_, 4) => self.spec.max_overshoot_pct.unwrap_or(5.0),
-            _ => self.spec.max_settling_time_s.unwrap_or(1.0),
-        }
+        EDIT_ROWS + self.results.rules().len()
     }
 
     fn set_row(&mut self, row: usize, v: f64) -> Vec<Action> {
-        if let Err(why) = check_row(self.mode, row, v) {
-            self.say(why, true);
-            return Vec::new();
-        }
-        match (self.mode, row) {
-            (LabMode::Design, 4) => {
-                self.design_target.max_overshoot_pct = v;
-                return Vec::new();
-            }
-            (LabMode::Design, 5) => {
-                self.design_target.max_rise_time_s = v;
-                return Vec::new();
-            }
-            _ => {}
-        }
-        match row {
-            0..=2 => {
-                match row {
-                    0 => self.gains.kp = v,
-                    1 => self.gains.ki = v,
-                    _ => self.gains.kd = v,
-                }
-                self.bode = BodeData::default();
-                vec![Action::Lab(LabCommand::Gains(self.gains))]
-            }
-            3 => {
-                self.step_deg = v;
+        match self.panel.set_row(self.mode, row, v) {
+            Err(why) => {
+                self.say(why, true);
                 Vec::new()
             }
-            4 => {
-                self.spec.max_overshoot_pct = Some(v);
-                Vec::new()
-            }
-            _ => {
-                self.spec.max_settling_time_s = Some(v);
-                Vec::new()
-            }
+            Ok(Some(gains)) => vec![Action::Lab(LabCommand::Gains(gains))],
+            Ok(None) => Vec::new(),
         }
     }
 
     fn apply_rule(&mut self, i: usize) -> Vec<Action> {
-        let Some(r) = self.rules.get(i) else {
+        let Some(r) = self.results.rules().get(i) else {
             return Vec::new();
         };
-        self.gains = r.gains();
+        self.panel.gains = r.gains();
         self.say(
             format!(
                 "{} applied: Kp {:.3} Ki {:.3} Kd {:.4}; s steps with it",
-                r.rule, self.gains.kp, self.gains.ki, self.gains.kd
+                r.rule, self.panel.gains.kp, self.panel.gains.ki, self.panel.gains.kd
             ),
             false,
         );
-        self.bode = BodeData::default();
-        vec![Action::Lab(LabCommand::Gains(self.gains))]
+        vec![Action::Lab(LabCommand::Gains(self.panel.gains))]
     }
 
     fn step(&mut self) -> Vec<Action> {
-        let base = self.traces.setpoint.last().map_or(0.0, |p| {
-            p.1 - if self.step_up { 0.0 } else { self.step_deg }
-        });
-        let target = if self.step_up {
-            base + self.step_deg
-        } else {
-            base
-        };
-        self.step_up = !self.step_up;
-        self.setpoint_deg = target;
+        let last = self.scope.traces().setpoint.last().map(|p| p.1);
+        let target = self.panel.next_step(last);
         vec![Action::Lab(LabCommand::Setpoint(target))]
     }
 
@@ -814,8 +287,8 @@ impl App {
     pub fn key_state(&self) -> KeyState {
         KeyState {
             mode: self.mode,
-            lost: self.lost.is_some(),
-            simulated: self.simulated,
+            lost: self.status.lost.is_some(),
+            simulated: self.status.simulated,
         }
     }
 
@@ -831,7 +304,7 @@ impl App {
             self.help_key(key.code);
             return Vec::new();
         }
-        if self.editing.is_some() {
+        if self.panel.editing().is_some() {
             return self.edit_key(key.code);
         }
         let table = keys::rows(self.replay.is_some());
@@ -864,7 +337,7 @@ impl App {
 
     /// Typing a value for the selected row.
     fn edit_key(&mut self, code: KeyCode) -> Vec<Action> {
-        let Some(buf) = &mut self.editing else {
+        let Some(buf) = self.panel.editing_mut() else {
             return Vec::new();
         };
         match code {
@@ -881,7 +354,7 @@ impl App {
                 buf.pop();
             }
             KeyCode::Esc => {
-                self.editing = None;
+                self.panel.stop_editing();
                 self.message = None;
             }
             KeyCode::Enter => {
@@ -889,13 +362,13 @@ impl App {
                 let checked = text
                     .parse::<f64>()
                     .map_err(|_| format!("'{text}' is not a number"))
-                    .and_then(|v| check_row(self.mode, self.selected, v).map(|()| v));
+                    .and_then(|v| check_row(self.mode, self.panel.selected(), v).map(|()| v));
                 return match checked {
                     Ok(v) => {
                         // The field is left: its message goes with it.
-                        self.editing = None;
+                        self.panel.stop_editing();
                         self.message = None;
-                        self.set_row(self.selected, v)
+                        self.set_row(self.panel.selected(), v)
                     }
                     // The field stays open, its text kept, for a correction.
                     Err(why) => {
@@ -921,29 +394,14 @@ impl App {
                 self.help_scroll = 0;
             }
             Command::Theme => self.next_theme(),
-            Command::Freeze => {
-                self.frozen_at_s = match self.frozen_at_s {
-                    Some(_) => None,
-                    None => Some(self.now_s),
-                };
-            }
-            Command::TimeBaseUp | Command::TimeBaseDown => {
-                let i = TIME_BASES_S
-                    .iter()
-                    .position(|t| *t >= self.timebase_s)
-                    .unwrap_or(0);
-                let i = if command == Command::TimeBaseUp {
-                    (i + 1).min(TIME_BASES_S.len() - 1)
-                } else {
-                    i.saturating_sub(1)
-                };
-                self.timebase_s = TIME_BASES_S[i];
-            }
+            Command::Freeze => self.scope.toggle_freeze(),
+            Command::TimeBaseUp => self.scope.change_timebase(true),
+            Command::TimeBaseDown => self.scope.change_timebase(false),
             Command::Autoscale => self.toggle_autoscale(),
             Command::Trigger => {
-                self.trigger = !self.trigger;
+                let on = self.scope.toggle_trigger();
                 self.say(
-                    if self.trigger {
+                    if on {
                         "trigger on: each step drawn from its start, the previous one dim"
                     } else {
                         "trigger off: the traces scroll"
@@ -952,9 +410,9 @@ impl App {
                 );
             }
             Command::Fine => {
-                self.fine = !self.fine;
+                let fine = self.panel.toggle_fine();
                 self.say(
-                    if self.fine {
+                    if fine {
                         "fine steps: ← → change a value by 1 % (f for 10 %)"
                     } else {
                         "coarse steps: ← → change a value by 10 % (f for 1 %)"
@@ -980,11 +438,10 @@ impl App {
     }
 
     fn toggle_autoscale(&mut self) {
-        self.autoscale = !self.autoscale;
         // Off keeps the scale the screen has now.
-        self.frozen_bounds = (!self.autoscale).then(|| self.current_bounds());
+        let on = self.scope.toggle_autoscale();
         self.say(
-            if self.autoscale {
+            if on {
                 "autoscale on: the y-scales follow the traces"
             } else {
                 "autoscale off: the y-scales stay as they are (A turns it on)"
@@ -998,7 +455,7 @@ impl App {
         match command {
             Command::Reconnect => vec![Action::Reconnect],
             Command::Abort => {
-                self.progress = Progress::None;
+                self.results.end_procedure();
                 vec![Action::Lab(LabCommand::Abort)]
             }
             Command::Mode => match code {
@@ -1008,7 +465,7 @@ impl App {
                 _ => Vec::new(),
             },
             Command::Figure => vec![Action::Figure],
-            Command::Record if self.recording.is_some() => vec![Action::StopRecording],
+            Command::Record if self.status.recording.is_some() => vec![Action::StopRecording],
             Command::Record => vec![Action::StartRecording],
             Command::SpeedUp | Command::SpeedDown => {
                 let by = if command == Command::SpeedUp { 5 } else { -5 };
@@ -1028,8 +485,8 @@ impl App {
     fn enter_mode(&mut self, m: LabMode) -> Vec<Action> {
         let stepping = |m: LabMode| matches!(m, LabMode::Position | LabMode::Design);
         // Leaving the position loop ends the latest step: its verdict is kept.
-        if stepping(self.mode) && !stepping(m) && self.step_closed.is_none() {
-            self.step_closed = Some((self.now_s, self.metrics));
+        if stepping(self.mode) && !stepping(m) {
+            self.results.close_step(self.scope.now_s());
         }
         self.mode = m;
         self.message = None;
@@ -1039,22 +496,20 @@ impl App {
     /// The gains panel, the procedures, and what a key says where it cannot act.
     fn tuning_command(&mut self, command: Command, shift: bool) -> Vec<Action> {
         match command {
-            Command::SelectUp => self.selected = (self.selected + self.rows() - 1) % self.rows(),
-            Command::SelectDown => self.selected = (self.selected + 1) % self.rows(),
-            Command::AdjustDown | Command::AdjustUp if self.selected < EDIT_ROWS => {
+            Command::SelectUp => self.panel.select_next(true, self.rows()),
+            Command::SelectDown => self.panel.select_next(false, self.rows()),
+            Command::AdjustDown | Command::AdjustUp if self.panel.selected() < EDIT_ROWS => {
                 let up = command == Command::AdjustUp;
-                let v = adjust(self.row_value(self.selected), up, self.fine || shift);
-                return self.set_row(self.selected, v);
+                let v = self.panel.adjusted(self.mode, up, shift);
+                return self.set_row(self.panel.selected(), v);
             }
-            Command::EnterRow if self.selected < EDIT_ROWS => self.editing = Some(String::new()),
-            Command::EnterRow => return self.apply_rule(self.selected - EDIT_ROWS),
+            Command::EnterRow if self.panel.selected() < EDIT_ROWS => self.panel.start_editing(),
+            Command::EnterRow => return self.apply_rule(self.panel.selected() - EDIT_ROWS),
             Command::ApplyRule => {
-                let i = self.selected.checked_sub(EDIT_ROWS).unwrap_or_else(|| {
-                    self.rules
-                        .iter()
-                        .position(|r| r.rule == TuningRule::ZnPid)
-                        .unwrap_or(0)
-                });
+                let i = self
+                    .panel
+                    .selected_rule()
+                    .unwrap_or_else(|| self.results.zn_rule());
                 return self.apply_rule(i);
             }
             Command::Step => return self.step(),
@@ -1067,21 +522,21 @@ impl App {
                 ))];
             }
             Command::RunIdentify => {
-                self.fit = None;
+                self.results.forget_fit();
                 return vec![Action::Lab(LabCommand::StartIdentify {
                     power_pct: 100,
                     duration_s: 10.0,
                 })];
             }
             Command::RunCrossCoupled => {
-                self.cross = None;
+                self.results.forget_cross();
                 return vec![Action::Lab(LabCommand::StartCrossCoupled(
                     CrossCoupledConfig::default(),
                 ))];
             }
             Command::Design => {
                 self.run_design();
-                return vec![Action::Lab(LabCommand::Gains(self.gains))];
+                return vec![Action::Lab(LabCommand::Gains(self.panel.gains))];
             }
             _ => self.say_why_not(command),
         }
@@ -1113,6 +568,7 @@ impl App {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::path::PathBuf;
 
     fn app() -> App {
         let themes = ThemeSet::load(None);
@@ -1134,7 +590,7 @@ mod tests {
     #[test]
     fn d_on_a_brick_sends_nothing_and_says_to_hold_the_wheel_by_hand() {
         let mut a = app();
-        a.simulated = false;
+        a.status.simulated = false;
         for mode in ['1', '2', '3', '4', '5'] {
             key(&mut a, mode);
             assert_eq!(key(&mut a, 'd'), Vec::<Action>::new(), "mode {mode}");
@@ -1168,12 +624,12 @@ mod tests {
     #[test]
     fn once_the_brick_is_lost_w_and_the_driving_keys_say_reconnect_first() {
         let mut a = app();
-        a.recording = Some(PathBuf::from("logs/x.csv"));
+        a.status.recording = Some(PathBuf::from("logs/x.csv"));
         a.brick_lost(
             "brick error at t = 3.000 s: link to the brick failed",
             Some((std::path::Path::new("logs/x.csv"), 150)),
         );
-        assert_eq!(a.recording, None, "the recorder closed the log");
+        assert_eq!(a.status.recording, None, "the recorder closed the log");
         let m = a.message.clone().unwrap();
         assert_eq!(
             m.text,
@@ -1184,16 +640,16 @@ mod tests {
             assert_eq!(key(&mut a, c), Vec::<Action>::new(), "{c}");
             assert_eq!(a.message.as_ref().unwrap().text, NO_BRICK, "{c}");
         }
-        assert_eq!(a.recording, None);
+        assert_eq!(a.status.recording, None);
         // A mode can still be chosen (the next session starts in it).
         assert_eq!(
             key(&mut a, '1'),
             vec![Action::Lab(LabCommand::Mode(LabMode::SpeedReg))]
         );
         // After a reconnect (lost cleared), w records, and w again stops.
-        a.lost = None;
+        a.status.lost = None;
         assert_eq!(key(&mut a, 'w'), vec![Action::StartRecording]);
-        a.recording = Some(PathBuf::from("logs/y.csv"));
+        a.status.recording = Some(PathBuf::from("logs/y.csv"));
         assert_eq!(key(&mut a, 'w'), vec![Action::StopRecording]);
     }
 
@@ -1210,14 +666,14 @@ mod tests {
         );
         // A log saved while the brick is there: only that, and the indicator off.
         let mut b = app();
-        b.recording = Some(PathBuf::from("logs/z.csv"));
+        b.status.recording = Some(PathBuf::from("logs/z.csv"));
         b.log_saved(std::path::Path::new("logs/z.csv"), 7);
-        assert_eq!(b.recording, None);
+        assert_eq!(b.status.recording, None);
         assert_eq!(b.message.unwrap().text, "saved 7 rows to logs/z.csv");
         // Not the log that records now: the indicator stays.
         let mut c = app();
-        c.recording = Some(PathBuf::from("logs/new.csv"));
+        c.status.recording = Some(PathBuf::from("logs/new.csv"));
         c.log_saved(std::path::Path::new("logs/old.csv"), 3);
-        assert_eq!(c.recording, Some(PathBuf::from("logs/new.csv")));
+        assert_eq!(c.status.recording, Some(PathBuf::from("logs/new.csv")));
     }
 }

@@ -36,7 +36,7 @@ pub enum ScreenFigureError {
 
 /// What the App knows of the run, as a figure's context.
 pub fn context(app: &App) -> Context {
-    let source = match (&app.replay, &app.recording) {
+    let source = match (&app.replay, &app.status.recording) {
         (Some(r), _) => format!("replay of {}", r.file),
         (None, Some(p)) => format!(
             "live, recording {}",
@@ -52,17 +52,17 @@ pub fn context(app: &App) -> Context {
         None => app.backend_name.clone(),
     };
     c.period_s = app.period_s;
-    c.spec = app.spec;
-    c.band = app.band;
-    c.gains = Some(app.gains);
-    c.battery_v = (app.battery_v > 0.0).then_some(app.battery_v);
-    let (n, d, _) = app.model();
+    c.spec = app.panel.spec();
+    c.band = app.panel.band();
+    c.gains = Some(app.panel.gains);
+    c.battery_v = (app.status.battery_v > 0.0).then_some(app.status.battery_v);
+    let (n, d, _) = app.results.model();
     c.model = Some((n, d));
-    if let Some((ku, tu, _)) = app.ku_tu {
+    if let Some((ku, tu, _)) = app.results.ku_tu {
         c.ku_pct_per_deg = Some(ku);
         c.tu_s = Some(tu);
     }
-    c.relay_d_a = app.relay_d_a;
+    c.relay_d_a = app.results.relay_d_a();
     c.ports = vec![app.port];
     c
 }
@@ -85,7 +85,7 @@ fn last_oscillation(rows: &[Sample]) -> Option<(usize, ExperimentKind)> {
 /// The figures of the screen `app` shows (mode 4 has two: the step and the Bode plot).
 pub fn screen_figures(app: &App) -> Result<Vec<Figure>, ScreenFigureError> {
     let mut ctx = context(app);
-    let all: Vec<Sample> = app.history.iter().cloned().collect();
+    let all: Vec<Sample> = app.scope.history().iter().cloned().collect();
     // From the latest step to the next procedure (an identification step, a relay
     // test...) or the end: the step the screen's metrics are of, and nothing else.
     let latest_step = || -> Option<Vec<Sample>> {
@@ -104,7 +104,7 @@ pub fn screen_figures(app: &App) -> Result<Vec<Figure>, ScreenFigureError> {
             // What the screen shows: the time base up to the newest sample (or the freeze).
             // What the screen shows of the speed regulation: the time base up to the
             // newest sample (or the freeze), from where the regulation last started.
-            let t1 = app.frozen_at_s.unwrap_or(app.now_s);
+            let t1 = app.scope.frozen_at_s().unwrap_or(app.scope.now_s());
             let last = rows
                 .iter()
                 .rposition(|s| s.t_s <= t1 && s.setpoint_dps.is_some());
@@ -117,7 +117,7 @@ pub fn screen_figures(app: &App) -> Result<Vec<Figure>, ScreenFigureError> {
             let shown: Vec<Sample> = match (first, last) {
                 (Some(a), Some(b)) => rows[a..=b]
                     .iter()
-                    .filter(|s| s.t_s >= t1 - app.timebase_s)
+                    .filter(|s| s.t_s >= t1 - app.scope.timebase_s())
                     .cloned()
                     .collect(),
                 _ => Vec::new(),
@@ -146,8 +146,8 @@ pub fn screen_figures(app: &App) -> Result<Vec<Figure>, ScreenFigureError> {
         },
         LabMode::Identify => {
             let fit = app
-                .fit
-                .as_ref()
+                .results
+                .fit()
                 .ok_or(none_yet("no fit yet: s runs the identification step"))?;
             ctx.experiment = RunOf::Experiment(ExperimentKind::Identify);
             vec![build::position_fit(fit, &ctx)]
@@ -163,8 +163,8 @@ pub fn screen_figures(app: &App) -> Result<Vec<Figure>, ScreenFigureError> {
         }
         LabMode::CrossCoupled => {
             let c = app
-                .cross
-                .as_ref()
+                .results
+                .cross()
                 .ok_or(none_yet("no comparison yet: s runs both runs"))?;
             ctx.experiment = RunOf::Experiment(ExperimentKind::CrossCoupled);
             vec![build::cross_coupled_runs(
@@ -198,7 +198,7 @@ pub fn prepare(app: &App, dir: &Path) -> Result<FigureJob, ScreenFigureError> {
         p.file_stem()
             .map_or_else(|| "tui".to_string(), |s| s.to_string_lossy().into())
     };
-    let base = match (&app.replay, &app.recording) {
+    let base = match (&app.replay, &app.status.recording) {
         (Some(r), _) => stem(Path::new(&r.file)),
         (None, Some(p)) => stem(p),
         (None, None) => format!(

@@ -22,7 +22,7 @@
 use std::ops::Range;
 use std::path::{Path, PathBuf};
 
-use super::app::{Action, App, BodeData, EDIT_ROWS, Message};
+use super::app::{Action, App, Message};
 use crate::backend::Port;
 use crate::control::ident::{self, IdentError, PositionFit, Zeta};
 use crate::control::pid::PidGains;
@@ -557,7 +557,7 @@ impl Replay {
             cmd,
             ReplayCmd::SeekBy(_) | ReplayCmd::ToStart | ReplayCmd::ToEnd
         ) {
-            app.frozen_at_s = None;
+            app.scope.unfreeze();
         }
         app.replay = Some(self.status());
     }
@@ -602,14 +602,8 @@ impl Replay {
     /// Clear what the replayed samples built, before feeding them again from the start.
     fn reset(&mut self, app: &mut App) {
         app.clear_traces();
-        app.fit = None;
-        app.cross = None;
-        app.ku_tu = None;
-        app.rules.clear();
-        app.bode = BodeData::default();
-        if app.selected >= EDIT_ROWS {
-            app.selected = 0;
-        }
+        app.results.forget_analyses();
+        app.panel.leave_rules();
         self.last_gains = None;
         self.last_speed_dps = None;
     }
@@ -636,8 +630,7 @@ fn follow(
         let g = PidGains { kp, ki, kd };
         if *last_gains != Some(g) {
             *last_gains = Some(g);
-            app.gains = g;
-            app.bode = BodeData::default();
+            app.panel.gains = g;
         }
     }
     if let Some(sp) = s.setpoint_dps
@@ -946,7 +939,7 @@ mod tests {
 
     /// Everything a frame draws from the traces.
     fn traces(app: &App) -> Vec<Vec<(f64, f64)>> {
-        let t = &app.traces;
+        let t = app.scope.traces();
         [
             &t.angle,
             &t.setpoint,
@@ -1055,32 +1048,40 @@ mod tests {
         seeking.command(&mut a, ReplayCmd::SeekBy(-SEEK_STEP_S));
         seeking.command(&mut a, ReplayCmd::SeekBy(-SEEK_STEP_S));
         seeking.step(&mut a, 0.0);
-        assert!((a.now_s - 140.0).abs() < 1e-9, "{}", a.now_s);
+        assert!(
+            (a.scope.now_s() - 140.0).abs() < 1e-9,
+            "{}",
+            a.scope.now_s()
+        );
 
         let mut straight = replay(150.0);
         let mut b = app();
         for _ in 0..1400 {
             straight.step(&mut b, 0.1);
         }
-        assert!((b.now_s - 140.0).abs() < 1e-9, "{}", b.now_s);
+        assert!(
+            (b.scope.now_s() - 140.0).abs() < 1e-9,
+            "{}",
+            b.scope.now_s()
+        );
         assert_eq!(traces(&a), traces(&b));
-        assert_eq!(a.steps_s, b.steps_s);
-        assert_eq!(a.gains, b.gains);
+        assert_eq!(a.scope.steps_s(), b.scope.steps_s());
+        assert_eq!(a.panel.gains, b.panel.gains);
 
         // Back before the step: its metrics are gone, as they were then.
         // (Paused at the end, and a seek keeps that: k plays.)
         seeking.command(&mut a, ReplayCmd::ToStart);
         seeking.step(&mut a, 0.5);
-        assert_eq!(a.traces.angle.len(), 1);
+        assert_eq!(a.scope.traces().angle.len(), 1);
         seeking.command(&mut a, ReplayCmd::TogglePause);
         for _ in 0..3 {
             seeking.command(&mut a, ReplayCmd::Slower);
         }
         seeking.step(&mut a, 0.5);
         a.refresh();
-        assert!(a.metrics.is_none());
-        assert_eq!(a.traces.angle.len(), 26);
-        assert!(a.steps_s.is_empty());
+        assert!(a.results.metrics().is_none());
+        assert_eq!(a.scope.traces().angle.len(), 26);
+        assert!(a.scope.steps_s().is_empty());
     }
 
     #[test]
@@ -1090,10 +1091,10 @@ mod tests {
         r.attach(&mut a);
         r.step(&mut a, 0.9);
         a.refresh();
-        assert!(a.metrics.is_none(), "no step before 1 s");
+        assert!(a.results.metrics().is_none(), "no step before 1 s");
         r.step(&mut a, 4.1);
         a.refresh();
-        let m = a.metrics.expect("the step's metrics");
+        let m = a.results.metrics().expect("the step's metrics");
         assert_eq!(m.steady_state_error_deg, 0.0);
         assert_eq!(m.overshoot_pct, 0.0);
         // The lag is 0.2 s: 10 % to 90 % takes 0.2 ln 9 = 0.44 s (at 20 ms samples).

@@ -9,7 +9,7 @@ use ratatui::symbols::Marker;
 use ratatui::text::{Line, Span};
 use ratatui::widgets::{Axis, Block, Borders, Chart, Clear, Dataset, GraphType, Paragraph, Wrap};
 
-use super::app::{App, EDIT_ROWS, GAIN_ROWS, Progress};
+use super::app::{App, GAIN_ROWS, Progress};
 use super::keys;
 use super::plot::{self, TraceBuf};
 use super::theme::Theme;
@@ -69,8 +69,8 @@ pub fn draw(app: &App, f: &mut Frame) {
 /// fits the width. The title, the mode's number, the overruns and whether it records are
 /// never dropped.
 fn header_items(app: &App, narrow: bool, level: u8) -> Vec<Span<'static>> {
-    let th = &app.theme;
-    let freeze = if app.frozen_at_s.is_some() {
+    let (th, st) = (&app.theme, &app.status);
+    let freeze = if app.scope.frozen_at_s().is_some() {
         "  ❚❚ FROZEN"
     } else {
         ""
@@ -94,7 +94,7 @@ fn header_items(app: &App, narrow: bool, level: u8) -> Vec<Span<'static>> {
         Span::styled(format!(" {backend} {} ", app.port), th.style(th.text)),
         Span::styled(mode, th.style(th.highlight).add_modifier(Modifier::BOLD)),
     ];
-    if app.lost.is_some() {
+    if st.lost.is_some() {
         // No loop runs: no rate, jitter or battery to show.
         items.push(Span::styled(
             if narrow {
@@ -107,22 +107,22 @@ fn header_items(app: &App, narrow: bool, level: u8) -> Vec<Span<'static>> {
     } else {
         let rate = match (narrow, level) {
             (_, 5..) => String::new(),
-            (true, 3..) => format!("{:.0} Hz ", app.rate_hz),
-            (true, _) => format!("{:.0} Hz p99 {:.2} ms ", app.rate_hz, app.jitter_p99_ms),
-            (false, 3..) => format!(" {:.1} Hz  ", app.rate_hz),
+            (true, 3..) => format!("{:.0} Hz ", st.rate_hz),
+            (true, _) => format!("{:.0} Hz p99 {:.2} ms ", st.rate_hz, st.jitter_p99_ms),
+            (false, 3..) => format!(" {:.1} Hz  ", st.rate_hz),
             (false, _) => format!(
                 " {:.1} Hz  jitter p99 {:.2} ms  ",
-                app.rate_hz, app.jitter_p99_ms
+                st.rate_hz, st.jitter_p99_ms
             ),
         };
         let battery = if narrow || level >= 5 {
-            format!("{:.2} V ", app.battery_v)
+            format!("{:.2} V ", st.battery_v)
         } else {
-            format!("{:.2} V  ", app.battery_v)
+            format!("{:.2} V  ", st.battery_v)
         };
         items.push(Span::styled(format!("{rate}{battery}"), th.style(th.text)));
         if level < 2
-            && let Some((p50, p99)) = app.rtt_ms
+            && let Some((p50, p99)) = st.rtt_ms
         {
             items.push(Span::styled(
                 format!("rtt {p50:.2}/{p99:.2} ms  "),
@@ -130,20 +130,20 @@ fn header_items(app: &App, narrow: bool, level: u8) -> Vec<Span<'static>> {
             ));
         }
     }
-    if app.overruns > 0 {
+    if st.overruns > 0 {
         items.push(Span::styled(
             if narrow {
-                format!("overruns {} (+{:.0} ms) ", app.overruns, app.worst_late_ms)
+                format!("overruns {} (+{:.0} ms) ", st.overruns, st.worst_late_ms)
             } else {
                 format!(
                     "overruns {} (worst +{:.0} ms)  ",
-                    app.overruns, app.worst_late_ms
+                    st.overruns, st.worst_late_ms
                 )
             },
             th.style(th.warn).add_modifier(Modifier::BOLD),
         ));
     }
-    items.push(match &app.recording {
+    items.push(match &st.recording {
         Some(_) if level >= 6 => Span::styled("● REC", th.style(th.error)),
         Some(p) => {
             let name = if narrow || level >= 3 {
@@ -159,9 +159,9 @@ fn header_items(app: &App, narrow: bool, level: u8) -> Vec<Span<'static>> {
     });
     let tail = match (narrow, level) {
         (_, 2..) | (true, 1) => freeze.to_string(),
-        (true, 0) => format!("{freeze} {:.0} fps", app.fps),
-        (false, 1) => format!("{freeze}  {:.0} fps", app.fps),
-        (false, 0) => format!("{freeze}  {:.0} fps  ? help", app.fps),
+        (true, 0) => format!("{freeze} {:.0} fps", st.fps),
+        (false, 1) => format!("{freeze}  {:.0} fps", st.fps),
+        (false, 0) => format!("{freeze}  {:.0} fps  ? help", st.fps),
     };
     if !tail.is_empty() {
         items.push(Span::styled(tail, th.style(th.text)));
@@ -200,7 +200,7 @@ fn header_line(app: &App, width: u16) -> Line<'static> {
 
 fn draw_header(app: &App, f: &mut Frame, area: Rect) {
     if let Some(r) = &app.replay {
-        let freeze = if app.frozen_at_s.is_some() {
+        let freeze = if app.scope.frozen_at_s().is_some() {
             "  ❚❚ FROZEN"
         } else {
             ""
@@ -277,7 +277,7 @@ fn draw_replay_header(
             } else {
                 // No frame rate: a replay's is the display's, nothing to watch; a
                 // timestamped log name then still fits 120 columns.
-                format!("{:.2} V{freeze}  ? help", app.battery_v)
+                format!("{:.2} V{freeze}  ? help", app.status.battery_v)
             },
             th.style(th.text),
         ),
@@ -287,18 +287,18 @@ fn draw_replay_header(
 
 /// The displayed time window and the origin of the x axis.
 fn window(app: &App) -> (f64, f64, f64) {
-    if app.trigger
-        && let Some(&t0) = app.steps_s.last()
+    if app.scope.trigger()
+        && let Some(&t0) = app.scope.steps_s().last()
     {
-        return (t0, t0 + app.timebase_s, t0);
+        return (t0, t0 + app.scope.timebase_s(), t0);
     }
     // Scroll in whole-column steps: the window's end moves by one braille column's worth
     // of time at a time, so that frames between two steps are identical and cost the
     // terminal nothing (ratatui sends only changed cells).
-    let col_s = app.timebase_s / SCROLL_COLUMNS;
-    let t1 = app.frozen_at_s.unwrap_or(app.now_s);
+    let col_s = app.scope.timebase_s() / SCROLL_COLUMNS;
+    let t1 = app.scope.frozen_at_s().unwrap_or(app.scope.now_s());
     let t1 = (t1 / col_s).floor() * col_s;
-    (t1 - app.timebase_s, t1, t1)
+    (t1 - app.scope.timebase_s(), t1, t1)
 }
 
 /// Cell columns of a chart at 120 columns: the scrolling step is one cell.
@@ -329,7 +329,7 @@ fn scope_chart(
     index: usize,
     min_span: f64,
 ) {
-    let th = &app.theme;
+    let (th, steps) = (&app.theme, app.scope.steps_s());
     // Small charts leave the time labels to the chart below them.
     let show_x = area.height >= 9 || index == 0 || app.mode == LabMode::SpeedReg;
     let (t0, t1, origin) = window(app);
@@ -339,9 +339,9 @@ fn scope_chart(
         .map(|(n, tr, c)| (n.to_string(), points(tr, t0, t1, origin, columns), *c))
         .collect();
     // Trigger mode: the previous step's angle, dim, beside the current one.
-    if app.trigger && index == 0 && app.steps_s.len() >= 2 {
-        let p0 = app.steps_s[app.steps_s.len() - 2];
-        let p1 = (p0 + app.timebase_s).min(app.steps_s[app.steps_s.len() - 1]);
+    if app.scope.trigger() && index == 0 && steps.len() >= 2 {
+        let p0 = steps[steps.len() - 2];
+        let p1 = (p0 + app.scope.timebase_s()).min(steps[steps.len() - 1]);
         data.push((
             "previous".to_string(),
             points(series[series.len() - 1].1, p0, p1, p0, columns),
@@ -349,7 +349,7 @@ fn scope_chart(
         ));
     }
     let refs: Vec<&[(f64, f64)]> = data.iter().map(|d| d.1.as_slice()).collect();
-    let bounds = match (&app.frozen_bounds, app.autoscale) {
+    let bounds = match (app.scope.frozen_bounds(), app.scope.autoscale()) {
         (Some(b), false) => b[index.min(2)],
         // PWM lives in ±100 %: a fixed scale reads best.
         _ if index == 2 => [-100.0, 100.0],
@@ -424,7 +424,7 @@ fn fmt(v: Option<f64>, p: usize) -> String {
 
 fn draw_position(app: &App, f: &mut Frame, body: Rect, panel: Rect) {
     let th = &app.theme;
-    let tr = &app.traces;
+    let tr = app.scope.traces();
     let [a, s, p] = if body.height < 20 {
         Layout::vertical([
             Constraint::Min(5),
@@ -529,18 +529,18 @@ fn legend_mark(marker: Marker) -> &'static str {
 fn draw_gains(app: &App, f: &mut Frame, area: Rect) {
     let th = &app.theme;
     let vals = [
-        format!("{:.4}", app.gains.kp),
-        format!("{:.4}", app.gains.ki),
-        format!("{:.5}", app.gains.kd),
-        format!("{:.0}°", app.step_deg),
+        format!("{:.4}", app.panel.gains.kp),
+        format!("{:.4}", app.panel.gains.ki),
+        format!("{:.5}", app.panel.gains.kd),
+        format!("{:.0}°", app.panel.step_deg()),
     ];
     let lines: Vec<Line> = GAIN_ROWS
         .iter()
         .zip(vals)
         .enumerate()
         .map(|(i, (name, v))| {
-            let sel = app.selected == i;
-            let text = match (&app.editing, sel) {
+            let sel = app.panel.selected() == i;
+            let text = match (app.panel.editing(), sel) {
                 (Some(buf), true) => format!("{buf}▏"),
                 _ => v,
             };
@@ -555,15 +555,19 @@ fn draw_gains(app: &App, f: &mut Frame, area: Rect) {
             )
         })
         .collect();
-    let title = if app.fine { "gains (fine)" } else { "gains" };
+    let title = if app.panel.fine() {
+        "gains (fine)"
+    } else {
+        "gains"
+    };
     f.render_widget(Paragraph::new(lines).block(panel_block(app, title)), area);
 }
 
 fn draw_metrics(app: &App, f: &mut Frame, area: Rect) {
-    let th = &app.theme;
-    let m = app.metrics.as_ref();
+    let (th, spec) = (&app.theme, app.panel.spec());
+    let (m, y0) = (app.results.metrics(), app.results.step_y0_deg());
     let mut lines = Vec::new();
-    let checks = m.map(|m| app.spec.check(m)).unwrap_or_default();
+    let checks = m.map(|m| spec.check(&m)).unwrap_or_default();
     // The spec's limits are rows 4 (overshoot) and 5 (settling) of the selection.
     let mark = |item: &str| -> (String, Style) {
         let row = match item {
@@ -572,12 +576,12 @@ fn draw_metrics(app: &App, f: &mut Frame, area: Rect) {
             _ => None,
         };
         if let Some(r) = row
-            && app.selected == r
+            && app.panel.selected() == r
         {
-            let v = match (&app.editing, r) {
+            let v = match (app.panel.editing(), r) {
                 (Some(buf), _) => format!("{buf}▏"),
-                (None, 4) => fmt(app.spec.max_overshoot_pct, 1),
-                _ => fmt(app.spec.max_settling_time_s, 2),
+                (None, 4) => fmt(spec.max_overshoot_pct, 1),
+                _ => fmt(spec.max_settling_time_s, 2),
             };
             return (
                 format!(" ≤ {v} ◀"),
@@ -585,7 +589,7 @@ fn draw_metrics(app: &App, f: &mut Frame, area: Rect) {
             );
         }
         // Not settled yet, but the limit has not passed either: no verdict yet.
-        let since_step = app.steps_s.last().map(|t0| app.now_s - t0);
+        let since_step = app.scope.steps_s().last().map(|t0| app.scope.now_s() - t0);
         match checks.iter().find(|c| c.item == item) {
             Some(c) if c.pass => (format!(" ≤ {} ✓", c.limit), th.style(th.ok)),
             Some(c) if c.value.is_none() && since_step.is_some_and(|d| d < c.limit) => {
@@ -594,11 +598,11 @@ fn draw_metrics(app: &App, f: &mut Frame, area: Rect) {
             Some(c) => (format!(" ≤ {} ✗", c.limit), th.style(th.error)),
             None => match item {
                 "overshoot" => (
-                    format!(" ≤ {}", fmt(app.spec.max_overshoot_pct, 1)),
+                    format!(" ≤ {}", fmt(spec.max_overshoot_pct, 1)),
                     th.style(th.text),
                 ),
                 "settling" => (
-                    format!(" ≤ {}", fmt(app.spec.max_settling_time_s, 2)),
+                    format!(" ≤ {}", fmt(spec.max_settling_time_s, 2)),
                     th.style(th.text),
                 ),
                 _ => (String::new(), th.style(th.text)),
@@ -636,16 +640,16 @@ fn draw_metrics(app: &App, f: &mut Frame, area: Rect) {
     lines.push(Line::raw(format!(
         "peak {:>7}° at {} s",
         // Measured from the start of the step, as `? help` defines it.
-        fmt(m.zip(app.step_y0_deg).map(|(m, y0)| m.peak_deg - y0), 1),
+        fmt(m.zip(y0).map(|(m, y0)| m.peak_deg - y0), 1),
         fmt(m.map(|m| m.peak_time_s), 2)
     )));
-    let title = format!("step ({:.0} % band)", app.band * 100.0);
+    let title = format!("step ({:.0} % band)", app.panel.band() * 100.0);
     f.render_widget(Paragraph::new(lines).block(panel_block(app, &title)), area);
 }
 
 fn draw_tuning(app: &App, f: &mut Frame, area: Rect) {
     let th = &app.theme;
-    let title = match (&app.progress, app.ku_tu) {
+    let title = match (app.results.progress(), app.results.ku_tu) {
         (Progress::Relay { peaks }, _) => format!("relay test running: {peaks} peaks"),
         (Progress::Zn { levels }, _) => {
             let last = levels.last();
@@ -664,10 +668,11 @@ fn draw_tuning(app: &App, f: &mut Frame, area: Rect) {
         _ => "tuning: r relay test, z Z-N search".to_string(),
     };
     let rows_fit = usize::from(area.height.saturating_sub(2));
-    let sel_rule = app.selected.checked_sub(EDIT_ROWS);
+    let sel_rule = app.panel.selected_rule();
     let first = sel_rule.map_or(0, |s| s.saturating_sub(rows_fit.saturating_sub(1)));
     let lines: Vec<Line> = app
-        .rules
+        .results
+        .rules()
         .iter()
         .enumerate()
         .skip(first)
@@ -702,7 +707,7 @@ fn draw_tuning(app: &App, f: &mut Frame, area: Rect) {
 
 fn draw_speed(app: &App, f: &mut Frame, body: Rect, panel: Rect) {
     let th = &app.theme;
-    let tr = &app.traces;
+    let tr = app.scope.traces();
     let [s, p] = Layout::vertical([Constraint::Ratio(1, 2), Constraint::Ratio(1, 2)]).areas(body);
     scope_chart(
         app,
@@ -755,7 +760,7 @@ fn draw_speed(app: &App, f: &mut Frame, body: Rect, panel: Rect) {
             match (app.held, app.replay.is_some()) {
                 (true, false) => "wheel HELD (d lets go): watch the firmware raise the PWM",
                 (true, true) => "wheel HELD in the log: watch the firmware raise the PWM",
-                (false, false) if app.simulated => "wheel free: d holds it (simulator)",
+                (false, false) if app.status.simulated => "wheel free: d holds it (simulator)",
                 (false, false) => {
                     "wheel free: hold it by hand to load the motor (d: simulator only)"
                 }
@@ -774,7 +779,7 @@ fn draw_speed(app: &App, f: &mut Frame, body: Rect, panel: Rect) {
 fn draw_identify(app: &App, f: &mut Frame, body: Rect, panel: Rect) {
     let th = &app.theme;
     let [a, e] = Layout::vertical([Constraint::Ratio(2, 3), Constraint::Ratio(1, 3)]).areas(body);
-    let (meas, model, resid) = match &app.fit {
+    let (meas, model, resid) = match app.results.fit() {
         Some(fit) => (
             fit.t_s
                 .iter()
@@ -795,7 +800,7 @@ fn draw_identify(app: &App, f: &mut Frame, body: Rect, panel: Rect) {
         ),
         None => (Vec::new(), Vec::new(), Vec::new()),
     };
-    if app.fit.is_some() {
+    if app.results.fit().is_some() {
         xy_chart(
             app,
             f,
@@ -813,7 +818,7 @@ fn draw_identify(app: &App, f: &mut Frame, body: Rect, panel: Rect) {
             ("t [s]", None),
         );
     } else {
-        let tr = &app.traces;
+        let tr = app.scope.traces();
         scope_chart(
             app,
             f,
@@ -825,7 +830,7 @@ fn draw_identify(app: &App, f: &mut Frame, body: Rect, panel: Rect) {
         );
         scope_chart(app, f, e, "PWM [%]", &[("pwm", &tr.pwm, th.pwm)], 2, 20.0);
     }
-    let lines = match &app.fit {
+    let lines = match app.results.fit() {
         Some(fit) => {
             let m = &fit.model;
             let (n, d) = m.num_den_rad_per_v();
@@ -846,7 +851,7 @@ fn draw_identify(app: &App, f: &mut Frame, body: Rect, panel: Rect) {
             ]
         }
         None => vec![
-            Line::raw(match app.progress {
+            Line::raw(match app.results.progress() {
                 _ if app.replay.is_some() => {
                     "replay: the fit comes at the end of the log; s fits the step so far"
                 }
@@ -946,14 +951,14 @@ fn draw_design(app: &App, f: &mut Frame, body: Rect, panel: Rect) {
     let th = &app.theme;
     let [bode_area, step_area] =
         Layout::horizontal([Constraint::Ratio(3, 5), Constraint::Ratio(2, 5)]).areas(body);
-    let measured = app.measured_step();
+    let measured = app.scope.measured_step();
     xy_chart(
         app,
         f,
         step_area,
         "step [deg]",
         &[
-            ("predicted", &app.predicted, th.model),
+            ("predicted", app.results.predicted(), th.model),
             ("measured", &measured, th.angle),
         ],
         ("t [s]", None),
@@ -974,7 +979,7 @@ fn draw_bode(app: &App, f: &mut Frame, area: Rect) {
             .map(|p| (p.0.log10(), if which == 1 { p.1 } else { p.2 }))
             .collect()
     };
-    let b = &app.bode;
+    let b = app.results.bode();
     let (pm, lm) = (lg(&b.plant, 1), lg(&b.loop_, 1));
     let (pp, lp) = (lg(&b.plant, 2), lg(&b.loop_, 2));
     let xb = Some([-1.0, (std::f64::consts::PI / app.period_s).log10()]);
@@ -1028,7 +1033,7 @@ fn draw_bode(app: &App, f: &mut Frame, area: Rect) {
 fn design_spec_line(app: &App, model_name: &str) -> Line<'static> {
     let th = &app.theme;
     let item = |row: usize, text: String| {
-        if app.selected == row {
+        if app.panel.selected() == row {
             Span::styled(
                 format!("▶{text}"),
                 th.style(th.highlight).add_modifier(Modifier::BOLD),
@@ -1042,11 +1047,17 @@ fn design_spec_line(app: &App, model_name: &str) -> Line<'static> {
             "model: {model_name}, ZOH at {} ms   spec:",
             app.period_s * 1e3
         )),
-        item(5, format!("rise ≤ {} s", app.design_target.max_rise_time_s)),
+        item(
+            5,
+            format!("rise ≤ {} s", app.panel.design_target().max_rise_time_s),
+        ),
         Span::raw(","),
         item(
             4,
-            format!("overshoot ≤ {} %", app.design_target.max_overshoot_pct),
+            format!(
+                "overshoot ≤ {} %",
+                app.panel.design_target().max_overshoot_pct
+            ),
         ),
         Span::raw("   D designs"),
     ])
@@ -1055,7 +1066,7 @@ fn design_spec_line(app: &App, model_name: &str) -> Line<'static> {
 /// Mode 4's panel: the gains, and the model, the spec, the margins and the steps.
 fn draw_design_panel(app: &App, f: &mut Frame, panel: Rect) {
     let th = &app.theme;
-    let b = &app.bode;
+    let b = app.results.bode();
     let [g, d] = Layout::horizontal([Constraint::Length(24), Constraint::Min(30)]).areas(panel);
     draw_gains(app, f, g);
     let margin = |m: &Option<crate::control::lti::Margins>| match m {
@@ -1068,9 +1079,9 @@ fn draw_design_panel(app: &App, f: &mut Frame, panel: Rect) {
         ),
         None => "–".to_string(),
     };
-    let (_, _, model_name) = app.model();
-    let pred = app.design.as_ref().map(|d| &d.predicted);
-    let meas = app.metrics.as_ref();
+    let (_, _, model_name) = app.results.model();
+    let pred = app.results.design().map(|d| &d.predicted);
+    let meas = app.results.metrics();
     let lines = vec![
         design_spec_line(app, model_name),
         Line::styled(
@@ -1099,7 +1110,7 @@ fn draw_design_panel(app: &App, f: &mut Frame, panel: Rect) {
 fn draw_cross(app: &App, f: &mut Frame, body: Rect, panel: Rect) {
     let th = &app.theme;
     let empty = Vec::new();
-    let (wo, wi) = match &app.cross {
+    let (wo, wi) = match app.results.cross() {
         Some(c) => (&c.e_without, &c.e_with),
         None => (&empty, &empty),
     };
@@ -1114,7 +1125,7 @@ fn draw_cross(app: &App, f: &mut Frame, body: Rect, panel: Rect) {
         ],
         ("t [s]", None),
     );
-    let lines = match &app.cross {
+    let lines = match app.results.cross() {
         Some(c) => {
             let (a, b) = (&c.without, &c.with);
             vec![
@@ -1136,7 +1147,7 @@ fn draw_cross(app: &App, f: &mut Frame, body: Rect, panel: Rect) {
             ]
         }
         None => vec![
-            Line::raw(match app.progress {
+            Line::raw(match app.results.progress() {
                 _ if app.replay.is_some() => {
                     "replay: E comes at the end of the log; s works it out from the runs so far"
                 }
@@ -1159,7 +1170,7 @@ fn status_height(app: &App, width: u16) -> u16 {
     let Some(m) = &app.message else {
         return 1;
     };
-    let most = if app.lost.is_some() { 4 } else { 3 };
+    let most = if app.status.lost.is_some() { 4 } else { 3 };
     let w = usize::from(width.saturating_sub(1));
     wrap_words(&m.text, w.saturating_sub(1), w)
         .len()
@@ -1327,21 +1338,21 @@ mod tests {
             themes,
             theme,
         );
-        app.simulated = false;
-        app.rate_hz = 24.6;
-        app.jitter_p99_ms = 3.21;
-        app.battery_v = 7.94;
-        app.rtt_ms = Some((30.12, 41.5));
-        app.fps = 30.0;
+        app.status.simulated = false;
+        app.status.rate_hz = 24.6;
+        app.status.jitter_p99_ms = 3.21;
+        app.status.battery_v = 7.94;
+        app.status.rtt_ms = Some((30.12, 41.5));
+        app.status.fps = 30.0;
         app
     }
 
     #[test]
     fn the_header_keeps_overruns_and_recording_and_drops_the_rest_to_fit() {
         let mut app = brick_app();
-        app.overruns = 3;
-        app.worst_late_ms = 27.4;
-        app.recording = Some(std::path::PathBuf::from("logs/20250301T101500Z_tui.csv"));
+        app.status.overruns = 3;
+        app.status.worst_late_ms = 27.4;
+        app.status.recording = Some(std::path::PathBuf::from("logs/20250301T101500Z_tui.csv"));
         let line = header_line(&app, 80);
         let text: String = line.spans.iter().map(|s| s.content.as_ref()).collect();
         assert!(line.width() <= 80, "{} columns: {text}", line.width());
@@ -1365,7 +1376,7 @@ mod tests {
         assert!(wide.contains("overruns 3 (worst +27 ms)"), "{wide}");
         assert!(wide.contains("24.6 Hz"), "{wide}");
         // Without overruns nothing is said of them.
-        app.overruns = 0;
+        app.status.overruns = 0;
         let none: String = header_line(&app, 120)
             .spans
             .iter()
@@ -1378,7 +1389,7 @@ mod tests {
     fn a_header_that_fits_is_drawn_whole() {
         let mut app = brick_app();
         app.backend_name = "sim".to_string();
-        app.rtt_ms = None;
+        app.status.rtt_ms = None;
         let text: String = header_line(&app, 80)
             .spans
             .iter()
@@ -1393,7 +1404,7 @@ mod tests {
     #[test]
     fn without_a_brick_the_header_says_so_and_not_recording() {
         let mut app = brick_app();
-        app.recording = Some(std::path::PathBuf::from("logs/x.csv"));
+        app.status.recording = Some(std::path::PathBuf::from("logs/x.csv"));
         app.brick_lost("brick error at t = 2.000 s: link to the brick failed", None);
         let text: String = header_line(&app, 80)
             .spans
