@@ -495,7 +495,8 @@ fn import_of_a_foreign_csv_with_millisecond_times() {
     let (w, h, px) = png(Path::new(&png_out));
     assert_eq!((w, h), (1600, 1000));
     assert!(count(&px, w, h, |p| p == BLUE) > 400);
-    // Without a PWM column, --power gives the step.
+    // Without a PWM column, --power gives the step's PWM and the motion its start: the
+    // same start as the PWM column gave (issue 15: idle rows do not fool it).
     let v = run_json(&[
         "identify",
         &p,
@@ -508,7 +509,8 @@ fn import_of_a_foreign_csv_with_millisecond_times() {
         "--power",
         "100",
     ]);
-    assert_eq!(v["source"]["rows"], 301, "the whole log");
+    assert_eq!(v["source"]["rows"], 299, "from the step found in the motion");
+    assert!((v["source"]["step_at_s"].as_f64().unwrap() - 0.04).abs() < 1e-9, "{v}");
 }
 
 #[test]

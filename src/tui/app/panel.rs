@@ -14,9 +14,10 @@ pub const GAIN_ROWS: [&str; 4] = ["Kp", "Ki", "Kd", "step"];
 /// %·s/deg) saturates the PWM at a degree of error; a negative gain drives the motor away
 /// from the set-point; a step beyond ±100 000° is minutes of full power.
 pub const ROW_RANGES: [(&str, f64, f64, &str); EDIT_ROWS] = [
-    ("Kp", 0.0, 100.0, "%/deg"),
-    ("Ki", 0.0, 1000.0, "%/(deg·s)"),
-    ("Kd", 0.0, 10.0, "%·s/deg"),
+    // The gains: the lab's ranges, as the CLI's --kp/--ki/--kd take them.
+    crate::control::pid::LAB_GAIN_RANGES[0],
+    crate::control::pid::LAB_GAIN_RANGES[1],
+    crate::control::pid::LAB_GAIN_RANGES[2],
     ("step", -100_000.0, 100_000.0, "°"),
     ("overshoot limit", 0.0, 1000.0, "%"),
     ("settling limit", 0.001, 1000.0, "s"),
