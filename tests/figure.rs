@@ -509,8 +509,14 @@ fn import_of_a_foreign_csv_with_millisecond_times() {
         "--power",
         "100",
     ]);
-    assert_eq!(v["source"]["rows"], 299, "from the step found in the motion");
-    assert!((v["source"]["step_at_s"].as_f64().unwrap() - 0.04).abs() < 1e-9, "{v}");
+    assert_eq!(
+        v["source"]["rows"], 299,
+        "from the step found in the motion"
+    );
+    assert!(
+        (v["source"]["step_at_s"].as_f64().unwrap() - 0.04).abs() < 1e-9,
+        "{v}"
+    );
 }
 
 #[test]

@@ -316,28 +316,7 @@ pub(super) fn margins(
 
 /// `nxtscope identify FILE`.
 pub(super) fn identify_file(a: &IdentifyFileArgs, out: &mut dyn Write) -> Result<(), CliError> {
-    let (samples, mut source) = match a.import.map()? {
-        Some(map) => {
-            let battery_v = a.battery.unwrap_or(PAPER_BATTERY_V);
-            let samples = import::read_mapped(&a.file, &map, crate::backend::Port::A, battery_v)?;
-            let source = json!({
-                "file": a.file.display().to_string(),
-                "format": "foreign",
-                "time_col": map.time_col, "angle_col": map.angle_col, "pwm_col": map.pwm_col,
-                "time_unit": map.time_unit, "angle_unit": map.angle_unit,
-                "battery_assumed": a.battery.is_none(),
-            });
-            (samples, source)
-        }
-        None => {
-            let samples = super::read_nxtscope_log(&a.file)?;
-            let mut source = json!({ "file": a.file.display().to_string(), "format": "nxtscope" });
-            if let Some(kind) = logged_experiment(&a.file) {
-                super::run::merge(&mut source, &json!({ "experiment": kind }));
-            }
-            (samples, source)
-        }
-    };
+    let (samples, mut source, experiment) = read_identify_input(a)?;
     let port = samples.first().map_or(crate::backend::Port::A, |s| s.port);
     let rows: Vec<_> = samples.iter().filter(|s| s.port == port).collect();
     let step =
@@ -365,16 +344,49 @@ pub(super) fn identify_file(a: &IdentifyFileArgs, out: &mut dyn Write) -> Result
         at_s: step.at_s,
         found: step.found,
     };
-    let experiment = source
-        .get("experiment")
-        .and_then(serde_json::Value::as_str)
-        .and_then(|e| e.parse::<ExperimentKind>().ok());
     let choice = pick_model(a.model, experiment, &step)?;
     super::run::merge(&mut source, &json!({ "model_choice": &choice }));
     match choice.kind {
         ident::StepModelKind::Position => identify_position(a, &step, &source, &choice, out),
         ident::StepModelKind::Speed => identify_speed(a, &step, &source, &choice, out),
     }
+}
+
+/// The samples of `identify FILE`, its source for the JSON (file, format, mapping),
+/// and the experiment of an nxtscope log's sidecar.
+fn read_identify_input(
+    a: &IdentifyFileArgs,
+) -> Result<
+    (
+        Vec<crate::datalog::Sample>,
+        serde_json::Value,
+        Option<ExperimentKind>,
+    ),
+    CliError,
+> {
+    Ok(match a.import.map()? {
+        Some(map) => {
+            let battery_v = a.battery.unwrap_or(PAPER_BATTERY_V);
+            let samples = import::read_mapped(&a.file, &map, crate::backend::Port::A, battery_v)?;
+            let source = json!({
+                "file": a.file.display().to_string(),
+                "format": "foreign",
+                "time_col": map.time_col, "angle_col": map.angle_col, "pwm_col": map.pwm_col,
+                "time_unit": map.time_unit, "angle_unit": map.angle_unit,
+                "battery_assumed": a.battery.is_none(),
+            });
+            (samples, source, None)
+        }
+        None => {
+            let samples = super::read_nxtscope_log(&a.file)?;
+            let mut source = json!({ "file": a.file.display().to_string(), "format": "nxtscope" });
+            let experiment = logged_experiment(&a.file);
+            if let Some(kind) = experiment {
+                super::run::merge(&mut source, &json!({ "experiment": kind }));
+            }
+            (samples, source, experiment)
+        }
+    })
 }
 
 /// The step `identify FILE` found: times from the step (s), angles (deg), its PWM (%)
