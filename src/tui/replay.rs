@@ -677,126 +677,152 @@ pub fn analyse(
     let params = sidecar.map_or_else(RunParams::default, |s| RunParams::from_json(&s.params));
     let rows = rows_of(samples, port);
     match what {
-        Analysis::Relay => {
-            // The latest relay test in the log (one recorded in the TUI may hold more).
-            let start = rows
-                .iter()
-                .rposition(|s| s.event == RELAY_EVENT)
-                .ok_or_else(|| {
-                    none(format!(
-                        "no relay test on port {port} in the samples so far"
-                    ))
-                })?;
-            let rows = &rows[start..];
-            let first = rows[0];
-            let a0 = first.angle_deg;
-            let sp = first.setpoint_deg.map_or(0.0, |sp| sp - a0);
-            let cfg: RelayConfig = params.relay.unwrap_or_default();
-            let mut exp = RelayExperiment::new(port, sp, cfg)?;
-            if !rerun(&mut exp, rows, (first.t_s, a0))? {
-                return Err(none(format!(
-                    "the relay test has not converged in the samples so far ({} peaks)",
-                    exp.tuner().peaks().len()
-                )));
-            }
-            let r = exp
-                .result()
-                .cloned()
-                .ok_or_else(|| none("the relay test gave no result".to_string()))?;
-            Ok(AnalysisResult::event(LabEvent::RelayDone(r)))
-        }
-        Analysis::ZnSearch => {
-            if !rows
-                .iter()
-                .any(|s| s.event == "level" || s.event == ZN_EVENT)
-            {
-                return Err(none(format!(
-                    "no oscillation search on port {port} in the samples so far"
-                )));
-            }
-            // The latest search recorded in the TUI starts at its "zn-search" event; a
-            // headless run's starts with the log.
-            let start = rows.iter().rposition(|s| s.event == ZN_EVENT).unwrap_or(0);
-            let rows = &rows[start..];
-            let first = rows[0];
-            let cfg: ZnSearchConfig = params.search.unwrap_or_default();
-            let mut exp = ZnSearchExperiment::new(port, cfg)?;
-            let origin = (first.t_s, first.angle_deg);
-            if !rerun(&mut exp, rows, origin)? {
-                return Err(none(format!(
-                    "the oscillation search has not found Ku in the samples so far ({} levels)",
-                    exp.levels().len()
-                )));
-            }
-            let (ku, tu) = exp
-                .result()
-                .ok_or_else(|| none("the oscillation search gave no result".to_string()))?;
-            Ok(AnalysisResult::event(LabEvent::ZnDone {
-                ku_pct_per_deg: ku,
-                tu_s: tu,
-                levels: exp.levels().to_vec(),
-            }))
-        }
-        Analysis::Fit => {
-            let step = position_step(&rows)?;
-            let fit: Option<PositionFit>;
-            let mut message = None;
-            if kind == Some(ExperimentKind::SpeedIdentify) {
-                // Paper 001's speed model is what this run is for; the position fit is
-                // drawn if it can be made on so short a step.
-                let sf = ident::fit_speed_step(&step.t_s, &step.angle_deg, step.power_pct)?;
-                let (ls, p) = (sf.least_squares, sf.point_632);
-                message = Some(format!(
-                    "speed model: K {:.3} rpm/%, τ {:.3} s (least squares); 63.2 % point: K {:.3} rpm/%, τ {:.3} s",
-                    ls.k_rpm_per_pct, ls.tau_s, p.k_rpm_per_pct, p.tau_s
-                ));
-                fit = ident::fit_position_step(
-                    &step.t_s,
-                    &step.angle_deg,
-                    step.power_pct,
-                    step.mean_battery_v,
-                    Zeta::Fixed1,
-                )
-                .ok();
-            } else {
-                fit = Some(ident::fit_position_step(
-                    &step.t_s,
-                    &step.angle_deg,
-                    step.power_pct,
-                    step.mean_battery_v,
-                    Zeta::Fixed1,
-                )?);
-            }
-            Ok(AnalysisResult {
-                events: fit
-                    .map(|f| LabEvent::Identified(Box::new(f)))
-                    .into_iter()
-                    .collect(),
-                message,
-            })
-        }
-        Analysis::CrossCoupled => {
-            let cfg: CrossCoupledConfig = params.config.unwrap_or_default();
-            let rows = cross_rows(samples);
-            if rows.is_empty() {
-                return Err(none(
-                    "no rows for both ports B and C: not a cross-coupled run".to_string(),
-                ));
-            }
-            let exp = CrossCoupledExperiment::from_log(cfg, &rows)?;
-            match (exp.summary_without(), exp.summary_with()) {
-                (Some(without), Some(with)) => Ok(AnalysisResult::event(LabEvent::CrossCoupled {
-                    without,
-                    with,
-                    e_without: exp.e_without().to_vec(),
-                    e_with: exp.e_with().to_vec(),
-                })),
-                _ => Err(none(
-                    "the cross-coupled run has not reached its coupled half in the samples so far"
-                        .to_string(),
-                )),
-            }
-        }
+        Analysis::Relay => relay_again(&rows, port, &params),
+        Analysis::ZnSearch => zn_search_again(&rows, port, &params),
+        Analysis::Fit => fit_again(&rows, kind),
+        Analysis::CrossCoupled => cross_coupled_again(samples, &params),
+    }
+}
+
+/// The latest relay test in the rows, run again: its Ku and Tu.
+fn relay_again(
+    rows: &[&Sample],
+    port: Port,
+    params: &RunParams,
+) -> Result<AnalysisResult, ReplayError> {
+    // The latest relay test in the log (one recorded in the TUI may hold more).
+    let start = rows
+        .iter()
+        .rposition(|s| s.event == RELAY_EVENT)
+        .ok_or_else(|| {
+            none(format!(
+                "no relay test on port {port} in the samples so far"
+            ))
+        })?;
+    let rows = &rows[start..];
+    let first = rows[0];
+    let a0 = first.angle_deg;
+    let sp = first.setpoint_deg.map_or(0.0, |sp| sp - a0);
+    let cfg: RelayConfig = params.relay.unwrap_or_default();
+    let mut exp = RelayExperiment::new(port, sp, cfg)?;
+    if !rerun(&mut exp, rows, (first.t_s, a0))? {
+        return Err(none(format!(
+            "the relay test has not converged in the samples so far ({} peaks)",
+            exp.tuner().peaks().len()
+        )));
+    }
+    let r = exp
+        .result()
+        .cloned()
+        .ok_or_else(|| none("the relay test gave no result".to_string()))?;
+    Ok(AnalysisResult::event(LabEvent::RelayDone(r)))
+}
+
+/// The latest oscillation search in the rows, run again: its Ku, Tu and levels.
+fn zn_search_again(
+    rows: &[&Sample],
+    port: Port,
+    params: &RunParams,
+) -> Result<AnalysisResult, ReplayError> {
+    if !rows
+        .iter()
+        .any(|s| s.event == "level" || s.event == ZN_EVENT)
+    {
+        return Err(none(format!(
+            "no oscillation search on port {port} in the samples so far"
+        )));
+    }
+    // The latest search recorded in the TUI starts at its "zn-search" event; a
+    // headless run's starts with the log.
+    let start = rows.iter().rposition(|s| s.event == ZN_EVENT).unwrap_or(0);
+    let rows = &rows[start..];
+    let first = rows[0];
+    let cfg: ZnSearchConfig = params.search.unwrap_or_default();
+    let mut exp = ZnSearchExperiment::new(port, cfg)?;
+    let origin = (first.t_s, first.angle_deg);
+    if !rerun(&mut exp, rows, origin)? {
+        return Err(none(format!(
+            "the oscillation search has not found Ku in the samples so far ({} levels)",
+            exp.levels().len()
+        )));
+    }
+    let (ku, tu) = exp
+        .result()
+        .ok_or_else(|| none("the oscillation search gave no result".to_string()))?;
+    Ok(AnalysisResult::event(LabEvent::ZnDone {
+        ku_pct_per_deg: ku,
+        tu_s: tu,
+        levels: exp.levels().to_vec(),
+    }))
+}
+
+/// Lab 3's fit of the step in the rows (and paper 001's speed model for its run).
+fn fit_again(
+    rows: &[&Sample],
+    kind: Option<ExperimentKind>,
+) -> Result<AnalysisResult, ReplayError> {
+    let step = position_step(rows)?;
+    let fit: Option<PositionFit>;
+    let mut message = None;
+    if kind == Some(ExperimentKind::SpeedIdentify) {
+        // Paper 001's speed model is what this run is for; the position fit is
+        // drawn if it can be made on so short a step.
+        let sf = ident::fit_speed_step(&step.t_s, &step.angle_deg, step.power_pct)?;
+        let (ls, p) = (sf.least_squares, sf.point_632);
+        message = Some(format!(
+            "speed model: K {:.3} rpm/%, τ {:.3} s (least squares); 63.2 % point: K {:.3} rpm/%, τ {:.3} s",
+            ls.k_rpm_per_pct, ls.tau_s, p.k_rpm_per_pct, p.tau_s
+        ));
+        fit = ident::fit_position_step(
+            &step.t_s,
+            &step.angle_deg,
+            step.power_pct,
+            step.mean_battery_v,
+            Zeta::Fixed1,
+        )
+        .ok();
+    } else {
+        fit = Some(ident::fit_position_step(
+            &step.t_s,
+            &step.angle_deg,
+            step.power_pct,
+            step.mean_battery_v,
+            Zeta::Fixed1,
+        )?);
+    }
+    Ok(AnalysisResult {
+        events: fit
+            .map(|f| LabEvent::Identified(Box::new(f)))
+            .into_iter()
+            .collect(),
+        message,
+    })
+}
+
+/// Paper 001's two runs on B and C, worked out again: E without and with coupling.
+fn cross_coupled_again(
+    samples: &[Sample],
+    params: &RunParams,
+) -> Result<AnalysisResult, ReplayError> {
+    let cfg: CrossCoupledConfig = params.config.unwrap_or_default();
+    let rows = cross_rows(samples);
+    if rows.is_empty() {
+        return Err(none(
+            "no rows for both ports B and C: not a cross-coupled run".to_string(),
+        ));
+    }
+    let exp = CrossCoupledExperiment::from_log(cfg, &rows)?;
+    match (exp.summary_without(), exp.summary_with()) {
+        (Some(without), Some(with)) => Ok(AnalysisResult::event(LabEvent::CrossCoupled {
+            without,
+            with,
+            e_without: exp.e_without().to_vec(),
+            e_with: exp.e_with().to_vec(),
+        })),
+        _ => Err(none(
+            "the cross-coupled run has not reached its coupled half in the samples so far"
+                .to_string(),
+        )),
     }
 }
 
