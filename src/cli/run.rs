@@ -214,29 +214,19 @@ fn identify_duration(given_s: Option<f64>, default_s: f64) -> Result<f64, CliErr
 }
 
 fn plan(cmd: RunCommand) -> Result<Plan, CliError> {
+    use ExperimentKind as K;
     Ok(match cmd {
         RunCommand::Step { power, common } => {
-            let d = common.duration.unwrap_or(10.0);
-            (
-                Box::new(StepExperiment::new(common.port, power)?),
-                common,
-                d,
-                Analysis::None,
-            )
+            let e = StepExperiment::new(common.port, power)?;
+            plan_of(e, common, 10.0, Analysis::None)
         }
         RunCommand::SpeedReg {
             speed,
             reg_pid,
             common,
         } => {
-            let d = common.duration.unwrap_or(10.0);
             let e = SpeedRegExperiment::new(common.port, speed)?;
-            (
-                Box::new(e),
-                common,
-                d,
-                Analysis::RegPid(reg_pid_triple(&reg_pid)?),
-            )
+            plan_of(e, common, 10.0, Analysis::RegPid(reg_pid_triple(&reg_pid)?))
         }
         RunCommand::Position {
             pid,
@@ -244,14 +234,10 @@ fn plan(cmd: RunCommand) -> Result<Plan, CliError> {
             spec,
             common,
         } => {
-            let d = common.duration.unwrap_or(10.0);
             check_spec(&spec)?;
             let e = PositionExperiment::new(common.port, setpoint, pid_config(&pid)?)?;
-            let a = Analysis::Position {
-                setpoint_deg: setpoint,
-                spec,
-            };
-            (Box::new(e), common, d, a)
+            let setpoint_deg = setpoint;
+            plan_of(e, common, 10.0, Analysis::Position { setpoint_deg, spec })
         }
         RunCommand::Relay {
             amplitude,
@@ -260,15 +246,9 @@ fn plan(cmd: RunCommand) -> Result<Plan, CliError> {
             excursion,
             common,
         } => {
-            let config = RelayConfig {
-                amplitude_pct: amplitude,
-                hysteresis_deg: hysteresis,
-                excursion_limit_deg: excursion,
-                ..RelayConfig::default()
-            };
-            let d = common.duration.unwrap_or(30.0);
+            let config = relay_config(amplitude, hysteresis, excursion);
             let e = RelayExperiment::new(common.port, setpoint, config)?;
-            (Box::new(e), common, d, Analysis::NeedsKu)
+            plan_of(e, common, 30.0, Analysis::NeedsKu)
         }
         RunCommand::ZnSearch {
             kp_start,
@@ -278,56 +258,23 @@ fn plan(cmd: RunCommand) -> Result<Plan, CliError> {
             common,
         } => {
             let config = zn_config(kp_start, factor, step, level);
-            let d = common.duration.unwrap_or(300.0);
             let e = ZnSearchExperiment::new(common.port, config)?;
-            (Box::new(e), common, d, Analysis::NeedsKu)
+            plan_of(e, common, 300.0, Analysis::NeedsKu)
         }
         RunCommand::Identify {
             power,
             zeta,
             common,
-        } => {
-            let d = identify_duration(common.duration, 10.0)?;
-            ident::check_command(f64::from(power))?;
-            let e = StepExperiment::new(common.port, power)?.with_name(ExperimentKind::Identify);
-            let zeta = match zeta {
-                ZetaArg::Fixed => Zeta::Fixed1,
-                ZetaArg::Free => Zeta::Free,
-            };
-            let a = Analysis::Identify {
-                power_pct: f64::from(power),
-                zeta,
-            };
-            (Box::new(e), common, d, a)
-        }
+        } => plan_identify(power, K::Identify, common, Some(zeta))?,
         RunCommand::SpeedIdentify { power, common } => {
-            let d = identify_duration(common.duration, 1.0)?;
-            ident::check_command(f64::from(power))?;
-            let e =
-                StepExperiment::new(common.port, power)?.with_name(ExperimentKind::SpeedIdentify);
-            let a = Analysis::SpeedIdentify {
-                power_pct: f64::from(power),
-            };
-            (Box::new(e), common, d, a)
+            plan_identify(power, K::SpeedIdentify, common, None)?
         }
         RunCommand::Validate {
             pid,
             setpoint,
             model,
             common,
-        } => {
-            let d = common.duration.unwrap_or(10.0);
-            let config = pid_config(&pid)?;
-            let e = PositionExperiment::new(common.port, setpoint, config)?
-                .with_name(ExperimentKind::Validate);
-            let a = Analysis::Validate {
-                setpoint_deg: setpoint,
-                gains: config.gains,
-                d_filter_s: pid.d_filter,
-                model,
-            };
-            (Box::new(e), common, d, a)
-        }
+        } => plan_validate(&pid, setpoint, model, common)?,
         RunCommand::CrossCoupled {
             power,
             kl,
@@ -341,6 +288,74 @@ fn plan(cmd: RunCommand) -> Result<Plan, CliError> {
             (Box::new(e), common, d, Analysis::None)
         }
     })
+}
+
+/// A plan of `e` for `--duration`, else `default_s`.
+fn plan_of(
+    e: impl Experiment + 'static,
+    common: CommonRunArgs,
+    default_s: f64,
+    analysis: Analysis,
+) -> Plan {
+    let d = common.duration.unwrap_or(default_s);
+    (Box::new(e), common, d, analysis)
+}
+
+/// Lab 3's step (`zeta`: the position model's, `Some`) or paper 001's (`None`): a step
+/// of `power` for at most [`IDENTIFY_MAX_S`], named `kind`.
+fn plan_identify(
+    power: i32,
+    kind: ExperimentKind,
+    common: CommonRunArgs,
+    zeta: Option<ZetaArg>,
+) -> Result<Plan, CliError> {
+    let default_s = if zeta.is_some() { 10.0 } else { 1.0 };
+    let d = identify_duration(common.duration, default_s)?;
+    ident::check_command(f64::from(power))?;
+    let e = StepExperiment::new(common.port, power)?.with_name(kind);
+    let power_pct = f64::from(power);
+    let a = match zeta {
+        Some(ZetaArg::Fixed) => Analysis::Identify {
+            power_pct,
+            zeta: Zeta::Fixed1,
+        },
+        Some(ZetaArg::Free) => Analysis::Identify {
+            power_pct,
+            zeta: Zeta::Free,
+        },
+        None => Analysis::SpeedIdentify { power_pct },
+    };
+    Ok((Box::new(e), common, d, a))
+}
+
+/// Lab 4's validation: the position loop with the designed gains, and what the model
+/// predicts for them.
+fn plan_validate(
+    pid: &PidArgs,
+    setpoint: f64,
+    model: ModelArgs,
+    common: CommonRunArgs,
+) -> Result<Plan, CliError> {
+    let config = pid_config(pid)?;
+    let e =
+        PositionExperiment::new(common.port, setpoint, config)?.with_name(ExperimentKind::Validate);
+    let a = Analysis::Validate {
+        setpoint_deg: setpoint,
+        gains: config.gains,
+        d_filter_s: pid.d_filter,
+        model,
+    };
+    Ok(plan_of(e, common, 10.0, a))
+}
+
+/// The relay test's options.
+fn relay_config(amplitude_pct: f64, hysteresis_deg: f64, excursion_limit_deg: f64) -> RelayConfig {
+    RelayConfig {
+        amplitude_pct,
+        hysteresis_deg,
+        excursion_limit_deg,
+        ..RelayConfig::default()
+    }
 }
 
 /// `--reg-pid P,I,D` as the three IO-map bytes.
