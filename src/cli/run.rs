@@ -398,22 +398,7 @@ pub(super) fn run_experiment(cmd: RunCommand, stdout: &mut dyn Write) -> Result<
     check_run_args(c, duration_s)?;
     let (mut brick, pace) = open_brick(c, experiment.as_ref(), &analysis)?;
     // Check what the analysis needs before anything runs or any file is made.
-    let prediction = match &analysis {
-        Analysis::Validate {
-            setpoint_deg,
-            gains,
-            d_filter_s,
-            model,
-        } => Some(predict(
-            model,
-            *gains,
-            *d_filter_s,
-            &pace,
-            *setpoint_deg,
-            duration_s,
-        )?),
-        _ => None,
-    };
+    let prediction = prediction_for(&analysis, &pace, duration_s)?;
     let run = record(
         brick.as_mut(),
         experiment.as_mut(),
@@ -450,39 +435,25 @@ pub(super) fn run_experiment(cmd: RunCommand, stdout: &mut dyn Write) -> Result<
         let to = (path.as_path(), super::existing(c.force));
         write_figure(to, &run.kept, &sidecar, &run.csv_path, name, c.port)?;
     }
-    let mut summary = summary_json(
-        experiment.name(),
-        &run.csv_path,
-        &sidecar_path,
-        &report,
-        c,
-        &pace,
-    );
-    let about = SummaryRecord {
-        figure: c.figure.as_ref().map(|p| p.display().to_string()),
+    let results = experiment.results();
+    let readable = Readable {
+        name: experiment.name(),
         backend: &info.name,
         profile: info.profile.as_deref(),
-        links: links(),
+        csv: &run.csv_path,
+        figure: c.figure.as_deref(),
+        link: brick.link_stats(),
+        period_auto: c.period_ms == PeriodChoice::Auto,
+        results: &results,
+        analysed: &extra,
     };
-    merge(&mut summary, &json!(about));
-    merge(&mut summary, &json!(extra));
-    if c.json {
-        serde_json::to_writer(&mut *stdout, &summary)?;
-        writeln!(stdout)?;
-    } else {
-        let readable = Readable {
-            name: experiment.name(),
-            backend: &info.name,
-            profile: info.profile.as_deref(),
-            csv: &run.csv_path,
-            figure: c.figure.as_deref(),
-            link: brick.link_stats(),
-            period_auto: c.period_ms == PeriodChoice::Auto,
-            results: &experiment.results(),
-            analysed: &extra,
-        };
-        write_readable(stdout, &readable, &report, &pace)?;
-    }
+    say_done(
+        stdout,
+        c,
+        &readable,
+        (&report, &pace),
+        (&sidecar_path, links()),
+    )?;
     if report.stopped {
         return Err(CliError::Interrupted {
             out: run.csv_path,
@@ -490,6 +461,50 @@ pub(super) fn run_experiment(cmd: RunCommand, stdout: &mut dyn Write) -> Result<
         });
     }
     Ok(())
+}
+
+/// A finished run's summary on stdout: one JSON object (`--json`) or the readable one.
+fn say_done(
+    stdout: &mut dyn Write,
+    c: &CommonRunArgs,
+    r: &Readable<'_>,
+    (report, pace): (&RunReport, &Pace),
+    (sidecar_path, links): (&Path, Links),
+) -> Result<(), CliError> {
+    if !c.json {
+        return write_readable(stdout, r, report, pace);
+    }
+    let mut summary = summary_json(r.name, r.csv, sidecar_path, report, c, pace);
+    let about = SummaryRecord {
+        figure: c.figure.as_ref().map(|p| p.display().to_string()),
+        backend: r.backend,
+        profile: r.profile,
+        links,
+    };
+    merge(&mut summary, &json!(about));
+    merge(&mut summary, &json!(r.analysed));
+    serde_json::to_writer(&mut *stdout, &summary)?;
+    writeln!(stdout)?;
+    Ok(())
+}
+
+/// Lab 4's prediction for a validation run (`None` for the other runs), worked out
+/// before the run so that a model that cannot predict is said before anything moves.
+fn prediction_for(
+    analysis: &Analysis,
+    pace: &Pace,
+    duration_s: f64,
+) -> Result<Option<Option<Trace>>, CliError> {
+    let Analysis::Validate {
+        setpoint_deg,
+        gains,
+        d_filter_s,
+        model,
+    } = analysis
+    else {
+        return Ok(None);
+    };
+    predict(model, *gains, *d_filter_s, pace, *setpoint_deg, duration_s).map(Some)
 }
 
 /// A run as the engine ended it: its datalog (written, or as far as it got), the rows
