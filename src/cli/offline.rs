@@ -100,12 +100,7 @@ pub(super) fn design(
     json: bool,
     out: &mut dyn Write,
 ) -> Result<(), CliError> {
-    if !(battery_v.is_finite() && battery_v > 0.0) {
-        return Err(CliError::BadArg {
-            name: "battery",
-            why: format!("{battery_v} V must be a positive voltage"),
-        });
-    }
+    check_battery(battery_v)?;
     let plant = discrete(model)?;
     let target = DesignTarget {
         max_rise_time_s: spec.rise,
@@ -264,12 +259,7 @@ pub(super) fn margins(
     json: bool,
     out: &mut dyn Write,
 ) -> Result<(), CliError> {
-    if !(battery_v.is_finite() && battery_v > 0.0) {
-        return Err(CliError::BadArg {
-            name: "battery",
-            why: format!("{battery_v} V must be a positive voltage"),
-        });
-    }
+    check_battery(battery_v)?;
     let plant = Tf::new(model.num.clone(), model.den.clone())?;
     let plant_d = plant.c2d_zoh(model.ts)?;
     let (continuous, discrete, what) = match gains {
@@ -561,4 +551,16 @@ fn identify_speed(
     }
     writeln!(out, "  note: {}", ident::PAPER_001_NOTE)?;
     Ok(())
+}
+
+/// `--battery`: a positive voltage, in volts.
+fn check_battery(battery_v: f64) -> Result<(), CliError> {
+    if battery_v.is_finite() && battery_v > 0.0 {
+        Ok(())
+    } else {
+        Err(CliError::BadArg {
+            name: "battery",
+            why: format!("{battery_v} V must be a positive voltage"),
+        })
+    }
 }
