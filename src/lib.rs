@@ -8,6 +8,9 @@
 //!   and figures, prints the results, and starts the TUI.
 //! - [`tui`]: the terminal user interface (ratatui): the live scope and tuner over a
 //!   running engine, and the replay of a saved datalog.
+//! - [`session`]: what the TUI runs, below it: a session on the engine's thread (or in
+//!   virtual steps for tests), the lab's experiment that takes the TUI's commands, and the
+//!   recorder of `w`'s datalog.
 //! - [`figure`]: the lab-report figures (plotters, PNG or SVG) of a run's samples and of
 //!   a model's Bode plot.
 //! - [`engine`]: the fixed-rate loop that connects a backend to an experiment, owns the
