@@ -337,17 +337,61 @@ fn design_meets_the_lab_4_spec_and_validate_compares_with_the_motor() {
         "--out",
         &arg(dir.path(), "v.csv"),
     ]);
+    let linear = &w["predicted_linear"];
     let pred = &w["predicted"];
     let meas = &w["measured"];
-    assert!(f(&pred["rise_time_s"]) <= 0.2 + 1e-9, "{pred}");
-    // A 500° step asks for far more than 100 %: the motor saturates and is slower, and the
-    // output says so.
+    assert!(f(&linear["rise_time_s"]) <= 0.2 + 1e-9, "{linear}");
+    // A 500° step asks for far more than 100 %: the motor saturates and is slower than
+    // the linear model, and the output says so; the prediction with the actuator as it
+    // is (±100 % in whole percent, the 1° encoder) saturates too, and on the simulator
+    // (the same model, no friction) it is the measured step to the sample.
     assert!(f(&w["saturated_s"]) > 0.0);
-    assert!(f(&meas["rise_time_s"]) > f(&pred["rise_time_s"]));
+    assert!(f(&meas["rise_time_s"]) > f(&linear["rise_time_s"]));
+    assert!((f(&pred["rise_time_s"]) - f(&meas["rise_time_s"])).abs() <= 0.02 + 1e-9);
+    assert!((f(&pred["overshoot_pct"]) - f(&meas["overshoot_pct"])).abs() <= 1.0);
     assert!(w["note"].as_str().unwrap().contains("saturated"));
 
     let msg = run_err(&["design", "--rise", "0.001", "--overshoot", "1"]);
     assert!(msg.contains("rise"), "{msg}");
+}
+
+#[test]
+fn validate_predicts_the_motor_at_any_set_point() {
+    // Issue 15: predicted (with the actuator as it is) and measured agree on the
+    // simulator for any set-point: rise within one sample, overshoot within one point;
+    // also with Coulomb friction, which the model does not have, within a few samples.
+    let dir = tempfile::tempdir().unwrap();
+    for (sp, friction) in [
+        ("20", false),
+        ("100", false),
+        ("500", false),
+        ("-90", false),
+        ("500", true),
+    ] {
+        let out = arg(dir.path(), &format!("v{sp}{friction}.csv"));
+        let mut a = vec![
+            "run",
+            "validate",
+            "--kp",
+            "1.0801",
+            "--kd",
+            "0.08514",
+            "--setpoint",
+            sp,
+            "--out",
+            &out,
+        ];
+        if friction {
+            a.push("--friction");
+        }
+        let w = run_json(&a);
+        let (p, m) = (&w["predicted"], &w["measured"]);
+        let tol = if friction { 0.1 } else { 0.02 + 1e-9 };
+        let dr = (f(&p["rise_time_s"]) - f(&m["rise_time_s"])).abs();
+        assert!(dr <= tol, "{sp}° friction {friction}: {p} vs {m}");
+        let dos = (f(&p["overshoot_pct"]) - f(&m["overshoot_pct"])).abs();
+        assert!(dos <= 1.0, "{sp}° friction {friction}: {p} vs {m}");
+    }
 }
 
 #[test]

@@ -204,8 +204,11 @@ fn run_validate_summary() {
     let dir = tempfile::tempdir().unwrap();
     let t = run_cmd(&dir, "validate", &["--kp", "1.0801", "--kd", "0.08514"]);
     insta::assert_snapshot!("run_validate", t);
-    // Lab 4's design target: the model predicts rise 0.2 s, no overshoot (paper 000 §V).
-    assert!(t.contains("predicted: rise 0.200 s") && t.contains("overshoot 0.00 %"));
+    // Lab 4's design target: the linear model gives rise 0.2 s, no overshoot (paper 000
+    // §V); with the PWM saturating on a 500° step the motor, and the prediction with the
+    // actuator, take 0.5 s.
+    assert!(t.contains("linear:    rise 0.200 s") && t.contains("overshoot 0.00 %"));
+    assert!(t.contains("predicted: rise 0.500 s") && t.contains("measured:  rise 0.500 s"));
     // The saturation the note gives: the CSV's rows at ±100 %, 20 ms each.
     let r = rows(dir.path().join("validate.csv").as_ref());
     let sat = r.iter().filter(|s| s.pwm_pct.abs() >= 100.0).count() as f64 * 0.02;

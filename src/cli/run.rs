@@ -55,10 +55,17 @@ enum Analysis {
     },
     Validate {
         setpoint_deg: f64,
-        gains: PidGains,
-        d_filter_s: f64,
+        /// The loop's PID as the run runs it (gains, derivative, filter).
+        pid: PidConfig,
         model: ModelArgs,
     },
+}
+
+/// Lab 4's prediction of a validation run, (t s, angle deg) from the step: as the motor
+/// runs it (the actuator as it is), and as the linear model has it (`None`: unstable).
+struct Prediction {
+    actuated: Trace,
+    linear: Option<Trace>,
 }
 
 /// The longest identification run: the fit keeps its step's trace in memory (24 bytes a
@@ -341,8 +348,7 @@ fn plan_validate(
         PositionExperiment::new(common.port, setpoint, config)?.with_name(ExperimentKind::Validate);
     let a = Analysis::Validate {
         setpoint_deg: setpoint,
-        gains: config.gains,
-        d_filter_s: pid.d_filter,
+        pid: config,
         model,
     };
     Ok(plan_of(e, common, 10.0, a))
@@ -494,17 +500,16 @@ fn prediction_for(
     analysis: &Analysis,
     pace: &Pace,
     duration_s: f64,
-) -> Result<Option<Option<Trace>>, CliError> {
+) -> Result<Option<Prediction>, CliError> {
     let Analysis::Validate {
         setpoint_deg,
-        gains,
-        d_filter_s,
+        pid,
         model,
     } = analysis
     else {
         return Ok(None);
     };
-    predict(model, *gains, *d_filter_s, pace, *setpoint_deg, duration_s).map(Some)
+    predict(model, *pid, pace, *setpoint_deg, duration_s).map(Some)
 }
 
 /// A run as the engine ended it: its datalog (written, or as far as it got), the rows
@@ -906,17 +911,17 @@ pub(super) fn merge(into: &mut serde_json::Value, from: &serde_json::Value) {
     }
 }
 
-/// The linear model's prediction of a validation run: the closed loop of the ZOH model
-/// at the loop period with the PID exactly as the loop runs it, for a step of
-/// `setpoint_deg`, as (t s, angle deg); `None` when the linear closed loop is unstable.
+/// The prediction of a validation run: the ZOH model at the loop period with the PID
+/// exactly as the loop runs it, for a step of `setpoint_deg`: with the actuator as it is
+/// (`design::actuated_position_step`) and linear (`design::predicted_position_step`, for
+/// a derivative on the error; `None` when that closed loop is unstable).
 fn predict(
     model: &ModelArgs,
-    gains: PidGains,
-    d_filter_s: f64,
+    pid: PidConfig,
     pace: &Pace,
     setpoint_deg: f64,
     duration_s: f64,
-) -> Result<Option<Trace>, CliError> {
+) -> Result<Prediction, CliError> {
     let ts_s = pace.period_ms / 1000.0;
     if (model.ts - ts_s).abs() > 1e-12 {
         return Err(CliError::BadArg {
@@ -929,15 +934,24 @@ fn predict(
         });
     }
     let plant = Tf::new(model.num.clone(), model.den.clone())?;
-    Ok(design::predicted_position_step(
+    let actuated = design::actuated_position_step(
         &plant,
-        gains,
+        pid,
         pace.battery_v,
         ts_s,
-        d_filter_s,
         setpoint_deg,
         duration_s,
-    )?)
+    )?;
+    let linear = design::predicted_position_step(
+        &plant,
+        pid.gains,
+        pace.battery_v,
+        ts_s,
+        pid.derivative_filter_s,
+        setpoint_deg,
+        duration_s,
+    )?;
+    Ok(Prediction { actuated, linear })
 }
 
 /// What the CLI works out from a run's samples, beside the experiment's own results:
@@ -987,8 +1001,13 @@ struct SpeedIdentifyAnalysis {
 /// Lab 4: the measured step against the linear model's prediction.
 #[derive(Debug, Clone, Serialize)]
 struct ValidateAnalysis {
-    /// `None` (null) when the linear closed loop is unstable.
-    predicted: Option<StepMetrics>,
+    /// The step as the motor runs it: the model with the actuator as it is (PWM clipped
+    /// to ±100 % in whole percent, the battery's voltage, the encoder's whole degrees;
+    /// `design::actuated_position_step`).
+    predicted: StepMetrics,
+    /// The linear model's step (what a linear design assumes); `None` (null) when the
+    /// linear closed loop is unstable.
+    predicted_linear: Option<StepMetrics>,
     #[serde(skip_serializing_if = "Option::is_none")]
     predicted_unstable: Option<bool>,
     measured: StepMetrics,
@@ -1002,7 +1021,7 @@ fn analyse(
     kept: &Kept,
     report: &RunReport,
     results: &ExperimentResults,
-    prediction: Option<&Option<Trace>>,
+    prediction: Option<&Prediction>,
 ) -> Result<Analysed, CliError> {
     let no_trace = || CliError::BadInput("the run kept no trace to identify".to_string());
     let step = || {
@@ -1073,39 +1092,35 @@ fn position_analysis(m: StepMetrics, spec: &SpecArgs) -> Result<PositionAnalysis
     })
 }
 
-/// Lab 4's validation: the measured step against the model's prediction (`None`: the
-/// model's loop is unstable), and why they may differ.
+/// Lab 4's validation: the measured step against the model's prediction with the
+/// actuator as it is, the linear one beside it, and why they may differ.
 fn validation(
     measured: StepMetrics,
-    prediction: &Option<Trace>,
+    prediction: &Prediction,
     setpoint_deg: f64,
     saturated_s: f64,
 ) -> Result<ValidateAnalysis, CliError> {
-    let Some((pt, py)) = prediction else {
-        return Ok(ValidateAnalysis {
-            predicted: None,
-            predicted_unstable: Some(true),
-            measured,
-            saturated_s: None,
-            note: "the linear model predicts an unstable closed loop with these \
-                   gains: the motor's response is bounded only by the ±100 % PWM"
-                .to_string(),
-        });
-    };
-    let predicted = metrics::step_metrics(pt, py, 0.0, 0.0, setpoint_deg, 0.02)?;
-    let note = if saturated_s > 0.0 {
-        format!(
-            "the PWM was saturated at ±100 % for {saturated_s:.2} s: the linear model \
-             does not saturate, so the measured step is slower than predicted"
-        )
-    } else {
-        "the PWM never saturated: the linear model applies, up to the whole-percent \
-         PWM and the 1° encoder"
-            .to_string()
+    let metrics_of = |(t, y): &Trace| metrics::step_metrics(t, y, 0.0, 0.0, setpoint_deg, 0.02);
+    let predicted = metrics_of(&prediction.actuated)?;
+    let predicted_linear = prediction.linear.as_ref().map(metrics_of).transpose()?;
+    let note = match (&predicted_linear, saturated_s > 0.0) {
+        (None, _) => "the linear model predicts an unstable closed loop with these gains: \
+                      the motor's response is bounded only by the ±100 % PWM, as the \
+                      prediction with the actuator shows"
+            .to_string(),
+        (Some(_), true) => format!(
+            "the PWM was saturated at ±100 % for {saturated_s:.2} s: the linear model does \
+             not saturate, so its step is faster than the motor's; the prediction with the \
+             actuator saturates as the motor does"
+        ),
+        (Some(_), false) => "the PWM never saturated: the linear model applies, up to the \
+                             whole-percent PWM and the 1° encoder"
+            .to_string(),
     };
     Ok(ValidateAnalysis {
-        predicted: Some(predicted),
-        predicted_unstable: None,
+        predicted,
+        predicted_unstable: predicted_linear.is_none().then_some(true),
+        predicted_linear,
         measured,
         saturated_s: Some(saturated_s),
         note,
@@ -1185,9 +1200,10 @@ impl fmt::Display for SpeedIdentifyAnalysis {
 
 impl fmt::Display for ValidateAnalysis {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match &self.predicted {
-            None => writeln!(f, "  predicted: unstable (the linear closed loop diverges)")?,
-            Some(p) => write_step(f, "predicted: ", p)?,
+        write_step(f, "predicted: ", &self.predicted)?;
+        match &self.predicted_linear {
+            None => writeln!(f, "  linear:    unstable (the linear closed loop diverges)")?,
+            Some(p) => write_step(f, "linear:    ", p)?,
         }
         write_step(f, "measured:  ", &self.measured)?;
         writeln!(f, "  note: {}", self.note)

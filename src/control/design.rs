@@ -76,6 +76,9 @@ pub enum DesignError {
     /// An LTI routine refused its input.
     #[error(transparent)]
     Lti(#[from] LtiError),
+    /// The controller refused its configuration or input.
+    #[error(transparent)]
+    Pid(#[from] crate::control::pid::PidError),
 }
 
 /// The step-response specification of the unity-feedback closed loop (unit step).
@@ -310,6 +313,55 @@ pub fn predicted_position_step(
     }
     let (t, y) = closed_loop_step(&plant, &controller, t_final_s)?;
     Ok(Some((t, y.into_iter().map(|y| y * setpoint_deg).collect())))
+}
+
+/// The position loop's step as the motor runs it, not as the linear model does: the
+/// plant `plant` (continuous, rad/V) under ZOH at `ts_s`, driven by the same PID as the
+/// lab's loop ([`crate::control::pid::Pid`] with `pid`'s gains in %/deg, its output
+/// limits ±100 %, its derivative on error or on the measurement, its filter), the PWM
+/// sent as whole percent (rounded, as `OutputCommand::pwm`), volts = PWM/100 × `battery_v`,
+/// and the angle read as the encoder gives it (whole degrees, floor), which is also the
+/// angle returned, so that it compares with a measured step. From rest at 0°, the
+/// set-point `setpoint_deg` from t = 0; samples at `t_k = k·ts_s` up to `t_final_s`, the
+/// angle of each sample read before its output is applied (as the engine's tick does).
+///
+/// This is the discrete-time simulation `x[k+1] = A x[k] + B v[k]`, `θ[k] = C x[k]`
+/// (python-control `forced_response` on the ZOH model, with the nonlinearity in the loop);
+/// a loop that the linear model calls unstable stays bounded here by the ±100 % limit.
+pub fn actuated_position_step(
+    plant: &Tf,
+    pid: crate::control::pid::PidConfig,
+    battery_v: f64,
+    ts_s: f64,
+    setpoint_deg: f64,
+    t_final_s: f64,
+) -> Result<Trace, DesignError> {
+    if !(battery_v.is_finite() && battery_v > 0.0) {
+        return Err(DesignError::BadBattery(battery_v));
+    }
+    let ss = plant.c2d_zoh(ts_s)?.to_ss();
+    if ss.d() != 0.0 {
+        // The angle would depend on the output computed from it.
+        return Err(DesignError::BadTarget {
+            field: "plant (its direct feedthrough D)",
+            value: ss.d(),
+            requirement: "0: a strictly proper model, as a motor's is",
+        });
+    }
+    let mut ctl = crate::control::pid::Pid::new(pid)?;
+    let n = (t_final_s / ts_s).round().max(1.0) as usize;
+    let mut x = nalgebra::DVector::<f64>::zeros(ss.order());
+    let (mut t, mut y) = (Vec::with_capacity(n + 1), Vec::with_capacity(n + 1));
+    for k in 0..=n {
+        let theta_deg = ss.c().dot(&x.transpose()).to_degrees();
+        let read_deg = theta_deg.floor();
+        let pwm_pct = ctl.update(setpoint_deg, read_deg, ts_s)?.round();
+        let volts = pwm_pct / 100.0 * battery_v;
+        t.push(k as f64 * ts_s);
+        y.push(read_deg);
+        x = ss.a() * &x + ss.b() * volts;
+    }
+    Ok((t, y))
 }
 
 /// One evaluated design candidate.

@@ -350,6 +350,9 @@ pub struct RunParams {
     pub gains: Option<crate::control::pid::PidGains>,
     #[serde(default, deserialize_with = "lenient")]
     pub derivative_filter_s: Option<f64>,
+    /// What the PID's derivative acts on: `"error"` or `"measurement"`.
+    #[serde(default, deserialize_with = "lenient")]
+    pub derivative_on: Option<String>,
     #[serde(default, deserialize_with = "lenient")]
     pub battery_v: Option<f64>,
     /// The settling band the step metrics used.

@@ -69,6 +69,8 @@ pub struct Context {
     pub gains_given: bool,
     /// Time constant of the derivative's filter, in s.
     pub d_filter_s: f64,
+    /// The PID's derivative acts on the measurement (`--d-on-measurement`), not the error.
+    pub d_on_measurement: bool,
     /// Battery voltage of the run, in V (default: the samples').
     pub battery_v: Option<f64>,
     /// The battery voltage is a guess (another tool's log without `--battery`).
@@ -113,6 +115,7 @@ impl Context {
             gains: None,
             gains_given: false,
             d_filter_s: 0.0,
+            d_on_measurement: false,
             battery_v: None,
             battery_assumed: false,
             angle_label: None,
@@ -155,6 +158,7 @@ impl Context {
         let p = RunParams::from_json(&s.params);
         c.gains = p.gains;
         c.d_filter_s = p.derivative_filter_s.unwrap_or(0.0);
+        c.d_on_measurement = p.derivative_on.as_deref() == Some("measurement");
         c.battery_v = p.battery_v;
         c.band = p.band.unwrap_or(0.02);
         c.setpoint_deg = p.setpoint_deg;
@@ -1048,15 +1052,8 @@ fn closed_loop(rows: &[&Sample], ctx: &Context) -> Result<Figure, FigureError> {
     let ((num, den), model_text) = ctx.model_or_paper();
     let plant = Tf::new(num, den)?;
     let t_end = rows.last().map_or(0.0, |s| s.t_s) - t0;
-    let predicted = design::predicted_position_step(
-        &plant,
-        gains,
-        battery,
-        ctx.period_s,
-        ctx.d_filter_s,
-        sp - y0,
-        t_end.max(ctx.period_s * 2.0),
-    )?;
+    let step = (sp - y0, t_end.max(ctx.period_s * 2.0));
+    let (predicted, note) = prediction_lines(ctx, &plant, gains, battery, step, &model_text)?;
     let t: Vec<f64> = rows.iter().map(|s| s.t_s).collect();
     let y: Vec<f64> = rows.iter().map(|s| s.angle_deg).collect();
     let measured = metrics::step_metrics(&t, &y, t0, y0, sp, ctx.band)?;
@@ -1076,23 +1073,14 @@ fn closed_loop(rows: &[&Sample], ctx: &Context) -> Result<Figure, FigureError> {
     .into_iter()
     .flatten()
     .fold(0.0, f64::max);
-    let note = match &predicted {
-        Some((pt, py)) => {
-            let py: Vec<f64> = py.iter().map(|v| v + y0).collect();
-            let pm = metrics::step_metrics(pt, &py, 0.0, y0, sp, ctx.band)?;
-            window = window.max(pm.settling_time_s.map_or(0.0, |v| 2.5 * v));
-            top.lines.push(
-                Line::new(
-                    format!("predicted by the {model_text}: {}", metrics_text(&pm)),
-                    pt.iter().copied().zip(py).collect(),
-                    Rgb::BLUE,
-                )
-                .stroked(Stroke::Dashed),
-            );
-            String::new()
-        }
-        None => format!("the {model_text} predicts an unstable loop with these gains"),
-    };
+    for (line, settling_s) in predicted {
+        let shifted: Vec<(f64, f64)> = line.points.iter().map(|&(t, v)| (t, v + y0)).collect();
+        top.lines.push(Line {
+            points: shifted,
+            ..line
+        });
+        window = window.max(settling_s.map_or(0.0, |v| 2.5 * v));
+    }
     top.lines.push(
         Line::new(
             format!("set-point {sp:.0}°"),
@@ -1117,6 +1105,67 @@ fn closed_loop(rows: &[&Sample], ctx: &Context) -> Result<Figure, FigureError> {
         log_x: false,
         x_max: Some(window),
     })
+}
+
+/// A figure's prediction lines, each with its settling time (s), and a note.
+type PredictedLines = (Vec<(Line, Option<f64>)>, String);
+
+/// The model's predictions of a closed-loop step of `step = (size deg, length s)` from
+/// 0: with the actuator as it is (`design::actuated_position_step`, the run's PID with
+/// its derivative and filter, ±100 % in whole percent, the battery, the 1° encoder), blue
+/// dashed; and the linear loop's, grey dotted, where it is stable. Each with its settling
+/// time; and a note when the linear loop is unstable.
+fn prediction_lines(
+    ctx: &Context,
+    plant: &Tf,
+    gains: PidGains,
+    battery_v: f64,
+    (size_deg, length_s): (f64, f64),
+    model_text: &str,
+) -> Result<PredictedLines, FigureError> {
+    let mut pid = crate::control::pid::PidConfig::new(gains);
+    pid.derivative_filter_s = ctx.d_filter_s;
+    if ctx.d_on_measurement {
+        pid.derivative_on = crate::control::pid::DerivativeOn::Measurement;
+    }
+    let ts = ctx.period_s;
+    let actuated = design::actuated_position_step(plant, pid, battery_v, ts, size_deg, length_s)?;
+    let linear = design::predicted_position_step(
+        plant,
+        gains,
+        battery_v,
+        ts,
+        ctx.d_filter_s,
+        size_deg,
+        length_s,
+    )?;
+    let mut lines = Vec::new();
+    let mut add = |(t, y): &design::Trace, label: String, color, stroke| {
+        let m = metrics::step_metrics(t, y, 0.0, 0.0, size_deg, ctx.band)?;
+        let points = t.iter().copied().zip(y.iter().copied()).collect();
+        let line = Line::new(format!("{label}: {}", metrics_text(&m)), points, color);
+        lines.push((line.stroked(stroke), m.settling_time_s));
+        Ok::<(), FigureError>(())
+    };
+    add(
+        &actuated,
+        format!("predicted by the {model_text}"),
+        Rgb::BLUE,
+        Stroke::Dashed,
+    )?;
+    let note = match &linear {
+        Some(l) => {
+            add(
+                l,
+                "linear model (no saturation)".to_string(),
+                Rgb::GREY,
+                Stroke::Dotted,
+            )?;
+            String::new()
+        }
+        None => format!("the linear {model_text} predicts an unstable loop with these gains"),
+    };
+    Ok((lines, note))
 }
 
 /// A step's metrics in a legend.
