@@ -1042,17 +1042,17 @@ fn plot_battery_zeta_model_gains_x_max_and_port_overrides() {
     let top = nums.iter().copied().fold(f64::MIN, f64::max);
     assert!(top < common::angle_at(&r, 0.6), "{top}");
     // --num/--den and --kp/--kd on a validate log: the loop gain is the product of the
-    // plant's gain and Kp, Kd: half the numerator predicts what half the gains do.
+    // plant's gain and Kp, Kd: half the numerator predicts what half the gains do, for
+    // the linear model (with the actuator, ±100 % of half a plant is half the speed).
     let val = out_in(&dir, "val.csv");
     run_json(&[
         "run", "validate", "--kp", "1.0801", "--kd", "0.08514", "--out", &val,
     ]);
     let predicted = |svg: &str| -> String {
-        svg.split("predicted by the ")
+        svg.split("linear model (no saturation): ")
             .nth(1)
             .and_then(|s| s.split('<').next())
-            .and_then(|s| s.split(": ").nth(1))
-            .expect("the prediction's legend")
+            .expect("the linear prediction's legend")
             .to_string()
     };
     let (_, half_plant) = svg_of(
