@@ -636,8 +636,9 @@ pub fn run(
     run_controlled(backend, experiment, config, sinks, &none)
 }
 
-/// [`run`], taking live [`Control`]s (new gains, a set-point step, holding the wheel,
-/// stop) from `controls` at the start of each tick without ever waiting on it.
+/// [`run`], taking the engine's live [`Control`]s (holding the wheel, stop) from
+/// `controls` at the start of each tick without ever waiting on it; what the experiment
+/// does (gains, set-points) is its own mailbox's.
 pub fn run_controlled(
     backend: &mut dyn Backend,
     experiment: &mut dyn Experiment,
