@@ -433,3 +433,25 @@ fn margins_of_model_6_continuous_and_under_zoh() {
     assert!(w["continuous"].is_null());
     assert!(f(&w["discrete"]["phase_margin_deg"]) > 60.0, "{w}");
 }
+
+#[test]
+fn the_delay_margin_is_the_phase_margin_over_the_crossover() {
+    // Model (6) in a unity loop, by hand: |L(jω)| = 1 at ω(ω² + 2025) = 3920 (Newton),
+    // PM = 90° − 2·atan(ω/45), delay margin PM(rad)/ω (MATLAB allmargin): 0.7686 s.
+    let mut w = 2.0f64;
+    for _ in 0..50 {
+        w -= (w * w * w + 2025.0 * w - 3920.0) / (3.0 * w * w + 2025.0);
+    }
+    let pm_deg = 90.0 - 2.0 * (w / 45.0).atan().to_degrees();
+    let dm_s = pm_deg.to_radians() / w;
+    assert!((dm_s - 0.7686).abs() < 5e-4, "{dm_s}");
+    let v = run_json(&["margins"]);
+    let c = &v["continuous"];
+    assert!(within(f(&c["delay_margin_s"]), dm_s, 1e-6), "{c}");
+    // The designed loop: its own PM over its own ωc, said in ms in the table.
+    let d = run_json(&["design", "--rise", "0.2", "--overshoot", "1"]);
+    let m = &d["margins"];
+    let want = f(&m["phase_margin_deg"]).to_radians() / f(&m["gain_crossover_rad_s"]);
+    assert!(within(f(&m["delay_margin_s"]), want, 1e-12), "{m}");
+    assert!(f(&m["delay_margin_s"]) > 0.05, "{m}");
+}

@@ -308,7 +308,9 @@ fn design_table() {
     insta::assert_snapshot!("design", t);
     // The true values for this design: GM 3.2934 at 57.53 rad/s, PM 90.00°; and
     // %/deg from V/rad: Kp[%/deg] = Kp[V/rad]·(π/180)·100/8.28.
-    assert!(t.contains("GM 3.293 at 57.53"), "{t}");
+    assert!(t.contains("GM 3.293 (10.35 dB) at 57.53"), "{t}");
+    // Delay margin PM(rad)/ωc = (π/2)/14.520 = 108.2 ms.
+    assert!(t.contains("delay margin 108.2 ms"), "{t}");
     assert!(t.contains("PM 90.00 deg"));
     let kp_pct = number_after(&t, "Kp =");
     let kp_v = number_after(&t, "     =");

@@ -174,11 +174,13 @@ fn write_design(
     )?;
     writeln!(
         out,
-        "  margins: GM {} at {} rad/s, PM {} deg at {} rad/s",
+        "  margins: GM {} ({} dB) at {} rad/s, PM {} deg at {} rad/s, delay margin {} ms",
         f(m.gain_margin, 3),
+        f(m.gain_margin.map(|g| 20.0 * g.log10()), 2),
         f(m.phase_crossover_rad_s, 3),
         f(m.phase_margin_deg, 2),
-        f(m.gain_crossover_rad_s, 3)
+        f(m.gain_crossover_rad_s, 3),
+        f(m.delay_margin_s.map(|d| d * 1e3), 1)
     )?;
     writeln!(out, "  method: {}", d.method)?;
     writeln!(
@@ -288,13 +290,14 @@ pub(super) fn margins(
     let mut line = |label: &str, m: &lti::Margins| {
         writeln!(
             out,
-            "  {label:<22} GM {}{} at {} rad/s, PM {} deg at {} rad/s",
+            "  {label:<22} GM {}{} at {} rad/s, PM {} deg at {} rad/s, delay margin {} ms",
             f(m.gain_margin, 3),
             m.gain_margin
                 .map_or(String::new(), |g| format!(" ({:.2} dB)", 20.0 * g.log10())),
             f(m.phase_crossover_rad_s, 3),
             f(m.phase_margin_deg, 2),
-            f(m.gain_crossover_rad_s, 3)
+            f(m.gain_crossover_rad_s, 3),
+            f(m.delay_margin_s.map(|d| d * 1e3), 1)
         )
     };
     if let Some(m) = &continuous {

@@ -1096,6 +1096,11 @@ pub struct Margins {
     pub phase_crossover_rad_s: Option<f64>,
     /// ω_c, rad/s: where `|L| = 1`.
     pub gain_crossover_rad_s: Option<f64>,
+    /// The delay margin, s: the pure delay that, added to the loop, takes the phase
+    /// margin to 0 at ω_c, `PM(rad)/ω_c` (MATLAB `allmargin`'s `DelayMargin`, which a
+    /// discrete loop reports in samples: here seconds for both). `None` without a
+    /// positive phase margin.
+    pub delay_margin_s: Option<f64>,
 }
 
 /// Frequencies the margin grid must cover: magnitudes of the poles and zeros (discrete
@@ -1168,6 +1173,7 @@ pub fn margins(loop_tf: &Tf) -> Result<Margins, LtiError> {
         phase_margin_deg: None,
         phase_crossover_rad_s: None,
         gain_crossover_rad_s: None,
+        delay_margin_s: None,
     };
     if l.num.iter().all(|&c| c == 0.0) {
         return Ok(none);
@@ -1183,6 +1189,9 @@ pub fn margins(loop_tf: &Tf) -> Result<Margins, LtiError> {
         phase_margin_deg: best_pm.map(|p| p.0),
         phase_crossover_rad_s: best_gm.map(|g| g.1),
         gain_crossover_rad_s: best_pm.map(|p| p.1),
+        delay_margin_s: best_pm
+            .filter(|&(pm, wc)| pm > 0.0 && wc > 0.0)
+            .map(|(pm, wc)| pm.to_radians() / wc),
     })
 }
 
