@@ -395,6 +395,73 @@ fn validate_predicts_the_motor_at_any_set_point() {
 }
 
 #[test]
+fn design_says_what_the_spec_asks_of_the_motor() {
+    // Model (6) at full voltage from rest, θ(t) = K·V·(t − 2/ωn + (t + 2/ωn)·e^{−ωn t})
+    // (K = 3920/2025 rad/s/V, ωn = 45 rad/s, V = 8.28): the 10 % and 90 % points of a
+    // 500° step by bisection. No controller within ±100 % rises faster.
+    let theta = |t: f64| {
+        let (k, w) = (3920.0 / 2025.0, 45.0);
+        k * 8.28 * (t - 2.0 / w + (t + 2.0 / w) * (-w * t).exp())
+    };
+    let reach = |deg: f64| {
+        let (mut lo, mut hi) = (0.0, 5.0);
+        for _ in 0..100 {
+            let mid = 0.5 * (lo + hi);
+            if theta(mid) >= deg.to_radians() {
+                hi = mid;
+            } else {
+                lo = mid;
+            }
+        }
+        hi
+    };
+    let best = reach(450.0) - reach(50.0);
+    let v = run_json(&["design", "--rise", "0.2", "--overshoot", "1"]);
+    let m = &v["at_the_motor"];
+    assert!(
+        (f(&m["full_power_rise_s"]) - best).abs() <= 1e-3 + 1e-9,
+        "{m} vs {best}"
+    );
+    assert!(best > 0.2, "0.2 s is out of reach for 500°: {best}");
+    assert_eq!(m["meets_rise"], false);
+    // The designed gains at 500° with the actuator: what `run validate` measures.
+    let dir = tempfile::tempdir().unwrap();
+    let (kp, kd) = (f(&v["kp"]).to_string(), f(&v["kd"]).to_string());
+    let validate = |sp: &str, name: &str| {
+        run_json(&[
+            "run",
+            "validate",
+            "--kp",
+            &kp,
+            "--kd",
+            &kd,
+            "--setpoint",
+            sp,
+            "--out",
+            &arg(dir.path(), name),
+        ])
+    };
+    let w = validate("500", "v500.csv");
+    let got = f(&w["measured"]["rise_time_s"]);
+    assert!(
+        (f(&m["predicted"]["rise_time_s"]) - got).abs() <= 0.02 + 1e-9,
+        "{m} vs {got}"
+    );
+    // The largest step that still rises within 0.2 s does, and one 10° larger does not.
+    let largest = f(&m["largest_step_meeting_rise_deg"]);
+    let w = validate(&largest.to_string(), "vl.csv");
+    assert!(
+        f(&w["measured"]["rise_time_s"]) <= 0.2 + 1e-9,
+        "{largest}: {w}"
+    );
+    let w = validate(&(largest + 10.0).to_string(), "vl10.csv");
+    assert!(
+        f(&w["measured"]["rise_time_s"]) > 0.2,
+        "{largest} + 10: {w}"
+    );
+}
+
+#[test]
 fn cross_coupled_halves_the_rms_speed_difference() {
     let dir = tempfile::tempdir().unwrap();
     let v = run_json(&["run", "cross-coupled", "--out", &arg(dir.path(), "cc.csv")]);

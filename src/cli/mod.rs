@@ -296,6 +296,10 @@ pub struct DesignSpecArgs {
     /// Largest settling time (2 % band), in seconds.
     #[arg(long, allow_negative_numbers = true)]
     pub settling: Option<f64>,
+    /// The step the motor must make, in degrees (the lab's 500°): what the design does
+    /// there with the PWM limited to ±100 %, and the fastest rise full power allows.
+    #[arg(long, default_value_t = 500.0, allow_negative_numbers = true)]
+    pub setpoint: f64,
 }
 
 /// The fit's damping ratio.

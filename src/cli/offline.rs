@@ -111,7 +111,9 @@ pub(super) fn design(
     let g = d.gains_model_units;
     let loop_gains = design::gains_v_per_rad_to_pct_per_deg(g, battery_v)?;
     let (kp, ki, kd) = (loop_gains.kp, loop_gains.ki, loop_gains.kd);
+    let motor = at_the_motor(model, spec, battery_v, loop_gains)?;
     let v = json!({
+        "at_the_motor": motor,
         "kp": kp,
         "ki": ki,
         "kd": kd,
@@ -129,7 +131,78 @@ pub(super) fn design(
     if json {
         return emit(out, &v);
     }
-    write_design(out, model, spec, battery_v, &d, loop_gains)
+    write_design(out, model, spec, battery_v, &d, loop_gains)?;
+    writeln!(out, "{}", motor.text(spec.rise, battery_v))?;
+    Ok(())
+}
+
+/// What a design does at the motor, for `design --setpoint`.
+#[derive(Debug, serde::Serialize)]
+struct AtTheMotor {
+    setpoint_deg: f64,
+    /// The fastest 10–90 % rise 100 % PWM allows for the step (`None`: never reaches it).
+    full_power_rise_s: Option<f64>,
+    /// The designed loop's step there, with the actuator as it is.
+    predicted: crate::control::metrics::StepInfo,
+    meets_rise: bool,
+    /// The largest step (deg) the designed loop still rises within the spec.
+    largest_step_meeting_rise_deg: Option<f64>,
+}
+
+impl AtTheMotor {
+    fn text(&self, max_rise_s: f64, battery_v: f64) -> String {
+        let sp = self.setpoint_deg;
+        let best = self
+            .full_power_rise_s
+            .map_or("never reaches it".to_string(), |r| {
+                format!("rises in {r:.3} s at best")
+            });
+        let p = &self.predicted;
+        let out_of_reach = self.full_power_rise_s.is_none_or(|r| r > max_rise_s);
+        let verdict = if self.meets_rise {
+            format!("meets rise <= {max_rise_s} s")
+        } else if out_of_reach {
+            let upto = self
+                .largest_step_meeting_rise_deg
+                .map_or("no step".to_string(), |d| format!("a step up to {d}°"));
+            format!(
+                "rise <= {max_rise_s} s is out of reach at this step for any controller \
+                 within ±100 % (these gains keep it for {upto})"
+            )
+        } else {
+            let upto = self
+                .largest_step_meeting_rise_deg
+                .map_or("for no step".to_string(), |d| format!("up to a {d}° step"));
+            format!("the spec's rise <= {max_rise_s} s holds {upto}")
+        };
+        format!(
+            "  at a {sp}° step (100 % PWM at {battery_v} V {best}): with the PWM limited to \
+             ±100 % these gains give rise {:.3} s, overshoot {:.2} %; {verdict}",
+            p.rise_time_s, p.overshoot_pct
+        )
+    }
+}
+
+/// The design's gains at the motor: the full-power bound for the step, and the step
+/// with the actuator as it is (`run validate` with the gains, derivative on the error).
+fn at_the_motor(
+    model: &ModelArgs,
+    spec: &DesignSpecArgs,
+    battery_v: f64,
+    gains: PidGains,
+) -> Result<AtTheMotor, CliError> {
+    let plant = Tf::new(model.num.clone(), model.den.clone())?;
+    let sp = spec.setpoint;
+    let full_power_rise_s = design::full_power_rise_s(&plant, battery_v, sp)?;
+    let pid = crate::control::pid::PidConfig::new(gains);
+    let (info, largest) = design::at_the_motor(&plant, pid, battery_v, model.ts, sp, spec.rise)?;
+    Ok(AtTheMotor {
+        setpoint_deg: sp,
+        full_power_rise_s,
+        meets_rise: info.rise_time_s <= spec.rise + 1e-9,
+        predicted: info,
+        largest_step_meeting_rise_deg: largest,
+    })
 }
 
 /// `design`'s table: the gains in the loop's and the model's units, the predicted step,

@@ -79,6 +79,9 @@ pub enum DesignError {
     /// The controller refused its configuration or input.
     #[error(transparent)]
     Pid(#[from] crate::control::pid::PidError),
+    /// A step's metrics could not be taken.
+    #[error(transparent)]
+    Metrics(#[from] crate::control::metrics::MetricsError),
 }
 
 /// The step-response specification of the unity-feedback closed loop (unit step).
@@ -362,6 +365,76 @@ pub fn actuated_position_step(
         x = ss.a() * &x + ss.b() * volts;
     }
     Ok((t, y))
+}
+
+/// The fastest 10–90 % rise a step of `step_deg` can have on the motor: the plant
+/// `plant` (continuous, rad/V) driven at full voltage `battery_v` (100 % PWM) from rest,
+/// from 10 % to 90 % of the step, in s (1 ms resolution). No controller that keeps the
+/// PWM within ±100 % rises faster. `None` when full power never takes the angle to 90 %
+/// of the step within 60 s (a plant with a finite DC gain too small for it).
+pub fn full_power_rise_s(
+    plant: &Tf,
+    battery_v: f64,
+    step_deg: f64,
+) -> Result<Option<f64>, DesignError> {
+    if !(battery_v.is_finite() && battery_v > 0.0) {
+        return Err(DesignError::BadBattery(battery_v));
+    }
+    let size_rad = step_deg.abs().to_radians();
+    let mut horizon_s = 1.0;
+    while horizon_s <= 60.0 {
+        let (t, y) = plant.step_response(horizon_s, 1e-3)?;
+        let at = |frac: f64| {
+            t.iter()
+                .zip(&y)
+                .find(|&(_, &y)| y * battery_v >= frac * size_rad)
+                .map(|(&t, _)| t)
+        };
+        if let (Some(t10), Some(t90)) = (at(0.1), at(0.9)) {
+            return Ok(Some(t90 - t10));
+        }
+        horizon_s *= 4.0;
+    }
+    Ok(None)
+}
+
+/// What the designed loop does at the motor for a step of `step_deg`: the step with the
+/// actuator as it is ([`actuated_position_step`]), and the largest step (whole degrees,
+/// up to `step_deg`) whose actuated rise still meets `max_rise_s` (a smaller one may
+/// not, by the encoder's 1°).
+pub fn at_the_motor(
+    plant: &Tf,
+    pid: crate::control::pid::PidConfig,
+    battery_v: f64,
+    ts_s: f64,
+    step_deg: f64,
+    max_rise_s: f64,
+) -> Result<(StepInfo, Option<f64>), DesignError> {
+    let rise_at = |size: f64| -> Result<StepInfo, DesignError> {
+        let (t, y) = actuated_position_step(plant, pid, battery_v, ts_s, size, 10.0)?;
+        let opts = StepInfoOptions {
+            final_value: Some(size),
+            setpoint: size,
+            ..StepInfoOptions::default()
+        };
+        Ok(step_info(&t, &y, &opts)?)
+    };
+    let info = rise_at(step_deg)?;
+    let meets = |i: &StepInfo| i.rise_time_s <= max_rise_s + 1e-9;
+    if meets(&info) {
+        return Ok((info, Some(step_deg)));
+    }
+    // Down from the step in whole degrees, to the first that meets it: a saturating
+    // rise grows with the step, but not monotonically at a few degrees (the 1° encoder),
+    // so no bisection.
+    let mut size = step_deg.abs().floor();
+    while size >= 1.0 {
+        if meets(&rise_at(size.copysign(step_deg))?) {
+            return Ok((info, Some(size.copysign(step_deg))));
+        }
+        size -= 1.0;
+    }
+    Ok((info, None))
 }
 
 /// One evaluated design candidate.
