@@ -522,3 +522,41 @@ fn the_delay_margin_is_the_phase_margin_over_the_crossover() {
     assert!(within(f(&m["delay_margin_s"]), want, 1e-12), "{m}");
     assert!(f(&m["delay_margin_s"]) > 0.05, "{m}");
 }
+
+#[test]
+fn the_readmes_lab_4_commands_pass_their_own_spec() {
+    // The README's lab 4 lines, run as written: design to rise ≤ 0.2 s, overshoot ≤ 1 %,
+    // then the validation it prints, which must meet that spec on the motor.
+    let readme = include_str!("../README.md");
+    let line = |cmd: &str| -> Vec<String> {
+        let l = readme
+            .lines()
+            .find(|l| l.starts_with(&format!("cargo run --release -- {cmd}")))
+            .unwrap_or_else(|| panic!("README has no `{cmd}` line"));
+        let args = l.split("-- ").nth(1).unwrap().split('#').next().unwrap();
+        args.split_whitespace().map(str::to_string).collect()
+    };
+    let design = line("design");
+    let d: Vec<&str> = design.iter().map(String::as_str).collect();
+    let v = run_json(&d);
+    let rise = d[d.iter().position(|a| *a == "--rise").unwrap() + 1]
+        .parse::<f64>()
+        .unwrap();
+    let os = d[d.iter().position(|a| *a == "--overshoot").unwrap() + 1]
+        .parse::<f64>()
+        .unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let mut val = line("run validate");
+    let out = arg(dir.path(), "readme.csv");
+    val.extend(["--out".to_string(), out]);
+    let a: Vec<&str> = val.iter().map(String::as_str).collect();
+    // The validation uses the design's gains, to the digits `design` prints them.
+    let kp = a[a.iter().position(|x| *x == "--kp").unwrap() + 1]
+        .parse::<f64>()
+        .unwrap();
+    assert!((kp - f(&v["kp"])).abs() < 5e-5, "{kp} vs {}", v["kp"]);
+    let w = run_json(&a);
+    let m = &w["measured"];
+    assert!(f(&m["rise_time_s"]) <= rise + 1e-9, "{m}");
+    assert!(f(&m["overshoot_pct"]) <= os, "{m}");
+}
