@@ -302,3 +302,31 @@ fn a_log_without_a_step_is_a_clear_error() {
     ]);
     assert!(e.contains("--step-at 99 s: the log ends at"), "{e}");
 }
+
+/// `experiment::motion_start` on hand-made angle lists (whole degrees), each case worked
+/// out by the rule its doc gives: in the direction of the travel, motion is certain at
+/// the first row that rose ≥ 3° over the last three rows and rises ≥ 3° over the next
+/// three (or is within three rows of the end); the step starts at the last row, back
+/// from there, that is not above the row before it.
+#[test]
+fn motion_start_by_hand() {
+    use nxtscope::experiment::{RecordedStepError, motion_start};
+    // Downward, from 100°: y = 100 − θ = 0,0,0,0,10,20,30,40 → certain at row 4 (10 − 0,
+    // then 40 − 10), at rest up to row 3.
+    let down = [100.0, 100.0, 100.0, 100.0, 90.0, 80.0, 70.0, 60.0];
+    assert_eq!(motion_start(&down), Ok((3, 4)));
+    // 4° in all, from 100°: no step, and the error says 4° (the travel from the first row).
+    let small = [100.0, 100.0, 101.0, 102.0, 103.0, 104.0, 104.0];
+    match motion_start(&small) {
+        Err(RecordedStepError::NoMotion { travel_deg }) => assert_eq!(travel_deg, 4.0),
+        other => panic!("{other:?}"),
+    }
+    // Exactly the least travel, 5°, rising at the end: certain at row 5 (5 − 1 ≥ 3, and
+    // within three rows of the end), at rest at row 3.
+    let least = [0.0, 0.0, 0.0, 0.0, 1.0, 3.0, 5.0];
+    assert_eq!(motion_start(&least), Ok((3, 5)));
+    // A rest that crept up 2° before the step: certain at row 8 (6 − 2), at rest from
+    // row 6 (2, not above row 5's 2).
+    let crept = [0.0, 1.0, 1.0, 2.0, 2.0, 2.0, 2.0, 3.0, 6.0, 10.0, 15.0];
+    assert_eq!(motion_start(&crept), Ok((6, 8)));
+}
