@@ -512,3 +512,82 @@ fn mode_4_edits_its_own_spec_where_its_panel_shows_it() {
     let text = format!("{:?}", r.screen(120, 40).backend());
     assert!(text.contains("▶overshoot ≤ 2.5 %"), "the new value, marked");
 }
+
+#[test]
+fn m_in_mode_3_identifies_paper_001s_speed_model_on_screen() {
+    use nxtscope::control::ident::{self, StepModelKind};
+    use nxtscope::session::lab::LabCommand;
+    let mut rig = Rig::new();
+    rig.ch('3');
+    assert_eq!(rig.app.identify_model, StepModelKind::Position);
+    rig.ch('m');
+    assert_eq!(rig.app.identify_model, StepModelKind::Speed);
+    assert!(
+        rig.said()
+            .contains("paper 001's first-order speed model, a 90 % step for 1 s")
+    );
+    // s runs paper 001's step: 90 % for 1 s.
+    let a = rig.ch('s');
+    assert_eq!(
+        a,
+        vec![Action::Lab(LabCommand::StartIdentify {
+            power_pct: 90,
+            duration_s: 1.0,
+            model: StepModelKind::Speed,
+        })]
+    );
+    rig.run(1.5);
+    let fit = rig
+        .app
+        .results
+        .speed_fit()
+        .expect("the speed model")
+        .clone();
+    assert!(rig.app.results.fit().is_none(), "not the position model");
+    // The same fit from the step's recorded samples: from its first 90 % row for 1 s (the
+    // last one's output is already the coast that ends the procedure).
+    let h = rig.app.scope.history();
+    let first = h.iter().position(|s| s.pwm_pct == 90.0).unwrap();
+    let t_step = h[first].t_s;
+    let rows: Vec<_> = h
+        .iter()
+        .skip(first)
+        .take_while(|s| s.t_s - t_step <= 1.0 + 1e-9)
+        .collect();
+    let (t0, a0) = (rows[0].t_s, rows[0].angle_deg);
+    let t: Vec<f64> = rows.iter().map(|s| s.t_s - t0).collect();
+    let y: Vec<f64> = rows.iter().map(|s| s.angle_deg - a0).collect();
+    let want = ident::fit_speed_step(&t, &y, 90.0).unwrap();
+    let (got, exp) = (fit.least_squares, want.least_squares);
+    assert!(
+        (got.tau_s - exp.tau_s).abs() < 1e-3 * exp.tau_s,
+        "{got:?} vs {exp:?}"
+    );
+    assert!((got.k_rpm_per_pct - exp.k_rpm_per_pct).abs() < 1e-3 * exp.k_rpm_per_pct);
+    // Paper 000's motor under a first-order fit: its double lag at 45 rad/s reads as
+    // τ ≈ 2/45 s (the sum of the lags' time constants), within 25 %.
+    assert!(
+        (got.tau_s - 2.0 / 45.0).abs() < 0.25 * (2.0 / 45.0),
+        "{got:?}"
+    );
+    // On screen: the speed model's panel and charts.
+    let lines = rig.lines();
+    let screen = lines.join("\n");
+    assert!(screen.contains("paper 001: speed model"), "{screen}");
+    assert!(screen.contains("open-loop step: speed [rpm]"), "{screen}");
+    assert!(
+        screen.contains(&format!("τ = {:.4} s", got.tau_s)),
+        "{screen}"
+    );
+    insta::assert_snapshot!("speed_fit_120x40", screen);
+    // m again: back to paper 000's, and s runs its 100 % step for 10 s.
+    rig.ch('m');
+    assert_eq!(
+        rig.ch('s'),
+        vec![Action::Lab(LabCommand::StartIdentify {
+            power_pct: 100,
+            duration_s: 10.0,
+            model: StepModelKind::Position,
+        })]
+    );
+}

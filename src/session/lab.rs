@@ -11,7 +11,7 @@ use std::sync::mpsc::{Receiver, Sender};
 use serde_json::json;
 
 use crate::backend::{OutputCommand, Port};
-use crate::control::ident::{self, PositionFit, Zeta};
+use crate::control::ident::{self, PositionFit, SpeedFit, StepModelKind, Zeta};
 use crate::control::pid::{PidConfig, PidGains};
 use crate::control::relay::{RelayConfig, RelayResult};
 use crate::experiment::{
@@ -98,10 +98,12 @@ pub enum LabCommand {
     Speed(i32),
     StartRelay(RelayConfig),
     StartZnSearch(ZnSearchConfig),
-    /// The open-loop step of lab 3 (power %, seconds).
+    /// The open-loop step of lab 3 (power %, seconds), fitted with paper 000's position
+    /// model or paper 001's first-order speed model.
     StartIdentify {
         power_pct: i32,
         duration_s: f64,
+        model: StepModelKind,
     },
     StartCrossCoupled(CrossCoupledConfig),
     /// Esc: end the running procedure and leave the motor stopped.
@@ -132,6 +134,8 @@ pub enum LabEvent {
     },
     /// Lab 3's fit, with the measured trace it was made from.
     Identified(Box<PositionFit>),
+    /// Paper 001's first-order speed model of the step (mode 3 with `m`).
+    SpeedIdentified(Box<SpeedFit>),
     /// Paper 001's comparison: E = Ω_R − Ω_L of each run.
     CrossCoupled {
         without: SpeedDifference,
@@ -166,6 +170,7 @@ enum Proc {
     Zn(Box<ZnSearchExperiment>),
     Identify {
         step: StepExperiment,
+        model: StepModelKind,
         power_pct: f64,
         duration_s: f64,
         t: Vec<f64>,
@@ -323,11 +328,16 @@ impl Lab {
             LabCommand::StartIdentify {
                 power_pct,
                 duration_s,
+                model,
             } => {
-                let step =
-                    StepExperiment::new(self.port, power_pct)?.with_name(ExperimentKind::Identify);
+                let kind = match model {
+                    StepModelKind::Position => ExperimentKind::Identify,
+                    StepModelKind::Speed => ExperimentKind::SpeedIdentify,
+                };
+                let step = StepExperiment::new(self.port, power_pct)?.with_name(kind);
                 let proc = Proc::Identify {
                     step,
+                    model,
                     power_pct: f64::from(power_pct),
                     duration_s,
                     t: Vec::new(),
@@ -540,6 +550,7 @@ fn tick_identify(
 ) -> Result<Flow, ExperimentError> {
     let Proc::Identify {
         step,
+        model,
         power_pct,
         duration_s,
         t,
@@ -558,13 +569,18 @@ fn tick_identify(
     if rel.t_s + 1e-9 < *duration_s {
         return Ok(Flow::Continue);
     }
-    match ident::fit_position_step(t, angle, *power_pct, *battery_v, Zeta::Fixed1) {
-        Ok(fit) => send(LabEvent::Identified(Box::new(fit))),
-        Err(e) => send(LabEvent::Ended {
-            name: Procedure::Identify,
-            why: e.to_string(),
-        }),
-    }
+    let fitted = match model {
+        StepModelKind::Position => {
+            ident::fit_position_step(t, angle, *power_pct, *battery_v, Zeta::Fixed1)
+                .map(|f| LabEvent::Identified(Box::new(f)))
+        }
+        StepModelKind::Speed => ident::fit_speed_step(t, angle, *power_pct)
+            .map(|f| LabEvent::SpeedIdentified(Box::new(f))),
+    };
+    send(fitted.unwrap_or_else(|e| LabEvent::Ended {
+        name: Procedure::Identify,
+        why: e.to_string(),
+    }));
     Ok(Flow::Done)
 }
 

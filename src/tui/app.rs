@@ -11,6 +11,7 @@ use super::replay::{ReplayCmd, ReplayStatus};
 use super::theme::{Theme, ThemeSet};
 
 use crate::backend::Port;
+use crate::control::ident::StepModelKind;
 use crate::control::pid::PidGains;
 use crate::control::relay::RelayConfig;
 use crate::datalog::Sample;
@@ -76,6 +77,9 @@ pub struct App {
     pub panel: Panel,
     /// Mode 1's speed set-point, % of full speed.
     pub speed_pct: i32,
+    /// The model mode 3's `s` identifies (`m` toggles): paper 000's position model or
+    /// paper 001's first-order speed model.
+    pub identify_model: StepModelKind,
     /// Whether the wheel is held (`d`), as the newest sample says.
     pub held: bool,
     /// What the procedures and the latest step found.
@@ -119,6 +123,7 @@ impl App {
             scope: Scope::new(period_s),
             panel: Panel::new(gains),
             speed_pct: 50,
+            identify_model: StepModelKind::Position,
             held: false,
             results: Results::default(),
             status: Status::new(),
@@ -281,6 +286,18 @@ impl App {
         let last = self.scope.traces().setpoint.last().map(|p| p.1);
         let target = self.panel.next_step(last);
         vec![Action::Lab(LabCommand::Setpoint(target))]
+    }
+
+    /// What mode 3's `s` will identify, for the status line.
+    pub fn identify_model_text(&self) -> &'static str {
+        match self.identify_model {
+            StepModelKind::Position => {
+                "identify: paper 000's position model, a 100 % step for 10 s (m for paper 001's)"
+            }
+            StepModelKind::Speed => {
+                "identify: paper 001's first-order speed model, a 90 % step for 1 s (m for paper 000's)"
+            }
+        }
     }
 
     /// The state of the session that decides what a key does.
@@ -523,10 +540,23 @@ impl App {
             }
             Command::RunIdentify => {
                 self.results.forget_fit();
+                // Paper 000's step (100 % for 10 s) or paper 001's (90 % for 1 s).
+                let (power_pct, duration_s) = match self.identify_model {
+                    StepModelKind::Position => (100, 10.0),
+                    StepModelKind::Speed => (90, 1.0),
+                };
                 return vec![Action::Lab(LabCommand::StartIdentify {
-                    power_pct: 100,
-                    duration_s: 10.0,
+                    power_pct,
+                    duration_s,
+                    model: self.identify_model,
                 })];
+            }
+            Command::IdentifyModel => {
+                self.identify_model = match self.identify_model {
+                    StepModelKind::Position => StepModelKind::Speed,
+                    StepModelKind::Speed => StepModelKind::Position,
+                };
+                self.say(self.identify_model_text(), false);
             }
             Command::RunCrossCoupled => {
                 self.results.forget_cross();

@@ -52,6 +52,8 @@ pub enum Command {
     HoldByHand,
     Design,
     RunIdentify,
+    /// Mode 3: the model `s` identifies, paper 000's or paper 001's.
+    IdentifyModel,
     RunCrossCoupled,
     /// A replay's playback or analysis.
     Replay(ReplayCmd),
@@ -372,6 +374,14 @@ pub const LIVE: &[Row] = &[
                 .modes(M5)
                 .word("s run", 14, 8),
         ],
+    ),
+    row(
+        "m",
+        "the model mode 3's s identifies: paper 000's position model (100 % for 10 s) or \
+         paper 001's first-order speed model (90 % for 1 s)",
+        &[Binding::new(&[K('m')], C::IdentifyModel)
+            .modes(M3)
+            .word("m model", 15, 7)],
     ),
     row(
         "r / z",

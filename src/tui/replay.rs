@@ -764,6 +764,7 @@ fn fit_again(
     let step = position_step(rows)?;
     let fit: Option<PositionFit>;
     let mut message = None;
+    let mut speed = None;
     if kind == Some(ExperimentKind::SpeedIdentify) {
         // Paper 001's speed model is what this run is for; the position fit is
         // drawn if it can be made on so short a step.
@@ -773,6 +774,7 @@ fn fit_again(
             "speed model: K {:.3} rpm/%, τ {:.3} s (least squares); 63.2 % point: K {:.3} rpm/%, τ {:.3} s",
             ls.k_rpm_per_pct, ls.tau_s, p.k_rpm_per_pct, p.tau_s
         ));
+        speed = Some(LabEvent::SpeedIdentified(Box::new(sf)));
         fit = ident::fit_position_step(
             &step.t_s,
             &step.angle_deg,
@@ -794,6 +796,7 @@ fn fit_again(
         events: fit
             .map(|f| LabEvent::Identified(Box::new(f)))
             .into_iter()
+            .chain(speed)
             .collect(),
         message,
     })

@@ -779,6 +779,10 @@ fn draw_speed(app: &App, f: &mut Frame, body: Rect, panel: Rect) {
 fn draw_identify(app: &App, f: &mut Frame, body: Rect, panel: Rect) {
     let th = &app.theme;
     let [a, e] = Layout::vertical([Constraint::Ratio(2, 3), Constraint::Ratio(1, 3)]).areas(body);
+    if let Some(fit) = app.results.speed_fit() {
+        draw_speed_fit(app, f, (a, e, panel), fit);
+        return;
+    }
     let (meas, model, resid) = match app.results.fit() {
         Some(fit) => (
             fit.t_s
@@ -850,19 +854,88 @@ fn draw_identify(app: &App, f: &mut Frame, body: Rect, panel: Rect) {
                 )),
             ]
         }
-        None => vec![
-            Line::raw(match app.results.progress() {
-                _ if app.replay.is_some() => {
-                    "replay: the fit comes at the end of the log; s fits the step so far"
-                }
-                Progress::Identify { .. } => "step running: 100 % for 10 s (Esc aborts)",
-                _ => "s runs the open-loop step of lab 3: 100 % for 10 s (lift the wheel!)",
-            }),
-            Line::raw("then Levenberg–Marquardt fits K ωn²/(s(s+ωn)²), ζ = 1 as in paper 000"),
-        ],
+        None => identify_hint(app),
     };
     f.render_widget(
         Paragraph::new(lines).block(panel_block(app, "lab 3: identification")),
+        panel,
+    );
+}
+
+/// Mode 3 before a fit: what `s` runs, with which model (`m` toggles).
+fn identify_hint(app: &App) -> Vec<Line<'static>> {
+    use crate::control::ident::StepModelKind;
+    let speed = app.identify_model == StepModelKind::Speed;
+    let (step, fit) = if speed {
+        (
+            "90 % for 1 s",
+            "then K/(τs + 1) is fitted, by least squares and by the 63.2 % point (paper 001)",
+        )
+    } else {
+        (
+            "100 % for 10 s",
+            "then Levenberg–Marquardt fits K ωn²/(s(s+ωn)²), ζ = 1 as in paper 000",
+        )
+    };
+    let first = match app.results.progress() {
+        _ if app.replay.is_some() => {
+            "replay: the fit comes at the end of the log; s fits the step so far".to_string()
+        }
+        Progress::Identify { .. } => format!("step running: {step} (Esc aborts)"),
+        _ => format!("s runs the open-loop step: {step} (lift the wheel!); m: the other model"),
+    };
+    vec![Line::raw(first), Line::raw(fit)]
+}
+
+/// Mode 3 after paper 001's step: the speed trace against K/(τs + 1), the error below,
+/// and both of the paper's estimates in the panel.
+fn draw_speed_fit(
+    app: &App,
+    f: &mut Frame,
+    (a, e, panel): (Rect, Rect, Rect),
+    fit: &crate::control::ident::SpeedFit,
+) {
+    let th = &app.theme;
+    let pairs =
+        |v: &[f64]| -> Vec<(f64, f64)> { fit.t_s.iter().copied().zip(v.iter().copied()).collect() };
+    let meas = pairs(&fit.speed_rpm);
+    let model = pairs(&fit.model_rpm);
+    let resid: Vec<(f64, f64)> = meas
+        .iter()
+        .zip(&model)
+        .map(|(m, p)| (m.0, m.1 - p.1))
+        .collect();
+    let series = [
+        ("measured Δθ/Δt", &meas, th.speed),
+        ("model", &model, th.model),
+    ];
+    xy_chart(
+        app,
+        f,
+        a,
+        "open-loop step: speed [rpm]",
+        &series,
+        ("t [s]", None),
+    );
+    let err = [("measured − model", &resid, th.error)];
+    xy_chart(app, f, e, "error [rpm]", &err, ("t [s]", None));
+    let (m, p) = (&fit.least_squares, &fit.point_632);
+    let lines = vec![
+        Line::raw("speed/PWM = K/(τs + 1)   (paper 001's first-order model; m: paper 000's)"),
+        Line::raw(format!(
+            "least squares: K = {:.3} rpm/% (÷100 as the paper: {:.3}), τ = {:.4} s, RMSE {:.2} rpm",
+            m.k_rpm_per_pct,
+            m.steady_rpm / 100.0,
+            m.tau_s,
+            m.rmse_rpm
+        )),
+        Line::raw(format!(
+            "63.2 % point: K = {:.3} rpm/%, τ = {:.4} s, steady {:.1} rpm",
+            p.k_rpm_per_pct, p.tau_s, p.steady_rpm
+        )),
+    ];
+    f.render_widget(
+        Paragraph::new(lines).block(panel_block(app, "paper 001: speed model")),
         panel,
     );
 }

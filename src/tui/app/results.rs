@@ -1,7 +1,7 @@
 //! What the procedures and the latest step found, and what mode 4 works out from them.
 
 use crate::control::design::{self, Design, DesignTarget};
-use crate::control::ident::PositionFit;
+use crate::control::ident::{PositionFit, SpeedFit};
 use crate::control::lti::{self, Tf};
 use crate::control::metrics::{self, StepMetrics};
 use crate::control::pid::PidGains;
@@ -93,6 +93,8 @@ pub struct Results {
     rules: Vec<TuningRow>,
     /// The position model identified (lab 3).
     fit: Option<PositionFit>,
+    /// Paper 001's speed model of the latest step (mode 3's `m`).
+    speed_fit: Option<SpeedFit>,
     /// Mode 4's PID design on the model.
     design: Option<Design>,
     /// Bode data of the model and the loop with the gains in force.
@@ -246,6 +248,16 @@ impl Results {
                 self.design = None;
                 (text, false)
             }
+            LabEvent::SpeedIdentified(fit) => {
+                let (m, p) = (&fit.least_squares, &fit.point_632);
+                let text = format!(
+                    "speed model (paper 001): K {:.3} rpm/%, τ {:.4} s (least squares); \
+                     63.2 % point: τ {:.4} s, steady {:.1} rpm",
+                    m.k_rpm_per_pct, m.tau_s, p.tau_s, p.steady_rpm
+                );
+                self.speed_fit = Some(*fit);
+                (text, false)
+            }
             LabEvent::CrossCoupled {
                 without,
                 with,
@@ -288,9 +300,15 @@ impl Results {
         self.progress = Progress::None;
     }
 
-    /// Forget the fit (a new identification starts).
+    /// Forget the fits (a new identification starts).
     pub fn forget_fit(&mut self) {
         self.fit = None;
+        self.speed_fit = None;
+    }
+
+    /// Paper 001's first-order speed model of the latest mode 3 step, when `m` asked for it.
+    pub fn speed_fit(&self) -> Option<&SpeedFit> {
+        self.speed_fit.as_ref()
     }
 
     /// Forget paper 001's runs (new ones start).
@@ -302,6 +320,7 @@ impl Results {
     /// their rules (a replay plays its log again from the start).
     pub fn forget_analyses(&mut self) {
         self.fit = None;
+        self.speed_fit = None;
         self.cross = None;
         self.ku_tu = None;
         self.rules.clear();
