@@ -95,3 +95,24 @@ fn negative_numbers_are_values() {
     let b0 = v["num"][0].as_f64().unwrap();
     assert!((b0 + (1.0 - (-0.04f64).exp()) / 2.0).abs() < 1e-9, "{v}");
 }
+
+#[test]
+fn the_tuis_profile_is_the_simulators_alone() {
+    use clap::Parser;
+    let cli = nxtscope::cli::Cli::try_parse_from(["nxtscope", "--profile", "paper001"]).unwrap();
+    assert_eq!(cli.tui.profile, Some(nxtscope::cli::ProfileName::Paper001));
+    // On a brick it is refused before the terminal is taken, with the reason.
+    let cli = nxtscope::cli::Cli::try_parse_from([
+        "nxtscope",
+        "--profile",
+        "paper001",
+        "--backend",
+        "serial:/dev/null",
+    ])
+    .unwrap();
+    let e = nxtscope::cli::run(cli, &mut Vec::new())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("--profile is only for the simulator"), "{e}");
+    assert!(e.contains("the motor is the one on the brick"), "{e}");
+}

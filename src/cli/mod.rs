@@ -63,6 +63,10 @@ pub struct TuiArgs {
     /// period its link holds (measured at the start), on the simulator 20 ms.
     #[arg(long, default_value = "20")]
     pub period_ms: PeriodChoice,
+    /// The simulated motor (simulator only): paper 000's position model (default) or
+    /// paper 001's speed model (mode 3's `m` then gives its 133 rpm and τ = 0.084 s).
+    #[arg(long, value_enum)]
+    pub profile: Option<ProfileName>,
 }
 
 #[derive(Debug, Subcommand)]
@@ -784,7 +788,14 @@ pub fn run(cli: Cli, stdout: &mut dyn Write) -> Result<(), CliError> {
                 why: format!("{ms} ms: the TUI runs the loop at 5 to 1000 ms"),
             });
         }
+        if t.profile.is_some() && t.backend != BackendSpec::Sim {
+            return Err(CliError::SimOnly {
+                backend: t.backend.clone(),
+                options: vec![("--profile", "the motor is the one on the brick")],
+            });
+        }
         return Ok(crate::tui::run(&crate::tui::TuiOptions {
+            profile: t.profile.unwrap_or(ProfileName::Paper000).profile(),
             backend: t.backend.clone(),
             port: t.port,
             theme: t.theme.clone(),

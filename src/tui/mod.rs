@@ -35,6 +35,8 @@ use theme::{Theme, ThemeSet};
 #[derive(Debug, Clone)]
 pub struct TuiOptions {
     pub backend: crate::backend::BackendSpec,
+    /// The simulated motor's model (the simulator only).
+    pub profile: crate::backend::sim::MotorProfile,
     pub port: Port,
     pub theme: Option<String>,
     pub logs: PathBuf,
@@ -229,8 +231,11 @@ fn open_session(
 > {
     // Modes 1 to 4 read the TUI's port each tick; mode 5 reads B and C, which a brick
     // reads together in one round trip: the TUI's port tells what the link holds.
-    let opened =
-        crate::backend::open_for_loop(&opts.backend, SimConfig::default(), period, &[opts.port])?;
+    let sim = SimConfig {
+        profile: opts.profile.clone(),
+        ..SimConfig::default()
+    };
+    let opened = crate::backend::open_for_loop(&opts.backend, sim, period, &[opts.port])?;
     let note = period_note(period, &opened);
     let link = opened.link;
     let session = Session::start(

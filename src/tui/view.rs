@@ -905,9 +905,13 @@ fn draw_speed_fit(
         .zip(&model)
         .map(|(m, p)| (m.0, m.1 - p.1))
         .collect();
+    // Paper 001's 63.2 % point: the speed at τ of its own estimate.
+    let p632 = &fit.point_632;
+    let at_tau = vec![(p632.tau_s, (1.0 - (-1.0f64).exp()) * p632.steady_rpm)];
     let series = [
         ("measured Δθ/Δt", &meas, th.speed),
         ("model", &model, th.model),
+        ("63.2 % at τ", &at_tau, th.setpoint),
     ];
     xy_chart(
         app,
