@@ -580,6 +580,8 @@ fn m_in_mode_3_identifies_paper_001s_speed_model_on_screen() {
         "{screen}"
     );
     insta::assert_snapshot!("speed_fit_120x40", screen);
+    let small = rig.screen(80, 24);
+    insta::assert_snapshot!("speed_fit_80x24", small.backend());
     // m again: back to paper 000's, and s runs its 100 % step for 10 s.
     rig.ch('m');
     assert_eq!(

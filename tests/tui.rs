@@ -108,6 +108,9 @@ fn speed_regulation_mode_with_the_wheel_held() {
     r.key(KeyCode::Char('d')).run(1.0);
     assert!(!r.app.held);
     insta::assert_snapshot!("speed_reg_80x24", r.screen(80, 24).backend());
+    // Without colour: set-point and speed, applied and set PWM told apart by shape.
+    r.app.theme = Theme::no_color();
+    insta::assert_snapshot!("no_color_speed_reg_80x24", r.screen(80, 24).backend());
 }
 
 #[test]
@@ -121,6 +124,8 @@ fn identify_mode_fits_model_6() {
     assert!((fit.model.k_rad_per_s_per_v - 1.9356).abs() <= 0.03 * 1.9356);
     insta::assert_snapshot!("identify_120x40", r.screen(120, 40).backend());
     insta::assert_snapshot!("identify_80x24", r.screen(80, 24).backend());
+    r.app.theme = Theme::no_color();
+    insta::assert_snapshot!("no_color_identify_80x24", r.screen(80, 24).backend());
 }
 
 #[test]
@@ -135,6 +140,8 @@ fn design_mode_bode_and_design() {
     r.key(KeyCode::Char('s')).run(2.0);
     insta::assert_snapshot!("design_120x40", r.screen(120, 40).backend());
     insta::assert_snapshot!("design_80x24", r.screen(80, 24).backend());
+    r.app.theme = Theme::no_color();
+    insta::assert_snapshot!("no_color_design_80x24", r.screen(80, 24).backend());
 }
 
 #[test]
@@ -148,6 +155,8 @@ fn cross_coupled_mode() {
     assert!(c.with.e_rms_dps <= 0.5 * c.without.e_rms_dps);
     insta::assert_snapshot!("cross_coupled_120x40", r.screen(120, 40).backend());
     insta::assert_snapshot!("cross_coupled_80x24", r.screen(80, 24).backend());
+    r.app.theme = Theme::no_color();
+    insta::assert_snapshot!("no_color_cross_coupled_80x24", r.screen(80, 24).backend());
 }
 
 #[test]
