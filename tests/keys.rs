@@ -576,7 +576,7 @@ fn m_in_mode_3_identifies_paper_001s_speed_model_on_screen() {
     assert!(screen.contains("paper 001: speed model"), "{screen}");
     assert!(screen.contains("open-loop step: speed [rpm]"), "{screen}");
     assert!(
-        screen.contains(&format!("τ = {:.4} s", got.tau_s)),
+        screen.contains(&format!("τ {:.4} s", got.tau_s)),
         "{screen}"
     );
     insta::assert_snapshot!("speed_fit_120x40", screen);

@@ -925,16 +925,16 @@ fn draw_speed_fit(
     xy_chart(app, f, e, "error [rpm]", &err, ("t [s]", None));
     let (m, p) = (&fit.least_squares, &fit.point_632);
     let lines = vec![
-        Line::raw("speed/PWM = K/(τs + 1)   (paper 001's first-order model; m: paper 000's)"),
+        Line::raw("speed/PWM = K/(τs + 1), paper 001's first-order model (÷100: the paper's K)"),
         Line::raw(format!(
-            "least squares: K = {:.3} rpm/% (÷100 as the paper: {:.3}), τ = {:.4} s, RMSE {:.2} rpm",
+            "least squares: K {:.3} rpm/% (÷100: {:.3}), τ {:.4} s, RMSE {:.2} rpm",
             m.k_rpm_per_pct,
             m.steady_rpm / 100.0,
             m.tau_s,
             m.rmse_rpm
         )),
         Line::raw(format!(
-            "63.2 % point: K = {:.3} rpm/%, τ = {:.4} s, steady {:.1} rpm",
+            "63.2 % point:  K {:.3} rpm/%, τ {:.4} s, steady {:.1} rpm",
             p.k_rpm_per_pct, p.tau_s, p.steady_rpm
         )),
     ];
