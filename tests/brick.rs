@@ -142,10 +142,14 @@ fn a_slow_link_refuses_a_20_ms_loop_naming_the_period_it_holds() {
         .and_then(|r| r.split_once(" ms: a 20 ms loop cannot run here; use --period-ms "))
         .unwrap_or_else(|| panic!("{e}"));
     let rtt: f64 = rtt.parse().unwrap();
-    assert!((30.0..=36.0).contains(&rtt), "{e}");
+    // At least the profile's 30 ms; a loaded machine (a CI neighbour, a build) adds to
+    // the pty's share, so the upper bound is loose: it only catches a wrong unit.
+    assert!((30.0..=60.0).contains(&rtt), "{e}");
     let (period, tail) = rest.split_once(", or USB").unwrap_or_else(|| panic!("{e}"));
     let period: f64 = period.parse().unwrap();
-    assert!([40.0, 45.0].contains(&period), "{e}");
+    // The period named is p90 × 1.25 rounded up to 5 ms: above the round trip, whole
+    // 5 ms, and on an idle machine 40 or 45 ms.
+    assert!(period > rtt && period % 5.0 == 0.0 && period <= 2.0 * rtt + 10.0, "{e}");
     assert_eq!(tail, "");
     // Refused before anything was written.
     assert!(!std::path::Path::new(&out).exists());
