@@ -149,7 +149,10 @@ fn a_slow_link_refuses_a_20_ms_loop_naming_the_period_it_holds() {
     let period: f64 = period.parse().unwrap();
     // The period named is p90 × 1.25 rounded up to 5 ms: above the round trip, whole
     // 5 ms, and on an idle machine 40 or 45 ms.
-    assert!(period > rtt && period % 5.0 == 0.0 && period <= 2.0 * rtt + 10.0, "{e}");
+    assert!(
+        period > rtt && period % 5.0 == 0.0 && period <= 2.0 * rtt + 10.0,
+        "{e}"
+    );
     assert_eq!(tail, "");
     // Refused before anything was written.
     assert!(!std::path::Path::new(&out).exists());
