@@ -593,3 +593,45 @@ fn m_in_mode_3_identifies_paper_001s_speed_model_on_screen() {
         })]
     );
 }
+
+#[test]
+fn c_in_mode_1_takes_paper_000s_robotc_speed_convention() {
+    use nxtscope::session::lab::LabCommand;
+    let mut rig = Rig::new();
+    rig.ch('1');
+    // Paper 000's motor[] = 50 with nMaxRegulatedSpeedNxt = 500: 250 deg/s, which the
+    // firmware takes as 250 × 0.101 s = 25.25 counts a period: 25.
+    assert_eq!(rig.ch('c'), vec![Action::Lab(LabCommand::Speed(25))]);
+    assert_eq!(rig.app.robotc_pct, Some(50));
+    assert!(
+        rig.said()
+            .contains("paper 000's % of nMaxRegulatedSpeedNxt = 500 deg/s")
+    );
+    // ↑ is 5 % of 500 deg/s more: 275 deg/s, 27.775 counts: 28.
+    assert_eq!(
+        rig.key(KeyCode::Up),
+        vec![Action::Lab(LabCommand::Speed(28))]
+    );
+    for _ in 0..4 {
+        rig.key(KeyCode::Down);
+    }
+    // 35 %: 175 deg/s, 17.675 counts: 18.
+    assert_eq!(rig.app.robotc_pct, Some(35));
+    assert_eq!(rig.app.speed_pct, 18);
+    let screen = rig.lines().join("\n");
+    assert!(
+        screen.contains("speed 35 % of 500 deg/s (paper 000's ROBOTC) = 175 deg/s")
+            && screen.contains("the firmware's set-point: 18 counts per 101 ms = 178.2 deg/s"),
+        "{screen}"
+    );
+    // The motor runs at what the firmware was given: 18 counts a period, 178 deg/s.
+    rig.run(3.0);
+    let h = rig.app.scope.history();
+    let last = h.back().unwrap();
+    let then = h.iter().find(|s| s.t_s >= last.t_s - 1.0).unwrap();
+    let dps = (last.angle_deg - then.angle_deg) / (last.t_s - then.t_s);
+    assert!((dps - 18.0 / 0.101).abs() < 10.0, "{dps}");
+    // c again: the firmware's convention, the same 18 counts.
+    assert_eq!(rig.ch('c'), vec![Action::Lab(LabCommand::Speed(18))]);
+    assert_eq!(rig.app.robotc_pct, None);
+}

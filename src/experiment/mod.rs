@@ -24,7 +24,7 @@ pub use results::{
     SpeedRegResults, StepResults, UltimateGain, ZnSearchResults,
 };
 pub(crate) use results::{fmt_opt, lenient};
-pub use speed_reg::SpeedRegExperiment;
+pub use speed_reg::{PAPER_MAX_REGULATED_DPS, SpeedRegExperiment, robotc_to_firmware_pct};
 pub use step::{
     MIN_STEP_TRAVEL_DEG, ONSET_RISE_DEG, RecordedStep, RecordedStepError, StepExperiment,
     StepFound, motion_start, recorded_step, recorded_step_at,

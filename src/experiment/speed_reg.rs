@@ -10,6 +10,18 @@ use crate::backend::{OutputCommand, Port, REGULATION_PERIOD_S};
 /// Settling time ignored at the start before averaging, in seconds.
 const SETTLE_S: f64 = 1.0;
 
+/// Paper 000's lab 1 program (ROBOTC) sets `nMaxRegulatedSpeedNxt = 500`: a speed of P %
+/// is then P % of 500 deg/s (`motor[] = 50` is 250 deg/s), where the stock firmware's P
+/// % is P encoder counts per regulation period (50 % is 495 deg/s).
+pub const PAPER_MAX_REGULATED_DPS: f64 = 500.0;
+
+/// ROBOTC's speed `pct` (% of `max_dps`) as the firmware's set-point (counts per
+/// regulation period), rounded to the whole count the firmware takes, within ±100.
+pub fn robotc_to_firmware_pct(pct: i32, max_dps: f64) -> i32 {
+    let dps = f64::from(pct) / 100.0 * max_dps;
+    (dps * REGULATION_PERIOD_S).round().clamp(-100.0, 100.0) as i32
+}
+
 /// Running mean.
 #[derive(Debug, Clone, Copy, Default)]
 struct Mean {

@@ -17,6 +17,7 @@ use crate::control::relay::RelayConfig;
 use crate::datalog::Sample;
 use crate::engine::Control;
 use crate::experiment::{CrossCoupledConfig, ZnSearchConfig};
+use crate::experiment::{PAPER_MAX_REGULATED_DPS, robotc_to_firmware_pct};
 use crate::session::lab::{LabCommand, LabEvent, LabMode};
 
 mod panel;
@@ -77,6 +78,9 @@ pub struct App {
     pub panel: Panel,
     /// Mode 1's speed set-point, % of full speed.
     pub speed_pct: i32,
+    /// Mode 1 in paper 000's convention (`c`): the set-point as ROBOTC's % of
+    /// `nMaxRegulatedSpeedNxt` = 500 deg/s; `speed_pct` is then its firmware value.
+    pub robotc_pct: Option<i32>,
     /// The model mode 3's `s` identifies (`m` toggles): paper 000's position model or
     /// paper 001's first-order speed model.
     pub identify_model: StepModelKind,
@@ -123,6 +127,7 @@ impl App {
             scope: Scope::new(period_s),
             panel: Panel::new(gains),
             speed_pct: 50,
+            robotc_pct: None,
             identify_model: StepModelKind::Position,
             held: false,
             results: Results::default(),
@@ -286,6 +291,32 @@ impl App {
         let last = self.scope.traces().setpoint.last().map(|p| p.1);
         let target = self.panel.next_step(last);
         vec![Action::Lab(LabCommand::Setpoint(target))]
+    }
+
+    /// Mode 1's `c`: the set-point in the firmware's counts per 101 ms, or in paper 000's
+    /// ROBOTC convention (% of 500 deg/s), which starts at the paper's motor[] = 50.
+    fn toggle_speed_convention(&mut self) -> Vec<Action> {
+        let max = PAPER_MAX_REGULATED_DPS;
+        match self.robotc_pct {
+            Some(_) => {
+                self.robotc_pct = None;
+                self.say(
+                    "speed in the firmware's % (counts per 101 ms; c for paper 000's % of 500 deg/s)",
+                    false,
+                );
+            }
+            None => {
+                // The paper's own set-point, motor[] = 50: 250 deg/s.
+                self.robotc_pct = Some(50);
+                self.speed_pct = robotc_to_firmware_pct(50, max);
+                self.say(
+                    "speed in paper 000's % of nMaxRegulatedSpeedNxt = 500 deg/s, from its \
+                     motor[] = 50 (c for the firmware's)",
+                    false,
+                );
+            }
+        }
+        vec![Action::Lab(LabCommand::Speed(self.speed_pct))]
     }
 
     /// What mode 3's `s` will identify, for the status line.
@@ -486,9 +517,17 @@ impl App {
             Command::Record => vec![Action::StartRecording],
             Command::SpeedUp | Command::SpeedDown => {
                 let by = if command == Command::SpeedUp { 5 } else { -5 };
-                self.speed_pct = (self.speed_pct + by).clamp(-100, 100);
+                match &mut self.robotc_pct {
+                    // Paper 000's convention: % of 500 deg/s, sent as the firmware's counts.
+                    Some(p) => {
+                        *p = (*p + by).clamp(-100, 100);
+                        self.speed_pct = robotc_to_firmware_pct(*p, PAPER_MAX_REGULATED_DPS);
+                    }
+                    None => self.speed_pct = (self.speed_pct + by).clamp(-100, 100),
+                }
                 vec![Action::Lab(LabCommand::Speed(self.speed_pct))]
             }
+            Command::SpeedConvention => self.toggle_speed_convention(),
             Command::Hold => vec![Action::Engine(Control::Hold {
                 port: self.port,
                 held: !self.held,

@@ -54,6 +54,8 @@ pub enum Command {
     RunIdentify,
     /// Mode 3: the model `s` identifies, paper 000's or paper 001's.
     IdentifyModel,
+    /// Mode 1: the speed set-point's convention, the firmware's or paper 000's ROBOTC.
+    SpeedConvention,
     RunCrossCoupled,
     /// A replay's playback or analysis.
     Replay(ReplayCmd),
@@ -374,6 +376,14 @@ pub const LIVE: &[Row] = &[
                 .modes(M5)
                 .word("s run", 14, 8),
         ],
+    ),
+    row(
+        "c",
+        "mode 1's speed convention: the firmware's % (counts per 101 ms: 50 % is 495 deg/s) \
+         or paper 000's ROBOTC % of nMaxRegulatedSpeedNxt = 500 deg/s (50 % is 250 deg/s)",
+        &[Binding::new(&[K('c')], C::SpeedConvention)
+            .modes(M1)
+            .word("c convention", 19, 5)],
     ),
     row(
         "m",
@@ -715,7 +725,9 @@ mod tests {
         let brick = state(LabMode::SpeedReg, false, false);
         assert!(!key_line(LIVE, &brick, 200).contains("d hold"));
         let sim = state(LabMode::SpeedReg, false, true);
-        assert!(key_line(LIVE, &sim, 200).starts_with("↑↓ speed  d hold  space freeze"));
+        assert!(
+            key_line(LIVE, &sim, 200).starts_with("↑↓ speed  d hold  c convention  space freeze")
+        );
     }
 
     #[test]

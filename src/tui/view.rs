@@ -739,18 +739,8 @@ fn draw_speed(app: &App, f: &mut Frame, body: Rect, panel: Rect) {
         (!w.is_empty()).then(|| w.iter().map(|p| p.1).sum::<f64>() / w.len() as f64)
     };
     let _ = t0;
-    let lines = vec![
-        Line::raw(format!(
-            "speed set-point {} %  = {:.1} deg/s (counts per {} ms)   {}",
-            app.speed_pct,
-            f64::from(app.speed_pct) / crate::backend::REGULATION_PERIOD_S,
-            crate::backend::REGULATION_PERIOD_MS,
-            if app.replay.is_some() {
-                "(the log's)"
-            } else {
-                "↑↓ change"
-            }
-        )),
+    let mut lines = speed_setpoint_lines(app);
+    lines.extend([
         Line::raw(format!(
             "last second: speed {} deg/s, applied PWM {} %",
             fmt(mean(&tr.speed), 1),
@@ -769,7 +759,7 @@ fn draw_speed(app: &App, f: &mut Frame, body: Rect, panel: Rect) {
             th.style(if app.held { th.warn } else { th.text }),
         ),
         Line::raw("the stock firmware's regulator: 101 ms period, integer P/I/D 96/32/32"),
-    ];
+    ]);
     f.render_widget(
         Paragraph::new(lines).block(panel_block(app, "lab 1: firmware speed regulation")),
         panel,
@@ -860,6 +850,35 @@ fn draw_identify(app: &App, f: &mut Frame, body: Rect, panel: Rect) {
         Paragraph::new(lines).block(panel_block(app, "lab 3: identification")),
         panel,
     );
+}
+
+/// Mode 1's set-point in the convention in force (`c`), and what it is in deg/s: one
+/// line in the firmware's, two in paper 000's (its % and the firmware's counts).
+fn speed_setpoint_lines(app: &App) -> Vec<Line<'static>> {
+    let fw_dps = f64::from(app.speed_pct) / crate::backend::REGULATION_PERIOD_S;
+    let period_ms = crate::backend::REGULATION_PERIOD_MS;
+    let keys = if app.replay.is_some() {
+        "(the log's)"
+    } else {
+        "↑↓ change"
+    };
+    match app.robotc_pct {
+        Some(p) => vec![
+            Line::raw(format!(
+                "speed {p} % of {:.0} deg/s (paper 000's ROBOTC) = {:.0} deg/s   {keys}",
+                crate::experiment::PAPER_MAX_REGULATED_DPS,
+                f64::from(p) / 100.0 * crate::experiment::PAPER_MAX_REGULATED_DPS,
+            )),
+            Line::raw(format!(
+                "  the firmware's set-point: {} counts per {period_ms} ms = {fw_dps:.1} deg/s",
+                app.speed_pct
+            )),
+        ],
+        None => vec![Line::raw(format!(
+            "speed set-point {} %  = {fw_dps:.1} deg/s (counts per {period_ms} ms)   {keys}",
+            app.speed_pct
+        ))],
+    }
 }
 
 /// Mode 3 before a fit: what `s` runs, with which model (`m` toggles).
