@@ -111,6 +111,7 @@ fn speed_regulation_mode_with_the_wheel_held() {
     // Without colour: set-point and speed, applied and set PWM told apart by shape.
     r.app.theme = Theme::no_color();
     insta::assert_snapshot!("no_color_speed_reg_80x24", r.screen(80, 24).backend());
+    insta::assert_snapshot!("no_color_speed_reg_120x40", r.screen(120, 40).backend());
 }
 
 #[test]
@@ -126,6 +127,7 @@ fn identify_mode_fits_model_6() {
     insta::assert_snapshot!("identify_80x24", r.screen(80, 24).backend());
     r.app.theme = Theme::no_color();
     insta::assert_snapshot!("no_color_identify_80x24", r.screen(80, 24).backend());
+    insta::assert_snapshot!("no_color_identify_120x40", r.screen(120, 40).backend());
 }
 
 #[test]
@@ -142,6 +144,7 @@ fn design_mode_bode_and_design() {
     insta::assert_snapshot!("design_80x24", r.screen(80, 24).backend());
     r.app.theme = Theme::no_color();
     insta::assert_snapshot!("no_color_design_80x24", r.screen(80, 24).backend());
+    insta::assert_snapshot!("no_color_design_120x40", r.screen(120, 40).backend());
 }
 
 #[test]
@@ -157,6 +160,7 @@ fn cross_coupled_mode() {
     insta::assert_snapshot!("cross_coupled_80x24", r.screen(80, 24).backend());
     r.app.theme = Theme::no_color();
     insta::assert_snapshot!("no_color_cross_coupled_80x24", r.screen(80, 24).backend());
+    insta::assert_snapshot!("no_color_cross_coupled_120x40", r.screen(120, 40).backend());
 }
 
 #[test]
