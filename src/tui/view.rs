@@ -1390,8 +1390,33 @@ fn help_lines(app: &App, width: usize) -> Vec<Line<'static>> {
     for (name, def) in metrics::definitions() {
         help_row(app, name, def, width, &mut lines);
     }
+    lines.push(Line::raw(""));
+    lines.push(Line::styled(
+        " abbreviations on a narrow screen:",
+        th.style(th.title),
+    ));
+    for (name, def) in ABBREVIATIONS {
+        help_row(app, name, def, width, &mut lines);
+    }
     lines
 }
+
+/// What the compact rows (below 108 columns) and the shortened key line write.
+const ABBREVIATIONS: &[(&str, &str)] = &[
+    (
+        "ZN, TL",
+        "Ziegler–Nichols, Tyreus–Luyben (the tuning table)",
+    ),
+    (
+        "*",
+        "the rule with paper 000's own numbers (its table's rounding)",
+    ),
+    (
+        "sel adj",
+        "the key line's select, adjust; type: type a value or apply a rule",
+    ),
+    ("rec fig abrt", "record, figure, abort"),
+];
 
 fn draw_help(app: &App, f: &mut Frame, area: Rect) {
     let w = area.width.saturating_sub(8).min(100);
