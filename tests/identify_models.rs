@@ -156,7 +156,8 @@ fn angles_of(csv: &str) -> Vec<(f64, f64)> {
         .collect()
 }
 
-fn identify_foreign(path: &str, extra: &[&str]) -> serde_json::Value {
+/// `identify` of a foreign CSV written by [`foreign_csv`], at 100 % unless `extra` says.
+fn foreign_args<'a>(path: &'a str, extra: &[&'a str]) -> Vec<&'a str> {
     let mut a = vec![
         "identify",
         path,
@@ -166,13 +167,17 @@ fn identify_foreign(path: &str, extra: &[&str]) -> serde_json::Value {
         "Angle",
         "--time-unit",
         "ms",
-        "--power",
-        "100",
     ];
+    if !extra.contains(&"--power") {
+        a.extend_from_slice(&["--power", "100"]);
+    }
     a.extend_from_slice(extra);
-    run_json(&a)
+    a
 }
 
+fn identify_foreign(path: &str, extra: &[&str]) -> serde_json::Value {
+    run_json(&foreign_args(path, extra))
+}
 #[test]
 fn idle_rows_before_the_step_do_not_move_the_model() {
     let dir = tempfile::tempdir().unwrap();
@@ -235,20 +240,7 @@ fn noise_a_drift_and_a_slow_start_do_not_fool_the_step_finder() {
     let samples = angles_of(&csv);
     // 40 idle rows, and an offset drifting 1° a second all along.
     let path = foreign_csv(dir.path(), "drift.csv", &samples, 40, |t| 5.0 + 1.0 * t);
-    let mut a = vec![
-        "identify",
-        &path,
-        "--time-col",
-        "Tick",
-        "--angle-col",
-        "Angle",
-        "--time-unit",
-        "ms",
-        "--power",
-        "30",
-        "--model",
-        "position",
-    ];
+    let mut a = foreign_args(&path, &["--power", "30", "--model", "position"]);
     let v = run_json(&a);
     let at = f(&v, &["source", "step_at_s"]);
     // Within two samples of the true step (0.8 s after the log's start).
@@ -270,36 +262,12 @@ fn a_log_without_a_step_is_a_clear_error() {
         .map(|k| (k as f64 * 0.02, if k % 7 == 3 { 1.0 } else { 0.0 }))
         .collect();
     let path = foreign_csv(dir.path(), "rest.csv", &rest, 0, |t| 0.5 * t);
-    let e = common::run_err(&[
-        "identify",
-        &path,
-        "--time-col",
-        "Tick",
-        "--angle-col",
-        "Angle",
-        "--time-unit",
-        "ms",
-        "--power",
-        "100",
-    ]);
+    let e = common::run_err(&foreign_args(&path, &[]));
     assert!(
         e.contains("no step in the log") && e.contains("--step-at"),
         "{e}"
     );
-    let e = common::run_err(&[
-        "identify",
-        &path,
-        "--time-col",
-        "Tick",
-        "--angle-col",
-        "Angle",
-        "--time-unit",
-        "ms",
-        "--power",
-        "100",
-        "--step-at",
-        "99",
-    ]);
+    let e = common::run_err(&foreign_args(&path, &["--step-at", "99"]));
     assert!(e.contains("--step-at 99 s: the log ends at"), "{e}");
 }
 
@@ -329,4 +297,26 @@ fn motion_start_by_hand() {
     // row 6 (2, not above row 5's 2).
     let crept = [0.0, 1.0, 1.0, 2.0, 2.0, 2.0, 2.0, 3.0, 6.0, 10.0, 15.0];
     assert_eq!(motion_start(&crept), Ok((6, 8)));
+}
+
+#[test]
+fn step_at_inside_a_recorded_step_is_refused() {
+    // A log with a PWM column: its step is at 0 s; 0.5 s is half a second into it, with
+    // the motor already at speed, which a fit from rest would misread.
+    let dir = tempfile::tempdir().unwrap();
+    let csv = arg(dir.path(), "s.csv");
+    run_json(&[
+        "run",
+        "speed-identify",
+        "--profile",
+        "paper001",
+        "--out",
+        &csv,
+    ]);
+    let e = common::run_err(&["identify", &csv, "--step-at", "0.5"]);
+    assert!(e.contains("--step-at 0.5 s is inside the step"), "{e}");
+    assert!(e.contains("starts at 0 s"), "{e}");
+    // At the step itself it is taken.
+    let v = run_json(&["identify", &csv, "--step-at", "0"]);
+    assert_eq!(v["source"]["step_found"], "given");
 }

@@ -190,6 +190,11 @@ pub enum RecordedStepError {
     StepAtAfterEnd { at_s: f64, end_s: f64 },
     #[error("--step-at {at_s} s: the PWM there is 0 (the log's step is at {step_s} s)")]
     StepAtNoPwm { at_s: f64, step_s: f64 },
+    #[error(
+        "--step-at {at_s} s is inside the step that the log's PWM column starts at {step_s} s: \
+         the motor is already moving there (give {step_s}, or leave --step-at out)"
+    )]
+    StepAtMidStep { at_s: f64, step_s: f64 },
 }
 
 /// The open-loop step in the rows of one port: from the first non-zero PWM for as long
@@ -246,6 +251,16 @@ pub fn recorded_step_at(
                 .map_or(f64::NAN, |s| s.t_s);
             let at_s = step_at_s.unwrap_or(rows[start].t_s);
             return Err(RecordedStepError::StepAtNoPwm { at_s, step_s });
+        }
+        // A time given inside a step the PWM column records would fit a motor already
+        // moving as if it started at rest.
+        if step_at_s.is_some() && start > 0 && rows[start - 1].pwm_pct == recorded {
+            let step_s = rows[..start]
+                .iter()
+                .rposition(|s| s.pwm_pct != recorded)
+                .map_or(rows[0].t_s, |i| rows[i + 1].t_s);
+            let at_s = step_at_s.unwrap_or(rows[start].t_s);
+            return Err(RecordedStepError::StepAtMidStep { at_s, step_s });
         }
         if let Some(given) = power_pct
             && given != recorded
