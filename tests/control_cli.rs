@@ -292,8 +292,23 @@ fn speed_identify_on_paper_001() {
     assert!(within(f(&p["steady_rpm"]), 133.0, 0.03), "{p}");
 }
 
+/// The `validate` command a design printed, as arguments, with `--out` in `dir`.
+fn validate_args(design: &serde_json::Value, dir: &std::path::Path, name: &str) -> Vec<String> {
+    let cmd = design["validate"]
+        .as_str()
+        .expect("the design names its validation");
+    let mut a: Vec<String> = cmd.split_whitespace().skip(1).map(str::to_string).collect();
+    a.extend(["--out".to_string(), arg(dir, name)]);
+    a
+}
+
+fn run_strings(a: &[String]) -> serde_json::Value {
+    run_json(&a.iter().map(String::as_str).collect::<Vec<_>>())
+}
+
 #[test]
 fn design_meets_the_lab_4_spec_and_validate_compares_with_the_motor() {
+    // At a 100° step the lab 4 spec holds at the motor: full power rises it in 0.100 s.
     let v = run_json(&[
         "design",
         "--num",
@@ -306,9 +321,13 @@ fn design_meets_the_lab_4_spec_and_validate_compares_with_the_motor() {
         "0.2",
         "--overshoot",
         "1",
+        "--setpoint",
+        "100",
     ]);
+    assert_eq!(v["out_of_reach"], serde_json::Value::Null, "{v}");
+    assert_eq!(v["designed_for"], v["asked"]);
     let p = &v["predicted"];
-    assert!(f(&p["rise_time_s"]) <= 0.2, "{p}");
+    assert!(f(&p["rise_time_s"]) <= 0.2 + 1e-9, "{p}");
     assert!(f(&p["overshoot_pct"]) <= 1.0, "{p}");
     assert!(v["controller"]["num"].as_array().is_some());
     assert!(f(&v["margins"]["phase_margin_deg"]) > 0.0);
@@ -317,39 +336,33 @@ fn design_meets_the_lab_4_spec_and_validate_compares_with_the_motor() {
         "phase_margin_deg",
         "phase_crossover_rad_s",
         "gain_crossover_rad_s",
+        "delay_margin_s",
     ] {
         assert!(v["margins"].get(key).is_some(), "{key}");
     }
-    let (kp, ki, kd) = (f(&v["kp"]), f(&v["ki"]), f(&v["kd"]));
-    assert!(kp > 0.0);
+    // The kick-free structure: derivative on the measurement, so the set-point path
+    // Cr(z) = Kp (a PD with b = 1) differs from C(z).
+    assert_eq!(v["structure"]["derivative_on"], "measurement");
+    assert_eq!(f(&v["structure"]["setpoint_weight"]), 1.0);
+    assert_ne!(v["reference"]["num"], v["controller"]["num"]);
+    let cmd = v["validate"].as_str().unwrap();
+    assert!(
+        cmd.contains("--d-on-measurement --setpoint 100 --max-rise 0.2"),
+        "{cmd}"
+    );
 
     let dir = tempfile::tempdir().unwrap();
-    let (kp, ki, kd) = (kp.to_string(), ki.to_string(), kd.to_string());
-    let w = run_json(&[
-        "run",
-        "validate",
-        "--kp",
-        &kp,
-        "--ki",
-        &ki,
-        "--kd",
-        &kd,
-        "--out",
-        &arg(dir.path(), "v.csv"),
-    ]);
-    let linear = &w["predicted_linear"];
-    let pred = &w["predicted"];
-    let meas = &w["measured"];
-    assert!(f(&linear["rise_time_s"]) <= 0.2 + 1e-9, "{linear}");
-    // A 500° step asks for far more than 100 %: the motor saturates and is slower than
-    // the linear model, and the output says so; the prediction with the actuator as it
-    // is (±100 % in whole percent, the 1° encoder) saturates too, and on the simulator
-    // (the same model, no friction) it is the measured step to the sample.
-    assert!(f(&w["saturated_s"]) > 0.0);
-    assert!(f(&meas["rise_time_s"]) > f(&linear["rise_time_s"]));
+    let w = run_strings(&validate_args(&v, dir.path(), "v.csv"));
+    let (pred, meas) = (&w["predicted"], &w["measured"]);
+    assert_eq!(w["spec_pass"], true, "{w}");
+    assert!(f(&meas["rise_time_s"]) <= 0.2 + 1e-9, "{meas}");
+    assert!(f(&meas["overshoot_pct"]) <= 1.0, "{meas}");
+    // What design said the motor does is what the run measured (the simulator is the
+    // model, with the same actuator), and what validate predicted.
+    let at = &v["at_the_motor"]["predicted"];
+    assert_eq!(at["rise_time_s"], meas["rise_time_s"], "{at} vs {meas}");
+    assert!((f(&at["overshoot_pct"]) - f(&meas["overshoot_pct"])).abs() < 1e-9);
     assert!((f(&pred["rise_time_s"]) - f(&meas["rise_time_s"])).abs() <= 0.02 + 1e-9);
-    assert!((f(&pred["overshoot_pct"]) - f(&meas["overshoot_pct"])).abs() <= 1.0);
-    assert!(w["note"].as_str().unwrap().contains("saturated"));
 
     let msg = run_err(&["design", "--rise", "0.001", "--overshoot", "1"]);
     assert!(msg.contains("rise"), "{msg}");
@@ -418,47 +431,27 @@ fn design_says_what_the_spec_asks_of_the_motor() {
     let best = reach(450.0) - reach(50.0);
     let v = run_json(&["design", "--rise", "0.2", "--overshoot", "1"]);
     let m = &v["at_the_motor"];
+    assert_eq!(f(&m["setpoint_deg"]), 500.0);
     assert!(
         (f(&m["full_power_rise_s"]) - best).abs() <= 1e-3 + 1e-9,
         "{m} vs {best}"
     );
     assert!(best > 0.2, "0.2 s is out of reach for 500°: {best}");
-    assert_eq!(m["meets_rise"], false);
-    // The designed gains at 500° with the actuator: what `run validate` measures.
+    // Out of reach for any controller; designed instead for a rise it holds there, no
+    // faster than full power allows, the overshoot as asked.
+    assert_eq!(v["out_of_reach"], "full_power");
+    let designed = f(&v["designed_for"]["max_rise_time_s"]);
+    assert!(designed >= best && designed < 1.0, "{}", v["designed_for"]);
+    assert_eq!(f(&v["designed_for"]["max_overshoot_pct"]), 1.0);
+    assert_eq!(m["meets"], true);
+    // Run as printed, the validation meets what was designed for, and measures what the
+    // design said of the motor.
     let dir = tempfile::tempdir().unwrap();
-    let (kp, kd) = (f(&v["kp"]).to_string(), f(&v["kd"]).to_string());
-    let validate = |sp: &str, name: &str| {
-        run_json(&[
-            "run",
-            "validate",
-            "--kp",
-            &kp,
-            "--kd",
-            &kd,
-            "--setpoint",
-            sp,
-            "--out",
-            &arg(dir.path(), name),
-        ])
-    };
-    let w = validate("500", "v500.csv");
+    let w = run_strings(&validate_args(&v, dir.path(), "v500.csv"));
+    assert_eq!(w["spec_pass"], true, "{w}");
     let got = f(&w["measured"]["rise_time_s"]);
-    assert!(
-        (f(&m["predicted"]["rise_time_s"]) - got).abs() <= 0.02 + 1e-9,
-        "{m} vs {got}"
-    );
-    // The largest step that still rises within 0.2 s does, and one 10° larger does not.
-    let largest = f(&m["largest_step_meeting_rise_deg"]);
-    let w = validate(&largest.to_string(), "vl.csv");
-    assert!(
-        f(&w["measured"]["rise_time_s"]) <= 0.2 + 1e-9,
-        "{largest}: {w}"
-    );
-    let w = validate(&(largest + 10.0).to_string(), "vl10.csv");
-    assert!(
-        f(&w["measured"]["rise_time_s"]) > 0.2,
-        "{largest} + 10: {w}"
-    );
+    assert!(got <= designed + 1e-9, "{got} vs {designed}");
+    assert_eq!(m["predicted"]["rise_time_s"], w["measured"]["rise_time_s"]);
 }
 
 #[test]
@@ -525,8 +518,9 @@ fn the_delay_margin_is_the_phase_margin_over_the_crossover() {
 
 #[test]
 fn the_readmes_lab_4_commands_pass_their_own_spec() {
-    // The README's lab 4 lines, run as written: design to rise ≤ 0.2 s, overshoot ≤ 1 %,
-    // then the validation it prints, which must meet that spec on the motor.
+    // The README's lab 4 lines, run as written: design to rise ≤ 0.2 s, overshoot ≤ 1 %
+    // for its step, then the validation it prints, which the README shows as `design`
+    // prints it and which must meet that spec on the motor.
     let readme = include_str!("../README.md");
     let line = |cmd: &str| -> Vec<String> {
         let l = readme
@@ -539,24 +533,88 @@ fn the_readmes_lab_4_commands_pass_their_own_spec() {
     let design = line("design");
     let d: Vec<&str> = design.iter().map(String::as_str).collect();
     let v = run_json(&d);
-    let rise = d[d.iter().position(|a| *a == "--rise").unwrap() + 1]
-        .parse::<f64>()
-        .unwrap();
-    let os = d[d.iter().position(|a| *a == "--overshoot").unwrap() + 1]
-        .parse::<f64>()
-        .unwrap();
+    let value = |flag: &str| {
+        d[d.iter().position(|a| *a == flag).unwrap() + 1]
+            .parse::<f64>()
+            .unwrap()
+    };
+    let (rise, os) = (value("--rise"), value("--overshoot"));
+    assert_eq!(v["out_of_reach"], serde_json::Value::Null, "{v}");
+    let printed = v["validate"].as_str().unwrap().replacen("nxtscope ", "", 1);
+    assert_eq!(line("run validate").join(" "), printed);
     let dir = tempfile::tempdir().unwrap();
     let mut val = line("run validate");
-    let out = arg(dir.path(), "readme.csv");
-    val.extend(["--out".to_string(), out]);
-    let a: Vec<&str> = val.iter().map(String::as_str).collect();
-    // The validation uses the design's gains, to the digits `design` prints them.
-    let kp = a[a.iter().position(|x| *x == "--kp").unwrap() + 1]
-        .parse::<f64>()
-        .unwrap();
-    assert!((kp - f(&v["kp"])).abs() < 5e-5, "{kp} vs {}", v["kp"]);
-    let w = run_json(&a);
+    val.extend(["--out".to_string(), arg(dir.path(), "readme.csv")]);
+    let w = run_strings(&val);
     let m = &w["measured"];
+    assert_eq!(w["spec_pass"], true, "{w}");
     assert!(f(&m["rise_time_s"]) <= rise + 1e-9, "{m}");
     assert!(f(&m["overshoot_pct"]) <= os, "{m}");
+}
+
+#[test]
+fn designed_gains_meet_the_spec_at_20_100_and_500_deg_or_say_what_instead() {
+    // Issue 15: for each step and spec, `design` either holds the spec asked or says it is
+    // out of reach and designs for a slower rise; `run validate` as printed meets what
+    // was designed for. With no overshoot asked, the measured angle never falls below
+    // an angle it had reached.
+    let dir = tempfile::tempdir().unwrap();
+    for (sp, rise, os) in [
+        ("20", "0.2", "1"),
+        ("100", "0.2", "1"),
+        ("500", "0.2", "1"),
+        ("20", "0.1", "0"),
+        ("500", "0.3", "0"),
+    ] {
+        let v = run_json(&[
+            "design",
+            "--rise",
+            rise,
+            "--overshoot",
+            os,
+            "--setpoint",
+            sp,
+        ]);
+        let asked: f64 = rise.parse().unwrap();
+        let designed = f(&v["designed_for"]["max_rise_time_s"]);
+        match v["out_of_reach"].as_str() {
+            None => assert_eq!(designed, asked, "{sp}°: {v}"),
+            Some(why) => {
+                assert!(designed > asked, "{sp}°, {why}: {}", v["designed_for"]);
+                // 500° at 0.2 s is beyond full power (0.437 s); 20° and 100° are not.
+                assert_eq!(why == "full_power", sp == "500", "{sp}°: {why}");
+            }
+        }
+        let name = format!("v{sp}_{os}.csv");
+        let w = run_strings(&validate_args(&v, dir.path(), &name));
+        assert_eq!(w["spec_pass"], true, "{sp}° {rise} s {os} %: {w}");
+        let measured = f(&w["measured"]["rise_time_s"]);
+        assert!(
+            measured <= designed + 1e-9,
+            "{sp}°: {measured} vs {designed}"
+        );
+        if os == "0" {
+            let mut r = csv::Reader::from_path(dir.path().join(&name)).unwrap();
+            let col = r
+                .headers()
+                .unwrap()
+                .iter()
+                .position(|h| h == "angle_deg")
+                .unwrap();
+            let mut high = f64::NEG_INFINITY;
+            for (i, rec) in r.records().enumerate() {
+                let a: f64 = rec.unwrap()[col].parse().unwrap();
+                assert!(
+                    a >= high,
+                    "{sp}°: row {i} fell to {a}° after reaching {high}°"
+                );
+                high = a;
+            }
+            assert_eq!(
+                high,
+                sp.parse::<f64>().unwrap(),
+                "{sp}°: it reached the set-point"
+            );
+        }
+    }
 }

@@ -176,6 +176,32 @@ fn d_on_measurement_and_d_filter_change_the_first_outputs_as_the_pid_equations_s
     assert_eq!((u0, u1), (35.0, 29.0));
 }
 
+#[test]
+fn sp_weight_scales_the_set_point_in_the_p_term_as_the_pid_equations_say() {
+    let dir = tempfile::tempdir().unwrap();
+    // A 20° step with Kp 2, Ki 10 at 20 ms: the first PWM is Kp·(b·20 − 0) + Ki·20·0.02.
+    let base = words("position --setpoint 20 --kp 2 --ki 10 --duration 1");
+    let first = |name: &str, extra: &[&str]| {
+        let mut a = base.to_vec();
+        a.extend_from_slice(extra);
+        let (v, r) = run_rows(&dir, name, &a);
+        (r[0].pwm_pct, v, r)
+    };
+    let (u0, _, _) = first("b1", &[]);
+    assert_eq!(u0, 44.0);
+    let (u0, v, r) = first("b05", &["--sp-weight", "0.5"]);
+    assert_eq!(u0, 24.0);
+    // The integral takes it the rest of the way: the step ends at its set-point.
+    let last = r.last().unwrap().angle_deg;
+    assert!((last - 20.0).abs() <= 1.0, "{last}");
+    let side: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(v["sidecar"].as_str().unwrap()).unwrap())
+            .unwrap();
+    assert_eq!(side["params"]["setpoint_weight"], 0.5, "{side}");
+    let e = run_err_out(&dir, "x", &["position", "--sp-weight", "1.5"]);
+    assert!(e.contains("--sp-weight") && e.contains("0 … 1"), "{e}");
+}
+
 /// The first time after which every angle stays within `band` of the 500° step.
 fn settling(r: &[Sample], band: f64) -> f64 {
     let out = r

@@ -304,22 +304,77 @@ fn margins_table() {
 
 #[test]
 fn design_table() {
+    // At 500° the spec is out of reach (full power rises the step in 0.437 s): the table
+    // says so and what it designed instead.
     let t = run_text(&["design", "--rise", "0.2", "--overshoot", "1"]);
     insta::assert_snapshot!("design", t);
-    // The true values for this design: GM 3.2934 at 57.53 rad/s, PM 90.00°; and
-    // %/deg from V/rad: Kp[%/deg] = Kp[V/rad]·(π/180)·100/8.28.
-    assert!(t.contains("GM 3.293 (10.35 dB) at 57.53"), "{t}");
-    // Delay margin PM(rad)/ωc = (π/2)/14.520 = 108.2 ms.
-    assert!(t.contains("delay margin 108.2 ms"), "{t}");
-    assert!(t.contains("PM 90.00 deg"));
+    assert!(
+        t.contains(
+            "is out of reach at a 500° step: 100 % PWM at 8.28 V rises a 500° step in 0.437 s"
+        ),
+        "{t}"
+    );
+    // At 100° it holds: the README's lab 4 example.
+    let t = run_text(&[
+        "design",
+        "--rise",
+        "0.2",
+        "--overshoot",
+        "1",
+        "--setpoint",
+        "100",
+    ]);
+    insta::assert_snapshot!("design_holds", t);
+    assert!(t.contains("the spec holds at a 100° step"), "{t}");
+    // %/deg from V/rad: Kp[%/deg] = Kp[V/rad]·(π/180)·100/8.28 (to the digits printed).
     let kp_pct = number_after(&t, "Kp =");
     let kp_v = number_after(&t, "     =");
     assert!(
         (kp_pct - kp_v.to_radians() * 100.0 / 8.28).abs() < 1e-4,
         "{kp_pct} vs {kp_v}"
     );
+    // The margins, by hand: L(z) = C(z)·G(z) at z = e^{jωTs} with paper 000's eq. (7)
+    // coefficients to 8 digits (control.md) and C = kp + kd·(z − 1)/(Ts·z) in V/rad:
+    // |L| = 1 at ωc, ∠L = −180° with |L| = 1/GM at ω180, PM = 180° + ∠L(ωc), and the
+    // delay margin PM(rad)/ωc.
+    let kd_v = number_after(&t, "V/(rad s),");
+    let (gm, w180) = (number_after(&t, "GM"), number_after(&t, "dB) at"));
+    let (pm, wc) = (number_after(&t, "PM"), number_after(&t, "deg at"));
+    let ts = 0.02;
+    let l = |w: f64| {
+        let z = nalgebra::Complex::from_polar(1.0, w * ts);
+        let g = (z * z * 0.003_400_65 + z * 0.008_850_98 + 0.001_382_60)
+            / (z * z * z - z * z * 1.813_139_32 + z * 0.978_438_21 - 0.165_298_89);
+        ((z - 1.0) / (z * ts) * kd_v + kp_v) * g
+    };
+    assert!(
+        (l(wc).norm() - 1.0).abs() < 2e-3,
+        "|L(ωc)| = {}",
+        l(wc).norm()
+    );
+    assert!(
+        (180.0 + l(wc).arg().to_degrees() - pm).abs() < 0.05,
+        "{pm} vs {}",
+        l(wc)
+    );
+    assert!(
+        (l(w180).norm() - 1.0 / gm).abs() < 2e-3,
+        "{}",
+        l(w180).norm()
+    );
+    assert!(l(w180).im.abs() < 2e-3 && l(w180).re < 0.0, "{}", l(w180));
+    let dm_ms = number_after(&t, "delay margin");
+    assert!((dm_ms - pm.to_radians() / wc * 1e3).abs() < 0.1, "{dm_ms}");
     // The validation command it prints is the one README's lab 4 example runs.
-    assert!(t.contains("nxtscope run validate --kp 1.0801 --ki 0.0000 --kd 0.08514"));
+    let readme = include_str!("../README.md");
+    let printed = t
+        .lines()
+        .find_map(|l| l.split("validate on the motor: nxtscope ").nth(1));
+    let printed = printed.expect("a validate line");
+    assert!(
+        readme.contains(&format!("cargo run --release -- {printed}\n")),
+        "{printed}"
+    );
 }
 
 // ---------------------------------------------------------------- plot, probe, emulate

@@ -5,6 +5,7 @@
 //! object (`--json`) or a short readable summary. Errors come back typed as
 //! [`CliError`]; only `main` turns them into a message and an exit code.
 
+mod design;
 mod offline;
 mod plot;
 mod run;
@@ -511,6 +512,8 @@ pub enum RunCommand {
         #[arg(long, default_value_t = 500.0, allow_negative_numbers = true)]
         setpoint: f64,
         #[command(flatten)]
+        spec: SpecArgs,
+        #[command(flatten)]
         model: ModelArgs,
         #[command(flatten)]
         common: CommonRunArgs,
@@ -553,6 +556,10 @@ pub struct PidArgs {
     /// Time constant of the derivative's first-order filter, in seconds (0 = none).
     #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     pub d_filter: f64,
+    /// Set-point weight b of the proportional term, Kp·(b·r − θ), within 0 … 1 (1 = the
+    /// error; lower takes overshoot out of a PID's set-point step).
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
+    pub sp_weight: f64,
 }
 
 /// A design spec to check a position step against.
@@ -813,7 +820,7 @@ pub fn run(cli: Cli, stdout: &mut dyn Write) -> Result<(), CliError> {
             spec,
             battery,
             json,
-        } => offline::design(&model, &spec, battery, json, stdout),
+        } => design::design(&model, &spec, battery, json, stdout),
         Command::Identify(args) => offline::identify_file(&args, stdout),
         Command::Plot(args) => plot::plot(&args, stdout),
         Command::Probe { serial, json } => offline::probe(&serial, json, stdout),

@@ -1,23 +1,22 @@
 //! The commands that need no brick: tuning rules from Ku and Tu, ZOH discretisation,
-//! model-based PID design, and identification of a saved step log (nxtscope's own or
+//! margins, and identification of a saved step log (nxtscope's own or
 //! another tool's, through a column mapping).
 
 use std::io::Write;
 
 use serde_json::json;
 
-use super::{CliError, DesignSpecArgs, IdentifyFileArgs, ModelArgs, StepModelArg, ZetaArg};
+use super::{CliError, IdentifyFileArgs, ModelArgs, StepModelArg, ZetaArg};
 use crate::backend::sim::PAPER_BATTERY_V;
-use crate::control::design::{self, DesignTarget};
+use crate::control::design;
 use crate::control::ident::{self, Zeta};
 use crate::control::lti::{self, Tf};
 use crate::control::pid::PidGains;
 use crate::control::tuning;
 use crate::experiment::ExperimentKind;
-use crate::experiment::fmt_opt;
 use crate::import;
 
-fn emit(out: &mut dyn Write, v: &serde_json::Value) -> Result<(), CliError> {
+pub(super) fn emit(out: &mut dyn Write, v: &serde_json::Value) -> Result<(), CliError> {
     serde_json::to_writer(&mut *out, v)?;
     writeln!(out)?;
     Ok(())
@@ -89,177 +88,6 @@ pub(super) fn c2d(model: &ModelArgs, json: bool, out: &mut dyn Write) -> Result<
     writeln!(out, "ZOH at Ts = {} s:", model.ts)?;
     writeln!(out, "  num: {}", poly(d.num()))?;
     writeln!(out, "  den: {}", poly(d.den()))?;
-    Ok(())
-}
-
-/// `nxtscope design --num … --den … --ts … --rise … --overshoot …`.
-pub(super) fn design(
-    model: &ModelArgs,
-    spec: &DesignSpecArgs,
-    battery_v: f64,
-    json: bool,
-    out: &mut dyn Write,
-) -> Result<(), CliError> {
-    check_battery(battery_v)?;
-    let plant = discrete(model)?;
-    let target = DesignTarget {
-        max_rise_time_s: spec.rise,
-        max_overshoot_pct: spec.overshoot,
-        max_settling_time_s: spec.settling,
-    };
-    let d = design::design_pid(&plant, &target)?;
-    let g = d.gains_model_units;
-    let loop_gains = design::gains_v_per_rad_to_pct_per_deg(g, battery_v)?;
-    let (kp, ki, kd) = (loop_gains.kp, loop_gains.ki, loop_gains.kd);
-    let motor = at_the_motor(model, spec, battery_v, loop_gains)?;
-    let v = json!({
-        "at_the_motor": motor,
-        "kp": kp,
-        "ki": ki,
-        "kd": kd,
-        "units": "kp %/deg, ki %/(deg s), kd % s/deg",
-        "gains_model_units": g,
-        "battery_v": battery_v,
-        "controller": { "num": d.controller.num(), "den": d.controller.den(), "ts_s": model.ts },
-        "plant": { "num": plant.num(), "den": plant.den(), "ts_s": model.ts },
-        "predicted": d.predicted,
-        "margins": d.margins,
-        "crossover_rad_s": d.crossover_rad_s,
-        "target_phase_margin_deg": d.target_phase_margin_deg,
-        "method": d.method,
-    });
-    if json {
-        return emit(out, &v);
-    }
-    write_design(out, model, spec, battery_v, &d, loop_gains)?;
-    writeln!(out, "{}", motor.text(spec.rise, battery_v))?;
-    Ok(())
-}
-
-/// What a design does at the motor, for `design --setpoint`.
-#[derive(Debug, serde::Serialize)]
-struct AtTheMotor {
-    setpoint_deg: f64,
-    /// The fastest 10–90 % rise 100 % PWM allows for the step (`None`: never reaches it).
-    full_power_rise_s: Option<f64>,
-    /// The designed loop's step there, with the actuator as it is.
-    predicted: crate::control::metrics::StepInfo,
-    meets_rise: bool,
-    /// The largest step (deg) the designed loop still rises within the spec.
-    largest_step_meeting_rise_deg: Option<f64>,
-}
-
-impl AtTheMotor {
-    fn text(&self, max_rise_s: f64, battery_v: f64) -> String {
-        let sp = self.setpoint_deg;
-        let best = self
-            .full_power_rise_s
-            .map_or("never reaches it".to_string(), |r| {
-                format!("rises in {r:.3} s at best")
-            });
-        let p = &self.predicted;
-        let out_of_reach = self.full_power_rise_s.is_none_or(|r| r > max_rise_s);
-        let verdict = if self.meets_rise {
-            format!("meets rise <= {max_rise_s} s")
-        } else if out_of_reach {
-            let upto = self
-                .largest_step_meeting_rise_deg
-                .map_or("no step".to_string(), |d| format!("a step up to {d}°"));
-            format!(
-                "rise <= {max_rise_s} s is out of reach at this step for any controller \
-                 within ±100 % (these gains keep it for {upto})"
-            )
-        } else {
-            let upto = self
-                .largest_step_meeting_rise_deg
-                .map_or("for no step".to_string(), |d| format!("up to a {d}° step"));
-            format!("the spec's rise <= {max_rise_s} s holds {upto}")
-        };
-        format!(
-            "  at a {sp}° step (100 % PWM at {battery_v} V {best}): with the PWM limited to \
-             ±100 % these gains give rise {:.3} s, overshoot {:.2} %; {verdict}",
-            p.rise_time_s, p.overshoot_pct
-        )
-    }
-}
-
-/// The design's gains at the motor: the full-power bound for the step, and the step
-/// with the actuator as it is (`run validate` with the gains, derivative on the error).
-fn at_the_motor(
-    model: &ModelArgs,
-    spec: &DesignSpecArgs,
-    battery_v: f64,
-    gains: PidGains,
-) -> Result<AtTheMotor, CliError> {
-    let plant = Tf::new(model.num.clone(), model.den.clone())?;
-    let sp = spec.setpoint;
-    let full_power_rise_s = design::full_power_rise_s(&plant, battery_v, sp)?;
-    let pid = crate::control::pid::PidConfig::new(gains);
-    let (info, largest) = design::at_the_motor(&plant, pid, battery_v, model.ts, sp, spec.rise)?;
-    Ok(AtTheMotor {
-        setpoint_deg: sp,
-        full_power_rise_s,
-        meets_rise: info.rise_time_s <= spec.rise + 1e-9,
-        predicted: info,
-        largest_step_meeting_rise_deg: largest,
-    })
-}
-
-/// `design`'s table: the gains in the loop's and the model's units, the predicted step,
-/// the margins, and the command that validates them.
-fn write_design(
-    out: &mut dyn Write,
-    model: &ModelArgs,
-    spec: &DesignSpecArgs,
-    battery_v: f64,
-    d: &design::Design,
-    loop_gains: PidGains,
-) -> Result<(), CliError> {
-    let g = d.gains_model_units;
-    let (kp, ki, kd) = (loop_gains.kp, loop_gains.ki, loop_gains.kd);
-    writeln!(
-        out,
-        "PID for the ZOH model at Ts = {} s, spec rise <= {} s, overshoot <= {} %{}",
-        model.ts,
-        spec.rise,
-        spec.overshoot,
-        spec.settling
-            .map_or(String::new(), |s| format!(", settling <= {s} s"))
-    )?;
-    writeln!(
-        out,
-        "  Kp = {kp:.4} %/deg, Ki = {ki:.4} %/(deg s), Kd = {kd:.5} % s/deg   (at {battery_v} V)"
-    )?;
-    writeln!(
-        out,
-        "     = {:.4} V/rad, {:.4} V/(rad s), {:.5} V s/rad",
-        g.kp, g.ki, g.kd
-    )?;
-    let (p, m) = (&d.predicted, &d.margins);
-    // What the JSON would say: a value that is not finite is null there, "-" here.
-    let f = |x: Option<f64>, p: usize| fmt_opt(x.filter(|x| x.is_finite()), p);
-    writeln!(
-        out,
-        "  predicted unit step: rise {} s, overshoot {} %, settling {} s",
-        f(Some(p.rise_time_s), 3),
-        f(Some(p.overshoot_pct), 2),
-        f(p.settling_time_s, 3)
-    )?;
-    writeln!(
-        out,
-        "  margins: GM {} ({} dB) at {} rad/s, PM {} deg at {} rad/s, delay margin {} ms",
-        f(m.gain_margin, 3),
-        f(m.gain_margin.map(|g| 20.0 * g.log10()), 2),
-        f(m.phase_crossover_rad_s, 3),
-        f(m.phase_margin_deg, 2),
-        f(m.gain_crossover_rad_s, 3),
-        f(m.delay_margin_s.map(|d| d * 1e3), 1)
-    )?;
-    writeln!(out, "  method: {}", d.method)?;
-    writeln!(
-        out,
-        "  validate on the motor: nxtscope run validate --kp {kp:.4} --ki {ki:.4} --kd {kd:.5}"
-    )?;
     Ok(())
 }
 
@@ -630,7 +458,7 @@ fn identify_speed(
 }
 
 /// `--battery`: a positive voltage, in volts.
-fn check_battery(battery_v: f64) -> Result<(), CliError> {
+pub(super) fn check_battery(battery_v: f64) -> Result<(), CliError> {
     if battery_v.is_finite() && battery_v > 0.0 {
         Ok(())
     } else {

@@ -58,6 +58,7 @@ enum Analysis {
         /// The loop's PID as the run runs it (gains, derivative, filter).
         pid: PidConfig,
         model: ModelArgs,
+        spec: SpecArgs,
     },
 }
 
@@ -100,9 +101,9 @@ impl Kept {
             Analysis::Position { setpoint_deg, spec } => {
                 Some(StepMetricsStream::new(0.0, 0.0, *setpoint_deg, spec.band))
             }
-            Analysis::Validate { setpoint_deg, .. } => {
-                Some(StepMetricsStream::new(0.0, 0.0, *setpoint_deg, 0.02))
-            }
+            Analysis::Validate {
+                setpoint_deg, spec, ..
+            } => Some(StepMetricsStream::new(0.0, 0.0, *setpoint_deg, spec.band)),
             _ => None,
         };
         let trace = matches!(
@@ -184,6 +185,18 @@ fn pid_config(p: &PidArgs) -> Result<PidConfig, CliError> {
         DerivativeOn::Error
     };
     config.derivative_filter_s = p.d_filter;
+    config.setpoint_weight = p.sp_weight;
+    crate::control::pid::Pid::new(config).map_err(|e| {
+        let name = match e {
+            PidError::BadFilter { .. } => "d-filter",
+            PidError::BadSetpointWeight { .. } => "sp-weight",
+            _ => "kp",
+        };
+        CliError::BadArg {
+            name,
+            why: e.to_string(),
+        }
+    })?;
     Ok(config)
 }
 
@@ -279,9 +292,10 @@ fn plan(cmd: RunCommand) -> Result<Plan, CliError> {
         RunCommand::Validate {
             pid,
             setpoint,
+            spec,
             model,
             common,
-        } => plan_validate(&pid, setpoint, model, common)?,
+        } => plan_validate(&pid, setpoint, spec, model, common)?,
         RunCommand::CrossCoupled {
             power,
             kl,
@@ -340,16 +354,19 @@ fn plan_identify(
 fn plan_validate(
     pid: &PidArgs,
     setpoint: f64,
+    spec: SpecArgs,
     model: ModelArgs,
     common: CommonRunArgs,
 ) -> Result<Plan, CliError> {
     let config = pid_config(pid)?;
+    check_spec(&spec)?;
     let e =
         PositionExperiment::new(common.port, setpoint, config)?.with_name(ExperimentKind::Validate);
     let a = Analysis::Validate {
         setpoint_deg: setpoint,
         pid: config,
         model,
+        spec,
     };
     Ok(plan_of(e, common, 10.0, a))
 }
@@ -505,6 +522,7 @@ fn prediction_for(
         setpoint_deg,
         pid,
         model,
+        ..
     } = analysis
     else {
         return Ok(None);
@@ -913,8 +931,8 @@ pub(super) fn merge(into: &mut serde_json::Value, from: &serde_json::Value) {
 
 /// The prediction of a validation run: the ZOH model at the loop period with the PID
 /// exactly as the loop runs it, for a step of `setpoint_deg`: with the actuator as it is
-/// (`design::actuated_position_step`) and linear (`design::predicted_position_step`, for
-/// a derivative on the error; `None` when that closed loop is unstable).
+/// (`design::actuated_position_step`) and linear (`design::predicted_position_step`,
+/// the same PID without its limits; `None` when that closed loop is unstable).
 fn predict(
     model: &ModelArgs,
     pid: PidConfig,
@@ -944,10 +962,9 @@ fn predict(
     )?;
     let linear = design::predicted_position_step(
         &plant,
-        pid.gains,
+        pid,
         pace.battery_v,
         ts_s,
-        pid.derivative_filter_s,
         setpoint_deg,
         duration_s,
     )?;
@@ -1011,6 +1028,11 @@ struct ValidateAnalysis {
     #[serde(skip_serializing_if = "Option::is_none")]
     predicted_unstable: Option<bool>,
     measured: StepMetrics,
+    /// The measured step against `--max-rise/--max-overshoot/--max-settling`, if given.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    spec: Option<Vec<SpecCheck>>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    spec_pass: Option<bool>,
     #[serde(skip_serializing_if = "Option::is_none")]
     saturated_s: Option<f64>,
     note: String,
@@ -1064,11 +1086,19 @@ fn analyse(
                 note: ident::PAPER_001_NOTE,
             })
         }
-        Analysis::Validate { setpoint_deg, .. } => {
+        Analysis::Validate {
+            setpoint_deg, spec, ..
+        } => {
             let prediction = prediction
                 .ok_or_else(|| CliError::BadInput("validation without a prediction".to_string()))?;
             let saturated_s = kept.saturated as f64 * kept.period_s();
-            Analysed::Validate(validation(step()?, prediction, *setpoint_deg, saturated_s)?)
+            let measured = position_analysis(step()?, spec)?;
+            Analysed::Validate(validation(
+                measured,
+                prediction,
+                (*setpoint_deg, spec.band),
+                saturated_s,
+            )?)
         }
     })
 }
@@ -1095,12 +1125,12 @@ fn position_analysis(m: StepMetrics, spec: &SpecArgs) -> Result<PositionAnalysis
 /// Lab 4's validation: the measured step against the model's prediction with the
 /// actuator as it is, the linear one beside it, and why they may differ.
 fn validation(
-    measured: StepMetrics,
+    measured: PositionAnalysis,
     prediction: &Prediction,
-    setpoint_deg: f64,
+    (setpoint_deg, band): (f64, f64),
     saturated_s: f64,
 ) -> Result<ValidateAnalysis, CliError> {
-    let metrics_of = |(t, y): &Trace| metrics::step_metrics(t, y, 0.0, 0.0, setpoint_deg, 0.02);
+    let metrics_of = |(t, y): &Trace| metrics::step_metrics(t, y, 0.0, 0.0, setpoint_deg, band);
     let predicted = metrics_of(&prediction.actuated)?;
     let predicted_linear = prediction.linear.as_ref().map(metrics_of).transpose()?;
     let note = match (&predicted_linear, saturated_s > 0.0) {
@@ -1121,7 +1151,9 @@ fn validation(
         predicted,
         predicted_unstable: predicted_linear.is_none().then_some(true),
         predicted_linear,
-        measured,
+        measured: measured.step,
+        spec: measured.spec,
+        spec_pass: measured.spec_pass,
         saturated_s: Some(saturated_s),
         note,
     })
@@ -1144,7 +1176,14 @@ fn write_step(f: &mut fmt::Formatter<'_>, label: &str, m: &StepMetrics) -> fmt::
 impl fmt::Display for PositionAnalysis {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         write_step(f, "", &self.step)?;
-        for ch in self.spec.iter().flatten() {
+        write_checks(f, self.spec.as_deref())
+    }
+}
+
+/// A spec's verdict, a ✓ or ✗ line per limit.
+fn write_checks(f: &mut fmt::Formatter<'_>, checks: Option<&[SpecCheck]>) -> fmt::Result {
+    {
+        for ch in checks.into_iter().flatten() {
             writeln!(
                 f,
                 "  {} {:<9} {} {} (limit {}, margin {})",
@@ -1206,6 +1245,7 @@ impl fmt::Display for ValidateAnalysis {
             Some(p) => write_step(f, "linear:    ", p)?,
         }
         write_step(f, "measured:  ", &self.measured)?;
+        write_checks(f, self.spec.as_deref())?;
         writeln!(f, "  note: {}", self.note)
     }
 }

@@ -15,9 +15,9 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::control::lti::{LtiError, Margins, Tf, margins};
+use crate::control::lti::{LtiError, Margins, Tf, margins, poly_add, poly_mul};
 use crate::control::metrics::{StepInfo, StepInfoOptions, step_info};
-use crate::control::pid::PidGains;
+use crate::control::pid::{DerivativeOn, PidConfig, PidGains};
 
 /// Why a design or a conversion was refused.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -62,6 +62,17 @@ pub enum DesignError {
         /// The closest candidate, e.g. "rise 0.06 s, overshoot 2.1 % (PD, ωc = …)".
         best: String,
     },
+    /// No rise up to the one tried holds at the motor for the step.
+    #[error(
+        "no design holds {spec} at the motor, with the PWM within ±100 %, for any rise up to \
+         {tried_up_to_s} s"
+    )]
+    NoFeasibleDesign {
+        /// The spec without its rise, and the step.
+        spec: String,
+        /// The slowest rise tried, s.
+        tried_up_to_s: f64,
+    },
     /// A battery voltage for a unit conversion was not finite and positive.
     #[error("battery voltage must be finite and > 0 V, got {0} V")]
     BadBattery(f64),
@@ -105,6 +116,11 @@ pub struct DesignOptions {
     /// a PD, `ki = 0`, may then be chosen, since the plant's integrator already gives zero
     /// steady-state error for a step and an extra integrator forces overshoot).
     pub require_integral: bool,
+    /// Which signal the loop's D term differentiates (default
+    /// [`DerivativeOn::Measurement`]: no derivative kick on a set-point step, the
+    /// kick-free structure of [`reference_tf`]). The TUI's loop, which differentiates the
+    /// error, designs with [`DerivativeOn::Error`].
+    pub derivative_on: DerivativeOn,
 }
 
 impl Default for DesignOptions {
@@ -112,6 +128,7 @@ impl Default for DesignOptions {
         DesignOptions {
             derivative_filter_s: 0.0,
             require_integral: false,
+            derivative_on: DerivativeOn::Measurement,
         }
     }
 }
@@ -124,11 +141,22 @@ pub struct Design {
     pub gains_model_units: PidGains,
     /// The derivative filter time constant the design assumes, s.
     pub derivative_filter_s: f64,
-    /// `C(z)` in model units, exactly the host PID's recurrences ([`pid_tf`]).
+    /// `C(z)` in model units, exactly the host PID's recurrences ([`pid_tf`]): the
+    /// feedback path, `u = Cr·r − C·y`.
     pub controller: Tf,
-    /// Metrics of the simulated closed-loop unit step (python-control `step_info`, final
-    /// value = the closed loop's DC gain).
+    /// What the D term differentiates in the loop the design is for.
+    pub derivative_on: DerivativeOn,
+    /// The set-point weight `b` of the P term, `P = kp·(b·r − y)` (1 without integral).
+    pub setpoint_weight: f64,
+    /// `Cr(z)`, the set-point path ([`reference_tf`]); `C(z)` when the D term is on the
+    /// error and `b = 1`.
+    pub reference: Tf,
+    /// Metrics of the simulated closed-loop unit step from the set-point,
+    /// `Cr·G/(1 + C·G)` (python-control `step_info`, final value = its DC gain).
     pub predicted: StepInfo,
+    /// The largest fall of that step below a value it had reached, % of its final value
+    /// (0: the response never dips).
+    pub predicted_dip_pct: f64,
     /// Margins of the loop `C·G` (python-control `stability_margins`).
     pub margins: Margins,
     /// The design crossover frequency ωc, rad/s (where |L| = 1 was imposed).
@@ -146,6 +174,19 @@ impl Design {
     /// Errors: [`DesignError::BadBattery`].
     pub fn gains_pct_per_deg(&self, battery_v: f64) -> Result<PidGains, DesignError> {
         gains_v_per_rad_to_pct_per_deg(self.gains_model_units, battery_v)
+    }
+
+    /// The loop's PID as designed, in %/deg at `battery_v`: the gains, the derivative's
+    /// signal and filter, the set-point weight, limits ±100 %.
+    ///
+    /// Errors: [`DesignError::BadBattery`], [`DesignError::NonFiniteGain`].
+    pub fn pid_config(&self, battery_v: f64) -> Result<PidConfig, DesignError> {
+        Ok(PidConfig {
+            derivative_on: self.derivative_on,
+            derivative_filter_s: self.derivative_filter_s,
+            setpoint_weight: self.setpoint_weight,
+            ..PidConfig::new(self.gains_pct_per_deg(battery_v)?)
+        })
     }
 }
 
@@ -277,6 +318,104 @@ pub fn pid_tf(gains: PidGains, ts_s: f64, tf_s: f64) -> Result<Tf, LtiError> {
     Tf::new_discrete(num, den, ts_s)
 }
 
+/// The set-point path `Cr(z)` of the host PID ([`crate::control::pid::Pid`]) with
+/// set-point weight `b` and its D term on `derivative_on`: with `u = Cr·r − C·y`
+/// (`C` = [`pid_tf`], the same recurrences),
+///
+/// `Cr(z) = kp·b + ki·Ts·z/(z − 1) [+ kd·(z − 1)/((Tf + Ts)·z − Tf) on the error]`
+///
+/// over the same denominator as `C(z)`, so that `Cr = C` for `b = 1` on the error. On
+/// the measurement the D term leaves the set-point path, so a set-point step gives no
+/// derivative kick; `b < 1` takes part of the proportional step out too (Åström &
+/// Hägglund, *Advanced PID Control*, §3.4, two-degree-of-freedom PID).
+///
+/// Errors: those of [`pid_tf`]; [`LtiError::BadArgument`] for `b` outside 0 … 1.
+pub fn reference_tf(
+    gains: PidGains,
+    ts_s: f64,
+    tf_s: f64,
+    derivative_on: DerivativeOn,
+    setpoint_weight: f64,
+) -> Result<Tf, LtiError> {
+    let c = pid_tf(gains, ts_s, tf_s)?;
+    if !(0.0..=1.0).contains(&setpoint_weight) {
+        return Err(LtiError::BadArgument {
+            name: "set-point weight b",
+            value: setpoint_weight,
+            requirement: "within 0 … 1",
+        });
+    }
+    let a = tf_s + ts_s;
+    let integ = if gains.ki != 0.0 {
+        vec![1.0, -1.0]
+    } else {
+        vec![1.0]
+    };
+    let deriv = if gains.kd != 0.0 {
+        vec![1.0, -tf_s / a]
+    } else {
+        vec![1.0]
+    };
+    let mut num: Vec<f64> = poly_mul(&integ, &deriv)
+        .into_iter()
+        .map(|x| x * gains.kp * setpoint_weight)
+        .collect();
+    if gains.ki != 0.0 {
+        num = poly_add(&num, &poly_mul(&[gains.ki * ts_s, 0.0], &deriv));
+    }
+    if gains.kd != 0.0 && derivative_on == DerivativeOn::Error {
+        let kda = gains.kd / a;
+        num = poly_add(&num, &poly_mul(&[kda, -kda], &integ));
+    }
+    Tf::new_discrete(num, c.den(), ts_s)
+}
+
+/// The set-point's closed loop of `u = Cr·r − C·y` on the plant `G`:
+/// `Y/R = Cr·G/(1 + C·G)` (python-control `feedback(G, C) * Cr`), formed as
+/// `Nr·Ng / (Dc·Dg + Nc·Ng)` with `Cr`'s denominator `Dc`, so that `C`'s poles are not
+/// cancelled numerically. With `Cr = C` this is [`Tf::feedback_unity`] of `C·G`.
+///
+/// Errors: [`LtiError::SampleTimeMismatch`]; [`LtiError::BadArgument`] when `Cr` and `C`
+/// do not share their denominator; [`LtiError::IllPosedFeedback`].
+pub fn reference_closed_loop(plant: &Tf, controller: &Tf, reference: &Tf) -> Result<Tf, LtiError> {
+    let l = controller.series(plant)?;
+    if reference.ts_s() != controller.ts_s() {
+        return Err(LtiError::SampleTimeMismatch {
+            left: reference.ts_s(),
+            right: controller.ts_s(),
+        });
+    }
+    if reference.den() != controller.den() {
+        return Err(LtiError::BadArgument {
+            name: "reference path Cr(z) (its denominator)",
+            value: reference.den().len() as f64,
+            requirement: "the controller C(z)'s denominator",
+        });
+    }
+    // Checks that Dc·Dg + Nc·Ng keeps its leading coefficient (a well-posed loop).
+    l.feedback_unity()?;
+    let den = poly_add(l.den(), l.num());
+    Tf::with_ts(poly_mul(reference.num(), plant.num()), den, l.ts_s())
+}
+
+/// The largest fall of `y` below a value it had reached, as % of `|final_value|`: 0 for
+/// a response that never dips (monotonic rise).
+pub fn dip_pct(y: &[f64], final_value: f64) -> f64 {
+    let mut high = f64::NEG_INFINITY;
+    let mut dip: f64 = 0.0;
+    let sign = if final_value < 0.0 { -1.0 } else { 1.0 };
+    for &v in y {
+        let v = v * sign;
+        high = high.max(v);
+        dip = dip.max(high - v);
+    }
+    if final_value == 0.0 {
+        dip
+    } else {
+        100.0 * dip / final_value.abs()
+    }
+}
+
 /// Unit-step response of the unity negative feedback loop `T = C·G/(1 + C·G)` from rest,
 /// `(t, y)`. Discrete systems (the normal case) are simulated at their sample time up to
 /// `t_final_s`; continuous ones exactly (ZOH of the step) on 1000 intervals.
@@ -296,25 +435,30 @@ pub fn closed_loop_step(
 pub type Trace = (Vec<f64>, Vec<f64>);
 
 /// The closed-loop position step the linear model predicts for the loop as it runs:
-/// the continuous plant `plant` (rad/V) under ZOH at `ts_s`, the PID with gains in %/deg
-/// at `battery_v` exactly as the loop runs it ([`loop_pid_tf`]), a step of
-/// `setpoint_deg` from rest, simulated to `t_final_s`, as (t s, angle deg). `None` when
+/// the continuous plant `plant` (rad/V) under ZOH at `ts_s`, the PID `pid` (gains in
+/// %/deg at `battery_v`, its derivative's signal and filter, its set-point weight)
+/// exactly as the loop runs it (`Cr·G/(1 + C·G)`, [`reference_closed_loop`] of
+/// [`loop_pid_tf`] and [`reference_tf`]), a step of `setpoint_deg` from rest, simulated
+/// to `t_final_s`, as (t s, angle deg). The output limits are not modelled. `None` when
 /// the linear closed loop is unstable (the motor is then bounded only by its ±100 % PWM).
 pub fn predicted_position_step(
     plant: &Tf,
-    gains_pct_per_deg: PidGains,
+    pid: PidConfig,
     battery_v: f64,
     ts_s: f64,
-    d_filter_s: f64,
     setpoint_deg: f64,
     t_final_s: f64,
 ) -> Result<Option<Trace>, DesignError> {
     let plant = plant.c2d_zoh(ts_s)?;
-    let controller = loop_pid_tf(gains_pct_per_deg, battery_v, ts_s, d_filter_s)?;
+    let tf_s = pid.derivative_filter_s;
+    let g = gains_pct_per_deg_to_v_per_rad(pid.gains, battery_v)?;
+    let controller = pid_tf(g, ts_s, tf_s)?;
     if !controller.series(&plant)?.feedback_unity()?.is_stable()? {
         return Ok(None);
     }
-    let (t, y) = closed_loop_step(&plant, &controller, t_final_s)?;
+    let reference = reference_tf(g, ts_s, tf_s, pid.derivative_on, pid.setpoint_weight)?;
+    let cl = reference_closed_loop(&plant, &controller, &reference)?;
+    let (t, y) = cl.step_response(t_final_s, t_final_s / 1000.0)?;
     Ok(Some((t, y.into_iter().map(|y| y * setpoint_deg).collect())))
 }
 
@@ -398,55 +542,23 @@ pub fn full_power_rise_s(
     Ok(None)
 }
 
-/// What the designed loop does at the motor for a step of `step_deg`: the step with the
-/// actuator as it is ([`actuated_position_step`]), and the largest step (whole degrees,
-/// up to `step_deg`) whose actuated rise still meets `max_rise_s` (a smaller one may
-/// not, by the encoder's 1°).
-pub fn at_the_motor(
-    plant: &Tf,
-    pid: crate::control::pid::PidConfig,
-    battery_v: f64,
-    ts_s: f64,
-    step_deg: f64,
-    max_rise_s: f64,
-) -> Result<(StepInfo, Option<f64>), DesignError> {
-    let rise_at = |size: f64| -> Result<StepInfo, DesignError> {
-        let (t, y) = actuated_position_step(plant, pid, battery_v, ts_s, size, 10.0)?;
-        let opts = StepInfoOptions {
-            final_value: Some(size),
-            setpoint: size,
-            ..StepInfoOptions::default()
-        };
-        Ok(step_info(&t, &y, &opts)?)
-    };
-    let info = rise_at(step_deg)?;
-    let meets = |i: &StepInfo| i.rise_time_s <= max_rise_s + 1e-9;
-    if meets(&info) {
-        return Ok((info, Some(step_deg)));
-    }
-    // Down from the step in whole degrees, to the first that meets it: a saturating
-    // rise grows with the step, but not monotonically at a few degrees (the 1° encoder),
-    // so no bisection.
-    let mut size = step_deg.abs().floor();
-    while size >= 1.0 {
-        if meets(&rise_at(size.copysign(step_deg))?) {
-            return Ok((info, Some(size.copysign(step_deg))));
-        }
-        size -= 1.0;
-    }
-    Ok((info, None))
-}
-
 /// One evaluated design candidate.
 #[derive(Debug, Clone)]
 struct Candidate {
     gains: PidGains,
     controller: Tf,
+    /// The set-point weight `b` and the set-point path `Cr(z)` with it.
+    weight: f64,
+    reference: Tf,
     info: Option<StepInfo>,
+    /// [`dip_pct`] of the step (0 when not simulated).
+    dip_pct: f64,
     stable: bool,
     wc: f64,
     pm: f64,
     alpha: f64,
+    /// How many closed-loop steps its evaluation simulated.
+    simulated: usize,
 }
 
 impl Candidate {
@@ -466,8 +578,13 @@ impl Candidate {
                     Some(s) => format!("{s:.3} s"),
                     None => "not settled".into(),
                 };
+                let dip = if self.dip_pct > DIP_TOLERANCE_PCT {
+                    format!(", a dip of {:.2} %", self.dip_pct)
+                } else {
+                    String::new()
+                };
                 format!(
-                    "rise {:.3} s, overshoot {:.2} %, settling {settle}",
+                    "rise {:.3} s, overshoot {:.2} %, settling {settle}{dip}",
                     i.rise_time_s, i.overshoot_pct
                 )
             }
@@ -483,15 +600,32 @@ impl Candidate {
     }
 }
 
+/// How far a designed step may fall below a value it reached (% of its final value) and
+/// still count as monotonic: floating-point noise, nothing a motor could show.
+const DIP_TOLERANCE_PCT: f64 = 1e-6;
+
+/// The set-point weights tried for a controller with integral action, largest (fastest)
+/// first: a lower `b` takes overshoot out of the integral's zero.
+const SETPOINT_WEIGHTS: [f64; 5] = [1.0, 0.8, 0.6, 0.4, 0.2];
+
 /// What the search is held to.
 struct Spec {
     target: DesignTarget,
     ts_s: f64,
     tf_s: f64,
     t_sim_s: f64,
+    derivative_on: DerivativeOn,
 }
 
 impl Spec {
+    /// A stable candidate whose step meets the target, and never dips when the target
+    /// asks for no overshoot.
+    fn accepts(&self, c: &Candidate) -> bool {
+        c.stable
+            && c.info.as_ref().is_some_and(|i| self.meets(i))
+            && (self.target.max_overshoot_pct > 0.0 || c.dip_pct <= DIP_TOLERANCE_PCT)
+    }
+
     fn meets(&self, info: &StepInfo) -> bool {
         let t = &self.target;
         info.rise_time_s <= t.max_rise_time_s * (1.0 + 1e-9)
@@ -518,7 +652,12 @@ impl Spec {
             (Some(_), None) => 10.0,
             (Some(m), Some(s)) => (s / m - 1.0).max(0.0),
         };
-        rise + os + settle
+        let dip = if t.max_overshoot_pct > 0.0 {
+            0.0
+        } else {
+            c.dip_pct
+        };
+        rise + os + settle + dip
     }
 
     fn describe(&self) -> String {
@@ -529,6 +668,9 @@ impl Spec {
         );
         if let Some(m) = t.max_settling_time_s {
             s.push_str(&format!(" and settling ≤ {m} s"));
+        }
+        if t.max_overshoot_pct == 0.0 {
+            s.push_str(", never dipping");
         }
         s
     }
@@ -581,31 +723,78 @@ fn shape_gains(plant: &Tf, spec: &Spec, wc: f64, pm_deg: f64, alpha: f64) -> Opt
         .then_some(gains)
 }
 
+/// The candidate shaped at `(ωc, φm, α)`: its loop's stability, and its set-point step
+/// with the largest set-point weight of [`SETPOINT_WEIGHTS`] that the spec accepts (only
+/// `b = 1` without integral, which would otherwise settle at `b·r`; a lower one only
+/// while the step overshoots or dips); when none does, the one closest to the spec.
 fn evaluate(plant: &Tf, spec: &Spec, wc: f64, pm: f64, alpha: f64) -> Option<Candidate> {
     let gains = shape_gains(plant, spec, wc, pm, alpha)?;
     let controller = pid_tf(gains, spec.ts_s, spec.tf_s).ok()?;
-    let cl = controller.series(plant).ok()?.feedback_unity().ok()?;
-    let stable = cl.is_stable().ok()?;
-    let mut info = None;
-    if stable {
-        let fv = cl.dc_gain();
-        if fv.is_finite() && (fv - 1.0).abs() <= 1e-3 {
-            let (t, y) = cl.step_response(spec.t_sim_s, spec.ts_s).ok()?;
-            let opts = StepInfoOptions {
-                final_value: Some(fv),
-                ..StepInfoOptions::default()
-            };
-            info = step_info(&t, &y, &opts).ok();
+    let stable = controller
+        .series(plant)
+        .ok()?
+        .feedback_unity()
+        .ok()?
+        .is_stable()
+        .ok()?;
+    let weights: &[f64] = if gains.ki != 0.0 {
+        &SETPOINT_WEIGHTS
+    } else {
+        &SETPOINT_WEIGHTS[..1]
+    };
+    let mut best: Option<(f64, Candidate)> = None;
+    let mut simulated = 0;
+    for &weight in weights {
+        let reference =
+            reference_tf(gains, spec.ts_s, spec.tf_s, spec.derivative_on, weight).ok()?;
+        let mut c = Candidate {
+            gains,
+            controller: controller.clone(),
+            weight,
+            reference,
+            info: None,
+            dip_pct: 0.0,
+            stable,
+            wc,
+            pm,
+            alpha,
+            simulated: 0,
+        };
+        if stable {
+            let cl = reference_closed_loop(plant, &c.controller, &c.reference).ok()?;
+            let fv = cl.dc_gain();
+            if fv.is_finite() && (fv - 1.0).abs() <= 1e-3 {
+                let (t, y) = cl.step_response(spec.t_sim_s, spec.ts_s).ok()?;
+                simulated += 1;
+                let opts = StepInfoOptions {
+                    final_value: Some(fv),
+                    ..StepInfoOptions::default()
+                };
+                c.info = step_info(&t, &y, &opts).ok();
+                c.dip_pct = dip_pct(&y, fv);
+            }
+        }
+        if spec.accepts(&c) {
+            c.simulated = simulated;
+            return Some(c);
+        }
+        // A lower weight only slows the rise: worth trying for too much overshoot (or a
+        // dip), not for a rise too slow or a step that is not simulated.
+        let overshoots = c.info.is_some_and(|i| {
+            i.overshoot_pct > spec.target.max_overshoot_pct + 1e-9
+                || (spec.target.max_overshoot_pct == 0.0 && c.dip_pct > DIP_TOLERANCE_PCT)
+        });
+        let v = spec.violation(&c);
+        if best.as_ref().is_none_or(|(bv, _)| v < *bv) {
+            best = Some((v, c));
+        }
+        if !overshoots {
+            break;
         }
     }
-    Some(Candidate {
-        gains,
-        controller,
-        info,
-        stable,
-        wc,
-        pm,
-        alpha,
+    best.map(|(_, mut c)| {
+        c.simulated = simulated;
+        c
     })
 }
 
@@ -732,6 +921,7 @@ impl Spec {
             ts_s: ts,
             tf_s: tf,
             t_sim_s,
+            derivative_on: options.derivative_on,
         })
     }
 }
@@ -775,8 +965,8 @@ impl Search {
                     let Some(c) = evaluate(plant, spec, wc, pm, alpha) else {
                         continue;
                     };
-                    s.simulated += 1;
-                    if c.stable && c.info.as_ref().is_some_and(|i| spec.meets(i)) {
+                    s.simulated += c.simulated;
+                    if spec.accepts(&c) {
                         s.feasible.push(c);
                     } else {
                         let v = spec.violation(&c);
@@ -811,14 +1001,15 @@ fn refine(plant: &Tf, spec: &Spec, mut chosen: Candidate, simulated: &mut usize)
     let (mut lo, mut hi) = (chosen.pm, chosen.pm + 5.0);
     for _ in 0..6 {
         let mid = 0.5 * (lo + hi);
-        match evaluate(plant, spec, chosen.wc, mid, chosen.alpha) {
-            Some(c) if c.stable && c.info.as_ref().is_some_and(|i| spec.meets(i)) => {
+        let c = evaluate(plant, spec, chosen.wc, mid, chosen.alpha);
+        *simulated += c.as_ref().map_or(0, |c| c.simulated);
+        match c {
+            Some(c) if spec.accepts(&c) => {
                 lo = mid;
                 chosen = c;
             }
             _ => hi = mid,
         }
-        *simulated += 1;
     }
     chosen
 }
@@ -846,12 +1037,18 @@ fn accept(
     } else {
         "no integral (the plant integrates)".to_string()
     };
+    let structure = match spec.derivative_on {
+        DerivativeOn::Measurement => "derivative on the measurement (no kick)",
+        DerivativeOn::Error => "derivative on the error",
+    };
     let method = format!(
         "loop shaping at the gain crossover (|L| = 1, ∠L = −180° + φm at ωc), standard-form \
-         {} with {ti}, Td and kp solved from the phase and magnitude conditions; \
+         {} with {ti}, Td and kp solved from the phase and magnitude conditions, \
+         {structure}, set-point weight b = {}; \
          ωc = {:.3} rad/s, φm = {:.2}°, Tf = {} s; chosen by simulating {simulated} \
-         closed-loop unit steps over {} s at Ts = {} s",
+         closed-loop set-point steps over {} s at Ts = {} s",
         chosen.kind(),
+        chosen.weight,
         chosen.wc,
         chosen.pm,
         spec.tf_s,
@@ -862,7 +1059,11 @@ fn accept(
         gains_model_units: chosen.gains,
         derivative_filter_s: spec.tf_s,
         controller: chosen.controller.clone(),
+        derivative_on: spec.derivative_on,
+        setpoint_weight: chosen.weight,
+        reference: chosen.reference.clone(),
         predicted: info,
+        predicted_dip_pct: chosen.dip_pct,
         margins: m,
         crossover_rad_s: chosen.wc,
         target_phase_margin_deg: chosen.pm,
@@ -897,6 +1098,15 @@ mod tests {
                 u
             })
             .collect()
+    }
+
+    /// The design for a loop whose D term differentiates the error (the TUI's).
+    fn design_on_error(g: &Tf, target: &DesignTarget) -> Design {
+        let options = DesignOptions {
+            derivative_on: DerivativeOn::Error,
+            ..DesignOptions::default()
+        };
+        design_pid_with(g, target, &options).unwrap()
     }
 
     /// Parallel PID gains `(kp, ki, kd)`.
@@ -999,7 +1209,7 @@ mod tests {
             max_overshoot_pct: 1.0,
             max_settling_time_s: None,
         };
-        let d = design_pid(&g, &target).unwrap();
+        let d = design_on_error(&g, &target);
         let pct = d.gains_pct_per_deg(8.28).unwrap();
         assert!((pct.kp - d.gains_model_units.kp / pct_per_deg_to_v_per_rad(8.28)).abs() < 1e-12);
 
@@ -1093,10 +1303,13 @@ mod tests {
         let opts = DesignOptions {
             derivative_filter_s: 0.01,
             require_integral: true,
+            derivative_on: DerivativeOn::Error,
         };
         let d = design_pid_with(&g, &target, &opts).unwrap();
         assert!(d.gains_model_units.ki > 0.0);
-        let (t, y) = closed_loop_step(&g, &d.controller, 10.0).unwrap();
+        // The set-point path, with the weight chosen.
+        let cl = reference_closed_loop(&g, &d.controller, &d.reference).unwrap();
+        let (t, y) = cl.step_response(10.0, TS).unwrap();
         let info = step_info(
             &t,
             &y,
@@ -1141,8 +1354,8 @@ mod tests {
         assert!(matches!(e, DesignError::SpecNotMet { .. }), "{msg}");
         assert!(
             msg.starts_with(
-                "no design met overshoot ≤ 0 % with rise ≤ 0.2 s and settling ≤ 0.05 s: \
-                 best was rise"
+                "no design met overshoot ≤ 0 % with rise ≤ 0.2 s and settling ≤ 0.05 s, never \
+                 dipping: best was rise"
             ),
             "{msg}"
         );
@@ -1180,7 +1393,7 @@ mod tests {
             &t(0.2, 1.0),
             &DesignOptions {
                 derivative_filter_s: -0.1,
-                require_integral: false,
+                ..DesignOptions::default()
             },
         )
         .unwrap_err();
@@ -1259,5 +1472,205 @@ mod tests {
             info.overshoot_pct == 0.0 && (info.rise_time_s - 1.03).abs() < 0.05,
             "{info:?}"
         );
+    }
+
+    /// The host PID in closed loop with a discrete plant (state space), from rest, the
+    /// set-point `r` from the first update, no limits that act: the angle each tick.
+    fn simulate_loop(plant: &Tf, cfg: PidConfig, r: f64, n: usize) -> Vec<f64> {
+        let ss = plant.to_ss();
+        let mut cfg = cfg;
+        (cfg.out_min_pct, cfg.out_max_pct) = (-1e12, 1e12);
+        let mut pid = Pid::new(cfg).unwrap();
+        let mut x = nalgebra::DVector::<f64>::zeros(ss.order());
+        (0..n)
+            .map(|_| {
+                let y = ss.c().dot(&x.transpose());
+                let u = pid.update(r, y, TS).unwrap();
+                x = ss.a() * &x + ss.b() * u;
+                y
+            })
+            .collect()
+    }
+
+    #[test]
+    fn reference_tf_is_the_host_recurrences_set_point_path() {
+        // u = Cr·r − C·y for any r and y sequences from 0, against the Pid itself.
+        let r: Vec<f64> = (0..150)
+            .map(|k| {
+                if k == 0 {
+                    0.0
+                } else {
+                    2.0 + (0.7 * k as f64).sin()
+                }
+            })
+            .collect();
+        let y: Vec<f64> = (0..150)
+            .map(|k| 0.3 * (0.2 * k as f64).cos() - 0.3)
+            .collect();
+        for (g, tf_s, on, b) in [
+            (gains(1.2, 0.8, 0.05), 0.0, DerivativeOn::Measurement, 1.0),
+            (gains(1.2, 0.8, 0.05), 0.01, DerivativeOn::Measurement, 0.4),
+            (gains(1.2, 0.8, 0.05), 0.01, DerivativeOn::Error, 0.6),
+            (gains(0.7, 0.0, 0.03), 0.05, DerivativeOn::Measurement, 1.0),
+            (gains(0.7, 2.0, 0.0), 0.0, DerivativeOn::Error, 0.5),
+        ] {
+            let c = pid_tf(g, TS, tf_s).unwrap();
+            let cr = reference_tf(g, TS, tf_s, on, b).unwrap();
+            assert_eq!(cr.den(), c.den());
+            let ur = cr.forced_response(&r).unwrap();
+            let uy = c.forced_response(&y).unwrap();
+            let mut pid = Pid::new(PidConfig {
+                derivative_on: on,
+                derivative_filter_s: tf_s,
+                setpoint_weight: b,
+                out_min_pct: -1e9,
+                out_max_pct: 1e9,
+                ..PidConfig::new(g)
+            })
+            .unwrap();
+            for k in 0..r.len() {
+                let u = pid.update(r[k], y[k], TS).unwrap();
+                let want = ur[k] - uy[k];
+                assert!(
+                    (u - want).abs() < 1e-10,
+                    "{g:?} {on:?} b={b} k={k}: {u} vs {want}"
+                );
+            }
+        }
+        // On the error with b = 1 the set-point path is C itself.
+        let g = gains(1.0, 0.5, 0.1);
+        assert_eq!(
+            reference_tf(g, TS, 0.0, DerivativeOn::Error, 1.0).unwrap(),
+            pid_tf(g, TS, 0.0).unwrap()
+        );
+        assert!(matches!(
+            reference_tf(g, TS, 0.0, DerivativeOn::Error, 1.5),
+            Err(LtiError::BadArgument { .. })
+        ));
+    }
+
+    #[test]
+    fn reference_closed_loop_is_the_loop_as_it_runs() {
+        let g = plant();
+        for (gn, b) in [(gains(5.4, 0.0, 0.24), 1.0), (gains(5.0, 8.0, 0.3), 0.6)] {
+            let cfg = PidConfig::kick_free(gn, 0.0, b);
+            let c = pid_tf(gn, TS, 0.0).unwrap();
+            let cr = reference_tf(gn, TS, 0.0, DerivativeOn::Measurement, b).unwrap();
+            let cl = reference_closed_loop(&g, &c, &cr).unwrap();
+            let (_, y_tf) = cl.step_response(2.0, TS).unwrap();
+            let y_pid = simulate_loop(&g, cfg, 1.0, y_tf.len());
+            for (k, (a, b)) in y_tf.iter().zip(&y_pid).enumerate() {
+                assert!((a - b).abs() < 1e-9, "{gn:?} k={k}: {a} vs {b}");
+            }
+        }
+        // With Cr = C it is the unity feedback loop.
+        let c = pid_tf(gains(5.0, 1.0, 0.3), TS, 0.0).unwrap();
+        let fb = c.series(&g).unwrap().feedback_unity().unwrap();
+        let cl = reference_closed_loop(&g, &c, &c).unwrap();
+        assert_eq!(cl.den(), fb.den());
+        assert_eq!(cl.num(), fb.num());
+        let other = pid_tf(gains(5.0, 0.0, 0.3), TS, 0.0).unwrap();
+        assert!(reference_closed_loop(&g, &c, &other).is_err());
+    }
+
+    #[test]
+    fn dip_is_the_largest_fall_below_a_value_reached() {
+        assert_eq!(dip_pct(&[0.0, 5.0, 10.0, 9.0, 10.0], 10.0), 10.0);
+        assert_eq!(dip_pct(&[0.0, 4.0, 8.0, 10.0], 10.0), 0.0);
+        // A negative step falls: its dip is a rise back.
+        assert_eq!(dip_pct(&[0.0, -6.0, -4.0, -8.0], -8.0), 25.0);
+    }
+
+    #[test]
+    fn the_default_design_is_kick_free_and_never_dips_without_overshoot() {
+        // Lab 4's spec: a PD on the measurement; its set-point step, simulated with the
+        // Pid itself, is the design's prediction and rises monotonically.
+        let g = plant();
+        let t = |tr, os| DesignTarget {
+            max_rise_time_s: tr,
+            max_overshoot_pct: os,
+            max_settling_time_s: None,
+        };
+        let d = design_pid(&g, &t(0.2, 1.0)).unwrap();
+        assert_eq!(d.derivative_on, DerivativeOn::Measurement);
+        assert_eq!((d.gains_model_units.ki, d.setpoint_weight), (0.0, 1.0));
+        // Without the derivative in the set-point path, Cr = Kp.
+        assert_eq!(d.reference.num(), &[d.gains_model_units.kp, 0.0][..]);
+        let cfg = PidConfig::kick_free(d.gains_model_units, 0.0, 1.0);
+        let y = simulate_loop(&g, cfg, 1.0, 250);
+        let t_s: Vec<f64> = (0..y.len()).map(|k| k as f64 * TS).collect();
+        let opts = StepInfoOptions {
+            final_value: Some(1.0),
+            ..StepInfoOptions::default()
+        };
+        let info = step_info(&t_s, &y, &opts).unwrap();
+        assert!((info.rise_time_s - d.predicted.rise_time_s).abs() < 1e-9);
+        assert!(
+            info.rise_time_s <= 0.2 + 1e-9 && info.overshoot_pct <= 1.0,
+            "{info:?}"
+        );
+        // The first output is Kp·r: no kick (on the error it would add kd/Ts·r).
+        let mut pid = Pid::new(cfg).unwrap();
+        let u0 = pid.update(1.0, 0.0, TS).unwrap();
+        assert_eq!(u0, d.gains_model_units.kp);
+
+        // No overshoot asked: every design returned never dips, on the loop as it runs.
+        let mut designed = 0;
+        for (tr, on) in [
+            (0.1, DerivativeOn::Measurement),
+            (0.3, DerivativeOn::Measurement),
+            (0.1, DerivativeOn::Error),
+        ] {
+            let options = DesignOptions {
+                derivative_on: on,
+                ..DesignOptions::default()
+            };
+            let Ok(d) = design_pid_with(&g, &t(tr, 0.0), &options) else {
+                continue;
+            };
+            let mut cfg = PidConfig::kick_free(d.gains_model_units, 0.0, d.setpoint_weight);
+            cfg.derivative_on = on;
+            let y = simulate_loop(&g, cfg, 1.0, 250);
+            assert!(
+                dip_pct(&y, 1.0) <= 1e-6,
+                "{tr} s {on:?}: dips {}",
+                dip_pct(&y, 1.0)
+            );
+            designed += 1;
+        }
+        assert!(designed >= 2, "only {designed} of the three specs designed");
+        // And the 0.05 s rise of issue 15, met before with a dip from 9° to 8° on 20°:
+        // no design on the measurement meets it now without dipping.
+        assert!(matches!(
+            design_pid(&g, &t(0.05, 0.0)),
+            Err(DesignError::SpecNotMet { .. })
+        ));
+    }
+
+    #[test]
+    fn set_point_weighting_takes_overshoot_out_of_a_pid() {
+        // With integral action forced on the integrating plant, b = 1 overshoots the
+        // 1 % limit at the candidate chosen; the design lowers b, and the step with the
+        // chosen b (simulated with the Pid) meets it where b = 1 does not.
+        let g = plant();
+        let target = DesignTarget {
+            max_rise_time_s: 0.3,
+            max_overshoot_pct: 1.0,
+            max_settling_time_s: None,
+        };
+        let options = DesignOptions {
+            require_integral: true,
+            ..DesignOptions::default()
+        };
+        let d = design_pid_with(&g, &target, &options).unwrap();
+        assert!(d.gains_model_units.ki > 0.0);
+        let overshoot = |b: f64| {
+            let cfg = PidConfig::kick_free(d.gains_model_units, 0.0, b);
+            let y = simulate_loop(&g, cfg, 1.0, 500);
+            100.0 * (y.iter().copied().fold(f64::MIN, f64::max) - 1.0).max(0.0)
+        };
+        assert!(d.setpoint_weight < 1.0, "{d:?}");
+        assert!(overshoot(d.setpoint_weight) <= 1.0 + 1e-9);
+        assert!(overshoot(1.0) > 1.0, "b = 1 overshoots {}", overshoot(1.0));
     }
 }

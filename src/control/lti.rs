@@ -207,7 +207,7 @@ fn poly_eval_real(p: &[f64], x: f64) -> f64 {
     p.iter().fold(0.0, |acc, &c| acc * x + c)
 }
 
-fn poly_mul(a: &[f64], b: &[f64]) -> Vec<f64> {
+pub(crate) fn poly_mul(a: &[f64], b: &[f64]) -> Vec<f64> {
     let mut out = vec![0.0; a.len() + b.len() - 1];
     for (i, &x) in a.iter().enumerate() {
         for (j, &y) in b.iter().enumerate() {
@@ -218,7 +218,7 @@ fn poly_mul(a: &[f64], b: &[f64]) -> Vec<f64> {
 }
 
 /// `a + b`, aligned at the constant term.
-fn poly_add(a: &[f64], b: &[f64]) -> Vec<f64> {
+pub(crate) fn poly_add(a: &[f64], b: &[f64]) -> Vec<f64> {
     let n = a.len().max(b.len());
     let mut out = vec![0.0; n];
     for (k, &x) in a.iter().rev().enumerate() {

@@ -3,7 +3,9 @@
 //! fixed-rate step at a time. It is the parallel (non-interacting) form
 //! `u = kp·e + ki·∫e dt + kd·de/dt`, with gains in % per degree (and per second, or times
 //! seconds), a first-order filter on the derivative, derivative on error or on measurement,
-//! output limits with anti-windup by conditional integration, and bumpless gain changes.
+//! set-point weighting of the proportional term (`kp·(b·r − y)`, the two-degree-of-freedom
+//! form of Åström & Hägglund §3.4), output limits with anti-windup by conditional
+//! integration, and bumpless gain changes.
 //! The discretisation follows the implementation sections of Åström & Hägglund, *Advanced
 //! PID Control* (ISA, 2006), and Åström & Murray, *Feedback Systems*, ch. 10 "PID Control"
 //! (1st ed.): backward rectangle for the integral, backward difference for the filtered
@@ -28,7 +30,8 @@ pub struct PidGains {
 }
 
 /// Which signal the derivative term differentiates.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum DerivativeOn {
     /// `d/dt (setpoint − measurement)`: the textbook form; a set-point step gives a
     /// derivative kick `kd·Δe/dt` (filtered by `Tf` if set).
@@ -53,6 +56,11 @@ pub struct PidConfig {
     /// Time constant `Tf` of the first-order filter on the D term, in seconds; 0 means
     /// unfiltered (default 0). Must be finite and ≥ 0.
     pub derivative_filter_s: f64,
+    /// Set-point weight `b` of the proportional term, `P = kp·(b·r − y)` (default 1: the
+    /// error). Below 1 a set-point step moves the output less at once, and the integral
+    /// brings the angle the rest of the way; the loop's response to a disturbance is not
+    /// changed. Must be finite, within 0 … 1.
+    pub setpoint_weight: f64,
 }
 
 impl PidConfig {
@@ -65,6 +73,18 @@ impl PidConfig {
             out_max_pct: 100.0,
             derivative_on: DerivativeOn::Error,
             derivative_filter_s: 0.0,
+            setpoint_weight: 1.0,
+        }
+    }
+
+    /// The lab's kick-free structure for `gains`: derivative on the measurement, filtered
+    /// by `derivative_filter_s`, set-point weight `setpoint_weight`, limits ±100 %.
+    pub fn kick_free(gains: PidGains, derivative_filter_s: f64, setpoint_weight: f64) -> Self {
+        PidConfig {
+            derivative_on: DerivativeOn::Measurement,
+            derivative_filter_s,
+            setpoint_weight,
+            ..PidConfig::new(gains)
         }
     }
 }
@@ -110,6 +130,12 @@ pub enum PidError {
         /// The rejected time constant, s.
         value: f64,
     },
+    /// The set-point weight was outside 0 … 1 or not finite.
+    #[error("PID set-point weight must be within 0 … 1, got {value}")]
+    BadSetpointWeight {
+        /// The rejected weight.
+        value: f64,
+    },
     /// The time step was zero, negative, NaN or infinite.
     #[error("PID time step must be finite and > 0 s, got {value} s")]
     BadDt {
@@ -151,8 +177,8 @@ pub enum PidError {
 /// The signals of the previous step that the next one (or a gain change) needs.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct LastStep {
-    /// Error `e = setpoint − measurement`, deg.
-    error: f64,
+    /// Error of the proportional term `b·setpoint − measurement`, deg.
+    p_error: f64,
     /// The differentiated signal `x` (`e` or `−measurement`), deg.
     x: f64,
 }
@@ -165,7 +191,8 @@ struct LastStep {
 /// (implementation section):
 ///
 /// - error `e = setpoint − measurement` (deg);
-/// - `P = kp·e`;
+/// - `P = kp·(b·setpoint − measurement)` with the set-point weight `b`
+///   ([`PidConfig::setpoint_weight`], 1 by default, when `P = kp·e`);
 /// - `I ← I + ki·e·dt`: backward rectangle (uses the current error, so the step's own
 ///   error already counts in its output). The state is the I *term* in %, not the sum of
 ///   errors, so changing `ki` mid-run changes only future increments and causes no bump;
@@ -243,6 +270,10 @@ fn check_config(config: &PidConfig) -> Result<(), PidError> {
     if !(tf.is_finite() && tf >= 0.0) {
         return Err(PidError::BadFilter { value: tf });
     }
+    let b = config.setpoint_weight;
+    if !(0.0..=1.0).contains(&b) {
+        return Err(PidError::BadSetpointWeight { value: b });
+    }
     Ok(())
 }
 
@@ -259,7 +290,8 @@ impl Pid {
     /// first update is taken as 0, as in `C(z)`).
     ///
     /// Errors: [`PidError::NonFiniteGain`], [`PidError::BadLimits`] (non-finite limits or
-    /// `out_min >= out_max`), [`PidError::BadFilter`] (`Tf` negative or non-finite).
+    /// `out_min >= out_max`), [`PidError::BadFilter`] (`Tf` negative or non-finite),
+    /// [`PidError::BadSetpointWeight`] (`b` outside 0 … 1).
     pub fn new(config: PidConfig) -> Result<Pid, PidError> {
         check_config(&config)?;
         Ok(Pid {
@@ -300,6 +332,7 @@ impl Pid {
             out_max_pct: max,
             derivative_on,
             derivative_filter_s: tf,
+            setpoint_weight: b,
         } = self.config;
 
         let error = setpoint_deg - measurement_deg;
@@ -308,7 +341,8 @@ impl Pid {
             DerivativeOn::Measurement => -measurement_deg,
         };
 
-        let p = check_finite("p", gains.kp * error)?;
+        let p_error = b * setpoint_deg - measurement_deg;
+        let p = check_finite("p", gains.kp * p_error)?;
 
         // From zero state, as the transfer function C(z) assumes: before the first update
         // the error was 0 (the loop at rest at its set-point before the step), so a step
@@ -347,7 +381,7 @@ impl Pid {
 
         self.integral = integral;
         self.derivative = d;
-        self.last = Some(LastStep { error, x });
+        self.last = Some(LastStep { p_error, x });
         self.terms = PidTerms {
             p,
             i: integral,
@@ -363,7 +397,8 @@ impl Pid {
     ///
     /// The integral is adjusted so that the output the new gains would give for the last
     /// inputs equals the output the old gains gave:
-    /// `I += (kp_old − kp_new)·e_last + (D_old − D_new)`, where `D_new` is the filtered
+    /// `I += (kp_old − kp_new)·e_last + (D_old − D_new)`, with `e_last` the last
+    /// proportional error `b·setpoint − measurement`, where `D_new` is the filtered
     /// derivative state rescaled to the new gain, `D_old·kd_new/kd_old` (0 if
     /// `kd_old = 0`, whose state is always 0). The rescaled state replaces the old one.
     /// Then `I` is clamped to the output limits (so the output can still move if the
@@ -388,7 +423,7 @@ impl Pid {
             };
             let d_new = check_finite("d", d_new)?;
             let integral =
-                self.integral + (old.kp - gains.kp) * last.error + (self.derivative - d_new);
+                self.integral + (old.kp - gains.kp) * last.p_error + (self.derivative - d_new);
             if integral.is_nan() {
                 return Err(PidError::Overflow {
                     term: "i",
@@ -804,5 +839,46 @@ mod tests {
         // The error messages carry units.
         let msg = PidError::BadDt { value: 0.0 }.to_string();
         assert!(msg.contains("time step") && msg.contains('s'), "{msg}");
+    }
+
+    #[test]
+    fn setpoint_weight_scales_only_the_set_point_in_p() {
+        // kp = 2, b = 0.5: P = 2·(0.5·10 − 4) = 2, where the error form gives 2·6 = 12.
+        let mut cfg = PidConfig::new(gains(2.0, 1.0, 0.0));
+        cfg.setpoint_weight = 0.5;
+        let mut c = Pid::new(cfg).expect("valid");
+        let u = c.update(10.0, 4.0, DT).expect("finite");
+        let t = c.terms();
+        assert!((t.p - 2.0).abs() < 1e-12, "{t:?}");
+        // The integral still acts on the whole error, 1·6·0.02 = 0.12.
+        assert!((t.i - 0.12).abs() < 1e-12, "{t:?}");
+        assert!((u - 2.12).abs() < 1e-12);
+        // At rest on the set-point the P term is kp·(b − 1)·r, held by the integral.
+        let mut at_rest = Pid::new(cfg).expect("valid");
+        at_rest.update(10.0, 10.0, DT).expect("finite");
+        assert!((at_rest.terms().p + 10.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn setpoint_weight_gain_change_is_bumpless_and_limits_are_checked() {
+        let mut cfg = PidConfig::kick_free(gains(2.0, 1.0, 0.1), 0.01, 0.6);
+        assert_eq!(cfg.derivative_on, DerivativeOn::Measurement);
+        let mut c = Pid::new(cfg).expect("valid");
+        let mut u = 0.0;
+        for k in 0..20 {
+            u = c.update(30.0, k as f64, DT).expect("finite");
+        }
+        c.set_gains(gains(3.0, 1.0, 0.2)).expect("finite");
+        let t = c.terms();
+        // What the new gains give for the last inputs: kp_new·(b·r − y) + I + D_new.
+        let recombined = 3.0 * (0.6 * 30.0 - 19.0) + c.integral + c.derivative;
+        assert!((recombined - u).abs() < 1e-9, "{recombined} vs {u} ({t:?})");
+        for bad in [-0.1, 1.5, f64::NAN] {
+            cfg.setpoint_weight = bad;
+            assert!(matches!(
+                Pid::new(cfg),
+                Err(PidError::BadSetpointWeight { .. })
+            ));
+        }
     }
 }

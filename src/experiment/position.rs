@@ -115,6 +115,7 @@ impl Experiment for PositionExperiment {
             "gains": c.gains,
             "derivative_on": format!("{:?}", c.derivative_on).to_lowercase(),
             "derivative_filter_s": c.derivative_filter_s,
+            "setpoint_weight": c.setpoint_weight,
             "output_limits_pct": [c.out_min_pct, c.out_max_pct],
         })
     }

@@ -353,6 +353,9 @@ pub struct RunParams {
     /// What the PID's derivative acts on: `"error"` or `"measurement"`.
     #[serde(default, deserialize_with = "lenient")]
     pub derivative_on: Option<String>,
+    /// The set-point weight b of the P term (absent before it existed: 1).
+    #[serde(default, deserialize_with = "lenient")]
+    pub setpoint_weight: Option<f64>,
     #[serde(default, deserialize_with = "lenient")]
     pub battery_v: Option<f64>,
     /// The settling band the step metrics used.

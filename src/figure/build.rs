@@ -71,6 +71,8 @@ pub struct Context {
     pub d_filter_s: f64,
     /// The PID's derivative acts on the measurement (`--d-on-measurement`), not the error.
     pub d_on_measurement: bool,
+    /// The PID's set-point weight b (`--sp-weight`, 1 = on the error).
+    pub setpoint_weight: f64,
     /// Battery voltage of the run, in V (default: the samples').
     pub battery_v: Option<f64>,
     /// The battery voltage is a guess (another tool's log without `--battery`).
@@ -116,6 +118,7 @@ impl Context {
             gains_given: false,
             d_filter_s: 0.0,
             d_on_measurement: false,
+            setpoint_weight: 1.0,
             battery_v: None,
             battery_assumed: false,
             angle_label: None,
@@ -159,6 +162,7 @@ impl Context {
         c.gains = p.gains;
         c.d_filter_s = p.derivative_filter_s.unwrap_or(0.0);
         c.d_on_measurement = p.derivative_on.as_deref() == Some("measurement");
+        c.setpoint_weight = p.setpoint_weight.unwrap_or(1.0);
         c.battery_v = p.battery_v;
         c.band = p.band.unwrap_or(0.02);
         c.setpoint_deg = p.setpoint_deg;
@@ -1125,20 +1129,13 @@ fn prediction_lines(
 ) -> Result<PredictedLines, FigureError> {
     let mut pid = crate::control::pid::PidConfig::new(gains);
     pid.derivative_filter_s = ctx.d_filter_s;
+    pid.setpoint_weight = ctx.setpoint_weight;
     if ctx.d_on_measurement {
         pid.derivative_on = crate::control::pid::DerivativeOn::Measurement;
     }
     let ts = ctx.period_s;
     let actuated = design::actuated_position_step(plant, pid, battery_v, ts, size_deg, length_s)?;
-    let linear = design::predicted_position_step(
-        plant,
-        gains,
-        battery_v,
-        ts,
-        ctx.d_filter_s,
-        size_deg,
-        length_s,
-    )?;
+    let linear = design::predicted_position_step(plant, pid, battery_v, ts, size_deg, length_s)?;
     let mut lines = Vec::new();
     let mut add = |(t, y): &design::Trace, label: String, color, stroke| {
         let m = metrics::step_metrics(t, y, 0.0, 0.0, size_deg, ctx.band)?;

@@ -376,7 +376,13 @@ impl Results {
         let plant = Tf::new(n, d)
             .and_then(|g| g.c2d_zoh(period_s))
             .map_err(|e| format!("design: {e}"))?;
-        let des = design::design_pid(&plant, target).map_err(|e| format!("design: {e}"))?;
+        // The TUI's loop differentiates the error (lab 2's textbook PID): design for it.
+        let options = design::DesignOptions {
+            derivative_on: crate::control::pid::DerivativeOn::Error,
+            ..design::DesignOptions::default()
+        };
+        let des = design::design_pid_with(&plant, target, &options)
+            .map_err(|e| format!("design: {e}"))?;
         let g = design::gains_v_per_rad_to_pct_per_deg(des.gains_model_units, battery_v.max(1.0))
             .map_err(|e| format!("design: {e}"))?;
         self.design = Some(des);

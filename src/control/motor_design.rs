@@ -1,0 +1,310 @@
+//! Lab 4's design for the motor as it is: a spec asked of a step of so many degrees is
+//! checked where it must hold, on the loop with the PWM clipped to ±100 % in whole
+//! percent, the battery's voltage and the 1° encoder
+//! ([`design::actuated_position_step`]), not only on the linear model the gains are
+//! shaped on ([`design::design_pid_with`]): [`design_for_motor`] scans linear designs
+//! from the rise asked upwards and keeps the one fastest at the motor. When none meets
+//! the spec there (full power is too slow, or the loop saturates), it says why and what
+//! it designed instead: the fastest rise that holds, named.
+//!
+//! Step metrics are those of `run validate` ([`metrics::step_metrics`], python-control
+//! `step_info` definitions), so the spec checked here is the one the validation checks.
+
+use serde::Serialize;
+
+use crate::control::design::{self, Design, DesignError, DesignOptions, DesignTarget};
+use crate::control::lti::Tf;
+use crate::control::metrics::{self, DesignSpec, StepMetrics};
+use crate::control::pid::PidConfig;
+
+/// Why the spec asked for is out of reach at the motor for the step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum OutOfReach {
+    /// Even 100 % PWM from rest rises the step more slowly than the spec: no controller
+    /// whose output stays within ±100 % can meet it.
+    FullPower,
+    /// No PID of the search meets the spec on the linear model.
+    NoLinearDesign,
+    /// The linear design meets it, but with the actuator as it is (the PWM limited to
+    /// ±100 % in whole percent, the 1° encoder) no design of the scan does.
+    Actuator,
+}
+
+/// The settling band of the checks, as `run validate` measures (2 % of the step).
+const BAND: f64 = 0.02;
+
+/// Gains are rounded to this many significant digits before they are checked at the
+/// motor, so that the command printed for `run validate` runs exactly the loop checked.
+const GAIN_DIGITS: i32 = 6;
+
+/// How long the actuated step is simulated: the linear design's horizon.
+fn horizon_s(target: &DesignTarget) -> f64 {
+    5f64.max(10.0 * target.max_rise_time_s)
+        .max(2.0 * target.max_settling_time_s.unwrap_or(0.0))
+}
+
+/// The designed loop's step at the motor.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct AtTheMotor {
+    /// The step, deg (from rest at 0°).
+    pub setpoint_deg: f64,
+    /// Its metrics with the actuator as it is (`run validate`'s "predicted").
+    pub step: StepMetrics,
+    /// The largest fall below an angle the step had reached, deg (0: it never dips).
+    pub dip_deg: f64,
+    /// Whether it meets the spec designed for (and never dips when that asks for no
+    /// overshoot).
+    pub meets: bool,
+}
+
+/// The result of [`design_for_motor`].
+#[derive(Debug, Clone)]
+pub struct MotorDesign {
+    /// The spec asked for.
+    pub asked: DesignTarget,
+    /// The spec the design meets at the motor: the one asked, or when that is out of
+    /// reach, the same with the fastest rise (whole ms) that holds there (a settling
+    /// limit scaled with it).
+    pub designed_for: DesignTarget,
+    /// The spec the linear design was shaped to (its rise may differ from the one it
+    /// makes at the motor).
+    pub linear_target: DesignTarget,
+    /// Why the spec asked for is out of reach (`None`: it holds).
+    pub out_of_reach: Option<OutOfReach>,
+    /// The fastest 10–90 % rise 100 % PWM allows for the step, s
+    /// ([`design::full_power_rise_s`]); `None` when full power never reaches 90 % of it.
+    pub full_power_rise_s: Option<f64>,
+    /// The linear design for `designed_for`.
+    pub design: Design,
+    /// The loop's PID as checked (gains in %/deg, rounded to 6 significant digits).
+    pub pid: PidConfig,
+    /// What it does at the motor (`meets`: the spec designed for).
+    pub at_the_motor: AtTheMotor,
+    /// What the linear design for the spec asked does at the motor, when it is out of
+    /// reach there and a linear design met it.
+    pub asked_at_the_motor: Option<AtTheMotor>,
+}
+
+/// The problem a [`design_for_motor`] works on.
+#[derive(Debug, Clone, Copy)]
+pub struct MotorProblem<'a> {
+    /// The continuous plant, rad/V (paper 000's model (6), or an identified one).
+    pub plant: &'a Tf,
+    /// The loop period, s.
+    pub ts_s: f64,
+    /// The battery, V.
+    pub battery_v: f64,
+    /// The step the spec must hold for, deg.
+    pub setpoint_deg: f64,
+}
+
+/// `x` to `digits` significant digits.
+fn round_sig(x: f64, digits: i32) -> f64 {
+    if x == 0.0 || !x.is_finite() {
+        return x;
+    }
+    let scale = 10f64.powi(digits - 1 - x.abs().log10().floor() as i32);
+    (x * scale).round() / scale
+}
+
+/// A linear design, the loop's PID as checked, and its step at the motor.
+type Attempt = (Design, PidConfig, AtTheMotor);
+
+/// `target` with its rise set to `rise_s` and its settling limit scaled as much.
+fn with_rise(target: &DesignTarget, rise_s: f64) -> DesignTarget {
+    let k = rise_s / target.max_rise_time_s;
+    DesignTarget {
+        max_rise_time_s: rise_s,
+        max_settling_time_s: target.max_settling_time_s.map(|s| s * k),
+        ..*target
+    }
+}
+
+/// The design for `target` on the linear model, and what it does at the motor; `None`
+/// when no linear design meets `target` (other errors are the caller's).
+fn attempt(
+    problem: &MotorProblem<'_>,
+    target: &DesignTarget,
+    options: &DesignOptions,
+) -> Result<Option<Attempt>, DesignError> {
+    let discrete = problem.plant.c2d_zoh(problem.ts_s)?;
+    let design = match design::design_pid_with(&discrete, target, options) {
+        Ok(d) => d,
+        Err(DesignError::SpecNotMet { .. }) => return Ok(None),
+        Err(e) => return Err(e),
+    };
+    let mut pid = design.pid_config(problem.battery_v)?;
+    pid.gains.kp = round_sig(pid.gains.kp, GAIN_DIGITS);
+    pid.gains.ki = round_sig(pid.gains.ki, GAIN_DIGITS);
+    pid.gains.kd = round_sig(pid.gains.kd, GAIN_DIGITS);
+    let at = at_the_motor(problem, pid, target)?;
+    Ok(Some((design, pid, at)))
+}
+
+/// The loop `pid` at the motor for `problem`'s step, checked against `target`.
+///
+/// Errors: those of [`design::actuated_position_step`] and of the step's metrics.
+pub fn at_the_motor(
+    problem: &MotorProblem<'_>,
+    pid: PidConfig,
+    target: &DesignTarget,
+) -> Result<AtTheMotor, DesignError> {
+    let sp = problem.setpoint_deg;
+    let (t, y) = design::actuated_position_step(
+        problem.plant,
+        pid,
+        problem.battery_v,
+        problem.ts_s,
+        sp,
+        horizon_s(target),
+    )?;
+    let step = metrics::step_metrics(&t, &y, 0.0, 0.0, sp, BAND)?;
+    let dip_deg = design::dip_pct(&y, sp) * sp.abs() / 100.0;
+    Ok(AtTheMotor {
+        setpoint_deg: sp,
+        step,
+        dip_deg,
+        meets: holds(&step, dip_deg, target),
+    })
+}
+
+/// Whether a step at the motor (`step`, falling `dip_deg` below an angle it reached)
+/// meets `target`: rise, overshoot and settling (a 2 % band) within its limits, and no
+/// dip of a whole degree when it asks for no overshoot.
+pub fn holds(step: &StepMetrics, dip_deg: f64, target: &DesignTarget) -> bool {
+    let spec = DesignSpec {
+        max_overshoot_pct: Some(target.max_overshoot_pct),
+        max_settling_time_s: target.max_settling_time_s,
+        max_rise_time_s: Some(target.max_rise_time_s),
+    };
+    spec.passes(step) && (target.max_overshoot_pct > 0.0 || dip_deg < 0.5)
+}
+
+/// The fastest design at the motor so far: the rise it holds there (ms), the spec it
+/// meets there, the linear target it was shaped to, and the attempt.
+type Best = (u64, DesignTarget, DesignTarget, Attempt);
+
+/// Keep `a` (designed to `linear`) in `best` if it meets `target` at the motor with its
+/// rise there rounded up to the ms, and that rise is below the best's.
+fn consider(
+    best: &mut Option<Best>,
+    target: &DesignTarget,
+    linear: DesignTarget,
+    a: Option<Attempt>,
+) {
+    let Some(a) = a else { return };
+    let Some(r) = a.2.step.rise_time_s else {
+        return;
+    };
+    // A sampled rise is a difference of sample times (0.46 may be 0.46000000000000002).
+    let r_ms = ((r * 1000.0) - 1e-6).ceil().max(1.0) as u64;
+    let held = if r_ms as f64 / 1000.0 <= target.max_rise_time_s {
+        *target
+    } else {
+        with_rise(target, r_ms as f64 / 1000.0)
+    };
+    let r_ms = r_ms.max((target.max_rise_time_s * 1000.0).ceil() as u64);
+    if holds(&a.2.step, a.2.dip_deg, &held) && best.as_ref().is_none_or(|b| r_ms < b.0) {
+        *best = Some((r_ms, held, linear, a));
+    }
+}
+
+/// The scan of [`design_for_motor`]: each linear rise target is this much above the last.
+const SCAN_FACTOR: f64 = 1.05;
+
+/// Design a PID to `target` for the motor as it is. Linear designs
+/// ([`design::design_pid_with`] on the ZOH model at `ts_s`) are made for the rise asked
+/// and for rises `×1.05` above it, each checked on the step of `setpoint_deg` with the
+/// actuator as it is; the one whose step at the motor rises fastest while meeting the
+/// overshoot (and a settling limit scaled with the rise, and no dip when no overshoot is
+/// asked) is kept, and the spec it meets there is its rise rounded up to the
+/// millisecond. The scan stops once the linear target passes the best rise found, or at
+/// 60 s. When that rise is above the one asked, the spec is out of reach for that step
+/// ([`OutOfReach`] says why) and the design says what it designed instead.
+///
+/// Errors: those of [`design::design_pid_with`] for the spec asked (a bad target, a rise
+/// below two samples), [`DesignError::BadBattery`], and
+/// [`DesignError::NoFeasibleDesign`] when no design up to 60 s meets it at the motor.
+pub fn design_for_motor(
+    problem: &MotorProblem<'_>,
+    target: &DesignTarget,
+    options: &DesignOptions,
+) -> Result<MotorDesign, DesignError> {
+    let full_power_rise_s =
+        design::full_power_rise_s(problem.plant, problem.battery_v, problem.setpoint_deg)?;
+    let first = attempt(problem, target, options)?;
+    let linear_met = first.is_some();
+    let asked_at_the_motor = first.as_ref().map(|(.., at)| *at);
+    let mut best: Option<Best> = None;
+    consider(&mut best, target, *target, first);
+    let mut rise_s = target.max_rise_time_s;
+    loop {
+        rise_s *= SCAN_FACTOR;
+        let past_best = best.as_ref().is_some_and(|b| rise_s > b.0 as f64 / 1000.0);
+        if past_best || rise_s > 60.0 {
+            break;
+        }
+        let linear = with_rise(target, rise_s);
+        consider(
+            &mut best,
+            target,
+            linear,
+            attempt(problem, &linear, options)?,
+        );
+    }
+    let Some((_, designed_for, linear_target, (design, pid, mut at))) = best else {
+        return Err(DesignError::NoFeasibleDesign {
+            spec: format!(
+                "overshoot ≤ {} % at a {}° step",
+                target.max_overshoot_pct, problem.setpoint_deg
+            ),
+            tried_up_to_s: rise_s,
+        });
+    };
+    at.meets = true;
+    let out_of_reach = (designed_for != *target).then_some(match full_power_rise_s {
+        None => OutOfReach::FullPower,
+        Some(f) if f > target.max_rise_time_s => OutOfReach::FullPower,
+        _ if !linear_met => OutOfReach::NoLinearDesign,
+        _ => OutOfReach::Actuator,
+    });
+    Ok(MotorDesign {
+        asked: *target,
+        designed_for,
+        linear_target,
+        out_of_reach,
+        full_power_rise_s,
+        design,
+        pid,
+        at_the_motor: at,
+        asked_at_the_motor: out_of_reach.and(asked_at_the_motor),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn round_sig_keeps_six_digits() {
+        assert_eq!(round_sig(1.140_172_9, 6), 1.140_17);
+        assert_eq!(round_sig(0.050_253_77, 6), 0.050_253_8);
+        assert_eq!(round_sig(123_456.78, 6), 123_457.0);
+        assert_eq!(round_sig(0.0, 6), 0.0);
+        assert_eq!(round_sig(-2.5e-7, 2), -2.5e-7);
+    }
+
+    #[test]
+    fn with_rise_scales_the_settling_limit() {
+        let t = DesignTarget {
+            max_rise_time_s: 0.2,
+            max_overshoot_pct: 1.0,
+            max_settling_time_s: Some(0.5),
+        };
+        let r = with_rise(&t, 0.4);
+        assert_eq!(r.max_rise_time_s, 0.4);
+        assert_eq!(r.max_overshoot_pct, 1.0);
+        assert!((r.max_settling_time_s.expect("kept") - 1.0).abs() < 1e-12);
+    }
+}
