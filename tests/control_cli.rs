@@ -618,3 +618,47 @@ fn designed_gains_meet_the_spec_at_20_100_and_500_deg_or_say_what_instead() {
         }
     }
 }
+
+#[test]
+fn design_refuses_what_no_motor_can_do_and_names_what_it_holds() {
+    // A step under the encoder's degree, a settling before the rise, a step beyond what
+    // full power holds on a plant with a DC gain (1 rad/V · 8.28 V = 474.4°).
+    let e = run_err(&["design", "--setpoint", "0.5"]);
+    assert!(e.contains("--setpoint") && e.contains("1°"), "{e}");
+    let e = run_err(&["design", "--rise", "0.2", "--settling", "0.1"]);
+    assert!(
+        e.contains("--settling") && e.contains("above the rise"),
+        "{e}"
+    );
+    let e = run_err(&["design", "--num", "1", "--den", "1,1"]);
+    assert!(
+        e.contains("500° step is beyond") && e.contains("474.4°"),
+        "{e}"
+    );
+    // Rise and settling both out of reach at 500°: the design names the spec it holds
+    // there (both relaxed), and its validation meets that.
+    let v = run_json(&["design", "--rise", "0.2", "--settling", "0.3"]);
+    assert_eq!(v["out_of_reach"], "full_power");
+    let held = &v["designed_for"];
+    let at = &v["at_the_motor"]["predicted"];
+    assert!(
+        f(&held["max_settling_time_s"]) >= f(&at["settling_time_s"]),
+        "{held} {at}"
+    );
+    assert!(f(&held["max_settling_time_s"]) > 0.3, "{held}");
+    let dir = tempfile::tempdir().unwrap();
+    let w = run_strings(&validate_args(&v, dir.path(), "s.csv"));
+    assert_eq!(w["spec_pass"], true, "{w}");
+    // A slow rise asked (30 s): its gentlest design stalls on whole-percent PWM (Kp·e
+    // under half a percent short of the set-point); a faster one holds the spec asked,
+    // and its validation runs as long as the design checked it (--duration).
+    let v = run_json(&["design", "--rise", "30", "--overshoot", "1"]);
+    assert_eq!(v["out_of_reach"], serde_json::Value::Null, "{v}");
+    assert!(f(&v["linear_target"]["max_rise_time_s"]) < 30.0);
+    assert!(
+        v["validate"].as_str().unwrap().contains("--duration"),
+        "{v}"
+    );
+    let w = run_strings(&validate_args(&v, dir.path(), "slow.csv"));
+    assert_eq!(w["spec_pass"], true, "{w}");
+}

@@ -67,6 +67,10 @@ pub fn validate_command(md: &MotorDesign) -> String {
     if let Some(s) = t.max_settling_time_s {
         cmd.push_str(&format!(" --max-settling {s}"));
     }
+    // `run validate` runs 10 s unless told; the step was checked over this long.
+    if md.at_the_motor.duration_s > 10.0 {
+        cmd.push_str(&format!(" --duration {}", md.at_the_motor.duration_s));
+    }
     cmd
 }
 
@@ -86,6 +90,7 @@ fn design_json(
         "out_of_reach": md.out_of_reach,
         "at_the_motor": {
             "setpoint_deg": md.at_the_motor.setpoint_deg,
+            "duration_s": md.at_the_motor.duration_s,
             "full_power_rise_s": md.full_power_rise_s,
             "predicted": md.at_the_motor.step,
             "dip_deg": md.at_the_motor.dip_deg,

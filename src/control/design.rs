@@ -73,6 +73,17 @@ pub enum DesignError {
         /// The slowest rise tried, s.
         tried_up_to_s: f64,
     },
+    /// The step is beyond the angle full power holds on a plant with a finite DC gain.
+    #[error(
+        "a {setpoint_deg}° step is beyond what 100 % PWM holds on this model ({reach_deg:.1}° \
+         at the battery's voltage)"
+    )]
+    StepBeyondFullPower {
+        /// The step asked for, deg.
+        setpoint_deg: f64,
+        /// `|K|·battery`, deg.
+        reach_deg: f64,
+    },
     /// A battery voltage for a unit conversion was not finite and positive.
     #[error("battery voltage must be finite and > 0 V, got {0} V")]
     BadBattery(f64),
@@ -906,6 +917,17 @@ impl Spec {
         if !(tf.is_finite() && tf >= 0.0) {
             return bad("derivative_filter_s (s)", tf, "finite and >= 0");
         }
+        if let Some(st) = target.max_settling_time_s
+            && st <= tr
+        {
+            // Settling (within 2 % from the step) comes after the 90 % point, so after
+            // t90 − t10, the rise.
+            return bad(
+                "settling time (--settling, s)",
+                st,
+                "above the rise time: the step settles only after it has risen",
+            );
+        }
         if tr < 2.0 * ts {
             return Err(DesignError::RiseBelowSampling {
                 max_rise_time_s: tr,
@@ -1340,13 +1362,12 @@ mod tests {
             "{msg}"
         );
 
-        // Even rise ≤ 0.04 s (two samples) can be met by a linear PD (with a large kick),
-        // but not together with settling ≤ 0.05 s.
+        // Rise ≤ 0.04 s (two samples) with settling ≤ 0.05 s and no overshoot: no design.
         let e = design_pid(
             &g,
             &DesignTarget {
                 max_settling_time_s: Some(0.05),
-                ..t(0.2, 0.0)
+                ..t(0.04, 0.0)
             },
         )
         .unwrap_err();
@@ -1354,11 +1375,23 @@ mod tests {
         assert!(matches!(e, DesignError::SpecNotMet { .. }), "{msg}");
         assert!(
             msg.starts_with(
-                "no design met overshoot ≤ 0 % with rise ≤ 0.2 s and settling ≤ 0.05 s, never \
-                 dipping: best was rise"
+                "no design met overshoot ≤ 0 % with rise ≤ 0.04 s and settling ≤ 0.05 s, \
+                 never dipping: best was rise"
             ),
             "{msg}"
         );
+        // A settling limit at or below the rise is refused as such: a step settles after
+        // its 90 % point.
+        let e = design_pid(
+            &g,
+            &DesignTarget {
+                max_settling_time_s: Some(0.2),
+                ..t(0.2, 0.0)
+            },
+        )
+        .unwrap_err();
+        assert!(matches!(e, DesignError::BadTarget { .. }), "{e}");
+        assert!(e.to_string().contains("above the rise time"), "{e}");
 
         let cont = Tf::new([3920.0], [1.0, 90.0, 2025.0, 0.0]).unwrap();
         assert_eq!(

@@ -49,6 +49,8 @@ fn horizon_s(target: &DesignTarget) -> f64 {
 pub struct AtTheMotor {
     /// The step, deg (from rest at 0°).
     pub setpoint_deg: f64,
+    /// How long it was simulated, s (a validation must run as long to measure it so).
+    pub duration_s: f64,
     /// Its metrics with the actuator as it is (`run validate`'s "predicted").
     pub step: StepMetrics,
     /// The largest fall below an angle the step had reached, deg (0: it never dips).
@@ -151,22 +153,49 @@ pub fn at_the_motor(
     target: &DesignTarget,
 ) -> Result<AtTheMotor, DesignError> {
     let sp = problem.setpoint_deg;
+    let duration_s = horizon_s(target);
     let (t, y) = design::actuated_position_step(
         problem.plant,
         pid,
         problem.battery_v,
         problem.ts_s,
         sp,
-        horizon_s(target),
+        duration_s,
     )?;
     let step = metrics::step_metrics(&t, &y, 0.0, 0.0, sp, BAND)?;
     let dip_deg = design::dip_pct(&y, sp) * sp.abs() / 100.0;
     Ok(AtTheMotor {
         setpoint_deg: sp,
+        duration_s,
         step,
         dip_deg,
         meets: holds(&step, dip_deg, target),
     })
+}
+
+/// The step must be at least the encoder's 1° and, on a plant with a finite DC gain,
+/// within the angle 100 % PWM holds (`|K|·battery`).
+fn check_step(problem: &MotorProblem<'_>) -> Result<(), DesignError> {
+    let sp = problem.setpoint_deg;
+    if !(sp.is_finite() && sp.abs() >= 1.0) {
+        return Err(DesignError::BadTarget {
+            field: "step (--setpoint, deg)",
+            value: sp,
+            requirement: "finite and at least the encoder's 1° in size",
+        });
+    }
+    let dc = problem.plant.dc_gain();
+    if !(problem.battery_v.is_finite() && problem.battery_v > 0.0) {
+        return Err(DesignError::BadBattery(problem.battery_v));
+    }
+    let reach_deg = (dc * problem.battery_v).abs().to_degrees();
+    if dc.is_finite() && reach_deg < sp.abs() {
+        return Err(DesignError::StepBeyondFullPower {
+            setpoint_deg: sp,
+            reach_deg,
+        });
+    }
+    Ok(())
 }
 
 /// Whether a step at the motor (`step`, falling `dip_deg` below an angle it reached)
@@ -181,12 +210,42 @@ pub fn holds(step: &StepMetrics, dip_deg: f64, target: &DesignTarget) -> bool {
     spec.passes(step) && (target.max_overshoot_pct > 0.0 || dip_deg < 0.5)
 }
 
-/// The fastest design at the motor so far: the rise it holds there (ms), the spec it
-/// meets there, the linear target it was shaped to, and the attempt.
-type Best = (u64, DesignTarget, DesignTarget, Attempt);
+/// The fastest design at the motor so far: its rise and settling there (ms, the
+/// ranking), the spec it meets there, the linear target it was shaped to, and the
+/// attempt.
+type Best = ((u64, u64), DesignTarget, DesignTarget, Attempt);
 
-/// Keep `a` (designed to `linear`) in `best` if it meets `target` at the motor with its
-/// rise there rounded up to the ms, and that rise is below the best's.
+/// `x` s in whole ms, rounded up (a sampled time is a difference of sample times:
+/// 0.46 may be 0.46000000000000002).
+fn ceil_ms(x_s: f64) -> u64 {
+    ((x_s * 1000.0) - 1e-6).ceil().max(1.0) as u64
+}
+
+/// The spec a step at the motor meets, from `target`: each of its rise and settling
+/// limits, or when the step is slower, its own time rounded up to the ms; `None` when a
+/// settling limit is asked and the step never settles.
+fn spec_held(step: &StepMetrics, target: &DesignTarget) -> Option<DesignTarget> {
+    let relax = |limit_s: f64, got_s: f64| {
+        if got_s <= limit_s {
+            limit_s
+        } else {
+            ceil_ms(got_s) as f64 / 1000.0
+        }
+    };
+    let settling = match target.max_settling_time_s {
+        None => None,
+        Some(s) => Some(relax(s, step.settling_time_s?)),
+    };
+    Some(DesignTarget {
+        max_rise_time_s: relax(target.max_rise_time_s, step.rise_time_s?),
+        max_settling_time_s: settling,
+        ..*target
+    })
+}
+
+/// Keep `a` (designed to `linear`) in `best` if it meets at the motor the spec it holds
+/// ([`spec_held`]: overshoot and dip as asked, rise and settling as asked or as slow as
+/// it is), and that spec is faster than the best's (rise first, then settling).
 fn consider(
     best: &mut Option<Best>,
     target: &DesignTarget,
@@ -194,19 +253,15 @@ fn consider(
     a: Option<Attempt>,
 ) {
     let Some(a) = a else { return };
-    let Some(r) = a.2.step.rise_time_s else {
+    let Some(held) = spec_held(&a.2.step, target) else {
         return;
     };
-    // A sampled rise is a difference of sample times (0.46 may be 0.46000000000000002).
-    let r_ms = ((r * 1000.0) - 1e-6).ceil().max(1.0) as u64;
-    let held = if r_ms as f64 / 1000.0 <= target.max_rise_time_s {
-        *target
-    } else {
-        with_rise(target, r_ms as f64 / 1000.0)
-    };
-    let r_ms = r_ms.max((target.max_rise_time_s * 1000.0).ceil() as u64);
-    if holds(&a.2.step, a.2.dip_deg, &held) && best.as_ref().is_none_or(|b| r_ms < b.0) {
-        *best = Some((r_ms, held, linear, a));
+    let rank = (
+        ceil_ms(held.max_rise_time_s),
+        held.max_settling_time_s.map_or(0, ceil_ms),
+    );
+    if holds(&a.2.step, a.2.dip_deg, &held) && best.as_ref().is_none_or(|b| rank < b.0) {
+        *best = Some((rank, held, linear, a));
     }
 }
 
@@ -215,33 +270,64 @@ const SCAN_FACTOR: f64 = 1.05;
 
 /// Design a PID to `target` for the motor as it is. Linear designs
 /// ([`design::design_pid_with`] on the ZOH model at `ts_s`) are made for the rise asked
-/// and for rises `×1.05` above it, each checked on the step of `setpoint_deg` with the
-/// actuator as it is; the one whose step at the motor rises fastest while meeting the
-/// overshoot (and a settling limit scaled with the rise, and no dip when no overshoot is
-/// asked) is kept, and the spec it meets there is its rise rounded up to the
-/// millisecond. The scan stops once the linear target passes the best rise found, or at
-/// 60 s. When that rise is above the one asked, the spec is out of reach for that step
-/// ([`OutOfReach`] says why) and the design says what it designed instead.
+/// and for rises `×1.05` above it (a settling limit scaled with each), each checked on
+/// the step of `setpoint_deg` with the actuator as it is. Each holds at the motor the
+/// spec of [`spec_held`]: the overshoot asked (and no dip when that is 0), with the rise
+/// and settling asked or, where it is slower, its own rounded up to the ms. The design
+/// holding the fastest such spec is kept (rise first, then settling). The scan stops once
+/// the linear target passes the best rise found, or at 60 s. When the spec kept is not
+/// the one asked, the spec is out of reach for that step ([`OutOfReach`] says why) and
+/// the design names what it holds instead.
+///
+/// When the spec is one full power can meet but the design for it is too gentle for the
+/// actuator (a slow rise asked: the whole-percent PWM stalls it), faster linear targets
+/// (×0.8) are tried first, down to two samples.
 ///
 /// Errors: those of [`design::design_pid_with`] for the spec asked (a bad target, a rise
-/// below two samples), [`DesignError::BadBattery`], and
+/// below two samples), [`DesignError::BadBattery`], [`DesignError::BadTarget`] for a step
+/// under 1°, [`DesignError::StepBeyondFullPower`], and
 /// [`DesignError::NoFeasibleDesign`] when no design up to 60 s meets it at the motor.
 pub fn design_for_motor(
     problem: &MotorProblem<'_>,
     target: &DesignTarget,
     options: &DesignOptions,
 ) -> Result<MotorDesign, DesignError> {
+    check_step(problem)?;
     let full_power_rise_s =
         design::full_power_rise_s(problem.plant, problem.battery_v, problem.setpoint_deg)?;
+    if full_power_rise_s.is_none() {
+        return Err(DesignError::NoFeasibleDesign {
+            spec: format!("a {}° step", problem.setpoint_deg),
+            tried_up_to_s: 60.0,
+        });
+    }
     let first = attempt(problem, target, options)?;
     let linear_met = first.is_some();
     let asked_at_the_motor = first.as_ref().map(|(.., at)| *at);
     let mut best: Option<Best> = None;
     consider(&mut best, target, *target, first);
+    // A spec full power can meet, missed by its gentlest design (a slow rise asked: gains
+    // so small that whole-percent PWM stalls the motor short of the set-point): faster
+    // linear targets, ×0.8, down to two samples, until one holds it.
+    let reachable = full_power_rise_s.is_some_and(|f| f <= target.max_rise_time_s);
+    let mut faster_s = target.max_rise_time_s;
+    while best.is_none() && reachable {
+        faster_s *= 0.8;
+        if faster_s < 2.0 * problem.ts_s {
+            break;
+        }
+        let linear = with_rise(target, faster_s);
+        consider(
+            &mut best,
+            target,
+            linear,
+            attempt(problem, &linear, options)?,
+        );
+    }
     let mut rise_s = target.max_rise_time_s;
     loop {
         rise_s *= SCAN_FACTOR;
-        let past_best = best.as_ref().is_some_and(|b| rise_s > b.0 as f64 / 1000.0);
+        let past_best = best.as_ref().is_some_and(|b| rise_s > b.1.max_rise_time_s);
         if past_best || rise_s > 60.0 {
             break;
         }
@@ -254,12 +340,15 @@ pub fn design_for_motor(
         );
     }
     let Some((_, designed_for, linear_target, (design, pid, mut at))) = best else {
+        let settling = target.max_settling_time_s.map_or(String::new(), |s| {
+            format!(" and settling ≤ {s} s (scaled with the rise)")
+        });
         return Err(DesignError::NoFeasibleDesign {
             spec: format!(
-                "overshoot ≤ {} % at a {}° step",
+                "overshoot ≤ {} %{settling} at a {}° step",
                 target.max_overshoot_pct, problem.setpoint_deg
             ),
-            tried_up_to_s: rise_s,
+            tried_up_to_s: (rise_s * 1000.0).round() / 1000.0,
         });
     };
     at.meets = true;
