@@ -1,0 +1,165 @@
+//! Tests that kill the mutants `cargo mutants` found surviving in the experiments of
+//! docs/mutants-4.md (speed regulation, the position loop, the relay test). Each test says
+//! which mutant(s) it kills and where its expected values come from: the experiment's
+//! documented behaviour, the firmware's units, or the run's own CSV read independently.
+
+mod common;
+
+use clap::Parser;
+use common::{arg, run_json};
+use nxtscope::cli::{self, Cli};
+
+/// `nxtscope ARGS…` as a person reads it.
+fn run_text(args: &[&str]) -> String {
+    let mut argv = vec!["nxtscope"];
+    argv.extend_from_slice(args);
+    let parsed = Cli::try_parse_from(&argv).unwrap_or_else(|e| panic!("{argv:?}: {e}"));
+    let mut out = Vec::new();
+    cli::run(parsed, &mut out).unwrap_or_else(|e| panic!("{argv:?}: {e}"));
+    String::from_utf8(out).expect("UTF-8")
+}
+
+/// The column `name` of a datalog, as text, row by row.
+fn column(csv: &str, name: &str) -> Vec<String> {
+    let mut r = csv::Reader::from_path(csv).expect("the datalog");
+    let col = r
+        .headers()
+        .expect("a header")
+        .iter()
+        .position(|h| h == name)
+        .unwrap_or_else(|| panic!("no column {name}"));
+    r.records().map(|rec| rec.expect("a row")[col].to_string()).collect()
+}
+
+/// The sidecar's `params` of a run's JSON summary.
+fn params(summary: &serde_json::Value) -> serde_json::Value {
+    let path = summary["sidecar"].as_str().expect("a sidecar");
+    let side: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(path).expect("readable")).expect("JSON");
+    side["params"].clone()
+}
+
+/// Kills speed_reg.rs `Mean::get` `>` → `>=`: with the wheel never held, the held mean
+/// has no samples and is "-" (none), not the NaN of 0/0.
+#[test]
+fn speed_reg_without_a_hold_has_no_held_mean() {
+    let dir = tempfile::tempdir().unwrap();
+    let t = run_text(&[
+        "run",
+        "speed-reg",
+        "--duration",
+        "1",
+        "--out",
+        &arg(dir.path(), "s.csv"),
+    ]);
+    assert!(
+        t.contains("wheel held: mean speed - deg/s, PWM up to - %"),
+        "{t}"
+    );
+    assert!(!t.contains("NaN"), "{t}");
+}
+
+/// Kills speed_reg.rs and relay.rs `tick`'s `delete !` (`if !self.started`): the first
+/// row, and only it, carries the start event ("start", "relay"); the command is sent from
+/// the first tick.
+#[test]
+fn the_start_event_is_on_the_first_row_only() {
+    let dir = tempfile::tempdir().unwrap();
+    for (lab, event, extra) in [
+        ("speed-reg", "start", vec!["--duration", "1"]),
+        ("relay", "relay", vec![]),
+    ] {
+        let out = arg(dir.path(), &format!("{lab}.csv"));
+        let mut a = vec!["run", lab, "--out", &out];
+        a.extend(extra);
+        run_json(&a);
+        let events = column(&out, "event");
+        assert_eq!(events[0], event, "{lab}");
+        let n = events.iter().filter(|e| *e == event).count();
+        assert_eq!(n, 1, "{lab}: {event} on {n} rows");
+    }
+}
+
+/// Kills the `params -> Default::default()` mutants of speed_reg.rs, position.rs and
+/// relay.rs: the sidecar says what the run ran with. Speed regulation's set-point is
+/// the firmware's: 50 counts per 101 ms regulation period = 495.05 deg/s.
+#[test]
+fn the_sidecar_params_say_what_the_run_ran() {
+    let dir = tempfile::tempdir().unwrap();
+    let v = run_json(&[
+        "run",
+        "speed-reg",
+        "--speed",
+        "50",
+        "--duration",
+        "1",
+        "--out",
+        &arg(dir.path(), "s.csv"),
+    ]);
+    let p = params(&v);
+    assert_eq!(p["speed_pct"], 50, "{p}");
+    assert_eq!(p["port"], "A", "{p}");
+    let dps = p["setpoint_dps"].as_f64().unwrap();
+    assert!((dps - 50.0 / 0.101).abs() < 1e-9, "{dps}");
+
+    let v = run_json(&[
+        "run",
+        "position",
+        "--kp",
+        "0.7",
+        "--kd",
+        "0.03",
+        "--d-on-measurement",
+        "--d-filter",
+        "0.01",
+        "--setpoint",
+        "90",
+        "--duration",
+        "1",
+        "--out",
+        &arg(dir.path(), "p.csv"),
+    ]);
+    let p = params(&v);
+    assert_eq!(p["setpoint_deg"], 90.0, "{p}");
+    assert_eq!(p["gains"]["kp"], 0.7, "{p}");
+    assert_eq!(p["gains"]["kd"], 0.03, "{p}");
+    assert_eq!(p["derivative_on"], "measurement", "{p}");
+    assert_eq!(p["derivative_filter_s"], 0.01, "{p}");
+    assert_eq!(p["output_limits_pct"], serde_json::json!([-100.0, 100.0]), "{p}");
+
+    let v = run_json(&[
+        "run",
+        "relay",
+        "--hysteresis",
+        "2",
+        "--out",
+        &arg(dir.path(), "r.csv"),
+    ]);
+    let p = params(&v);
+    assert_eq!(p["port"], "A", "{p}");
+    assert_eq!(p["relay"]["hysteresis_deg"], 2.0, "{p}");
+    assert_eq!(p["relay"]["amplitude_pct"], 40.0, "{p}");
+}
+
+/// Kills position.rs `results`' `setpoint − angle` → `+`, `/`: a loop stopped before it
+/// reached its set-point reports the error left, set-point minus the CSV's last angle.
+#[test]
+fn position_final_error_is_the_set_point_minus_the_last_angle() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = arg(dir.path(), "p.csv");
+    let v = run_json(&[
+        "run",
+        "position",
+        "--kp",
+        "0.2",
+        "--duration",
+        "0.3",
+        "--out",
+        &out,
+    ]);
+    let angles = column(&out, "angle_deg");
+    let last: f64 = angles.last().unwrap().parse().unwrap();
+    assert!(last > 10.0 && last < 400.0, "the step is under way: {last}");
+    assert_eq!(v["final_deg"].as_f64().unwrap(), last);
+    assert_eq!(v["final_error_deg"].as_f64().unwrap(), 500.0 - last);
+}
