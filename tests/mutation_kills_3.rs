@@ -28,7 +28,9 @@ fn column(csv: &str, name: &str) -> Vec<String> {
         .iter()
         .position(|h| h == name)
         .unwrap_or_else(|| panic!("no column {name}"));
-    r.records().map(|rec| rec.expect("a row")[col].to_string()).collect()
+    r.records()
+        .map(|rec| rec.expect("a row")[col].to_string())
+        .collect()
 }
 
 /// The sidecar's `params` of a run's JSON summary.
@@ -125,7 +127,11 @@ fn the_sidecar_params_say_what_the_run_ran() {
     assert_eq!(p["gains"]["kd"], 0.03, "{p}");
     assert_eq!(p["derivative_on"], "measurement", "{p}");
     assert_eq!(p["derivative_filter_s"], 0.01, "{p}");
-    assert_eq!(p["output_limits_pct"], serde_json::json!([-100.0, 100.0]), "{p}");
+    assert_eq!(
+        p["output_limits_pct"],
+        serde_json::json!([-100.0, 100.0]),
+        "{p}"
+    );
 
     let v = run_json(&[
         "run",

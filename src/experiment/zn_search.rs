@@ -215,16 +215,7 @@ impl ZnSearchExperiment {
         let osc = analyse_oscillation(&t, &e, 1.5);
         let aborted = e.iter().any(|x| x.abs() > c.excursion_deg);
         let ratio = osc.as_ref().map(|o| o.ratio);
-        let verdict = match ratio {
-            _ if aborted => Verdict::Growing,
-            // A saturated loop cycles at a bounded amplitude whatever its gain: a level
-            // that saturated and did not decay is not taken as the ultimate gain.
-            Some(r) if self.saturated && r >= 1.0 - c.band => Verdict::Growing,
-            None => Verdict::Damped,
-            Some(r) if r < 1.0 - c.band => Verdict::Damped,
-            Some(r) if r > 1.0 + c.band => Verdict::Growing,
-            Some(_) => Verdict::Sustained,
-        };
+        let verdict = judge(ratio, aborted, self.saturated, c.band);
         self.levels.push(Level {
             kp,
             ratio,
@@ -290,6 +281,22 @@ impl ZnSearchExperiment {
             .min_by(|a, b| a.0.total_cmp(&b.0))
             .map_or(0.0, |(_, p)| p);
         (ku, tu)
+    }
+}
+
+/// A level's verdict from its successive-peak ratio (`None`: too few peaks), whether it
+/// left the excursion limit, whether its PWM saturated, and the sustained band: growing
+/// when aborted; growing when saturated and not decaying (a saturated loop cycles at a
+/// bounded amplitude whatever its gain, so it is not taken as the ultimate gain); damped
+/// below `1 − band` (or with too few peaks); growing above `1 + band`; else sustained.
+fn judge(ratio: Option<f64>, aborted: bool, saturated: bool, band: f64) -> Verdict {
+    match ratio {
+        _ if aborted => Verdict::Growing,
+        Some(r) if saturated && r >= 1.0 - band => Verdict::Growing,
+        None => Verdict::Damped,
+        Some(r) if r < 1.0 - band => Verdict::Damped,
+        Some(r) if r > 1.0 + band => Verdict::Growing,
+        Some(_) => Verdict::Sustained,
     }
 }
 
@@ -368,5 +375,275 @@ impl Experiment for ZnSearchExperiment {
             levels: self.levels.clone(),
             found: self.result.map(|(ku, tu)| UltimateGain::new(ku, tu)),
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    //! The search's rules, each at its boundaries (issue 12: mutants of zn_search.rs).
+    use super::*;
+
+    fn exp() -> ZnSearchExperiment {
+        ZnSearchExperiment::new(Port::A, ZnSearchConfig::default()).expect("valid")
+    }
+
+    fn level(kp: f64, ratio: Option<f64>, period_s: Option<f64>, verdict: Verdict) -> Level {
+        Level {
+            kp,
+            ratio,
+            period_s,
+            verdict,
+            saturated: false,
+        }
+    }
+
+    /// `e(t) = 20·q^(t/(T/2))·sin(2πt/T)` at 20 ms for 3 s, T = 0.2 s: successive
+    /// half-wave peaks in the ratio `q`.
+    fn oscillation(q: f64) -> Vec<(f64, f64)> {
+        let half = 0.1;
+        (0..150)
+            .map(|k| {
+                let t = k as f64 * 0.02 + 0.005;
+                (
+                    t,
+                    20.0 * q.powf(t / half) * (std::f64::consts::PI * t / half).sin(),
+                )
+            })
+            .collect()
+    }
+
+    #[test]
+    fn judge_at_the_band_edges() {
+        let b = 0.05;
+        // The band is closed: 0.95 and 1.05 are sustained, just outside is not.
+        assert_eq!(judge(Some(1.0 - b), false, false, b), Verdict::Sustained);
+        assert_eq!(judge(Some(1.0 + b), false, false, b), Verdict::Sustained);
+        assert_eq!(judge(Some(0.9499), false, false, b), Verdict::Damped);
+        assert_eq!(judge(Some(1.0501), false, false, b), Verdict::Growing);
+        assert_eq!(judge(None, false, false, b), Verdict::Damped);
+        // Aborted beats everything; saturated and not decaying (≥ 1 − band) is growing,
+        // saturated and decaying is still damped.
+        assert_eq!(judge(None, true, false, b), Verdict::Growing);
+        assert_eq!(judge(Some(0.5), true, false, b), Verdict::Growing);
+        assert_eq!(judge(Some(1.0 - b), false, true, b), Verdict::Growing);
+        assert_eq!(judge(Some(0.9), false, true, b), Verdict::Damped);
+        assert_eq!(Verdict::Sustained.to_string(), "sustained");
+        assert_eq!(format!("{:>8}", Verdict::Damped), "  damped");
+    }
+
+    #[test]
+    fn settle_waits_for_0_3_s_of_quiet_or_3_s() {
+        let mut x = exp();
+        // Quiet is |e| ≤ 1° and |ω| < 5°/s, both.
+        assert_eq!(x.settle(1.0, (0.0, None), 1.0, 4.9), (0.5, ""));
+        assert!(matches!(
+            x.phase,
+            Phase::Settle {
+                quiet_since_s: Some(q),
+                ..
+            } if q == 1.0
+        ));
+        for (e, w) in [(1.01, 0.0), (0.0, 5.0), (2.0, 10.0), (0.0, -5.0)] {
+            x.settle(1.0, (0.0, None), e, w);
+            assert!(
+                matches!(
+                    x.phase,
+                    Phase::Settle {
+                        quiet_since_s: None,
+                        ..
+                    }
+                ),
+                "e {e} ω {w}"
+            );
+        }
+        // Quiet since 1.0 s: still settling at 1.29 s, the level starts at 1.3 s with
+        // the gain of the next level and the first step (an even level count: +15°).
+        assert_eq!(x.settle(1.29, (0.0, Some(1.0)), 0.0, 0.0), (0.5, ""));
+        assert_eq!(x.settle(1.3, (0.0, Some(1.0)), 0.0, 0.0), (0.5, "level"));
+        assert!(matches!(x.phase, Phase::Watch { kp, since_s } if kp == 0.5 && since_s == 1.3));
+        assert_eq!(x.setpoint_deg, 15.0);
+        // Never quiet: the level starts 3 s after settling began, not before; after an
+        // odd number of levels the step goes back to 0°.
+        let mut x = exp();
+        x.levels
+            .push(level(0.5, Some(0.5), Some(0.3), Verdict::Damped));
+        x.next_kp = 0.65;
+        assert_eq!(x.settle(12.99, (10.0, None), 30.0, 50.0), (0.5, ""));
+        assert_eq!(x.settle(13.0, (10.0, None), 30.0, 50.0), (0.65, "level"));
+        assert_eq!(x.setpoint_deg, 0.0);
+        assert_eq!(x.levels().len(), 1);
+    }
+
+    #[test]
+    fn close_level_judges_the_trace_and_picks_the_next_gain() {
+        let c = ZnSearchConfig::default();
+        // Damped, nothing growing yet: the gain rises by the factor.
+        let mut x = exp();
+        x.samples = oscillation(0.8);
+        assert_eq!(x.close_level(2.0).expect("runs"), Some(2.0 * c.factor));
+        let l = x.levels()[0];
+        assert_eq!(l.verdict, Verdict::Damped);
+        assert!((l.ratio.expect("peaks") - 0.8).abs() < 0.02, "{l:?}");
+        assert!((l.period_s.expect("peaks") - 0.2).abs() < 0.01, "{l:?}");
+        // Growing from the first level: the gain falls by the factor.
+        let mut x = exp();
+        x.samples = oscillation(1.25);
+        assert_eq!(x.close_level(8.0).expect("runs"), Some(8.0 / c.factor));
+        assert_eq!(x.levels()[0].verdict, Verdict::Growing);
+        // Sustained: the result is this level's gain and period.
+        let mut x = exp();
+        x.samples = oscillation(1.0);
+        assert_eq!(x.close_level(5.0).expect("runs"), None);
+        let (ku, tu) = x.result().expect("found");
+        assert_eq!(ku, 5.0);
+        assert!((tu - 0.2).abs() < 0.01, "{tu}");
+        // Saturated and not decaying is growing, not the ultimate gain.
+        let mut x = exp();
+        x.samples = oscillation(1.0);
+        x.saturated = true;
+        x.close_level(5.0).expect("runs");
+        assert_eq!(x.levels()[0].verdict, Verdict::Growing);
+        assert!(x.levels()[0].saturated && x.result().is_none());
+        // Damped at 4, growing at 6: bisect geometrically, √24.
+        let mut x = exp();
+        x.levels
+            .push(level(4.0, Some(0.8), Some(0.21), Verdict::Damped));
+        x.samples = oscillation(1.25);
+        let next = x.close_level(6.0).expect("runs").expect("a next level");
+        assert!((next - 24f64.sqrt()).abs() < 1e-12, "{next}");
+        // A bracket within 2 %: interpolated, done. 4.05/4 = 1.0125.
+        let mut x = exp();
+        x.levels
+            .push(level(4.0, Some(0.9), Some(0.21), Verdict::Damped));
+        x.samples = oscillation(1.25);
+        assert_eq!(x.close_level(4.05).expect("runs"), None);
+        assert!(x.result().is_some());
+        // A bracket still wide at the last level allowed: interpolated, done.
+        let mut x = exp();
+        for k in 0..c.max_levels - 1 {
+            x.levels.push(level(
+                0.1 + 0.001 * k as f64,
+                Some(0.5),
+                None,
+                Verdict::Damped,
+            ));
+        }
+        x.samples = oscillation(1.25);
+        assert_eq!(x.close_level(8.0).expect("runs"), None);
+        assert!(x.result().is_some());
+        // Never growing by the last level: an error that says how far it went.
+        let mut x = exp();
+        for k in 0..c.max_levels - 1 {
+            x.levels.push(level(
+                0.1 + 0.001 * k as f64,
+                Some(0.5),
+                None,
+                Verdict::Damped,
+            ));
+        }
+        x.samples = oscillation(0.8);
+        let e = x.close_level(9.0).expect_err("gives up");
+        assert!(e.to_string().contains("Kp = 9.000"), "{e}");
+    }
+
+    #[test]
+    fn interpolate_where_the_log_ratio_crosses_zero() {
+        // ln Ku = ln lo − ln r_lo·(ln hi − ln lo)/(ln r_hi − ln r_lo): lo 4 at 0.9, hi 6
+        // at 1.25 → Ku = 4·1.5^(ln(1/0.9)/ln(1.25/0.9)) = 4.555514; Tu of the level nearer
+        // in ln Kp (4: |ln(4/4.56)| = 0.13 < |ln(6/4.56)| = 0.28).
+        let mut x = exp();
+        x.levels
+            .push(level(4.0, Some(0.9), Some(0.21), Verdict::Damped));
+        x.levels
+            .push(level(6.0, Some(1.25), Some(0.19), Verdict::Growing));
+        let (ku, tu) = x.interpolate(4.0, 6.0);
+        let want = 4.0 * 1.5f64.powf((1.0 / 0.9f64).ln() / (1.25 / 0.9f64).ln());
+        assert!((ku - want).abs() < 1e-12, "{ku} vs {want}");
+        assert!((want - 4.555_514).abs() < 1e-6);
+        assert_eq!(tu, 0.21);
+        // Nearer the top: lo 4 at 0.5, hi 6 at 1.05 → Tu of 6.
+        let mut x = exp();
+        x.levels
+            .push(level(4.0, Some(0.5), Some(0.21), Verdict::Damped));
+        x.levels
+            .push(level(6.0, Some(1.05), Some(0.19), Verdict::Growing));
+        let (ku, tu) = x.interpolate(4.0, 6.0);
+        let want = 4.0 * 1.5f64.powf(2f64.ln() / (1.05f64 / 0.5).ln());
+        assert!((ku - want).abs() < 1e-12, "{ku} vs {want}");
+        assert_eq!(tu, 0.19);
+        // Levels without a ratio count as 0.5 (damped) and 2 (growing): the midpoint
+        // in ln Kp; a growing ratio is at least 1 + 1e-6.
+        let mut x = exp();
+        x.levels.push(level(4.0, None, Some(0.21), Verdict::Damped));
+        x.levels.push(level(6.0, None, None, Verdict::Growing));
+        let (ku, tu) = x.interpolate(4.0, 6.0);
+        assert!((ku - 24f64.sqrt()).abs() < 1e-12, "{ku}");
+        assert_eq!(tu, 0.21);
+        let mut x = exp();
+        x.levels.push(level(4.0, Some(0.5), None, Verdict::Damped));
+        x.levels.push(level(6.0, Some(0.7), None, Verdict::Growing));
+        let (ku, tu) = x.interpolate(4.0, 6.0);
+        let want = 4.0 * 1.5f64.powf(2f64.ln() / ((1.0 + 1e-6) / 0.5f64).ln());
+        assert!((ku - want).abs() < 1e-9, "{ku} vs {want}");
+        assert_eq!(tu, 0.0);
+        // A ratio that does not rise from lo to hi: the geometric mean.
+        let mut x = exp();
+        x.levels.push(level(4.0, Some(3.0), None, Verdict::Damped));
+        x.levels.push(level(6.0, Some(1.5), None, Verdict::Growing));
+        assert_eq!(x.interpolate(4.0, 6.0).0, 24f64.sqrt());
+    }
+
+    fn tick_at(x: &mut ZnSearchExperiment, t_s: f64, angle_deg: f64) -> Vec<Actuation> {
+        let readings = [crate::experiment::Reading {
+            port: Port::A,
+            angle_deg,
+            speed_dps: 0.0,
+            actual_pwm_pct: 0.0,
+            battery_v: 8.28,
+            held: false,
+        }];
+        let mut out = Vec::new();
+        x.tick(
+            &Tick {
+                t_s,
+                dt_s: 0.02,
+                sample_period_s: 0.02,
+                readings: &readings,
+                link_rtt_ms: None,
+            },
+            &mut out,
+        )
+        .expect("ticks");
+        out
+    }
+
+    #[test]
+    fn tick_drives_kp_times_the_error_and_notes_saturation() {
+        // At rest on 0° the search settles (quiet) and starts the first level at 0.3 s.
+        let config = ZnSearchConfig {
+            kp_start: 2.0,
+            ..ZnSearchConfig::default()
+        };
+        let mut x = ZnSearchExperiment::new(Port::A, config).expect("valid");
+        for k in 0..=15 {
+            tick_at(&mut x, k as f64 * 0.02, 0.0);
+        }
+        assert!(matches!(x.phase, Phase::Watch { kp, .. } if kp == 2.0));
+        assert_eq!(x.setpoint_deg, 15.0);
+        // Watching: u = kp·(set-point − angle) = 2·(15 − 5) = 20 %, with the gain logged.
+        let out = tick_at(&mut x, 0.32, 5.0);
+        assert_eq!(out[0].command.power_pct, 20);
+        assert_eq!(out[0].gains.expect("logged").kp, 2.0);
+        assert!(!x.saturated);
+        // 2·(15 − (−40)) = 110 → 100 %: saturated, within the 60° excursion.
+        let out = tick_at(&mut x, 0.34, -40.0);
+        assert_eq!(out[0].command.power_pct, 100);
+        assert!(x.saturated);
+        assert!(x.levels().is_empty());
+        // The sidecar's params are the search's settings.
+        let p = x.params();
+        assert_eq!(p["search"]["kp_start"], 2.0);
+        assert_eq!(p["search"]["factor"], 1.3);
+        assert_eq!(p["port"], "A");
     }
 }
