@@ -169,3 +169,47 @@ fn position_final_error_is_the_set_point_minus_the_last_angle() {
     assert_eq!(v["final_deg"].as_f64().unwrap(), last);
     assert_eq!(v["final_error_deg"].as_f64().unwrap(), 500.0 - last);
 }
+
+/// Kills cross_coupled.rs `summary_without`/`summary_with` → `None` and `RunTrace::push`'s
+/// `t − t0` → `t + t0`: after both runs each has its E summary, the same as the run's
+/// JSON results; and each run's E trace is timed from that run's own start (the first E
+/// at its second sample, 0.02 s), the coupled run's too, which starts at run + rest =
+/// 2.5 s into the experiment.
+#[test]
+fn cross_coupled_summaries_and_traces_are_each_runs_own() {
+    use nxtscope::backend::sim::{SimBrick, SimConfig};
+    use nxtscope::engine::{self, Clock, EngineConfig, MemorySink, SampleSink};
+    use nxtscope::experiment::{CrossCoupledConfig, CrossCoupledExperiment};
+
+    let mut exp = CrossCoupledExperiment::new(CrossCoupledConfig::default())
+        .expect("valid")
+        .keeping_traces();
+    let total = exp.total_s();
+    let mut brick = SimBrick::new(SimConfig::default()).expect("sim");
+    let config = EngineConfig::new(0.02, total, Clock::Virtual);
+    let mut mem = MemorySink::default();
+    let report = {
+        let mut sinks: [&mut dyn SampleSink; 1] = [&mut mem];
+        engine::run(&mut brick, &mut exp, &config, &mut sinks).expect("runs")
+    };
+    let (without, with) = (
+        exp.summary_without().expect("independent run summarised"),
+        exp.summary_with().expect("coupled run summarised"),
+    );
+    let r = &report.results;
+    assert_eq!(r["without"]["e_rms_dps"].as_f64(), Some(without.e_rms_dps));
+    assert_eq!(r["with"]["e_rms_dps"].as_f64(), Some(with.e_rms_dps));
+    assert!(with.e_rms_dps < without.e_rms_dps);
+    for (name, trace) in [("without", exp.e_without()), ("with", exp.e_with())] {
+        let (t_first, _) = trace[0];
+        let (t_last, _) = *trace.last().expect("E samples");
+        assert!(
+            (t_first - 0.02).abs() < 1e-9,
+            "{name}: first E at {t_first}"
+        );
+        assert!(
+            t_last <= 1.5 + 1e-9,
+            "{name}: last E at {t_last} s into its run"
+        );
+    }
+}
