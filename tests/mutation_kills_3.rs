@@ -5,19 +5,7 @@
 
 mod common;
 
-use clap::Parser;
-use common::{arg, run_json};
-use nxtscope::cli::{self, Cli};
-
-/// `nxtscope ARGS…` as a person reads it.
-fn run_text(args: &[&str]) -> String {
-    let mut argv = vec!["nxtscope"];
-    argv.extend_from_slice(args);
-    let parsed = Cli::try_parse_from(&argv).unwrap_or_else(|e| panic!("{argv:?}: {e}"));
-    let mut out = Vec::new();
-    cli::run(parsed, &mut out).unwrap_or_else(|e| panic!("{argv:?}: {e}"));
-    String::from_utf8(out).expect("UTF-8")
-}
+use common::{arg, run_json, run_text};
 
 /// The column `name` of a datalog, as text, row by row.
 fn column(csv: &str, name: &str) -> Vec<String> {

@@ -474,6 +474,16 @@ mod tests {
         assert_eq!(x.levels().len(), 1);
     }
 
+    /// A search with every level but the last one allowed tried, all damped.
+    fn at_the_last_level() -> ZnSearchExperiment {
+        let mut x = exp();
+        for k in 0..x.config.max_levels - 1 {
+            let kp = 0.1 + 0.001 * k as f64;
+            x.levels.push(level(kp, Some(0.5), None, Verdict::Damped));
+        }
+        x
+    }
+
     #[test]
     fn close_level_judges_the_trace_and_picks_the_next_gain() {
         let c = ZnSearchConfig::default();
@@ -519,28 +529,12 @@ mod tests {
         assert_eq!(x.close_level(4.05).expect("runs"), None);
         assert!(x.result().is_some());
         // A bracket still wide at the last level allowed: interpolated, done.
-        let mut x = exp();
-        for k in 0..c.max_levels - 1 {
-            x.levels.push(level(
-                0.1 + 0.001 * k as f64,
-                Some(0.5),
-                None,
-                Verdict::Damped,
-            ));
-        }
+        let mut x = at_the_last_level();
         x.samples = oscillation(1.25);
         assert_eq!(x.close_level(8.0).expect("runs"), None);
         assert!(x.result().is_some());
         // Never growing by the last level: an error that says how far it went.
-        let mut x = exp();
-        for k in 0..c.max_levels - 1 {
-            x.levels.push(level(
-                0.1 + 0.001 * k as f64,
-                Some(0.5),
-                None,
-                Verdict::Damped,
-            ));
-        }
+        let mut x = at_the_last_level();
         x.samples = oscillation(0.8);
         let e = x.close_level(9.0).expect_err("gives up");
         assert!(e.to_string().contains("Kp = 9.000"), "{e}");
