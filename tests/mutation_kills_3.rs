@@ -201,3 +201,37 @@ fn cross_coupled_summaries_and_traces_are_each_runs_own() {
         );
     }
 }
+
+/// Kills cross_coupled.rs `results`' guard `without E rms > 0` → `true` and `params` →
+/// `Default::default()`: at 0 % neither motor moves, E is 0 in both runs, and the ratio
+/// of their RMS is undefined (none, not the NaN of 0/0); the sidecar holds the config.
+#[test]
+fn cross_coupled_at_rest_has_no_rms_ratio() {
+    use nxtscope::backend::sim::{SimBrick, SimConfig};
+    use nxtscope::engine::{self, Clock, EngineConfig, MemorySink, SampleSink};
+    use nxtscope::experiment::{
+        CrossCoupledConfig, CrossCoupledExperiment, Experiment, ExperimentResults,
+    };
+
+    let config = CrossCoupledConfig {
+        power_pct: 0.0,
+        ..CrossCoupledConfig::default()
+    };
+    let mut exp = CrossCoupledExperiment::new(config).expect("valid");
+    let mut brick = SimBrick::new(SimConfig::default()).expect("sim");
+    let run = EngineConfig::new(0.02, exp.total_s(), Clock::Virtual);
+    let mut mem = MemorySink::default();
+    {
+        let mut sinks: [&mut dyn SampleSink; 1] = [&mut mem];
+        engine::run(&mut brick, &mut exp, &run, &mut sinks).expect("runs");
+    }
+    let ExperimentResults::CrossCoupled(r) = exp.results() else {
+        panic!("cross-coupled results");
+    };
+    assert_eq!(r.without.expect("summarised").e_rms_dps, 0.0);
+    assert_eq!(r.rms_ratio, None);
+    let p = exp.params();
+    assert_eq!(p["config"]["power_pct"], 0.0, "{p}");
+    assert_eq!(p["config"]["k_l_pct_per_deg"], 1.0, "{p}");
+    assert_eq!(p["ports"]["left"], "B", "{p}");
+}
