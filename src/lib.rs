@@ -11,6 +11,8 @@
 //! - [`session`]: what the TUI runs, below it: a session on the engine's thread (or in
 //!   virtual steps for tests), the lab's experiment that takes the TUI's commands, and the
 //!   recorder of `w`'s datalog.
+//! - [`report`]: the lab report of a session's logs: each lab's tables and figures in
+//!   the papers' order, written as Markdown, HTML or a LaTeX fragment.
 //! - [`figure`]: the lab-report figures (plotters, PNG or SVG) of a run's samples and of
 //!   a model's Bode plot.
 //! - [`engine`]: the fixed-rate loop that connects a backend to an experiment, owns the
@@ -38,6 +40,7 @@ pub mod engine;
 pub mod experiment;
 pub mod figure;
 pub mod import;
+pub mod report;
 pub mod session;
 pub mod stats;
 pub mod tui;

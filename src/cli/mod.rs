@@ -8,6 +8,7 @@
 mod design;
 mod offline;
 mod plot;
+mod report;
 mod run;
 pub mod themes;
 
@@ -183,6 +184,35 @@ pub enum Command {
     /// → step, identify/speed-identify → model-fit, validate → closed-loop,
     /// cross-coupled → cross-coupled, anything else → trace.
     Plot(PlotArgs),
+    /// The lab report of a session: each lab's tables (with the papers' numbers beside
+    /// the runs') and figures, from the logs' sidecars, e.g.
+    /// `nxtscope report -o report.md` (figures in report_files/) or `-o report.html`
+    /// (one self-contained file).
+    Report(ReportArgs),
+}
+
+/// Options of `report`.
+#[derive(Debug, Clone, Args)]
+pub struct ReportArgs {
+    /// Folders of datalogs (each `.csv` with its `.json` sidecar) or the logs themselves
+    /// [default: logs].
+    pub logs: Vec<PathBuf>,
+    /// The report: .md (figures as PNG in <name>_files/ beside it) or .html (one file,
+    /// figures inline as SVG).
+    #[arg(short, long)]
+    pub out: PathBuf,
+    /// Every run of each lab, not only the latest.
+    #[arg(long)]
+    pub all: bool,
+    /// Also write the tables as a LaTeX fragment, <name>.tex.
+    #[arg(long)]
+    pub tex: bool,
+    /// Replace the report (and its figures) if they exist.
+    #[arg(long)]
+    pub force: bool,
+    /// Print one JSON object instead of a line.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// Options of `plot`.
@@ -746,6 +776,8 @@ pub enum CliError {
     #[error(transparent)]
     Open(#[from] crate::backend::OpenError),
     #[error(transparent)]
+    Report(#[from] crate::report::ReportError),
+    #[error(transparent)]
     Emulate(#[from] crate::backend::nxt::emulate::EmulateError),
     #[error("cannot write to stdout: {0}")]
     Stdout(#[from] std::io::Error),
@@ -823,6 +855,7 @@ pub fn run(cli: Cli, stdout: &mut dyn Write) -> Result<(), CliError> {
         } => design::design(&model, &spec, battery, json, stdout),
         Command::Identify(args) => offline::identify_file(&args, stdout),
         Command::Plot(args) => plot::plot(&args, stdout),
+        Command::Report(args) => report::report(&args, stdout),
         Command::Probe { serial, json } => offline::probe(&serial, json, stdout),
         Command::Themes { check } => themes::themes_default(check, stdout),
         Command::Emulate {
