@@ -106,7 +106,13 @@ fn read_run(side: &Path) -> Result<Run, String> {
     if !csv.is_file() {
         return Err(format!("its datalog {} is not there", csv.display()));
     }
-    let sidecar = datalog::read_sidecar(side).map_err(|e| e.to_string())?;
+    // The error names the file first; the report names it already.
+    let sidecar = datalog::read_sidecar(side).map_err(|e| {
+        let text = e.to_string();
+        let prefix = format!("{}: ", side.display());
+        text.strip_prefix(&prefix)
+            .map_or(text.clone(), str::to_string)
+    })?;
     let kind = sidecar
         .experiment
         .parse::<ExperimentKind>()
