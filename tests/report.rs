@@ -414,3 +414,41 @@ fn report_of_the_files_named_has_paper_001_cross_coupled_and_refuses_to_overwrit
         "--force",
     ]);
 }
+
+#[test]
+fn a_brick_run_says_brick_and_its_measured_battery() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = arg(dir.path(), "sim.csv");
+    let id = run_json(&["run", "identify", "--out", &csv]);
+    // The same run as a brick's sidecar would record it: the backend's name, no
+    // profile or seed, the battery the brick measured, the wall clock.
+    let brick = dir.path().join("brick");
+    std::fs::create_dir(&brick).unwrap();
+    std::fs::copy(&csv, brick.join("ident.csv")).unwrap();
+    let side = std::fs::read_to_string(dir.path().join("sim.json")).unwrap();
+    let mut side: Value = serde_json::from_str(&side).unwrap();
+    side["backend"] = "usb (NXT 'lab3')".into();
+    side["profile"] = Value::Null;
+    side["seed"] = Value::Null;
+    side["realtime"] = true.into();
+    side["params"]["battery_v"] = 7.91.into();
+    std::fs::write(brick.join("ident.json"), side.to_string()).unwrap();
+
+    let md_path = arg(dir.path(), "r.md");
+    run_json(&["report", brick.to_str().unwrap(), "-o", &md_path]);
+    let md = std::fs::read_to_string(&md_path).unwrap();
+    assert!(md.contains(
+        "- backend: brick usb (NXT 'lab3') (firmware version not recorded in the sidecar)"
+    ));
+    assert!(md.contains("- battery: 7.91 V (measured on the brick)"));
+    assert!(md.contains("(wall clock;"));
+    assert!(
+        !md.contains("simulat"),
+        "nothing of the brick's is called simulated"
+    );
+    // The run's numbers as measured, the paper's beside them as the paper's.
+    let r = row(&md, "K (fitted)");
+    assert_eq!(r[1], p(&id["model"]["k_rad_per_s_per_v"], 4));
+    assert_eq!(r[2], "1.9356");
+    assert_eq!(row(&md, "battery V")[1..3], ["7.91", "8.28"]);
+}
