@@ -132,8 +132,8 @@ fn get<'a>(runs: &'a [(&str, Value)], name: &str) -> &'a Value {
     &runs.iter().find(|(n, _)| *n == name).expect(name).1
 }
 
-/// The tables of the labs run, against the runs' JSON.
-fn check_numbers(md: &str, runs: &[(&str, Value)]) {
+/// Labs 1 and 2's tables, against the runs' JSON.
+fn check_numbers_1_2(md: &str, runs: &[(&str, Value)]) {
     let s = get(runs, "speedreg");
     let r = row(md, "mean speed");
     assert_eq!(r[1], p(&s["free_mean_speed_dps"], 1));
@@ -179,7 +179,10 @@ fn check_numbers(md: &str, runs: &[(&str, Value)]) {
     assert_eq!(r[7], p(&pos["step"]["settling_time_s"], 2));
     let pass = pos["spec_pass"].as_bool().unwrap();
     assert_eq!(r[9], if pass { "meets it" } else { "fails overshoot" });
+}
 
+/// Labs 3 and 4 and paper 001's speed model, against the runs' JSON.
+fn check_numbers_3_4(md: &str, runs: &[(&str, Value)]) {
     let id = get(runs, "identify");
     let r = row(md, "θ(2 s)");
     assert_eq!(
@@ -335,7 +338,8 @@ fn report_of_a_session_has_every_lab_and_lists_the_missing_one() {
         .collect();
     assert_eq!(missing, ["Paper 001 — cross-coupled control of two motors"]);
     let md = std::fs::read_to_string(&md_path).unwrap();
-    check_numbers(&md, &runs);
+    check_numbers_1_2(&md, &runs);
+    check_numbers_3_4(&md, &runs);
     assert!(md.contains("**Missing labs:**\n\n- Paper 001 — cross-coupled control of two motors"));
     assert!(md.contains("Make it with `nxtscope run cross-coupled --profile paper001`"));
     assert!(

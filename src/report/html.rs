@@ -202,3 +202,15 @@ pub fn esc(s: &str) -> String {
     }
     o
 }
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn text_is_escaped_for_html_and_xml() {
+        assert_eq!(
+            super::esc("a < b & \"c\" > d"),
+            "a &lt; b &amp; &quot;c&quot; &gt; d"
+        );
+        assert_eq!(super::esc("θ(2 s) = 31.3 rad"), "θ(2 s) = 31.3 rad");
+    }
+}

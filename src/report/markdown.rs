@@ -188,3 +188,17 @@ impl Writer {
 fn cell(s: &str) -> String {
     s.replace('|', "\\|").replace(['\n', '\r'], " ")
 }
+
+#[cfg(test)]
+mod tests {
+    use std::path::Path;
+
+    #[test]
+    fn figures_go_beside_the_report_and_cells_keep_their_pipes() {
+        assert_eq!(
+            super::files_dir(Path::new("out/lab.md")),
+            Path::new("out/lab_files")
+        );
+        assert_eq!(super::cell("1/|L(jω)|\nx"), "1/\\|L(jω)\\| x");
+    }
+}

@@ -629,3 +629,60 @@ pub fn cross_coupled(run: &Run) -> Vec<Table> {
     ]);
     vec![t]
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::control::pid::PidGains;
+
+    fn line(item: &str, pass: bool) -> SpecLine {
+        SpecLine {
+            item: Some(item.to_string()),
+            limit: Some(1.0),
+            value: Some(0.5),
+            pass: Some(pass),
+            unit: None,
+        }
+    }
+
+    #[test]
+    fn a_spec_verdict_names_what_fails() {
+        assert_eq!(spec_verdict(None), "no spec given");
+        assert_eq!(spec_verdict(Some(&[])), "no spec given");
+        assert_eq!(spec_verdict(Some(&[line("rise", true)])), "meets it");
+        assert_eq!(
+            spec_verdict(Some(&[
+                line("overshoot", false),
+                line("rise", true),
+                line("settling", false)
+            ])),
+            "fails overshoot, settling"
+        );
+    }
+
+    #[test]
+    fn gains_typed_as_printed_find_their_rule_and_others_do_not() {
+        let rules = crate::control::tuning::rules(5.093, 0.2).unwrap();
+        let want: crate::control::tuning::TuningRule = "Z-N PID (paper)".parse().unwrap();
+        let zn = rules.iter().find(|r| r.rule == want).unwrap();
+        // The table's printed precision: Kp and Ki to 3 decimals, Kd to 4.
+        let typed = PidGains {
+            kp: (zn.kp * 1e3).round() / 1e3,
+            ki: (zn.ki * 1e3).round() / 1e3,
+            kd: (zn.kd * 1e4).round() / 1e4,
+        };
+        assert_eq!(rule_of(typed, &rules).as_deref(), Some("Z-N PID (paper)"));
+        let own = PidGains {
+            kp: 1.0,
+            ki: 0.0,
+            kd: 0.0,
+        };
+        assert_eq!(rule_of(own, &rules), None);
+        // 2 % off in Kp is another controller, not the rule's.
+        let off = PidGains {
+            kp: zn.kp * 1.02,
+            ..typed
+        };
+        assert_ne!(rule_of(off, &rules).as_deref(), Some("Z-N PID (paper)"));
+    }
+}

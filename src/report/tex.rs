@@ -72,3 +72,14 @@ fn esc(s: &str) -> String {
     }
     o
 }
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn latex_specials_are_escaped() {
+        assert_eq!(
+            super::esc("Ki = Kp/Ti (%/(deg·s)) & K_I {x} #1 $ ~ ^ \\"),
+            "Ki = Kp/Ti (\\%/(deg·s)) \\& K\\_I \\{x\\} \\#1 \\$ \\textasciitilde{} \\textasciicircum{} \\textbackslash{}"
+        );
+    }
+}
