@@ -456,3 +456,41 @@ fn a_brick_run_says_brick_and_its_measured_battery() {
     assert_eq!(r[2], "1.9356");
     assert_eq!(row(&md, "battery V")[1..3], ["7.91", "8.28"]);
 }
+
+#[test]
+fn the_latest_run_of_a_lab_by_default_every_run_with_all() {
+    let dir = tempfile::tempdir().unwrap();
+    let logs = dir.path().join("logs");
+    std::fs::create_dir(&logs).unwrap();
+    let first = run_json(&[
+        "run",
+        "speed-reg",
+        "--speed",
+        "30",
+        "--out",
+        &arg(&logs, "a.csv"),
+    ]);
+    let second = run_json(&[
+        "run",
+        "speed-reg",
+        "--speed",
+        "60",
+        "--out",
+        &arg(&logs, "b.csv"),
+    ]);
+    let setpoint = |v: &Value| format!("set-point {} deg/s", p(&v["setpoint_dps"], 1));
+    let md_path = arg(dir.path(), "latest.md");
+    run_json(&["report", logs.to_str().unwrap(), "-o", &md_path]);
+    let md = std::fs::read_to_string(&md_path).unwrap();
+    assert!(md.contains("- log: b.csv") && !md.contains("- log: a.csv"));
+    assert!(md.contains(&setpoint(&second)) && !md.contains(&setpoint(&first)));
+    let md_path = arg(dir.path(), "all.md");
+    run_json(&["report", logs.to_str().unwrap(), "-o", &md_path, "--all"]);
+    let md = std::fs::read_to_string(&md_path).unwrap();
+    let (a, b) = (
+        md.find("- log: a.csv").unwrap(),
+        md.find("- log: b.csv").unwrap(),
+    );
+    assert!(a < b, "oldest first");
+    assert!(md.contains(&setpoint(&first)) && md.contains(&setpoint(&second)));
+}
