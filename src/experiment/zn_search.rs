@@ -514,6 +514,14 @@ mod tests {
         x.close_level(5.0).expect("runs");
         assert_eq!(x.levels()[0].verdict, Verdict::Growing);
         assert!(x.levels()[0].saturated && x.result().is_none());
+        // The excursion limit (60°) is left only beyond it: an error of exactly 60° with
+        // too few peaks is damped, 60.5° is growing.
+        for (e, verdict) in [(60.0, Verdict::Damped), (60.5, Verdict::Growing)] {
+            let mut x = exp();
+            x.samples = (0..50).map(|k| (k as f64 * 0.02, e)).collect();
+            x.close_level(1.0).expect("runs");
+            assert_eq!(x.levels()[0].verdict, verdict, "{e}°");
+        }
         // Damped at 4, growing at 6: bisect geometrically, √24.
         let mut x = exp();
         x.levels
@@ -580,11 +588,13 @@ mod tests {
         let want = 4.0 * 1.5f64.powf(2f64.ln() / ((1.0 + 1e-6) / 0.5f64).ln());
         assert!((ku - want).abs() < 1e-9, "{ku} vs {want}");
         assert_eq!(tu, 0.0);
-        // A ratio that does not rise from lo to hi: the geometric mean.
-        let mut x = exp();
-        x.levels.push(level(4.0, Some(3.0), None, Verdict::Damped));
-        x.levels.push(level(6.0, Some(1.5), None, Verdict::Growing));
-        assert_eq!(x.interpolate(4.0, 6.0).0, 24f64.sqrt());
+        // A ratio that does not rise from lo to hi (falls, or stays): the geometric mean.
+        for r_lo in [3.0, 1.5] {
+            let mut x = exp();
+            x.levels.push(level(4.0, Some(r_lo), None, Verdict::Damped));
+            x.levels.push(level(6.0, Some(1.5), None, Verdict::Growing));
+            assert_eq!(x.interpolate(4.0, 6.0).0, 24f64.sqrt(), "r_lo {r_lo}");
+        }
     }
 
     fn tick_at(x: &mut ZnSearchExperiment, t_s: f64, angle_deg: f64) -> Vec<Actuation> {
