@@ -639,11 +639,19 @@ mod tests {
         assert_eq!(out[0].command.power_pct, 20);
         assert_eq!(out[0].gains.expect("logged").kp, 2.0);
         assert!(!x.saturated);
+        // The level's samples are timed from its start (0.30 s).
+        assert!((x.samples[0].0 - 0.02).abs() < 1e-12, "{:?}", x.samples);
         // 2·(15 − (−40)) = 110 → 100 %: saturated, within the 60° excursion.
         let out = tick_at(&mut x, 0.34, -40.0);
         assert_eq!(out[0].command.power_pct, 100);
         assert!(x.saturated);
         assert!(x.levels().is_empty());
+        // An error of exactly 60° is within the excursion; 60.5° ends the level.
+        tick_at(&mut x, 0.36, -45.0);
+        assert!(x.levels().is_empty());
+        tick_at(&mut x, 0.38, -45.5);
+        assert_eq!(x.levels().len(), 1);
+        assert_eq!(x.levels()[0].verdict, Verdict::Growing);
         // The sidecar's params are the search's settings.
         let p = x.params();
         assert_eq!(p["search"]["kp_start"], 2.0);
