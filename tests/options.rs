@@ -842,7 +842,7 @@ fn theme_ansi(theme: &str, key: &str) -> u8 {
         .unwrap_or_else(|| panic!("{key} in {theme}.toml"))
 }
 
-/// The header's number before `unit` (e.g. "25.0 Hz", "10 fps").
+/// The header's number before `unit` (e.g. "25.0 Hz").
 fn header_number(header: &str, unit: &str) -> Option<f64> {
     let i = header.find(unit)?;
     header[..i].split_whitespace().last()?.parse().ok()
@@ -858,18 +858,28 @@ fn tui_port_period_fps_and_theme_options_take_effect() {
         .chain([logs.display().to_string()])
         .collect();
     let mut tui = common::TuiInPty::start(&args, None);
-    // The header: port B, the loop at 1/40 ms = 25 Hz, the frames capped at 10 a second.
-    tui.wait_for("the header's rates", Duration::from_secs(15), |s| {
+    // The header: port B, the loop at 1/40 ms = 25 Hz; the frames capped at 10 a second.
+    tui.wait_for("the header's rate", Duration::from_secs(15), |s| {
         header_number(&s[0], " Hz").is_some_and(|hz| hz > 0.0)
-            && header_number(&s[0], " fps").is_some_and(|f| f > 0.0)
     });
-    std::thread::sleep(Duration::from_millis(1500));
+    let from = tui.written();
+    let t0 = std::time::Instant::now();
+    // A step there and back: the charts move for the whole second and a half.
+    tui.keys(b"s");
+    std::thread::sleep(Duration::from_millis(750));
+    tui.keys(b"s");
+    std::thread::sleep(Duration::from_millis(750));
+    let frames = tui.frames_since(from);
+    let cap = t0.elapsed().as_secs_f64() * 10.0 + 2.0;
+    assert!(
+        frames > 0 && frames as f64 <= cap,
+        "--fps 10: {frames} frames in {:?}",
+        t0.elapsed()
+    );
     let s = tui.screen();
     assert!(s[0].contains("sim B "), "{}", s[0]);
     let hz = header_number(&s[0], " Hz").unwrap();
     assert!((hz - 25.0).abs() <= 0.5, "--period-ms 40: {}", s[0]);
-    let fps = header_number(&s[0], " fps").unwrap();
-    assert!(fps <= 10.5, "--fps 10: {}", s[0]);
     // --theme light: the title in light.toml's title colour on its background.
     let (fg, bg) = tui.colours(0, 1);
     assert_eq!(

@@ -60,6 +60,11 @@ pub struct TuiArgs {
     /// Frame rate cap, in frames per second.
     #[arg(long, default_value_t = 30.0, allow_negative_numbers = true)]
     pub fps: f64,
+    /// The traces: roll (scrolling under the newest sample) or sweep (written left to
+    /// right and wrapping, the old trace erased just ahead: the least a slow SSH link is
+    /// sent). `v` toggles.
+    #[arg(long, value_enum, default_value = "roll")]
+    pub display: crate::tui::app::Display,
     /// Control period, in milliseconds (5 to 1000), or `auto`: on a brick the smallest
     /// period its link holds (measured at the start), on the simulator 20 ms.
     #[arg(long, default_value = "20")]
@@ -808,6 +813,7 @@ pub fn run(cli: Cli, stdout: &mut dyn Write) -> Result<(), CliError> {
             theme: t.theme.clone(),
             logs: t.logs.clone(),
             fps: t.fps,
+            display: t.display,
             period: t.period_ms,
         })?);
     };

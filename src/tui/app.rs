@@ -26,7 +26,7 @@ mod scope;
 mod status;
 pub use panel::{DESIGN_ROW_RANGES, EDIT_ROWS, GAIN_ROWS, Panel, ROW_RANGES, check_row};
 pub use results::{BodeData, CrossResult, Progress, Results, Said};
-pub use scope::{Scope, TIME_BASES_S, Traces};
+pub use scope::{Display, FILL_KEPT, Scope, SweepAt, TIME_BASES_S, Traces, sweep_at};
 pub use status::Status;
 
 /// What the session must do for a key.
@@ -453,6 +453,20 @@ impl App {
                         "trigger on: each step drawn from its start, the previous one dim"
                     } else {
                         "trigger off: the traces scroll"
+                    },
+                    false,
+                );
+            }
+            Command::Display => {
+                let d = self.scope.toggle_display();
+                self.say(
+                    match d {
+                        Display::Sweep => {
+                            "sweep: the traces are written left to right and wrap (v to roll)"
+                        }
+                        Display::Roll => {
+                            "roll: the traces scroll under the newest sample (v to sweep)"
+                        }
                     },
                     false,
                 );

@@ -33,6 +33,8 @@ pub enum Command {
     TimeBaseDown,
     Autoscale,
     Trigger,
+    /// Sweep or roll.
+    Display,
     Fine,
     /// Mode 1: the firmware's speed set-point ±5 %.
     SpeedUp,
@@ -249,6 +251,13 @@ const TRIGGER_ROW: Row = row(
     "trigger: each set-point step at t = 0, the previous step dim beside it (said on / off)",
     &[Binding::new(&[K('T')], C::Trigger)],
 );
+const DISPLAY_ROW: Row = row(
+    "v",
+    "sweep / roll: the traces written left to right over the time base and wrapping, the \
+     old trace erased just ahead (a frame changes only the columns new samples reach: the \
+     display for a slow link), or scrolling under the newest sample; the header says which",
+    &[Binding::new(&[K('v')], C::Display)],
+);
 const FINE_ROW: Row = row(
     "f",
     "fine steps for ← →: ×1.01 instead of ×1.1 (f again for coarse; said which)",
@@ -323,6 +332,7 @@ pub const LIVE: &[Row] = &[
     TIME_ROW,
     AUTOSCALE_ROW,
     TRIGGER_ROW,
+    DISPLAY_ROW,
     row(
         "↑ ↓",
         "select a gain, the step size, the spec's limits or a tuning rule (modes 2, 4); \
@@ -487,6 +497,7 @@ pub const REPLAY: &[Row] = &[
     TIME_ROW,
     AUTOSCALE_ROW,
     TRIGGER_ROW,
+    DISPLAY_ROW,
     row(
         "↑ ↓ ← → ⏎",
         "select, adjust or type the gains and the spec's limits (✓/✗ follow them) \

@@ -41,6 +41,8 @@ pub struct TuiOptions {
     pub theme: Option<String>,
     pub logs: PathBuf,
     pub fps: f64,
+    /// Rolling or sweeping traces at the start (`v` toggles).
+    pub display: app::Display,
     /// The control period: milliseconds, or `auto`, the shortest the link holds (20 ms
     /// when it can). On a brick the link is timed first and a period it cannot hold is
     /// refused before the terminal is taken.
@@ -275,6 +277,7 @@ pub fn run(opts: &TuiOptions) -> Result<(), TuiError> {
         themes,
         theme,
     );
+    app.scope.set_display(opts.display);
     app.status.new_session(session.info.simulated, link);
     if let Some(n) = note {
         app.say(n, false);
@@ -485,6 +488,7 @@ fn run_replay(
         PeriodChoice::Auto => crate::engine::DEFAULT_PERIOD_S,
     });
     let mut app = App::new(port, "replay", period_s, START_GAINS, themes, theme);
+    app.scope.set_display(opts.display);
     player.attach(&mut app);
     let (signal, mut terminal) = open_terminal(&mut app, warning)?;
     let outcome = catch_unwind(AssertUnwindSafe(|| {

@@ -9,7 +9,7 @@ use ratatui::symbols::Marker;
 use ratatui::text::{Line, Span};
 use ratatui::widgets::{Axis, Block, Borders, Chart, Clear, Dataset, GraphType, Paragraph, Wrap};
 
-use super::app::{App, GAIN_ROWS, Progress};
+use super::app::{App, Display, GAIN_ROWS, Progress};
 use super::keys;
 use super::plot::{self, TraceBuf};
 use super::theme::Theme;
@@ -63,9 +63,9 @@ pub fn draw(app: &App, f: &mut Frame) {
 }
 
 /// The live header's items, at a level of detail: level 0 is everything; each level
-/// above drops or shortens the next least important item (the frame rate and `? help`,
-/// the link's round trips, the jitter and the recording's folder, the backend's full
-/// name, the loop rate, the recording's file name, the mode's title), so that the rest
+/// above drops or shortens the next least important item (`? help`,
+/// the link's round trips, the jitter and the recording's folder, the display (roll or sweep)
+/// and the backend's full name, the loop rate, the recording's file name, the mode's title), so that the rest
 /// fits the width. The title, the mode's number, the overruns and whether it records are
 /// never dropped.
 fn header_items(app: &App, narrow: bool, level: u8) -> Vec<Span<'static>> {
@@ -157,11 +157,13 @@ fn header_items(app: &App, narrow: bool, level: u8) -> Vec<Span<'static>> {
         None if narrow => Span::styled("○ rec off", th.style(th.border)),
         None => Span::styled("○ not recording", th.style(th.border)),
     });
+    // The display (roll or sweep) goes with the backend's full name.
+    let display = app.scope.display().name();
     let tail = match (narrow, level) {
-        (_, 2..) | (true, 1) => freeze.to_string(),
-        (true, 0) => format!("{freeze} {:.0} fps", st.fps),
-        (false, 1) => format!("{freeze}  {:.0} fps", st.fps),
-        (false, 0) => format!("{freeze}  {:.0} fps  ? help", st.fps),
+        (_, 4..) => freeze.to_string(),
+        (true, _) => format!("{freeze} {display}"),
+        (false, 0) => format!("{freeze}  {display}  ? help"),
+        (false, _) => format!("{freeze}  {display}"),
     };
     if !tail.is_empty() {
         items.push(Span::styled(tail, th.style(th.text)));
@@ -304,22 +306,108 @@ fn window(app: &App) -> (f64, f64, f64) {
 /// Cell columns of a chart at 120 columns: the scrolling step is one cell.
 const SCROLL_COLUMNS: f64 = 110.0;
 
-/// Decimated, shifted points of one trace for a chart `columns` wide.
-fn points(trace: &TraceBuf, t0: f64, t1: f64, origin: f64, columns: usize) -> Vec<(f64, f64)> {
+/// How many cells ahead of a sweep's write position the last pass is erased.
+const SWEEP_GAP_CELLS: f64 = 3.0;
+
+/// Decimated, shifted points of `points` (one trace's samples) for a chart `columns`
+/// wide whose columns split [g0, g1].
+fn points(points: &[(f64, f64)], g0: f64, g1: f64, origin: f64, columns: usize) -> Vec<(f64, f64)> {
     let mut dec = Vec::new();
-    plot::decimate_minmax(trace.window(t0, t1), t0, t1, columns, &mut dec);
+    plot::decimate_minmax(points, g0, g1, columns, &mut dec);
     let mut out = Vec::new();
     plot::shift_t(&dec, origin, &mut out);
     out
 }
 
+/// A chart's time axis, and how a trace is cut into the lines it draws.
+#[derive(Debug, Clone, Copy)]
+enum TimeAxis {
+    /// Rolling or triggered: the samples in [t0, t1], drawn at t − origin.
+    Window { t0: f64, t1: f64, origin: f64 },
+    /// Sweeping: this pass from `start_s` to the write position `write_s` after it (in
+    /// whole cells), and the last pass from `gap_s` beyond the write position to its end,
+    /// each drawn at t − its own start.
+    Sweep {
+        start_s: f64,
+        write_s: f64,
+        gap_s: f64,
+        timebase_s: f64,
+    },
+}
+
+impl TimeAxis {
+    /// The axis of a chart `columns` wide: a sweep unless the display rolls or a
+    /// trigger holds a step at t = 0.
+    fn of(app: &App, columns: usize) -> TimeAxis {
+        let triggered = app.scope.trigger() && !app.scope.steps_s().is_empty();
+        if app.scope.display() == Display::Sweep && !triggered {
+            let timebase_s = app.scope.timebase_s();
+            let at = app.scope.sweep();
+            let cell_s = timebase_s / columns as f64;
+            return TimeAxis::Sweep {
+                start_s: at.start_s,
+                write_s: (at.write_s / cell_s).floor() * cell_s,
+                gap_s: SWEEP_GAP_CELLS * cell_s,
+                timebase_s,
+            };
+        }
+        let (t0, t1, origin) = window(app);
+        TimeAxis::Window { t0, t1, origin }
+    }
+
+    /// The x axis's bounds, s.
+    fn x_bounds(self) -> [f64; 2] {
+        match self {
+            TimeAxis::Window { t0, t1, origin } => [t0 - origin, t1 - origin],
+            TimeAxis::Sweep { timebase_s, .. } => [0.0, timebase_s],
+        }
+    }
+
+    /// The lines the chart draws of `trace`, decimated to `columns`: one, or a sweep's
+    /// two (drawn apart, so that no line joins them across the gap).
+    fn lines(self, trace: &TraceBuf, columns: usize) -> Vec<Vec<(f64, f64)>> {
+        match self {
+            TimeAxis::Window { t0, t1, origin } => {
+                vec![points(trace.window(t0, t1), t0, t1, origin, columns)]
+            }
+            TimeAxis::Sweep {
+                start_s,
+                write_s,
+                gap_s,
+                timebase_s,
+            } => {
+                let end_s = start_s + timebase_s;
+                let this = trace.window(start_s, start_s + write_s);
+                let last_s = start_s - timebase_s;
+                // The last pass up to (not into) this one's start.
+                let last = trace.window(last_s + write_s + gap_s, start_s);
+                let last = match last.last() {
+                    Some(p) if p.0 >= start_s => &last[..last.len() - 1],
+                    _ => last,
+                };
+                vec![
+                    points(this, start_s, end_s, start_s, columns),
+                    points(last, last_s, start_s, last_s, columns),
+                ]
+            }
+        }
+    }
+}
+
 /// An x–y chart's series: name, points, colour.
 type XySeries<'a> = (&'a str, &'a Vec<(f64, f64)>, Color);
 
-/// A chart's series: name, points, colour.
-type Series = (String, Vec<(f64, f64)>, Color);
+/// A line a chart draws: a trace, or a piece of one.
+struct Drawn {
+    name: String,
+    points: Vec<(f64, f64)>,
+    colour: Color,
+    marker: Marker,
+    /// Named in the chart's title (a trace's first piece).
+    legend: bool,
+}
 
-/// One scrolling chart: `series` are (name, trace, colour).
+/// One scrolling or sweeping chart: `series` are (name, trace, colour).
 fn scope_chart(
     app: &App,
     f: &mut Frame,
@@ -332,49 +420,62 @@ fn scope_chart(
     let (th, steps) = (&app.theme, app.scope.steps_s());
     // Small charts leave the time labels to the chart below them.
     let show_x = area.height >= 9 || index == 0 || app.mode == LabMode::SpeedReg;
-    let (t0, t1, origin) = window(app);
     let columns = usize::from(area.width.saturating_sub(10)).max(10);
-    let mut data: Vec<Series> = series
-        .iter()
-        .map(|(n, tr, c)| (n.to_string(), points(tr, t0, t1, origin, columns), *c))
-        .collect();
+    let axis = TimeAxis::of(app, columns);
     // Trigger mode: the previous step's angle, dim, beside the current one.
-    if app.scope.trigger() && index == 0 && steps.len() >= 2 {
+    let previous = app.scope.trigger() && index == 0 && steps.len() >= 2;
+    let n = series.len() + usize::from(previous);
+    let mut data: Vec<Drawn> = Vec::new();
+    for (i, (name, tr, c)) in series.iter().enumerate() {
+        for (k, points) in axis.lines(tr, columns).into_iter().enumerate() {
+            data.push(Drawn {
+                name: name.to_string(),
+                points,
+                colour: *c,
+                marker: trace_marker(th, i, n, name),
+                legend: k == 0,
+            });
+        }
+    }
+    if previous {
         let p0 = steps[steps.len() - 2];
         let p1 = (p0 + app.scope.timebase_s()).min(steps[steps.len() - 1]);
-        data.push((
-            "previous".to_string(),
-            points(series[series.len() - 1].1, p0, p1, p0, columns),
-            th.previous,
-        ));
+        let tr = series[series.len() - 1].1;
+        data.push(Drawn {
+            name: "previous".to_string(),
+            points: points(tr.window(p0, p1), p0, p1, p0, columns),
+            colour: th.previous,
+            marker: trace_marker(th, n - 1, n, "previous"),
+            legend: true,
+        });
     }
-    let refs: Vec<&[(f64, f64)]> = data.iter().map(|d| d.1.as_slice()).collect();
-    let bounds = match (app.scope.frozen_bounds(), app.scope.autoscale()) {
-        (Some(b), false) => b[index.min(2)],
+    let refs: Vec<&[(f64, f64)]> = data.iter().map(|d| d.points.as_slice()).collect();
+    let yb = match (app.scope.frozen_bounds(), app.scope.autoscale()) {
+        (Some(b), false) => plot::nice_bounds(b[index.min(2)], 6).0,
         // PWM lives in ±100 %: a fixed scale reads best.
-        _ if index == 2 => [-100.0, 100.0],
-        _ => plot::auto_bounds(&refs, min_span),
+        _ if index == 2 => plot::nice_bounds([-100.0, 100.0], 6).0,
+        _ => app
+            .scope
+            .steady_bounds(index, plot::auto_bounds(&refs, min_span)),
     };
-    let (yb, _) = plot::nice_bounds(bounds, 6);
-    let (x0, x1) = (t0 - origin, t1 - origin);
+    let [x0, x1] = axis.x_bounds();
     let datasets: Vec<Dataset> = data
         .iter()
-        .enumerate()
-        .map(|(i, (n, pts, c))| {
+        .map(|d| {
             Dataset::default()
-                .name(n.clone())
-                .marker(trace_marker(th, i, data.len(), n))
+                .name(d.name.clone())
+                .marker(d.marker)
                 .graph_type(GraphType::Line)
-                .style(th.style(*c))
-                .data(pts)
+                .style(th.style(d.colour))
+                .data(&d.points)
         })
         .collect();
     let legend: Vec<Span> = data
         .iter()
-        .enumerate()
-        .flat_map(|(i, (n, _, c))| {
-            let mark = legend_mark(trace_marker(th, i, data.len(), n));
-            [Span::styled(format!(" {mark} {n}"), th.style(*c))]
+        .filter(|d| d.legend)
+        .map(|d| {
+            let mark = legend_mark(d.marker);
+            Span::styled(format!(" {mark} {}", d.name), th.style(d.colour))
         })
         .collect();
     let mut title_line = vec![Span::styled(format!(" {title} "), th.style(th.title))];
@@ -1518,7 +1619,7 @@ mod tests {
             .collect();
         assert_eq!(
             text,
-            " nxtscope  sim A ▸2 Position PID 25 Hz p99 3.21 ms 7.94 V ○ rec off 30 fps"
+            " nxtscope  sim A ▸2 Position PID 25 Hz p99 3.21 ms 7.94 V ○ rec off roll"
         );
     }
 

@@ -177,6 +177,17 @@ impl TuiInPty {
         self.out.lock().unwrap().len()
     }
 
+    /// Frames drawn since `written` was `from` (each a synchronized update).
+    pub fn frames_since(&self, from: usize) -> usize {
+        const BEGIN: &[u8] = b"\x1b[?2026h";
+        let out = self.out.lock().unwrap();
+        out.get(from..)
+            .unwrap_or(&[])
+            .windows(BEGIN.len())
+            .filter(|w| *w == BEGIN)
+            .count()
+    }
+
     /// The screen now, one string a row.
     pub fn screen(&mut self) -> Vec<String> {
         let out = self.out.lock().unwrap();

@@ -14,6 +14,49 @@ pub const TIME_BASES_S: [f64; 7] = [2.0, 5.0, 10.0, 20.0, 30.0, 45.0, 60.0];
 /// Set-point steps remembered (the trigger draws the last two).
 const STEPS_KEPT: usize = 16;
 
+/// How the traces cross a chart: rolling (the newest sample at the right edge, the
+/// trace scrolling left under it), or sweeping (written left to right over the time
+/// base and wrapping, as a bench oscilloscope or a patient monitor draws it: a frame
+/// changes only the columns the new samples reach).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum Display {
+    #[default]
+    Roll,
+    Sweep,
+}
+
+impl Display {
+    /// Its name, as the header and `--display` spell it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Display::Roll => "roll",
+            Display::Sweep => "sweep",
+        }
+    }
+}
+
+/// Where a sweep stands: the time its pass over the chart began and the write
+/// position, seconds from there (in `[0, timebase)`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SweepAt {
+    pub start_s: f64,
+    pub write_s: f64,
+}
+
+/// The sweep at time `t_s` over a time base of `timebase_s`: passes start at whole
+/// multiples of the time base.
+pub fn sweep_at(t_s: f64, timebase_s: f64) -> SweepAt {
+    let pass = (t_s / timebase_s).floor();
+    let start_s = pass * timebase_s;
+    SweepAt {
+        start_s,
+        write_s: (t_s - start_s).clamp(0.0, timebase_s),
+    }
+}
+
+/// The least part of its y range a chart's traces fill for autoscale to keep the range.
+pub const FILL_KEPT: f64 = 0.3;
+
 /// The traces of the main port.
 #[derive(Debug, Clone, Default)]
 pub struct Traces {
@@ -71,6 +114,12 @@ pub struct Scope {
     frozen_bounds: Option<[[f64; 2]; 3]>,
     /// Trigger mode: each set-point step at t = 0, the previous one dim beside it.
     trigger: bool,
+    /// Rolling or sweeping traces.
+    display: Display,
+    /// The y bounds each chart (angle, speed, PWM) was last drawn with: autoscale keeps
+    /// them while the traces fit them well enough ([`Scope::steady_bounds`]). Set by the
+    /// view as it draws.
+    shown_bounds: std::cell::Cell<[Option<[f64; 2]>; 3]>,
     /// Times of the set-point steps seen (the last [`STEPS_KEPT`]).
     steps_s: Vec<f64>,
     /// The newest sample's set-point, to tell a step from a held set-point.
@@ -93,6 +142,8 @@ impl Scope {
             autoscale: true,
             frozen_bounds: None,
             trigger: false,
+            display: Display::Roll,
+            shown_bounds: std::cell::Cell::new([None; 3]),
             steps_s: Vec::new(),
             last_setpoint: None,
             history: VecDeque::with_capacity(capacity),
@@ -133,6 +184,49 @@ impl Scope {
     /// Whether each step is drawn from its start (trigger mode).
     pub fn trigger(&self) -> bool {
         self.trigger
+    }
+
+    /// Rolling or sweeping traces.
+    pub fn display(&self) -> Display {
+        self.display
+    }
+
+    /// Roll or sweep.
+    pub fn set_display(&mut self, display: Display) {
+        self.display = display;
+    }
+
+    /// Roll after sweep, sweep after roll; the display now.
+    pub fn toggle_display(&mut self) -> Display {
+        self.display = match self.display {
+            Display::Roll => Display::Sweep,
+            Display::Sweep => Display::Roll,
+        };
+        self.display
+    }
+
+    /// Where the sweep stands at the time shown (the freeze's, else the newest
+    /// sample's).
+    pub fn sweep(&self) -> SweepAt {
+        sweep_at(self.frozen_at_s.unwrap_or(self.now_s), self.timebase_s)
+    }
+
+    /// The y bounds chart `index` (0 angle, 1 speed, 2 PWM) is drawn with for traces
+    /// spanning `data` (already padded): the bounds it was drawn with last time while
+    /// the traces stay inside them and fill at least [`FILL_KEPT`] of them, else
+    /// `data` rounded out to a nice step. So autoscale moves in steps, and a wiggle
+    /// does not rescale (and redraw) a whole chart.
+    pub fn steady_bounds(&self, index: usize, data: [f64; 2]) -> [f64; 2] {
+        let mut shown = self.shown_bounds.get();
+        let slot = index.min(2);
+        let kept = shown[slot].filter(|&[lo, hi]| {
+            let span = hi - lo;
+            data[0] >= lo && data[1] <= hi && data[1] - data[0] >= FILL_KEPT * span
+        });
+        let bounds = kept.unwrap_or_else(|| plot::nice_bounds(data, 6).0);
+        shown[slot] = Some(bounds);
+        self.shown_bounds.set(shown);
+        bounds
     }
 
     /// Times of the set-point steps seen, oldest first.
@@ -265,5 +359,43 @@ impl Scope {
     pub fn toggle_trigger(&mut self) -> bool {
         self.trigger = !self.trigger;
         self.trigger
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_sweep_wraps_at_each_whole_time_base() {
+        assert_eq!(
+            sweep_at(6.0, 10.0),
+            SweepAt {
+                start_s: 0.0,
+                write_s: 6.0
+            }
+        );
+        let at = sweep_at(13.25, 10.0);
+        assert_eq!(at.start_s, 10.0);
+        assert!((at.write_s - 3.25).abs() < 1e-12);
+        assert_eq!(sweep_at(20.0, 5.0).start_s, 20.0);
+        assert_eq!(sweep_at(20.0, 5.0).write_s, 0.0);
+    }
+
+    #[test]
+    fn autoscale_keeps_its_bounds_for_a_wiggle_and_steps_for_a_change() {
+        let s = Scope::new(0.02);
+        // First: the data rounded out to a nice step.
+        assert_eq!(s.steady_bounds(0, [-25.0, 525.0]), [-100.0, 600.0]);
+        // A wiggle inside: kept.
+        assert_eq!(s.steady_bounds(0, [-20.0, 530.0]), [-100.0, 600.0]);
+        assert_eq!(s.steady_bounds(0, [300.0, 600.0]), [-100.0, 600.0]);
+        // Out of the bounds: a new scale.
+        assert_eq!(s.steady_bounds(0, [-25.0, 1025.0]), [-200.0, 1200.0]);
+        // Filling less than FILL_KEPT of them: a new, tighter scale.
+        assert_eq!(s.steady_bounds(0, [495.0, 505.0]), [494.0, 506.0]);
+        // Each chart keeps its own.
+        assert_eq!(s.steady_bounds(1, [-5.0, 5.0]), [-6.0, 6.0]);
+        assert_eq!(s.steady_bounds(0, [496.0, 504.0]), [494.0, 506.0]);
     }
 }
