@@ -1,8 +1,13 @@
 //! The TUI's event loop, on a current-thread tokio runtime: one `tokio::select!` over
 //! the terminal's events (crossterm's `EventStream`), a frame interval (missed frames
-//! skipped, not made up), the signals that end or suspend the TUI, and the work that
+//! skipped, not made up; `--fps` is its cap), the signals that end or suspend the TUI, and the work that
 //! must not freeze the screen, which runs on tokio's blocking pool: opening a brick (a
 //! reconnect, a resume, whose link check takes round trips) and writing a figure (`p`).
+//!
+//! A frame is sent to the terminal only when a cell of it changed (a new column of
+//! trace, a number, a key): the screen is drawn off-screen each tick and compared with
+//! the one last sent ([`Ui::present`]), so an idle screen writes nothing at all, and a
+//! key's answer is drawn at once.
 //!
 //! Only this module sees tokio. The 20 ms control loop runs on the engine's own thread
 //! (with its real-time priority where allowed); the session's channels are read here
@@ -13,6 +18,7 @@ use std::time::{Duration, Instant};
 
 use crossterm::event::{Event, EventStream, KeyCode, KeyEventKind, KeyModifiers};
 use crossterm::terminal::{BeginSynchronizedUpdate, EndSynchronizedUpdate};
+use ratatui::buffer::Buffer;
 use tokio::signal::unix::{Signal, SignalKind, signal};
 use tokio::task::JoinHandle;
 use tokio::time::MissedTickBehavior;
@@ -113,6 +119,9 @@ pub(super) fn ui_loop(
         stop,
         opening: None,
         figure: None,
+        sent: None,
+        drawn_at: None,
+        force: true,
     };
     rt.block_on(async move {
         if let Some(why) = opening {
@@ -131,6 +140,23 @@ struct Ui<'t, 'a> {
     stop: &'t AtomicBool,
     opening: Option<(Opening, JoinHandle<Opened>)>,
     figure: Option<JoinHandle<Result<Vec<std::path::PathBuf>, figure::ScreenFigureError>>>,
+    /// The screen as last sent to the terminal (none yet: the first frame is sent whole).
+    sent: Option<Buffer>,
+    /// Where the traces stood when the screen was last drawn ([`display_step`]).
+    drawn_at: Option<i64>,
+    /// Draw at the next tick whatever the traces do (a resize, a brick opened, a
+    /// figure written).
+    force: bool,
+}
+
+/// Steps of the display's time across a time base: the traces move on the screen (a
+/// roll scrolls, a sweep writes) only when the time shown enters the next step.
+const DISPLAY_STEPS: f64 = 110.0;
+
+/// The step the time shown (the freeze's, else the newest sample's) is in.
+fn display_step(app: &App) -> i64 {
+    let t = app.scope.frozen_at_s().unwrap_or(app.scope.now_s());
+    (t / (app.scope.timebase_s() / DISPLAY_STEPS)).floor() as i64
 }
 
 impl Ui<'_, '_> {
@@ -148,7 +174,11 @@ impl Ui<'_, '_> {
                         if let Some(end) = self.key(k) {
                             return self.end(end).await;
                         }
+                        // The key's answer at once, not at the next tick.
+                        self.app.refresh();
+                        self.present()?;
                     }
+                    Some(Ok(Event::Resize(..))) => self.force = true,
                     Some(Ok(_)) => {}
                     // The terminal is gone (an SSH session that dropped): leave, which
                     // stops the motors.
@@ -158,9 +188,11 @@ impl Ui<'_, '_> {
                 () = signals.any() => {}
                 opened = wait(&mut self.opening), if self.opening.is_some() => {
                     self.install(opened);
+                    self.force = true;
                 }
                 written = wait_figure(&mut self.figure), if self.figure.is_some() => {
                     figure::say_written(self.app, written);
+                    self.force = true;
                 }
             }
             if crate::engine::take_suspend_request(self.stop) {
@@ -183,22 +215,53 @@ impl Ui<'_, '_> {
             return Err(TuiError::PanicElsewhere(what));
         }
         let dt_s = clock.tick();
-        match &mut self.source {
+        let news = match &mut self.source {
             // While a brick is being opened the session is a placeholder with nothing
             // to say (its "engine" never ran).
-            Source::Live { .. } if self.opening.is_some() => {}
+            Source::Live { .. } if self.opening.is_some() => false,
             // The end of the engine (a brick error) is the app's to show: see pump.
             Source::Live { session, .. } => pump(self.app, session),
-            Source::Replay { player, .. } => player.step(self.app, dt_s),
+            // A replay's header moves with its clock.
+            Source::Replay { player, .. } => {
+                player.step(self.app, dt_s);
+                true
+            }
+        };
+        // Samples that keep the traces in the same step change nothing drawn: no need
+        // to draw the screen to find that out.
+        let step = display_step(self.app);
+        if !news && !self.force && self.drawn_at == Some(step) {
+            return Ok(());
         }
+        self.drawn_at = Some(step);
+        self.force = false;
         self.app.refresh();
-        crossterm::execute!(self.terminal.backend_mut(), BeginSynchronizedUpdate)?;
-        self.terminal.draw(|f| view::draw(self.app, f))?;
-        crossterm::execute!(self.terminal.backend_mut(), EndSynchronizedUpdate)?;
-        if let Some(fps) = clock.drawn() {
-            self.app.status.fps = fps;
-        }
+        self.present()?;
         Ok(())
+    }
+
+    /// Draw the screen off-screen and send what changed since the last frame sent, in
+    /// one synchronized update; nothing at all when no cell changed. Whether it sent.
+    fn present(&mut self) -> Result<bool, TuiError> {
+        let t = &mut *self.terminal;
+        // A resized terminal is cleared, and its next frame sent whole.
+        t.autoresize()?;
+        t.current_buffer_mut().reset();
+        view::draw(self.app, &mut t.get_frame());
+        if self.sent.as_ref() == Some(t.current_buffer_mut()) {
+            return Ok(false);
+        }
+        let first = self.sent.is_none();
+        self.sent = Some(t.current_buffer_mut().clone());
+        crossterm::queue!(t.backend_mut(), BeginSynchronizedUpdate)?;
+        t.flush()?;
+        if first {
+            t.hide_cursor()?;
+        }
+        crossterm::queue!(t.backend_mut(), EndSynchronizedUpdate)?;
+        t.swap_buffers();
+        std::io::Write::flush(t.backend_mut())?;
+        Ok(true)
     }
 
     /// A key: to the app, and what it asks for carried out; `Some` ends the loop.
@@ -373,13 +436,11 @@ async fn wait_figure(
     written
 }
 
-/// The frames' own clock: the replay's time step, the frame rate shown, and the test
-/// hook that panics on purpose.
+/// The frames' own clock: the replay's time step, and the test hook that panics on
+/// purpose.
 struct FrameClock {
     opened: Instant,
     last: Instant,
-    since: Instant,
-    frames: u32,
     /// `NXTSCOPE_TEST_PANIC_AFTER_S`: panic after this long, to check that a panic still
     /// stops the motors and restores the terminal (tests/failsafe.rs).
     panic_after: Option<Duration>,
@@ -391,8 +452,6 @@ impl FrameClock {
         FrameClock {
             opened: now,
             last: now,
-            since: now,
-            frames: 0,
             panic_after: std::env::var("NXTSCOPE_TEST_PANIC_AFTER_S")
                 .ok()
                 .and_then(|v| v.parse::<f64>().ok())
@@ -411,18 +470,5 @@ impl FrameClock {
         let dt_s = now.duration_since(self.last).as_secs_f64();
         self.last = now;
         dt_s
-    }
-
-    /// A frame was drawn: the frame rate, once a second.
-    fn drawn(&mut self) -> Option<f64> {
-        self.frames += 1;
-        let elapsed = self.since.elapsed();
-        if elapsed < Duration::from_secs(1) {
-            return None;
-        }
-        let fps = f64::from(self.frames) / elapsed.as_secs_f64();
-        self.frames = 0;
-        self.since = Instant::now();
-        Some(fps)
     }
 }

@@ -149,7 +149,9 @@ pub fn apply(app: &mut App, session: &Session, actions: Vec<Action>) {
 /// Hand everything that arrived from the engine to the app: samples, the lab's events,
 /// the recorder's word, the loop's overruns (once a second, with the lab's figures), and
 /// the end of the engine (a brick error), with the log the recorder saved on its way out.
-pub fn pump(app: &mut App, session: &Session) {
+/// Whether anything but samples came (what the screen shows may have changed without
+/// the traces moving on).
+pub fn pump(app: &mut App, session: &Session) -> bool {
     // Seen before the channels are read: what the engine sent before it ended (the
     // recorder closes its log first) is then all in them.
     let ended = session.engine_ended();
@@ -157,13 +159,16 @@ pub fn pump(app: &mut App, session: &Session) {
         app.on_sample(&s);
     }
     let mut stats = false;
+    let mut news = false;
     for e in session.events.try_iter() {
         stats |= matches!(e, LabEvent::Stats { .. });
+        news = true;
         app.on_event(e);
     }
     let ending = ended && app.status.lost.is_none();
     let mut saved: Option<(std::path::PathBuf, u64)> = None;
     for e in session.recorder_events.try_iter() {
+        news = true;
         match e {
             RecorderEvent::Started(_) => {}
             RecorderEvent::Stopped { path, rows } if ending => {
@@ -195,6 +200,7 @@ pub fn pump(app: &mut App, session: &Session) {
             .unwrap_or_else(|| "the engine stopped".to_string());
         app.brick_lost(&why, saved.as_ref().map(|(p, r)| (p.as_path(), *r)));
     }
+    news || ending
 }
 
 /// What the status line says about the period `auto` picked, and why.

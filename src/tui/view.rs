@@ -306,6 +306,10 @@ fn window(app: &App) -> (f64, f64, f64) {
 /// Cell columns of a chart at 120 columns: the scrolling step is one cell.
 const SCROLL_COLUMNS: f64 = 110.0;
 
+/// How often a figure that every sample changes (mode 1's last-second means) is
+/// updated on the screen.
+const SLOW_NUMBERS_HZ: f64 = 3.0;
+
 /// How many cells ahead of a sweep's write position the last pass is erased.
 const SWEEP_GAP_CELLS: f64 = 3.0;
 
@@ -834,12 +838,15 @@ fn draw_speed(app: &App, f: &mut Frame, body: Rect, panel: Rect) {
         2,
         20.0,
     );
-    let (t0, t1, _) = window(app);
+    // The last second's means, taken SLOW_NUMBERS_HZ times a second: every sample
+    // changes them, and a number that changes each frame cannot be read.
+    let every_s = 1.0 / SLOW_NUMBERS_HZ;
+    let t1 = app.scope.frozen_at_s().unwrap_or(app.scope.now_s());
+    let t1 = (t1 / every_s).floor() * every_s;
     let mean = |b: &TraceBuf| {
         let w = b.window(t1 - 1.0, t1);
         (!w.is_empty()).then(|| w.iter().map(|p| p.1).sum::<f64>() / w.len() as f64)
     };
-    let _ = t0;
     let mut lines = speed_setpoint_lines(app);
     lines.extend([
         Line::raw(format!(
@@ -1565,7 +1572,6 @@ mod tests {
         app.status.jitter_p99_ms = 3.21;
         app.status.battery_v = 7.94;
         app.status.rtt_ms = Some((30.12, 41.5));
-        app.status.fps = 30.0;
         app
     }
 
