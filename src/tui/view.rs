@@ -491,7 +491,9 @@ fn scope_chart(
                 .border_style(th.style(th.border))
                 .title(Line::from(title_line)),
         )
-        .style(th.style(th.text))
+        // The blank cells of the plot in the main trace's colour (a blank shows none):
+        // a cell the trace leaves or reaches then needs no change of colour sent.
+        .style(th.style(series.last().map_or(th.text, |s| s.2)))
         .x_axis({
             let axis = Axis::default().bounds([x0, x1]).style(th.style(th.border));
             if show_x {
