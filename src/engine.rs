@@ -604,21 +604,135 @@ pub fn try_realtime_priority() -> bool {
     }
 }
 
-/// Sleep until `deadline`: the OS sleep to just before it, then a short spin, so that the
-/// wake-up is precise without burning a core.
+/// Make the calling thread (the loop's) wake on time: a timer slack of 1 ns (the
+/// default 50 µs lets the kernel wake it up to that late, to batch wake-ups); and
+/// without a real-time priority (`realtime` false) a short slice of the fair scheduler
+/// ([`short_slice`], which needs no permission) and a negative nice value where the OS
+/// allows it (root, `CAP_SYS_NICE` or an `RLIMIT_NICE`). Returns whether the nice value
+/// was raised.
+pub fn steady_thread(realtime: bool) -> bool {
+    #[cfg(target_os = "linux")]
+    {
+        // SAFETY: prctl(PR_SET_TIMERSLACK) takes a plain integer and changes only the
+        // calling thread's timer slack.
+        unsafe {
+            libc::prctl(libc::PR_SET_TIMERSLACK, 1 as libc::c_ulong, 0, 0, 0);
+        }
+        if realtime {
+            return false;
+        }
+        short_slice();
+        // SAFETY: gettid has no preconditions; setpriority on our own thread id
+        // changes only its nice value, and fails harmlessly without permission.
+        unsafe {
+            let tid = libc::gettid();
+            libc::setpriority(libc::PRIO_PROCESS, tid as libc::id_t, LOOP_NICE) == 0
+        }
+    }
+    #[cfg(not(target_os = "linux"))]
+    {
+        let _ = realtime;
+        false
+    }
+}
+
+/// Ask the fair scheduler (EEVDF, Linux 6.12 and later) for a short time slice for the
+/// calling thread: a thread that runs briefly and asks for a short slice gets an early
+/// deadline, so that on waking it preempts what runs instead of waiting for its slice
+/// to end. Needs no permission; an older kernel refuses it, harmlessly.
+#[cfg(target_os = "linux")]
+fn short_slice() {
+    /// The kernel's `struct sched_attr` (sched_setattr(2)).
+    #[repr(C)]
+    struct SchedAttr {
+        size: u32,
+        sched_policy: u32,
+        sched_flags: u64,
+        sched_nice: i32,
+        sched_priority: u32,
+        sched_runtime: u64,
+        sched_deadline: u64,
+        sched_period: u64,
+    }
+    // SAFETY: gettid has no preconditions; getpriority reads this thread's nice value
+    // (-1 is a value as well as the error: either keeps the nice value near as it was).
+    let nice = unsafe { libc::getpriority(libc::PRIO_PROCESS, libc::gettid() as libc::id_t) };
+    // The slice is one of the "params" (SCHED_FLAG_KEEP_PARAMS would skip it): the
+    // nice value goes with it, as it was.
+    let attr = SchedAttr {
+        size: std::mem::size_of::<SchedAttr>() as u32,
+        sched_policy: libc::SCHED_OTHER as u32,
+        sched_flags: 0,
+        sched_nice: nice,
+        sched_priority: 0,
+        sched_runtime: LOOP_SLICE_NS,
+        sched_deadline: 0,
+        sched_period: 0,
+    };
+    // SAFETY: `attr` is a valid sched_attr of the size it says, for the calling thread
+    // (pid 0); the call reads it and changes only this thread's scheduling.
+    unsafe {
+        libc::syscall(libc::SYS_sched_setattr, 0, &attr as *const SchedAttr, 0);
+    }
+}
+
+/// The fair scheduler's slice the loop's thread asks for, ns (the least it allows).
+#[cfg(target_os = "linux")]
+const LOOP_SLICE_NS: u64 = 100_000;
+
+/// The nice value the loop's thread asks for when it has no real-time priority.
+#[cfg(target_os = "linux")]
+const LOOP_NICE: libc::c_int = -10;
+
+/// Sleep until `deadline`. On Linux: one `clock_nanosleep` to the deadline itself, as
+/// an absolute time on the monotonic clock `Instant` reads: no spin (which a thread
+/// without a real-time priority loses to whatever else runs when it yields), and no
+/// drift from the time it takes to compute a relative sleep.
 fn sleep_until(deadline: Instant) {
-    const SPIN: Duration = Duration::from_micros(300);
-    loop {
+    #[cfg(target_os = "linux")]
+    {
         let now = Instant::now();
-        if now >= deadline {
+        if deadline <= now {
             return;
         }
         let left = deadline - now;
-        if left > SPIN {
-            std::thread::sleep(left - SPIN);
-        } else {
-            std::hint::spin_loop();
-            std::thread::yield_now();
+        let mut ts = libc::timespec {
+            tv_sec: 0,
+            tv_nsec: 0,
+        };
+        // SAFETY: `ts` is a valid timespec to write; CLOCK_MONOTONIC always exists.
+        if unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) } != 0 {
+            std::thread::sleep(left);
+            return;
+        }
+        let nanos = ts.tv_nsec as u128 + left.subsec_nanos() as u128;
+        let target = libc::timespec {
+            tv_sec: ts.tv_sec
+                + left.as_secs() as libc::time_t
+                + (nanos / 1_000_000_000) as libc::time_t,
+            tv_nsec: (nanos % 1_000_000_000) as libc::c_long,
+        };
+        loop {
+            // SAFETY: `target` is a valid, normalised timespec; no remainder is asked
+            // for (TIMER_ABSTIME).
+            let r = unsafe {
+                libc::clock_nanosleep(
+                    libc::CLOCK_MONOTONIC,
+                    libc::TIMER_ABSTIME,
+                    &target,
+                    std::ptr::null_mut(),
+                )
+            };
+            if r != libc::EINTR {
+                return;
+            }
+        }
+    }
+    #[cfg(not(target_os = "linux"))]
+    {
+        let now = Instant::now();
+        if deadline > now {
+            std::thread::sleep(deadline - now);
         }
     }
 }
@@ -935,6 +1049,7 @@ impl Stepper {
         stepper.sync_ports(backend, experiment, 0.0)?;
         if clock == Clock::Real {
             stepper.realtime_priority = try_realtime_priority();
+            steady_thread(stepper.realtime_priority);
         }
         // The schedule starts once the brick is ready: the set-up's round trips (the
         // battery, the tacho resets) must not make the first tick late.
