@@ -676,26 +676,29 @@ fn short_slice() {
     }
 }
 
-/// The fair scheduler's slice the loop's thread asks for, ns (the least it allows).
+/// The fair scheduler's slice the loop's thread asks for, ns: a tick (its spin and its
+/// work) in one slice, shorter than the default (1.4 ms on a 2-core machine).
 #[cfg(target_os = "linux")]
-const LOOP_SLICE_NS: u64 = 100_000;
+const LOOP_SLICE_NS: u64 = 300_000;
 
 /// The nice value the loop's thread asks for when it has no real-time priority.
 #[cfg(target_os = "linux")]
 const LOOP_NICE: libc::c_int = -10;
 
-/// Sleep until `deadline`. On Linux: one `clock_nanosleep` to the deadline itself, as
-/// an absolute time on the monotonic clock `Instant` reads: no spin (which a thread
-/// without a real-time priority loses to whatever else runs when it yields), and no
-/// drift from the time it takes to compute a relative sleep.
+/// Sleep until `deadline`. On Linux: one `clock_nanosleep` to [`SPIN`] before it, as an
+/// absolute time on the monotonic clock `Instant` reads (no drift from the time it
+/// takes to compute a relative sleep), then a spin to the deadline that never yields
+/// (a thread without a real-time priority that yields loses the CPU to whatever else
+/// is runnable).
 fn sleep_until(deadline: Instant) {
     #[cfg(target_os = "linux")]
     {
         let now = Instant::now();
-        if deadline <= now {
+        if deadline <= now + SPIN {
+            spin_until(deadline);
             return;
         }
-        let left = deadline - now;
+        let left = deadline - now - SPIN;
         let mut ts = libc::timespec {
             tv_sec: 0,
             tv_nsec: 0,
@@ -724,9 +727,10 @@ fn sleep_until(deadline: Instant) {
                 )
             };
             if r != libc::EINTR {
-                return;
+                break;
             }
         }
+        spin_until(deadline);
     }
     #[cfg(not(target_os = "linux"))]
     {
@@ -734,6 +738,18 @@ fn sleep_until(deadline: Instant) {
         if deadline > now {
             std::thread::sleep(deadline - now);
         }
+    }
+}
+
+/// How much earlier than its deadline the loop's sleep ends, to be spun away: the
+/// wake-up's own latency, which a sleep to the deadline itself would add to the tick.
+const SPIN: Duration = Duration::from_micros(100);
+
+/// Spin until `deadline` (a few dozen µs at most), never yielding the CPU: a thread
+/// without a real-time priority that yields loses it to whatever else is runnable.
+fn spin_until(deadline: Instant) {
+    while Instant::now() < deadline {
+        std::hint::spin_loop();
     }
 }
 
