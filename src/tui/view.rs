@@ -294,17 +294,19 @@ fn window(app: &App) -> (f64, f64, f64) {
     {
         return (t0, t0 + app.scope.timebase_s(), t0);
     }
-    // Scroll in whole-column steps: the window's end moves by one braille column's worth
-    // of time at a time, so that frames between two steps are identical and cost the
-    // terminal nothing (ratatui sends only changed cells).
-    let col_s = app.scope.timebase_s() / SCROLL_COLUMNS;
+    // Scroll in steps of two whole cells: the window's end moves by two cells' worth of
+    // time at a time, so that frames between two steps are identical and cost the
+    // terminal nothing (only changed cells are sent), and a scroll, which changes every
+    // cell of a trace, is sent half as often as one cell at a time would.
+    let col_s = app.scope.timebase_s() / SCROLL_STEPS;
     let t1 = app.scope.frozen_at_s().unwrap_or(app.scope.now_s());
     let t1 = (t1 / col_s).floor() * col_s;
     (t1 - app.scope.timebase_s(), t1, t1)
 }
 
-/// Cell columns of a chart at 120 columns: the scrolling step is one cell.
-const SCROLL_COLUMNS: f64 = 110.0;
+/// Scroll steps across a time base: a chart at 120 columns has 110 cell columns, and
+/// scrolls two of them a step.
+const SCROLL_STEPS: f64 = 55.0;
 
 /// How often a figure that every sample changes (mode 1's last-second means) is
 /// updated on the screen.
