@@ -235,3 +235,25 @@ fn cross_coupled_at_rest_has_no_rms_ratio() {
     assert_eq!(p["config"]["k_l_pct_per_deg"], 1.0, "{p}");
     assert_eq!(p["ports"]["left"], "B", "{p}");
 }
+
+/// Kills cross_coupled.rs `record`'s `total − eps` → `+`, `/`: the experiment ends at its
+/// total (1.5 s + 1 s + 1.5 s = 4 s), both motors coasting with the event "end" on its
+/// last rows, and the phases start where the config puts them (1.5 s, 2.5 s).
+#[test]
+fn cross_coupled_phases_start_and_end_on_time() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = arg(dir.path(), "cc.csv");
+    run_json(&["run", "cross-coupled", "--out", &out]);
+    let (t, ev) = (column(&out, "t_s"), column(&out, "event"));
+    let at = |event: &str| -> Vec<&str> {
+        t.iter()
+            .zip(&ev)
+            .filter(|(_, e)| *e == event)
+            .map(|(t, _)| t.as_str())
+            .collect()
+    };
+    assert_eq!(at("end"), ["4", "4"]);
+    assert_eq!(at("rest"), ["1.5", "1.5"]);
+    assert_eq!(at("cross-coupled"), ["2.5", "2.5"]);
+    assert_eq!(t.last().map(String::as_str), Some("4"));
+}
