@@ -494,3 +494,23 @@ fn the_latest_run_of_a_lab_by_default_every_run_with_all() {
     assert!(a < b, "oldest first");
     assert!(md.contains(&setpoint(&first)) && md.contains(&setpoint(&second)));
 }
+
+#[test]
+fn a_log_cut_short_is_drawn_and_the_report_says_where_it_was_cut() {
+    // A run killed mid-row (a pulled cable, a full disk): its figure is drawn from the
+    // rows that read, and the report notes the cut line beside the run, in the Lab 2
+    // steps as in every other part.
+    let dir = tempfile::tempdir().unwrap();
+    let csv = arg(dir.path(), "pos.csv");
+    run_json(&["run", "position", "--duration", "2", "--out", &csv]);
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let cut = text.len() - 20;
+    std::fs::write(&csv, &text[..cut]).unwrap();
+    let rows = text[..cut].lines().count();
+    let md_path = arg(dir.path(), "r.md");
+    run_json(&["report", dir.path().to_str().unwrap(), "-o", &md_path]);
+    let md = std::fs::read_to_string(&md_path).unwrap();
+    let note = format!("line {rows}: the last row is cut short");
+    assert!(md.contains(&note), "{note} in:\n{md}");
+    assert!(md.contains("fig01_position_step.png"), "{md}");
+}

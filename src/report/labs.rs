@@ -223,11 +223,7 @@ impl Builder<'_> {
         let table = tables::steps(&shown, rules.as_deref());
         let runs = shown
             .iter()
-            .map(|r| {
-                let mut block = self.block_with(r, Vec::new(), &[FigureKind::Step]);
-                block.notes.clear();
-                block
-            })
+            .map(|r| self.block_with(r, Vec::new(), &[FigureKind::Step]))
             .collect();
         PartBody::Summary {
             tables: vec![table],
@@ -259,7 +255,9 @@ impl Builder<'_> {
         let mut notes = Vec::new();
         let mut figures = Vec::new();
         match figures_of(run, kinds) {
-            Ok(figs) => {
+            Ok((figs, warnings)) => {
+                // A log cut short (a killed run) is drawn as far as it reads; say so.
+                notes.extend(warnings);
                 for (kind, fig) in figs {
                     self.figure_n += 1;
                     figures.push(ReportFigure {
@@ -287,11 +285,11 @@ impl Builder<'_> {
     }
 }
 
+/// A run's figures, and what reading its datalog warned of (a cut last row).
+type Figures = (Vec<(FigureKind, crate::figure::Figure)>, Vec<String>);
+
 /// The figures of `kinds` of a run, from its datalog and sidecar.
-fn figures_of(
-    run: &Run,
-    kinds: &[FigureKind],
-) -> Result<Vec<(FigureKind, crate::figure::Figure)>, String> {
+fn figures_of(run: &Run, kinds: &[FigureKind]) -> Result<Figures, String> {
     let read = crate::datalog::read_log_checked(&run.csv).map_err(|e| e.to_string())?;
     let ctx = Context::from_sidecar(Some(&run.sidecar), &run.csv).map_err(|e| e.to_string())?;
     let port = ctx
@@ -310,5 +308,6 @@ fn figures_of(
             };
             fig.map(|f| (k, f)).map_err(|e| e.to_string())
         })
-        .collect()
+        .collect::<Result<Vec<_>, _>>()
+        .map(|figs| (figs, read.warnings.iter().map(|w| w.to_string()).collect()))
 }
