@@ -169,7 +169,7 @@ pub fn at_the_motor(
         duration_s,
         step,
         dip_deg,
-        meets: holds(&step, dip_deg, target),
+        meets: holds(&step, dip_deg, target, time_margin_s(problem.ts_s)),
     })
 }
 
@@ -198,14 +198,23 @@ fn check_step(problem: &MotorProblem<'_>) -> Result<(), DesignError> {
     Ok(())
 }
 
+/// The margin a step at the motor keeps below each time limit: half a sample period. A
+/// brick's samples are timed by the clock, a few ms off the schedule, so a rise that
+/// meets its limit only on the sample grid (10 samples for 0.2 s) would fail `run
+/// validate` on a brick by microseconds.
+pub fn time_margin_s(ts_s: f64) -> f64 {
+    ts_s / 2.0
+}
+
 /// Whether a step at the motor (`step`, falling `dip_deg` below an angle it reached)
-/// meets `target`: rise, overshoot and settling (a 2 % band) within its limits, and no
-/// dip of a whole degree when it asks for no overshoot.
-pub fn holds(step: &StepMetrics, dip_deg: f64, target: &DesignTarget) -> bool {
+/// meets `target`: rise and settling (a 2 % band) within their limits less `margin_s`
+/// ([`time_margin_s`]), overshoot within its limit, and no dip of a whole degree when it
+/// asks for no overshoot.
+pub fn holds(step: &StepMetrics, dip_deg: f64, target: &DesignTarget, margin_s: f64) -> bool {
     let spec = DesignSpec {
         max_overshoot_pct: Some(target.max_overshoot_pct),
-        max_settling_time_s: target.max_settling_time_s,
-        max_rise_time_s: Some(target.max_rise_time_s),
+        max_settling_time_s: target.max_settling_time_s.map(|s| s - margin_s),
+        max_rise_time_s: Some(target.max_rise_time_s - margin_s),
     };
     spec.passes(step) && (target.max_overshoot_pct > 0.0 || dip_deg < 0.5)
 }
@@ -222,14 +231,14 @@ fn ceil_ms(x_s: f64) -> u64 {
 }
 
 /// The spec a step at the motor meets, from `target`: each of its rise and settling
-/// limits, or when the step is slower, its own time rounded up to the ms; `None` when a
-/// settling limit is asked and the step never settles.
-fn spec_held(step: &StepMetrics, target: &DesignTarget) -> Option<DesignTarget> {
+/// limits, or when the step is slower, its own time plus `margin_s` rounded up to the
+/// ms; `None` when a settling limit is asked and the step never settles.
+fn spec_held(step: &StepMetrics, target: &DesignTarget, margin_s: f64) -> Option<DesignTarget> {
     let relax = |limit_s: f64, got_s: f64| {
-        if got_s <= limit_s {
+        if got_s + margin_s <= limit_s + 1e-9 {
             limit_s
         } else {
-            ceil_ms(got_s) as f64 / 1000.0
+            ceil_ms(got_s + margin_s) as f64 / 1000.0
         }
     };
     let settling = match target.max_settling_time_s {
@@ -248,19 +257,19 @@ fn spec_held(step: &StepMetrics, target: &DesignTarget) -> Option<DesignTarget> 
 /// it is), and that spec is faster than the best's (rise first, then settling).
 fn consider(
     best: &mut Option<Best>,
-    target: &DesignTarget,
+    (target, margin_s): (&DesignTarget, f64),
     linear: DesignTarget,
     a: Option<Attempt>,
 ) {
     let Some(a) = a else { return };
-    let Some(held) = spec_held(&a.2.step, target) else {
+    let Some(held) = spec_held(&a.2.step, target, margin_s) else {
         return;
     };
     let rank = (
         ceil_ms(held.max_rise_time_s),
         held.max_settling_time_s.map_or(0, ceil_ms),
     );
-    if holds(&a.2.step, a.2.dip_deg, &held) && best.as_ref().is_none_or(|b| rank < b.0) {
+    if holds(&a.2.step, a.2.dip_deg, &held, margin_s) && best.as_ref().is_none_or(|b| rank < b.0) {
         *best = Some((rank, held, linear, a));
     }
 }
@@ -301,11 +310,12 @@ pub fn design_for_motor(
             tried_up_to_s: 60.0,
         });
     }
+    let margin_s = time_margin_s(problem.ts_s);
     let first = attempt(problem, target, options)?;
     let linear_met = first.is_some();
     let asked_at_the_motor = first.as_ref().map(|(.., at)| *at);
     let mut best: Option<Best> = None;
-    consider(&mut best, target, *target, first);
+    consider(&mut best, (target, margin_s), *target, first);
     // A spec full power can meet, missed by its gentlest design (a slow rise asked: gains
     // so small that whole-percent PWM stalls the motor short of the set-point): faster
     // linear targets, ×0.8, down to two samples, until one holds it.
@@ -319,7 +329,7 @@ pub fn design_for_motor(
         let linear = with_rise(target, faster_s);
         consider(
             &mut best,
-            target,
+            (target, margin_s),
             linear,
             attempt(problem, &linear, options)?,
         );
@@ -334,7 +344,7 @@ pub fn design_for_motor(
         let linear = with_rise(target, rise_s);
         consider(
             &mut best,
-            target,
+            (target, margin_s),
             linear,
             attempt(problem, &linear, options)?,
         );
@@ -395,5 +405,32 @@ mod tests {
         assert_eq!(r.max_rise_time_s, 0.4);
         assert_eq!(r.max_overshoot_pct, 1.0);
         assert!((r.max_settling_time_s.expect("kept") - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_time_limit_is_held_with_half_a_sample_to_spare() {
+        let step = |rise_s: f64| StepMetrics {
+            rise_time_s: Some(rise_s),
+            settling_time_s: Some(0.4),
+            overshoot_pct: 0.0,
+            peak_deg: 100.0,
+            peak_time_s: 0.5,
+            steady_state_error_deg: 0.0,
+        };
+        let t = DesignTarget {
+            max_rise_time_s: 0.2,
+            max_overshoot_pct: 1.0,
+            max_settling_time_s: None,
+        };
+        let m = time_margin_s(0.02);
+        assert_eq!(m, 0.01);
+        // On the sample grid exactly at the limit: a brick's clock can take it over.
+        assert!(!holds(&step(0.2), 0.0, &t, m));
+        assert!(holds(&step(0.18), 0.0, &t, m));
+        // The spec such a step holds is its rise plus the margin, to the ms up.
+        let held = spec_held(&step(0.48), &t, m).expect("settles");
+        assert_eq!(held.max_rise_time_s, 0.49);
+        assert!(holds(&step(0.48), 0.0, &held, m));
+        assert_eq!(spec_held(&step(0.18), &t, m).expect("settles"), t);
     }
 }
