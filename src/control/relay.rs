@@ -588,6 +588,116 @@ mod tests {
         assert!(bad.validate().is_err());
     }
 
+    /// Each setting at its boundary: the last value accepted and the first refused.
+    #[test]
+    fn relay_settings_are_checked_at_each_boundary() {
+        let with = |f: &dyn Fn(&mut RelayConfig)| {
+            let mut c = RelayConfig::default();
+            f(&mut c);
+            c.validate()
+        };
+        // Amplitude in 1..=100 %.
+        assert_eq!(with(&|c| c.amplitude_pct = 1.0), Ok(()));
+        assert_eq!(with(&|c| c.amplitude_pct = 100.0), Ok(()));
+        for d in [0.999, 100.001, f64::NAN, f64::INFINITY] {
+            assert!(
+                matches!(
+                    with(&|c| c.amplitude_pct = d),
+                    Err(RelayConfigError::Amplitude(_))
+                ),
+                "{d}"
+            );
+        }
+        // |bias| + amplitude <= 100 %, either sign of the bias.
+        let bias = |b: f64| with(&|c| c.bias_pct = b);
+        assert_eq!(bias(60.0), Ok(()));
+        assert_eq!(bias(-60.0), Ok(()));
+        for b in [60.5, -60.5, 200.0, f64::NAN] {
+            assert!(matches!(bias(b), Err(RelayConfigError::Bias { .. })), "{b}");
+        }
+        // Hysteresis >= 0 and finite.
+        assert_eq!(with(&|c| c.hysteresis_deg = 0.0), Ok(()));
+        for h in [-0.1, f64::INFINITY, f64::NAN] {
+            assert!(
+                matches!(
+                    with(&|c| c.hysteresis_deg = h),
+                    Err(RelayConfigError::Hysteresis(_))
+                ),
+                "{h}"
+            );
+        }
+        // The excursion limit above the hysteresis, finite.
+        let exc = |h: f64, e: f64| {
+            with(&|c| {
+                c.hysteresis_deg = h;
+                c.excursion_limit_deg = e;
+            })
+        };
+        assert_eq!(exc(2.0, 2.001), Ok(()));
+        for (h, e) in [
+            (2.0, 2.0),
+            (2.0, 1.0),
+            (0.0, f64::INFINITY),
+            (0.0, f64::NAN),
+        ] {
+            assert!(
+                matches!(exc(h, e), Err(RelayConfigError::Excursion(_))),
+                "{h} {e}"
+            );
+        }
+        // Tolerance in (0, 1).
+        assert_eq!(with(&|c| c.tolerance = 1e-9), Ok(()));
+        assert_eq!(with(&|c| c.tolerance = 0.999), Ok(()));
+        for t in [0.0, 1.0, -0.1, f64::NAN] {
+            assert!(
+                matches!(
+                    with(&|c| c.tolerance = t),
+                    Err(RelayConfigError::Tolerance(_))
+                ),
+                "{t}"
+            );
+        }
+        // max_peaks >= 2·ignore_cycles + 5: with 3 ignored cycles, 11.
+        let peaks = |ignore: usize, max: usize| {
+            with(&|c| {
+                c.ignore_cycles = ignore;
+                c.max_peaks = max;
+            })
+        };
+        assert_eq!(peaks(3, 11), Ok(()));
+        assert_eq!(
+            peaks(3, 10),
+            Err(RelayConfigError::MaxPeaks { min: 11, got: 10 })
+        );
+        assert_eq!(peaks(0, 5), Ok(()));
+        assert_eq!(
+            peaks(0, 4),
+            Err(RelayConfigError::MaxPeaks { min: 5, got: 4 })
+        );
+        // Resolution >= 0 and finite.
+        assert_eq!(with(&|c| c.resolution_deg = 0.0), Ok(()));
+        for r in [-0.1, f64::INFINITY, f64::NAN] {
+            assert!(
+                matches!(
+                    with(&|c| c.resolution_deg = r),
+                    Err(RelayConfigError::Resolution(_))
+                ),
+                "{r}"
+            );
+        }
+        // The switch time-out positive and finite.
+        assert_eq!(with(&|c| c.switch_timeout_s = 1e-3), Ok(()));
+        for s in [0.0, -1.0, f64::INFINITY, f64::NAN] {
+            assert!(
+                matches!(
+                    with(&|c| c.switch_timeout_s = s),
+                    Err(RelayConfigError::Timeout(_))
+                ),
+                "{s}"
+            );
+        }
+    }
+
     #[test]
     fn oscillation_ratio_of_a_damped_and_a_sustained_wave() {
         let t: Vec<f64> = (0..500).map(|k| k as f64 * 0.01).collect();
