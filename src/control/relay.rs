@@ -247,10 +247,11 @@ impl RelayTuner {
         let prev = self.prev.replace((t_s, e));
         let Some(high) = self.high else {
             // First sample: start on the side the error asks for.
-            self.high = Some(e >= 0.0);
+            let high = e >= 0.0;
+            self.high = Some(high);
             self.last_switch_s = Some(t_s);
             self.extreme = Some((t_s, angle_deg));
-            return (self.output(e >= 0.0, e >= 0.0, 1.0), RelayStatus::Running);
+            return (self.output(high, true, 1.0), RelayStatus::Running);
         };
         // The relay leaves `high` when e falls below -ε, and leaves low when e rises above +ε.
         let thr = if high {
@@ -275,7 +276,7 @@ impl RelayTuner {
                 self.peaks.push(Peak {
                     t_s: pt,
                     angle_deg: py,
-                    is_max: high,
+                    is_max: !high,
                 });
             }
             self.extreme = Some((t_s, angle_deg));
@@ -696,6 +697,114 @@ mod tests {
                 "{s}"
             );
         }
+    }
+
+    /// A relay test fed `errors` (set-point 0, so the angle is −e), one per 20 ms:
+    /// the outputs it returned.
+    fn outputs(config: RelayConfig, errors: &[f64]) -> (RelayTuner, Vec<f64>) {
+        let mut r = RelayTuner::new(config, 0.0).expect("valid");
+        let u = errors
+            .iter()
+            .enumerate()
+            .map(|(k, &e)| r.update(k as f64 * 0.02, -e).0)
+            .collect();
+        (r, u)
+    }
+
+    #[test]
+    fn the_tuner_keeps_its_settings_and_shows_its_peaks() {
+        let config = RelayConfig {
+            amplitude_pct: 30.0,
+            hysteresis_deg: 1.5,
+            ..RelayConfig::default()
+        };
+        let mut r = RelayTuner::new(config, 0.0).expect("valid");
+        assert_eq!(r.config(), &config);
+        assert!(r.peaks().is_empty());
+        let RelayStatus::Converged(res) = feed_sine(&mut r, 10.0, 0.16, 10.0) else {
+            panic!("no convergence")
+        };
+        assert_eq!(r.peaks(), &res.peaks[..]);
+        assert_eq!(r.peaks().len(), 9);
+    }
+
+    /// The first sample starts the relay on the side its error asks for, an error of
+    /// exactly 0 on the high side; bias u0 = 10 % and d = 40 %.
+    #[test]
+    fn the_first_sample_starts_on_the_errors_side() {
+        let c = RelayConfig {
+            bias_pct: 10.0,
+            ..RelayConfig::default()
+        };
+        assert_eq!(outputs(c, &[3.0]).1, [50.0]);
+        assert_eq!(outputs(c, &[0.0]).1, [50.0]);
+        assert_eq!(outputs(c, &[-3.0]).1, [-30.0]);
+    }
+
+    /// An error of exactly the excursion limit is still inside it.
+    #[test]
+    fn the_excursion_limit_is_inclusive() {
+        let c = RelayConfig::default();
+        let (r, u) = outputs(c, &[90.0]);
+        assert_eq!(u, [40.0]);
+        assert!(r.done.is_none());
+        let mut r = RelayTuner::new(c, 0.0).expect("valid");
+        let (u, status) = r.update(0.0, -90.5);
+        assert_eq!(u, 0.0);
+        assert!(matches!(
+            status,
+            RelayStatus::Failed(RelayFailure::Excursion { excursion_deg, .. }) if excursion_deg == 90.5
+        ));
+    }
+
+    /// Without interpolation, the relay switches at the first sample past ±ε: high until e
+    /// falls below −2°, low until it rises above +2°.
+    #[test]
+    fn hysteresis_switches_past_minus_and_plus_epsilon() {
+        let c = RelayConfig {
+            hysteresis_deg: 2.0,
+            interpolate: false,
+            ..RelayConfig::default()
+        };
+        let e = [5.0, 3.0, 1.0, -1.0, -2.0, -2.1, -1.0, 1.0, 2.0, 2.1];
+        let u = outputs(c, &e).1;
+        assert_eq!(
+            u,
+            [
+                40.0, 40.0, 40.0, 40.0, 40.0, -40.0, -40.0, -40.0, -40.0, 40.0
+            ]
+        );
+    }
+
+    /// With interpolation the switch comes half a sample after the crossing, as a duty
+    /// within the interval: e = 0.4° at 20 ms and −0.1° at 40 ms cross 0 at 36 ms; the
+    /// switch at 46 ms leaves 6 of the 20 ms high, u = 0.3·40 − 0.7·40 = −16 %.
+    #[test]
+    fn an_interpolated_switch_is_a_duty_within_the_sample() {
+        let u = outputs(RelayConfig::default(), &[1.0, 0.4, -0.1, -0.5]).1;
+        assert_eq!(u.len(), 4);
+        assert_eq!(u[0], 40.0);
+        // 0.4° at 20 ms, extrapolated from 1°, would cross at 33.3 ms: a switch at
+        // 43.3 ms, after the coming interval.
+        assert_eq!(u[1], 40.0);
+        assert!((u[2] + 16.0).abs() < 1e-9, "{}", u[2]);
+        assert_eq!(u[3], -40.0);
+    }
+
+    /// A peak is the first sample of a flat extreme (the 1° encoder makes them flat).
+    #[test]
+    fn a_flat_peak_is_timed_at_its_first_sample() {
+        let c = RelayConfig {
+            interpolate: false,
+            ..RelayConfig::default()
+        };
+        // Angle −e: down to −3° (two samples), back up, through 0; up to +3° (two samples).
+        let e = [1.0, 3.0, 3.0, 2.0, -1.0, -3.0, -3.0, -2.0, 1.0];
+        let (r, _) = outputs(c, &e);
+        let p = r.peaks();
+        assert_eq!(p.len(), 2, "{p:?}");
+        assert_eq!((p[0].t_s, p[0].angle_deg, p[0].is_max), (0.02, -3.0, false));
+        assert_eq!((p[1].t_s, p[1].angle_deg, p[1].is_max), (0.1, 3.0, true));
     }
 
     #[test]
