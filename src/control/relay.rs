@@ -290,10 +290,7 @@ impl RelayTuner {
                 waited_s: t_s - start,
             }));
         }
-        (
-            self.output(high, !switch || g >= 1.0, g),
-            RelayStatus::Running,
-        )
+        (self.output(high, !switch, g), RelayStatus::Running)
     }
 
     /// The output over the coming interval: a fraction `g` of it on the old side
@@ -789,6 +786,26 @@ mod tests {
         assert_eq!(u[1], 40.0);
         assert!((u[2] + 16.0).abs() < 1e-9, "{}", u[2]);
         assert_eq!(u[3], -40.0);
+    }
+
+    /// The relay gives up when it has not switched for more than the time-out, counted
+    /// from its last switch (here its start at 1 s): exactly 1 s is still waiting.
+    #[test]
+    fn no_switch_for_longer_than_the_time_out_is_no_oscillation() {
+        let c = RelayConfig {
+            switch_timeout_s: 1.0,
+            ..RelayConfig::default()
+        };
+        let mut r = RelayTuner::new(c, 0.0).expect("valid");
+        for t in [1.0, 1.25, 1.5, 1.75, 2.0] {
+            assert_eq!(r.update(t, -1.0), (40.0, RelayStatus::Running), "{t}");
+        }
+        let (u, status) = r.update(2.25, -1.0);
+        assert_eq!(u, 0.0);
+        assert_eq!(
+            status,
+            RelayStatus::Failed(RelayFailure::NoOscillation { waited_s: 1.25 })
+        );
     }
 
     /// A peak is the first sample of a flat extreme (the 1° encoder makes them flat).
