@@ -808,6 +808,115 @@ mod tests {
         );
     }
 
+    /// A tuner that has seen `peaks` (alternating, each a half-amplitude `a_k` from the
+    /// last: p_k = p_{k−1} ∓ 2·a_k, the first at +10°), 0.1 s apart unless `t_s` says.
+    fn judged(config: RelayConfig, halves: &[f64], t_s: Option<&[f64]>) -> Option<RelayStatus> {
+        let mut r = RelayTuner::new(config, 0.0).expect("valid");
+        let mut p = 10.0;
+        let mut angles = vec![p];
+        for (k, a) in halves.iter().enumerate() {
+            p += if k % 2 == 0 { -2.0 * a } else { 2.0 * a };
+            angles.push(p);
+        }
+        r.peaks = angles
+            .iter()
+            .enumerate()
+            .map(|(k, &angle_deg)| Peak {
+                t_s: t_s.map_or(k as f64 * 0.1, |t| t[k]),
+                angle_deg,
+                is_max: k % 2 == 0,
+            })
+            .collect();
+        r.judge()
+    }
+
+    fn converged(status: Option<RelayStatus>) -> RelayResult {
+        match status {
+            Some(RelayStatus::Converged(res)) => res,
+            other => panic!("not converged: {other:?}"),
+        }
+    }
+
+    /// Convergence is judged on the last three half-amplitudes of the peaks after the
+    /// ignored cycles (two peaks each), within the tolerance of their mean or half the
+    /// resolution, whichever is larger; Tu is the mean of the periods between same-kind
+    /// peaks, and Ku = 4d/(πa).
+    #[test]
+    fn convergence_is_judged_on_the_last_three_amplitudes() {
+        let exact = RelayConfig {
+            ignore_cycles: 0,
+            resolution_deg: 0.0,
+            ..RelayConfig::default()
+        };
+        // Five peaks, amplitudes 12, 10, 10, 10: converged on the last three, a = 10°.
+        // Same-kind periods 0.2, 0.25, 0.25 s (peaks at 0, 0.1, 0.2, 0.35, 0.45 s).
+        let res = converged(judged(
+            exact,
+            &[12.0, 10.0, 10.0, 10.0],
+            Some(&[0.0, 0.1, 0.2, 0.35, 0.45]),
+        ));
+        assert_eq!(res.amplitude_deg, 10.0);
+        assert!((res.ku_pct_per_deg - 160.0 / (std::f64::consts::PI * 10.0)).abs() < 1e-12);
+        assert!((res.tu_s - 0.7 / 3.0).abs() < 1e-12, "{}", res.tu_s);
+        assert_eq!(res.peaks_used, 5);
+        // Four peaks are too few.
+        assert_eq!(judged(exact, &[10.0, 10.0, 10.0], None), None);
+        // Seven peaks, converging only on the last three of six amplitudes.
+        let res = converged(judged(exact, &[14.0, 13.0, 12.0, 10.0, 10.0, 10.0], None));
+        assert_eq!(res.amplitude_deg, 10.0);
+        assert_eq!(res.peaks_used, 7);
+        // A cycle of no amplitude is no cycle.
+        assert_eq!(judged(exact, &[0.0, 0.0, 0.0, 0.0], None), None);
+        // Spread 0.4° within 5 % of the mean 10.13°, 0.6° not within 5 % of 10.2°.
+        let res = converged(judged(exact, &[10.0, 10.0, 10.4, 10.0], None));
+        assert!((res.amplitude_deg - 30.4 / 3.0).abs() < 1e-12);
+        assert_eq!(judged(exact, &[10.0, 10.0, 10.6, 10.0], None), None);
+        // Half the resolution when the tolerance allows less: a 2° encoder forgives 1°.
+        let coarse = RelayConfig {
+            resolution_deg: 2.0,
+            tolerance: 0.001,
+            ..exact
+        };
+        converged(judged(coarse, &[10.0, 10.0, 11.0, 10.0], None));
+        assert_eq!(judged(coarse, &[10.0, 10.0, 11.2, 10.0], None), None);
+    }
+
+    /// Two peaks per ignored cycle are left out; the test gives up at `max_peaks` with
+    /// the last three amplitudes.
+    #[test]
+    fn ignored_cycles_and_the_peak_limit() {
+        let one = RelayConfig {
+            ignore_cycles: 1,
+            resolution_deg: 0.0,
+            ..RelayConfig::default()
+        };
+        // Peaks 0 and 1 ignored: amplitudes from peak 2 on.
+        let res = converged(judged(one, &[30.0, 20.0, 10.0, 10.0, 10.0, 10.0], None));
+        assert_eq!(res.peaks_used, 5);
+        assert_eq!(res.peaks.len(), 7);
+        assert_eq!(res.amplitude_deg, 10.0);
+        // With three ignored cycles, these seven peaks are not enough.
+        let three = RelayConfig {
+            ignore_cycles: 3,
+            max_peaks: 11,
+            ..one
+        };
+        assert_eq!(
+            judged(three, &[30.0, 20.0, 10.0, 10.0, 10.0, 10.0], None),
+            None
+        );
+        // Eleven peaks that never settle: given up, with the last three amplitudes.
+        let growing = [10.0, 11.0, 12.0, 13.0, 14.0, 15.0, 16.0, 17.0, 18.0, 19.0];
+        assert_eq!(
+            judged(three, &growing, None),
+            Some(RelayStatus::Failed(RelayFailure::NoConvergence {
+                peaks: 11,
+                last_amplitudes_deg: vec![17.0, 18.0, 19.0],
+            }))
+        );
+        assert_eq!(judged(three, &growing[..9], None), None);
+    }
+
     /// A peak is the first sample of a flat extreme (the 1° encoder makes them flat).
     #[test]
     fn a_flat_peak_is_timed_at_its_first_sample() {
