@@ -917,6 +917,26 @@ mod tests {
         assert_eq!(judged(three, &growing[..9], None), None);
     }
 
+    /// A half-wave runs from one sign change of e to the next: an error that touches 0
+    /// and turns back (the 1° encoder reads exact zeros) is still one half-wave.
+    #[test]
+    fn an_error_that_touches_zero_is_no_sign_change() {
+        let lobe = [5.0, 10.0, 6.0, 0.0, 6.0, 9.0, 5.0];
+        let e: Vec<f64> = (0..10)
+            .flat_map(|k| {
+                let sign = if k % 2 == 0 { 1.0 } else { -1.0 };
+                lobe.iter().map(move |v| sign * v)
+            })
+            .collect();
+        let t: Vec<f64> = (0..e.len()).map(|k| k as f64 * 0.01).collect();
+        let o = analyse_oscillation(&t, &e, 0.5).expect("an oscillation");
+        // Peaks of 10° every 7 samples: the first skipped, the open last one not counted.
+        assert_eq!(o.peaks.len(), 8);
+        assert!((o.ratio - 1.0).abs() < 1e-12, "{}", o.ratio);
+        assert!((o.period_s - 0.14).abs() < 1e-12, "{}", o.period_s);
+        assert!((o.peaks[0].0 - 0.08).abs() < 1e-12, "{:?}", o.peaks[0]);
+    }
+
     /// A peak is the first sample of a flat extreme (the 1° encoder makes them flat).
     #[test]
     fn a_flat_peak_is_timed_at_its_first_sample() {
