@@ -415,8 +415,8 @@ pub fn analyse_oscillation(t_s: &[f64], e_deg: &[f64], min_peak_deg: f64) -> Opt
     let xs: Vec<f64> = (0..peaks.len()).map(|i| i as f64).collect();
     let ys: Vec<f64> = peaks.iter().map(|&(_, a)| a.ln()).collect();
     let mx = xs.iter().sum::<f64>() / n;
-    let my = ys.iter().sum::<f64>() / n;
-    let sxy: f64 = xs.iter().zip(&ys).map(|(x, y)| (x - mx) * (y - my)).sum();
+    // Σ(x − x̄)(y − ȳ) = Σ(x − x̄)·y, as Σ(x − x̄) = 0.
+    let sxy: f64 = xs.iter().zip(&ys).map(|(x, y)| (x - mx) * y).sum();
     let sxx: f64 = xs.iter().map(|x| (x - mx) * (x - mx)).sum();
     let slope = sxy / sxx;
     let span = peaks[peaks.len() - 1].0 - peaks[0].0;
@@ -935,6 +935,49 @@ mod tests {
         assert!((o.ratio - 1.0).abs() < 1e-12, "{}", o.ratio);
         assert!((o.period_s - 0.14).abs() < 1e-12, "{}", o.period_s);
         assert!((o.peaks[0].0 - 0.08).abs() < 1e-12, "{:?}", o.peaks[0]);
+    }
+
+    /// Half-waves of `lens` samples each (1/64 s apart from `t0_s`), alternating in sign
+    /// from +, each starting at its 10° peak (flat for two samples) and falling.
+    fn half_waves(t0_s: f64, lens: &[usize]) -> (Vec<f64>, Vec<f64>) {
+        let mut e = Vec::new();
+        for (k, &len) in lens.iter().enumerate() {
+            let sign = if k % 2 == 0 { 1.0 } else { -1.0 };
+            e.extend((0..len).map(|i| sign * if i < 2 { 10.0 } else { 10.0 / i as f64 }));
+        }
+        let t = (0..e.len()).map(|k| t0_s + k as f64 / 64.0).collect();
+        (t, e)
+    }
+
+    /// Three peaks (after the first, skipped) are enough; a flat peak is timed at its
+    /// first sample.
+    #[test]
+    fn three_peaks_are_enough_and_a_flat_one_is_timed_at_its_start() {
+        let (t, e) = half_waves(0.0, &[8; 5]);
+        let o = analyse_oscillation(&t, &e, 0.5).expect("three peaks");
+        let times: Vec<f64> = o.peaks.iter().map(|p| p.0).collect();
+        assert_eq!(times, [0.125, 0.25, 0.375]);
+        assert_eq!(o.ratio, 1.0);
+        assert_eq!(o.period_s, 0.25);
+        let (t, e) = half_waves(0.0, &[8; 4]);
+        assert_eq!(analyse_oscillation(&t, &e, 0.5), None);
+    }
+
+    /// Peaks whose spacing varies by more than 30 % (coefficient of variation) are no
+    /// oscillation; exactly 30 % still is. Gaps alternate 13/64 and 7/64 s (30 %), or
+    /// 14/64 and 6/64 s (40 %), from t = 100 s.
+    #[test]
+    fn unevenly_spaced_peaks_are_no_oscillation() {
+        let lens = |a: usize, b: usize| [a, a, b, a, b, a, b, a, b];
+        let (t, e) = half_waves(100.0, &lens(13, 7));
+        let o = analyse_oscillation(&t, &e, 0.5).expect("30 % is within");
+        assert_eq!(o.peaks.len(), 7);
+        assert_eq!(o.period_s, 2.0 * 60.0 / 64.0 / 6.0);
+        let (t, e) = half_waves(100.0, &lens(14, 6));
+        assert_eq!(analyse_oscillation(&t, &e, 0.5), None);
+        // Evenly spaced, the same peaks are an oscillation.
+        let (t, e) = half_waves(100.0, &[10; 9]);
+        assert!(analyse_oscillation(&t, &e, 0.5).is_some());
     }
 
     /// A peak is the first sample of a flat extreme (the 1° encoder makes them flat).
