@@ -417,7 +417,7 @@ pub fn analyse_oscillation(t_s: &[f64], e_deg: &[f64], min_peak_deg: f64) -> Opt
     let mx = xs.iter().sum::<f64>() / n;
     // Σ(x − x̄)(y − ȳ) = Σ(x − x̄)·y, as Σ(x − x̄) = 0.
     let sxy: f64 = xs.iter().zip(&ys).map(|(x, y)| (x - mx) * y).sum();
-    let sxx: f64 = xs.iter().map(|x| (x - mx) * (x - mx)).sum();
+    let sxx: f64 = xs.iter().map(|x| (x - mx).powi(2)).sum();
     let slope = sxy / sxx;
     let span = peaks[peaks.len() - 1].0 - peaks[0].0;
     Some(Oscillation {
