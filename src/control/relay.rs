@@ -980,6 +980,78 @@ mod tests {
         assert!(analyse_oscillation(&t, &e, 0.5).is_some());
     }
 
+    /// When the error passes the threshold: interpolated inside the last interval,
+    /// extrapolated inside the next, or now. Samples 0.25 s apart (exact in binary).
+    #[test]
+    fn crossings_are_interpolated_or_extrapolated_within_one_sample() {
+        // High: passed below thr. 1 → −1 crosses 0 half-way; 1.5 → −1.5 crosses −0.5 at 2/3.
+        assert_eq!(
+            crossing(Some((0.0, 1.0)), (0.25, -1.0), 0.0, true, true),
+            Some(0.125)
+        );
+        assert_eq!(
+            crossing(Some((0.0, 1.5)), (0.25, -1.5), -0.5, true, true),
+            Some(0.5 / 3.0)
+        );
+        // Low: passed above thr = 0.5; 0 → 1 crosses it half-way.
+        assert_eq!(
+            crossing(Some((0.0, 0.0)), (0.25, 1.0), 0.5, false, true),
+            Some(0.125)
+        );
+        // Not yet: 2.5 → 1 reaches 0 two thirds into the next interval; 2 → 1 at its end,
+        // which is the next sample's business; 1 → 2 goes away; a flat error never does.
+        let t = crossing(Some((0.0, 2.5)), (0.25, 1.0), 0.0, true, true).expect("next interval");
+        assert!((t - (0.25 + 0.25 / 1.5)).abs() < 1e-12, "{t}");
+        assert_eq!(
+            crossing(Some((0.0, 2.0)), (0.25, 1.0), 0.0, true, true),
+            None
+        );
+        assert_eq!(
+            crossing(Some((0.0, 1.0)), (0.25, 2.0), 0.0, true, true),
+            None
+        );
+        assert_eq!(
+            crossing(Some((0.0, 1.0)), (0.25, 1.0), 0.0, true, true),
+            None
+        );
+        // Past already (both samples beyond), or no interval to interpolate in: now.
+        assert_eq!(
+            crossing(Some((0.0, -1.0)), (0.25, -2.0), 0.0, true, true),
+            Some(0.25)
+        );
+        assert_eq!(
+            crossing(Some((0.25, 1.0)), (0.25, -1.0), 0.0, true, true),
+            Some(0.25)
+        );
+        assert_eq!(crossing(None, (0.25, -1.0), 0.0, true, true), Some(0.25));
+        assert_eq!(crossing(None, (0.25, 1.0), 0.0, true, true), None);
+        // Without interpolation: the sample past it, never before.
+        assert_eq!(
+            crossing(Some((0.0, 1.0)), (0.25, -1.0), 0.0, true, false),
+            Some(0.25)
+        );
+        assert_eq!(
+            crossing(Some((0.0, 2.5)), (0.25, 1.0), 0.0, true, false),
+            None
+        );
+    }
+
+    /// The switch half a sample after the crossing: now if that has passed, as a duty
+    /// within the coming interval, or not in it.
+    #[test]
+    fn the_switch_comes_half_a_sample_after_the_crossing() {
+        let dt = 0.25;
+        assert_eq!(switch_timing(Some(0.125), 0.25, dt, true), (true, 0.0));
+        assert_eq!(switch_timing(Some(0.0625), 0.25, dt, true), (true, 0.0));
+        assert_eq!(switch_timing(Some(0.1875), 0.25, dt, true), (true, 0.25));
+        assert_eq!(switch_timing(Some(0.3125), 0.25, dt, true), (true, 0.75));
+        assert_eq!(switch_timing(Some(0.375), 0.25, dt, true), (false, 1.0));
+        // No interval (the first sample), or no interpolation: now.
+        assert_eq!(switch_timing(Some(0.1875), 0.25, 0.0, true), (true, 0.0));
+        assert_eq!(switch_timing(Some(0.3125), 0.25, dt, false), (true, 0.0));
+        assert_eq!(switch_timing(None, 0.25, dt, true), (false, 1.0));
+    }
+
     /// A peak is the first sample of a flat extreme (the 1° encoder makes them flat).
     #[test]
     fn a_flat_peak_is_timed_at_its_first_sample() {
