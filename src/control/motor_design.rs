@@ -208,15 +208,19 @@ pub fn time_margin_s(ts_s: f64) -> f64 {
 
 /// Whether a step at the motor (`step`, falling `dip_deg` below an angle it reached)
 /// meets `target`: rise and settling (a 2 % band) within their limits less `margin_s`
-/// ([`time_margin_s`]), overshoot within its limit, and no dip of a whole degree when it
-/// asks for no overshoot.
+/// ([`time_margin_s`]), overshoot within its limit, no dip of a whole degree when it
+/// asks for no overshoot, and settled in the band by the end of the step whether or not
+/// a settling limit is asked: a gentle loop whose whole-percent PWM stalls the motor
+/// short of the set-point (18° of a 20° step at 2 s, 0 %) holds no spec.
 pub fn holds(step: &StepMetrics, dip_deg: f64, target: &DesignTarget, margin_s: f64) -> bool {
     let spec = DesignSpec {
         max_overshoot_pct: Some(target.max_overshoot_pct),
         max_settling_time_s: target.max_settling_time_s.map(|s| s - margin_s),
         max_rise_time_s: Some(target.max_rise_time_s - margin_s),
     };
-    spec.passes(step) && (target.max_overshoot_pct > 0.0 || dip_deg < 0.5)
+    spec.passes(step)
+        && step.settling_time_s.is_some()
+        && (target.max_overshoot_pct > 0.0 || dip_deg < 0.5)
 }
 
 /// The fastest design at the motor so far: its rise and settling there (ms, the
@@ -384,6 +388,250 @@ pub fn design_for_motor(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::backend::sim::PAPER_BATTERY_V;
+
+    /// Paper 000's model (6), rad/V.
+    fn model_6() -> Tf {
+        Tf::new([3920.0], [1.0, 90.0, 2025.0, 0.0]).expect("model (6)")
+    }
+
+    fn problem(plant: &Tf, setpoint_deg: f64) -> MotorProblem<'_> {
+        MotorProblem {
+            plant,
+            ts_s: 0.02,
+            battery_v: PAPER_BATTERY_V,
+            setpoint_deg,
+        }
+    }
+
+    fn target(rise_s: f64, overshoot_pct: f64) -> DesignTarget {
+        DesignTarget {
+            max_rise_time_s: rise_s,
+            max_overshoot_pct: overshoot_pct,
+            max_settling_time_s: None,
+        }
+    }
+
+    fn metrics(rise_s: Option<f64>, settling_s: Option<f64>, overshoot_pct: f64) -> StepMetrics {
+        StepMetrics {
+            rise_time_s: rise_s,
+            settling_time_s: settling_s,
+            overshoot_pct,
+            peak_deg: 100.0,
+            peak_time_s: 0.5,
+            steady_state_error_deg: 0.0,
+        }
+    }
+
+    /// 100°, rise 0.2 s and 1 %: held as asked. The design for 0.2 s rises in exactly
+    /// 0.2 s at the motor, short of the half-sample margin, so the faster linear target
+    /// 0.16 s (×0.8) is the one kept. Gains and times: our own output, pinned to catch
+    /// change (the README's lab 4 example; `run validate` measures the same 0.160 s).
+    #[test]
+    fn at_100_deg_the_spec_asked_holds() {
+        let g = model_6();
+        let md = design_for_motor(
+            &problem(&g, 100.0),
+            &target(0.2, 1.0),
+            &DesignOptions::default(),
+        )
+        .expect("a design");
+        assert_eq!(md.out_of_reach, None);
+        assert_eq!(md.designed_for, target(0.2, 1.0));
+        assert_eq!(md.asked, target(0.2, 1.0));
+        assert!((md.linear_target.max_rise_time_s - 0.16).abs() < 1e-12);
+        assert_eq!(
+            (md.pid.gains.kp, md.pid.gains.ki, md.pid.gains.kd),
+            (1.08264, 0.0, 0.0310422)
+        );
+        let at = md.at_the_motor;
+        assert!(at.meets);
+        assert_eq!(
+            (at.setpoint_deg, at.duration_s, at.dip_deg),
+            (100.0, 5.0, 0.0)
+        );
+        assert!((at.step.rise_time_s.expect("rises") - 0.16).abs() < 1e-9);
+        assert!((at.step.settling_time_s.expect("settles") - 0.36).abs() < 1e-9);
+        assert_eq!(at.step.overshoot_pct, 0.0);
+        assert!((md.full_power_rise_s.expect("full power rises it") - 0.1).abs() < 1e-9);
+        assert!(md.asked_at_the_motor.is_none());
+    }
+
+    /// 20°, rise 0.1 s and 0 %: the linear design meets it, but at the motor its rise is
+    /// 0.1 s exactly, within no margin, and none faster holds without a dip or an
+    /// overshoot: the actuator puts it out of reach, and 0.11 s is held instead.
+    #[test]
+    fn at_20_deg_a_tenth_of_a_second_is_beyond_the_actuator() {
+        let g = model_6();
+        let md = design_for_motor(
+            &problem(&g, 20.0),
+            &target(0.1, 0.0),
+            &DesignOptions::default(),
+        )
+        .expect("a design");
+        assert_eq!(md.out_of_reach, Some(OutOfReach::Actuator));
+        assert_eq!(md.designed_for, target(0.11, 0.0));
+        assert_eq!(md.linear_target, target(0.1, 0.0));
+        assert_eq!((md.pid.gains.kp, md.pid.gains.kd), (1.62191, 0.0453885));
+        let asked = md
+            .asked_at_the_motor
+            .expect("the asked design at the motor");
+        assert!(!asked.meets);
+        assert!(md.at_the_motor.meets);
+        assert!((md.at_the_motor.step.rise_time_s.expect("rises") - 0.1).abs() < 1e-9);
+        assert!((md.full_power_rise_s.expect("full power") - 0.034).abs() < 1e-9);
+    }
+
+    /// 20°, rise 2 s and 0 %: the gentlest design stalls 2° short of the set-point on
+    /// whole-percent PWM (Kp·2° < 0.5 %): it holds nothing, so faster linear targets
+    /// (×0.8) are tried until one settles on 20°.
+    #[test]
+    fn a_slow_spec_is_held_by_a_design_that_reaches_the_set_point() {
+        let g = model_6();
+        let md = design_for_motor(
+            &problem(&g, 20.0),
+            &target(2.0, 0.0),
+            &DesignOptions::default(),
+        )
+        .expect("a design");
+        assert_eq!(md.out_of_reach, None);
+        assert!((md.linear_target.max_rise_time_s - 2.0 * 0.8f64.powi(6)).abs() < 1e-12);
+        let at = md.at_the_motor;
+        assert_eq!(at.step.steady_state_error_deg, 0.0);
+        assert_eq!(at.step.peak_deg, 20.0);
+        assert!(at.step.settling_time_s.is_some());
+        assert!((at.duration_s - 10.0 * md.linear_target.max_rise_time_s).abs() < 1e-9);
+        // The gentlest one, checked the same way, does not hold.
+        let first = at_the_motor(
+            &problem(&g, 20.0),
+            {
+                let d = design::design_pid_with(
+                    &g.c2d_zoh(0.02).expect("zoh"),
+                    &target(2.0, 0.0),
+                    &DesignOptions::default(),
+                )
+                .expect("linear design");
+                d.pid_config(PAPER_BATTERY_V).expect("gains")
+            },
+            &target(2.0, 0.0),
+        )
+        .expect("simulated");
+        assert!(!first.meets);
+        assert!(first.step.steady_state_error_deg >= 1.0, "{:?}", first.step);
+    }
+
+    /// A step under the encoder's 1°, a battery that is none, a step beyond what full
+    /// power holds on a plant with a DC gain (1 rad/V · 8.28 V = 474.4°), either sign.
+    #[test]
+    fn steps_no_motor_can_make_are_refused() {
+        let g = model_6();
+        for sp in [0.5, -0.99, f64::NAN, f64::INFINITY] {
+            assert!(
+                matches!(
+                    check_step(&problem(&g, sp)),
+                    Err(DesignError::BadTarget { .. })
+                ),
+                "{sp}"
+            );
+        }
+        assert_eq!(check_step(&problem(&g, 1.0)).ok(), Some(()));
+        assert_eq!(check_step(&problem(&g, -1.0)).ok(), Some(()));
+        let flat = MotorProblem {
+            battery_v: 0.0,
+            ..problem(&g, 100.0)
+        };
+        assert!(matches!(check_step(&flat), Err(DesignError::BadBattery(v)) if v == 0.0));
+        let lag = Tf::new([1.0], [1.0, 1.0]).expect("1/(s+1)");
+        assert_eq!(check_step(&problem(&lag, 474.0)).ok(), Some(()));
+        assert_eq!(check_step(&problem(&lag, -474.0)).ok(), Some(()));
+        for sp in [475.0, -475.0] {
+            let Err(DesignError::StepBeyondFullPower {
+                setpoint_deg,
+                reach_deg,
+            }) = check_step(&problem(&lag, sp))
+            else {
+                panic!("{sp}° was let through")
+            };
+            assert_eq!(setpoint_deg, sp);
+            assert!(
+                (reach_deg - 8.28f64.to_degrees()).abs() < 1e-9,
+                "{reach_deg}"
+            );
+        }
+        // An integrator reaches any angle.
+        assert_eq!(check_step(&problem(&g, 1e5)).ok(), Some(()));
+    }
+
+    /// The step is simulated for 5 s, ten rises, or two settling limits, the longest.
+    #[test]
+    fn the_horizon_is_the_longest_of_three() {
+        assert_eq!(horizon_s(&target(0.2, 1.0)), 5.0);
+        assert_eq!(horizon_s(&target(0.8, 1.0)), 8.0);
+        let t = DesignTarget {
+            max_settling_time_s: Some(6.0),
+            ..target(0.8, 1.0)
+        };
+        assert_eq!(horizon_s(&t), 12.0);
+    }
+
+    /// Whole ms rounded up, a float's last bit forgiven, never 0.
+    #[test]
+    fn times_are_ranked_in_whole_ms_up() {
+        assert_eq!(ceil_ms(0.460_000_000_000_000_02), 460);
+        assert_eq!(ceil_ms(0.4601), 461);
+        assert_eq!(ceil_ms(0.46), 460);
+        assert_eq!(ceil_ms(0.0), 1);
+    }
+
+    /// What holds: within each limit less the margin, settled by the end, and no dip of
+    /// half a degree or more when no overshoot is asked.
+    #[test]
+    fn holds_needs_every_limit_a_settled_step_and_no_dip() {
+        let m = 0.01;
+        let t = target(0.2, 0.0);
+        assert!(holds(&metrics(Some(0.18), Some(0.3), 0.0), 0.0, &t, m));
+        assert!(holds(&metrics(Some(0.19), Some(0.3), 0.0), 0.49, &t, m));
+        assert!(!holds(&metrics(Some(0.18), Some(0.3), 0.0), 0.5, &t, m));
+        assert!(!holds(&metrics(Some(0.18), None, 0.0), 0.0, &t, m));
+        assert!(!holds(&metrics(None, Some(0.3), 0.0), 0.0, &t, m));
+        assert!(!holds(&metrics(Some(0.18), Some(0.3), 0.1), 0.0, &t, m));
+        // With overshoot allowed, a dip is the overshoot's own business.
+        let t = target(0.2, 5.0);
+        assert!(holds(&metrics(Some(0.18), Some(0.3), 4.0), 3.0, &t, m));
+        assert!(!holds(&metrics(Some(0.18), Some(0.3), 5.5), 0.0, &t, m));
+        // A settling limit, less the margin.
+        let t = DesignTarget {
+            max_settling_time_s: Some(0.4),
+            ..target(0.2, 5.0)
+        };
+        assert!(holds(&metrics(Some(0.18), Some(0.38), 0.0), 0.0, &t, m));
+        assert!(!holds(&metrics(Some(0.18), Some(0.395), 0.0), 0.0, &t, m));
+    }
+
+    /// The spec a step holds: the limits it meets with the margin, its own times plus the
+    /// margin to the ms up where it is slower; none when a settling limit is asked of a
+    /// step that never settles.
+    #[test]
+    fn the_spec_held_relaxes_each_limit_the_step_misses() {
+        let m = 0.01;
+        let t = DesignTarget {
+            max_settling_time_s: Some(0.5),
+            ..target(0.2, 1.0)
+        };
+        assert_eq!(
+            spec_held(&metrics(Some(0.19), Some(0.49), 0.0), &t, m),
+            Some(t)
+        );
+        let held = spec_held(&metrics(Some(0.3), Some(0.7), 0.0), &t, m).expect("settles");
+        assert_eq!(held.max_rise_time_s, 0.31);
+        assert_eq!(held.max_settling_time_s, Some(0.71));
+        assert_eq!(held.max_overshoot_pct, 1.0);
+        assert_eq!(spec_held(&metrics(Some(0.3), None, 0.0), &t, m), None);
+        assert_eq!(spec_held(&metrics(None, Some(0.4), 0.0), &t, m), None);
+        // No settling limit asked: none held, whether or not it settles.
+        let held = spec_held(&metrics(Some(0.3), None, 0.0), &target(0.2, 1.0), m).expect("a rise");
+        assert_eq!(held.max_settling_time_s, None);
+    }
 
     #[test]
     fn round_sig_keeps_six_digits() {
