@@ -577,7 +577,7 @@ mod tests {
     /// Whole ms rounded up, a float's last bit forgiven, never 0.
     #[test]
     fn times_are_ranked_in_whole_ms_up() {
-        assert_eq!(ceil_ms(0.460_000_000_000_000_02), 460);
+        assert_eq!(ceil_ms(f64::from_bits(0.46f64.to_bits() + 1)), 460);
         assert_eq!(ceil_ms(0.4601), 461);
         assert_eq!(ceil_ms(0.46), 460);
         assert_eq!(ceil_ms(0.0), 1);
