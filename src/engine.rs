@@ -1109,12 +1109,12 @@ impl Stepper {
     ) -> Result<(), EngineError> {
         let ports = experiment.ports();
         if self.tracks.len() == ports.len()
-            && self.tracks.iter().zip(&ports).all(|(t, p)| t.port == *p)
+            && self.tracks.iter().zip(ports).all(|(t, p)| t.port == *p)
         {
             return Ok(());
         }
         let mut tracks = Vec::with_capacity(ports.len());
-        for port in ports {
+        for &port in ports {
             match self.tracks.iter().position(|t| t.port == port) {
                 Some(i) => tracks.push(self.tracks.swap_remove(i)),
                 None => {

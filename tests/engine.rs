@@ -347,11 +347,11 @@ impl nxtscope::experiment::Experiment for TwoThenOne {
         // Two motors, as the cross-coupled comparison drives them.
         nxtscope::experiment::ExperimentKind::CrossCoupled
     }
-    fn ports(&self) -> Vec<Port> {
+    fn ports(&self) -> &[Port] {
         if self.ticks < 5 {
-            vec![Port::B, Port::C]
+            &[Port::B, Port::C]
         } else {
-            vec![Port::B]
+            &[Port::B]
         }
     }
     fn tick(

@@ -708,7 +708,7 @@ fn open_brick(
         actuation_delay_ms: c.link_delay_ms.unwrap_or(0),
     };
     let opened =
-        crate::backend::open_for_loop(&c.backend, sim_config, c.period_ms, &experiment.ports())?;
+        crate::backend::open_for_loop(&c.backend, sim_config, c.period_ms, experiment.ports())?;
     let mut brick = opened.backend;
     let pace = Pace {
         period_ms: opened.period_ms,
@@ -783,7 +783,7 @@ fn run_sidecar(
     );
     sidecar.profile = info.profile.clone();
     sidecar.seed = pace.simulated.then(|| c.seed());
-    sidecar.ports = experiment.ports();
+    sidecar.ports = experiment.ports().to_vec();
     sidecar.params = experiment.params();
     let simulated = pace.simulated.then(|| SimParams {
         friction: c.friction,

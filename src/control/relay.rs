@@ -1015,8 +1015,14 @@ mod tests {
             None
         );
         // An error exactly at the threshold has not passed it, on either side.
-        assert_eq!(crossing(Some((0.0, 1.0)), (0.25, 0.0), 0.0, true, true), None);
-        assert_eq!(crossing(Some((0.0, 0.0)), (0.25, 0.5), 0.5, false, true), None);
+        assert_eq!(
+            crossing(Some((0.0, 1.0)), (0.25, 0.0), 0.0, true, true),
+            None
+        );
+        assert_eq!(
+            crossing(Some((0.0, 0.0)), (0.25, 0.5), 0.5, false, true),
+            None
+        );
         // Past already (both samples beyond), or no interval to interpolate in: now.
         assert_eq!(
             crossing(Some((0.0, -1.0)), (0.25, -2.0), 0.0, true, true),

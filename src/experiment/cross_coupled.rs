@@ -257,8 +257,8 @@ impl Experiment for CrossCoupledExperiment {
         ExperimentKind::CrossCoupled
     }
 
-    fn ports(&self) -> Vec<Port> {
-        vec![Port::B, Port::C]
+    fn ports(&self) -> &[Port] {
+        &[Port::B, Port::C]
     }
 
     fn tick(&mut self, tick: &Tick<'_>, out: &mut Vec<Actuation>) -> Result<Flow, ExperimentError> {

@@ -150,8 +150,9 @@ pub enum ExperimentControl {
 pub trait Experiment: Send {
     /// Which procedure it is; its name goes into log file names and the sidecar.
     fn name(&self) -> ExperimentKind;
-    /// The ports it reads and drives.
-    fn ports(&self) -> Vec<Port>;
+    /// The ports it reads and drives (a slice, so that the loop asks for them each tick
+    /// without allocating).
+    fn ports(&self) -> &[Port];
     /// One tick: push the outputs to set into `out`.
     fn tick(&mut self, tick: &Tick<'_>, out: &mut Vec<Actuation>) -> Result<Flow, ExperimentError>;
     /// The parameters it was started with, for the sidecar.

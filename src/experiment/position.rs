@@ -81,8 +81,8 @@ impl Experiment for PositionExperiment {
         self.name
     }
 
-    fn ports(&self) -> Vec<Port> {
-        vec![self.port]
+    fn ports(&self) -> &[Port] {
+        std::slice::from_ref(&self.port)
     }
 
     fn tick(&mut self, tick: &Tick<'_>, out: &mut Vec<Actuation>) -> Result<Flow, ExperimentError> {

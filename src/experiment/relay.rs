@@ -61,8 +61,8 @@ impl Experiment for RelayExperiment {
         ExperimentKind::Relay
     }
 
-    fn ports(&self) -> Vec<Port> {
-        vec![self.port]
+    fn ports(&self) -> &[Port] {
+        std::slice::from_ref(&self.port)
     }
 
     fn tick(&mut self, tick: &Tick<'_>, out: &mut Vec<Actuation>) -> Result<Flow, ExperimentError> {

@@ -305,8 +305,8 @@ impl Experiment for ZnSearchExperiment {
         ExperimentKind::ZnSearch
     }
 
-    fn ports(&self) -> Vec<Port> {
-        vec![self.port]
+    fn ports(&self) -> &[Port] {
+        std::slice::from_ref(&self.port)
     }
 
     fn tick(&mut self, tick: &Tick<'_>, out: &mut Vec<Actuation>) -> Result<Flow, ExperimentError> {

@@ -589,10 +589,10 @@ impl Experiment for Lab {
         ExperimentKind::Tui
     }
 
-    fn ports(&self) -> Vec<Port> {
+    fn ports(&self) -> &[Port] {
         match self.proc {
-            Proc::Cross(_) => vec![Port::B, Port::C],
-            _ => vec![self.port],
+            Proc::Cross(_) => &[Port::B, Port::C],
+            _ => std::slice::from_ref(&self.port),
         }
     }
 
