@@ -27,6 +27,9 @@ pub enum Lab {
     SpeedModel,
     /// Paper 001: cross-coupled control of two motors.
     CrossCoupled,
+    /// The TUI's recordings (`w`), as the user steered it: not one lab's procedure, so
+    /// not in [`Lab::ALL`]; its section is there only when a recording is.
+    Recordings,
 }
 
 impl Lab {
@@ -47,6 +50,7 @@ impl Lab {
             Lab::Design => "Lab 4 — ZOH model, margins, design and validation",
             Lab::SpeedModel => "Paper 001 — the speed model",
             Lab::CrossCoupled => "Paper 001 — cross-coupled control of two motors",
+            Lab::Recordings => "TUI recordings",
         }
     }
 
@@ -74,6 +78,10 @@ impl Lab {
             Lab::CrossCoupled => {
                 "Motors B and C at the same power, independent and then cross-coupled \
                  (paper 001 §3, §4.2)."
+            }
+            Lab::Recordings => {
+                "What the TUI recorded with w, as it was steered: each recording's \
+                 conditions, what it started with, and its traces."
             }
         }
     }
@@ -132,6 +140,11 @@ fn parts_of(lab: Lab) -> Vec<PartSpec> {
             &[K::CrossCoupled],
             "nxtscope run cross-coupled --profile paper001",
         )],
+        Lab::Recordings => vec![one(
+            "Recordings",
+            &[K::Tui],
+            "nxtscope (the TUI), w records",
+        )],
     }
 }
 
@@ -149,9 +162,16 @@ pub fn sections(runs: &[Run], selection: Selection, skipped: &mut Vec<Skipped>) 
         skipped,
         figure_n: 0,
     };
+    // The TUI's recordings, all of them, after the labs: only when there is one.
+    let recordings = runs
+        .iter()
+        .any(|r| r.kind == K::Tui)
+        .then_some(Lab::Recordings);
     Lab::ALL
         .iter()
-        .map(|&lab| {
+        .copied()
+        .chain(recordings)
+        .map(|lab| {
             let parts = parts_of(lab)
                 .into_iter()
                 .map(|spec| b.part(lab, &spec, runs))
@@ -190,8 +210,11 @@ impl Builder<'_> {
         Part { title, body }
     }
 
-    /// The latest run, or all of them (oldest first).
+    /// The latest run, or all of them (oldest first); every recording of the TUI.
     fn choose<'r>(&self, of: &[&'r Run]) -> Vec<&'r Run> {
+        if of.iter().all(|r| r.kind == K::Tui) {
+            return of.to_vec();
+        }
         match self.selection {
             Selection::All => of.to_vec(),
             Selection::Latest => of.last().map(|r| vec![*r]).unwrap_or_default(),
@@ -247,6 +270,7 @@ impl Builder<'_> {
             },
             Lab::SpeedModel => (tables::speed_model(run), &[FigureKind::ModelFit]),
             Lab::CrossCoupled => (tables::cross_coupled(run), &[FigureKind::CrossCoupled]),
+            Lab::Recordings => (tables::recording(run), &[FigureKind::Trace]),
         };
         self.block_with(run, tables, kinds)
     }

@@ -583,6 +583,44 @@ pub fn speed_model(run: &Run) -> Vec<Table> {
 }
 
 /// Paper 001: the speed difference E without and with cross-coupling.
+/// A TUI recording: how long, from when in the session, and what it started with.
+pub fn recording(run: &Run) -> Vec<Table> {
+    let p = &run.sidecar.params;
+    let num = |v: &serde_json::Value| v.as_f64();
+    let samples = run.sidecar.results["samples"].as_u64();
+    let mut t = Table::new(
+        format!("TUI recording {}", run.name()),
+        &["quantity", "value", "unit"],
+    );
+    t.row(vec![
+        Cell::text("rows"),
+        Cell::opt(samples.map(|n| n as f64), 0),
+        Cell::Empty,
+    ]);
+    t.row(vec![
+        Cell::text("length"),
+        Cell::opt(samples.map(|n| n as f64 * run.sidecar.period_ms / 1e3), 2),
+        Cell::text("s"),
+    ]);
+    t.row(vec![
+        Cell::text("started at session time"),
+        Cell::opt(num(&p["session_t0_s"]), 2),
+        Cell::text("s"),
+    ]);
+    let g = &p["gains_at_start"];
+    for (i, (name, unit)) in [("Kp", "%/deg"), ("Ki", "%/(deg·s)"), ("Kd", "%·s/deg")]
+        .into_iter()
+        .enumerate()
+    {
+        t.row(vec![
+            Cell::text(format!("{name} at the start")),
+            Cell::opt(num(&g[i]), 4),
+            Cell::text(unit),
+        ]);
+    }
+    vec![t]
+}
+
 pub fn cross_coupled(run: &Run) -> Vec<Table> {
     let ExperimentResults::CrossCoupled(CrossCoupledResults {
         without,

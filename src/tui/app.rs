@@ -7,6 +7,7 @@
 use crossterm::event::{KeyCode, KeyEvent, KeyModifiers};
 
 use super::keys::{self, Command, KeyState};
+use super::lab_sheet::Done;
 use super::replay::{ReplayCmd, ReplayStatus};
 use super::theme::{Theme, ThemeSet};
 
@@ -42,6 +43,8 @@ pub enum Action {
     Replay(ReplayCmd),
     /// After a brick error: open a new session on the brick (`R`).
     Reconnect,
+    /// Write the report of the session's recordings to the logs folder (`W`).
+    WriteReport,
     Quit,
 }
 
@@ -107,6 +110,12 @@ pub struct App {
     /// Playing a saved log (`--backend replay:FILE`): where it stands. No brick is
     /// driven then: the keys that would drive one say so instead.
     pub replay: Option<ReplayStatus>,
+    /// The lab sheet is open (`L`).
+    pub sheet: bool,
+    /// What the session has done, for the lab sheet's ticks.
+    pub done: Done,
+    /// The datalogs this session recorded (`w`), oldest first: what `W` reports.
+    pub recorded: Vec<std::path::PathBuf>,
 }
 
 impl App {
@@ -140,6 +149,9 @@ impl App {
             theme,
             quit: false,
             replay: None,
+            sheet: false,
+            done: Done::default(),
+            recorded: Vec::new(),
         }
     }
 
@@ -189,6 +201,7 @@ impl App {
         }
         self.status.battery_v = s.battery_v;
         self.held = s.hold;
+        self.done.on_sample(self.mode, s);
         if self.scope.push(s) {
             self.results.new_step();
         }
@@ -207,6 +220,7 @@ impl App {
                 if matches!(e, LabEvent::Started { .. }) {
                     self.scope.clear_steps();
                 }
+                self.done.on_event(&e);
                 let ku_tu = matches!(e, LabEvent::RelayDone(_) | LabEvent::ZnDone { .. });
                 let said = self.results.on_event(e);
                 if ku_tu {
@@ -224,10 +238,21 @@ impl App {
     pub fn refresh(&mut self) {
         let p = self.period_s;
         self.results.measure(&self.scope, p, self.panel.band());
+        self.note_step();
         if self.mode == LabMode::Design {
             let (g, v) = (self.panel.gains, self.status.battery_v);
             self.results.update_bode(g, v, p);
             self.results.predict(self.scope.latest_step(p), g, v, p);
+        }
+    }
+
+    /// The lab sheet's record of the latest step of modes 2 and 4, with the gains in
+    /// force when it was first measured.
+    fn note_step(&mut self) {
+        let stepping = matches!(self.mode, LabMode::Position | LabMode::Design);
+        let step = self.scope.latest_step(self.period_s);
+        if let (true, Some((t0, _, _)), Some(m)) = (stepping, step, self.results.metrics()) {
+            self.done.on_step(self.mode, t0, self.panel.gains, m);
         }
     }
 
@@ -239,6 +264,7 @@ impl App {
         {
             Ok((g, what)) => {
                 self.panel.gains = g;
+                self.done.designed = Some(g);
                 self.say(
                     format!(
                         "designed on the {what} model: Kp {:.3} Ki {:.3} Kd {:.4}; s runs it",
@@ -337,6 +363,7 @@ impl App {
             mode: self.mode,
             lost: self.status.lost.is_some(),
             simulated: self.status.simulated,
+            sheet: self.sheet,
         }
     }
 
@@ -471,6 +498,17 @@ impl App {
                     false,
                 );
             }
+            Command::LabSheet => {
+                self.sheet = !self.sheet;
+                self.say(
+                    if self.sheet {
+                        "lab sheet open: L closes it, W writes the report"
+                    } else {
+                        "lab sheet closed (L opens it)"
+                    },
+                    false,
+                );
+            }
             Command::Fine => {
                 let fine = self.panel.toggle_fine();
                 self.say(
@@ -527,6 +565,7 @@ impl App {
                 _ => Vec::new(),
             },
             Command::Figure => vec![Action::Figure],
+            Command::WriteReport => vec![Action::WriteReport],
             Command::Record if self.status.recording.is_some() => vec![Action::StopRecording],
             Command::Record => vec![Action::StartRecording],
             Command::SpeedUp | Command::SpeedDown => {

@@ -24,7 +24,7 @@ use tokio::task::JoinHandle;
 use tokio::time::MissedTickBehavior;
 
 use super::app::{Action, App};
-use super::{TuiError, TuiOptions, figure, open_session, pump, replay, view};
+use super::{TuiError, TuiOptions, figure, open_session, pump, replay, session_report, view};
 use crate::backend::link::{LinkCheck, PeriodChoice};
 use crate::session::lab::LabCommand;
 use crate::session::{Session, SessionError};
@@ -119,6 +119,7 @@ pub(super) fn ui_loop(
         stop,
         opening: None,
         figure: None,
+        report: None,
         sent: None,
         drawn_at: None,
         force: true,
@@ -140,6 +141,8 @@ struct Ui<'t, 'a> {
     stop: &'t AtomicBool,
     opening: Option<(Opening, JoinHandle<Opened>)>,
     figure: Option<JoinHandle<Result<Vec<std::path::PathBuf>, figure::ScreenFigureError>>>,
+    /// The report `W` is writing.
+    report: Option<JoinHandle<ReportWritten>>,
     /// The screen as last sent to the terminal (none yet: the first frame is sent whole).
     sent: Option<Buffer>,
     /// Where the traces stood when the screen was last drawn ([`display_step`]).
@@ -192,6 +195,10 @@ impl Ui<'_, '_> {
                 }
                 written = wait_figure(&mut self.figure), if self.figure.is_some() => {
                     figure::say_written(self.app, written);
+                    self.force = true;
+                }
+                wrote = wait_report(&mut self.report), if self.report.is_some() => {
+                    session_report::say_written(self.app, wrote);
                     self.force = true;
                 }
             }
@@ -283,6 +290,11 @@ impl Ui<'_, '_> {
             actions.retain(|a| *a != Action::Figure);
             self.start_figure();
         }
+        // `W` writes its report off the UI's thread.
+        if actions.contains(&Action::WriteReport) {
+            actions.retain(|a| *a != Action::WriteReport);
+            self.start_report();
+        }
         match &mut self.source {
             Source::Live { session, .. } => super::apply(self.app, session, actions),
             Source::Replay { player, .. } => player.apply(self.app, actions),
@@ -306,6 +318,24 @@ impl Ui<'_, '_> {
                 self.figure = Some(tokio::task::spawn_blocking(move || job.write()));
             }
             Err(e) => figure::say_written(self.app, Err(e)),
+        }
+    }
+
+    /// The report of the session's recordings, built and written on the blocking pool.
+    fn start_report(&mut self) {
+        if self.report.is_some() {
+            self.app.say("a report is being written", false);
+            return;
+        }
+        let Source::Live { session, .. } = &self.source else {
+            return;
+        };
+        match session_report::prepare(self.app, &session.logs_dir) {
+            Ok(job) => {
+                self.app.say("writing the report…", false);
+                self.report = Some(tokio::task::spawn_blocking(move || job.write()));
+            }
+            Err(e) => session_report::say_written(self.app, Err(e)),
         }
     }
 
@@ -400,6 +430,10 @@ impl Ui<'_, '_> {
             let written = wait_figure(&mut self.figure).await;
             figure::say_written(self.app, written);
         }
+        if self.report.is_some() {
+            let wrote = wait_report(&mut self.report).await;
+            session_report::say_written(self.app, wrote);
+        }
         Ok(end)
     }
 }
@@ -434,6 +468,24 @@ async fn wait_figure(
     };
     *slot = None;
     written
+}
+
+/// What writing the session's report gave.
+type ReportWritten = Result<session_report::Wrote, session_report::SessionReportError>;
+
+/// The result of the report being written (the slot is emptied).
+async fn wait_report(slot: &mut Option<JoinHandle<ReportWritten>>) -> ReportWritten {
+    let Some(task) = slot.as_mut() else {
+        return Err(session_report::SessionReportError::Writer(
+            "no report was being written".to_string(),
+        ));
+    };
+    let wrote = match task.await {
+        Ok(w) => w,
+        Err(e) => Err(session_report::SessionReportError::Writer(e.to_string())),
+    };
+    *slot = None;
+    wrote
 }
 
 /// The frames' own clock: the replay's time step, and the test hook that panics on

@@ -59,6 +59,10 @@ pub enum Command {
     /// Mode 1: the speed set-point's convention, the firmware's or paper 000's ROBOTC.
     SpeedConvention,
     RunCrossCoupled,
+    /// The lab sheet: open / close (`L`).
+    LabSheet,
+    /// With the lab sheet open: write the report of the session's recordings (`W`).
+    WriteReport,
     /// A replay's playback or analysis.
     Replay(ReplayCmd),
     /// In a replay: `w` has nothing to record.
@@ -113,6 +117,8 @@ pub enum When {
     OnSimulator,
     /// A real or virtual brick is there.
     OnBrick,
+    /// The lab sheet is open (`L`), whether or not a brick is there.
+    Sheet,
 }
 
 /// What a binding needs to know of the session.
@@ -121,6 +127,8 @@ pub struct KeyState {
     pub mode: LabMode,
     pub lost: bool,
     pub simulated: bool,
+    /// The lab sheet is open.
+    pub sheet: bool,
 }
 
 impl When {
@@ -131,6 +139,7 @@ impl When {
             When::Connected => !s.lost,
             When::OnSimulator => !s.lost && s.simulated,
             When::OnBrick => !s.lost && !s.simulated,
+            When::Sheet => s.sheet,
         }
     }
 }
@@ -322,6 +331,23 @@ pub const LIVE: &[Row] = &[
         "write the screen's lab-report figure (PNG, 1600×1000) to logs/, named after the \
          datalog being recorded",
         &[Binding::new(&[K('p')], C::Figure).word("p figure", 51, 5)],
+    ),
+    row(
+        "L",
+        "the lab sheet beside the plots (over them below 120 columns): the mode's lab \
+         steps from the papers as a checklist, each ticked once the session has done it, \
+         with the numbers to write down and the paper's value beside them (L again closes \
+         it; every other key works as before)",
+        &[Binding::new(&[K('L')], C::LabSheet).word("L sheet", 52, 5)],
+    ),
+    row(
+        "W",
+        "with the lab sheet open: write the lab report (as nxtscope report) of the \
+         datalogs this session recorded with w, to logs/report-TIME.md with its figures \
+         in logs/report-TIME_files/ (never over a file); the status line says where",
+        &[Binding::new(&[K('W')], C::WriteReport)
+            .when(When::Sheet)
+            .word("W report", 53, 8)],
     ),
     THEME_ROW,
     row(
@@ -667,6 +693,7 @@ mod tests {
             mode,
             lost,
             simulated,
+            sheet: false,
         }
     }
 
@@ -676,6 +703,11 @@ mod tests {
         for mode in LabMode::ALL {
             for (lost, simulated) in [(false, true), (false, false), (true, true), (true, false)] {
                 out.push((false, state(mode, lost, simulated)));
+                let sheet = KeyState {
+                    sheet: true,
+                    ..state(mode, lost, simulated)
+                };
+                out.push((false, sheet));
             }
             out.push((true, state(mode, false, true)));
         }
@@ -725,7 +757,7 @@ mod tests {
         assert_eq!(
             key_line(LIVE, &s, 200),
             "↑↓ select  ←→ adjust  ⏎ type/apply  s step  r relay  z Z-N  a apply  \
-             Esc abort  w record  p figure  1-5 mode  ? help  q quit"
+             Esc abort  w record  p figure  L sheet  1-5 mode  ? help  q quit"
         );
         // At 80 columns: shortened, single-spaced, then 1-5 and p dropped (keep 4, 5).
         assert_eq!(
@@ -739,6 +771,30 @@ mod tests {
         assert!(
             key_line(LIVE, &sim, 200).starts_with("↑↓ speed  d hold  c convention  space freeze")
         );
+    }
+
+    #[test]
+    fn w_writes_the_report_only_with_the_lab_sheet_open() {
+        let closed = state(LabMode::Identify, false, true);
+        assert_eq!(command(LIVE, &closed, K('L')), Some(C::LabSheet));
+        assert_eq!(command(LIVE, &closed, K('W')), None);
+        assert!(!key_line(LIVE, &closed, 200).contains("W report"));
+        let open = KeyState {
+            sheet: true,
+            ..closed
+        };
+        assert_eq!(command(LIVE, &open, K('W')), Some(C::WriteReport));
+        // Kept on an 80-column line (mode 3's own keys stay too), and after a brick error.
+        let line = key_line(LIVE, &open, 79);
+        assert!(
+            line.contains("W report") && line.contains("s run step"),
+            "{line}"
+        );
+        let lost = KeyState { lost: true, ..open };
+        assert_eq!(command(LIVE, &lost, K('W')), Some(C::WriteReport));
+        // A replay has no session recordings and no sheet.
+        assert_eq!(command(REPLAY, &open, K('L')), None);
+        assert_eq!(command(REPLAY, &open, K('W')), None);
     }
 
     #[test]

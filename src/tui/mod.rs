@@ -11,8 +11,10 @@ pub mod app;
 mod event_loop;
 pub mod figure;
 pub mod keys;
+pub mod lab_sheet;
 pub mod plot;
 pub mod replay;
+pub mod session_report;
 pub mod theme;
 pub mod view;
 
@@ -126,7 +128,10 @@ pub fn apply(app: &mut App, session: &Session, actions: Vec<Action>) {
                 let _ = session.controls.send(c);
             }
             Action::StartRecording => match session.start_recording() {
-                Ok(path) => app.status.recording = Some(path),
+                Ok(path) => {
+                    app.recorded.push(path.clone());
+                    app.status.recording = Some(path);
+                }
                 Err(e) => {
                     app.message = Some(Message {
                         text: format!("cannot record: {e}"),
@@ -139,6 +144,7 @@ pub fn apply(app: &mut App, session: &Session, actions: Vec<Action>) {
                 app.status.recording = None;
             }
             Action::Figure => figure::write_and_say(app, &session.logs_dir),
+            Action::WriteReport => session_report::write_and_say(app, &session.logs_dir),
             // Only a replay has a player.
             Action::Replay(_) | Action::Reconnect => {}
             Action::Quit => app.quit = true,

@@ -577,7 +577,11 @@ impl Replay {
                     false,
                 ),
                 // The UI loop writes the figure (it knows the logs folder).
-                Action::Lab(_) | Action::Engine(_) | Action::Figure | Action::Reconnect => {}
+                Action::Lab(_)
+                | Action::Engine(_)
+                | Action::Figure
+                | Action::WriteReport
+                | Action::Reconnect => {}
             }
         }
     }

@@ -16,6 +16,8 @@ use super::theme::Theme;
 use crate::control::metrics;
 use crate::session::lab::LabMode;
 
+mod sheet;
+
 /// The smallest screen drawn.
 pub const MIN_W: u16 = 80;
 pub const MIN_H: u16 = 24;
@@ -48,12 +50,27 @@ pub fn draw(app: &App, f: &mut Frame) {
     ])
     .areas(area);
     draw_header(app, f, header);
+    // The lab sheet beside the charts when the screen is wide enough, else over them.
+    let beside = app.sheet && area.width >= sheet::SIDE_MIN_W;
+    let body = if beside {
+        let [charts, side] =
+            Layout::horizontal([Constraint::Min(40), Constraint::Length(sheet::SIDE_W)])
+                .areas(body);
+        sheet::draw_side(app, f, side);
+        charts
+    } else {
+        body
+    };
     match app.mode {
         LabMode::SpeedReg => draw_speed(app, f, body, panel),
         LabMode::Position => draw_position(app, f, body, panel),
         LabMode::Identify => draw_identify(app, f, body, panel),
         LabMode::Design => draw_design(app, f, body, panel),
         LabMode::CrossCoupled => draw_cross(app, f, body, panel),
+    }
+    if app.sheet && !beside {
+        let over = Rect::new(area.x, body.y, area.width, body.height + panel.height);
+        sheet::draw_over(app, f, over);
     }
     draw_status(app, f, status);
     draw_keys(app, f, keys);
