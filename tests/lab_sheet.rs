@@ -19,6 +19,14 @@ impl Rig {
         self
     }
 
+    fn esc(&mut self) -> &mut Rig {
+        let actions = self
+            .app
+            .on_key(KeyEvent::new(KeyCode::Esc, KeyModifiers::NONE));
+        tui::apply(&mut self.app, &self.session, actions);
+        self
+    }
+
     /// Run `seconds` on with a frame (the App's refresh) every 0.1 s, as the screen
     /// would: the sheet's step records are taken at frames.
     fn frames(&mut self, seconds: f64) -> &mut Rig {
@@ -285,6 +293,28 @@ fn l_closes_the_sheet_and_the_key_line_offers_w_while_it_is_open() {
     r.key('L');
     assert!(!r.app.sheet);
     assert!(!format!("{:?}", r.screen(120, 40).backend()).contains("lab sheet:"));
+}
+
+#[test]
+fn a_key_alone_ticks_nothing_the_result_does() {
+    // r starts the relay test; aborted before it converged, nothing is ticked. The
+    // same for mode 3's s, aborted before its fit.
+    let mut r = Rig::new();
+    r.key('L').frames(0.5).key('r').frames(0.3);
+    r.app
+        .on_key(KeyEvent::new(KeyCode::Esc, KeyModifiers::NONE));
+    r.frames(0.5);
+    assert_eq!(r.sheet().ticked(), 0, "{:?}", r.sheet());
+    r.key('3')
+        .frames(0.2)
+        .key('s')
+        .frames(2.0)
+        .esc()
+        .frames(10.0);
+    let s = r.sheet();
+    assert_eq!(s.ticked(), 0, "{s:?}");
+    assert_eq!(s.steps[0].values[0].measured, None);
+    assert_eq!(s.steps[0].values[0].paper.as_deref(), Some("31.3 rad"));
 }
 
 /// The status line's text after `W`.

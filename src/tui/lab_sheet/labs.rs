@@ -200,82 +200,80 @@ fn rule_step(app: &App, ruled: Option<(TuningRule, &StepRecord)>) -> Step {
     )
 }
 
+/// A measured number, `decimals` after the point, then `unit` (with its space).
+fn num(
+    name: &'static str,
+    v: Option<f64>,
+    decimals: usize,
+    unit: &str,
+    paper: Option<&str>,
+) -> Value {
+    Value::new(name, v.map(|v| format!("{v:.decimals$}{unit}")), paper)
+}
+
 /// Lab 3: paper 000's position model from a 100 % step; paper 001's speed model.
 pub fn identify(app: &App) -> Vec<Step> {
-    let p = app.done.position_fit;
-    let s = app.done.speed_fit;
-    let f = |v: Option<f64>, text: fn(f64) -> String| v.map(text);
     // `m` chooses the model `s` identifies: the keys to each step from where it stands.
     let position_now = app.identify_model == StepModelKind::Position;
     let keys = |now: bool| if now { "s" } else { "m, then s" };
     vec![
-        step(
-            format!("100 % step for 10 s, fit eq. (5) ({})", keys(position_now)),
-            p.is_some(),
-            vec![
-                Value::new(
-                    "θ(2 s)",
-                    f(p.map(|p| p.theta_2s_rad), |v| format!("{v:.1} rad")),
-                    Some("31.3 rad"),
-                ),
-                Value::new(
-                    "θ/(tV)",
-                    f(p.map(|p| p.k0_rad_per_s_per_v), |v| {
-                        format!("{v:.3} rad/s/V")
-                    }),
-                    Some("1.89"),
-                ),
-                Value::new(
-                    "K",
-                    f(p.map(|p| p.k_rad_per_s_per_v), |v| {
-                        format!("{v:.4} rad/s/V")
-                    }),
-                    Some("1.9356"),
-                ),
-                Value::new(
-                    "ωn",
-                    f(p.map(|p| p.wn_rad_per_s), |v| format!("{v:.1} rad/s")),
-                    Some("45"),
-                ),
-                Value::new(
-                    "ζ",
-                    f(p.map(|p| p.zeta), |v| format!("{v:.2}, fixed")),
-                    Some("1, assumed"),
-                ),
-                Value::new(
-                    "battery",
-                    f(p.map(|p| p.battery_v), |v| format!("{v:.2} V")),
-                    Some("8.28 V"),
-                ),
-            ],
-        ),
-        step(
-            format!("90 % step for 1 s, fit eq. (8) ({})", keys(!position_now)),
-            s.is_some(),
-            vec![
-                Value::new(
-                    "steady",
-                    f(s.map(|s| s.steady_rpm), |v| format!("{v:.1} rpm")),
-                    Some("133 rpm"),
-                ),
-                Value::new(
-                    "K",
-                    f(s.map(|s| s.k_rpm_per_pct), |v| format!("{v:.3} rpm/%")),
-                    Some("1.33"),
-                ),
-                Value::new(
-                    "τ 63.2 %",
-                    f(s.map(|s| s.tau_632_s), |v| format!("{v:.4} s")),
-                    Some("0.084 s"),
-                ),
-                Value::new(
-                    "τ fit",
-                    f(s.map(|s| s.tau_ls_s), |v| format!("{v:.4} s")),
-                    None,
-                ),
-            ],
-        ),
+        position_model(app.done.position_fit, keys(position_now)),
+        speed_model(app.done.speed_fit, keys(!position_now)),
     ]
+}
+
+/// Paper 000 §IV: θ(2 s), the first estimate and the fit of eq. (5).
+fn position_model(p: Option<super::PositionFound>, keys: &str) -> Step {
+    step(
+        format!("100 % step for 10 s, fit eq. (5) ({keys})"),
+        p.is_some(),
+        vec![
+            num(
+                "θ(2 s)",
+                p.map(|p| p.theta_2s_rad),
+                1,
+                " rad",
+                Some("31.3 rad"),
+            ),
+            num(
+                "θ/(tV)",
+                p.map(|p| p.k0_rad_per_s_per_v),
+                3,
+                " rad/s/V",
+                Some("1.89"),
+            ),
+            num(
+                "K",
+                p.map(|p| p.k_rad_per_s_per_v),
+                4,
+                " rad/s/V",
+                Some("1.9356"),
+            ),
+            num("ωn", p.map(|p| p.wn_rad_per_s), 1, " rad/s", Some("45")),
+            num("ζ", p.map(|p| p.zeta), 2, ", fixed", Some("1, assumed")),
+            num("battery", p.map(|p| p.battery_v), 2, " V", Some("8.28 V")),
+        ],
+    )
+}
+
+/// Paper 001 §4.1: the steady speed, K and τ of eq. (8).
+fn speed_model(s: Option<super::SpeedFound>, keys: &str) -> Step {
+    step(
+        format!("90 % step for 1 s, fit eq. (8) ({keys})"),
+        s.is_some(),
+        vec![
+            num(
+                "steady",
+                s.map(|s| s.steady_rpm),
+                1,
+                " rpm",
+                Some("133 rpm"),
+            ),
+            num("K", s.map(|s| s.k_rpm_per_pct), 3, " rpm/%", Some("1.33")),
+            num("τ 63.2 %", s.map(|s| s.tau_632_s), 4, " s", Some("0.084 s")),
+            num("τ fit", s.map(|s| s.tau_ls_s), 4, " s", None),
+        ],
+    )
 }
 
 /// Lab 4: the model, the design to the spec, its validation on the motor.
