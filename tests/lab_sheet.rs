@@ -96,13 +96,16 @@ fn lab_1_sheet_free_held_and_let_go() {
     let sp = r.app.done.speed.clone();
     let (free, held, back) = (sp.free.unwrap(), sp.held.unwrap(), sp.released.unwrap());
     // The firmware holds its set-point free, and raises the PWM when the wheel is held
-    // (the simulator's load: the speed dips, the regulator answers).
+    // (the simulator's load: the regulator keeps the speed by raising the PWM).
     assert!(
         (free.speed_dps - free.setpoint_dps).abs() < 0.1 * free.setpoint_dps,
         "{free:?}"
     );
     assert!(held.pwm_pct > free.pwm_pct + 15.0, "{held:?} vs {free:?}");
-    assert!(held.speed_dps < free.speed_dps, "{held:?}");
+    assert!(
+        (held.speed_dps - free.setpoint_dps).abs() < 0.05 * free.setpoint_dps,
+        "the regulator keeps the speed: {held:?}"
+    );
     assert!(
         (back.speed_dps - free.setpoint_dps).abs() < 0.1 * free.setpoint_dps,
         "{back:?}"

@@ -201,7 +201,7 @@ impl App {
         }
         self.status.battery_v = s.battery_v;
         self.held = s.hold;
-        self.done.on_sample(self.mode, s);
+        self.done.on_sample(self.mode, s, self.status.simulated);
         if self.scope.push(s) {
             self.results.new_step();
         }

@@ -16,6 +16,10 @@ use crate::session::lab::{LabEvent, LabMode};
 /// how a brick, which has no `d`, shows a wheel held by hand.
 pub const LOADED_FRACTION: f64 = 0.6;
 
+/// An applied PWM this far above the free wheel's at the same set-point is a loaded
+/// wheel too, %: the firmware answering a hand that holds the wheel on a brick.
+pub const LOADED_PWM_RISE_PCT: f64 = 15.0;
+
 /// The start of each phase (free, held) left out of its means: the regulator's
 /// transient, s.
 pub const SETTLE_S: f64 = 0.5;
@@ -66,13 +70,20 @@ pub struct SpeedPhases {
 }
 
 impl SpeedPhases {
-    /// A sample of mode 1's regulation.
-    fn push(&mut self, s: &Sample) {
+    /// A sample of mode 1's regulation. The simulator's samples say whether its wheel
+    /// is held; a brick's do not, and a wheel held by hand is seen by what it does: the
+    /// speed far below its set-point, or the firmware's PWM far above the free wheel's.
+    fn push(&mut self, s: &Sample, simulated: bool) {
         let Some(sp) = s.setpoint_dps.filter(|sp| sp.abs() >= MIN_SETPOINT_DPS) else {
             self.current = None;
             return;
         };
-        let loaded = s.hold || s.speed_dps.abs() < LOADED_FRACTION * sp.abs();
+        let pwm_up = self.free.is_some_and(|f| {
+            (f.setpoint_dps - sp).abs() < 1.0
+                && s.actual_pwm_pct.abs() > f.pwm_pct.abs() + LOADED_PWM_RISE_PCT
+        });
+        let slow = s.speed_dps.abs() < LOADED_FRACTION * sp.abs();
+        let loaded = s.hold || (!simulated && (pwm_up || slow));
         let same = self
             .current
             .is_some_and(|p| p.loaded == loaded && (p.setpoint_dps - sp).abs() < 1.0);
@@ -220,10 +231,10 @@ pub struct Done {
 }
 
 impl Done {
-    /// A sample of the screen's port in `mode`.
-    pub fn on_sample(&mut self, mode: LabMode, s: &Sample) {
+    /// A sample of the screen's port in `mode`, from the simulator or a brick.
+    pub fn on_sample(&mut self, mode: LabMode, s: &Sample, simulated: bool) {
         if mode == LabMode::SpeedReg {
-            self.speed.push(s);
+            self.speed.push(s, simulated);
         } else {
             self.speed.current = None;
         }
@@ -317,19 +328,19 @@ mod tests {
         let mut feed = |d: &mut Done, secs: f64, speed: f64, pwm: f64, hold: bool| {
             let end = t + secs;
             while t < end - 1e-9 {
-                d.on_sample(LabMode::SpeedReg, &sample(t, speed, pwm, hold));
+                d.on_sample(LabMode::SpeedReg, &sample(t, speed, pwm, hold), false);
                 t += 0.02;
             }
         };
-        // Free: 1 s at 500 deg/s and 40 %, its first 0.3 s at 480 and 90 % (the transient).
-        feed(&mut d, 0.3, 480.0, 90.0, false);
+        // Free: 500 deg/s and 40 %, after its transient (480 and 90 %, left out).
+        feed(&mut d, SETTLE_S, 480.0, 90.0, false);
         feed(&mut d, 0.7, 500.0, 40.0, false);
         let free = d.speed.free.expect("free means");
         assert!((free.speed_dps - 500.0).abs() < 1e-9, "{free:?}");
         assert!((free.pwm_pct - 40.0).abs() < 1e-9);
         assert!(d.speed.held.is_none());
-        // Held by hand (no d: a brick): the speed falls below 60 % of the set-point.
-        feed(&mut d, 0.3, 100.0, 100.0, false);
+        // Held by hand (a brick, no d): the speed falls below 60 % of the set-point.
+        feed(&mut d, SETTLE_S, 100.0, 100.0, false);
         assert!(d.speed.held.is_none(), "still in its transient");
         feed(&mut d, 0.5, 200.0, 100.0, false);
         let held = d.speed.held.expect("held means");
@@ -345,8 +356,36 @@ mod tests {
             "the free means before the hold stay"
         );
         // Another mode: no more lab 1 samples counted.
-        d.on_sample(LabMode::Position, &sample(t, 0.0, 0.0, true));
+        d.on_sample(LabMode::Position, &sample(t, 0.0, 0.0, true), false);
         assert_eq!(d.speed.released, Some(rel));
+    }
+
+    #[test]
+    fn a_wheel_held_by_hand_is_seen_by_the_pwm_the_firmware_raises() {
+        // A brick: no hold flag; the firmware keeps the speed and raises the PWM.
+        let mut d = Done::default();
+        let mut t = 0.0;
+        let mut feed = |d: &mut Done, secs: f64, pwm: f64| {
+            let end = t + secs;
+            while t < end - 1e-9 {
+                d.on_sample(LabMode::SpeedReg, &sample(t, 495.0, pwm, false), false);
+                t += 0.02;
+            }
+        };
+        feed(&mut d, 1.0, 50.0);
+        assert!(d.speed.held.is_none());
+        // 10 points up: the regulator's own wander, not a hold.
+        feed(&mut d, 1.0, 60.0);
+        assert!(d.speed.held.is_none(), "{:?}", d.speed.held);
+        feed(&mut d, 1.0, 80.0);
+        let held = d.speed.held.expect("held by hand");
+        assert!((held.pwm_pct - 80.0).abs() < 1e-9 && held.speed_dps == 495.0);
+        feed(&mut d, 1.0, 52.0);
+        assert!(
+            d.speed
+                .released
+                .is_some_and(|m| (m.pwm_pct - 52.0).abs() < 1e-9)
+        );
     }
 
     #[test]

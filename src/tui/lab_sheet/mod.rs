@@ -12,8 +12,8 @@ mod done;
 mod labs;
 
 pub use done::{
-    Done, LOADED_FRACTION, MIN_MEAN_S, Means, PositionFound, RelayFound, SETTLE_S, SpeedFound,
-    SpeedPhases, StepRecord,
+    Done, LOADED_FRACTION, LOADED_PWM_RISE_PCT, MIN_MEAN_S, Means, PositionFound, RelayFound,
+    SETTLE_S, SpeedFound, SpeedPhases, StepRecord,
 };
 
 use super::app::App;
