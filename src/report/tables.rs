@@ -598,7 +598,7 @@ pub fn recording(run: &Run) -> Vec<Table> {
         Cell::Empty,
     ]);
     t.row(vec![
-        Cell::text("length"),
+        Cell::text("length (rows × period)"),
         Cell::opt(samples.map(|n| n as f64 * run.sidecar.period_ms / 1e3), 2),
         Cell::text("s"),
     ]);

@@ -78,56 +78,53 @@ impl SpeedPhases {
             self.current = None;
             return;
         };
+        let loaded = self.loaded(s, sp, simulated);
+        let same = self
+            .current
+            .is_some_and(|p| p.loaded == loaded && (p.setpoint_dps - sp).abs() < 1.0);
+        if !same {
+            self.start_phase(loaded, sp, s.t_s);
+        }
+        if let Some(m) = self.current.as_mut().and_then(|p| p.take(s)) {
+            self.set_means(m);
+        }
+    }
+
+    /// Whether the wheel is loaded at sample `s` of set-point `sp`.
+    fn loaded(&self, s: &Sample, sp: f64, simulated: bool) -> bool {
         let pwm_up = self.free.is_some_and(|f| {
             (f.setpoint_dps - sp).abs() < 1.0
                 && s.actual_pwm_pct.abs() > f.pwm_pct.abs() + LOADED_PWM_RISE_PCT
         });
         let slow = s.speed_dps.abs() < LOADED_FRACTION * sp.abs();
-        let loaded = s.hold || (!simulated && (pwm_up || slow));
-        let same = self
-            .current
-            .is_some_and(|p| p.loaded == loaded && (p.setpoint_dps - sp).abs() < 1.0);
-        if !same {
-            if let Some(p) = self.current {
-                self.after_hold |= p.loaded && self.held.is_some();
-                // A new set-point starts lab 1 afresh: no hold yet at it.
-                if (p.setpoint_dps - sp).abs() >= 1.0 {
-                    self.after_hold = false;
-                }
+        s.hold || (!simulated && (pwm_up || slow))
+    }
+
+    /// A new phase from `t_s`: the wheel `loaded` or free, at set-point `sp`.
+    fn start_phase(&mut self, loaded: bool, sp: f64, t_s: f64) {
+        if let Some(p) = self.current {
+            self.after_hold |= p.loaded && self.held.is_some();
+            // A new set-point starts lab 1 afresh: no hold yet at it.
+            if (p.setpoint_dps - sp).abs() >= 1.0 {
+                self.after_hold = false;
             }
-            self.current = Some(Phase {
-                loaded,
-                setpoint_dps: sp,
-                start_s: s.t_s,
-                n: 0,
-                speed_sum: 0.0,
-                pwm_sum: 0.0,
-                first_s: None,
-                last_s: s.t_s,
-            });
         }
-        let Some(p) = &mut self.current else {
-            return;
-        };
-        if s.t_s - p.start_s + 1e-9 < SETTLE_S {
-            return;
-        }
-        p.n += 1;
-        p.speed_sum += s.speed_dps;
-        p.pwm_sum += s.actual_pwm_pct;
-        p.first_s.get_or_insert(s.t_s);
-        p.last_s = s.t_s;
-        let over_s = p.last_s - p.first_s.unwrap_or(p.last_s);
-        if over_s + 1e-9 < MIN_MEAN_S {
-            return;
-        }
-        let m = Means {
-            setpoint_dps: p.setpoint_dps,
-            speed_dps: p.speed_sum / f64::from(p.n),
-            pwm_pct: p.pwm_sum / f64::from(p.n),
-            over_s,
-        };
-        match (p.loaded, self.after_hold) {
+        self.current = Some(Phase {
+            loaded,
+            setpoint_dps: sp,
+            start_s: t_s,
+            n: 0,
+            speed_sum: 0.0,
+            pwm_sum: 0.0,
+            first_s: None,
+            last_s: t_s,
+        });
+    }
+
+    /// The current phase's means `m`, as the phase is (held, let go, or free).
+    fn set_means(&mut self, m: Means) {
+        let loaded = self.current.is_some_and(|p| p.loaded);
+        match (loaded, self.after_hold) {
             (true, _) => self.held = Some(m),
             (false, true) => self.released = Some(m),
             (false, false) => {
@@ -142,6 +139,28 @@ impl SpeedPhases {
                 }
             }
         }
+    }
+}
+
+impl Phase {
+    /// Count sample `s` once the transient is over; the means once they are over long
+    /// enough.
+    fn take(&mut self, s: &Sample) -> Option<Means> {
+        if s.t_s - self.start_s + 1e-9 < SETTLE_S {
+            return None;
+        }
+        self.n += 1;
+        self.speed_sum += s.speed_dps;
+        self.pwm_sum += s.actual_pwm_pct;
+        let first_s = *self.first_s.get_or_insert(s.t_s);
+        self.last_s = s.t_s;
+        let over_s = self.last_s - first_s;
+        (over_s + 1e-9 >= MIN_MEAN_S).then(|| Means {
+            setpoint_dps: self.setpoint_dps,
+            speed_dps: self.speed_sum / f64::from(self.n),
+            pwm_pct: self.pwm_sum / f64::from(self.n),
+            over_s,
+        })
     }
 }
 

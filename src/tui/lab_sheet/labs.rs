@@ -278,19 +278,6 @@ fn speed_model(s: Option<super::SpeedFound>, keys: &str) -> Step {
 
 /// Lab 4: the model, the design to the spec, its validation on the motor.
 pub fn design(app: &App, on_brick: bool) -> Vec<Step> {
-    let fit = app.results.fit();
-    let model = fit.map(|f| {
-        format!(
-            "K {:.4}, ωn {:.1} (lab 3)",
-            f.model.k_rad_per_s_per_v, f.model.wn_rad_per_s
-        )
-    });
-    // Without lab 3 the design is on the paper's model: on a brick, not this motor's.
-    let paper_model = if on_brick && fit.is_none() {
-        "K 1.9356, ωn 45: not this motor"
-    } else {
-        "K 1.9356, ωn 45, eq. (6)"
-    };
     let designed = app.done.designed.filter(|_| app.results.design().is_some());
     let des = app.results.design().filter(|_| designed.is_some());
     let checked = designed.and_then(|g| {
@@ -299,46 +286,63 @@ pub fn design(app: &App, on_brick: bool) -> Vec<Step> {
             .rev()
             .find(|s| same_gains(s.gains, g) && s.metrics.rise_time_s.is_some())
     });
-    let rise = |r: f64, os: f64| format!("rise {r:.3} s, OS {os:.1} %");
+    let predicted = des.map(|d| rise_text(d.predicted.rise_time_s, d.predicted.overshoot_pct));
+    let measured = checked.and_then(|s| {
+        s.metrics
+            .rise_time_s
+            .map(|r| rise_text(r, s.metrics.overshoot_pct))
+    });
     vec![
-        step(
-            "the model: lab 3's (3, s), else paper 000's",
-            fit.is_some(),
-            vec![
-                Value::new("model", model, Some(paper_model)),
-                Value::new(
-                    "ZOH at",
-                    Some(format!("{:.0} ms", app.period_s * 1e3)),
-                    Some("20 ms"),
-                ),
-            ],
-        ),
+        model_step(app, on_brick),
         step(
             "design to the spec (D)",
             des.is_some(),
             vec![
                 Value::new("gains", designed.map(gains_text), None),
-                Value::new(
-                    "predicted",
-                    des.map(|d| rise(d.predicted.rise_time_s, d.predicted.overshoot_pct)),
-                    Some("rise ≤ 0.2 s, OS 0"),
-                ),
+                Value::new("predicted", predicted, Some(PAPER_DESIGN_SPEC)),
             ],
         ),
         step(
             "validate: step it on the motor (s)",
             checked.is_some(),
-            vec![Value::new(
-                "measured",
-                checked.and_then(|s| {
-                    s.metrics
-                        .rise_time_s
-                        .map(|r| rise(r, s.metrics.overshoot_pct))
-                }),
-                Some("rise ≤ 0.2 s, OS 0"),
-            )],
+            vec![Value::new("measured", measured, Some(PAPER_DESIGN_SPEC))],
         ),
     ]
+}
+
+/// Paper 000 §V's spec for the design.
+const PAPER_DESIGN_SPEC: &str = "rise ≤ 0.2 s, OS 0";
+
+fn rise_text(rise_s: f64, overshoot_pct: f64) -> String {
+    format!("rise {rise_s:.3} s, OS {overshoot_pct:.1} %")
+}
+
+/// Lab 4's model: lab 3's, else paper 000's (6), which on a brick is not this motor's.
+fn model_step(app: &App, on_brick: bool) -> Step {
+    let fit = app.results.fit();
+    let model = fit.map(|f| {
+        format!(
+            "K {:.4}, ωn {:.1} (lab 3)",
+            f.model.k_rad_per_s_per_v, f.model.wn_rad_per_s
+        )
+    });
+    let paper_model = if on_brick && fit.is_none() {
+        "K 1.9356, ωn 45: not this motor"
+    } else {
+        "K 1.9356, ωn 45, eq. (6)"
+    };
+    step(
+        "the model: lab 3's (3, s), else paper 000's",
+        fit.is_some(),
+        vec![
+            Value::new("model", model, Some(paper_model)),
+            Value::new(
+                "ZOH at",
+                Some(format!("{:.0} ms", app.period_s * 1e3)),
+                Some("20 ms"),
+            ),
+        ],
+    )
 }
 
 /// Paper 001 §4.2: the speed difference E without and with the coupling.
