@@ -282,12 +282,14 @@ impl Done {
         }
     }
 
-    /// The latest step in `mode`, made at `t0_s` with `gains` in force, measured as
-    /// `metrics` (each frame: the record of a step is updated as it goes on).
+    /// The latest step, made at `t0_s` with `gains` in force, measured as `metrics` in
+    /// `mode` (each frame: the record of a step is updated as it goes on). A step keeps
+    /// the mode and gains it was first seen with: one made in mode 4 and seen again from
+    /// mode 2 stays mode 4's.
     pub fn on_step(&mut self, mode: LabMode, t0_s: f64, gains: PidGains, metrics: StepMetrics) {
-        match self.steps.last_mut() {
-            Some(last) if last.t0_s == t0_s && last.mode == mode => last.metrics = metrics,
-            _ => {
+        match self.steps.iter_mut().rev().find(|s| s.t0_s == t0_s) {
+            Some(seen) => seen.metrics = metrics,
+            None => {
                 if self.steps.len() >= STEPS_KEPT {
                     self.steps.remove(0);
                 }
@@ -427,6 +429,8 @@ mod tests {
         d.on_step(LabMode::Position, 1.0, g1, m(1.0));
         d.on_step(LabMode::Position, 1.0, g2, m(2.0));
         d.on_step(LabMode::Design, 5.0, g2, m(3.0));
+        // Seen again from mode 2: still mode 4's step.
+        d.on_step(LabMode::Position, 5.0, g1, m(3.5));
         let pos: Vec<_> = d.steps(LabMode::Position).collect();
         assert_eq!(pos.len(), 1);
         assert_eq!(pos[0].gains, g1, "the gains it started with");
@@ -434,6 +438,8 @@ mod tests {
             pos[0].metrics.overshoot_pct, 2.0,
             "the metrics as last measured"
         );
-        assert_eq!(d.steps(LabMode::Design).count(), 1);
+        let des: Vec<_> = d.steps(LabMode::Design).collect();
+        assert_eq!(des.len(), 1);
+        assert_eq!((des[0].gains, des[0].metrics.overshoot_pct), (g2, 3.5));
     }
 }
