@@ -410,3 +410,46 @@ fn w_writes_the_report_of_the_sessions_recordings_and_never_over_one() {
     // Nothing recorded was touched.
     assert_eq!(nxtscope::datalog::read_log(&log).unwrap().len(), rows);
 }
+
+#[test]
+fn in_the_tui_w_writes_the_report_off_the_screens_thread() {
+    // The binary in a pseudo-terminal, on the wall clock: the event loop's way, the
+    // report drawn and written on the blocking pool while the screen goes on.
+    use std::time::Duration;
+    let dir = tempfile::tempdir().unwrap();
+    let args = vec!["--logs".to_string(), dir.path().display().to_string()];
+    let mut tui = common::TuiInPty::start(&args, None);
+    let on_screen = |want: &'static str| move |s: &[String]| s.iter().any(|l| l.contains(want));
+    tui.wait_for("the header", Duration::from_secs(15), on_screen(" Hz "));
+    tui.keys(b"LW");
+    tui.wait_for(
+        "nothing recorded",
+        Duration::from_secs(10),
+        on_screen("no report: nothing recorded"),
+    );
+    tui.keys(b"w");
+    tui.wait_for("recording", Duration::from_secs(10), on_screen("● REC"));
+    std::thread::sleep(Duration::from_millis(600));
+    tui.keys(b"w");
+    tui.wait_for(
+        "the log saved",
+        Duration::from_secs(10),
+        on_screen("saved "),
+    );
+    tui.keys(b"W");
+    tui.wait_for(
+        "the report",
+        Duration::from_secs(30),
+        on_screen("report written:"),
+    );
+    let reports: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .map(|e| e.file_name().to_string_lossy().to_string())
+        .filter(|n| n.starts_with("report-") && n.ends_with(".md"))
+        .collect();
+    assert_eq!(reports.len(), 1, "{reports:?}");
+    tui.keys(b"q");
+    let (status, _) = tui.finish();
+    assert!(status.success(), "{status}");
+}
