@@ -277,7 +277,15 @@ fn on_a_brick_the_papers_values_are_the_papers_motors() {
     assert_eq!(s.steps[1].text, "hold the wheel by hand: the PWM rises");
     let screen = format!("{:?}", r.screen(80, 24).backend());
     assert!(screen.contains("[ ] 2. hold the wheel by hand"), "{screen}");
+    assert!(!screen.contains("more lines"), "{screen}");
     assert!(screen.contains("(paper 250 deg/s)"), "{screen}");
+    // Beside the charts at 120×25 lab 2's sheet is taller than the screen: said so.
+    r.key('2');
+    let screen = format!("{:?}", r.screen(120, 25).backend());
+    assert!(
+        screen.contains("more lines: a taller terminal shows them"),
+        "{screen}"
+    );
 }
 
 #[test]

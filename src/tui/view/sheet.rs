@@ -93,7 +93,17 @@ fn draw_in(app: &App, f: &mut Frame, area: Rect) {
         sheet.ticked(),
         sheet.steps.len()
     );
-    let lines = sheet_lines(app, &sheet, usize::from(area.width.saturating_sub(2)));
+    let mut lines = sheet_lines(app, &sheet, usize::from(area.width.saturating_sub(2)));
+    // Too long for the screen: what does not fit is said, not silently cut.
+    let visible = usize::from(area.height.saturating_sub(2));
+    if lines.len() > visible && visible > 0 {
+        let more = lines.len() - visible + 1;
+        lines.truncate(visible - 1);
+        lines.push(Line::styled(
+            format!("… {more} more lines: a taller terminal shows them"),
+            app.theme.style(app.theme.warn),
+        ));
+    }
     f.render_widget(Paragraph::new(lines).block(panel_block(app, &title)), area);
 }
 
