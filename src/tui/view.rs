@@ -1,5 +1,6 @@
 //! Drawing only: [`draw`] takes the [`App`] and a frame and paints the screen: the header,
-//! the mode's braille charts, its panels, the key line, and the help overlay; below
+//! the mode's braille charts, its panels, the lab sheet (`L`), the key line, and the help
+//! overlay; below
 //! 80×24 it says "terminal too small" instead.
 
 use ratatui::Frame;
@@ -51,16 +52,7 @@ pub fn draw(app: &App, f: &mut Frame) {
     .areas(area);
     draw_header(app, f, header);
     // The lab sheet beside the charts when the screen is wide enough, else over them.
-    let beside = app.sheet && area.width >= sheet::SIDE_MIN_W;
-    let body = if beside {
-        let [charts, side] =
-            Layout::horizontal([Constraint::Min(40), Constraint::Length(sheet::SIDE_W)])
-                .areas(body);
-        sheet::draw_side(app, f, side);
-        charts
-    } else {
-        body
-    };
+    let body = sheet::beside(app, f, body);
     match app.mode {
         LabMode::SpeedReg => draw_speed(app, f, body, panel),
         LabMode::Position => draw_position(app, f, body, panel),
@@ -68,10 +60,11 @@ pub fn draw(app: &App, f: &mut Frame) {
         LabMode::Design => draw_design(app, f, body, panel),
         LabMode::CrossCoupled => draw_cross(app, f, body, panel),
     }
-    if app.sheet && !beside {
-        let over = Rect::new(area.x, body.y, area.width, body.height + panel.height);
-        sheet::draw_over(app, f, over);
-    }
+    sheet::over(
+        app,
+        f,
+        Rect::new(area.x, body.y, area.width, body.height + panel.height),
+    );
     draw_status(app, f, status);
     draw_keys(app, f, keys);
     if app.help {

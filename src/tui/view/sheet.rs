@@ -2,7 +2,7 @@
 //! over the charts and panels on a narrow one.
 
 use ratatui::Frame;
-use ratatui::layout::Rect;
+use ratatui::layout::{Constraint, Layout, Rect};
 use ratatui::text::{Line, Span};
 use ratatui::widgets::{Clear, Paragraph};
 
@@ -107,13 +107,28 @@ fn draw_in(app: &App, f: &mut Frame, area: Rect) {
     f.render_widget(Paragraph::new(lines).block(panel_block(app, &title)), area);
 }
 
-/// The sheet beside the charts, in `side`.
-pub fn draw_side(app: &App, f: &mut Frame, side: Rect) {
-    draw_in(app, f, side);
+/// Whether the sheet goes beside the charts (open, and the screen wide enough).
+fn is_beside(app: &App, width: u16) -> bool {
+    app.sheet && width >= SIDE_MIN_W
 }
 
-/// The sheet over `area` (the charts and the panels), centred, at most 100 wide.
-pub fn draw_over(app: &App, f: &mut Frame, area: Rect) {
+/// The sheet beside the charts of `body`, if it goes there: the charts' area left.
+pub fn beside(app: &App, f: &mut Frame, body: Rect) -> Rect {
+    if !is_beside(app, body.width) {
+        return body;
+    }
+    let [charts, side] =
+        Layout::horizontal([Constraint::Min(40), Constraint::Length(SIDE_W)]).areas(body);
+    draw_in(app, f, side);
+    charts
+}
+
+/// The sheet over `area` (the charts and the panels, full width), centred, at most 100
+/// wide, if it is open and does not go beside them.
+pub fn over(app: &App, f: &mut Frame, area: Rect) {
+    if !app.sheet || is_beside(app, area.width) {
+        return;
+    }
     let w = area.width.min(OVER_MAX_W);
     let r = Rect::new(area.x + (area.width - w) / 2, area.y, w, area.height);
     f.render_widget(Clear, r);
