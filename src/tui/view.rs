@@ -1,5 +1,6 @@
 //! Drawing only: [`draw`] takes the [`App`] and a frame and paints the screen: the header,
-//! the mode's braille charts, its panels, the key line, and the help overlay; below
+//! the mode's braille charts, its panels, the lab sheet (`L`), the key line, and the help
+//! overlay; below
 //! 80×24 it says "terminal too small" instead.
 
 use ratatui::Frame;
@@ -15,6 +16,8 @@ use super::plot::{self, TraceBuf};
 use super::theme::Theme;
 use crate::control::metrics;
 use crate::session::lab::LabMode;
+
+mod sheet;
 
 /// The smallest screen drawn.
 pub const MIN_W: u16 = 80;
@@ -48,6 +51,8 @@ pub fn draw(app: &App, f: &mut Frame) {
     ])
     .areas(area);
     draw_header(app, f, header);
+    // The lab sheet beside the charts when the screen is wide enough, else over them.
+    let body = sheet::beside(app, f, body);
     match app.mode {
         LabMode::SpeedReg => draw_speed(app, f, body, panel),
         LabMode::Position => draw_position(app, f, body, panel),
@@ -55,6 +60,11 @@ pub fn draw(app: &App, f: &mut Frame) {
         LabMode::Design => draw_design(app, f, body, panel),
         LabMode::CrossCoupled => draw_cross(app, f, body, panel),
     }
+    sheet::over(
+        app,
+        f,
+        Rect::new(area.x, body.y, area.width, body.height + panel.height),
+    );
     draw_status(app, f, status);
     draw_keys(app, f, keys);
     if app.help {
