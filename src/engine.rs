@@ -386,9 +386,16 @@ impl SampleSink for ChannelSink {
 /// [`flush`](SampleSink::flush), and by [`finish`](ThreadedSink::finish).
 pub struct ThreadedSink<S: SampleSink + Send + 'static> {
     tx: Option<SyncSender<SinkMsg>>,
+    /// Boxes the worker has written out, sent back to be filled again: the loop's thread
+    /// allocates no box per sample once a few have gone round.
+    spare: Receiver<Box<Sample>>,
     worker: Option<JoinHandle<S>>,
     error: std::sync::Arc<Mutex<Option<DatalogError>>>,
 }
+
+/// The written boxes a [`ThreadedSink`]'s worker keeps for the loop at most (more than
+/// the worker is ever behind in a steady run; the rest are freed).
+const SPARE_BOXES: usize = 64;
 
 enum SinkMsg {
     Sample(Box<Sample>),
@@ -411,6 +418,7 @@ impl<S: SampleSink + Send + 'static> ThreadedSink<S> {
     /// Start the worker thread that owns `inner`.
     pub fn spawn(mut inner: S) -> std::io::Result<ThreadedSink<S>> {
         let (tx, rx) = mpsc::sync_channel::<SinkMsg>(SINK_QUEUE_SAMPLES);
+        let (spare_tx, spare) = mpsc::sync_channel::<Box<Sample>>(SPARE_BOXES);
         let error = Arc::new(Mutex::new(None));
         let worker_error = Arc::clone(&error);
         let worker = std::thread::Builder::new()
@@ -422,7 +430,12 @@ impl<S: SampleSink + Send + 'static> ThreadedSink<S> {
                         continue;
                     }
                     let r = match msg {
-                        SinkMsg::Sample(s) => inner.push(&s),
+                        SinkMsg::Sample(s) => {
+                            let r = inner.push(&s);
+                            // Full (the loop has spares enough): this one is freed here.
+                            let _ = spare_tx.try_send(s);
+                            r
+                        }
                         SinkMsg::Flush => inner.flush(),
                     };
                     if let Err(e) = r {
@@ -438,6 +451,7 @@ impl<S: SampleSink + Send + 'static> ThreadedSink<S> {
             })?;
         Ok(ThreadedSink {
             tx: Some(tx),
+            spare,
             worker: Some(worker),
             error,
         })
@@ -478,8 +492,14 @@ impl<S: SampleSink + Send + 'static> SampleSink for ThreadedSink<S> {
         if let Some(tx) = &self.tx {
             // Waits only when the worker is a whole queue behind (a disk stalled for
             // minutes, or a virtual-time run outpacing it): memory stays bounded.
-            tx.send(SinkMsg::Sample(Box::new(sample.clone())))
-                .map_err(|_| worker_gone())?;
+            let boxed = match self.spare.try_recv() {
+                Ok(mut b) => {
+                    b.as_mut().clone_from(sample);
+                    b
+                }
+                Err(_) => Box::new(sample.clone()),
+            };
+            tx.send(SinkMsg::Sample(boxed)).map_err(|_| worker_gone())?;
         }
         Ok(())
     }

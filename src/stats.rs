@@ -14,9 +14,11 @@ pub fn percentile_sorted(sorted: &[f64], q: f64) -> f64 {
     sorted[rank.clamp(1, sorted.len()) - 1]
 }
 
-/// Sort `values` in place and give their (median, 99th percentile), nearest rank.
+/// Sort `values` in place and give their (median, 99th percentile), nearest rank. The
+/// sort is unstable, which allocates nothing (equal values under `total_cmp` are the same
+/// bits, so the order among them cannot matter).
 pub fn p50_p99(values: &mut [f64]) -> (f64, f64) {
-    values.sort_by(f64::total_cmp);
+    values.sort_unstable_by(f64::total_cmp);
     (
         percentile_sorted(values, 0.5),
         percentile_sorted(values, 0.99),
@@ -114,7 +116,7 @@ mod tests {
         for &v in &values {
             s.record_s(v);
         }
-        values.sort_by(f64::total_cmp);
+        values.sort_unstable_by(f64::total_cmp);
         for q in [0.5, 0.9, 0.99] {
             let exact = percentile_sorted(&values, q);
             let got = s.percentile_s(q);

@@ -200,6 +200,9 @@ pub struct Lab {
     last_angle_deg: f64,
     jitter: Vec<f64>,
     rtts: Vec<f64>,
+    /// A copy of a window for its percentiles, kept so that the loop's thread allocates
+    /// nothing once the windows are full.
+    scratch: Vec<f64>,
     ticks_since_stats: u32,
     stats_at_s: f64,
     shifted: Vec<Reading>,
@@ -230,6 +233,7 @@ impl Lab {
             last_angle_deg: 0.0,
             jitter: Vec::new(),
             rtts: Vec::new(),
+            scratch: Vec::with_capacity(2 * STATS_WINDOW),
             ticks_since_stats: 0,
             stats_at_s: 0.0,
             shifted: Vec::new(),
@@ -375,9 +379,9 @@ impl Lab {
         self.ticks_since_stats += 1;
         if tick.t_s - self.stats_at_s >= 1.0 {
             let span = tick.t_s - self.stats_at_s;
-            let (_, jitter_p99_s) = crate::stats::p50_p99(&mut self.jitter.clone());
+            let (_, jitter_p99_s) = percentiles(&mut self.scratch, &self.jitter);
             let rtt_ms =
-                (!self.rtts.is_empty()).then(|| crate::stats::p50_p99(&mut self.rtts.clone()));
+                (!self.rtts.is_empty()).then(|| percentiles(&mut self.scratch, &self.rtts));
             self.send(LabEvent::Stats {
                 rate_hz: f64::from(self.ticks_since_stats) / span,
                 jitter_p99_ms: jitter_p99_s * 1e3,
@@ -391,6 +395,13 @@ impl Lab {
 
 /// Ticks the header's live figures are taken over (10 s at 50 Hz).
 const STATS_WINDOW: usize = 500;
+
+/// The p50 and p99 of `window`, sorted in `scratch` (the window keeps its order).
+fn percentiles(scratch: &mut Vec<f64>, window: &[f64]) -> (f64, f64) {
+    scratch.clear();
+    scratch.extend_from_slice(window);
+    crate::stats::p50_p99(scratch)
+}
 
 /// Append to a rolling window that keeps the last [`STATS_WINDOW`] to twice that values.
 fn push_window(v: &mut Vec<f64>, x: f64) {
