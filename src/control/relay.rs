@@ -1057,6 +1057,7 @@ mod tests {
         assert_eq!(switch_timing(Some(0.375), 0.25, dt, true), (false, 1.0));
         // No interval (the first sample), or no interpolation: now.
         assert_eq!(switch_timing(Some(0.1875), 0.25, 0.0, true), (true, 0.0));
+        assert_eq!(switch_timing(Some(0.3), 0.25, 0.0, true), (true, 0.0));
         assert_eq!(switch_timing(Some(0.3125), 0.25, dt, false), (true, 0.0));
         assert_eq!(switch_timing(None, 0.25, dt, true), (false, 1.0));
     }
