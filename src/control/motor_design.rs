@@ -520,6 +520,30 @@ mod tests {
         assert!(first.step.steady_state_error_deg >= 1.0, "{:?}", first.step);
     }
 
+    /// An overshooting loop falls back from its peak: the dip is that fall in degrees,
+    /// worked out here from the same simulated step.
+    #[test]
+    fn the_dip_at_the_motor_is_the_fall_from_the_peak_in_degrees() {
+        let g = model_6();
+        let pid = PidConfig::new(crate::control::pid::PidGains {
+            kp: 4.0,
+            ki: 0.0,
+            kd: 0.01,
+        });
+        let at = at_the_motor(&problem(&g, 100.0), pid, &target(0.2, 50.0)).expect("simulated");
+        let (_, y) = design::actuated_position_step(&g, pid, PAPER_BATTERY_V, 0.02, 100.0, 5.0)
+            .expect("step");
+        let mut high = f64::NEG_INFINITY;
+        let mut fall: f64 = 0.0;
+        for &v in &y {
+            high = high.max(v);
+            fall = fall.max(high - v);
+        }
+        assert!(fall > 5.0, "an overshooting loop: {fall}");
+        assert!((at.dip_deg - fall).abs() < 1e-9, "{} vs {fall}", at.dip_deg);
+        assert!(at.step.overshoot_pct > 5.0);
+    }
+
     /// A step under the encoder's 1°, a battery that is none, a step beyond what full
     /// power holds on a plant with a DC gain (1 rad/V · 8.28 V = 474.4°), either sign.
     #[test]
