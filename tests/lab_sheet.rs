@@ -329,6 +329,132 @@ fn a_key_alone_ticks_nothing_the_result_does() {
 }
 
 /// The status line's text after `W`.
+/// Run on until the recorder has closed `log` with its sidecar (on a thread of its own).
+fn wait_for_sidecar(r: &mut Rig, log: &std::path::Path) {
+    let side = nxtscope::datalog::sidecar_path(log);
+    let start = std::time::Instant::now();
+    while !side.exists() {
+        assert!(start.elapsed().as_secs() < 10, "no sidecar");
+        r.frames(0.1);
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+}
+
+/// The path of the report `W` said it wrote.
+fn report_written(r: &Rig) -> std::path::PathBuf {
+    let (text, error) = said(r);
+    assert!(!error, "{text}");
+    std::path::PathBuf::from(
+        text.strip_prefix("report written: ")
+            .and_then(|t| t.split(" (").next())
+            .unwrap_or_else(|| panic!("{text}")),
+    )
+}
+
+/// The cells of the first Markdown table row whose first cell is `label`.
+fn md_row(md: &str, label: &str) -> Vec<String> {
+    md.lines()
+        .filter(|l| l.starts_with("| "))
+        .map(|l| {
+            l.trim_matches('|')
+                .split(" | ")
+                .map(|c| c.trim().to_string())
+                .collect::<Vec<_>>()
+        })
+        .find(|cells| cells.first().map(String::as_str) == Some(label))
+        .unwrap_or_else(|| panic!("no table row '{label}' in the report: {md}"))
+}
+
+/// The Markdown of the section titled `title` (up to the next section).
+fn md_section<'a>(md: &'a str, title: &str) -> &'a str {
+    let start = md
+        .find(&format!("## {title}"))
+        .unwrap_or_else(|| panic!("no section {title}: {md}"));
+    let rest = &md[start + 3..];
+    &md[start..start + 3 + rest.find("\n## ").unwrap_or(rest.len())]
+}
+
+#[test]
+fn w_places_a_recordings_step_relay_and_fit_in_labs_2_and_3() {
+    let mut r = Rig::new();
+    r.key('w');
+    let log = r.app.status.recording.clone().expect("recording");
+    // Lab 2: the 500° step, then the relay test; lab 3: the 100 % step and its fit.
+    r.frames(0.5).key('s').frames(3.0);
+    let step = r.app.results.metrics().expect("the step measured");
+    r.key('r').frames(4.0);
+    let relay = r.app.done.relay.expect("the relay test converged");
+    r.key('3').key('s').frames(10.5);
+    let fit = r.app.results.fit().expect("the fit").clone();
+    let theta = r.app.done.position_fit.expect("lab 3 done").theta_2s_rad;
+    r.key('w');
+    wait_for_sidecar(&mut r, &log);
+    r.key('L').key('W');
+    let md = std::fs::read_to_string(report_written(&r)).unwrap();
+    let (text, _) = said(&r);
+    // The step's, the relay's and the fit's figures: each drawn from its part of the log.
+    assert!(text.ends_with("(1 recording, 3 figures)"), "{text}");
+    assert!(
+        !md.contains("## TUI recordings"),
+        "every part is placed: {md}"
+    );
+    // Labs 2 and 3 are there; the others are missing.
+    let missing = md
+        .split("**Missing labs:**")
+        .nth(1)
+        .expect("missing labs listed");
+    let missing = &missing[..missing.find("\n## ").unwrap_or(missing.len())];
+    for lab in [
+        "Lab 1 —",
+        "Lab 4 —",
+        "Paper 001 — the speed model",
+        "Paper 001 — cross",
+    ] {
+        assert!(missing.contains(lab), "{lab} missing: {missing}");
+    }
+    for lab in ["Lab 2 —", "Lab 3 —"] {
+        assert!(!missing.contains(lab), "{lab} is done: {missing}");
+    }
+    let lab2 = md_section(&md, "Lab 2 —");
+    assert!(!lab2.contains("**Missing:**"), "{lab2}");
+    // Ku and Tu as the status line and the sheet printed them (3 decimals).
+    let ku = md_row(lab2, "Ku");
+    assert_eq!(ku[1], format!("{:.3}", relay.ku_pct_per_deg), "{ku:?}");
+    let tu: f64 = md_row(lab2, "Tu")[1].parse().unwrap();
+    assert_eq!(format!("{tu:.3}"), format!("{:.3}", relay.tu_s));
+    // The step, with the gains it ran with and its metrics as the step panel shows them.
+    let csv = log.file_name().unwrap().to_string_lossy().to_string();
+    let row = md_row(lab2, &csv);
+    let g = nxtscope::tui::START_GAINS;
+    assert_eq!(
+        row[2..5],
+        [
+            format!("{:.3}", g.kp),
+            format!("{:.3}", g.ki),
+            format!("{:.4}", g.kd)
+        ]
+    );
+    let rise = step.rise_time_s.expect("it rose");
+    assert_eq!(row[5], format!("{rise:.2}"), "{row:?}");
+    assert_eq!(row[6], format!("{:.1}", step.overshoot_pct), "{row:?}");
+    assert!(
+        lab2.contains("TUI recording: "),
+        "its part of the log: {lab2}"
+    );
+    let lab3 = md_section(&md, "Lab 3 —");
+    assert!(!lab3.contains("**Missing:**"), "{lab3}");
+    // The fit as the status line printed it: K to 4 decimals, ωn to 2.
+    let k = md_row(lab3, "K (fitted)");
+    assert_eq!(k[1], format!("{:.4}", fit.model.k_rad_per_s_per_v), "{k:?}");
+    assert_eq!(k[2], "1.9356");
+    assert_eq!(
+        md_row(lab3, "ωn")[1],
+        format!("{:.2}", fit.model.wn_rad_per_s)
+    );
+    assert_eq!(md_row(lab3, "θ(2 s)")[1], format!("{theta:.2}"));
+    assert!((theta - 31.3).abs() < 0.03 * 31.3, "{theta}");
+}
+
 fn said(r: &Rig) -> (String, bool) {
     let m = r.app.message.clone().expect("a message after W");
     (m.text, m.error)
@@ -370,15 +496,9 @@ fn w_writes_the_report_of_the_sessions_recordings_and_never_over_one() {
     let logs = r._logs.path().to_path_buf();
     r.key('w');
     let log = r.app.status.recording.clone().expect("recording");
-    r.frames(0.5).key('s').frames(2.0).key('w');
-    // The recorder closes the log, with its sidecar, on a thread of its own.
-    let side = nxtscope::datalog::sidecar_path(&log);
-    let start = std::time::Instant::now();
-    while !side.exists() {
-        assert!(start.elapsed().as_secs() < 10, "no sidecar");
-        r.frames(0.1);
-        std::thread::sleep(std::time::Duration::from_millis(10));
-    }
+    // The loop holds: no procedure, no step: the recording is in no lab.
+    r.frames(2.5).key('w');
+    wait_for_sidecar(&mut r, &log);
     r.key('L').key('W');
     let (text, error) = said(&r);
     assert!(!error, "{text}");

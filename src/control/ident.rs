@@ -229,6 +229,20 @@ pub struct PositionFit {
     pub pwm_pct: f64,
 }
 
+impl PositionFit {
+    /// θ at the time the first estimate K0 was read (2 s, or the last sample of a
+    /// shorter log), rad: K0·t·V, the number paper 000 §IV writes down.
+    pub fn theta_k0_rad(&self) -> f64 {
+        let t_s = self
+            .t_s
+            .last()
+            .copied()
+            .unwrap_or(PAPER_K0_TIME_S)
+            .min(PAPER_K0_TIME_S);
+        self.initial_k_rad_per_s_per_v * t_s * self.battery_v
+    }
+}
+
 /// The unit-input ramp response of the position model (`θ / (K V)`, in rad per rad/s),
 /// with its derivatives.
 #[derive(Debug, Clone, Copy)]

@@ -316,16 +316,9 @@ impl Experiment for CrossCoupledExperiment {
     }
 
     fn results(&self) -> ExperimentResults {
-        let without = self.without.summary();
-        let with = self.with.summary();
-        let rms_ratio = match (without, with) {
-            (Some(a), Some(b)) if a.e_rms_dps > 0.0 => Some(b.e_rms_dps / a.e_rms_dps),
-            _ => None,
-        };
-        ExperimentResults::CrossCoupled(CrossCoupledResults {
-            without,
-            with,
-            rms_ratio,
-        })
+        ExperimentResults::CrossCoupled(CrossCoupledResults::of(
+            self.without.summary(),
+            self.with.summary(),
+        ))
     }
 }

@@ -20,8 +20,8 @@ pub use kind::{ExperimentKind, UnknownExperiment};
 pub use position::PositionExperiment;
 pub use relay::RelayExperiment;
 pub use results::{
-    CrossCoupledResults, ExperimentResults, ModelParams, PositionResults, RelayResults, RunParams,
-    SpeedRegResults, StepResults, UltimateGain, ZnSearchResults,
+    CrossCoupledResults, ExperimentResults, ModelParams, PositionResults, ProcedureRecord,
+    RelayResults, RunParams, SpeedRegResults, StepResults, UltimateGain, ZnSearchResults,
 };
 pub(crate) use results::{fmt_opt, lenient};
 pub use speed_reg::{PAPER_MAX_REGULATED_DPS, SpeedRegExperiment, robotc_to_firmware_pct};

@@ -10,7 +10,7 @@
 use serde_json::json;
 
 use super::{Actuation, Experiment, ExperimentError, ExperimentKind, Flow, Tick};
-use super::{ExperimentResults, RelayResults, UltimateGain};
+use super::{ExperimentResults, RelayResults};
 use crate::backend::{OutputCommand, Port};
 use crate::control::relay::{RelayConfig, RelayResult, RelayStatus, RelayTuner};
 
@@ -98,13 +98,7 @@ impl Experiment for RelayExperiment {
 
     fn results(&self) -> ExperimentResults {
         ExperimentResults::Relay(match &self.result {
-            Some(res) => RelayResults::Converged {
-                ultimate: UltimateGain::new(res.ku_pct_per_deg, res.tu_s),
-                amplitude_deg: res.amplitude_deg,
-                relay_pct: res.relay_pct,
-                peaks: res.peaks.len(),
-                peaks_used: res.peaks_used,
-            },
+            Some(res) => RelayResults::converged(res),
             None => RelayResults::Running {
                 peaks: self.tuner.peaks().len(),
             },

@@ -168,6 +168,19 @@ pub enum RelayResults {
     },
 }
 
+impl RelayResults {
+    /// The converged test's results, from the relay tuner's result.
+    pub fn converged(res: &crate::control::relay::RelayResult) -> RelayResults {
+        RelayResults::Converged {
+            ultimate: UltimateGain::new(res.ku_pct_per_deg, res.tu_s),
+            amplitude_deg: res.amplitude_deg,
+            relay_pct: res.relay_pct,
+            peaks: res.peaks.len(),
+            peaks_used: res.peaks_used,
+        }
+    }
+}
+
 impl fmt::Display for RelayResults {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
@@ -232,6 +245,21 @@ pub struct CrossCoupledResults {
     pub with: Option<SpeedDifference>,
     /// RMS of E with over without.
     pub rms_ratio: Option<f64>,
+}
+
+impl CrossCoupledResults {
+    /// The two runs' speed differences, and the ratio of their RMS (with / without).
+    pub fn of(without: Option<SpeedDifference>, with: Option<SpeedDifference>) -> Self {
+        let rms_ratio = match (without, with) {
+            (Some(a), Some(b)) if a.e_rms_dps > 0.0 => Some(b.e_rms_dps / a.e_rms_dps),
+            _ => None,
+        };
+        CrossCoupledResults {
+            without,
+            with,
+            rms_ratio,
+        }
+    }
 }
 
 impl fmt::Display for CrossCoupledResults {
@@ -332,6 +360,20 @@ where
 {
     let v = serde_json::Value::deserialize(d)?;
     Ok(serde_json::from_value(v).ok())
+}
+
+/// One procedure of a TUI recording, in its sidecar's `results.procedures`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ProcedureRecord {
+    pub experiment: ExperimentKind,
+    /// The lab mode (1–5) it ran in.
+    pub mode: u8,
+    /// Its span of the log, in the log's time (`t_s`), s.
+    pub from_s: f64,
+    pub to_s: f64,
+    /// What a CLI run of it has in its sidecar's `params` and `results`.
+    pub params: serde_json::Value,
+    pub results: serde_json::Value,
 }
 
 /// A plant model as a sidecar records it: continuous (num, den) in rad/V.

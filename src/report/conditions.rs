@@ -40,6 +40,8 @@ pub struct Conditions {
     pub version: String,
     /// The run was stopped before its end.
     pub stopped_early: bool,
+    /// A procedure of a TUI recording: its span of the log, s.
+    pub span_s: Option<(f64, f64)>,
 }
 
 impl Conditions {
@@ -68,6 +70,7 @@ impl Conditions {
             date_utc: s.created_utc.clone(),
             version: s.nxtscope_version.clone(),
             stopped_early: analysis.stopped_early.unwrap_or(false),
+            span_s: run.span_s,
         }
     }
 
@@ -88,6 +91,14 @@ impl Conditions {
             Made::Brick { name } => {
                 format!("brick {name} (firmware version not recorded in the sidecar)")
             }
+        }
+    }
+
+    /// The log, and the part of it a TUI recording's procedure is.
+    pub fn log_text(&self) -> String {
+        match self.span_s {
+            Some((a, b)) => format!("{} (TUI recording: {a:.2}–{b:.2} s of it)", self.log),
+            None => self.log.clone(),
         }
     }
 
@@ -126,7 +137,7 @@ impl Conditions {
     /// The conditions as (label, value) lines, in the order every writer prints them.
     pub fn lines(&self) -> Vec<(&'static str, String)> {
         let mut v = vec![
-            ("log", self.log.clone()),
+            ("log", self.log_text()),
             ("backend", self.backend_text()),
             ("battery", self.battery_text()),
             ("control period", self.period_text()),

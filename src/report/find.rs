@@ -1,5 +1,6 @@
 //! The runs of a session: every datalog whose sidecar reads, from the folders searched
-//! (not recursively) and the files named, each with its experiment's kind.
+//! (not recursively) and the files named, each with its experiment's kind; a TUI
+//! recording's procedures each a run of its own, in their labs.
 //!
 //! A sidecar that does not read (broken JSON, a newer format, an unknown experiment)
 //! is skipped with a warning naming the file and why, never an error: a session's
@@ -11,14 +12,18 @@ use std::path::{Path, PathBuf};
 
 use super::ReportError;
 use crate::datalog::{self, Sidecar};
-use crate::experiment::ExperimentKind;
+use crate::experiment::{ExperimentKind, ProcedureRecord};
 
-/// One run: its datalog, its sidecar and its kind.
+/// One run: its datalog, its sidecar and its kind. A procedure of a TUI recording is a
+/// run of its own ([`placed`]): its sidecar is the recording's with the procedure's
+/// experiment, params and results, and `span_s` is its part of the log.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Run {
     pub csv: PathBuf,
     pub sidecar: Sidecar,
     pub kind: ExperimentKind,
+    /// A TUI recording's procedure: its span of the log's time (`t_s`), s.
+    pub span_s: Option<(f64, f64)>,
 }
 
 impl Run {
@@ -68,7 +73,7 @@ pub fn find(paths: &[PathBuf]) -> Result<Found, ReportError> {
     let mut found = Found::default();
     for side in sidecars {
         match read_run(&side) {
-            Ok(run) => found.runs.push(run),
+            Ok(run) => found.runs.extend(placed(run)),
             Err(why) => found.skipped.push(Skipped { path: side, why }),
         }
     }
@@ -117,5 +122,55 @@ fn read_run(side: &Path) -> Result<Run, String> {
         .experiment
         .parse::<ExperimentKind>()
         .map_err(|e| format!("its sidecar names an {e}"))?;
-    Ok(Run { csv, sidecar, kind })
+    Ok(Run {
+        csv,
+        sidecar,
+        kind,
+        span_s: None,
+    })
+}
+
+/// A TUI recording's procedures, each a run of the experiment a CLI run of it is, in
+/// the order they ran (the recording as it is when it holds none, or is no recording).
+pub fn placed(run: Run) -> Vec<Run> {
+    if run.kind != ExperimentKind::Tui {
+        return vec![run];
+    }
+    let records: Vec<ProcedureRecord> = run
+        .sidecar
+        .results
+        .get("procedures")
+        .and_then(|p| serde_json::from_value(p.clone()).ok())
+        .unwrap_or_default();
+    if records.is_empty() {
+        return vec![run];
+    }
+    let timing = run.sidecar.results.get("loop").cloned();
+    records
+        .into_iter()
+        .map(|r| {
+            let mut sidecar = run.sidecar.clone();
+            sidecar.experiment = r.experiment.as_str().to_string();
+            merge(&mut sidecar.params, &r.params);
+            sidecar.results = r.results;
+            if let (Some(t), Some(obj)) = (&timing, sidecar.results.as_object_mut()) {
+                obj.insert("loop".into(), t.clone());
+            }
+            Run {
+                csv: run.csv.clone(),
+                sidecar,
+                kind: r.experiment,
+                span_s: Some((r.from_s, r.to_s)),
+            }
+        })
+        .collect()
+}
+
+/// Copy the keys of `from` (an object) into `into` (an object).
+fn merge(into: &mut serde_json::Value, from: &serde_json::Value) {
+    if let (Some(obj), Some(src)) = (into.as_object_mut(), from.as_object()) {
+        for (k, v) in src {
+            obj.insert(k.clone(), v.clone());
+        }
+    }
 }

@@ -27,8 +27,9 @@ pub enum Lab {
     SpeedModel,
     /// Paper 001: cross-coupled control of two motors.
     CrossCoupled,
-    /// The TUI's recordings (`w`), as the user steered it: not one lab's procedure, so
-    /// not in [`Lab::ALL`]; its section is there only when a recording is.
+    /// The TUI's recordings (`w`) in which no procedure ran (those of the others are
+    /// placed in their labs, [`super::find::placed`]): not one lab's procedure, so not in
+    /// [`Lab::ALL`]; its section is there only when such a recording is.
     Recordings,
 }
 
@@ -80,7 +81,7 @@ impl Lab {
                  (paper 001 §3, §4.2)."
             }
             Lab::Recordings => {
-                "What the TUI recorded with w, as it was steered: each recording's \
+                "What the TUI recorded with w while no procedure ran: each recording's \
                  conditions, what it started with, and its traces."
             }
         }
@@ -314,7 +315,15 @@ type Figures = (Vec<(FigureKind, crate::figure::Figure)>, Vec<String>);
 
 /// The figures of `kinds` of a run, from its datalog and sidecar.
 fn figures_of(run: &Run, kinds: &[FigureKind]) -> Result<Figures, String> {
-    let read = crate::datalog::read_log_checked(&run.csv).map_err(|e| e.to_string())?;
+    let mut read = crate::datalog::read_log_checked(&run.csv).map_err(|e| e.to_string())?;
+    // A TUI recording's procedure: its part of the log, its time from its start.
+    if let Some((from_s, to_s)) = run.span_s {
+        read.samples
+            .retain(|s| s.t_s >= from_s - 1e-9 && s.t_s <= to_s + 1e-9);
+        for s in &mut read.samples {
+            s.t_s = ((s.t_s - from_s) * 1e9).round() / 1e9;
+        }
+    }
     let ctx = Context::from_sidecar(Some(&run.sidecar), &run.csv).map_err(|e| e.to_string())?;
     let port = ctx
         .ports

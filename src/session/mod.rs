@@ -8,6 +8,7 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::mpsc::{self, Receiver, Sender};
 
+pub mod findings;
 pub mod lab;
 pub mod recorder;
 
@@ -235,6 +236,12 @@ impl Session {
             .recorder
             .send(RecorderCmd::Start(path.clone(), Box::new(writer)));
         Ok(path)
+    }
+
+    /// What the screen found while it records: kept for the recording's sidecar (nothing
+    /// when nothing records).
+    pub fn note(&self, found: findings::Found) {
+        let _ = self.recorder.send(RecorderCmd::Found(Box::new(found)));
     }
 
     /// Stop recording (the log is closed and its sidecar written).

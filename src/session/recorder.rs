@@ -10,10 +10,14 @@ use std::sync::mpsc::{Receiver, Sender};
 use crate::datalog::{self, DatalogError, DatalogWriter, Sample, Sidecar};
 use crate::engine::{Clock, LoopHealth, SampleSink, ThreadedSink};
 use crate::experiment::ExperimentKind;
+use crate::experiment::ProcedureRecord;
+use crate::session::findings::{self, Found};
 
 /// Start or stop recording.
 pub enum RecorderCmd {
     Start(PathBuf, Box<DatalogWriter<File>>),
+    /// What the screen found: the recording's sidecar keeps it.
+    Found(Box<Found>),
     Stop,
 }
 
@@ -37,6 +41,36 @@ struct ActiveLog {
     ports: Vec<crate::backend::Port>,
     /// The first row: the battery and the gains when the recording started.
     first: Option<Sample>,
+    /// The session time of the latest row.
+    last_s: f64,
+    /// What the screen found while it recorded, each procedure's latest.
+    found: Vec<Found>,
+    /// When the wheel was held, session time (from, to), s; the last may still be on.
+    holds_s: Vec<(f64, f64)>,
+    held: bool,
+}
+
+impl ActiveLog {
+    /// Keep a finding; a later one of the same step or regulation replaces it.
+    fn keep(&mut self, f: Found) {
+        self.found
+            .retain(|old| !(f.same_step(old) || f.same_regulation(old)));
+        self.found.push(f);
+    }
+
+    /// Follow the wheel's hold in sample `s`.
+    fn track_hold(&mut self, s: &Sample) {
+        match (s.hold, self.held) {
+            (true, false) => self.holds_s.push((s.t_s, s.t_s)),
+            (true, true) => {
+                if let Some(h) = self.holds_s.last_mut() {
+                    h.1 = s.t_s;
+                }
+            }
+            _ => {}
+        }
+        self.held = s.hold;
+    }
 }
 
 /// What a log's sidecar says about the session it came from.
@@ -114,6 +148,10 @@ impl Recorder {
                     t0_s: None,
                     ports: Vec::new(),
                     first: None,
+                    last_s: 0.0,
+                    found: Vec::new(),
+                    holds_s: Vec::new(),
+                    held: false,
                 });
             }
             Err(e) => {
@@ -125,10 +163,17 @@ impl Recorder {
         }
     }
 
+    fn keep(&mut self, f: Found) {
+        if let Some(log) = &mut self.active {
+            log.keep(f);
+        }
+    }
+
     fn take_commands(&mut self) {
         while let Ok(c) = self.cmds.try_recv() {
             match c {
                 RecorderCmd::Start(path, writer) => self.open(path, *writer),
+                RecorderCmd::Found(f) => self.keep(*f),
                 RecorderCmd::Stop => self.close(),
             }
         }
@@ -152,6 +197,10 @@ struct RecordingParams {
 #[derive(serde::Serialize)]
 struct RecordingResults {
     samples: u64,
+    /// The procedures it spans, with what each found (the report places them in their
+    /// labs); none when the screen found nothing while it recorded.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    procedures: Vec<ProcedureRecord>,
     /// On the wall clock only.
     #[serde(rename = "loop", skip_serializing_if = "Option::is_none")]
     loop_stats: Option<RecordingLoop>,
@@ -177,6 +226,10 @@ fn close_log(log: ActiveLog, context: &LogContext) -> RecorderEvent {
         t0_s,
         ports,
         first,
+        last_s,
+        found,
+        holds_s,
+        held: _,
     } = log;
     let (writer, result) = sink.finish();
     let rows = writer.as_ref().map_or(0, DatalogWriter::rows);
@@ -200,8 +253,10 @@ fn close_log(log: ActiveLog, context: &LogContext) -> RecorderEvent {
         gains_at_start: first.as_ref().map(|s| [s.kp, s.ki, s.kd]),
     });
     let h = &context.health;
+    let log_t0_s = t0_s.unwrap_or(0.0);
     side.results = serde_json::json!(RecordingResults {
         samples: rows,
+        procedures: findings::records(&found, log_t0_s, last_s, &holds_s),
         loop_stats: realtime.then(|| RecordingLoop {
             overruns: h.overruns().saturating_sub(overruns_at_start),
             session_overruns: h.overruns(),
@@ -232,6 +287,10 @@ impl SampleSink for Recorder {
         if log.first.is_none() {
             log.first = Some(sample.clone());
         }
+        log.last_s = sample.t_s;
+        if log.ports.first() == Some(&sample.port) {
+            log.track_hold(sample);
+        }
         let row = Sample {
             t_s: ((sample.t_s - t0) * 1e9).round() / 1e9,
             ..sample.clone()
@@ -253,9 +312,13 @@ impl SampleSink for Recorder {
         // for after the last tick is closed too (no rows), so that every log started
         // is also reported stopped.
         while let Ok(c) = self.cmds.try_recv() {
-            self.close_now();
-            if let RecorderCmd::Start(path, writer) = c {
-                self.open(path, *writer);
+            match c {
+                RecorderCmd::Found(f) => self.keep(*f),
+                RecorderCmd::Start(path, writer) => {
+                    self.close_now();
+                    self.open(path, *writer);
+                }
+                RecorderCmd::Stop => self.close_now(),
             }
         }
         self.close_now();

@@ -21,10 +21,12 @@ use crate::experiment::{CrossCoupledConfig, ZnSearchConfig};
 use crate::experiment::{PAPER_MAX_REGULATED_DPS, robotc_to_firmware_pct};
 use crate::session::lab::{LabCommand, LabEvent, LabMode};
 
+mod notes;
 mod panel;
 mod results;
 mod scope;
 mod status;
+pub use notes::Notes;
 pub use panel::{DESIGN_ROW_RANGES, EDIT_ROWS, GAIN_ROWS, Panel, ROW_RANGES, check_row};
 pub use results::{BodeData, CrossResult, Progress, Results, Said};
 pub use scope::{Display, FILL_KEPT, Scope, SweepAt, TIME_BASES_S, Traces, sweep_at};
@@ -116,6 +118,8 @@ pub struct App {
     pub done: Done,
     /// The datalogs this session recorded (`w`), oldest first: what `W` reports.
     pub recorded: Vec<std::path::PathBuf>,
+    /// What was found while recording, for the recording's sidecar.
+    pub notes: Notes,
 }
 
 impl App {
@@ -152,6 +156,7 @@ impl App {
             sheet: false,
             done: Done::default(),
             recorded: Vec::new(),
+            notes: Notes::default(),
         }
     }
 
@@ -202,6 +207,8 @@ impl App {
         self.status.battery_v = s.battery_v;
         self.held = s.hold;
         self.done.on_sample(self.mode, s, self.status.simulated);
+        self.notes
+            .on_speed(self.mode == LabMode::SpeedReg, &self.done.speed, s.t_s);
         if self.scope.push(s) {
             self.results.new_step();
         }
@@ -221,6 +228,7 @@ impl App {
                     self.scope.clear_steps();
                 }
                 self.done.on_event(&e);
+                self.notes.on_event(&e, self.scope.now_s());
                 let ku_tu = matches!(e, LabEvent::RelayDone(_) | LabEvent::ZnDone { .. });
                 let said = self.results.on_event(e);
                 if ku_tu {
@@ -251,9 +259,42 @@ impl App {
     fn note_step(&mut self) {
         let stepping = matches!(self.mode, LabMode::Position | LabMode::Design);
         let step = self.scope.latest_step(self.period_s);
-        if let (true, Some((t0, _, _)), Some(m)) = (stepping, step, self.results.metrics()) {
+        if let (true, Some((t0, sp, y0)), Some(m)) = (stepping, step, self.results.metrics()) {
             self.done.on_step(self.mode, t0, self.panel.gains, m);
+            self.note_step_found(t0, sp, y0);
         }
+    }
+
+    /// The latest step, made at `t0` from `y0` to `sp`, for the recording's sidecar.
+    fn note_step_found(&mut self, t0: f64, sp: f64, y0: f64) {
+        let Some(rec) = self.done.step_at(t0).copied() else {
+            return;
+        };
+        let design = rec.mode == LabMode::Design;
+        let band = self.panel.band();
+        let predicted = design
+            .then(|| {
+                let (t, y): (Vec<f64>, Vec<f64>) = self.results.predicted().iter().copied().unzip();
+                crate::control::metrics::step_metrics(&t, &y, 0.0, y0, sp, band).ok()
+            })
+            .flatten();
+        let model = design.then(|| {
+            let (n, d, _) = self.results.model();
+            (n, d)
+        });
+        self.notes.on_step(crate::session::findings::StepFound {
+            mode: rec.mode,
+            t0_s: t0,
+            setpoint_deg: sp,
+            gains: rec.gains,
+            metrics: rec.metrics,
+            spec: self.panel.spec(),
+            band,
+            battery_v: self.status.battery_v,
+            predicted,
+            model,
+            ts_s: self.period_s,
+        });
     }
 
     fn run_design(&mut self) {

@@ -131,6 +131,7 @@ pub fn apply(app: &mut App, session: &Session, actions: Vec<Action>) {
                 Ok(path) => {
                     app.recorded.push(path.clone());
                     app.status.recording = Some(path);
+                    app.notes.recording = true;
                 }
                 Err(e) => {
                     app.message = Some(Message {
@@ -140,8 +141,10 @@ pub fn apply(app: &mut App, session: &Session, actions: Vec<Action>) {
                 }
             },
             Action::StopRecording => {
+                hand_notes(app, session);
                 session.stop_recording();
                 app.status.recording = None;
+                app.notes.recording = false;
             }
             Action::Figure => figure::write_and_say(app, &session.logs_dir),
             Action::WriteReport => session_report::write_and_say(app, &session.logs_dir),
@@ -149,6 +152,13 @@ pub fn apply(app: &mut App, session: &Session, actions: Vec<Action>) {
             Action::Replay(_) | Action::Reconnect => {}
             Action::Quit => app.quit = true,
         }
+    }
+}
+
+/// Hand what the screen found while recording to the recorder.
+pub fn hand_notes(app: &mut App, session: &Session) {
+    for f in app.notes.take() {
+        session.note(f);
     }
 }
 
@@ -161,6 +171,7 @@ pub fn pump(app: &mut App, session: &Session) -> bool {
     // Seen before the channels are read: what the engine sent before it ended (the
     // recorder closes its log first) is then all in them.
     let ended = session.engine_ended();
+    app.notes.recording = app.status.recording.is_some();
     for s in session.samples.try_iter() {
         app.on_sample(&s);
     }
@@ -171,6 +182,7 @@ pub fn pump(app: &mut App, session: &Session) -> bool {
         news = true;
         app.on_event(e);
     }
+    hand_notes(app, session);
     let ending = ended && app.status.lost.is_none();
     let mut saved: Option<(std::path::PathBuf, u64)> = None;
     for e in session.recorder_events.try_iter() {

@@ -5,7 +5,7 @@
 //! wheel free, held and let go. Nothing here reads a key: only samples, the lab's
 //! events and the step metrics the App measured.
 
-use crate::control::ident::{PAPER_K0_TIME_S, PositionFit, SpeedFit};
+use crate::control::ident::{PositionFit, SpeedFit};
 use crate::control::metrics::StepMetrics;
 use crate::control::pid::PidGains;
 use crate::datalog::Sample;
@@ -41,6 +41,8 @@ pub struct Means {
     pub speed_dps: f64,
     /// The PWM the firmware applied, %.
     pub pwm_pct: f64,
+    /// The largest |PWM| the firmware applied over the same time, %.
+    pub max_pwm_pct: f64,
     /// The time the means are over, s.
     pub over_s: f64,
 }
@@ -54,6 +56,7 @@ struct Phase {
     n: u32,
     speed_sum: f64,
     pwm_sum: f64,
+    pwm_max: f64,
     first_s: Option<f64>,
     last_s: f64,
 }
@@ -116,6 +119,7 @@ impl SpeedPhases {
             n: 0,
             speed_sum: 0.0,
             pwm_sum: 0.0,
+            pwm_max: 0.0,
             first_s: None,
             last_s: t_s,
         });
@@ -152,6 +156,7 @@ impl Phase {
         self.n += 1;
         self.speed_sum += s.speed_dps;
         self.pwm_sum += s.actual_pwm_pct;
+        self.pwm_max = self.pwm_max.max(s.actual_pwm_pct.abs());
         let first_s = *self.first_s.get_or_insert(s.t_s);
         self.last_s = s.t_s;
         let over_s = self.last_s - first_s;
@@ -159,6 +164,7 @@ impl Phase {
             setpoint_dps: self.setpoint_dps,
             speed_dps: self.speed_sum / f64::from(self.n),
             pwm_pct: self.pwm_sum / f64::from(self.n),
+            max_pwm_pct: self.pwm_max,
             over_s,
         })
     }
@@ -203,14 +209,8 @@ pub struct PositionFound {
 
 impl PositionFound {
     fn of(f: &PositionFit) -> PositionFound {
-        let t_s = f
-            .t_s
-            .last()
-            .copied()
-            .unwrap_or(PAPER_K0_TIME_S)
-            .min(PAPER_K0_TIME_S);
         PositionFound {
-            theta_2s_rad: f.initial_k_rad_per_s_per_v * t_s * f.battery_v,
+            theta_2s_rad: f.theta_k0_rad(),
             k0_rad_per_s_per_v: f.initial_k_rad_per_s_per_v,
             k_rad_per_s_per_v: f.model.k_rad_per_s_per_v,
             wn_rad_per_s: f.model.wn_rad_per_s,
@@ -301,6 +301,11 @@ impl Done {
                 });
             }
         }
+    }
+
+    /// The step made at `t0_s`, if it was measured.
+    pub fn step_at(&self, t0_s: f64) -> Option<&StepRecord> {
+        self.steps.iter().rev().find(|s| s.t0_s == t0_s)
     }
 
     /// The steps measured in `mode`, oldest first.
