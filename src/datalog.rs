@@ -936,6 +936,10 @@ pub struct Sidecar {
     /// Random seed, if any.
     #[serde(default)]
     pub seed: Option<u64>,
+    /// A brick's firmware and protocol versions, as it said when opened (absent: not a
+    /// brick, a brick that did not say, or a log from before they were recorded).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub firmware: Option<crate::backend::FirmwareVersion>,
     /// Control-loop period, ms.
     pub period_ms: f64,
     /// Whether the run was paced in real time (as opposed to a virtual clock).
@@ -968,6 +972,7 @@ impl Sidecar {
             backend: backend.into(),
             profile: None,
             seed: None,
+            firmware: None,
             period_ms,
             realtime,
             ports: Vec::new(),

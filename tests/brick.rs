@@ -409,3 +409,80 @@ fn a_run_after_a_run_starts_from_zero_on_the_same_brick() {
         assert!((a - b).abs() <= 0.1 * a, "{key}: {a} then {b}");
     }
 }
+
+/// The sidecar of `csv`, once it is there (a TUI recording's is written on a thread).
+fn sidecar_of(csv: &std::path::Path) -> serde_json::Value {
+    let side = nxtscope::datalog::sidecar_path(csv);
+    let start = Instant::now();
+    while !side.exists() {
+        assert!(start.elapsed() < Duration::from_secs(10), "no sidecar");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    serde_json::from_str(&std::fs::read_to_string(&side).unwrap()).unwrap()
+}
+
+#[test]
+fn a_brick_says_its_firmware_in_every_sidecar_and_the_report_names_it() {
+    use nxtscope::session::{Session, SessionConfig};
+    let _one_at_a_time = common::realtime_lock();
+    let brick = Brick::start(EmulatorConfig::default());
+    let dir = tempfile::tempdir().unwrap();
+    // The stock firmware 1.29 (FIRMWAREVERSION 0x011D), protocol 1.124, as it answers.
+    let said = serde_json::json!({ "firmware": "1.29", "protocol": "1.124" });
+    // A CLI run: lab 2's step and lab 3's open-loop step.
+    lab2(dir.path(), "step.csv", &["--backend", &serial(&brick)]);
+    let ident = common::arg(dir.path(), "ident.csv");
+    let id = run_json(&[
+        "run",
+        "identify",
+        "--duration",
+        "2.5",
+        "--backend",
+        &serial(&brick),
+        "--out",
+        &ident,
+    ]);
+    for csv in ["step.csv", "ident.csv"] {
+        let side = sidecar_of(&dir.path().join(csv));
+        assert_eq!(side["firmware"], said, "{csv}: {side}");
+    }
+    // A TUI recording on the same brick.
+    let session = Session::start(
+        Box::new(brick.connect()),
+        SessionConfig {
+            port: nxtscope::backend::Port::A,
+            period_s: 0.02,
+            gains: nxtscope::tui::START_GAINS,
+            logs_dir: dir.path().to_path_buf(),
+            clock: nxtscope::engine::Clock::Real,
+        },
+    )
+    .unwrap();
+    assert_eq!(
+        session.info.firmware.as_ref().map(|f| f.firmware.as_str()),
+        Some("1.29")
+    );
+    let log = session.start_recording().unwrap();
+    std::thread::sleep(Duration::from_millis(600));
+    session.stop_recording();
+    let side = sidecar_of(&log);
+    session.shutdown().unwrap();
+    assert_eq!(side["firmware"], said, "{side}");
+    // The report's conditions name the brick and its firmware; nothing of the brick's
+    // is called simulated, and the paper's numbers stand in the paper's column only.
+    let md_path = common::arg(dir.path(), "r.md");
+    run_json(&["report", dir.path().to_str().unwrap(), "-o", &md_path]);
+    let md = std::fs::read_to_string(&md_path).unwrap();
+    let backend = format!(
+        "- backend: brick {}, firmware 1.29, protocol 1.124",
+        serial(&brick)
+    );
+    assert_eq!(md.matches(&backend).count(), 3, "{md}");
+    assert!(!md.contains("simulat"), "{md}");
+    let k = md
+        .lines()
+        .find(|l| l.starts_with("| K (fitted) |"))
+        .expect("lab 3's K");
+    let k_run = format!("{:.4}", id["model"]["k_rad_per_s_per_v"].as_f64().unwrap());
+    assert_eq!(k, format!("| K (fitted) | {k_run} | 1.9356 | rad/s/V |"));
+}

@@ -441,9 +441,9 @@ fn a_brick_run_says_brick_and_its_measured_battery() {
     let md_path = arg(dir.path(), "r.md");
     run_json(&["report", brick.to_str().unwrap(), "-o", &md_path]);
     let md = std::fs::read_to_string(&md_path).unwrap();
-    assert!(md.contains(
-        "- backend: brick usb (NXT 'lab3') (firmware version not recorded in the sidecar)"
-    ));
+    assert!(
+        md.contains("- backend: brick usb (NXT 'lab3'), firmware unknown (the brick did not say)")
+    );
     assert!(md.contains("- battery: 7.91 V (measured on the brick)"));
     assert!(md.contains("(wall clock;"));
     assert!(

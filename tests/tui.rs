@@ -526,6 +526,7 @@ impl nxtscope::backend::Backend for DroppingBrick {
             name: "serial:/dev/rfcomm0".to_string(),
             profile: None,
             simulated: false,
+            firmware: None,
         }
     }
     fn advance_to(&mut self, t_s: f64) -> Result<(), nxtscope::backend::BackendError> {

@@ -218,6 +218,30 @@ pub struct BackendInfo {
     /// can hold a wheel, add friction and noise, or set its battery.
     #[serde(skip)]
     pub simulated: bool,
+    /// An NXT's firmware and protocol versions, read once when it was opened (`None`:
+    /// not a brick, or the brick did not say).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub firmware: Option<FirmwareVersion>,
+}
+
+/// What an NXT says of its firmware (GETFIRMWAREVERSION): the firmware's and the
+/// protocol's versions, "major.minor" as the brick's menu shows them ("1.29", "1.124").
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, serde::Deserialize)]
+pub struct FirmwareVersion {
+    pub firmware: String,
+    pub protocol: String,
+}
+
+impl FirmwareVersion {
+    /// The versions of a GETFIRMWAREVERSION reply, each (major, minor), as the NXT tools
+    /// print them: the minor with two digits ("1.29", "1.05").
+    pub fn from_reply(firmware: (u8, u8), protocol: (u8, u8)) -> FirmwareVersion {
+        let v = |(major, minor): (u8, u8)| format!("{major}.{minor:02}");
+        FirmwareVersion {
+            firmware: v(firmware),
+            protocol: v(protocol),
+        }
+    }
 }
 
 /// Which brick to use: `sim`, `usb`, `serial:PATH` (Bluetooth serial, or the virtual

@@ -550,6 +550,7 @@ impl Backend for SimBrick {
             name: "sim".to_string(),
             profile: Some(self.config.profile.name.to_string()),
             simulated: true,
+            firmware: None,
         }
     }
 

@@ -782,6 +782,7 @@ fn run_sidecar(
         pace.realtime,
     );
     sidecar.profile = info.profile.clone();
+    sidecar.firmware = info.firmware.clone();
     sidecar.seed = pace.simulated.then(|| c.seed());
     sidecar.ports = experiment.ports().to_vec();
     sidecar.params = experiment.params();

@@ -6,6 +6,7 @@ use std::fmt;
 
 use super::find::Run;
 use super::record::{Analysis, LoopRecord};
+use crate::backend::FirmwareVersion;
 use crate::experiment::RunParams;
 
 /// What a run was made on.
@@ -16,8 +17,12 @@ pub enum Made {
         profile: Option<String>,
         seed: Option<u64>,
     },
-    /// A brick, by the name its backend gave (the sidecar records no firmware version).
-    Brick { name: String },
+    /// A brick, by the name its backend gave, with the firmware and protocol versions it
+    /// said when opened (`None`: it did not say, or the log predates their recording).
+    Brick {
+        name: String,
+        firmware: Option<FirmwareVersion>,
+    },
 }
 
 /// The conditions of one run.
@@ -61,6 +66,7 @@ impl Conditions {
             } else {
                 Made::Brick {
                     name: s.backend.clone(),
+                    firmware: s.firmware.clone(),
                 }
             },
             battery_v: params.battery_v,
@@ -88,9 +94,17 @@ impl Conditions {
                 profile.as_deref().unwrap_or("—"),
                 seed.map_or("—".to_string(), |s| s.to_string())
             ),
-            Made::Brick { name } => {
-                format!("brick {name} (firmware version not recorded in the sidecar)")
-            }
+            Made::Brick {
+                name,
+                firmware: Some(v),
+            } => format!(
+                "brick {name}, firmware {}, protocol {}",
+                v.firmware, v.protocol
+            ),
+            Made::Brick {
+                name,
+                firmware: None,
+            } => format!("brick {name}, firmware unknown (the brick did not say)"),
         }
     }
 

@@ -166,6 +166,7 @@ impl Session {
                 name: "no brick".to_string(),
                 profile: None,
                 simulated: false,
+                firmware: None,
             },
             logs_dir,
             period_s,

@@ -241,6 +241,7 @@ fn close_log(log: ActiveLog, context: &LogContext) -> RecorderEvent {
         realtime,
     );
     side.profile = context.backend.profile.clone();
+    side.firmware = context.backend.firmware.clone();
     // The TUI's simulator runs with the default seed.
     side.seed = context
         .backend

@@ -7,8 +7,8 @@ use std::time::{Duration, Instant};
 use super::codec::{self, Command, OUTPUT_MODULE_ID, Reply, iomap};
 use super::serial::{LinkError, Transport};
 use crate::backend::{
-    Backend, BackendError, BackendInfo, ModeBits, OutputCommand, Port, PortState, RegulationMode,
-    RunState,
+    Backend, BackendError, BackendInfo, FirmwareVersion, ModeBits, OutputCommand, Port, PortState,
+    RegulationMode, RunState,
 };
 
 /// Time-out of a reply: the RWTH toolbox's default (Bluetooth can take 30 ms and more).
@@ -176,6 +176,8 @@ pub struct NxtBackend {
     /// The last battery reading, in V (the dead-man's full speed).
     battery_v: f64,
     last_keepalive: Instant,
+    /// The firmware's and protocol's versions, read when connecting (`None`: unknown).
+    firmware: Option<FirmwareVersion>,
 }
 
 fn link_err(e: NxtError) -> BackendError {
@@ -194,7 +196,9 @@ impl NxtBackend {
                 )));
             }
         }
+        let firmware = read_firmware(&mut client);
         Ok(NxtBackend {
+            firmware,
             client,
             commands: [OutputCommand::COAST; 3],
             commanded: [false; 3],
@@ -374,6 +378,17 @@ impl NxtBackend {
     }
 }
 
+/// The brick's firmware and protocol versions, or `None` when it does not answer
+/// GETFIRMWAREVERSION as it should (not fatal: the sidecar then says unknown).
+fn read_firmware(client: &mut NxtClient) -> Option<FirmwareVersion> {
+    match client.call(&Command::GetFirmwareVersion) {
+        Ok(Reply::FirmwareVersion { protocol, firmware }) => {
+            Some(FirmwareVersion::from_reply(firmware, protocol))
+        }
+        _ => None,
+    }
+}
+
 impl Drop for NxtBackend {
     /// The last way out (a panic that unwound past the engine, a program that forgot):
     /// tell the brick to coast all motors, without waiting for an answer.
@@ -402,6 +417,7 @@ impl Backend for NxtBackend {
             name: self.client.name(),
             profile: None,
             simulated: false,
+            firmware: self.firmware.clone(),
         }
     }
 

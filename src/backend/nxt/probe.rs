@@ -34,11 +34,6 @@ pub struct ProbeReport {
     pub problems: Vec<String>,
 }
 
-/// A version as the NXT tools print it: minor with two digits ("1.29", "1.05").
-fn version((major, minor): (u8, u8)) -> String {
-    format!("{major}.{minor:02}")
-}
-
 /// A Bluetooth address, "00:16:53:0A:1B:2C".
 fn bt_address(bytes: &[u8; 6]) -> String {
     bytes
@@ -68,6 +63,7 @@ pub fn describe(transport: Box<dyn Transport>) -> Result<BrickInfo, NxtError> {
         Reply::FirmwareVersion { protocol, firmware } => (protocol, firmware),
         other => return Err(unexpected("GETFIRMWAREVERSION", &other)),
     };
+    let versions = crate::backend::FirmwareVersion::from_reply(firmware, protocol);
     let millivolts = match client.call(&Command::GetBatteryLevel)? {
         Reply::Battery { millivolts } => millivolts,
         other => return Err(unexpected("GETBATTERYLEVEL", &other)),
@@ -75,8 +71,8 @@ pub fn describe(transport: Box<dyn Transport>) -> Result<BrickInfo, NxtError> {
     Ok(BrickInfo {
         link,
         name: info.name,
-        firmware: version(firmware),
-        protocol: version(protocol),
+        firmware: versions.firmware,
+        protocol: versions.protocol,
         battery_v: f64::from(millivolts) / 1000.0,
         bt_address: bt_address(&info.bt_address),
     })
@@ -188,9 +184,13 @@ mod tests {
 
     #[test]
     fn versions_and_addresses_are_formatted_as_the_nxt_tools_do() {
-        assert_eq!(version((1, 29)), "1.29");
-        assert_eq!(version((1, 5)), "1.05");
-        assert_eq!(version((1, 124)), "1.124");
+        let v = crate::backend::FirmwareVersion::from_reply((1, 29), (1, 124));
+        assert_eq!(
+            (v.firmware.as_str(), v.protocol.as_str()),
+            ("1.29", "1.124")
+        );
+        let v = crate::backend::FirmwareVersion::from_reply((1, 5), (0, 0));
+        assert_eq!((v.firmware.as_str(), v.protocol.as_str()), ("1.05", "0.00"));
         assert_eq!(
             bt_address(&[0x00, 0x16, 0x53, 0x0a, 0x1b, 0x2c]),
             "00:16:53:0A:1B:2C"
