@@ -268,7 +268,7 @@ fn an_unplugged_brick_is_a_named_error() {
 
 #[test]
 fn a_brick_unplugged_mid_run_fails_the_run_and_says_the_motors_may_still_run() {
-    // Transfer 60: well into the run (connecting and readying the run take 6 transfers,
+    // Transfer 60: well into the run (connecting and readying the run take 8 transfers,
     // then a tick about 3: the read's two and the output's one).
     let dev = fake(FakeFaults {
         unplug_at: Some(60),
@@ -332,4 +332,26 @@ fn wrong_endpoints_are_invalid() {
     let st = common::regulate_b(&mut nxt, 15);
     assert!(st.actual_pwm_pct > 30, "{st:?}");
     nxt.stop_all().unwrap();
+}
+
+#[test]
+fn a_brick_that_does_not_say_its_firmware_still_connects_and_says_unknown() {
+    // Connecting: KEEPALIVE (transfers 1 and 2), then GETFIRMWAREVERSION, whose write
+    // (transfer 3) stalls.
+    let dev = fake(FakeFaults {
+        stall_at: Some(3),
+        ..FakeFaults::default()
+    });
+    let mut nxt = connect(&dev);
+    assert_eq!(nxt.info().firmware, None);
+    // The link goes on: the next command is answered.
+    let s = nxt.read_port(Port::A).unwrap();
+    assert_eq!(s.tacho_deg, 0);
+    // A brick that answers says its versions.
+    let nxt = connect(&fake(FakeFaults::default()));
+    let v = nxt.info().firmware.expect("the versions");
+    assert_eq!(
+        (v.firmware.as_str(), v.protocol.as_str()),
+        ("1.29", "1.124")
+    );
 }
