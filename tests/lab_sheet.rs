@@ -219,8 +219,20 @@ fn lab_4_sheet_model_design_and_validation() {
             step.metrics.overshoot_pct
         )
     );
-    let predicted = r.app.results.design().unwrap().predicted.rise_time_s;
-    assert!(predicted <= 0.2 + 1e-9, "{predicted}");
+    // Predicted at the motor (the PWM within ±100 %), for the 500° step: the rise the
+    // motor makes, to the sample.
+    let predicted = r
+        .app
+        .results
+        .design_predicted()
+        .unwrap()
+        .rise_time_s
+        .unwrap();
+    let measured = step.metrics.rise_time_s.unwrap();
+    assert!(
+        (predicted - measured).abs() <= 0.02 + 1e-9,
+        "{predicted} vs {measured}"
+    );
     assert_eq!(
         r.value(1, "predicted"),
         format!("rise {predicted:.3} s, OS 0.0 %")

@@ -137,9 +137,29 @@ fn design_mode_bode_and_design() {
         .key(KeyCode::Char('4'))
         .run(0.5)
         .key(KeyCode::Char('D'));
-    let d = r.app.results.design().expect("a design");
-    assert!(d.predicted.rise_time_s <= 0.2 + 1e-9);
+    // Paper 000's rise ≤ 0.2 s is out of reach for the 500° step at the motor: 100 %
+    // PWM takes longer; the design is for the fastest rise that holds there.
+    let md = r.app.results.motor_design().expect("a design").clone();
+    let full_s = md.full_power_rise_s.expect("full power reaches 90 %");
+    assert!(full_s > 0.2, "{full_s}");
+    assert_eq!(md.asked.max_rise_time_s, 0.2);
+    let designed_s = md.designed_for.max_rise_time_s;
+    assert!(designed_s > full_s && designed_s < 0.6, "{designed_s}");
+    let predicted_s = md.at_the_motor.step.rise_time_s.expect("it rises");
+    assert!(predicted_s <= designed_s, "{predicted_s} vs {designed_s}");
     r.key(KeyCode::Char('s')).run(2.0);
+    r.app.refresh();
+    // On the motor it rises as predicted, to the sample.
+    let measured_s = r
+        .app
+        .results
+        .metrics()
+        .and_then(|m| m.rise_time_s)
+        .expect("it rose");
+    assert!(
+        (measured_s - predicted_s).abs() <= 0.02 + 1e-9,
+        "measured {measured_s} vs predicted {predicted_s}"
+    );
     insta::assert_snapshot!("design_120x40", r.screen(120, 40).backend());
     insta::assert_snapshot!("design_80x24", r.screen(80, 24).backend());
     r.app.theme = Theme::no_color();

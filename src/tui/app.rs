@@ -28,7 +28,7 @@ mod scope;
 mod status;
 pub use notes::Notes;
 pub use panel::{DESIGN_ROW_RANGES, EDIT_ROWS, GAIN_ROWS, Panel, ROW_RANGES, check_row};
-pub use results::{BodeData, CrossResult, Progress, Results, Said};
+pub use results::{BodeData, CrossResult, Progress, Results, Said, design_verdict};
 pub use scope::{Display, FILL_KEPT, Scope, SweepAt, TIME_BASES_S, Traces, sweep_at};
 pub use status::Status;
 
@@ -299,10 +299,12 @@ impl App {
 
     fn run_design(&mut self) {
         let target = self.panel.design_target();
-        match self
-            .results
-            .run_design(&target, self.status.battery_v, self.period_s)
-        {
+        match self.results.run_design(
+            &target,
+            self.status.battery_v,
+            self.period_s,
+            self.panel.step_deg(),
+        ) {
             Ok((g, what)) => {
                 self.panel.gains = g;
                 self.done.designed = Some(g);

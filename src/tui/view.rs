@@ -1298,7 +1298,7 @@ fn draw_design_panel(app: &App, f: &mut Frame, panel: Rect) {
         None => "–".to_string(),
     };
     let (_, _, model_name) = app.results.model();
-    let pred = app.results.design().map(|d| &d.predicted);
+    let pred = app.results.design_predicted();
     let meas = app.results.metrics();
     let lines = vec![
         design_spec_line(app, model_name),
@@ -1312,12 +1312,20 @@ fn draw_design_panel(app: &App, f: &mut Frame, panel: Rect) {
         ),
         Line::raw(format!(
             "predicted: rise {} s, overshoot {} %   measured (s): rise {} s, overshoot {} %",
-            fmt(pred.map(|p| p.rise_time_s), 3),
+            fmt(pred.and_then(|p| p.rise_time_s), 3),
             fmt(pred.map(|p| p.overshoot_pct), 2),
             fmt(meas.and_then(|m| m.rise_time_s), 3),
             fmt(meas.map(|m| m.overshoot_pct), 2)
         )),
-        Line::raw("a 500° step saturates the PWM: the motor is slower than the linear model"),
+        Line::raw(app.results.motor_design().map_or_else(
+            || {
+                format!(
+                    "D designs for the {}° step at the motor (the PWM within ±100 %)",
+                    app.panel.step_deg()
+                )
+            },
+            crate::tui::app::design_verdict,
+        )),
     ];
     f.render_widget(
         Paragraph::new(lines).block(panel_block(app, "lab 4: model design")),

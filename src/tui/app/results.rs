@@ -4,6 +4,7 @@ use crate::control::design::{self, Design, DesignTarget};
 use crate::control::ident::{PositionFit, SpeedFit};
 use crate::control::lti::{self, Tf};
 use crate::control::metrics::{self, StepMetrics};
+use crate::control::motor_design::{self, MotorDesign, MotorProblem, OutOfReach};
 use crate::control::pid::PidGains;
 use crate::control::tuning::{self, TuningRow, TuningRule};
 use crate::experiment::{Level, SpeedDifference};
@@ -95,8 +96,8 @@ pub struct Results {
     fit: Option<PositionFit>,
     /// Paper 001's speed model of the latest step (mode 3's `m`).
     speed_fit: Option<SpeedFit>,
-    /// Mode 4's PID design on the model.
-    design: Option<Design>,
+    /// Mode 4's PID design on the model, checked at the motor for the panel's step.
+    motor: Option<MotorDesign>,
     /// Bode data of the model and the loop with the gains in force.
     bode: BodeData,
     /// The gains and model `bode` is for.
@@ -148,7 +149,19 @@ impl Results {
 
     /// Mode 4's PID design.
     pub fn design(&self) -> Option<&Design> {
-        self.design.as_ref()
+        self.motor.as_ref().map(|m| &m.design)
+    }
+
+    /// Mode 4's design as checked at the motor: what it designed for, why, and its step
+    /// with the actuator as it is.
+    pub fn motor_design(&self) -> Option<&MotorDesign> {
+        self.motor.as_ref()
+    }
+
+    /// Mode 4's predicted step: the design's loop at the motor (the PWM within ±100 % in
+    /// whole percent, the 1° encoder), for the panel's step.
+    pub fn design_predicted(&self) -> Option<StepMetrics> {
+        self.motor.as_ref().map(|m| m.at_the_motor.step)
     }
 
     /// Mode 4's Bode data.
@@ -245,7 +258,7 @@ impl Results {
                     fit.model.k_rad_per_s_per_v, fit.model.wn_rad_per_s, fit.model.rmse_deg
                 );
                 self.fit = Some(*fit);
-                self.design = None;
+                self.motor = None;
                 (text, false)
             }
             LabEvent::SpeedIdentified(fit) => {
@@ -364,28 +377,34 @@ impl Results {
         }
     }
 
-    /// Design a PID to `target` on the model, for a loop of period `period_s` on a
-    /// battery of `battery_v`: its gains in %/deg and the model's name, or why not.
+    /// Design a PID to `target` on the model for the TUI's loop (derivative on the
+    /// error) of period `period_s` on a battery of `battery_v`, checked at the motor for
+    /// a step of `step_deg` ([`motor_design::design_for_motor`]: a spec out of reach
+    /// there is designed for the fastest rise that holds): its gains in %/deg and the
+    /// model's name, or why not.
     pub fn run_design(
         &mut self,
         target: &DesignTarget,
         battery_v: f64,
         period_s: f64,
+        step_deg: f64,
     ) -> Result<(PidGains, &'static str), String> {
         let (n, d, what) = self.model();
-        let plant = Tf::new(n, d)
-            .and_then(|g| g.c2d_zoh(period_s))
-            .map_err(|e| format!("design: {e}"))?;
-        // The TUI's loop differentiates the error (lab 2's textbook PID): design for it.
+        let plant = Tf::new(n, d).map_err(|e| format!("design: {e}"))?;
+        let problem = MotorProblem {
+            plant: &plant,
+            ts_s: period_s,
+            battery_v: battery_v.max(1.0),
+            setpoint_deg: step_deg,
+        };
         let options = design::DesignOptions {
             derivative_on: crate::control::pid::DerivativeOn::Error,
             ..design::DesignOptions::default()
         };
-        let des = design::design_pid_with(&plant, target, &options)
+        let md = motor_design::design_for_motor(&problem, target, &options)
             .map_err(|e| format!("design: {e}"))?;
-        let g = design::gains_v_per_rad_to_pct_per_deg(des.gains_model_units, battery_v.max(1.0))
-            .map_err(|e| format!("design: {e}"))?;
-        self.design = Some(des);
+        let g = md.pid.gains;
+        self.motor = Some(md);
         Ok((g, what))
     }
 
@@ -408,19 +427,19 @@ impl Results {
         }
         self.predicted_for = Some(key);
         self.predicted.clear();
+        // The loop as it runs at the motor: its PID, the PWM within ±100 % in whole
+        // percent, the 1° encoder, for this step's size.
         let (n, d, _) = self.model();
-        let c = controller(gains, battery_v, period_s).ok();
-        let step = Tf::new(n, d)
-            .and_then(|p| p.c2d_zoh(period_s))
-            .ok()
-            .zip(c)
-            .and_then(|(p, c)| design::closed_loop_step(&p, &c, 5.0).ok());
+        let pid = crate::control::pid::PidConfig::new(gains);
+        let step = Tf::new(n, d).ok().and_then(|p| {
+            design::actuated_position_step(&p, pid, battery_v.max(1.0), period_s, sp - y0, 5.0).ok()
+        });
         if let Some((t, y)) = step {
             self.predicted = t
                 .into_iter()
                 .zip(y)
                 .filter(|(_, y)| y.is_finite() && y.abs() < 1e6)
-                .map(|(t, y)| (t, y0 + (sp - y0) * y))
+                .map(|(t, y)| (t, y0 + y))
                 .collect();
         }
     }
@@ -451,6 +470,33 @@ impl Results {
             self.bode.loop_margins = lti::margins(&l).ok();
         }
     }
+}
+
+/// Whether mode 4's spec holds at the motor for its step, and if not what was designed
+/// for instead: "rise ≤ 0.2 s out of reach at 500°: designed for 0.487 s (100 % PWM
+/// rises it in 0.437 s)".
+pub fn design_verdict(md: &MotorDesign) -> String {
+    let sp = md.at_the_motor.setpoint_deg;
+    let asked = md.asked.max_rise_time_s;
+    let full = md.full_power_rise_s.map_or_else(
+        || "100 % PWM never takes it to 90 %".to_string(),
+        |r| format!("100 % PWM rises it in {r:.3} s"),
+    );
+    let why = match md.out_of_reach {
+        None => return format!("rise ≤ {asked} s holds at {sp}° at the motor ({full})"),
+        Some(OutOfReach::FullPower) => full,
+        Some(OutOfReach::NoLinearDesign) => "no PID of the search meets it".to_string(),
+        Some(OutOfReach::Actuator) => format!(
+            "within ±100 % its design rises in {} s",
+            md.asked_at_the_motor
+                .and_then(|a| a.step.rise_time_s)
+                .map_or("—".to_string(), |r| format!("{r:.3}"))
+        ),
+    };
+    format!(
+        "rise ≤ {asked} s out of reach at {sp}°: designed for {} s ({why})",
+        md.designed_for.max_rise_time_s
+    )
 }
 
 #[cfg(test)]

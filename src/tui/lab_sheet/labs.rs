@@ -286,7 +286,9 @@ pub fn design(app: &App, on_brick: bool) -> Vec<Step> {
             .rev()
             .find(|s| same_gains(s.gains, g) && s.metrics.rise_time_s.is_some())
     });
-    let predicted = des.map(|d| rise_text(d.predicted.rise_time_s, d.predicted.overshoot_pct));
+    let predicted = des
+        .and_then(|_| app.results.design_predicted())
+        .and_then(|p| p.rise_time_s.map(|r| rise_text(r, p.overshoot_pct)));
     let measured = checked.and_then(|s| {
         s.metrics
             .rise_time_s
