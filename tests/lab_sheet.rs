@@ -467,6 +467,56 @@ fn w_places_a_recordings_step_relay_and_fit_in_labs_2_and_3() {
     assert!((theta - 31.3).abs() < 0.03 * 31.3, "{theta}");
 }
 
+#[test]
+fn w_places_a_recordings_speed_regulation_with_the_wheel_held_in_lab_1() {
+    let mut r = Rig::new();
+    r.key('w');
+    let log = r.app.status.recording.clone().expect("recording");
+    // Lab 1 at paper 000's set-point: free, held (d), let go.
+    r.key('1')
+        .key('c')
+        .frames(3.0)
+        .key('d')
+        .frames(1.5)
+        .key('d')
+        .frames(1.0)
+        .key('w');
+    let sp = r.app.done.speed.clone();
+    let (free, held) = (sp.free.expect("free"), sp.held.expect("held"));
+    wait_for_sidecar(&mut r, &log);
+    r.key('L').key('W');
+    let md = std::fs::read_to_string(report_written(&r)).unwrap();
+    let lab1 = md_section(&md, "Lab 1 —");
+    assert!(!lab1.contains("**Missing:**"), "{lab1}");
+    assert!(!md.contains("## TUI recordings"), "{md}");
+    // The means as the sheet took them, free and held; the PWM the firmware raised.
+    let speed = md_row(lab1, "mean speed");
+    assert_eq!(
+        speed[1..3],
+        [
+            format!("{:.1}", free.speed_dps),
+            format!("{:.1}", held.speed_dps)
+        ]
+    );
+    let pwm = md_row(lab1, "largest PWM");
+    assert_eq!(pwm[2], format!("{:.1}", held.max_pwm_pct), "{pwm:?}");
+    assert!(held.pwm_pct > free.pwm_pct + 15.0, "{held:?} vs {free:?}");
+    assert!(held.max_pwm_pct >= held.pwm_pct, "{held:?}");
+    // The hold, from the regulation's start (3 s after it, for 1.5 s).
+    let hold = lab1
+        .lines()
+        .find(|l| l.contains("The disturbance: the wheel held "))
+        .unwrap_or_else(|| panic!("no hold: {lab1}"));
+    let from: f64 = hold
+        .split("held ")
+        .nth(1)
+        .and_then(|t| t.split('–').next())
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!((from - 3.0).abs() <= 0.15, "{hold}");
+}
+
 fn said(r: &Rig) -> (String, bool) {
     let m = r.app.message.clone().expect("a message after W");
     (m.text, m.error)
