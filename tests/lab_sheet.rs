@@ -517,6 +517,40 @@ fn w_places_a_recordings_speed_regulation_with_the_wheel_held_in_lab_1() {
     assert!((from - 3.0).abs() <= 0.15, "{hold}");
 }
 
+#[test]
+fn w_places_a_recordings_design_and_its_step_in_lab_4() {
+    let mut r = Rig::new();
+    r.key('w');
+    let log = r.app.status.recording.clone().expect("recording");
+    r.key('4').frames(0.5).key('D').key('s').frames(2.5);
+    let predicted = r.app.results.design_predicted().expect("designed");
+    let measured = r.app.results.metrics().expect("the step measured");
+    let verdict = nxtscope::tui::app::design_verdict(r.app.results.motor_design().unwrap());
+    r.key('w');
+    wait_for_sidecar(&mut r, &log);
+    r.key('L').key('W');
+    let md = std::fs::read_to_string(report_written(&r)).unwrap();
+    let lab4 = md_section(&md, "Lab 4 —");
+    assert!(!lab4.contains("**Missing:**"), "{lab4}");
+    // Paper 000 §V's spec, the prediction at the motor and the motor's step: the rise
+    // as the panel showed them, the spec not met (out of reach at 500°), and why.
+    let rise = md_row(lab4, "rise time");
+    assert_eq!(
+        rise[1..5],
+        [
+            "0.20".to_string(),
+            format!("{:.2}", predicted.rise_time_s.unwrap()),
+            format!("{:.2}", measured.rise_time_s.unwrap()),
+            "no".to_string()
+        ],
+        "{rise:?}"
+    );
+    assert!(verdict.contains("out of reach at 500°"), "{verdict}");
+    assert!(lab4.contains(&verdict), "{lab4}");
+    // The model is paper 000's (6) at 20 ms: eq. (7) beside the ZOH's coefficients.
+    assert_eq!(md_row(lab4, "numerator z^2")[2], "0.00340065");
+}
+
 fn said(r: &Rig) -> (String, bool) {
     let m = r.app.message.clone().expect("a message after W");
     (m.text, m.error)

@@ -42,6 +42,8 @@ pub struct StepFound {
     pub predicted: Option<StepMetrics>,
     pub model: Option<(Vec<f64>, Vec<f64>)>,
     pub ts_s: f64,
+    /// Mode 4: what the design held at the motor, as the screen said it.
+    pub note: Option<String>,
 }
 
 /// One finding of the screen while it records.
@@ -169,6 +171,8 @@ struct ValidateRecord {
     spec: Option<Vec<SpecCheck>>,
     #[serde(skip_serializing_if = "Option::is_none")]
     spec_pass: Option<bool>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    note: Option<String>,
 }
 
 /// Lab 3's fit.
@@ -225,6 +229,7 @@ fn step_records(s: &StepFound) -> (serde_json::Value, serde_json::Value) {
             predicted: s.predicted,
             spec,
             spec_pass,
+            note: s.note.clone(),
         })
     } else {
         to_json(&PositionRecord {
@@ -366,6 +371,7 @@ mod tests {
             predicted: None,
             model: None,
             ts_s: 0.02,
+            note: None,
         }))
     }
 

@@ -282,18 +282,36 @@ impl App {
             let (n, d, _) = self.results.model();
             (n, d)
         });
+        // Mode 4's step is checked against the design's spec (paper 000 §V's), and says
+        // what the design held at the motor when it ran with the designed gains.
+        let spec = if design {
+            let t = self.panel.design_target();
+            crate::control::metrics::DesignSpec {
+                max_overshoot_pct: Some(t.max_overshoot_pct),
+                max_settling_time_s: t.max_settling_time_s,
+                max_rise_time_s: Some(t.max_rise_time_s),
+            }
+        } else {
+            self.panel.spec()
+        };
+        let note = self
+            .results
+            .motor_design()
+            .filter(|md| design && md.pid.gains == rec.gains)
+            .map(results::design_verdict);
         self.notes.on_step(crate::session::findings::StepFound {
             mode: rec.mode,
             t0_s: t0,
             setpoint_deg: sp,
             gains: rec.gains,
             metrics: rec.metrics,
-            spec: self.panel.spec(),
+            spec,
             band,
             battery_v: self.status.battery_v,
             predicted,
             model,
             ts_s: self.period_s,
+            note,
         });
     }
 
