@@ -6,6 +6,7 @@ use std::fmt;
 
 use super::find::Run;
 use super::record::{Analysis, LoopRecord};
+use crate::backend::FirmwareVersion;
 use crate::experiment::RunParams;
 
 /// What a run was made on.
@@ -16,8 +17,12 @@ pub enum Made {
         profile: Option<String>,
         seed: Option<u64>,
     },
-    /// A brick, by the name its backend gave (the sidecar records no firmware version).
-    Brick { name: String },
+    /// A brick, by the name its backend gave, with the firmware and protocol versions it
+    /// said when opened (`None`: it did not say, or the log predates their recording).
+    Brick {
+        name: String,
+        firmware: Option<FirmwareVersion>,
+    },
 }
 
 /// The conditions of one run.
@@ -40,6 +45,8 @@ pub struct Conditions {
     pub version: String,
     /// The run was stopped before its end.
     pub stopped_early: bool,
+    /// A procedure of a TUI recording: its span of the log, s.
+    pub span_s: Option<(f64, f64)>,
 }
 
 impl Conditions {
@@ -59,6 +66,7 @@ impl Conditions {
             } else {
                 Made::Brick {
                     name: s.backend.clone(),
+                    firmware: s.firmware.clone(),
                 }
             },
             battery_v: params.battery_v,
@@ -68,6 +76,7 @@ impl Conditions {
             date_utc: s.created_utc.clone(),
             version: s.nxtscope_version.clone(),
             stopped_early: analysis.stopped_early.unwrap_or(false),
+            span_s: run.span_s,
         }
     }
 
@@ -85,9 +94,25 @@ impl Conditions {
                 profile.as_deref().unwrap_or("—"),
                 seed.map_or("—".to_string(), |s| s.to_string())
             ),
-            Made::Brick { name } => {
-                format!("brick {name} (firmware version not recorded in the sidecar)")
-            }
+            Made::Brick {
+                name,
+                firmware: Some(v),
+            } => format!(
+                "brick {name}, firmware {}, protocol {}",
+                v.firmware, v.protocol
+            ),
+            Made::Brick {
+                name,
+                firmware: None,
+            } => format!("brick {name}, firmware unknown (the brick did not say)"),
+        }
+    }
+
+    /// The log, and the part of it a TUI recording's procedure is.
+    pub fn log_text(&self) -> String {
+        match self.span_s {
+            Some((a, b)) => format!("{} (TUI recording: {a:.2}–{b:.2} s of it)", self.log),
+            None => self.log.clone(),
         }
     }
 
@@ -126,7 +151,7 @@ impl Conditions {
     /// The conditions as (label, value) lines, in the order every writer prints them.
     pub fn lines(&self) -> Vec<(&'static str, String)> {
         let mut v = vec![
-            ("log", self.log.clone()),
+            ("log", self.log_text()),
             ("backend", self.backend_text()),
             ("battery", self.battery_text()),
             ("control period", self.period_text()),

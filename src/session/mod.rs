@@ -8,6 +8,7 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::mpsc::{self, Receiver, Sender};
 
+pub mod findings;
 pub mod lab;
 pub mod recorder;
 
@@ -165,6 +166,7 @@ impl Session {
                 name: "no brick".to_string(),
                 profile: None,
                 simulated: false,
+                firmware: None,
             },
             logs_dir,
             period_s,
@@ -235,6 +237,12 @@ impl Session {
             .recorder
             .send(RecorderCmd::Start(path.clone(), Box::new(writer)));
         Ok(path)
+    }
+
+    /// What the screen found while it records: kept for the recording's sidecar (nothing
+    /// when nothing records).
+    pub fn note(&self, found: findings::Found) {
+        let _ = self.recorder.send(RecorderCmd::Found(Box::new(found)));
     }
 
     /// Stop recording (the log is closed and its sidecar written).
