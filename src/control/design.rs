@@ -132,6 +132,10 @@ pub struct DesignOptions {
     /// kick-free structure of [`reference_tf`]). The TUI's loop, which differentiates the
     /// error, designs with [`DerivativeOn::Error`].
     pub derivative_on: DerivativeOn,
+    /// Whether a controller with integral action may weigh the set-point (`b` < 1 of
+    /// [`SETPOINT_WEIGHTS`], default true). A loop that always runs `b = 1`, as the TUI's
+    /// does, designs with false, so that what it runs is what was checked.
+    pub setpoint_weighting: bool,
 }
 
 impl Default for DesignOptions {
@@ -140,6 +144,7 @@ impl Default for DesignOptions {
             derivative_filter_s: 0.0,
             require_integral: false,
             derivative_on: DerivativeOn::Measurement,
+            setpoint_weighting: true,
         }
     }
 }
@@ -626,6 +631,7 @@ struct Spec {
     tf_s: f64,
     t_sim_s: f64,
     derivative_on: DerivativeOn,
+    setpoint_weighting: bool,
 }
 
 impl Spec {
@@ -748,7 +754,7 @@ fn evaluate(plant: &Tf, spec: &Spec, wc: f64, pm: f64, alpha: f64) -> Option<Can
         .ok()?
         .is_stable()
         .ok()?;
-    let weights: &[f64] = if gains.ki != 0.0 {
+    let weights: &[f64] = if gains.ki != 0.0 && spec.setpoint_weighting {
         &SETPOINT_WEIGHTS
     } else {
         &SETPOINT_WEIGHTS[..1]
@@ -944,6 +950,7 @@ impl Spec {
             tf_s: tf,
             t_sim_s,
             derivative_on: options.derivative_on,
+            setpoint_weighting: options.setpoint_weighting,
         })
     }
 }
@@ -1326,6 +1333,7 @@ mod tests {
             derivative_filter_s: 0.01,
             require_integral: true,
             derivative_on: DerivativeOn::Error,
+            setpoint_weighting: true,
         };
         let d = design_pid_with(&g, &target, &opts).unwrap();
         assert!(d.gains_model_units.ki > 0.0);
@@ -1705,5 +1713,19 @@ mod tests {
         assert!(d.setpoint_weight < 1.0, "{d:?}");
         assert!(overshoot(d.setpoint_weight) <= 1.0 + 1e-9);
         assert!(overshoot(1.0) > 1.0, "b = 1 overshoots {}", overshoot(1.0));
+        // A loop that runs b = 1 (the TUI's) is never given a weighted design: with b = 1
+        // a PID on this integrating plant overshoots, so the spec is not met.
+        let unweighted = DesignOptions {
+            setpoint_weighting: false,
+            ..options
+        };
+        assert!(
+            matches!(
+                design_pid_with(&g, &target, &unweighted),
+                Err(DesignError::SpecNotMet { .. })
+            ),
+            "{:?}",
+            design_pid_with(&g, &target, &unweighted)
+        );
     }
 }

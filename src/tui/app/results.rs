@@ -399,6 +399,8 @@ impl Results {
         };
         let options = design::DesignOptions {
             derivative_on: crate::control::pid::DerivativeOn::Error,
+            // The TUI's loop runs b = 1.
+            setpoint_weighting: false,
             ..design::DesignOptions::default()
         };
         let md = motor_design::design_for_motor(&problem, target, &options)
