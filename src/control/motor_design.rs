@@ -278,6 +278,25 @@ fn consider(
     }
 }
 
+/// Why a spec whose rise is `asked_rise_s` is out of reach: full power rises the step more
+/// slowly (or never), no linear design met it, or else the actuator.
+fn why_out_of_reach(
+    full_power_rise_s: Option<f64>,
+    asked_rise_s: f64,
+    linear_met: bool,
+) -> OutOfReach {
+    match full_power_rise_s {
+        Some(f) if f <= asked_rise_s => {
+            if linear_met {
+                OutOfReach::Actuator
+            } else {
+                OutOfReach::NoLinearDesign
+            }
+        }
+        _ => OutOfReach::FullPower,
+    }
+}
+
 /// The scan of [`design_for_motor`]: each linear rise target is this much above the last.
 const SCAN_FACTOR: f64 = 1.05;
 
@@ -366,12 +385,8 @@ pub fn design_for_motor(
         });
     };
     at.meets = true;
-    let out_of_reach = (designed_for != *target).then_some(match full_power_rise_s {
-        None => OutOfReach::FullPower,
-        Some(f) if f > target.max_rise_time_s => OutOfReach::FullPower,
-        _ if !linear_met => OutOfReach::NoLinearDesign,
-        _ => OutOfReach::Actuator,
-    });
+    let out_of_reach = (designed_for != *target)
+        .then(|| why_out_of_reach(full_power_rise_s, target.max_rise_time_s, linear_met));
     Ok(MotorDesign {
         asked: *target,
         designed_for,
@@ -520,6 +535,88 @@ mod tests {
         assert!(first.step.steady_state_error_deg >= 1.0, "{:?}", first.step);
     }
 
+    /// Out of reach: beyond full power first (slower than asked, or never), then no
+    /// linear design, then the actuator. Full power exactly at the limit can meet it.
+    #[test]
+    fn why_a_spec_is_out_of_reach() {
+        assert_eq!(
+            why_out_of_reach(Some(0.437), 0.2, true),
+            OutOfReach::FullPower
+        );
+        assert_eq!(
+            why_out_of_reach(Some(0.437), 0.2, false),
+            OutOfReach::FullPower
+        );
+        assert_eq!(why_out_of_reach(None, 0.2, true), OutOfReach::FullPower);
+        assert_eq!(why_out_of_reach(Some(0.2), 0.2, true), OutOfReach::Actuator);
+        assert_eq!(
+            why_out_of_reach(Some(0.034), 0.1, true),
+            OutOfReach::Actuator
+        );
+        assert_eq!(
+            why_out_of_reach(Some(0.034), 0.05, false),
+            OutOfReach::NoLinearDesign
+        );
+    }
+
+    /// 500°, rise 0.2 s and 1 %: 100 % PWM needs 0.437 s, so the scan (×1.05 from 0.2 s)
+    /// keeps the fastest design that holds at the motor: rise 0.48 s, held as ≤ 0.49 s.
+    /// Our own output, pinned to catch change (`run validate` measures 0.480 s).
+    #[test]
+    fn at_500_deg_full_power_is_too_slow_and_the_scan_finds_0_49_s() {
+        let g = model_6();
+        let md = design_for_motor(
+            &problem(&g, 500.0),
+            &target(0.2, 1.0),
+            &DesignOptions::default(),
+        )
+        .expect("a design");
+        assert_eq!(md.out_of_reach, Some(OutOfReach::FullPower));
+        assert!((md.full_power_rise_s.expect("full power") - 0.437).abs() < 1e-9);
+        assert_eq!(md.designed_for, target(0.49, 1.0));
+        assert!((md.linear_target.max_rise_time_s - 0.2 * 1.05f64.powi(6)).abs() < 1e-9);
+        assert_eq!((md.pid.gains.kp, md.pid.gains.kd), (0.951166, 0.0485181));
+        assert!((md.at_the_motor.step.rise_time_s.expect("rises") - 0.48).abs() < 1e-9);
+        let asked = md
+            .asked_at_the_motor
+            .expect("the asked design at the motor");
+        assert!(!asked.meets);
+    }
+
+    /// The fastest spec held is kept: by rise, then settling, in whole ms; a tie keeps
+    /// the first.
+    #[test]
+    fn the_fastest_design_at_the_motor_is_kept() {
+        let g = model_6();
+        let p = problem(&g, 100.0);
+        let t = target(0.2, 1.0);
+        let (design, pid, at) = attempt(&p, &target(0.3, 1.0), &DesignOptions::default())
+            .expect("ok")
+            .expect("met");
+        let with = |rise_s: f64| {
+            let mut at = at;
+            at.step = metrics(Some(rise_s), Some(rise_s + 0.1), 0.0);
+            Some((design.clone(), pid, at))
+        };
+        let mut best = None;
+        consider(&mut best, (&t, 0.01), target(0.3, 1.0), with(0.3));
+        let rank = |b: &Option<Best>| b.as_ref().map(|b| (b.0, b.1.max_rise_time_s));
+        assert_eq!(rank(&best), Some(((310, 0), 0.31)));
+        consider(&mut best, (&t, 0.01), target(0.25, 1.0), with(0.25));
+        assert_eq!(rank(&best), Some(((260, 0), 0.26)));
+        consider(&mut best, (&t, 0.01), target(0.4, 1.0), with(0.4));
+        assert_eq!(rank(&best), Some(((260, 0), 0.26)));
+        // The same rise again: the first is kept (its linear target).
+        consider(&mut best, (&t, 0.01), target(0.27, 1.0), with(0.25));
+        assert_eq!(best.as_ref().map(|b| b.2), Some(target(0.25, 1.0)));
+        // One that does not settle holds nothing.
+        let mut none = None;
+        let mut at2 = at;
+        at2.step = metrics(Some(0.1), None, 0.0);
+        consider(&mut none, (&t, 0.01), t, Some((design.clone(), pid, at2)));
+        assert!(none.is_none());
+    }
+
     /// An overshooting loop falls back from its peak: the dip is that fall in degrees,
     /// worked out here from the same simulated step.
     #[test]
@@ -567,6 +664,9 @@ mod tests {
         assert!(matches!(check_step(&flat), Err(DesignError::BadBattery(v)) if v == 0.0));
         let lag = Tf::new([1.0], [1.0, 1.0]).expect("1/(s+1)");
         assert_eq!(check_step(&problem(&lag, 474.0)).ok(), Some(()));
+        // Exactly the reach is within it.
+        let reach = (1.0f64 * PAPER_BATTERY_V).to_degrees();
+        assert_eq!(check_step(&problem(&lag, reach)).ok(), Some(()));
         assert_eq!(check_step(&problem(&lag, -474.0)).ok(), Some(()));
         for sp in [475.0, -475.0] {
             let Err(DesignError::StepBeyondFullPower {
