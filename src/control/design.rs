@@ -474,7 +474,8 @@ pub fn predicted_position_step(
     }
     let reference = reference_tf(g, ts_s, tf_s, pid.derivative_on, pid.setpoint_weight)?;
     let cl = reference_closed_loop(&plant, &controller, &reference)?;
-    let (t, y) = cl.step_response(t_final_s, t_final_s / 1000.0)?;
+    // A discrete loop steps at its own period.
+    let (t, y) = cl.step_response(t_final_s, ts_s)?;
     Ok(Some((t, y.into_iter().map(|y| y * setpoint_deg).collect())))
 }
 
@@ -1727,5 +1728,111 @@ mod tests {
             "{:?}",
             design_pid_with(&g, &target, &unweighted)
         );
+    }
+
+    /// Paper 000's continuous model (6), rad/V.
+    fn model_6() -> Tf {
+        Tf::new([3920.0], [1.0, 90.0, 2025.0, 0.0]).unwrap()
+    }
+
+    /// Full power's fastest rise, against the closed form for 1/(s+1) rad/V at 8.28 V:
+    /// θ(t) = 8.28·(1 − e^−t) rad, so the 10 % and 90 % of a step S are reached at
+    /// t = −ln(1 − f·S/8.28), on a 1 ms grid. A step beyond 8.28 rad is never reached.
+    #[test]
+    fn full_power_rise_is_the_open_loop_step_at_full_voltage() {
+        let lag = Tf::new([1.0], [1.0, 1.0]).unwrap();
+        let s_rad = 100f64.to_radians();
+        let at = |f: f64| -(1.0 - f * s_rad / 8.28).ln();
+        let want = at(0.9) - at(0.1);
+        for sp in [100.0, -100.0] {
+            let got = full_power_rise_s(&lag, 8.28, sp).unwrap().expect("reached");
+            assert!((got - want).abs() <= 2e-3, "{got} vs {want}");
+        }
+        // 90 % of 530° is 477°, beyond the 474.4° full power holds.
+        assert_eq!(full_power_rise_s(&lag, 8.28, 530.0).unwrap(), None);
+        assert!(full_power_rise_s(&lag, 8.28, 520.0).unwrap().is_some());
+        // Model (6): 0.437 s for 500°, 0.1 s for 100°, 0.034 s for 20° (our own output,
+        // pinned; the README and `design` quote them).
+        for (sp, rise) in [(500.0, 0.437), (100.0, 0.1), (20.0, 0.034)] {
+            let got = full_power_rise_s(&model_6(), 8.28, sp)
+                .unwrap()
+                .expect("reached");
+            assert!((got - rise).abs() < 1e-9, "{sp}°: {got}");
+        }
+        for v in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+            assert!(matches!(
+                full_power_rise_s(&lag, v, 100.0),
+                Err(DesignError::BadBattery(_))
+            ));
+        }
+    }
+
+    /// The actuated step: saturated, its first samples are the open-loop full-power step
+    /// read as the encoder reads it (whole degrees, floor), one sample per period.
+    #[test]
+    fn the_actuated_step_saturated_is_the_full_power_step_read_by_the_encoder() {
+        let g = model_6();
+        let pid = PidConfig::new(gains(100.0, 0.0, 0.0));
+        let (t, y) = actuated_position_step(&g, pid, 8.28, TS, 500.0, 5.0).unwrap();
+        assert_eq!(t.len(), 251);
+        assert!((t[250] - 5.0).abs() < 1e-12);
+        let (ts, ys) = g.step_response(0.2, TS).unwrap();
+        for k in 0..=10 {
+            assert!((ts[k] - t[k]).abs() < 1e-12);
+            let want = (ys[k] * 8.28).to_degrees().floor();
+            assert_eq!(y[k], want, "sample {k}");
+        }
+        assert!(y[10] > 50.0 && y[10] < 490.0, "still rising: {}", y[10]);
+        for v in [0.0, -8.28, f64::NAN, f64::INFINITY] {
+            assert!(matches!(
+                actuated_position_step(&g, pid, v, TS, 500.0, 5.0),
+                Err(DesignError::BadBattery(_))
+            ));
+        }
+    }
+
+    /// The linear prediction: the set-point step scaled to the degrees asked, at the
+    /// loop's samples; none for a loop the linear model calls unstable.
+    #[test]
+    fn the_predicted_step_is_scaled_to_the_set_point_or_none_when_unstable() {
+        let g = model_6();
+        let pid = PidConfig::new(gains(1.0, 0.0, 0.02));
+        let (t, y) = predicted_position_step(&g, pid, 8.28, TS, 100.0, 5.0)
+            .unwrap()
+            .expect("stable");
+        assert_eq!(t.len(), 251);
+        assert!((t[250] - 5.0).abs() < 1e-9);
+        assert!((y[250] - 100.0).abs() < 1e-6, "{}", y[250]);
+        assert_eq!(y[0], 0.0);
+        // Kp = 20 %/deg is far past the ultimate gain (about 5 %/deg).
+        let wild = PidConfig::new(gains(20.0, 0.0, 0.0));
+        assert!(
+            predicted_position_step(&g, wild, 8.28, TS, 100.0, 5.0)
+                .unwrap()
+                .is_none()
+        );
+    }
+
+    /// The loop's PID carries the design's derivative filter, signal and weight.
+    #[test]
+    fn the_designs_pid_carries_its_structure() {
+        let target = DesignTarget {
+            max_rise_time_s: 0.3,
+            max_overshoot_pct: 5.0,
+            max_settling_time_s: Some(1.5),
+        };
+        let opts = DesignOptions {
+            derivative_filter_s: 0.01,
+            require_integral: true,
+            derivative_on: DerivativeOn::Error,
+            setpoint_weighting: true,
+        };
+        let d = design_pid_with(&plant(), &target, &opts).unwrap();
+        let cfg = d.pid_config(8.28).unwrap();
+        assert_eq!(cfg.derivative_filter_s, 0.01);
+        assert_eq!(cfg.derivative_on, DerivativeOn::Error);
+        assert_eq!(cfg.setpoint_weight, d.setpoint_weight);
+        assert_eq!(cfg.gains, d.gains_pct_per_deg(8.28).unwrap());
+        assert_eq!((cfg.out_min_pct, cfg.out_max_pct), (-100.0, 100.0));
     }
 }
