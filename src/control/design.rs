@@ -542,8 +542,9 @@ pub fn full_power_rise_s(
         return Err(DesignError::BadBattery(battery_v));
     }
     let size_rad = step_deg.abs().to_radians();
-    let mut horizon_s = 1.0;
-    while horizon_s <= 60.0 {
+    // 1, 4, 16 and 60 s (a horizon ×4 would stop at 16 s, short of the 60 promised).
+    let mut horizon_s: f64 = 1.0;
+    loop {
         let (t, y) = plant.step_response(horizon_s, 1e-3)?;
         let at = |frac: f64| {
             t.iter()
@@ -554,10 +555,15 @@ pub fn full_power_rise_s(
         if let (Some(t10), Some(t90)) = (at(0.1), at(0.9)) {
             return Ok(Some(t90 - t10));
         }
-        horizon_s *= 4.0;
+        if horizon_s >= FULL_POWER_HORIZON_S {
+            return Ok(None);
+        }
+        horizon_s = (horizon_s * 4.0).min(FULL_POWER_HORIZON_S);
     }
-    Ok(None)
 }
+
+/// How long [`full_power_rise_s`] waits for full power to reach 90 % of a step, s.
+const FULL_POWER_HORIZON_S: f64 = 60.0;
 
 /// One evaluated design candidate.
 #[derive(Debug, Clone)]
@@ -1748,6 +1754,16 @@ mod tests {
             let got = full_power_rise_s(&lag, 8.28, sp).unwrap().expect("reached");
             assert!((got - want).abs() <= 2e-3, "{got} vs {want}");
         }
+        // A slow lag, 1/(10s + 1): 90 % of 500° is reached only at 29.7 s, past the
+        // 16 s a horizon ×4 from 1 s stopped at; within the 60 s promised.
+        let slow = Tf::new([1.0], [10.0, 1.0]).unwrap();
+        let s_rad = 500f64.to_radians();
+        let at = |f: f64| -10.0 * (1.0 - f * s_rad / 8.28).ln();
+        let got = full_power_rise_s(&slow, 8.28, 500.0)
+            .unwrap()
+            .expect("within 60 s");
+        assert!((got - (at(0.9) - at(0.1))).abs() <= 2e-3, "{got}");
+        assert!(at(0.9) > 16.0 && at(0.9) < 60.0);
         // 90 % of 530° is 477°, beyond the 474.4° full power holds.
         assert_eq!(full_power_rise_s(&lag, 8.28, 530.0).unwrap(), None);
         assert!(full_power_rise_s(&lag, 8.28, 520.0).unwrap().is_some());
