@@ -1851,4 +1851,108 @@ mod tests {
         assert_eq!(cfg.gains, d.gains_pct_per_deg(8.28).unwrap());
         assert_eq!((cfg.out_min_pct, cfg.out_max_pct), (-100.0, 100.0));
     }
+
+    fn info(rise_s: f64, overshoot_pct: f64, settling_s: Option<f64>) -> StepInfo {
+        StepInfo {
+            rise_time_s: rise_s,
+            settling_time_s: settling_s,
+            overshoot_pct,
+            undershoot_pct: 0.0,
+            peak: 1.0,
+            peak_time_s: 0.5,
+            final_value: 1.0,
+            steady_state_error: 0.0,
+            settling_min: 1.0,
+            settling_max: 1.0,
+        }
+    }
+
+    fn candidate(g: PidGains, info: Option<StepInfo>, dip_pct: f64, stable: bool) -> Candidate {
+        Candidate {
+            gains: g,
+            controller: plant(),
+            weight: 1.0,
+            reference: plant(),
+            info,
+            dip_pct,
+            stable,
+            wc: 10.0,
+            pm: 60.0,
+            alpha: 0.1,
+            simulated: 1,
+        }
+    }
+
+    /// "Best was …" in a refusal names the candidate's structure, its step and why.
+    #[test]
+    fn a_candidate_describes_its_structure_and_step() {
+        let i = Some(info(0.2, 1.0, Some(0.4)));
+        let c = candidate(gains(1.0, 0.0, 0.02), i, 0.5, true);
+        assert_eq!(
+            c.describe(),
+            "rise 0.200 s, overshoot 1.00 %, settling 0.400 s, a dip of 0.50 % \
+             (PD, ωc = 10.000 rad/s, φm = 60.0°)"
+        );
+        let c = candidate(
+            gains(1.0, 0.5, 0.0),
+            Some(info(0.2, 0.0, None)),
+            DIP_TOLERANCE_PCT,
+            true,
+        );
+        assert_eq!(
+            c.describe(),
+            "rise 0.200 s, overshoot 0.00 %, settling not settled (PI, ωc = 10.000 rad/s, φm = 60.0°)"
+        );
+        let c = candidate(gains(1.0, 0.5, 0.1), None, 0.0, true);
+        assert!(
+            c.describe()
+                .starts_with("a response that never reached 90 % (PID,")
+        );
+        let c = candidate(gains(1.0, 0.0, 0.0), None, 0.0, false);
+        assert!(c.describe().starts_with("an unstable closed loop (P,"));
+    }
+
+    /// A step meets the target within its limits, each taken as inclusive.
+    #[test]
+    fn a_step_meets_the_target_at_its_limits() {
+        let spec = |os: f64, settling: Option<f64>| Spec {
+            target: DesignTarget {
+                max_rise_time_s: 0.2,
+                max_overshoot_pct: os,
+                max_settling_time_s: settling,
+            },
+            ts_s: TS,
+            tf_s: 0.0,
+            t_sim_s: 5.0,
+            derivative_on: DerivativeOn::Error,
+            setpoint_weighting: true,
+        };
+        let s = spec(5.0, Some(0.5));
+        assert!(s.meets(&info(0.2, 5.0, Some(0.5))));
+        assert!(!s.meets(&info(0.201, 1.0, Some(0.4))));
+        assert!(!s.meets(&info(0.1, 5.01, Some(0.4))));
+        assert!(!s.meets(&info(0.1, 1.0, Some(0.501))));
+        assert!(!s.meets(&info(0.1, 1.0, None)));
+        assert!(spec(5.0, None).meets(&info(0.1, 1.0, None)));
+        // No overshoot asked: none allowed beyond rounding, and no dip.
+        let s = spec(0.0, None);
+        assert!(s.meets(&info(0.1, 0.0, None)));
+        assert!(!s.meets(&info(0.1, 0.01, None)));
+        let c = candidate(
+            gains(1.0, 0.0, 0.02),
+            Some(info(0.1, 0.0, None)),
+            0.01,
+            true,
+        );
+        assert!(!s.accepts(&c));
+        let c = candidate(gains(1.0, 0.0, 0.02), Some(info(0.1, 0.0, None)), 0.0, true);
+        assert!(s.accepts(&c));
+        let c = candidate(
+            gains(1.0, 0.0, 0.02),
+            Some(info(0.1, 0.0, None)),
+            0.0,
+            false,
+        );
+        assert!(!s.accepts(&c));
+    }
 }
