@@ -1955,4 +1955,77 @@ mod tests {
         );
         assert!(!s.accepts(&c));
     }
+
+    fn spec_of(os: f64, settling: Option<f64>) -> Spec {
+        Spec {
+            target: DesignTarget {
+                max_rise_time_s: 0.2,
+                max_overshoot_pct: os,
+                max_settling_time_s: settling,
+            },
+            ts_s: TS,
+            tf_s: 0.0,
+            t_sim_s: 5.0,
+            derivative_on: DerivativeOn::Error,
+            setpoint_weighting: true,
+        }
+    }
+
+    /// The distance from the spec that ranks refused candidates: each limit's excess as
+    /// a fraction of it (overshoot over at least 1 %), 10 for a step that never settles,
+    /// the dip when no overshoot is asked, infinite when unstable.
+    #[test]
+    fn a_candidates_violation_adds_each_limits_excess() {
+        let g = gains(1.0, 0.0, 0.02);
+        let s = spec_of(5.0, Some(0.5));
+        let c = candidate(g, Some(info(0.3, 7.0, Some(0.75))), 0.2, true);
+        assert!(
+            (s.violation(&c) - (0.5 + 0.4 + 0.5)).abs() < 1e-12,
+            "{}",
+            s.violation(&c)
+        );
+        let c = candidate(g, Some(info(0.3, 7.0, None)), 0.2, true);
+        assert!((s.violation(&c) - (0.5 + 0.4 + 10.0)).abs() < 1e-12);
+        let c = candidate(g, Some(info(0.1, 1.0, Some(0.4))), 0.2, true);
+        assert_eq!(s.violation(&c), 0.0);
+        let c = candidate(g, Some(info(0.1, 1.0, Some(0.4))), 0.2, false);
+        assert_eq!(s.violation(&c), f64::INFINITY);
+        assert_eq!(s.violation(&candidate(g, None, 0.0, true)), f64::INFINITY);
+        // No overshoot asked: 0.5 % of overshoot counts over 1 %, and the dip counts.
+        let s = spec_of(0.0, None);
+        let c = candidate(g, Some(info(0.2, 0.5, None)), 0.3, true);
+        assert!(
+            (s.violation(&c) - (0.5 + 0.3)).abs() < 1e-12,
+            "{}",
+            s.violation(&c)
+        );
+    }
+
+    /// The shaped gains put the loop's crossover where asked: |L| = 1 and
+    /// ∠L = −180° + φm at ωc, with Ti = α/ωc (a PD for α = ∞).
+    #[test]
+    fn shaped_gains_cross_over_at_the_frequency_and_margin_asked() {
+        let g = plant();
+        let spec = spec_of(5.0, None);
+        for (wc, pm, alpha) in [(20.0, 60.0, f64::INFINITY), (15.0, 50.0, 4.0)] {
+            let k = shape_gains(&g, &spec, wc, pm, alpha).expect("shaped");
+            let c = pid_tf(k, TS, 0.0).unwrap();
+            let l = c.freq_response(wc) * g.freq_response(wc);
+            assert!((l.norm() - 1.0).abs() < 1e-9, "{wc}: |L| = {}", l.norm());
+            assert!(
+                (l.arg().to_degrees() - (-180.0 + pm)).abs() < 1e-6,
+                "{wc}: {}",
+                l.arg().to_degrees()
+            );
+            if alpha.is_finite() {
+                assert!((k.ki - k.kp * wc / alpha).abs() < 1e-12);
+            } else {
+                assert_eq!(k.ki, 0.0);
+            }
+            assert!(k.kd > 0.0);
+        }
+        // A zero plant has no crossover.
+        let zero = Tf::new_discrete([0.0], [1.0, -1.0], TS).unwrap();
+        assert!(shape_gains(&zero, &spec, 20.0, 60.0, f64::INFINITY).is_none());
+    }
 }
