@@ -2028,4 +2028,49 @@ mod tests {
         let zero = Tf::new_discrete([0.0], [1.0, -1.0], TS).unwrap();
         assert!(shape_gains(&zero, &spec, 20.0, 60.0, f64::INFINITY).is_none());
     }
+
+    /// The spec's checks at their boundaries, and the horizon it simulates: 5 s, ten
+    /// rises, or two settling limits, the longest.
+    #[test]
+    fn the_spec_is_checked_at_its_boundaries() {
+        let g = plant();
+        let opts = DesignOptions::default();
+        let t = |rise_s: f64, os: f64, settling_s: Option<f64>| DesignTarget {
+            max_rise_time_s: rise_s,
+            max_overshoot_pct: os,
+            max_settling_time_s: settling_s,
+        };
+        let bad = |r: Result<Spec, DesignError>| matches!(r, Err(DesignError::BadTarget { .. }));
+        for st in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+            assert!(
+                bad(Spec::checked(&g, &t(0.2, 1.0, Some(st)), &opts)),
+                "{st}"
+            );
+        }
+        assert!(bad(Spec::checked(&g, &t(0.2, 1.0, Some(0.2)), &opts)));
+        assert!(Spec::checked(&g, &t(0.2, 1.0, Some(0.2001)), &opts).is_ok());
+        for os in [-0.1, f64::NAN] {
+            assert!(bad(Spec::checked(&g, &t(0.2, os, None), &opts)), "{os}");
+        }
+        assert!(Spec::checked(&g, &t(0.2, 0.0, None), &opts).is_ok());
+        // Two samples of 20 ms are the fastest rise a sampled loop has.
+        assert!(Spec::checked(&g, &t(0.04, 1.0, None), &opts).is_ok());
+        assert!(matches!(
+            Spec::checked(&g, &t(0.039, 1.0, None), &opts),
+            Err(DesignError::RiseBelowSampling { min_s, .. }) if min_s == 0.04
+        ));
+        let horizon =
+            |target: DesignTarget| Spec::checked(&g, &target, &opts).map(|s| s.t_sim_s).ok();
+        assert_eq!(horizon(t(0.2, 1.0, None)), Some(5.0));
+        assert_eq!(horizon(t(0.8, 1.0, None)), Some(8.0));
+        assert_eq!(horizon(t(0.8, 1.0, Some(6.0))), Some(12.0));
+        assert!(matches!(
+            Spec::checked(&plant_continuous(), &t(0.2, 1.0, None), &opts),
+            Err(DesignError::ContinuousPlant)
+        ));
+    }
+
+    fn plant_continuous() -> Tf {
+        model_6()
+    }
 }
