@@ -2073,4 +2073,74 @@ mod tests {
     fn plant_continuous() -> Tf {
         model_6()
     }
+
+    /// The search's result for four more specs, gains in V/rad: our own output, pinned
+    /// to catch change in the search (its grids, refinement and ranking), which the
+    /// specs alone would not notice. Each meets its spec (checked by `design_pid_with`).
+    #[test]
+    fn the_search_finds_the_same_designs() {
+        let g = plant();
+        let cases = [
+            (
+                0.1,
+                0.0,
+                None,
+                false,
+                [7.694500169, 0.0, 0.215327012],
+                1.0,
+                65.390625,
+            ),
+            (
+                0.5,
+                5.0,
+                None,
+                false,
+                [2.297165199, 0.0, 0.129058372],
+                1.0,
+                90.0,
+            ),
+            (
+                0.3,
+                5.0,
+                Some(1.5),
+                true,
+                [5.244248485, 7.217152685, 0.398988266],
+                0.8,
+                87.03125,
+            ),
+            (
+                0.15,
+                10.0,
+                None,
+                false,
+                [6.035710438, 0.0, 0.164628175],
+                1.0,
+                70.859375,
+            ),
+        ];
+        for (rise, os, st, integral, [kp, ki, kd], b, pm) in cases {
+            let target = DesignTarget {
+                max_rise_time_s: rise,
+                max_overshoot_pct: os,
+                max_settling_time_s: st,
+            };
+            let opts = DesignOptions {
+                require_integral: integral,
+                ..DesignOptions::default()
+            };
+            let d = design_pid_with(&g, &target, &opts).unwrap();
+            let k = d.gains_model_units;
+            let close = |a: f64, b: f64| (a - b).abs() <= 1e-8 * b.abs().max(1.0);
+            assert!(
+                close(k.kp, kp) && close(k.ki, ki) && close(k.kd, kd),
+                "{rise} s: {k:?}"
+            );
+            assert_eq!(d.setpoint_weight, b, "{rise} s");
+            assert!(
+                (d.target_phase_margin_deg - pm).abs() < 1e-9,
+                "{rise} s: {}",
+                d.target_phase_margin_deg
+            );
+        }
+    }
 }
