@@ -497,6 +497,23 @@ mod tests {
         assert!((md.full_power_rise_s.expect("full power") - 0.034).abs() < 1e-9);
     }
 
+    /// 20°, rise 0.05 s and 0 %: full power could (0.034 s), but no linear design meets
+    /// it, nor any faster target down to two samples (0.04 s; the scan stops before a
+    /// rise the sampled loop cannot have); the scan upwards holds 0.11 s.
+    #[test]
+    fn at_20_deg_no_linear_design_meets_a_twentieth_of_a_second() {
+        let g = model_6();
+        let md = design_for_motor(
+            &problem(&g, 20.0),
+            &target(0.05, 0.0),
+            &DesignOptions::default(),
+        )
+        .expect("a design");
+        assert_eq!(md.out_of_reach, Some(OutOfReach::NoLinearDesign));
+        assert_eq!(md.designed_for, target(0.11, 0.0));
+        assert!(md.asked_at_the_motor.is_none());
+    }
+
     /// 20°, rise 2 s and 0 %: the gentlest design stalls 2° short of the set-point on
     /// whole-percent PWM (Kp·2° < 0.5 %): it holds nothing, so faster linear targets
     /// (×0.8) are tried until one settles on 20°.
