@@ -1840,13 +1840,14 @@ mod tests {
         let opts = DesignOptions {
             derivative_filter_s: 0.01,
             require_integral: true,
-            derivative_on: DerivativeOn::Error,
+            derivative_on: DerivativeOn::Measurement,
             setpoint_weighting: true,
         };
         let d = design_pid_with(&plant(), &target, &opts).unwrap();
         let cfg = d.pid_config(8.28).unwrap();
         assert_eq!(cfg.derivative_filter_s, 0.01);
-        assert_eq!(cfg.derivative_on, DerivativeOn::Error);
+        // Not PidConfig::new's default (the error).
+        assert_eq!(cfg.derivative_on, DerivativeOn::Measurement);
         assert_eq!(cfg.setpoint_weight, d.setpoint_weight);
         assert_eq!(cfg.gains, d.gains_pct_per_deg(8.28).unwrap());
         assert_eq!((cfg.out_min_pct, cfg.out_max_pct), (-100.0, 100.0));
