@@ -1916,18 +1916,7 @@ mod tests {
     /// A step meets the target within its limits, each taken as inclusive.
     #[test]
     fn a_step_meets_the_target_at_its_limits() {
-        let spec = |os: f64, settling: Option<f64>| Spec {
-            target: DesignTarget {
-                max_rise_time_s: 0.2,
-                max_overshoot_pct: os,
-                max_settling_time_s: settling,
-            },
-            ts_s: TS,
-            tf_s: 0.0,
-            t_sim_s: 5.0,
-            derivative_on: DerivativeOn::Error,
-            setpoint_weighting: true,
-        };
+        let spec = spec_of;
         let s = spec(5.0, Some(0.5));
         assert!(s.meets(&info(0.2, 5.0, Some(0.5))));
         assert!(!s.meets(&info(0.201, 1.0, Some(0.4))));
