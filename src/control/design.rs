@@ -542,9 +542,8 @@ pub fn full_power_rise_s(
         return Err(DesignError::BadBattery(battery_v));
     }
     let size_rad = step_deg.abs().to_radians();
-    // 1, 4, 16 and 60 s (a horizon ×4 would stop at 16 s, short of the 60 promised).
-    let mut horizon_s: f64 = 1.0;
-    loop {
+    // Short horizons first (most steps rise within a second), up to the 60 s promised.
+    for horizon_s in [1.0, 4.0, 16.0, FULL_POWER_HORIZON_S] {
         let (t, y) = plant.step_response(horizon_s, 1e-3)?;
         let at = |frac: f64| {
             t.iter()
@@ -555,11 +554,8 @@ pub fn full_power_rise_s(
         if let (Some(t10), Some(t90)) = (at(0.1), at(0.9)) {
             return Ok(Some(t90 - t10));
         }
-        if horizon_s >= FULL_POWER_HORIZON_S {
-            return Ok(None);
-        }
-        horizon_s = (horizon_s * 4.0).min(FULL_POWER_HORIZON_S);
     }
+    Ok(None)
 }
 
 /// How long [`full_power_rise_s`] waits for full power to reach 90 % of a step, s.
