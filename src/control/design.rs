@@ -1992,10 +1992,17 @@ mod tests {
     #[test]
     fn shaped_gains_cross_over_at_the_frequency_and_margin_asked() {
         let g = plant();
-        let spec = spec_of(5.0, None);
-        for (wc, pm, alpha) in [(20.0, 60.0, f64::INFINITY), (15.0, 50.0, 4.0)] {
+        for (wc, pm, alpha, tf_s) in [
+            (20.0, 60.0, f64::INFINITY, 0.0),
+            (15.0, 50.0, 4.0, 0.0),
+            (15.0, 50.0, 4.0, 0.01),
+        ] {
+            let spec = Spec {
+                tf_s,
+                ..spec_of(5.0, None)
+            };
             let k = shape_gains(&g, &spec, wc, pm, alpha).expect("shaped");
-            let c = pid_tf(k, TS, 0.0).unwrap();
+            let c = pid_tf(k, TS, tf_s).unwrap();
             let l = c.freq_response(wc) * g.freq_response(wc);
             assert!((l.norm() - 1.0).abs() < 1e-9, "{wc}: |L| = {}", l.norm());
             assert!(
@@ -2012,7 +2019,7 @@ mod tests {
         }
         // A zero plant has no crossover.
         let zero = Tf::new_discrete([0.0], [1.0, -1.0], TS).unwrap();
-        assert!(shape_gains(&zero, &spec, 20.0, 60.0, f64::INFINITY).is_none());
+        assert!(shape_gains(&zero, &spec_of(5.0, None), 20.0, 60.0, f64::INFINITY).is_none());
     }
 
     /// The spec's checks at their boundaries, and the horizon it simulates: 5 s, ten
