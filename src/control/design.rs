@@ -1112,10 +1112,7 @@ mod tests {
 
     /// Paper 000 eq. (7): model (6) under ZOH at 20 ms, rad/V.
     fn plant() -> Tf {
-        Tf::new([3920.0], [1.0, 90.0, 2025.0, 0.0])
-            .unwrap()
-            .c2d_zoh(TS)
-            .unwrap()
+        model_6().c2d_zoh(TS).unwrap()
     }
 
     /// Run the host PID on an error sequence (setpoint = e, measurement = 0).
@@ -1734,7 +1731,8 @@ mod tests {
 
     /// Paper 000's continuous model (6), rad/V.
     fn model_6() -> Tf {
-        Tf::new([3920.0], [1.0, 90.0, 2025.0, 0.0]).unwrap()
+        let (num, den) = crate::control::ident::PAPER_MODEL;
+        Tf::new(num, den).unwrap()
     }
 
     /// Full power's fastest rise, against the closed form for 1/(s+1) rad/V at 8.28 V:
@@ -2058,13 +2056,9 @@ mod tests {
         assert_eq!(horizon(t(0.8, 1.0, None)), Some(8.0));
         assert_eq!(horizon(t(0.8, 1.0, Some(6.0))), Some(12.0));
         assert!(matches!(
-            Spec::checked(&plant_continuous(), &t(0.2, 1.0, None), &opts),
+            Spec::checked(&model_6(), &t(0.2, 1.0, None), &opts),
             Err(DesignError::ContinuousPlant)
         ));
-    }
-
-    fn plant_continuous() -> Tf {
-        model_6()
     }
 
     /// The search's result for four more specs, gains in V/rad: our own output, pinned

@@ -407,7 +407,8 @@ mod tests {
 
     /// Paper 000's model (6), rad/V.
     fn model_6() -> Tf {
-        Tf::new([3920.0], [1.0, 90.0, 2025.0, 0.0]).expect("model (6)")
+        let (num, den) = crate::control::ident::PAPER_MODEL;
+        Tf::new(num, den).expect("model (6)")
     }
 
     fn problem(plant: &Tf, setpoint_deg: f64) -> MotorProblem<'_> {
