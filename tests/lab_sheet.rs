@@ -677,3 +677,43 @@ fn in_the_tui_w_writes_the_report_off_the_screens_thread() {
     let (status, _) = tui.finish();
     assert!(status.success(), "{status}");
 }
+
+#[test]
+fn w_on_a_recording_cut_before_its_procedures_end_says_where_the_log_ends() {
+    // A log cut short (a full disk, a killed process) after its sidecar was written:
+    // the step's part of the log ends early and the relay's is gone. The report keeps
+    // both procedures' tables and says where the log ends, instead of "no rows".
+    let mut r = Rig::new();
+    r.key('w');
+    let log = r.app.status.recording.clone().expect("recording");
+    r.frames(0.5).key('s').frames(3.0);
+    r.key('r').frames(4.0);
+    assert!(r.app.done.relay.is_some(), "the relay test converged");
+    r.key('w');
+    wait_for_sidecar(&mut r, &log);
+    let text = std::fs::read_to_string(&log).unwrap();
+    let mut kept: Vec<&str> = text.lines().take(1).collect();
+    kept.extend(text.lines().skip(1).filter(|l| {
+        let t: f64 = l.split(',').next().unwrap().parse().unwrap();
+        t <= 2.0
+    }));
+    std::fs::write(&log, kept.join("\n") + "\n").unwrap();
+    r.key('L').key('W');
+    let md = std::fs::read_to_string(report_written(&r)).unwrap();
+    let lab2 = md_section(&md, "Lab 2 —");
+    assert!(
+        md_row(lab2, "Ku").len() > 1,
+        "the relay's table is kept: {lab2}"
+    );
+    assert!(
+        lab2.contains("the log ends at 2.00 s, before this procedure's end at"),
+        "{lab2}"
+    );
+    assert!(
+        lab2.contains(
+            "its figure could not be drawn: the log ends at 2.00 s, before this procedure's"
+        ),
+        "{lab2}"
+    );
+    assert!(!md.contains("the log has no rows"), "{md}");
+}

@@ -317,9 +317,28 @@ type Figures = (Vec<(FigureKind, crate::figure::Figure)>, Vec<String>);
 fn figures_of(run: &Run, kinds: &[FigureKind]) -> Result<Figures, String> {
     let mut read = crate::datalog::read_log_checked(&run.csv).map_err(|e| e.to_string())?;
     // A TUI recording's procedure: its part of the log, its time from its start.
+    let mut span_warning = None;
     if let Some((from_s, to_s)) = run.span_s {
+        let last_s = read.samples.last().map(|s| s.t_s);
         read.samples
             .retain(|s| s.t_s >= from_s - 1e-9 && s.t_s <= to_s + 1e-9);
+        // A log cut short (a full disk, a killed run) may end before a procedure its
+        // sidecar names: say where, rather than "no rows".
+        match last_s {
+            Some(last) if read.samples.is_empty() => {
+                return Err(format!(
+                    "the log ends at {last:.2} s, before this procedure's {from_s:.2}–{to_s:.2} s"
+                ));
+            }
+            None => return Err("the log has no rows".to_string()),
+            Some(last) if last + 1e-9 < to_s => {
+                span_warning = Some(format!(
+                    "the log ends at {last:.2} s, before this procedure's end at {to_s:.2} s: \
+                     drawn as far as it reads"
+                ));
+            }
+            Some(_) => {}
+        }
         for s in &mut read.samples {
             s.t_s = ((s.t_s - from_s) * 1e9).round() / 1e9;
         }
@@ -342,5 +361,9 @@ fn figures_of(run: &Run, kinds: &[FigureKind]) -> Result<Figures, String> {
             fig.map(|f| (k, f)).map_err(|e| e.to_string())
         })
         .collect::<Result<Vec<_>, _>>()
-        .map(|figs| (figs, read.warnings.iter().map(|w| w.to_string()).collect()))
+        .map(|figs| {
+            let mut warnings: Vec<String> = read.warnings.iter().map(|w| w.to_string()).collect();
+            warnings.extend(span_warning);
+            (figs, warnings)
+        })
 }
