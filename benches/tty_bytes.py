@@ -141,7 +141,9 @@ def run(display, rt):
     yard_out, _ = yard.communicate()
     text = tail.decode(errors="replace")
     m = re.search(r"\|error\| p99 ([0-9.]+) ms, max ([0-9.]+) ms, ([a-z -]+)", text)
-    loop = f"p99 {m.group(1)} ms, max {m.group(2)} ms ({m.group(3).split(' (')[0]})" if m else "not reported"
+    core = re.search(r"on core ([0-9]+) of its own", text)
+    where = f", on core {core.group(1)}" if core else ", not pinned"
+    loop = f"p99 {m.group(1)} ms, max {m.group(2)} ms ({m.group(3).split(' (')[0].strip()}{where})" if m else "not reported"
     py = yard_out.split()
     return {
         "median": statistics.median(windows),

@@ -424,6 +424,8 @@ impl<S: SampleSink + Send + 'static> ThreadedSink<S> {
         let worker = std::thread::Builder::new()
             .name("nxtscope-log".to_string())
             .spawn(move || {
+                // Started from the loop's thread, it would inherit the loop's core.
+                crate::loop_core::keep_off();
                 let mut failed = false;
                 for msg in rx {
                     if failed {
@@ -530,6 +532,10 @@ pub struct LoopStats {
     pub period_err_ms_max: f64,
     /// Whether the loop's thread ran at a real-time priority (real clock only).
     pub realtime_priority: bool,
+    /// The CPU core the loop's thread was pinned to, every other thread of the process
+    /// kept off it (real clock only; `None` on one core, with `NXTSCOPE_PIN_LOOP=0`, or
+    /// off Linux). See [`crate::loop_core`].
+    pub pinned_cpu: Option<usize>,
     /// Ticks that started more than half a period late (real clock only). A tick more
     /// than a whole period late is not made up: the ticks it missed are skipped, so that
     /// the run keeps its duration and every later tick its schedule.
@@ -573,6 +579,7 @@ impl LoopTiming {
             period_err_ms_p99: self.errors.percentile_s(0.99) * 1e3,
             period_err_ms_max: self.errors.max_s() * 1e3,
             realtime_priority: false,
+            pinned_cpu: None,
             overruns: 0,
             worst_late_ms: 0.0,
         }
@@ -900,6 +907,11 @@ pub fn spawn(
     let stop = Arc::clone(&config.stop);
     let error = Arc::new(Mutex::new(None));
     let error_slot = Arc::clone(&error);
+    if config.clock == Clock::Real {
+        // The loop's thread takes a core of its own (`Stepper::new`); the caller (the
+        // screen's thread) and the threads it starts keep off it.
+        crate::loop_core::keep_off();
+    }
     let join = std::thread::Builder::new()
         .name("nxtscope-engine".to_string())
         .spawn(move || {
@@ -1037,6 +1049,7 @@ pub struct Stepper {
     /// The schedule index of the previous tick.
     prev_k: Option<u64>,
     realtime_priority: bool,
+    pinned_cpu: Option<usize>,
     health: Arc<LoopHealth>,
 }
 
@@ -1079,6 +1092,7 @@ impl Stepper {
             prev_tick: None,
             prev_k: None,
             realtime_priority: false,
+            pinned_cpu: None,
             health: Arc::new(LoopHealth::default()),
         };
         backend.set_command_period(period_s);
@@ -1086,6 +1100,7 @@ impl Stepper {
         if clock == Clock::Real {
             stepper.realtime_priority = try_realtime_priority();
             steady_thread(stepper.realtime_priority);
+            stepper.pinned_cpu = crate::loop_core::pin_loop();
         }
         // The schedule starts once the brick is ready: the set-up's round trips (the
         // battery, the tacho resets) must not make the first tick late.
@@ -1411,11 +1426,13 @@ impl Stepper {
                 period_err_ms_p99: 0.0,
                 period_err_ms_max: 0.0,
                 realtime_priority: false,
+                pinned_cpu: None,
                 overruns: 0,
                 worst_late_ms: 0.0,
             },
             Clock::Real => LoopStats {
                 realtime_priority: self.realtime_priority,
+                pinned_cpu: self.pinned_cpu,
                 overruns: self.health.overruns(),
                 worst_late_ms: self.health.worst_late_ms(),
                 ..self.timing.stats(self.period_s)

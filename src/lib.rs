@@ -17,6 +17,8 @@
 //!   a model's Bode plot.
 //! - [`engine`]: the fixed-rate loop that connects a backend to an experiment, owns the
 //!   clock (virtual or real), keeps timing statistics and fans samples out.
+//! - [`loop_core`]: which CPU core the loop's thread runs on, and keeping every other
+//!   thread off it.
 //! - [`experiment`]: the lab procedures as state machines (measurement in, actuation out).
 //! - [`import`]: other tools' CSV datalogs (NXC, ROBOTC, a spreadsheet) read as samples,
 //!   their units converted.
@@ -40,6 +42,7 @@ pub mod engine;
 pub mod experiment;
 pub mod figure;
 pub mod import;
+pub mod loop_core;
 pub mod report;
 pub mod session;
 pub mod stats;

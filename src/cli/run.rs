@@ -1304,7 +1304,7 @@ fn write_loop(
     let l = report.loop_stats;
     writeln!(
         out,
-        "  loop: period p50 {:.3} ms, |error| p99 {:.3} ms, max {:.3} ms{}",
+        "  loop: period p50 {:.3} ms, |error| p99 {:.3} ms, max {:.3} ms{}{}",
         l.period_ms_p50,
         l.period_err_ms_p99,
         l.period_err_ms_max,
@@ -1312,7 +1312,8 @@ fn write_loop(
             (true, true) => ", real-time priority",
             (true, false) => ", normal priority",
             _ => "",
-        }
+        },
+        crate::loop_core::note(l.pinned_cpu)
     )?;
     if pace.realtime {
         writeln!(

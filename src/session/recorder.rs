@@ -124,6 +124,7 @@ impl Recorder {
             let context = self.context.clone();
             // Joining the writer thread waits for the disk: not on the loop's thread.
             std::thread::spawn(move || {
+                crate::loop_core::keep_off();
                 let _ = events.send(close_log(log, &context));
             });
         }

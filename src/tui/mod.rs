@@ -373,7 +373,7 @@ fn say_the_way_out(
     }
     if let Some(l) = stats {
         eprintln!(
-            "nxtscope: motors stopped; session loop: period p50 {:.3} ms, |error| p99 {:.3} ms, max {:.3} ms{}",
+            "nxtscope: motors stopped; session loop: period p50 {:.3} ms, |error| p99 {:.3} ms, max {:.3} ms{}{}",
             l.period_ms_p50,
             l.period_err_ms_p99,
             l.period_err_ms_max,
@@ -381,7 +381,8 @@ fn say_the_way_out(
                 ", real-time priority"
             } else {
                 ", normal priority (no permission for real-time)"
-            }
+            },
+            crate::loop_core::note(l.pinned_cpu)
         );
     }
     Ok(())
