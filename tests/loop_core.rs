@@ -27,14 +27,26 @@ fn allowed_cpus() -> Vec<usize> {
 fn pinned_cpu(env_off: bool) -> serde_json::Value {
     let logs = tempfile::tempdir().expect("tempdir");
     let mut cmd = Command::new(env!("CARGO_BIN_EXE_nxtscope"));
-    cmd.args(["run", "position", "--duration", "0.3", "--realtime", "--json", "--logs"])
-        .arg(logs.path())
-        .env_remove(nxtscope::loop_core::PIN_ENV);
+    cmd.args([
+        "run",
+        "position",
+        "--duration",
+        "0.3",
+        "--realtime",
+        "--json",
+        "--logs",
+    ])
+    .arg(logs.path())
+    .env_remove(nxtscope::loop_core::PIN_ENV);
     if env_off {
         cmd.env(nxtscope::loop_core::PIN_ENV, "0");
     }
     let out = cmd.output().expect("run nxtscope");
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let json: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
     json["loop"]["pinned_cpu"].clone()
 }

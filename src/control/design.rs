@@ -419,9 +419,9 @@ pub fn reference_closed_loop(plant: &Tf, controller: &Tf, reference: &Tf) -> Res
 pub fn dip_pct(y: &[f64], final_value: f64) -> f64 {
     let mut high = f64::NEG_INFINITY;
     let mut dip: f64 = 0.0;
-    let sign = if final_value < 0.0 { -1.0 } else { 1.0 };
     for &v in y {
-        let v = v * sign;
+        // A negative step is measured upside down.
+        let v = if final_value < 0.0 { -v } else { v };
         high = high.max(v);
         dip = dip.max(high - v);
     }
@@ -1620,6 +1620,29 @@ mod tests {
         assert_eq!(dip_pct(&[0.0, 4.0, 8.0, 10.0], 10.0), 0.0);
         // A negative step falls: its dip is a rise back.
         assert_eq!(dip_pct(&[0.0, -6.0, -4.0, -8.0], -8.0), 25.0);
+        // A final value of 0 is measured the right way up, in the response's own units:
+        // 3 → 2 is a fall of 1 (upside down, 0 → −3 would be a fall of 3).
+        assert_eq!(dip_pct(&[0.0, 3.0, 2.0], 0.0), 1.0);
+    }
+
+    /// A continuous loop is simulated exactly on 1000 intervals of the horizon: the
+    /// unity loop of 1/(s + 1) is 1/(s + 2), whose step is 0.5·(1 − e^{−2t}).
+    #[test]
+    fn a_continuous_closed_loop_step_is_exact_on_1000_intervals() {
+        let g = Tf::new([1.0], [1.0, 1.0]).unwrap();
+        let c = Tf::gain(1.0, None).unwrap();
+        let (t, y) = closed_loop_step(&g, &c, 5.0).unwrap();
+        assert_eq!(t.len(), 1001);
+        assert!((t[1] - 0.005).abs() < 1e-15, "{}", t[1]);
+        for k in [1, 200, 1000] {
+            let exact = 0.5 * (1.0 - (-2.0 * t[k]).exp());
+            assert!(
+                (y[k] - exact).abs() < 1e-12,
+                "t {} y {} exact {exact}",
+                t[k],
+                y[k]
+            );
+        }
     }
 
     #[test]

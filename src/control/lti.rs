@@ -1893,3 +1893,159 @@ mod tests {
         assert_eq!(m.phase_margin_deg, None);
     }
 }
+
+/// The private helpers at their edges, each against a value worked out by hand (issue
+/// 12: mutants of these survived the public tests, where a sign flip cancels in
+/// `num/den` or a helper's remainder is never read).
+#[cfg(test)]
+mod helper_tests {
+    use super::*;
+
+    #[test]
+    fn the_time_bases_are_named_in_a_mismatch() {
+        let msg = LtiError::SampleTimeMismatch {
+            left: None,
+            right: Some(0.02),
+        }
+        .to_string();
+        assert_eq!(
+            msg,
+            "cannot combine systems with different time bases: continuous and discrete \
+             with Ts = 0.02 s"
+        );
+    }
+
+    #[test]
+    fn sample_times_are_the_same_within_1e_12_relative() {
+        assert!(same_ts(None, None));
+        assert!(same_ts(Some(0.02), Some(0.02)));
+        // 1e-12 relative: 0.02·(1 + 5e-13) is the same period, 0.02·(1 + 2e-12) is not.
+        assert!(same_ts(Some(0.02), Some(0.02 * (1.0 + 5e-13))));
+        assert!(!same_ts(Some(0.02), Some(0.02 * (1.0 + 2e-12))));
+        assert!(!same_ts(Some(0.02), Some(0.021)));
+        assert!(!same_ts(Some(0.021), Some(0.02)));
+        assert!(!same_ts(Some(0.02), None));
+        assert!(!same_ts(None, Some(0.02)));
+        // Through `series`: two discrete systems at one period combine.
+        let a = Tf::new_discrete([1.0], [1.0, -0.5], 0.02).unwrap();
+        let b = Tf::new_discrete([2.0], [1.0, -0.25], 0.02).unwrap();
+        let ab = a.series(&b).unwrap();
+        assert_eq!(ab.num(), &[2.0]);
+        assert_eq!(ab.den(), &[1.0, -0.75, 0.125]);
+        assert_eq!(ab.ts_s(), Some(0.02));
+        let c = Tf::new_discrete([1.0], [1.0, -0.5], 0.04).unwrap();
+        assert_eq!(
+            a.series(&c),
+            Err(LtiError::SampleTimeMismatch {
+                left: Some(0.02),
+                right: Some(0.04)
+            })
+        );
+    }
+
+    #[test]
+    fn polynomials_evaluate_by_horner() {
+        // p(x) = 2x² − 3x + 5 at x = 1 + 2j: 2(−3 + 4j) − 3(1 + 2j) + 5 = −4 + 2j.
+        let p = [2.0, -3.0, 5.0];
+        let v = poly_eval(&p, Complex::new(1.0, 2.0));
+        assert_eq!(v, Complex::new(-4.0, 2.0));
+        // At x = 3: 18 − 9 + 5 = 14; at x = 0.5: 0.5 − 1.5 + 5 = 4.
+        assert_eq!(poly_eval_real(&p, 3.0), 14.0);
+        assert_eq!(poly_eval_real(&p, 0.5), 4.0);
+        assert_eq!(poly_eval_real(&[7.0], 3.0), 7.0);
+        // Through `eval`: (s + 2)/(s² + 3s + 5) at s = 1 + 2j is (3 + 2j)/(5 + 10j)
+        // = (3 + 2j)(5 − 10j)/125 = (35 − 20j)/125.
+        let g = Tf::new([1.0, 2.0], [1.0, 3.0, 5.0]).unwrap();
+        let e = g.eval(Complex::new(1.0, 2.0));
+        assert!((e - Complex::new(0.28, -0.16)).norm() < 1e-15, "{e}");
+    }
+
+    #[test]
+    fn polynomials_multiply_and_add_term_by_term() {
+        // (x + 1)(x + 2) = x² + 3x + 2; (2x − 1)(x² + x + 3) = 2x³ + x² + 5x − 3.
+        assert_eq!(poly_mul(&[1.0, 1.0], &[1.0, 2.0]), vec![1.0, 3.0, 2.0]);
+        assert_eq!(
+            poly_mul(&[2.0, -1.0], &[1.0, 1.0, 3.0]),
+            vec![2.0, 1.0, 5.0, -3.0]
+        );
+        assert_eq!(poly_mul(&[3.0], &[1.0, -2.0]), vec![3.0, -6.0]);
+        // Aligned at the constant term: (x² + 2x + 3) + (4x + 5) = x² + 6x + 8.
+        assert_eq!(poly_add(&[1.0, 2.0, 3.0], &[4.0, 5.0]), vec![1.0, 6.0, 8.0]);
+        assert_eq!(poly_add(&[4.0, 5.0], &[1.0, 2.0, 3.0]), vec![1.0, 6.0, 8.0]);
+        assert_eq!(pad_front(&[1.0, 2.0], 4), vec![0.0, 0.0, 1.0, 2.0]);
+        assert_eq!(strip_leading_zeros(&[0.0, 0.0, 3.0, 0.0]), vec![3.0, 0.0]);
+        assert_eq!(strip_leading_zeros(&[0.0, 0.0]), vec![0.0]);
+    }
+
+    #[test]
+    fn deflation_divides_out_a_root() {
+        // (x − 1)(x² + 2x + 3) = x³ + x² + x − 3: the quotient by x − 1 is x² + 2x + 3.
+        assert_eq!(deflate(&[1.0, 1.0, 1.0, -3.0], 1.0), vec![1.0, 2.0, 3.0]);
+        // (2x + 4)(x − 0.5) = 2x² + 3x − 2, by x − 0.5: 2x + 4.
+        assert_eq!(deflate(&[2.0, 3.0, -2.0], 0.5), vec![2.0, 4.0]);
+        // A constant has no root to divide out: the quotient is 0.
+        assert_eq!(deflate(&[5.0], 1.0), vec![0.0]);
+        // The remainder is dropped: (x² + 1) / (x − 1) = x + 1, remainder 2.
+        assert_eq!(deflate(&[1.0, 0.0, 1.0], 1.0), vec![1.0, 1.0]);
+    }
+
+    #[test]
+    fn a_root_is_a_value_small_against_the_coefficients() {
+        assert_eq!(abs_sum(&[1.0, -2.0, 3.0]), 6.0);
+        assert_eq!(abs_sum(&[]), 0.0);
+        // x² − 1 vanishes at 1; x² − 1 + 1e-8 does not (1e-8 > 1e-9 · 2).
+        assert!(vanishes_at(&[1.0, 0.0, -1.0], 1.0));
+        assert!(vanishes_at(&[1.0, 0.0, -1.0 + 1e-10], 1.0));
+        assert!(!vanishes_at(&[1.0, 0.0, -1.0 + 1e-8], 1.0));
+        assert!(!vanishes_at(&[1.0, 0.0, 1.0], 1.0));
+        // The all-zero polynomial vanishes everywhere.
+        assert!(vanishes_at(&[0.0, 0.0], 1.0));
+        // Relative: 1e6·(x − 1) + 1e-4 vanishes at 1 (1e-4 ≤ 1e-9 · 2e6 = 2e-3).
+        assert!(vanishes_at(&[1e6, -1e6 + 1e-4], 1.0));
+        // At 0 (the continuous case's root): x + 1 does not vanish, x does.
+        assert!(!vanishes_at(&[1.0, 1.0], 0.0));
+        assert!(vanishes_at(&[1.0, 0.0], 0.0));
+    }
+
+    #[test]
+    fn trailing_zero_coefficients_are_exact_zero_roots() {
+        // 2x² has the root 0 twice, exactly; x³ − 3x² + 2x = x(x − 1)(x − 2).
+        assert_eq!(
+            poly_roots(&[2.0, 0.0, 0.0]).unwrap(),
+            vec![Complex::new(0.0, 0.0); 2]
+        );
+        let mut r = poly_roots(&[1.0, -3.0, 2.0, 0.0]).unwrap();
+        assert_eq!(r[0], Complex::new(0.0, 0.0));
+        r.sort_by(|a, b| a.re.total_cmp(&b.re));
+        assert!((r[1] - Complex::new(1.0, 0.0)).norm() < 1e-12, "{r:?}");
+        assert!((r[2] - Complex::new(2.0, 0.0)).norm() < 1e-12, "{r:?}");
+        // Not monic: 2x² − 6x + 4 = 2(x − 1)(x − 2), by its companion matrix.
+        let mut r = poly_roots(&[2.0, -6.0, 4.0]).unwrap();
+        r.sort_by(|a, b| a.re.total_cmp(&b.re));
+        assert!((r[0] - Complex::new(1.0, 0.0)).norm() < 1e-12, "{r:?}");
+        assert!((r[1] - Complex::new(2.0, 0.0)).norm() < 1e-12, "{r:?}");
+        // 2x − 8: one root by division; the zero polynomial and a constant have none.
+        assert_eq!(
+            poly_roots(&[2.0, -8.0]).unwrap(),
+            vec![Complex::new(4.0, 0.0)]
+        );
+        assert_eq!(poly_roots(&[0.0, 0.0]).unwrap(), vec![]);
+        assert_eq!(poly_roots(&[0.0, 3.0]).unwrap(), vec![]);
+    }
+
+    #[test]
+    fn a_discrete_integrator_is_divided_out_for_the_dc_gain() {
+        // 0.5 (z + 1) / ((z − 1)(z − 0.5)): an integrator, +∞ at DC.
+        let g = Tf::new_discrete([0.5, 0.5], [1.0, -1.5, 0.5], 0.02).unwrap();
+        assert_eq!(g.dc_gain(), f64::INFINITY);
+        // (z − 1)·0.25 / ((z − 1)(z − 0.5)): the common z − 1 cancels, 0.25/0.5 = 0.5.
+        let c = Tf::new_discrete([0.25, -0.25], [1.0, -1.5, 0.5], 0.02).unwrap();
+        assert_eq!(c.dc_gain(), 0.5);
+        // (z − 1)/(z − 0.5): a differentiator, 0 at DC.
+        let d = Tf::new_discrete([1.0, -1.0], [1.0, -0.5], 0.02).unwrap();
+        assert_eq!(d.dc_gain(), 0.0);
+        // 3/(z − 0.4): 3/0.6 = 5.
+        let k = Tf::new_discrete([3.0], [1.0, -0.4], 0.02).unwrap();
+        assert!((k.dc_gain() - 5.0).abs() < 1e-15);
+    }
+}
