@@ -2128,6 +2128,7 @@ mod tests {
                 70.859375,
             ),
         ];
+        let mut counts = Vec::new();
         for (rise, os, st, integral, [kp, ki, kd], b, pm) in cases {
             let target = DesignTarget {
                 max_rise_time_s: rise,
@@ -2151,6 +2152,23 @@ mod tests {
                 "{rise} s: {}",
                 d.target_phase_margin_deg
             );
+            counts.push(simulated_steps(&d));
         }
+        // How many closed-loop steps the search simulated, as its method says: the grid
+        // and the refinement's own path (our own output, pinned to catch change: a
+        // mutant of the search that lands on the same design takes another path).
+        assert_eq!(counts, [2928, 1894, 1914, 1704]);
+    }
+
+    /// The N of "chosen by simulating N closed-loop set-point steps" in a design's method.
+    fn simulated_steps(d: &Design) -> usize {
+        let (_, rest) = d
+            .method
+            .split_once("chosen by simulating ")
+            .expect("the count");
+        rest.split(' ')
+            .next()
+            .and_then(|n| n.parse().ok())
+            .expect("a number")
     }
 }

@@ -316,9 +316,8 @@ fn char_poly(a: &DMatrix<f64>) -> Vec<f64> {
         let am = a * &m;
         let ck = -am.trace() / k as f64;
         c.push(ck);
-        if k < n {
-            m = am + DMatrix::<f64>::identity(n, n) * ck;
-        }
+        // After the last, M_{n+1} = 0 (Cayley–Hamilton), and unused.
+        m = am + DMatrix::<f64>::identity(n, n) * ck;
     }
     c
 }
@@ -329,7 +328,9 @@ fn brent(f: impl Fn(f64) -> f64, mut a: f64, mut b: f64, tol: f64) -> f64 {
     let mut fa = f(a);
     let mut fb = f(b);
     let (mut c, mut fc) = (b, fb);
-    let (mut d, mut e) = (b - a, b - a);
+    // Set at the first iteration: c = b has fb's sign, so the bracket is re-formed
+    // from a (or fb is 0 and b is returned).
+    let (mut d, mut e) = (0.0, 0.0);
     for _ in 0..200 {
         if (fb > 0.0 && fc > 0.0) || (fb < 0.0 && fc < 0.0) {
             c = a;
@@ -2031,6 +2032,74 @@ mod helper_tests {
         );
         assert_eq!(poly_roots(&[0.0, 0.0]).unwrap(), vec![]);
         assert_eq!(poly_roots(&[0.0, 3.0]).unwrap(), vec![]);
+    }
+
+    #[test]
+    fn the_characteristic_polynomial_is_det_zi_minus_a() {
+        // [[1, 2], [3, 4]]: z² − 5z − 2.
+        let a = DMatrix::from_row_slice(2, 2, &[1.0, 2.0, 3.0, 4.0]);
+        assert_eq!(char_poly(&a), vec![1.0, -5.0, -2.0]);
+        // [[2, 1, 0], [0, 3, 1], [1, 0, 4]]: (z − 2)(z − 3)(z − 4) − 1 = z³ − 9z² + 26z − 25,
+        // by cofactors along the first row.
+        let a = DMatrix::from_row_slice(3, 3, &[2.0, 1.0, 0.0, 0.0, 3.0, 1.0, 1.0, 0.0, 4.0]);
+        let c = char_poly(&a);
+        for (got, want) in c.iter().zip([1.0, -9.0, 26.0, -25.0]) {
+            assert!((got - want).abs() < 1e-12, "{c:?}");
+        }
+        assert_eq!(c.len(), 4);
+        // A 1×1 matrix [7]: z − 7.
+        assert_eq!(
+            char_poly(&DMatrix::from_element(1, 1, 7.0)),
+            vec![1.0, -7.0]
+        );
+    }
+
+    /// Brent's method to its tolerance, and in the number of evaluations it takes (our
+    /// own output, pinned to catch change: its interpolation steps are what make it
+    /// converge superlinearly, 9 evaluations where bisection would take 47, and a
+    /// slower variant still finds the root).
+    #[test]
+    fn brent_finds_the_root_in_its_bracket() {
+        use std::cell::Cell;
+        let calls = Cell::new(0);
+        let f = |x: f64| {
+            calls.set(calls.get() + 1);
+            x * x * x - 2.0
+        };
+        let r = brent(f, 0.0, 2.0, 1e-14);
+        assert!((r - 2f64.cbrt()).abs() < 2e-14, "{r}");
+        assert_eq!(calls.get(), 9);
+        // The bracket given either way round.
+        calls.set(0);
+        let r = brent(f, 2.0, 0.0, 1e-14);
+        assert!((r - 2f64.cbrt()).abs() < 2e-14, "{r}");
+        assert_eq!(calls.get(), 9);
+        // A straight line: the secant step lands on the root at once.
+        let r = brent(|x| 3.0 * x - 1.0, 0.0, 1.0, 1e-15);
+        assert!((r - 1.0 / 3.0).abs() < 1e-15, "{r}");
+        // A root at an end of the bracket is that end.
+        assert_eq!(brent(|x| x - 1.0, 0.0, 1.0, 1e-12), 1.0);
+        // cos on [1, 2]: π/2 to a coarse tolerance is within it.
+        let r = brent(f64::cos, 1.0, 2.0, 1e-6);
+        assert!((r - std::f64::consts::FRAC_PI_2).abs() < 1e-6, "{r}");
+    }
+
+    #[test]
+    fn polynomials_are_written_as_python_control_prints_them() {
+        assert_eq!(
+            format_poly(&[1.0, -2.0, 0.0, 3.5], 's'),
+            "s^3 - 2 s^2 + 3.5"
+        );
+        assert_eq!(format_poly(&[-1.0, 1.0], 'z'), "-z + 1");
+        assert_eq!(format_poly(&[-3.0, 0.0, 0.0], 's'), "-3 s^2");
+        assert_eq!(format_poly(&[2.5, -1.0], 's'), "2.5 s - 1");
+        assert_eq!(format_poly(&[1.0, 0.0], 'z'), "z");
+        assert_eq!(format_poly(&[1.0, -1.0, 0.0], 'z'), "z^2 - z");
+        assert_eq!(format_poly(&[2.0], 's'), "2");
+        assert_eq!(format_poly(&[-1.0], 's'), "-1");
+        assert_eq!(format_poly(&[0.0], 's'), "0");
+        let g = Tf::new_discrete([0.5, 0.0], [1.0, -1.5, 0.5], 0.02).unwrap();
+        assert_eq!(g.to_string(), "(0.5 z) / (z^2 - 1.5 z + 0.5), Ts = 0.02 s");
     }
 
     #[test]
