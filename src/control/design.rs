@@ -2160,6 +2160,61 @@ mod tests {
         assert_eq!(counts, [2928, 1894, 1914, 1704]);
     }
 
+    /// A refusal says what the search found: nothing at all for a differentiating plant
+    /// ((z − 1)/(z − 0.5): no crossover the PID can shape), the closest unstable loop
+    /// for a plant of the wrong sign.
+    #[test]
+    fn a_refusal_says_whether_anything_was_shaped() {
+        let t = DesignTarget {
+            max_rise_time_s: 0.2,
+            max_overshoot_pct: 1.0,
+            max_settling_time_s: None,
+        };
+        let best = |g: Tf| match design_pid_with(&g, &t, &DesignOptions::default()) {
+            Err(DesignError::SpecNotMet { best, .. }) => best,
+            other => panic!("{g}: {:?}", other.map(|d| d.gains_model_units)),
+        };
+        assert_eq!(
+            best(Tf::new_discrete([1.0, -1.0], [1.0, -0.5], TS).unwrap()),
+            "nothing: no candidate could be shaped"
+        );
+        assert_eq!(
+            best(Tf::new_discrete([-0.05], [1.0, -0.9], TS).unwrap()),
+            "an unstable closed loop (PID, ωc = 2.500 rad/s, φm = 30.0°)"
+        );
+    }
+
+    /// A candidate is accepted only with both margins: a loop whose |L| never reaches 1
+    /// (no phase margin, an infinite gain margin) is refused, as is one below a gain
+    /// margin of 1 with a phase margin.
+    #[test]
+    fn a_design_needs_both_margins() {
+        // G = 0.5·0.1/(z − 0.9) (DC gain 0.5) under C = 1: |L| ≤ 0.5, no gain crossover;
+        // a gain margin of 1.9/0.05 = 38 at the Nyquist frequency (L(−1) < 0).
+        let g = Tf::new_discrete([0.05], [1.0, -0.9], TS).unwrap();
+        let mut c = candidate(gains(1.0, 0.0, 0.0), Some(info(0.1, 0.0, None)), 0.0, true);
+        c.controller = Tf::gain(1.0, Some(TS)).unwrap();
+        let m = margins(&c.controller.series(&g).unwrap()).unwrap();
+        assert!(
+            m.gain_margin.is_some_and(|gm| (gm - 38.0).abs() < 1e-9),
+            "{m:?}"
+        );
+        assert_eq!(m.phase_margin_deg, None);
+        assert!(accept(&g, &spec_of(5.0, None), &c, 0).unwrap().is_none());
+        // C = 4 on the same plant: |L(1)| = 2, a gain crossover with a phase margin, and
+        // no phase crossover: accepted, its count in the method.
+        c.controller = Tf::gain(4.0, Some(TS)).unwrap();
+        let d = accept(&g, &spec_of(5.0, None), &c, 7)
+            .unwrap()
+            .expect("accepted");
+        assert!(
+            d.margins.phase_margin_deg.is_some_and(|p| p > 0.0),
+            "{:?}",
+            d.margins
+        );
+        assert_eq!(simulated_steps(&d), 7);
+    }
+
     /// The N of "chosen by simulating N closed-loop set-point steps" in a design's method.
     fn simulated_steps(d: &Design) -> usize {
         let (_, rest) = d
