@@ -1213,6 +1213,7 @@ mod tests {
         };
         let v = gains_pct_per_deg_to_v_per_rad(g, 8.28).unwrap();
         assert!((v.kp - k).abs() < 1e-12 && (v.ki - 0.5 * k).abs() < 1e-12);
+        assert!((v.kd - 0.02 * k).abs() < 1e-12, "{v:?}");
         let back = gains_v_per_rad_to_pct_per_deg(v, 8.28).unwrap();
         assert!((back.kd - 0.02).abs() < 1e-15);
         assert_eq!(

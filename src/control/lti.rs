@@ -2103,9 +2103,55 @@ mod helper_tests {
     }
 
     #[test]
+    fn a_system_knows_its_time_base() {
+        assert!(!Tf::new([1.0], [1.0, 1.0]).unwrap().is_discrete());
+        assert!(
+            Tf::new_discrete([1.0], [1.0, -0.5], 0.02)
+                .unwrap()
+                .is_discrete()
+        );
+    }
+
+    #[test]
+    fn a_continuous_dc_gain_is_the_ratio_of_the_constant_terms() {
+        // (s + 1)/((s + 2)(s + 3)) = (s + 1)/(s² + 5s + 6): 1/6.
+        let g = Tf::new([1.0, 1.0], [1.0, 5.0, 6.0]).unwrap();
+        assert!((g.dc_gain() - 1.0 / 6.0).abs() < 1e-15);
+        // (s + 1)/(s²(s + 2)): a double integrator, +∞; −(s + 1)/(s²(s + 2)): −∞.
+        assert_eq!(
+            Tf::new([1.0, 1.0], [1.0, 2.0, 0.0, 0.0]).unwrap().dc_gain(),
+            f64::INFINITY
+        );
+        assert_eq!(
+            Tf::new([-1.0, -1.0], [1.0, 2.0, 0.0, 0.0])
+                .unwrap()
+                .dc_gain(),
+            f64::NEG_INFINITY
+        );
+    }
+
+    /// Ill-posed unity feedback is judged relative to the size of `den + num`: a
+    /// leading coefficient of 1e-10 against a constant term of 1e6 is zero.
+    #[test]
+    fn ill_posed_feedback_is_relative() {
+        // L = −(1 − 1e-10)s/(s + 1e6): den + num = 1e-10 s + 1e6.
+        let l = Tf::new([-(1.0 - 1e-10), 0.0], [1.0, 1e6]).unwrap();
+        assert_eq!(l.feedback_unity(), Err(LtiError::IllPosedFeedback));
+        // L = −0.5 s/(s + 1): den + num = 0.5 s + 1, well-posed: 2·(−0.5 s)/(s + 2).
+        let l = Tf::new([-0.5, 0.0], [1.0, 1.0]).unwrap();
+        let t = l.feedback_unity().unwrap();
+        assert_eq!(t.num(), &[-1.0, 0.0]);
+        assert_eq!(t.den(), &[1.0, 2.0]);
+    }
+
+    #[test]
     fn a_discrete_integrator_is_divided_out_for_the_dc_gain() {
         // 0.5 (z + 1) / ((z − 1)(z − 0.5)): an integrator, +∞ at DC.
         let g = Tf::new_discrete([0.5, 0.5], [1.0, -1.5, 0.5], 0.02).unwrap();
+        assert_eq!(g.dc_gain(), f64::INFINITY);
+        // den(1) = 1e-12, not exactly 0: within 1e-9 of Σ|den| = 3, still a pole at 1
+        // (dividing by den(1) would give a finite 1e12).
+        let g = Tf::new_discrete([0.5, 0.5], [1.0, -1.5, 0.5 + 1e-12], 0.02).unwrap();
         assert_eq!(g.dc_gain(), f64::INFINITY);
         // (z − 1)·0.25 / ((z − 1)(z − 0.5)): the common z − 1 cancels, 0.25/0.5 = 0.5.
         let c = Tf::new_discrete([0.25, -0.25], [1.0, -1.5, 0.5], 0.02).unwrap();
