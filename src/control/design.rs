@@ -715,8 +715,9 @@ fn shape_gains(plant: &Tf, spec: &Spec, wc: f64, pm_deg: f64, alpha: f64) -> Opt
     } else {
         nalgebra::Complex::new(1.0, 0.0)
     };
-    let phi_c = (-180.0 + pm_deg).to_radians() - g.arg();
-    let r = nalgebra::Complex::from_polar(1.0, -phi_c);
+    // r = e^{−jφ_C} with φ_C = −180° + φm − ∠G, that is −e^{j(∠G − φm)} (the −180° as
+    // a sign: written as an angle, +180° and −180° would be the same rotation).
+    let r = -nalgebra::Complex::from_polar(1.0, g.arg() - pm_deg.to_radians());
     let denom = (r * deriv).im;
     if denom.abs() < 1e-300 {
         return None;

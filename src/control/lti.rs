@@ -827,9 +827,9 @@ impl Tf {
             let mut acc = 0.0;
             for i in 0..=n.min(k) {
                 acc += b[i] * u[k - i];
-                if i > 0 {
-                    acc -= a[i] * y[k - i];
-                }
+            }
+            for i in 1..=n.min(k) {
+                acc -= a[i] * y[k - i];
             }
             y[k] = acc;
         }
@@ -2100,6 +2100,38 @@ mod helper_tests {
         assert_eq!(format_poly(&[0.0], 's'), "0");
         let g = Tf::new_discrete([0.5, 0.0], [1.0, -1.5, 0.5], 0.02).unwrap();
         assert_eq!(g.to_string(), "(0.5 z) / (z^2 - 1.5 z + 0.5), Ts = 0.02 s");
+    }
+
+    #[test]
+    fn zeros_are_the_numerators_roots() {
+        // (2s + 4)/(s² + 3s + 2): the zero −2; a constant numerator has none, nor a zero
+        // transfer function.
+        let g = Tf::new([2.0, 4.0], [1.0, 3.0, 2.0]).unwrap();
+        assert_eq!(g.zeros().unwrap(), vec![Complex::new(-2.0, 0.0)]);
+        assert_eq!(Tf::new([3.0], [1.0, 1.0]).unwrap().zeros().unwrap(), vec![]);
+        assert_eq!(Tf::new([0.0], [1.0, 1.0]).unwrap().zeros().unwrap(), vec![]);
+    }
+
+    #[test]
+    fn stability_needs_every_pole_strictly_inside() {
+        let d = |den: &[f64]| {
+            Tf::new_discrete([1.0], den, 0.02)
+                .unwrap()
+                .is_stable()
+                .unwrap()
+        };
+        assert!(d(&[1.0, -0.5]));
+        assert!(d(&[1.0, 0.99]));
+        // On the unit circle (an integrator, z = −1) or outside: not stable.
+        assert!(!d(&[1.0, -1.0]));
+        assert!(!d(&[1.0, 1.0]));
+        assert!(!d(&[1.0, 1.5]));
+        let c = |den: &[f64]| Tf::new([1.0], den).unwrap().is_stable().unwrap();
+        assert!(c(&[1.0, 3.0, 2.0]));
+        // On the imaginary axis (s = 0, s = ±j) or right of it: not stable.
+        assert!(!c(&[1.0, 0.0]));
+        assert!(!c(&[1.0, 0.0, 1.0]));
+        assert!(!c(&[1.0, -1.0]));
     }
 
     #[test]
