@@ -2186,6 +2186,25 @@ mod tests {
         );
     }
 
+    /// A rise near the two-sample limit: the crossover grid then starts at a tenth of
+    /// the highest crossover (0.6·π/Ts = 94.2 rad/s), not at 0.5/tr. Refused, and the
+    /// refusal names the closest candidate (our own output, pinned to catch change).
+    #[test]
+    fn a_rise_near_two_samples_is_refused_with_the_closest_candidate() {
+        let t = DesignTarget {
+            max_rise_time_s: 0.045,
+            max_overshoot_pct: 5.0,
+            max_settling_time_s: None,
+        };
+        let e = design_pid_with(&plant(), &t, &DesignOptions::default()).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "no design met overshoot ≤ 5 % with rise ≤ 0.045 s: best was rise 0.040 s, \
+             overshoot 5.01 %, settling 0.340 s, a dip of 16.01 % (PD, ωc = 33.573 rad/s, \
+             φm = 35.0°)"
+        );
+    }
+
     /// A candidate is accepted only with both margins: a loop whose |L| never reaches 1
     /// (no phase margin, an infinite gain margin) is refused, as is one below a gain
     /// margin of 1 with a phase margin.

@@ -2135,6 +2135,38 @@ mod helper_tests {
     }
 
     #[test]
+    fn a_run_may_have_ten_million_samples_and_no_more() {
+        assert_eq!(sample_count(9_999_999.0, 1.0), Ok(10_000_000));
+        assert!(matches!(
+            sample_count(10_000_000.0, 1.0),
+            Err(LtiError::TooManySamples {
+                max: MAX_SAMPLES,
+                ..
+            })
+        ));
+        // t_final a whole number of steps, up to rounding: 0.3/0.1 is 2.9999999999999996.
+        assert_eq!(sample_count(0.3, 0.1), Ok(4));
+    }
+
+    #[test]
+    fn an_overflowing_response_is_an_error_that_says_where() {
+        // 1/(z − 1e10): y_k = Σ 1e10^i, past f64::MAX (1.8e308) at k = 32.
+        let g = Tf::new_discrete([1.0], [1.0, -1e10], 1.0).unwrap();
+        let e = g.step_response(100.0, 1.0).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "numerical failure: the response overflowed at sample 32 (unstable system over a \
+             long horizon?)"
+        );
+        let ss = g.to_ss();
+        assert_eq!(ss.ts_s(), Some(1.0));
+        assert!(matches!(
+            ss.step_response(100.0, 1.0),
+            Err(LtiError::Numerical(_))
+        ));
+    }
+
+    #[test]
     fn a_system_knows_its_time_base() {
         assert!(!Tf::new([1.0], [1.0, 1.0]).unwrap().is_discrete());
         assert!(
