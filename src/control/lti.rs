@@ -1902,6 +1902,11 @@ mod tests {
 mod helper_tests {
     use super::*;
 
+    /// Paper 000, eq. (6): θ/V = 3920/(s(s² + 90 s + 2025)) rad/V.
+    fn model6() -> Tf {
+        Tf::new([3920.0], [1.0, 90.0, 2025.0, 0.0]).unwrap()
+    }
+
     #[test]
     fn the_time_bases_are_named_in_a_mismatch() {
         let msg = LtiError::SampleTimeMismatch {
@@ -2164,6 +2169,77 @@ mod helper_tests {
             ss.step_response(100.0, 1.0),
             Err(LtiError::Numerical(_))
         ));
+    }
+
+    /// The frequencies the margin grid is built around, worked out by hand.
+    #[test]
+    fn characteristic_frequencies_are_the_roots_and_the_asymptotes() {
+        let sorted = |mut v: Vec<f64>| {
+            v.sort_by(f64::total_cmp);
+            v
+        };
+        let close = |a: &[f64], b: &[f64]| {
+            a.len() == b.len() && a.iter().zip(b).all(|(x, y)| (x - y).abs() <= 1e-9 * y)
+        };
+        // Model (6): the pole at 0 has no frequency; the double pole at −45 gives 45
+        // twice; the low-frequency asymptote 1.9358/s crosses 1 at 3920/2025 rad/s; the
+        // high-frequency one 3920/s³ at 3920^(1/3).
+        let f = sorted(characteristic_frequencies(&model6()).unwrap());
+        let want = [3920.0 / 2025.0, 3920f64.cbrt(), 45.0, 45.0];
+        assert!(close(&f, &want), "{f:?}");
+        // 0.5(z + 1)/((z − 1)(z − 0.5)) at Ts = 0.1: the pole at 1 is skipped; 0.5 gives
+        // |ln 0.5|/0.1, the zero at −1 gives |jπ|/0.1; the integrator's gain
+        // n(1)/((z − 0.5) at 1) = 1/0.5 = 2 gives 2/0.1.
+        let g = Tf::new_discrete([0.5, 0.5], [1.0, -1.5, 0.5], 0.1).unwrap();
+        let f = sorted(characteristic_frequencies(&g).unwrap());
+        let want = [2f64.ln() / 0.1, 20.0, std::f64::consts::PI / 0.1];
+        assert!(close(&f, &want), "{f:?}");
+        // A pole at z = 0 (a delay) has no frequency; no integrator, no asymptote.
+        let g = Tf::new_discrete([1.0], [1.0, -0.5, 0.0], 0.1).unwrap();
+        let f = characteristic_frequencies(&g).unwrap();
+        assert!(close(&f, &[2f64.ln() / 0.1]), "{f:?}");
+        // A continuous differentiator s/(s + 2): the pole 2, the zero at 0 skipped, the
+        // low-frequency asymptote s/2 crosses 1 at 2 (a negative count of integrators).
+        let g = Tf::new([1.0, 0.0], [1.0, 2.0]).unwrap();
+        let f = sorted(characteristic_frequencies(&g).unwrap());
+        assert!(close(&f, &[2.0, 2.0]), "{f:?}");
+        // 8/(s + 2)²: poles 2, 2, and the high-frequency 8/s² at √8; no integrator.
+        let g = Tf::new([8.0], [1.0, 4.0, 4.0]).unwrap();
+        let f = sorted(characteristic_frequencies(&g).unwrap());
+        assert!(close(&f, &[2.0, 2.0, 8f64.sqrt()]), "{f:?}");
+        // A static gain has none.
+        assert!(
+            characteristic_frequencies(&Tf::gain(2.0, None).unwrap())
+                .unwrap()
+                .is_empty()
+        );
+    }
+
+    /// The delay margin exists only with a positive phase margin.
+    #[test]
+    fn an_unstable_loop_has_no_delay_margin() {
+        // 200·model (6): its gain crossover is past the phase crossover.
+        let l = model6().scaled(200.0).unwrap();
+        let m = margins(&l).unwrap();
+        assert!(m.phase_margin_deg.is_some_and(|p| p < 0.0), "{m:?}");
+        assert_eq!(m.delay_margin_s, None);
+        // Model (6) itself: PM/ωc.
+        let m = margins(&model6()).unwrap();
+        let (pm, wc) = (m.phase_margin_deg.unwrap(), m.gain_crossover_rad_s.unwrap());
+        assert_eq!(m.delay_margin_s, Some(pm.to_radians() / wc));
+    }
+
+    /// A discrete state-space response with a feedthrough, to an input that is not a unit
+    /// step (a unit input hides a `B·u` written `B/u`).
+    #[test]
+    fn a_state_space_response_scales_with_its_input() {
+        // (2z + 1)/(z − 0.5) = 2 + 2/(z − 0.5): y_k = 2u_k + 2·Σ 0.5^(k−1−i) u_i.
+        let g = Tf::new_discrete([2.0, 1.0], [1.0, -0.5], 0.1).unwrap();
+        let ss = g.to_ss();
+        let y = ss.forced_response(&[3.0, 0.0, 0.0]).unwrap();
+        // y0 = 6, y1 = 2·3 = 6, y2 = 2·0.5·3 = 3.
+        assert_eq!(y, vec![6.0, 6.0, 3.0]);
+        assert_eq!(g.forced_response(&[3.0, 0.0, 0.0]).unwrap(), y);
     }
 
     #[test]
