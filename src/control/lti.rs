@@ -2215,6 +2215,74 @@ mod helper_tests {
         );
     }
 
+    /// The grid the margins are searched on: three decades beyond the characteristic
+    /// frequencies, 100 points a decade; a discrete one from a millionth of the Nyquist
+    /// frequency (or three decades below the lowest) up to it.
+    #[test]
+    fn the_margin_grid_spans_three_decades_beyond() {
+        let g = MarginGrid::of(&model6()).unwrap().expect("a grid");
+        let (lo, hi) = (3920.0 / 2025.0 * 1e-3, 45.0e3);
+        assert!((g.w_lo - lo).abs() <= 1e-15 * lo && (g.w_hi - hi).abs() <= 1e-12 * hi);
+        // log10(hi/lo) = 7.366 decades: 737 intervals, 738 points.
+        assert_eq!(g.n, 738);
+        assert!((g.ratio.powi(737) * g.w_lo - hi).abs() <= 1e-9 * hi);
+        assert_eq!(g.nyquist, None);
+        // Discrete, Ts = 0.1 (Nyquist π/0.1 = 31.4 rad/s), lowest frequency |ln 0.5|/0.1 =
+        // 6.93: from min(6.93e-3, 31.4e-6) = 31.4e-6, six decades.
+        let d = Tf::new_discrete([0.5, 0.5], [1.0, -1.5, 0.5], 0.1).unwrap();
+        let g = MarginGrid::of(&d).unwrap().expect("a grid");
+        let wn = std::f64::consts::PI / 0.1;
+        assert_eq!(g.nyquist, Some(wn));
+        assert_eq!(g.w_hi, wn);
+        assert!((g.w_lo - wn * 1e-6).abs() <= 1e-15 * wn);
+        assert!((600..=602).contains(&g.n), "{}", g.n);
+        assert!((g.ratio.powi(g.n as i32 - 1) * g.w_lo - wn).abs() <= 1e-9 * wn);
+        // A continuous static gain has no grid (no crossings).
+        assert!(
+            MarginGrid::of(&Tf::gain(2.0, None).unwrap())
+                .unwrap()
+                .is_none()
+        );
+    }
+
+    /// The crossings found on the grid, refined: model (6)'s phase crossover is where
+    /// Im(N·D̄) = −3920·ω(2025 − ω²) vanishes, ω = 45; its gain crossover where
+    /// |D|² = 8100ω⁴ + ω²(2025 − ω²)² = ω²(ω² + 2025)² equals 3920², the real root of
+    /// ω³ + 2025ω − 3920 = 0. A discrete loop's list of phase crossovers ends with the
+    /// Nyquist frequency.
+    #[test]
+    fn the_crossings_are_refined_to_the_roots() {
+        let l = model6();
+        let g = MarginGrid::of(&l).unwrap().expect("a grid");
+        let (phase_x, gain_x) = g.crossings(&l);
+        assert_eq!(phase_x.len(), 1, "{phase_x:?}");
+        assert!((phase_x[0] - 45.0).abs() < 1e-11, "{phase_x:?}");
+        assert_eq!(gain_x.len(), 1, "{gain_x:?}");
+        assert!(
+            (l.freq_response(gain_x[0]).norm() - 1.0).abs() < 1e-12,
+            "{gain_x:?}"
+        );
+        // Refined to 1e-13 relative: the grid's own points are 2.3 % apart.
+        let wc = gain_x[0];
+        assert!(((l.freq_response(wc * (1.0 + 1e-9)).norm() - 1.0).abs()) > 1e-10);
+        let d = l.c2d_zoh(0.02).unwrap();
+        let g = MarginGrid::of(&d).unwrap().expect("a grid");
+        let (phase_x, gain_x) = g.crossings(&d);
+        assert_eq!(
+            phase_x.last(),
+            Some(&(std::f64::consts::PI / 0.02)),
+            "{phase_x:?}"
+        );
+        assert_eq!(gain_x.len(), 1, "{gain_x:?}");
+        assert!((d.freq_response(gain_x[0]).norm() - 1.0).abs() < 1e-12);
+        for &w in &phase_x[..phase_x.len() - 1] {
+            assert!(
+                d.freq_response(w).im.abs() < 1e-9 * d.freq_response(w).norm(),
+                "{w}"
+            );
+        }
+    }
+
     /// The delay margin exists only with a positive phase margin.
     #[test]
     fn an_unstable_loop_has_no_delay_margin() {
