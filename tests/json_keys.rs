@@ -248,3 +248,29 @@ fn cross_coupled_e_rms_max_final_difference_and_rms_ratio_from_the_csv() {
     assert!(f(&v["with"], "final_diff_deg").abs() <= 3.0, "{v}");
     assert!(f(&v, "rms_ratio") < 0.5, "{v}");
 }
+
+/// The open-loop step's sidecar `params` say the port and the power it ran (kills
+/// experiment/step.rs `params` → `Default::default()`, docs/mutants-6.md).
+#[test]
+fn a_step_runs_sidecar_names_its_port_and_power() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = common::arg(dir.path(), "s.csv");
+    let summary = common::run_json(&[
+        "run",
+        "step",
+        "--power",
+        "60",
+        "--port",
+        "B",
+        "--duration",
+        "0.5",
+        "--out",
+        &out,
+    ]);
+    let path = summary["sidecar"].as_str().expect("a sidecar");
+    let side: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(path).expect("readable")).expect("JSON");
+    // The experiment's own keys, beside the run's (battery, duration, ...).
+    assert_eq!(side["params"]["port"], "B", "{side}");
+    assert_eq!(side["params"]["power_pct"], 60, "{side}");
+}
