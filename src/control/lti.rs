@@ -2283,6 +2283,50 @@ mod helper_tests {
         }
     }
 
+    /// Of the phase crossovers given, the gain margin is the one nearest 1 on a log
+    /// scale, and only where L is on the negative real axis. L = 4/(s + 1)³ at
+    /// ω = 1, √3, 3: L(j) = 4/(−2 + 2j), GM = √8/4 = 0.707; L(j√3) = 4/(−8), GM 2;
+    /// L(3j) = 4/(−26 − 18j), GM = √1000/4 = 7.91; all with Re L < 0 (these are not all
+    /// true crossovers: the rule is what is tested).
+    #[test]
+    fn the_gain_margin_nearest_one_is_reported() {
+        let l = Tf::new([4.0], [1.0, 3.0, 3.0, 1.0]).unwrap();
+        let r3 = 3f64.sqrt();
+        let (gm, w) = best_gain_margin(&l, &[r3, 3.0, 1.0]).expect("a margin");
+        assert_eq!(w, 1.0);
+        assert!((gm - 8f64.sqrt() / 4.0).abs() < 1e-15, "{gm}");
+        let (gm, w) = best_gain_margin(&l, &[3.0, r3]).expect("a margin");
+        assert_eq!(w, r3);
+        assert!((gm - 2.0).abs() < 1e-14, "{gm}");
+        // 0.5/z³ (Ts = 1): at π/3, L = 0.5/e^{jπ} = −0.5, GM 2 (|N|² + |D|² = 1.25, far
+        // above the 1e-12 relative threshold); at π/2, L = 0.5/(−j) = 0.5j is on the
+        // imaginary axis (Re L is rounding), no crossover.
+        let d = Tf::new_discrete([0.5], [1.0, 0.0, 0.0, 0.0], 1.0).unwrap();
+        let pi = std::f64::consts::PI;
+        let (gm, w) = best_gain_margin(&d, &[pi / 3.0]).expect("a margin");
+        assert_eq!(w, pi / 3.0);
+        assert!((gm - 2.0).abs() < 1e-14, "{gm}");
+        assert_eq!(best_gain_margin(&d, &[pi / 2.0]), None);
+        // At 2π/3, L = 0.5/e^{j2π} = +0.5: the positive real axis, not a crossover.
+        assert_eq!(best_gain_margin(&d, &[2.0 * pi / 3.0]), None);
+    }
+
+    /// Of the gain crossovers given, the phase margin is the one of smallest |PM|, as
+    /// (∠L mod 360°) − 180°. L = 4/(s + 1)³ has ∠L = −3·atan ω: at ω = 1, −135°, PM 45°;
+    /// at 1.5, −168.93°, PM 11.07°; at 0.5, −79.70°, PM 100.30°.
+    #[test]
+    fn the_phase_margin_smallest_in_size_is_reported() {
+        let l = Tf::new([4.0], [1.0, 3.0, 3.0, 1.0]).unwrap();
+        let (pm, w) = best_phase_margin(&l, &[1.0, 1.5, 0.5]).expect("a margin");
+        assert_eq!(w, 1.5);
+        let want = 180.0 - 3.0 * 1.5f64.atan().to_degrees();
+        assert!((pm - want).abs() < 1e-12, "{pm} vs {want}");
+        let (pm, w) = best_phase_margin(&l, &[0.5, 1.0]).expect("a margin");
+        assert_eq!(w, 1.0);
+        assert!((pm - 45.0).abs() < 1e-12, "{pm}");
+        assert_eq!(best_phase_margin(&l, &[]), None);
+    }
+
     /// The delay margin exists only with a positive phase margin.
     #[test]
     fn an_unstable_loop_has_no_delay_margin() {
