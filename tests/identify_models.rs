@@ -320,3 +320,57 @@ fn step_at_inside_a_recorded_step_is_refused() {
     let v = run_json(&["identify", &csv, "--step-at", "0"]);
     assert_eq!(v["source"]["step_found"], "given");
 }
+
+/// Rows of port A, 0.1 s apart, with the given PWM and angle columns.
+fn rows(pwm: &[f64], angle: &[f64]) -> Vec<nxtscope::datalog::Sample> {
+    pwm.iter()
+        .zip(angle)
+        .enumerate()
+        .map(|(k, (&pwm_pct, &angle_deg))| nxtscope::datalog::Sample {
+            t_s: k as f64 * 0.1,
+            port: nxtscope::backend::Port::A,
+            setpoint_deg: None,
+            setpoint_dps: None,
+            angle_deg,
+            speed_dps: 0.0,
+            pwm_pct,
+            actual_pwm_pct: pwm_pct,
+            battery_v: 8.0,
+            kp: None,
+            ki: None,
+            kd: None,
+            hold: false,
+            event: String::new(),
+        })
+        .collect()
+}
+
+/// The step finder reads a PWM column as it is: a NaN cell (a row a tool left empty) is
+/// no step, and the step is the first finite non-zero PWM for as long as it holds
+/// (kills experiment/step.rs `recorded_step_at` mutants, docs/mutants-6.md).
+#[test]
+fn a_recorded_step_starts_at_the_first_finite_pwm() {
+    use nxtscope::experiment::{RecordedStepError, recorded_step_at};
+    let log = rows(
+        &[0.0, f64::NAN, 50.0, 50.0, 50.0, 0.0],
+        &[0.0, 0.0, 0.0, 5.0, 12.0, 20.0],
+    );
+    let refs: Vec<&nxtscope::datalog::Sample> = log.iter().collect();
+    let step = recorded_step_at(&refs, None, None).expect("a step");
+    assert!((step.at_s - 0.2).abs() < 1e-12, "{}", step.at_s);
+    assert_eq!(step.power_pct, 50.0);
+    assert_eq!(step.angle_deg, vec![0.0, 5.0, 12.0]);
+    // A time given where the PWM is 0, or NaN, is refused, naming the real step's time.
+    for at_s in [0.0, 0.1] {
+        match recorded_step_at(&refs, None, Some(at_s)) {
+            Err(RecordedStepError::StepAtNoPwm { at_s: a, step_s }) => {
+                assert_eq!(a, at_s);
+                assert!((step_s - 0.2).abs() < 1e-12, "{step_s}");
+            }
+            other => panic!("--step-at {at_s}: {other:?}"),
+        }
+    }
+    // At the step's own time it is taken.
+    let step = recorded_step_at(&refs, None, Some(0.2)).expect("a step");
+    assert_eq!(step.angle_deg.len(), 3);
+}

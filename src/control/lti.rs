@@ -2327,6 +2327,41 @@ mod helper_tests {
         assert_eq!(best_phase_margin(&l, &[]), None);
     }
 
+    #[test]
+    fn logspace_takes_two_points_or_more() {
+        assert_eq!(logspace(1.0, 100.0, 2).unwrap(), vec![1.0, 100.0]);
+        assert!(matches!(
+            logspace(1.0, 100.0, 1),
+            Err(LtiError::BadArgument {
+                name: "number of points",
+                ..
+            })
+        ));
+    }
+
+    /// The Bode phase is unwrapped from the low-frequency asymptote, as MATLAB draws it:
+    /// a negative gain starts at −180°, each zero adds its angle, each pole takes its own.
+    #[test]
+    fn the_bode_phase_follows_the_zeros_and_poles() {
+        let phase = |g: &Tf, w: f64| bode(g, &[w]).unwrap()[0].2;
+        // −s/(s + 1) at ω = 1: −180° + 90° − 45° = −135° (G(j) = (−1 − j)/2).
+        let g = Tf::new([-1.0, 0.0], [1.0, 1.0]).unwrap();
+        assert!((phase(&g, 1.0) + 135.0).abs() < 1e-12, "{}", phase(&g, 1.0));
+        // −1/(s + 1) at ω = 0.5: −180° − atan 0.5 = −206.57°.
+        let g = Tf::new([-1.0], [1.0, 1.0]).unwrap();
+        let want = -180.0 - 0.5f64.atan().to_degrees();
+        assert!((phase(&g, 0.5) - want).abs() < 1e-12, "{}", phase(&g, 0.5));
+        // (s + 1)³/(s + 100)³ at ω = 30: 3·atan 30 − 3·atan 0.3 = 214.2°, past +180°.
+        let g = Tf::new([1.0, 3.0, 3.0, 1.0], [1.0, 300.0, 30_000.0, 1_000_000.0]).unwrap();
+        let want = 3.0 * (30f64.atan() - 0.3f64.atan()).to_degrees();
+        assert!((phase(&g, 30.0) - want).abs() < 1e-9, "{}", phase(&g, 30.0));
+        assert!(want > 214.0 && want < 215.0);
+        // Its magnitude: 20·log10(|1 + 30j|³/|100 + 30j|³).
+        let mag = bode(&g, &[30.0]).unwrap()[0].1;
+        let want = 60.0 * (901f64.sqrt() / 10_900f64.sqrt()).log10();
+        assert!((mag - want).abs() < 1e-9, "{mag} vs {want}");
+    }
+
     /// The delay margin exists only with a positive phase margin.
     #[test]
     fn an_unstable_loop_has_no_delay_margin() {
