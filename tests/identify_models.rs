@@ -373,4 +373,20 @@ fn a_recorded_step_starts_at_the_first_finite_pwm() {
     // At the step's own time it is taken.
     let step = recorded_step_at(&refs, None, Some(0.2)).expect("a step");
     assert_eq!(step.angle_deg.len(), 3);
+    // Inside it (0.3 s, the PWM at 50 % since 0.2 s) it is refused, naming 0.2 s.
+    match recorded_step_at(&refs, None, Some(0.3)) {
+        Err(RecordedStepError::StepAtMidStep { at_s, step_s }) => {
+            assert_eq!(at_s, 0.3);
+            assert!((step_s - 0.2).abs() < 1e-12, "{step_s}");
+        }
+        other => panic!("--step-at 0.3: {other:?}"),
+    }
+    // A power given must be the recorded one.
+    assert!(recorded_step_at(&refs, Some(50.0), None).is_ok());
+    match recorded_step_at(&refs, Some(40.0), None) {
+        Err(RecordedStepError::Contradicts { given, recorded }) => {
+            assert_eq!((given, recorded), (40.0, 50.0));
+        }
+        other => panic!("--power 40: {other:?}"),
+    }
 }
