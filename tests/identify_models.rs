@@ -297,6 +297,14 @@ fn motion_start_by_hand() {
     // row 6 (2, not above row 5's 2).
     let crept = [0.0, 1.0, 1.0, 2.0, 2.0, 2.0, 2.0, 3.0, 6.0, 10.0, 15.0];
     assert_eq!(motion_start(&crept), Ok((6, 8)));
+    // A bump of 4° at row 8 (past a third of the log) that stays flat is no step: the
+    // next three rows must rise 3° again. The step is certain at row 16 (a rise of 4
+    // over rows 13–16 and of 22 over the next three), from row 14, the last at rest.
+    let bump = [
+        0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 4.0, 4.0, 4.0, 4.0, 4.0, 4.0, 4.0, 5.0, 8.0, 14.0,
+        22.0, 30.0, 38.0, 46.0,
+    ];
+    assert_eq!(motion_start(&bump), Ok((14, 16)));
 }
 
 #[test]
@@ -357,6 +365,7 @@ fn a_recorded_step_starts_at_the_first_finite_pwm() {
     );
     let refs: Vec<&nxtscope::datalog::Sample> = log.iter().collect();
     let step = recorded_step_at(&refs, None, None).expect("a step");
+    assert_eq!(step.found, nxtscope::experiment::StepFound::Pwm);
     assert!((step.at_s - 0.2).abs() < 1e-12, "{}", step.at_s);
     assert_eq!(step.power_pct, 50.0);
     assert_eq!(step.angle_deg, vec![0.0, 5.0, 12.0]);

@@ -154,7 +154,8 @@ pub fn motion_start(angle_deg: &[f64]) -> Result<(usize, usize), RecordedStepErr
         return Err(RecordedStepError::NoMotion { travel_deg });
     }
     let n = y.len();
-    let rise = |from: usize, to: usize| y[to.min(n - 1)] - y[from];
+    // Called with `to < n` only (the look-ahead is skipped within three rows of the end).
+    let rise = |from: usize, to: usize| y[to] - y[from];
     let d = (1..n)
         .find(|&i| {
             rise(i.saturating_sub(3), i) >= ONSET_RISE_DEG
