@@ -361,14 +361,18 @@ fn a_recorded_step_starts_at_the_first_finite_pwm() {
     use nxtscope::experiment::{RecordedStepError, recorded_step_at};
     let log = rows(
         &[0.0, f64::NAN, 50.0, 50.0, 50.0, 0.0],
-        &[0.0, 0.0, 0.0, 5.0, 12.0, 20.0],
+        &[100.0, 100.0, 100.0, 105.0, 112.0, 120.0],
     );
     let refs: Vec<&nxtscope::datalog::Sample> = log.iter().collect();
     let step = recorded_step_at(&refs, None, None).expect("a step");
     assert_eq!(step.found, nxtscope::experiment::StepFound::Pwm);
     assert!((step.at_s - 0.2).abs() < 1e-12, "{}", step.at_s);
     assert_eq!(step.power_pct, 50.0);
+    // Angle and time from the step's own row (100°, 0.2 s).
     assert_eq!(step.angle_deg, vec![0.0, 5.0, 12.0]);
+    for (t, want) in step.t_s.iter().zip([0.0, 0.1, 0.2]) {
+        assert!((t - want).abs() < 1e-12, "{:?}", step.t_s);
+    }
     // A time given where the PWM is 0, or NaN, is refused, naming the real step's time.
     for at_s in [0.0, 0.1] {
         match recorded_step_at(&refs, None, Some(at_s)) {
