@@ -1324,3 +1324,243 @@ mod tests {
         assert_eq!(fit.t_s.len(), 50);
     }
 }
+
+/// The helpers and the models' closed forms at their edges, each against a value worked
+/// out by hand (issue 12, docs/mutants-6.md).
+#[cfg(test)]
+mod helper_tests {
+    use super::*;
+
+    fn speed_model(steady_rpm: f64, tau_s: f64) -> SpeedModel {
+        SpeedModel {
+            kind: SpeedModel::KIND,
+            method: SpeedModel::METHOD_632,
+            k_rpm_per_pct: steady_rpm / 90.0,
+            steady_rpm,
+            tau_s,
+            rmse_rpm: 0.0,
+        }
+    }
+
+    #[test]
+    fn a_step_command_is_finite_non_zero_and_within_100_pct() {
+        for ok in [100.0, -100.0, 0.5, -1.0] {
+            assert_eq!(check_command(ok), Ok(()), "{ok}");
+        }
+        for bad in [100.000_001, -100.5, f64::NAN, f64::INFINITY] {
+            assert!(
+                matches!(check_command(bad), Err(IdentError::BadInput { why, .. }) if why.contains("within")),
+                "{bad}"
+            );
+        }
+        assert!(matches!(
+            check_command(0.0),
+            Err(IdentError::BadInput { why, .. }) if why.contains("excites nothing")
+        ));
+    }
+
+    #[test]
+    fn a_log_is_checked_in_order_and_made_relative_to_its_first_angle() {
+        let t: Vec<f64> = (0..10).map(|k| k as f64 * 0.1).collect();
+        let y: Vec<f64> = (0..10).map(|k| 100.0 + 2.0 * k as f64).collect();
+        // From t = 0 the first angle is the zero: 0, 2, …, 18.
+        let r = relative_log(&t, &y, 50.0).unwrap();
+        assert_eq!(r[0], 0.0);
+        assert_eq!(r[9], 18.0);
+        // A log that starts after the step keeps its angles (the zero was before it).
+        let late: Vec<f64> = t.iter().map(|x| x + 0.05).collect();
+        assert_eq!(relative_log(&late, &y, 50.0).unwrap()[0], 100.0);
+        assert_eq!(
+            relative_log(&t[..9], &y, 50.0),
+            Err(IdentError::LengthMismatch {
+                times: 9,
+                angles: 10
+            })
+        );
+        assert_eq!(
+            relative_log(&t[..9], &y[..9], 50.0),
+            Err(IdentError::TooFewSamples { got: 9, need: 10 })
+        );
+        let mut bad = y.clone();
+        bad[4] = f64::NAN;
+        assert!(matches!(
+            relative_log(&t, &bad, 50.0),
+            Err(IdentError::NonFinite {
+                what: "angle_deg",
+                index: 4,
+                ..
+            })
+        ));
+        let mut bt = t.clone();
+        bt[0] = -0.1;
+        assert_eq!(
+            relative_log(&bt, &y, 50.0),
+            Err(IdentError::BadTimes {
+                index: 0,
+                prev: 0.0,
+                value: -0.1
+            })
+        );
+        let mut bt = t.clone();
+        bt[5] = bt[4];
+        assert_eq!(
+            relative_log(&bt, &y, 50.0),
+            Err(IdentError::BadTimes {
+                index: 5,
+                prev: 0.4,
+                value: 0.4
+            })
+        );
+        // 2.9° of travel is too little; 3° is enough.
+        let small: Vec<f64> = (0..10).map(|k| k as f64 * 2.9 / 9.0).collect();
+        assert!(matches!(
+            relative_log(&t, &small, 50.0),
+            Err(IdentError::NeverMoved { min_deg, .. }) if min_deg == MIN_TRAVEL_DEG
+        ));
+        let enough: Vec<f64> = (0..10).map(|k| k as f64 / 3.0).collect();
+        assert!(relative_log(&t, &enough, 50.0).is_ok());
+        // The travel counts either way: 100 → 82 under −50 % is fine, under +50 % wrong.
+        let down: Vec<f64> = (0..10).map(|k| 100.0 - 2.0 * k as f64).collect();
+        assert!(relative_log(&t, &down, -50.0).is_ok());
+        assert_eq!(
+            relative_log(&t, &down, 50.0),
+            Err(IdentError::WrongDirection {
+                end_deg: -18.0,
+                command_pct: 50.0
+            })
+        );
+    }
+
+    #[test]
+    fn the_line_is_least_squares_over_the_samples_from_a_time() {
+        // y = 3t + 1 from t = 2 on, junk before: the line is exact.
+        let t: Vec<f64> = (0..10).map(|k| k as f64 * 0.5).collect();
+        let y: Vec<f64> = t
+            .iter()
+            .map(|&x| if x >= 2.0 { 3.0 * x + 1.0 } else { 50.0 })
+            .collect();
+        let (a, b) = line_fit(&t, &y, 2.0);
+        assert!(
+            (a - 3.0).abs() < 1e-12 && (b - 1.0).abs() < 1e-12,
+            "{a} {b}"
+        );
+        // (0, 0), (1, 1), (2, 3): slope 1.5, intercept −1/6 (by the normal equations).
+        let (a, b) = line_fit(&[0.0, 1.0, 2.0], &[0.0, 1.0, 3.0], 0.0);
+        assert!(
+            (a - 1.5).abs() < 1e-15 && (b + 1.0 / 6.0).abs() < 1e-15,
+            "{a} {b}"
+        );
+        // At least the last three samples: from 4 s (one sample) the last three.
+        let (a, b) = line_fit(&t, &y, 4.0);
+        assert!(
+            (a - 3.0).abs() < 1e-12 && (b - 1.0).abs() < 1e-12,
+            "{a} {b}"
+        );
+        // From past the end: every sample; a constant is slope 0, intercept 5.
+        let (a, b) = line_fit(&t, &[5.0; 10], 100.0);
+        assert_eq!((a, b), (0.0, 5.0));
+    }
+
+    #[test]
+    fn rms_is_the_root_of_the_mean_square() {
+        assert_eq!(rms(&[3.0, -4.0]), 12.5f64.sqrt());
+        assert_eq!(rms(&[2.0]), 2.0);
+        assert_eq!(rms(&[]), 0.0);
+    }
+
+    #[test]
+    fn an_unfinished_fit_says_why() {
+        assert_eq!(
+            check_report(
+                &TerminationReason::Converged {
+                    ftol: true,
+                    xtol: false
+                },
+                3
+            ),
+            Ok(())
+        );
+        let e = check_report(&TerminationReason::LostPatience, 42).unwrap_err();
+        assert!(
+            matches!(&e, IdentError::NoConvergence { why, evaluations: 42 } if why.contains("evaluation limit")),
+            "{e}"
+        );
+        let e = check_report(&TerminationReason::Numerical("jacobian"), 7).unwrap_err();
+        assert!(
+            matches!(&e, IdentError::NoConvergence { why, evaluations: 7 } if why.contains("non-finite")),
+            "{e}"
+        );
+    }
+
+    /// θ(t) = K·V·(t − 2/ωn + (t + 2/ωn)e^{−ωn t}) at ζ = 1 (the reference's form), with
+    /// V = pwm/100·battery, in degrees; 0 before the step.
+    #[test]
+    fn the_position_step_scales_with_the_volts() {
+        let m = PositionModel {
+            kind: PositionModel::KIND,
+            k_rad_per_s_per_v: 2.0,
+            k_dps_per_pct: 0.0,
+            wn_rad_per_s: 10.0,
+            zeta: 1.0,
+            rmse_deg: 0.0,
+        };
+        let (t, w): (f64, f64) = (0.3, 10.0);
+        let volts = 0.5 * 8.0;
+        let rad = 2.0 * volts * (t - 2.0 / w + (t + 2.0 / w) * (-w * t).exp());
+        assert!((m.step_deg(t, 50.0, 8.0) - rad.to_degrees()).abs() < 1e-9);
+        assert_eq!(m.step_deg(0.0, 50.0, 8.0), 0.0);
+        assert_eq!(m.step_deg(-1.0, 50.0, 8.0), 0.0);
+        assert_eq!(
+            m.num_den_rad_per_v(),
+            (vec![200.0], vec![1.0, 20.0, 100.0, 0.0])
+        );
+    }
+
+    #[test]
+    fn k0_is_read_at_two_seconds_or_the_end_of_a_shorter_log() {
+        let m = PositionModel {
+            kind: PositionModel::KIND,
+            k_rad_per_s_per_v: 2.0,
+            k_dps_per_pct: 0.0,
+            wn_rad_per_s: 45.0,
+            zeta: 1.0,
+            rmse_deg: 0.0,
+        };
+        let fit = |t_end: f64| PositionFit {
+            model: m,
+            initial_k_rad_per_s_per_v: 1.9,
+            residual_deg: vec![],
+            t_s: vec![0.0, t_end],
+            model_deg: vec![],
+            iterations: 0,
+            battery_v: 8.0,
+            pwm_pct: 100.0,
+        };
+        // θ(2 s) = K0·2·V = 1.9·2·8 = 30.4 rad; a 1.5 s log reads it at 1.5 s.
+        assert!((fit(3.0).theta_k0_rad() - 30.4).abs() < 1e-12);
+        assert!((fit(1.5).theta_k0_rad() - 1.9 * 1.5 * 8.0).abs() < 1e-12);
+    }
+
+    /// ω(t) = ω∞(1 − e^{−t/τ}) rpm, θ(t) = 6ω∞(t − τ(1 − e^{−t/τ})) deg.
+    #[test]
+    fn the_speed_model_is_a_first_order_lag() {
+        let m = speed_model(133.0, 0.084);
+        let e: f64 = (-1.0f64).exp();
+        assert!((m.speed_rpm(0.084) - 133.0 * (1.0 - e)).abs() < 1e-12);
+        assert!((m.speed_rpm(1.0) - 133.0 * (1.0 - (-1.0f64 / 0.084).exp())).abs() < 1e-12);
+        assert_eq!(m.speed_rpm(0.0), 0.0);
+        assert_eq!(m.speed_rpm(-0.5), 0.0);
+        let want: f64 = 6.0 * 133.0 * (0.5 - 0.084 * (1.0 - (-0.5f64 / 0.084).exp()));
+        assert!(
+            (m.angle_deg(0.5) - want).abs() < 1e-12,
+            "{}",
+            m.angle_deg(0.5)
+        );
+        assert_eq!(m.angle_deg(0.0), 0.0);
+        assert_eq!(m.angle_deg(-0.5), 0.0);
+        assert_eq!(
+            m.num_den_rpm_per_pct(),
+            (vec![133.0 / 90.0], vec![0.084, 1.0])
+        );
+    }
+}
