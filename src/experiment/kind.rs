@@ -129,6 +129,24 @@ mod tests {
         }
     }
 
+    /// Written as its sidecar name, padded as a `str` is (a table's column), and equal
+    /// to that name and no other, as `&str` and as `str`.
+    #[test]
+    fn a_kind_is_written_and_compared_as_its_name() {
+        assert_eq!(ExperimentKind::ZnSearch.to_string(), "zn-search");
+        assert_eq!(format!("[{:>10}]", ExperimentKind::Relay), "[     relay]");
+        assert!(ExperimentKind::Relay == "relay");
+        assert!(ExperimentKind::Relay != "position");
+        assert!(<ExperimentKind as PartialEq<str>>::eq(
+            &ExperimentKind::Relay,
+            "relay"
+        ));
+        assert!(!<ExperimentKind as PartialEq<str>>::eq(
+            &ExperimentKind::Relay,
+            "step"
+        ));
+    }
+
     #[test]
     fn an_unknown_name_is_an_error_naming_it() {
         let e = "frobnicate".parse::<ExperimentKind>().unwrap_err();
