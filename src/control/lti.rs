@@ -2079,6 +2079,16 @@ mod helper_tests {
         let r = brent(f, 2.0, 0.0, 1e-14);
         assert!((r - 2f64.cbrt()).abs() < 2e-14, "{r}");
         assert_eq!(calls.get(), 9);
+        // x² − 2: no float is its root exactly, so only the tolerance ends the search
+        // (x³ − 2 above happens to reach an exact zero).
+        calls.set(0);
+        let g = |x: f64| {
+            calls.set(calls.get() + 1);
+            x * x - 2.0
+        };
+        let r = brent(g, 0.0, 2.0, 1e-12);
+        assert!((r - 2f64.sqrt()).abs() < 1e-12, "{r}");
+        assert_eq!(calls.get(), 9);
         // A straight line: the secant step lands on the root at once.
         let r = brent(|x| 3.0 * x - 1.0, 0.0, 1.0, 1e-15);
         assert!((r - 1.0 / 3.0).abs() < 1e-15, "{r}");
