@@ -427,3 +427,36 @@ impl RunParams {
         serde_json::from_value(v.clone()).unwrap_or_default()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn diff(e_rms_dps: f64) -> SpeedDifference {
+        SpeedDifference {
+            e_rms_dps,
+            e_max_dps: 2.0 * e_rms_dps,
+            final_diff_deg: 0.0,
+        }
+    }
+
+    /// The RMS ratio is with / without, and none without both runs or when the run
+    /// without the coupling had no speed difference at all (no ratio to 0).
+    #[test]
+    fn the_rms_ratio_is_with_over_without() {
+        let r = CrossCoupledResults::of(Some(diff(8.0)), Some(diff(2.0)));
+        assert_eq!(r.rms_ratio, Some(0.25));
+        assert_eq!(
+            CrossCoupledResults::of(Some(diff(0.0)), Some(diff(2.0))).rms_ratio,
+            None
+        );
+        assert_eq!(
+            CrossCoupledResults::of(None, Some(diff(2.0))).rms_ratio,
+            None
+        );
+        assert_eq!(
+            CrossCoupledResults::of(Some(diff(8.0)), None).rms_ratio,
+            None
+        );
+    }
+}
