@@ -2174,7 +2174,13 @@ mod helper_tests {
              long horizon?)"
         );
         let ss = g.to_ss();
-        assert_eq!(ss.ts_s(), Some(1.0));
+        assert_eq!(
+            Tf::new_discrete([0.5], [1.0, -0.5], 0.1)
+                .unwrap()
+                .to_ss()
+                .ts_s(),
+            Some(0.1)
+        );
         assert!(matches!(
             ss.step_response(100.0, 1.0),
             Err(LtiError::Numerical(_))
@@ -2217,6 +2223,11 @@ mod helper_tests {
         let g = Tf::new([8.0], [1.0, 4.0, 4.0]).unwrap();
         let f = sorted(characteristic_frequencies(&g).unwrap());
         assert!(close(&f, &[2.0, 2.0, 8f64.sqrt()]), "{f:?}");
+        // 4/s²: two integrators, the low-frequency asymptote 4/s² crosses 1 at 4^(1/2),
+        // and so does the high-frequency one (the same).
+        let g = Tf::new([4.0], [1.0, 0.0, 0.0]).unwrap();
+        let f = characteristic_frequencies(&g).unwrap();
+        assert!(close(&f, &[2.0, 2.0]), "{f:?}");
         // A static gain has none.
         assert!(
             characteristic_frequencies(&Tf::gain(2.0, None).unwrap())
