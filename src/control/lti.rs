@@ -2258,6 +2258,12 @@ mod helper_tests {
         assert!((g.w_lo - wn * 1e-6).abs() <= 1e-15 * wn);
         assert!((600..=602).contains(&g.n), "{}", g.n);
         assert!((g.ratio.powi(g.n as i32 - 1) * g.w_lo - wn).abs() <= 1e-9 * wn);
+        // A slow discrete pole, 0.99999 at Ts = 0.1 (1.00001e-4 rad/s): three decades
+        // below it, under a millionth of the Nyquist frequency.
+        let slow = Tf::new_discrete([1.0], [1.0, -0.99999], 0.1).unwrap();
+        let g = MarginGrid::of(&slow).unwrap().expect("a grid");
+        let lo = -(0.99999f64.ln()) / 0.1 * 1e-3;
+        assert!((g.w_lo - lo).abs() <= 1e-12 * lo, "{} vs {lo}", g.w_lo);
         // A continuous static gain has no grid (no crossings).
         assert!(
             MarginGrid::of(&Tf::gain(2.0, None).unwrap())
