@@ -164,3 +164,28 @@ pub trait Experiment: Send {
         Ok(false)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// An experiment without live changes of its own (the open-loop step) takes none:
+    /// the trait's default says so, and the TUI then leaves its gains as they were.
+    #[test]
+    fn an_experiment_takes_no_live_change_by_default() {
+        let mut step = StepExperiment::new(Port::A, 60).expect("a step");
+        let gains = PidGains {
+            kp: 1.0,
+            ki: 0.0,
+            kd: 0.0,
+        };
+        assert!(matches!(
+            step.control(&ExperimentControl::Gains(gains)),
+            Ok(false)
+        ));
+        assert!(matches!(
+            step.control(&ExperimentControl::Setpoint(90.0)),
+            Ok(false)
+        ));
+    }
+}
