@@ -2385,9 +2385,13 @@ mod helper_tests {
         assert!(want > 214.0 && want < 215.0);
         // (s + 1)²/(s + 2)² at ω = 0.1: 2·(atan 0.1 − atan 0.05) = 5.70°, each zero's
         // angle measured from the zero (jω + 1, not jω − 1, which would add ~2·174°).
-        let g = Tf::new([1.0, 2.0, 1.0], [1.0, 4.0, 4.0]).unwrap();
+        let g2 = Tf::new([1.0, 2.0, 1.0], [1.0, 4.0, 4.0]).unwrap();
         let want = 2.0 * (0.1f64.atan() - 0.05f64.atan()).to_degrees();
-        assert!((phase(&g, 0.1) - want).abs() < 1e-12, "{}", phase(&g, 0.1));
+        assert!(
+            (phase(&g2, 0.1) - want).abs() < 1e-12,
+            "{}",
+            phase(&g2, 0.1)
+        );
         // Its magnitude: 20·log10(|1 + 30j|³/|100 + 30j|³).
         let mag = bode(&g, &[30.0]).unwrap()[0].1;
         let want = 60.0 * (901f64.sqrt() / 10_900f64.sqrt()).log10();
