@@ -2089,6 +2089,31 @@ mod helper_tests {
         let r = brent(g, 0.0, 2.0, 1e-12);
         assert!((r - 2f64.sqrt()).abs() < 1e-12, "{r}");
         assert_eq!(calls.get(), 9);
+        // Two more, whose counts the interpolation's mutants change (to 58 each):
+        // e^x − 5 on [0, 5] in 13, cos x − x on [0, 1] in 8 (the Dottie number).
+        for (f, a, b, root, n) in [
+            (
+                (|x: f64| x.exp() - 5.0) as fn(f64) -> f64,
+                0.0,
+                5.0,
+                5f64.ln(),
+                13,
+            ),
+            (|x: f64| x.cos() - x, 0.0, 1.0, 0.739_085_133_215_160_6, 8),
+        ] {
+            calls.set(0);
+            let r = brent(
+                |x| {
+                    calls.set(calls.get() + 1);
+                    f(x)
+                },
+                a,
+                b,
+                1e-12,
+            );
+            assert!((r - root).abs() < 1e-12, "{r} vs {root}");
+            assert_eq!(calls.get(), n, "{root}");
+        }
         // A straight line: the secant step lands on the root at once.
         let r = brent(|x| 3.0 * x - 1.0, 0.0, 1.0, 1e-15);
         assert!((r - 1.0 / 3.0).abs() < 1e-15, "{r}");
