@@ -824,11 +824,11 @@ impl Tf {
         let a = &self.den;
         let mut y = vec![0.0; u.len()];
         for k in 0..u.len() {
-            let mut acc = 0.0;
-            for i in 0..=n.min(k) {
-                acc += b[i] * u[k - i];
-            }
+            // Summed in this order (b₀u_k, then b_i·u_{k−i} − a_i·y_{k−i} term by term):
+            // the rounding of every pinned response depends on it.
+            let mut acc = b[0] * u[k];
             for i in 1..=n.min(k) {
+                acc += b[i] * u[k - i];
                 acc -= a[i] * y[k - i];
             }
             y[k] = acc;
