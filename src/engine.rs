@@ -533,7 +533,7 @@ pub struct LoopStats {
     /// Whether the loop's thread ran at a real-time priority (real clock only).
     pub realtime_priority: bool,
     /// The CPU core the loop's thread was pinned to, every other thread of the process
-    /// kept off it (real clock only; `None` on one core, with `NXTSCOPE_PIN_LOOP=0`, or
+    /// kept off it (real clock only; `None` unless `NXTSCOPE_PIN_LOOP=1`, on one core, or
     /// off Linux). See [`crate::loop_core`].
     pub pinned_cpu: Option<usize>,
     /// Ticks that started more than half a period late (real clock only). A tick more

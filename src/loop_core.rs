@@ -1,9 +1,14 @@
-//! Which CPU core the 20 ms loop runs on: where the process may use two cores or more,
-//! the loop's thread takes one of its own (the highest-numbered it may use) and every
-//! other thread of nxtscope (the screen's, the datalog writer's) keeps off it, so that a
-//! frame being drawn or a log being written never delays a tick. Needs no permission
-//! (`sched_setaffinity(2)` on the process's own threads, inside the CPUs it is allowed).
-//! On one core, or off Linux, nothing is pinned.
+//! Which CPU core the 20 ms loop runs on. Off by default; with `NXTSCOPE_PIN_LOOP=1`,
+//! where the process may use two cores or more, the loop's thread takes one of its own
+//! (the highest-numbered it may use) and every other thread of nxtscope (the screen's,
+//! the datalog writer's) keeps off it. Needs no permission (`sched_setaffinity(2)` on
+//! the process's own threads, inside the CPUs it is allowed). On one core, or off Linux,
+//! nothing is pinned.
+//!
+//! Why off: measured with `benches/tty_bytes.py` on the 2-core development VM, a pinned
+//! loop at normal priority had |period − 20 ms| p99 3.9 ms (roll) and 3.0 ms (sweep),
+//! against 0.27 and 0.36 ms unpinned in the same session: a pinned thread cannot move to
+//! the other core when its own is busy, and the scheduler's own placement does better.
 //!
 //! The plan is made once, from the CPUs the first thread that asks may use (the main
 //! thread, before it narrows itself), and kept for the process.
@@ -38,15 +43,15 @@ impl CorePlan {
     }
 }
 
-/// The environment variable that turns pinning off (`NXTSCOPE_PIN_LOOP=0`), e.g. where
-/// several nxtscopes share a machine and their loops would all take the same core.
+/// The environment variable that turns pinning on (`NXTSCOPE_PIN_LOOP=1`), for a
+/// machine where it measures better (see the module's doc).
 pub const PIN_ENV: &str = "NXTSCOPE_PIN_LOOP";
 
 /// The process's plan, made on the first call (see the module's doc).
 pub fn plan() -> Option<&'static CorePlan> {
     static PLAN: OnceLock<Option<CorePlan>> = OnceLock::new();
     PLAN.get_or_init(|| {
-        if std::env::var(PIN_ENV).is_ok_and(|v| v.trim() == "0") {
+        if !std::env::var(PIN_ENV).is_ok_and(|v| v.trim() == "1") {
             return None;
         }
         CorePlan::for_cpus(&os::allowed_cpus()?)

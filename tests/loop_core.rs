@@ -1,6 +1,6 @@
-//! The loop's core (issue 16): a real-clock run pins its loop to the highest CPU the
-//! process may use, where there are two or more, and says so in its JSON; with
-//! `NXTSCOPE_PIN_LOOP=0` it pins nothing.
+//! The loop's core (issue 16): by default a real-clock run pins nothing; with
+//! `NXTSCOPE_PIN_LOOP=1` it pins its loop to the highest CPU the process may use, where
+//! there are two or more, and says so in its JSON.
 
 use std::process::Command;
 
@@ -24,7 +24,7 @@ fn allowed_cpus() -> Vec<usize> {
     cpus
 }
 
-fn pinned_cpu(env_off: bool) -> serde_json::Value {
+fn pinned_cpu(env_on: bool) -> serde_json::Value {
     let logs = tempfile::tempdir().expect("tempdir");
     let mut cmd = Command::new(env!("CARGO_BIN_EXE_nxtscope"));
     cmd.args([
@@ -38,8 +38,8 @@ fn pinned_cpu(env_off: bool) -> serde_json::Value {
     ])
     .arg(logs.path())
     .env_remove(nxtscope::loop_core::PIN_ENV);
-    if env_off {
-        cmd.env(nxtscope::loop_core::PIN_ENV, "0");
+    if env_on {
+        cmd.env(nxtscope::loop_core::PIN_ENV, "1");
     }
     let out = cmd.output().expect("run nxtscope");
     assert!(
@@ -53,18 +53,18 @@ fn pinned_cpu(env_off: bool) -> serde_json::Value {
 
 #[cfg(target_os = "linux")]
 #[test]
-fn a_wall_clock_run_pins_its_loop_to_the_highest_cpu() {
+fn nxtscope_pin_loop_1_pins_the_loop_to_the_highest_cpu() {
     let cpus = allowed_cpus();
     let expected = if cpus.len() >= 2 {
         serde_json::json!(cpus.iter().max())
     } else {
         serde_json::Value::Null
     };
-    assert_eq!(pinned_cpu(false), expected, "allowed CPUs {cpus:?}");
+    assert_eq!(pinned_cpu(true), expected, "allowed CPUs {cpus:?}");
 }
 
 #[cfg(target_os = "linux")]
 #[test]
-fn nxtscope_pin_loop_0_pins_nothing() {
-    assert_eq!(pinned_cpu(true), serde_json::Value::Null);
+fn by_default_nothing_is_pinned() {
+    assert_eq!(pinned_cpu(false), serde_json::Value::Null);
 }
