@@ -334,21 +334,8 @@ fn rows(pwm: &[f64], angle: &[f64]) -> Vec<nxtscope::datalog::Sample> {
     pwm.iter()
         .zip(angle)
         .enumerate()
-        .map(|(k, (&pwm_pct, &angle_deg))| nxtscope::datalog::Sample {
-            t_s: k as f64 * 0.1,
-            port: nxtscope::backend::Port::A,
-            setpoint_deg: None,
-            setpoint_dps: None,
-            angle_deg,
-            speed_dps: 0.0,
-            pwm_pct,
-            actual_pwm_pct: pwm_pct,
-            battery_v: 8.0,
-            kp: None,
-            ki: None,
-            kd: None,
-            hold: false,
-            event: String::new(),
+        .map(|(k, (&pwm_pct, &angle_deg))| {
+            common::sample_a(k as f64 * 0.1, angle_deg, pwm_pct, 8.0)
         })
         .collect()
 }

@@ -3,6 +3,8 @@
 //! `nxtscope run <experiment> --duration 2`, zn-search with its own 300 s, and a position
 //! run with a spec) still read, and a name that is no experiment's is an error naming it.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 
 use nxtscope::backend::Port;
@@ -26,22 +28,7 @@ fn sidecar(name: &str) -> Sidecar {
 /// A few rows of port A, enough for a replay to open.
 fn rows() -> Vec<Sample> {
     (0..5)
-        .map(|i| Sample {
-            t_s: f64::from(i) * 0.02,
-            port: Port::A,
-            setpoint_deg: None,
-            setpoint_dps: None,
-            angle_deg: 0.0,
-            speed_dps: 0.0,
-            pwm_pct: 0.0,
-            actual_pwm_pct: 0.0,
-            battery_v: 8.28,
-            kp: None,
-            ki: None,
-            kd: None,
-            hold: false,
-            event: String::new(),
-        })
+        .map(|i| common::sample_a(f64::from(i) * 0.02, 0.0, 0.0, 8.28))
         .collect()
 }
 

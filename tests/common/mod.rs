@@ -520,3 +520,29 @@ pub fn run_err_out(dir: &tempfile::TempDir, name: &str, args: &[&str]) -> String
     a.extend_from_slice(&["--out", &csv]);
     run_err(&a)
 }
+
+/// A datalog row of port A at `t_s`: the angle, the PWM (commanded and applied alike) and
+/// the battery given, everything else empty or 0.
+pub fn sample_a(
+    t_s: f64,
+    angle_deg: f64,
+    pwm_pct: f64,
+    battery_v: f64,
+) -> nxtscope::datalog::Sample {
+    nxtscope::datalog::Sample {
+        t_s,
+        port: nxtscope::backend::Port::A,
+        setpoint_deg: None,
+        setpoint_dps: None,
+        angle_deg,
+        speed_dps: 0.0,
+        pwm_pct,
+        actual_pwm_pct: pwm_pct,
+        battery_v,
+        kp: None,
+        ki: None,
+        kd: None,
+        hold: false,
+        event: String::new(),
+    }
+}
