@@ -14,7 +14,7 @@ use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
 use nxtscope::backend::nxt::brick::NxtBackend;
 use nxtscope::backend::nxt::emulate::EmulatorConfig;
-use nxtscope::backend::{Backend, Port, RunState};
+use nxtscope::backend::{Backend, BackendError, OutputCommand, Port, RunState};
 
 const EXE: &str = env!("CARGO_BIN_EXE_nxtscope");
 
@@ -159,7 +159,16 @@ fn a_run_frozen_past_its_dead_man_ends_with_the_reason_instead_of_driving_on() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    std::thread::sleep(Duration::from_millis(1500));
+    // Freeze it once its loop has run for a second or so: the datalog's rows (written at
+    // least once a second) say so, however slow the start on a busy machine. Stopped
+    // before its first command, it would have no dead-man to run out, and would drive
+    // on for its 20 s.
+    let t0 = Instant::now();
+    while std::fs::read(&out).map_or(0, |b| b.iter().filter(|&&c| c == b'\n').count()) < 60 {
+        assert!(t0.elapsed() < Duration::from_secs(10), "no rows after 10 s");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(Duration::from_millis(300));
     let pid = Pid::from_raw(child.id() as i32);
     kill(pid, Signal::SIGSTOP).unwrap();
     std::thread::sleep(Duration::from_millis(1000));
@@ -178,4 +187,52 @@ fn a_run_frozen_past_its_dead_man_ends_with_the_reason_instead_of_driving_on() {
     assert!(rows.len() > 50, "{} rows", rows.len());
     let mut emu = brick.finish();
     common::assert_stopped(&mut emu, "after the freeze");
+}
+
+/// A healthy loop at full power on port A for 0.5 s: read, command, end of tick, 20 ms.
+fn drive_full_power(b: &mut NxtBackend) {
+    let mut states = Vec::new();
+    for _ in 0..25 {
+        b.read_ports(&[Port::A], &mut states).unwrap();
+        b.set_output(Port::A, &OutputCommand::pwm(100)).unwrap();
+        b.end_tick().unwrap();
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+#[test]
+fn a_stall_that_ends_between_a_ticks_read_and_its_command_is_caught_before_the_restart() {
+    let _one_at_a_time = common::realtime_lock();
+    // The process is stopped right after a tick's read, for 1 s: the motor runs its
+    // limit (about 350° at full power, some 0.4 s) and the firmware idles it. The
+    // command that comes first after the stall must not restart it, which it would do
+    // (its run state is not IDLE), so that the next read found it running.
+    let brick = Brick::start(EmulatorConfig::default());
+    let mut b = brick.connect();
+    b.set_command_period(0.02);
+    drive_full_power(&mut b);
+    let mut states = Vec::new();
+    b.read_ports(&[Port::A], &mut states).unwrap();
+    std::thread::sleep(Duration::from_millis(1000));
+    let err = b.set_output(Port::A, &OutputCommand::pwm(100)).unwrap_err();
+    assert!(
+        matches!(err, BackendError::DeadMan { port: Port::A, .. }),
+        "{err}"
+    );
+    let st = b.read_port(Port::A).unwrap();
+    assert_eq!(st.command.run_state, RunState::Idle, "it was restarted");
+
+    // A pause past half the window (0.15 s at 20 ms) that is shorter than the limit's
+    // travel: the firmware still runs the motor, and the command goes on. (A coast
+    // first: it takes the motor out of the dead-man's watch.)
+    b.set_output(Port::A, &OutputCommand::COAST).unwrap();
+    std::thread::sleep(Duration::from_millis(500));
+    drive_full_power(&mut b);
+    std::thread::sleep(Duration::from_millis(200));
+    b.set_output(Port::A, &OutputCommand::pwm(100)).unwrap();
+    let st = b.read_port(Port::A).unwrap();
+    assert_eq!(st.command.run_state, RunState::Running);
+    drop(b);
+    let mut emu = brick.finish();
+    common::assert_stopped(&mut emu, "after the client is gone");
 }

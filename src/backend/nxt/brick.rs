@@ -307,6 +307,37 @@ impl NxtBackend {
         self.last_read[i] = Some((count, now));
     }
 
+    /// Whether the host has been silent to the motor on port index `i` for half its
+    /// dead-man window since it last armed it: long enough that the loop stalled, and
+    /// that a motor driven at the speed its power leads to may have run its limit.
+    fn silent_half_window(&self, i: usize) -> bool {
+        let stalled_s = super::deadman::window_s(self.period_s) / 2.0;
+        self.armed_at[i].is_some_and(|at| at.elapsed().as_secs_f64() >= stalled_s)
+    }
+
+    /// Before re-arming a motor the host was silent to for half its dead-man window, ask
+    /// the firmware what it did meanwhile: a motor it put into IDLE ran its limit while
+    /// the loop stalled (`dOutputTachoLimitControl`), and the run is over. The check on
+    /// the read side (`read_ports`) does not see a stall that ends between a tick's read
+    /// and its command (a process stopped there): that command restarts the motor, since
+    /// its run state differs from IDLE (`dOutputSetSpeed`), and the next read finds it
+    /// running. One extra round trip, only after a stall.
+    fn check_stall_before_arming(&mut self, port: Port) -> Result<(), BackendError> {
+        let i = port.index();
+        let Some(limit_deg) = self.armed_deg[i] else {
+            return Ok(());
+        };
+        if !self.silent_half_window(i) {
+            return Ok(());
+        }
+        let b = self.read_block(port)?;
+        self.state_of(port, &b);
+        if RunState::from_code(b.run_state) == RunState::Idle {
+            return Err(BackendError::DeadMan { port, limit_deg });
+        }
+        Ok(())
+    }
+
     /// Send `command` to `port` with its dead-man: one no-reply WRITE IO MAP of the
     /// block's TachoLimit..RegMode (offsets 12..=26) with `UPDATE_RESET_COUNT |
     /// UPDATE_MODE | UPDATE_SPEED | UPDATE_TACHO_LIMIT`, the tacho limit from
@@ -323,6 +354,7 @@ impl NxtBackend {
                 .send(&set_output_cmd(port.index() as u8, command))
                 .map_err(link_err);
         }
+        self.check_stall_before_arming(port)?;
         let drive = if command.mode.contains(ModeBits::REGULATED)
             && command.regulation == RegulationMode::MotorSpeed
         {
@@ -459,14 +491,12 @@ impl Backend for NxtBackend {
         // window, the loop stalled: the run is over. If not, the limit was too short for
         // the motion (a motor sped up by hand, say): counted, and re-armed by this tick's
         // command (the firmware restarts a motor whose run state changes).
-        let stalled_s = super::deadman::window_s(self.period_s) / 2.0;
         for (&p, st) in ports.iter().zip(out.iter()) {
             let i = p.index();
             if let Some(limit_deg) = self.armed_deg[i]
                 && st.command.run_state == RunState::Idle
             {
-                let silent_s = self.armed_at[i].map_or(0.0, |at| at.elapsed().as_secs_f64());
-                if silent_s >= stalled_s {
+                if self.silent_half_window(i) {
                     return Err(BackendError::DeadMan { port: p, limit_deg });
                 }
                 // This tick's command or `end_tick` re-arms it.
