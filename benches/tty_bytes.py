@@ -9,7 +9,8 @@ every 2 s, reads everything it writes for DURATION seconds, then quits it with `
 Beside it, at the same time, a plain Python loop sleeps 20 ms at a time: its
 |period - 20 ms| is the yardstick for the loop's (the same priority as nxtscope's).
 
-Prints, per run: bytes/s (median and max over 1 s windows), the process's CPU use from
+First, per priority, the machine's floor: the Python loop alone, with nothing of
+nxtscope's running (what no program's loop can beat on this machine). Then, per run: bytes/s (median and max over 1 s windows), the process's CPU use from
 /proc (user + system time over the wall time), the loop's |period - 20 ms| p99 and max
 as nxtscope reports them on its way out, and the Python loop's p99 and max.
 
@@ -154,8 +155,23 @@ def run(display, rt):
     }
 
 
+def floor(rt):
+    """The machine's own floor: the Python loop with nothing else of ours running."""
+    r = subprocess.run(
+        [sys.executable, "-c", PY_LOOP, str(duration), "rt" if rt else "normal"],
+        capture_output=True,
+        preexec_fn=None if rt else drop_realtime,
+        text=True,
+    )
+    py = r.stdout.split()
+    return f"p99 {py[0]} ms, max {py[1]} ms" if len(py) == 2 else "not measured"
+
+
 priorities = [True, False] if realtime_allowed() else [False]
 print(f"terminal 120x40, {duration:.0f} s a run, a 500 deg step every 2 s")
+for rt in priorities:
+    prio = "real-time" if rt else "normal priority"
+    print(f"floor {prio}: python sleep loop alone, nothing else running: {floor(rt)}")
 for rt in priorities:
     for display in ["roll", "sweep"]:
         r = run(display, rt)
