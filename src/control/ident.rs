@@ -491,12 +491,10 @@ impl PositionStart {
         let k_paper = y[i0] / DEG_PER_RAD / (t[i0] * volts);
 
         // 2. ωn0 from the ramp's time-axis intercept 2ζ/ωn (ζ = 1), over the last half.
+        // A flat last half (a wheel that stopped) has slope 0, and its lag is ±∞ or NaN:
+        // the start is then the shortest step's.
         let (slope, intercept) = line_fit(t, y, t_end / 2.0);
-        let lag = if slope.abs() > 0.0 {
-            -intercept / slope
-        } else {
-            0.0
-        };
+        let lag = -intercept / slope;
         let min_dt = t.windows(2).map(|w| w[1] - w[0]).fold(t_end, f64::min);
         let lag = if lag.is_finite() {
             lag.clamp(min_dt / 4.0, t_end / MIN_POSITION_LAGS)
@@ -1450,8 +1448,9 @@ mod helper_tests {
             (a - 1.5).abs() < 1e-15 && (b + 1.0 / 6.0).abs() < 1e-15,
             "{a} {b}"
         );
-        // At least the last three samples: from 4 s (one sample) the last three.
-        let (a, b) = line_fit(&t, &y, 4.0);
+        // At least the last three samples: from 4.5 s (one sample) the last three,
+        // 3.5–4.5 s (one sample alone would be slope 0).
+        let (a, b) = line_fit(&t, &y, 4.5);
         assert!(
             (a - 3.0).abs() < 1e-12 && (b - 1.0).abs() < 1e-12,
             "{a} {b}"
@@ -1539,6 +1538,67 @@ mod helper_tests {
         // θ(2 s) = K0·2·V = 1.9·2·8 = 30.4 rad; a 1.5 s log reads it at 1.5 s.
         assert!((fit(3.0).theta_k0_rad() - 30.4).abs() < 1e-12);
         assert!((fit(1.5).theta_k0_rad() - 1.9 * 1.5 * 8.0).abs() < 1e-12);
+    }
+
+    /// The ζ = 1 model's angle in degrees for K rad/s/V at `volts`, sampled every 20 ms
+    /// for `t_end_s`.
+    fn position_log(k: f64, wn: f64, volts: f64, t_end_s: f64) -> (Vec<f64>, Vec<f64>) {
+        let n = (t_end_s / 0.02).round() as usize;
+        let t: Vec<f64> = (0..=n).map(|i| i as f64 * 0.02).collect();
+        let y = t
+            .iter()
+            .map(|&x| (k * volts * (x - 2.0 / wn + (x + 2.0 / wn) * (-wn * x).exp())).to_degrees())
+            .collect();
+        (t, y)
+    }
+
+    #[test]
+    fn the_fit_starts_from_the_ramps_lag_bounded_by_a_quarter_sample_and_a_quarter_log() {
+        // ωn = 150: the ramp's lag 2/ωn = 13.3 ms is shorter than a sample (20 ms) and
+        // longer than a quarter of one: the start is ωn0 = 150 itself.
+        let (t, y) = position_log(1.9, 150.0, 8.0, 2.0);
+        let s = PositionStart::from_log(&t, &y, 8.0);
+        assert!((s.wn0 - 150.0).abs() < 1e-6, "{}", s.wn0);
+        // K0 = θ(2 s)/(2 s · V): the ramp's K less its lag, 1.9·(2 − 2/150)/2.
+        assert!((s.k_paper - 1.9 * (2.0 - 2.0 / 150.0) / 2.0).abs() < 1e-9);
+        assert_eq!(s.k0, s.k_paper);
+        // ωn = 1: a lag of 2 s, past a quarter of the 2 s log: 0.5 s, ωn0 = 4.
+        let (t, y) = position_log(1.9, 1.0, 8.0, 2.0);
+        assert_eq!(PositionStart::from_log(&t, &y, 8.0).wn0, 4.0);
+        // A wheel that stopped: the last half is flat, and the start is one sample's.
+        let y: Vec<f64> = t.iter().map(|&x| 100.0 * x.min(0.8)).collect();
+        let wn0 = PositionStart::from_log(&t, &y, 8.0).wn0;
+        assert!((wn0 - 2.0 / 0.02).abs() < 1e-9, "{wn0}");
+    }
+
+    #[test]
+    fn a_fit_off_by_a_few_degrees_on_a_long_travel_is_no_poor_fit() {
+        // ±5° on every other sample of a ~1800° step: the RMSE, 5°, is over 2° but
+        // under 1 % of the travel, so the fit stands.
+        let (t, mut y) = position_log(1.9356, 45.0, 8.28, 2.0);
+        for (i, v) in y.iter_mut().enumerate().skip(1) {
+            *v += if i % 2 == 0 { 5.0 } else { -5.0 };
+        }
+        let fit = fit_position_step(&t, &y, 100.0, 8.28, Zeta::Fixed1).unwrap();
+        assert!(
+            (4.5..5.5).contains(&fit.model.rmse_deg),
+            "{}",
+            fit.model.rmse_deg
+        );
+        assert!((fit.model.k_rad_per_s_per_v - 1.9356).abs() < 0.01);
+    }
+
+    #[test]
+    fn the_speed_models_angle_rmse_is_against_its_closed_form() {
+        // ω∞ = 60 rpm = 360°/s, τ = 0.1 s: θ(τ) = ω∞τ/e, θ(2τ) = ω∞τ(1 + e⁻²).
+        let m = speed_model(60.0, 0.1);
+        let t = [0.1, 0.2];
+        let e1 = (-1.0f64).exp();
+        let e2 = (-2.0f64).exp();
+        let exact = [36.0 * e1, 36.0 * (1.0 + e2)];
+        assert!(speed_angle_rmse_deg(&m, &t, &exact) < 1e-12);
+        let want = ((exact[0].powi(2) + exact[1].powi(2)) / 2.0).sqrt();
+        assert!((speed_angle_rmse_deg(&m, &t, &[0.0, 0.0]) - want).abs() < 1e-12);
     }
 
     /// ω(t) = ω∞(1 − e^{−t/τ}) rpm, θ(t) = 6ω∞(t − τ(1 − e^{−t/τ})) deg.
