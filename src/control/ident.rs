@@ -1601,6 +1601,50 @@ mod helper_tests {
         assert!((speed_angle_rmse_deg(&m, &t, &[0.0, 0.0]) - want).abs() < 1e-12);
     }
 
+    /// The first-order model's angle in degrees, 6·rpm·(t − τ(1 − e^{−t/τ})), every 20 ms
+    /// for `t_end_s`.
+    fn speed_log(steady_rpm: f64, tau_s: f64, t_end_s: f64) -> (Vec<f64>, Vec<f64>) {
+        let n = (t_end_s / 0.02).round() as usize;
+        let t: Vec<f64> = (0..=n).map(|i| i as f64 * 0.02).collect();
+        let y = t
+            .iter()
+            .map(|&x| 6.0 * steady_rpm * (x - tau_s * (1.0 - (-x / tau_s).exp())))
+            .collect();
+        (t, y)
+    }
+
+    #[test]
+    fn the_model_that_fits_the_angle_better_by_half_is_chosen() {
+        // An exact first-order angle: its own model's RMSE is ~0, the position model's
+        // is not, and the speed model is picked.
+        let (t, y) = speed_log(120.0, 0.15, 3.0);
+        let c = choose_model(&t, &y, 80.0, 8.0).unwrap();
+        let (p, s) = (c.position_rmse_deg.unwrap(), c.speed_rmse_deg.unwrap());
+        assert!(s < 1e-6 && p > 1.0, "{p} {s}");
+        assert_eq!(c.kind, StepModelKind::Speed, "{}", c.why);
+        // An exact position-model angle: the position model is kept.
+        let (t, y) = position_log(1.9356, 45.0, 8.0, 2.0);
+        let c = choose_model(&t, &y, 100.0, 8.0).unwrap();
+        assert!(
+            c.position_rmse_deg.unwrap() < 1e-6,
+            "{:?}",
+            c.position_rmse_deg
+        );
+        assert_eq!(c.kind, StepModelKind::Position, "{}", c.why);
+    }
+
+    #[test]
+    fn a_speed_log_shorter_than_six_time_constants_says_how_long_it_must_be() {
+        // τ = 0.5 s over 2 s: 4τ, and 6τ = 3 s are needed.
+        let (t, y) = speed_log(120.0, 0.5, 2.0);
+        let e = fit_speed_step(&t, &y, 80.0).unwrap_err();
+        assert!(
+            matches!(e, IdentError::LogTooShort { duration_s, need_s, .. }
+                if duration_s == 2.0 && (need_s - 3.0).abs() < 1e-3),
+            "{e:?}"
+        );
+    }
+
     /// ω(t) = ω∞(1 − e^{−t/τ}) rpm, θ(t) = 6ω∞(t − τ(1 − e^{−t/τ})) deg.
     #[test]
     fn the_speed_model_is_a_first_order_lag() {
