@@ -259,7 +259,16 @@ impl Ui<'_, '_> {
             return Ok(false);
         }
         let first = self.sent.is_none();
-        self.sent = Some(t.current_buffer_mut().clone());
+        // Into the last copy's cells, without a new allocation each frame (a whole
+        // buffer's clone was the UI thread's largest cost in `perf`).
+        let now = t.current_buffer_mut();
+        match &mut self.sent {
+            Some(sent) => {
+                sent.area = now.area;
+                sent.content.clone_from(&now.content);
+            }
+            None => self.sent = Some(now.clone()),
+        }
         crossterm::queue!(t.backend_mut(), BeginSynchronizedUpdate)?;
         t.flush()?;
         if first {
