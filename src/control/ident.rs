@@ -1634,6 +1634,24 @@ mod helper_tests {
     }
 
     #[test]
+    fn a_speed_fit_of_its_own_model_is_exact_either_way_round() {
+        // 120 rpm, τ = 0.15 s, over 3 s: the least squares finds it, and its RMSE
+        // against the speed trace is only the midpoint's stamping error (well under
+        // 1 rpm: the residuals are measured − model, not their sum).
+        let (t, y) = speed_log(120.0, 0.15, 3.0);
+        let f = fit_speed_step(&t, &y, 80.0).unwrap();
+        let ls = f.least_squares;
+        assert!((ls.steady_rpm - 120.0).abs() < 1e-6 && (ls.tau_s - 0.15).abs() < 1e-6);
+        assert!(ls.rmse_rpm < 1.0, "{}", ls.rmse_rpm);
+        assert!((ls.k_rpm_per_pct - 1.5).abs() < 1e-6);
+        // The same step at −80 %, turning the other way: −120 rpm, the same τ.
+        let neg: Vec<f64> = y.iter().map(|v| -v).collect();
+        let ls = fit_speed_step(&t, &neg, -80.0).unwrap().least_squares;
+        assert!((ls.steady_rpm + 120.0).abs() < 1e-6 && (ls.tau_s - 0.15).abs() < 1e-6);
+        assert!((ls.k_rpm_per_pct - 1.5).abs() < 1e-6);
+    }
+
+    #[test]
     fn a_speed_log_shorter_than_six_time_constants_says_how_long_it_must_be() {
         // τ = 0.5 s over 2 s: 4τ, and 6τ = 3 s are needed.
         let (t, y) = speed_log(120.0, 0.5, 2.0);
