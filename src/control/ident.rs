@@ -1652,6 +1652,31 @@ mod helper_tests {
     }
 
     #[test]
+    fn a_log_still_at_rest_at_two_seconds_starts_the_fit_from_its_ramps_slope() {
+        // At rest until 2 s, then 100°/s to 4 s: the paper's K0 = θ(2 s)/(2 s·V) is 0,
+        // and the start is the ramp's own K, 100°/s over 8 V in rad/s/V.
+        let t: Vec<f64> = (0..=200).map(|i| i as f64 * 0.02).collect();
+        let y: Vec<f64> = t.iter().map(|&x| 100.0 * (x - 2.0).max(0.0)).collect();
+        let s = PositionStart::from_log(&t, &y, 8.0);
+        assert_eq!(s.k_paper, 0.0);
+        assert!((s.k0 - 100.0 / DEG_PER_RAD / 8.0).abs() < 1e-9, "{}", s.k0);
+    }
+
+    #[test]
+    fn a_speed_that_never_reaches_63_pct_before_the_last_half_asks_for_twice_the_log() {
+        // θ = 100t⁴ over 1 s: the speed 400t³ averages 187.5°/s over the last half,
+        // and reaches 63.2 % of that only at 0.67 s, inside the last half.
+        let t: Vec<f64> = (0..=50).map(|i| i as f64 * 0.02).collect();
+        let y: Vec<f64> = t.iter().map(|&x| 100.0 * x.powi(4)).collect();
+        let e = fit_speed_step(&t, &y, 80.0).unwrap_err();
+        assert!(
+            matches!(e, IdentError::LogTooShort { duration_s, need_s, .. }
+                if duration_s == 1.0 && need_s == 2.0),
+            "{e:?}"
+        );
+    }
+
+    #[test]
     fn a_speed_log_shorter_than_six_time_constants_says_how_long_it_must_be() {
         // τ = 0.5 s over 2 s: 4τ, and 6τ = 3 s are needed.
         let (t, y) = speed_log(120.0, 0.5, 2.0);
