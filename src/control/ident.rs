@@ -1677,6 +1677,30 @@ mod helper_tests {
     }
 
     #[test]
+    fn a_position_log_shorter_than_four_ramp_lags_says_how_long_it_must_be() {
+        // ωn = 2, ζ = 1: the ramp's lag 2ζ/ωn is 1 s, and 4 of them are needed; the log
+        // lasts 2 s. The fit itself finds the model (it counts its Jacobians, at least
+        // one, as its iterations: see the next test).
+        let (t, y) = position_log(1.9, 2.0, 8.0, 2.0);
+        let e = fit_position_step(&t, &y, 100.0, 8.0, Zeta::Fixed1).unwrap_err();
+        assert!(
+            matches!(e, IdentError::LogTooShort { duration_s, need_s, .. }
+                if duration_s == 2.0 && (need_s - 4.0).abs() < 1e-6),
+            "{e:?}"
+        );
+    }
+
+    #[test]
+    fn a_position_fit_counts_its_jacobians_as_iterations() {
+        // Our own count, pinned to catch change: from the ramp's start (ωn0 = 45, K0 a
+        // little under K) the exact model is found in two Jacobians.
+        let (t, y) = position_log(1.9356, 45.0, 8.28, 2.0);
+        let fit = fit_position_step(&t, &y, 100.0, 8.28, Zeta::Fixed1).unwrap();
+        assert_eq!(fit.iterations, 2);
+        assert!((fit.model.wn_rad_per_s - 45.0).abs() < 1e-6);
+    }
+
+    #[test]
     fn a_speed_log_shorter_than_six_time_constants_says_how_long_it_must_be() {
         // τ = 0.5 s over 2 s: 4τ, and 6τ = 3 s are needed.
         let (t, y) = speed_log(120.0, 0.5, 2.0);
