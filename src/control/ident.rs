@@ -1678,14 +1678,14 @@ mod helper_tests {
 
     #[test]
     fn a_position_log_shorter_than_four_ramp_lags_says_how_long_it_must_be() {
-        // ωn = 2, ζ = 1: the ramp's lag 2ζ/ωn is 1 s, and 4 of them are needed; the log
-        // lasts 2 s. The fit itself finds the model (it counts its Jacobians, at least
+        // ωn = 2.5, ζ = 1: the ramp's lag 2ζ/ωn is 0.8 s, and 4 of them, 3.2 s, are
+        // needed; the log lasts 2 s. The fit itself finds the model (it counts its Jacobians, at least
         // one, as its iterations: see the next test).
-        let (t, y) = position_log(1.9, 2.0, 8.0, 2.0);
+        let (t, y) = position_log(1.9, 2.5, 8.0, 2.0);
         let e = fit_position_step(&t, &y, 100.0, 8.0, Zeta::Fixed1).unwrap_err();
         assert!(
             matches!(e, IdentError::LogTooShort { duration_s, need_s, .. }
-                if duration_s == 2.0 && (need_s - 4.0).abs() < 1e-6),
+                if duration_s == 2.0 && (need_s - 3.2).abs() < 1e-6),
             "{e:?}"
         );
     }
