@@ -1691,6 +1691,24 @@ mod helper_tests {
     }
 
     #[test]
+    fn a_fit_that_lands_outside_the_motors_range_of_wn_is_no_model() {
+        // ωn = 0.4 rad/s, under MIN_WN = 0.5, fitted exactly from 24 s (over 4 lags of
+        // 5 s) with ζ = 1 in its range: still no model of an NXT motor.
+        let n = 1200;
+        let t: Vec<f64> = (0..=n).map(|i| i as f64 * 0.02).collect();
+        let y: Vec<f64> = t
+            .iter()
+            .map(|&x| (1.9 * 8.0 * (x - 5.0 + (x + 5.0) * (-0.4 * x).exp())).to_degrees())
+            .collect();
+        let e = fit_position_step(&t, &y, 100.0, 8.0, Zeta::Fixed1).unwrap_err();
+        assert!(
+            matches!(e, IdentError::NotAStep { wn_rad_per_s, zeta, rmse_deg, .. }
+                if (wn_rad_per_s - 0.4).abs() < 1e-6 && zeta == 1.0 && rmse_deg < 1e-6),
+            "{e:?}"
+        );
+    }
+
+    #[test]
     fn a_position_fit_counts_its_jacobians_as_iterations() {
         // Our own count, pinned to catch change: from the ramp's start (ωn0 = 45, K0 a
         // little under K) the exact model is found in two Jacobians.
