@@ -1409,6 +1409,16 @@ mod helper_tests {
                 value: 0.4
             })
         );
+        // A time that goes back: the error names it, not the one before.
+        bt[5] = 0.35;
+        assert_eq!(
+            relative_log(&bt, &y, 50.0),
+            Err(IdentError::BadTimes {
+                index: 5,
+                prev: t[4],
+                value: 0.35
+            })
+        );
         // 2.9° of travel is too little; 3° is enough.
         let small: Vec<f64> = (0..10).map(|k| k as f64 * 2.9 / 9.0).collect();
         assert!(matches!(
@@ -1562,6 +1572,18 @@ mod helper_tests {
         // K0 = θ(2 s)/(2 s · V): the ramp's K less its lag, 1.9·(2 − 2/150)/2.
         assert!((s.k_paper - 1.9 * (2.0 - 2.0 / 150.0) / 2.0).abs() < 1e-9);
         assert_eq!(s.k0, s.k_paper);
+        // The same log begun at 0.5 s: the shortest sample is still 20 ms (the times'
+        // differences, not their sums), and the start the same.
+        let late: Vec<f64> = t.iter().map(|x| x + 0.5).collect();
+        let y_late: Vec<f64> = late
+            .iter()
+            .map(|&x| {
+                (1.9 * 8.0 * (x - 2.0 / 150.0 + (x + 2.0 / 150.0) * (-150.0 * x).exp()))
+                    .to_degrees()
+            })
+            .collect();
+        let s = PositionStart::from_log(&late, &y_late, 8.0);
+        assert!((s.wn0 - 150.0).abs() < 1e-6, "{}", s.wn0);
         // ωn = 1: a lag of 2 s, past a quarter of the 2 s log: 0.5 s, ωn0 = 4.
         let (t, y) = position_log(1.9, 1.0, 8.0, 2.0);
         assert_eq!(PositionStart::from_log(&t, &y, 8.0).wn0, 4.0);
@@ -1586,6 +1608,35 @@ mod helper_tests {
             fit.model.rmse_deg
         );
         assert!((fit.model.k_rad_per_s_per_v - 1.9356).abs() < 0.01);
+    }
+
+    #[test]
+    fn the_fit_is_the_least_squares_minimum_not_merely_near_it() {
+        // On the ±5° log: at the fitted (K, ωn) the sum of squares is stationary. Its
+        // relative slope along each parameter, SSE'·p/SSE by central differences, is
+        // at the differences' own rounding (2e-9 here).
+        let (t, mut y) = position_log(1.9356, 45.0, 8.28, 2.0);
+        for (i, v) in y.iter_mut().enumerate().skip(1) {
+            *v += if i % 2 == 0 { 5.0 } else { -5.0 };
+        }
+        let fit = fit_position_step(&t, &y, 100.0, 8.28, Zeta::Fixed1).unwrap();
+        let sse = |k: f64, wn: f64| {
+            let m = PositionModel {
+                k_rad_per_s_per_v: k,
+                wn_rad_per_s: wn,
+                ..fit.model
+            };
+            t.iter()
+                .zip(&y)
+                .map(|(&ti, &yi)| (m.step_deg(ti, 100.0, 8.28) - yi).powi(2))
+                .sum::<f64>()
+        };
+        let (k, wn) = (fit.model.k_rad_per_s_per_v, fit.model.wn_rad_per_s);
+        let s0 = sse(k, wn);
+        let h = 1e-6;
+        let dk = (sse(k * (1.0 + h), wn) - sse(k * (1.0 - h), wn)) / (2.0 * h) / s0;
+        let dw = (sse(k, wn * (1.0 + h)) - sse(k, wn * (1.0 - h))) / (2.0 * h) / s0;
+        assert!(dk.abs() < 1e-6 && dw.abs() < 1e-6, "{dk:e} {dw:e}");
     }
 
     #[test]
