@@ -1691,6 +1691,12 @@ mod helper_tests {
         // 1 rpm: the residuals are measured − model, not their sum).
         let (t, y) = speed_log(120.0, 0.15, 3.0);
         let f = fit_speed_step(&t, &y, 80.0).unwrap();
+        // The paper's method reads the same model: the last 1.5 s's mean speed (the
+        // speed is within e⁻¹⁰ of 120 rpm there), and 63.2 % of it between two samples'
+        // midpoints, a linear interpolation within 1.5 ms of τ.
+        let p = &f.point_632;
+        assert!((p.steady_rpm - 120.0).abs() < 0.01, "{}", p.steady_rpm);
+        assert!((p.tau_s - 0.15).abs() < 0.0015, "{}", p.tau_s);
         let ls = f.least_squares;
         assert!((ls.steady_rpm - 120.0).abs() < 1e-6 && (ls.tau_s - 0.15).abs() < 1e-6);
         assert!(ls.rmse_rpm < 1.0, "{}", ls.rmse_rpm);
@@ -1755,6 +1761,28 @@ mod helper_tests {
         assert!(
             matches!(e, IdentError::NotAStep { wn_rad_per_s, zeta, rmse_deg, .. }
                 if (wn_rad_per_s - 0.4).abs() < 1e-6 && zeta == 1.0 && rmse_deg < 1e-6),
+            "{e:?}"
+        );
+    }
+
+    #[test]
+    fn an_overdamped_logs_ramp_lag_is_two_zeta_over_wn() {
+        // ωn = 8, ζ = 2 (free): the lag 2ζ/ωn is 0.5 s, 4 lags are 2 s, and the log
+        // lasts 1.5 s.
+        let m = PositionModel {
+            kind: PositionModel::KIND,
+            k_rad_per_s_per_v: 1.9,
+            k_dps_per_pct: 0.0,
+            wn_rad_per_s: 8.0,
+            zeta: 2.0,
+            rmse_deg: 0.0,
+        };
+        let t: Vec<f64> = (0..=75).map(|i| i as f64 * 0.02).collect();
+        let y: Vec<f64> = t.iter().map(|&x| m.step_deg(x, 100.0, 8.0)).collect();
+        let e = fit_position_step(&t, &y, 100.0, 8.0, Zeta::Free).unwrap_err();
+        assert!(
+            matches!(e, IdentError::LogTooShort { duration_s, need_s, .. }
+                if duration_s == 1.5 && (need_s - 2.0).abs() < 1e-6),
             "{e:?}"
         );
     }
