@@ -189,3 +189,34 @@ fn streamed_metrics_of_a_known_step() {
     assert!((m.peak_time_s - 1.0).abs() < 1e-12);
     assert_eq!(m.steady_state_error_deg, 0.0);
 }
+
+#[test]
+fn streamed_metrics_of_a_falling_step_that_lands_on_10_and_90_pct() {
+    // Hand-checked: 0 → −100° in steps of −10° every 0.1 s, then held. The samples at
+    // 0.1 s and 0.9 s are exactly 10 % and 90 % of the step, which counts as reached
+    // (python-control's `>=`, in the step's direction): rise 0.8 s, as for a rising
+    // step; settled (within 2 %, at −98° or below) from 1.0 s.
+    let mut s = StepMetricsStream::new(0.0, 0.0, -100.0, 0.02);
+    let (mut t, mut y) = (Vec::new(), Vec::new());
+    for k in 0..=20 {
+        t.push(f64::from(k) * 0.1);
+        y.push(-(f64::from(k) * 10.0).min(100.0));
+        s.push(t[k as usize], y[k as usize]);
+    }
+    let m = s.finish().unwrap_or_else(|e| panic!("{e}"));
+    assert!(
+        (m.rise_time_s.unwrap_or(f64::NAN) - 0.8).abs() < 1e-12,
+        "{m:?}"
+    );
+    assert!(
+        (m.settling_time_s.unwrap_or(f64::NAN) - 1.0).abs() < 1e-12,
+        "{m:?}"
+    );
+    assert_eq!(m.overshoot_pct, 0.0);
+    assert_eq!(m.peak_deg, -100.0);
+    // The batch code agrees.
+    assert_eq!(
+        format!("{:?}", step_metrics(&t, &y, 0.0, 0.0, -100.0, 0.02)),
+        format!("{:?}", s.finish())
+    );
+}

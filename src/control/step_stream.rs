@@ -95,10 +95,8 @@ impl StepMetricsStream {
         {
             self.not_increasing = Some((index, prev, t));
         }
-        if self.bad_t.is_some() || self.bad_y.is_some() || self.not_increasing.is_some() {
-            // `finish` reports the fault; nothing after it counts.
-            return;
-        }
+        // After a fault the sums below go on, but nothing of them is seen: `finish`
+        // reports the fault before any metric.
         let yf = self.final_value();
         let s = yf.signum();
         if self.t_lo.is_none() && s * (y - RISE_LIMITS.0 * yf) >= 0.0 {
