@@ -164,6 +164,22 @@ fn streamed_equals_batch_on_garbage() {
         .unwrap_or_else(|e| panic!("{e}"));
 }
 
+/// The metrics of `s`'s ramp, which rises (10 % to 90 %) in 0.8 s, is in its 2 % band
+/// from 1.0 s and does not overshoot.
+fn rises_in_08_s_settles_at_1_s(s: &StepMetricsStream) -> nxtscope::control::metrics::StepMetrics {
+    let m = s.finish().unwrap_or_else(|e| panic!("{e}"));
+    assert!(
+        (m.rise_time_s.unwrap_or(f64::NAN) - 0.8).abs() < 1e-12,
+        "{m:?}"
+    );
+    assert!(
+        (m.settling_time_s.unwrap_or(f64::NAN) - 1.0).abs() < 1e-12,
+        "{m:?}"
+    );
+    assert_eq!(m.overshoot_pct, 0.0);
+    m
+}
+
 #[test]
 fn streamed_metrics_of_a_known_step() {
     // A hand-checked case, so that equality with the batch code is not all that is
@@ -175,16 +191,7 @@ fn streamed_metrics_of_a_known_step() {
         let t = f64::from(k) * 0.1;
         s.push(t, (f64::from(k) * 10.0).min(100.0));
     }
-    let m = s.finish().unwrap_or_else(|e| panic!("{e}"));
-    assert!(
-        (m.rise_time_s.unwrap_or(f64::NAN) - 0.8).abs() < 1e-12,
-        "{m:?}"
-    );
-    assert!(
-        (m.settling_time_s.unwrap_or(f64::NAN) - 1.0).abs() < 1e-12,
-        "{m:?}"
-    );
-    assert_eq!(m.overshoot_pct, 0.0);
+    let m = rises_in_08_s_settles_at_1_s(&s);
     assert_eq!(m.peak_deg, 100.0);
     assert!((m.peak_time_s - 1.0).abs() < 1e-12);
     assert_eq!(m.steady_state_error_deg, 0.0);
@@ -203,16 +210,7 @@ fn streamed_metrics_of_a_falling_step_that_lands_on_10_and_90_pct() {
         y.push(-(f64::from(k) * 10.0).min(100.0));
         s.push(t[k as usize], y[k as usize]);
     }
-    let m = s.finish().unwrap_or_else(|e| panic!("{e}"));
-    assert!(
-        (m.rise_time_s.unwrap_or(f64::NAN) - 0.8).abs() < 1e-12,
-        "{m:?}"
-    );
-    assert!(
-        (m.settling_time_s.unwrap_or(f64::NAN) - 1.0).abs() < 1e-12,
-        "{m:?}"
-    );
-    assert_eq!(m.overshoot_pct, 0.0);
+    let m = rises_in_08_s_settles_at_1_s(&s);
     assert_eq!(m.peak_deg, -100.0);
     // The batch code agrees.
     assert_eq!(

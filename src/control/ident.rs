@@ -1550,6 +1550,15 @@ mod helper_tests {
         assert!((fit(1.5).theta_k0_rad() - 1.9 * 1.5 * 8.0).abs() < 1e-12);
     }
 
+    /// `e` is a log too short, of `duration_s`, that needed `need_s` (to `tol`).
+    fn assert_too_short(e: &IdentError, duration_s: f64, need_s: f64, tol: f64) {
+        assert!(
+            matches!(e, IdentError::LogTooShort { duration_s: d, need_s: n, .. }
+                if *d == duration_s && (n - need_s).abs() <= tol),
+            "{e:?}"
+        );
+    }
+
     /// The ζ = 1 model's angle in degrees for K rad/s/V at `volts`, sampled every 20 ms
     /// for `t_end_s`.
     fn position_log(k: f64, wn: f64, volts: f64, t_end_s: f64) -> (Vec<f64>, Vec<f64>) {
@@ -1726,25 +1735,16 @@ mod helper_tests {
         let t: Vec<f64> = (0..=50).map(|i| i as f64 * 0.02).collect();
         let y: Vec<f64> = t.iter().map(|&x| 100.0 * x.powi(4)).collect();
         let e = fit_speed_step(&t, &y, 80.0).unwrap_err();
-        assert!(
-            matches!(e, IdentError::LogTooShort { duration_s, need_s, .. }
-                if duration_s == 1.0 && need_s == 2.0),
-            "{e:?}"
-        );
+        assert_too_short(&e, 1.0, 2.0, 0.0);
     }
 
     #[test]
     fn a_position_log_shorter_than_four_ramp_lags_says_how_long_it_must_be() {
         // ωn = 2.5, ζ = 1: the ramp's lag 2ζ/ωn is 0.8 s, and 4 of them, 3.2 s, are
-        // needed; the log lasts 2 s. The fit itself finds the model (it counts its Jacobians, at least
-        // one, as its iterations: see the next test).
+        // needed; the log lasts 2 s.
         let (t, y) = position_log(1.9, 2.5, 8.0, 2.0);
         let e = fit_position_step(&t, &y, 100.0, 8.0, Zeta::Fixed1).unwrap_err();
-        assert!(
-            matches!(e, IdentError::LogTooShort { duration_s, need_s, .. }
-                if duration_s == 2.0 && (need_s - 3.2).abs() < 1e-6),
-            "{e:?}"
-        );
+        assert_too_short(&e, 2.0, 3.2, 1e-6);
     }
 
     #[test]
@@ -1780,11 +1780,7 @@ mod helper_tests {
         let t: Vec<f64> = (0..=75).map(|i| i as f64 * 0.02).collect();
         let y: Vec<f64> = t.iter().map(|&x| m.step_deg(x, 100.0, 8.0)).collect();
         let e = fit_position_step(&t, &y, 100.0, 8.0, Zeta::Free).unwrap_err();
-        assert!(
-            matches!(e, IdentError::LogTooShort { duration_s, need_s, .. }
-                if duration_s == 1.5 && (need_s - 2.0).abs() < 1e-6),
-            "{e:?}"
-        );
+        assert_too_short(&e, 1.5, 2.0, 1e-6);
     }
 
     #[test]
@@ -1802,11 +1798,7 @@ mod helper_tests {
         // τ = 0.5 s over 2 s: 4τ, and 6τ = 3 s are needed.
         let (t, y) = speed_log(120.0, 0.5, 2.0);
         let e = fit_speed_step(&t, &y, 80.0).unwrap_err();
-        assert!(
-            matches!(e, IdentError::LogTooShort { duration_s, need_s, .. }
-                if duration_s == 2.0 && (need_s - 3.0).abs() < 1e-3),
-            "{e:?}"
-        );
+        assert_too_short(&e, 2.0, 3.0, 1e-3);
     }
 
     /// ω(t) = ω∞(1 − e^{−t/τ}) rpm, θ(t) = 6ω∞(t − τ(1 − e^{−t/τ})) deg.
