@@ -790,7 +790,7 @@ pub fn choose_model(
     let p_rmse = position.as_ref().ok().map(|f| f.model.rmse_deg);
     let s_rmse = speed.as_ref().ok().copied();
     let (kind, why) = match (position, s_rmse) {
-        (Ok(f), Some(s)) if s * SPEED_MODEL_MARGIN < f.model.rmse_deg => (
+        (Ok(f), Some(s)) if speed_fits_better(s, f.model.rmse_deg) => (
             StepModelKind::Speed,
             format!(
                 "the first-order model fits the angle with RMSE {s:.2}° against {:.2}° for \
@@ -827,6 +827,12 @@ pub fn choose_model(
         position_rmse_deg: p_rmse,
         speed_rmse_deg: s_rmse,
     })
+}
+
+/// Whether the first-order model's angle RMSE `speed_deg` beats the position model's
+/// `position_deg` by [`SPEED_MODEL_MARGIN`] (strictly: a tie keeps the position model).
+fn speed_fits_better(speed_deg: f64, position_deg: f64) -> bool {
+    speed_deg * SPEED_MODEL_MARGIN < position_deg
 }
 
 /// The RMSE of the first-order model's angle ω∞(t − τ(1 − e^{−t/τ})) against `y_deg`.
@@ -1696,8 +1702,8 @@ mod helper_tests {
     #[test]
     fn a_speed_fit_of_its_own_model_is_exact_either_way_round() {
         // 120 rpm, τ = 0.15 s, over 3 s: the least squares finds it, and its RMSE
-        // against the speed trace is only the midpoint's stamping error (well under
-        // 1 rpm: the residuals are measured − model, not their sum).
+        // against the speed trace is only the midpoint's stamping error (0.014 rpm: the
+        // residuals are measured − model, not their sum or ratio, which are ~1 rpm).
         let (t, y) = speed_log(120.0, 0.15, 3.0);
         let f = fit_speed_step(&t, &y, 80.0).unwrap();
         // The paper's method reads the same model: the last 1.5 s's mean speed (the
@@ -1708,7 +1714,7 @@ mod helper_tests {
         assert!((p.tau_s - 0.15).abs() < 0.0015, "{}", p.tau_s);
         let ls = f.least_squares;
         assert!((ls.steady_rpm - 120.0).abs() < 1e-6 && (ls.tau_s - 0.15).abs() < 1e-6);
-        assert!(ls.rmse_rpm < 1.0, "{}", ls.rmse_rpm);
+        assert!(ls.rmse_rpm < 0.05, "{}", ls.rmse_rpm);
         assert!((ls.k_rpm_per_pct - 1.5).abs() < 1e-6);
         // The same step at −80 %, turning the other way: −120 rpm, the same τ.
         let neg: Vec<f64> = y.iter().map(|v| -v).collect();
@@ -1791,6 +1797,44 @@ mod helper_tests {
         let fit = fit_position_step(&t, &y, 100.0, 8.28, Zeta::Fixed1).unwrap();
         assert_eq!(fit.iterations, 2);
         assert!((fit.model.wn_rad_per_s - 45.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn the_first_order_model_must_fit_one_and_a_half_times_better() {
+        // 1.5 × 10° = 15°: a position RMSE over 15° loses, 15° itself or under keeps it.
+        assert!(speed_fits_better(10.0, 16.0));
+        assert!(!speed_fits_better(10.0, 15.0));
+        assert!(!speed_fits_better(10.0, 12.0));
+        assert!(speed_fits_better(1.0, 2.0));
+        assert!(!speed_fits_better(2.0, 1.0));
+    }
+
+    #[test]
+    fn a_fit_poor_for_its_travel_is_no_model_and_a_close_one_on_a_short_travel_stands() {
+        // ±50° on a ~1800° step: RMSE 50°, over 1 % of the travel and over 2°.
+        let (t, y) = position_log(1.9356, 45.0, 8.28, 2.0);
+        let mut big = y;
+        for (i, v) in big.iter_mut().enumerate().skip(1) {
+            *v += if i % 2 == 0 { 50.0 } else { -50.0 };
+        }
+        let e = fit_position_step(&t, &big, 100.0, 8.28, Zeta::Fixed1).unwrap_err();
+        assert!(
+            matches!(e, IdentError::NotAStep { rmse_deg, wn_rad_per_s, .. }
+                if (45.0..55.0).contains(&rmse_deg) && (MIN_WN..=MAX_WN).contains(&wn_rad_per_s)),
+            "{e:?}"
+        );
+        // ±1.5° on a ~100° step (5.6 % PWM): RMSE 1.5°, over 1 % of the travel but
+        // under 2°, the encoder's own few counts: the fit stands.
+        let (t, mut small) = position_log(1.9356, 45.0, 0.45, 2.0);
+        for (i, v) in small.iter_mut().enumerate().skip(1) {
+            *v += if i % 2 == 0 { 1.5 } else { -1.5 };
+        }
+        let fit = fit_position_step(&t, &small, 5.625, 8.0, Zeta::Fixed1).unwrap();
+        assert!(
+            (1.3..1.7).contains(&fit.model.rmse_deg),
+            "{}",
+            fit.model.rmse_deg
+        );
     }
 
     #[test]
