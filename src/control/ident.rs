@@ -1602,6 +1602,18 @@ mod helper_tests {
         // ωn = 1: a lag of 2 s, past a quarter of the 2 s log: 0.5 s, ωn0 = 4.
         let (t, y) = position_log(1.9, 1.0, 8.0, 2.0);
         assert_eq!(PositionStart::from_log(&t, &y, 8.0).wn0, 4.0);
+        // A log with a gap, from 0 to 4.1 s: K0 is read at 4.1 s, the nearest time to
+        // 2 s after the step, not at the step itself (θ/t there is 0/0).
+        let gap: Vec<f64> = std::iter::once(0.0)
+            .chain((0..100).map(|i| 4.1 + i as f64 * 0.02))
+            .collect();
+        let ramp: Vec<f64> = gap.iter().map(|&x| 100.0 * x).collect();
+        let s = PositionStart::from_log(&gap, &ramp, 8.0);
+        assert!(
+            (s.k_paper - 100.0 / DEG_PER_RAD / 8.0).abs() < 1e-12,
+            "{}",
+            s.k_paper
+        );
         // A wheel that stopped: the last half is flat, and the start is one sample's.
         let y: Vec<f64> = t.iter().map(|&x| 100.0 * x.min(0.8)).collect();
         let wn0 = PositionStart::from_log(&t, &y, 8.0).wn0;
@@ -1736,12 +1748,12 @@ mod helper_tests {
 
     #[test]
     fn a_speed_that_never_reaches_63_pct_before_the_last_half_asks_for_twice_the_log() {
-        // θ = 100t⁴ over 1 s: the speed 400t³ averages 187.5°/s over the last half,
-        // and reaches 63.2 % of that only at 0.67 s, inside the last half.
-        let t: Vec<f64> = (0..=50).map(|i| i as f64 * 0.02).collect();
+        // θ = 100t⁴ over 2 s: the speed 400t³ averages 1500°/s over the last half,
+        // and reaches 63.2 % of that only at 1.33 s, inside the last half.
+        let t: Vec<f64> = (0..=100).map(|i| i as f64 * 0.02).collect();
         let y: Vec<f64> = t.iter().map(|&x| 100.0 * x.powi(4)).collect();
         let e = fit_speed_step(&t, &y, 80.0).unwrap_err();
-        assert_too_short(&e, 1.0, 2.0, 0.0);
+        assert_too_short(&e, 2.0, 4.0, 0.0);
     }
 
     #[test]
