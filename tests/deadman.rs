@@ -235,7 +235,10 @@ fn a_stall_that_ends_between_a_ticks_read_and_its_command_is_caught_before_the_r
     // Stopped, and a round trip after it so that the brick has taken the stop before
     // it is shut down (a client's last telegram on `drop` may come after that).
     b.set_output(Port::A, &OutputCommand::COAST).unwrap();
-    assert_eq!(b.read_port(Port::A).unwrap().command.run_state, RunState::Idle);
+    assert_eq!(
+        b.read_port(Port::A).unwrap().command.run_state,
+        RunState::Idle
+    );
     drop(b);
     let mut emu = brick.finish();
     common::assert_stopped(&mut emu, "after the coast");
