@@ -232,6 +232,35 @@ pub struct Sample {
 }
 
 impl Sample {
+    /// A row of what a motor did and nothing else: no set-point, no gains, no hold, no
+    /// event, and the firmware's PWM the same as the host's (an imported log's row, or a
+    /// test's).
+    pub fn measured(
+        t_s: f64,
+        port: Port,
+        angle_deg: f64,
+        speed_dps: f64,
+        pwm_pct: f64,
+        battery_v: f64,
+    ) -> Sample {
+        Sample {
+            t_s,
+            port,
+            setpoint_deg: None,
+            setpoint_dps: None,
+            angle_deg,
+            speed_dps,
+            pwm_pct,
+            actual_pwm_pct: pwm_pct,
+            battery_v,
+            kp: None,
+            ki: None,
+            kd: None,
+            hold: false,
+            event: String::new(),
+        }
+    }
+
     /// Whether this row is a set-point step: a `step` event whose set-point is more than
     /// the encoder's 1° away from the angle at this tick (read before the new set-point
     /// acts). A loop that starts holding where the motor is, as the TUI's after a

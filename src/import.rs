@@ -269,22 +269,9 @@ pub fn read_mapped_from(
         };
         prev = Some((t_s, angle_deg));
         let pwm_pct = cols.get(2).map_or(f64::NAN, |c| c[i]);
-        out.push(crate::datalog::Sample {
-            t_s,
-            port,
-            setpoint_deg: None,
-            setpoint_dps: None,
-            angle_deg,
-            speed_dps,
-            pwm_pct,
-            actual_pwm_pct: pwm_pct,
-            battery_v,
-            kp: None,
-            ki: None,
-            kd: None,
-            hold: false,
-            event: String::new(),
-        });
+        out.push(crate::datalog::Sample::measured(
+            t_s, port, angle_deg, speed_dps, pwm_pct, battery_v,
+        ));
     }
     Ok(out)
 }

@@ -529,20 +529,12 @@ pub fn sample_a(
     pwm_pct: f64,
     battery_v: f64,
 ) -> nxtscope::datalog::Sample {
-    nxtscope::datalog::Sample {
+    nxtscope::datalog::Sample::measured(
         t_s,
-        port: nxtscope::backend::Port::A,
-        setpoint_deg: None,
-        setpoint_dps: None,
+        nxtscope::backend::Port::A,
         angle_deg,
-        speed_dps: 0.0,
+        0.0,
         pwm_pct,
-        actual_pwm_pct: pwm_pct,
         battery_v,
-        kp: None,
-        ki: None,
-        kd: None,
-        hold: false,
-        event: String::new(),
-    }
+    )
 }
