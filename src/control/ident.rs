@@ -1565,6 +1565,14 @@ mod helper_tests {
         );
     }
 
+    /// Add +`a`, −`a`, +`a`, … to every sample after the first (a noise that no smooth
+    /// model follows: its RMSE against the noiseless model is `a`).
+    fn alternate(y: &mut [f64], a: f64) {
+        for (i, v) in y.iter_mut().enumerate().skip(1) {
+            *v += if i % 2 == 0 { a } else { -a };
+        }
+    }
+
     /// The ζ = 1 model's angle in degrees for K rad/s/V at `volts`, sampled every 20 ms
     /// for `t_end_s`.
     fn position_log(k: f64, wn: f64, volts: f64, t_end_s: f64) -> (Vec<f64>, Vec<f64>) {
@@ -1625,9 +1633,7 @@ mod helper_tests {
         // ±5° on every other sample of a ~1800° step: the RMSE, 5°, is over 2° but
         // under 1 % of the travel, so the fit stands.
         let (t, mut y) = position_log(1.9356, 45.0, 8.28, 2.0);
-        for (i, v) in y.iter_mut().enumerate().skip(1) {
-            *v += if i % 2 == 0 { 5.0 } else { -5.0 };
-        }
+        alternate(&mut y, 5.0);
         let fit = fit_position_step(&t, &y, 100.0, 8.28, Zeta::Fixed1).unwrap();
         assert!(
             (4.5..5.5).contains(&fit.model.rmse_deg),
@@ -1643,9 +1649,7 @@ mod helper_tests {
         // relative slope along each parameter, SSE'·p/SSE by central differences, is
         // at the differences' own rounding (2e-9 here).
         let (t, mut y) = position_log(1.9356, 45.0, 8.28, 2.0);
-        for (i, v) in y.iter_mut().enumerate().skip(1) {
-            *v += if i % 2 == 0 { 5.0 } else { -5.0 };
-        }
+        alternate(&mut y, 5.0);
         let fit = fit_position_step(&t, &y, 100.0, 8.28, Zeta::Fixed1).unwrap();
         let sse = |k: f64, wn: f64| {
             let m = PositionModel {
@@ -1826,9 +1830,7 @@ mod helper_tests {
         // ±50° on a ~1800° step: RMSE 50°, over 1 % of the travel and over 2°.
         let (t, y) = position_log(1.9356, 45.0, 8.28, 2.0);
         let mut big = y;
-        for (i, v) in big.iter_mut().enumerate().skip(1) {
-            *v += if i % 2 == 0 { 50.0 } else { -50.0 };
-        }
+        alternate(&mut big, 50.0);
         let e = fit_position_step(&t, &big, 100.0, 8.28, Zeta::Fixed1).unwrap_err();
         assert!(
             matches!(e, IdentError::NotAStep { rmse_deg, wn_rad_per_s, .. }
@@ -1838,9 +1840,7 @@ mod helper_tests {
         // ±1.5° on a ~100° step (5.6 % PWM): RMSE 1.5°, over 1 % of the travel but
         // under 2°, the encoder's own few counts: the fit stands.
         let (t, mut small) = position_log(1.9356, 45.0, 0.45, 2.0);
-        for (i, v) in small.iter_mut().enumerate().skip(1) {
-            *v += if i % 2 == 0 { 1.5 } else { -1.5 };
-        }
+        alternate(&mut small, 1.5);
         let fit = fit_position_step(&t, &small, 5.625, 8.0, Zeta::Fixed1).unwrap();
         assert!(
             (1.3..1.7).contains(&fit.model.rmse_deg),
